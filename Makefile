@@ -1,0 +1,107 @@
+# lasercal: plain make, no generator. `make deps` once on a fresh Debian 12,
+# then `make -j2`, `make test`, `make bench`.
+#
+# Layout the rules rely on (add files, not rules):
+#   src/*.c src/*/*.c drivers/*/*.c  -> build/liblasercal.a (C11)
+#   src/solver/*.cpp                 -> the C++ shim, in the same library
+#   src/main.c                       -> build/lasercald
+#   tools/NAME.c or tools/NAME/*.c   -> build/NAME
+#   tools/bench/bench_*.c|.cpp       -> build/bench/bench_*   (make bench runs them)
+#   tests/unit/test_*.c              -> build/tests/test_*    (cmocka; make test runs them)
+#   tests/e2e/*.sh                   -> run by make test against build/
+
+BUILD   ?= build
+CC      ?= gcc
+CXX     ?= g++
+OPT     ?= -O2
+SAN     ?=
+SANFLAGS := $(if $(SAN),-fsanitize=$(SAN) -fno-omit-frame-pointer,)
+
+CPPFLAGS += -Iinclude -Isrc -D_GNU_SOURCE
+CFLAGS   += -std=c11 $(OPT) -g -Wall -Wextra -Werror -Wshadow -Wno-unused-parameter $(SANFLAGS) -MMD -MP
+CXXFLAGS += -std=c++17 $(OPT) -g -Wall -Wextra -Werror -Wno-unused-parameter $(SANFLAGS) -MMD -MP \
+            -isystem /usr/include/eigen3 -isystem /usr/include/opencv4
+LDFLAGS  += $(SANFLAGS)
+LDLIBS   += -lceres -lglog -lgflags \
+            -lopencv_calib3d -lopencv_imgcodecs -lopencv_imgproc -lopencv_core \
+            -lyaml -lserialport -lpng -lpthread -lm
+TEST_LDLIBS := -lcmocka
+
+# Debian 12 packages; `make deps` installs the missing ones (idempotent).
+DEPS_PKGS := build-essential pkg-config libceres-dev libeigen3-dev libgoogle-glog-dev libgflags-dev \
+             libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-calib3d-dev \
+             libserialport-dev libyaml-dev libcmocka-dev libpng-dev
+
+MAIN_SRC  := src/main.c
+LIB_C     := $(filter-out $(MAIN_SRC),$(wildcard src/*.c src/*/*.c drivers/*/*.c))
+LIB_CXX   := $(wildcard src/solver/*.cpp src/*/*.cpp)
+LIB_OBJ   := $(LIB_C:%.c=$(BUILD)/obj/%.o) $(sort $(LIB_CXX:%.cpp=$(BUILD)/obj/%.o))
+LIB       := $(BUILD)/liblasercal.a
+
+TOOL_SINGLE := $(basename $(notdir $(wildcard tools/*.c)))
+TOOL_DIRS   := $(filter-out bench,$(notdir $(patsubst %/,%,$(dir $(wildcard tools/*/*.c)))))
+TOOLS       := $(sort $(TOOL_SINGLE) $(TOOL_DIRS))
+TOOL_BINS   := $(TOOLS:%=$(BUILD)/%)
+
+BENCH_SRC  := $(wildcard tools/bench/bench_*.c tools/bench/bench_*.cpp)
+BENCH_BINS := $(sort $(patsubst tools/bench/%,$(BUILD)/bench/%,$(basename $(BENCH_SRC))))
+
+TEST_SRC  := $(wildcard tests/unit/test_*.c)
+TEST_BINS := $(TEST_SRC:tests/unit/%.c=$(BUILD)/tests/%)
+
+.PHONY: all deps test bench clean tools tests benches
+all: $(BUILD)/lasercald $(TOOL_BINS)
+
+tools: $(TOOL_BINS)
+tests: $(TEST_BINS)
+benches: $(BENCH_BINS)
+
+deps:
+	@missing=""; for p in $(DEPS_PKGS); do \
+	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'install ok installed' || missing="$$missing $$p"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+	  echo "make deps: installing$$missing"; \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  $$SUDO apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $$missing; \
+	else echo "make deps: all packages present"; fi
+
+$(BUILD)/obj/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(CFLAGS) -c $< -o $@
+
+$(BUILD)/obj/%.o: %.cpp
+	@mkdir -p $(dir $@)
+	$(CXX) $(CPPFLAGS) $(CXXFLAGS) -c $< -o $@
+
+$(LIB): $(LIB_OBJ)
+	@mkdir -p $(dir $@)
+	rm -f $@ && ar rcs $@ $^
+
+$(BUILD)/lasercald: $(BUILD)/obj/src/main.o $(LIB)
+	$(CXX) $(LDFLAGS) $^ $(LDLIBS) -o $@
+
+# tools/NAME.c or tools/NAME/*.c
+.SECONDEXPANSION:
+$(BUILD)/%: $$(patsubst %.c,$(BUILD)/obj/%.o,$$(wildcard tools/$$*.c tools/$$*/*.c)) $(LIB)
+	$(CXX) $(LDFLAGS) $^ $(LDLIBS) -o $@
+
+$(BUILD)/bench/%: $$(patsubst %,$(BUILD)/obj/%.o,$$(basename $$(wildcard tools/bench/$$*.c tools/bench/$$*.cpp))) $(LIB)
+	@mkdir -p $(dir $@)
+	$(CXX) $(LDFLAGS) $^ $(LDLIBS) -o $@
+
+$(BUILD)/tests/%: $(BUILD)/obj/tests/unit/%.o $(LIB)
+	@mkdir -p $(dir $@)
+	$(CXX) $(LDFLAGS) $^ $(LDLIBS) $(TEST_LDLIBS) -o $@
+
+test: all $(TEST_BINS)
+	@BUILD=$(BUILD) tests/run-tests.sh $(TEST_BINS)
+
+bench: all $(BENCH_BINS)
+	@set -e; for b in $(BENCH_BINS); do echo "== $$b"; $$b; done
+
+clean:
+	rm -rf $(BUILD)
+
+-include $(shell find $(BUILD)/obj -name '*.d' 2>/dev/null)

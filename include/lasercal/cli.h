@@ -1,0 +1,16 @@
+/* The lasercald subcommands; each returns a process exit code (lc_exit). */
+#ifndef LASERCAL_CLI_H
+#define LASERCAL_CLI_H
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* argv[0] is the subcommand's own name ("--solve"), the rest its arguments. */
+int lc_cmd_solve(int argc, char **argv);   /* src/cli_solve.c */
+int lc_cmd_detect(int argc, char **argv);  /* src/cli_detect.c */
+
+#ifdef __cplusplus
+}
+#endif
+#endif

@@ -1,0 +1,62 @@
+/* Error codes, the TRY macro and the diagnostic buffer shared by every module. */
+#ifndef LASERCAL_COMMON_H
+#define LASERCAL_COMMON_H
+
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define LC_VERSION "0.1.0"
+
+/* Functions return 0 or one of these (negative). */
+enum lc_err {
+	LC_OK = 0,
+	LC_ENOMEM = -1,      /* out of memory */
+	LC_EIO = -2,         /* file or device I/O failed */
+	LC_EDATA = -3,       /* malformed input data (dataset, image, reply) */
+	LC_EINVAL = -4,      /* bad argument or configuration */
+	LC_EDEGENERATE = -5, /* the data cannot determine the solution */
+	LC_ENOCONV = -6,     /* the solver did not converge */
+	LC_ELINK = -7,       /* robot link or camera failure */
+	LC_ETIMEOUT = -8,    /* an operation timed out */
+	LC_EINTERNAL = -9,   /* a bug or an unexpected library failure */
+};
+
+/* Process exit codes (command-line contract). */
+enum lc_exit {
+	LC_EXIT_OK = 0,
+	LC_EXIT_FAILED = 1,   /* calibration failed or did not converge */
+	LC_EXIT_USAGE = 2,    /* usage or configuration error */
+	LC_EXIT_HW = 3,       /* hardware or link error */
+	LC_EXIT_DATA = 4,     /* data error (dataset, image) */
+};
+
+const char *lc_strerror(int err);
+/* Map an error code to the contract's exit code. */
+int lc_exit_code(int err);
+
+/* Pass an error up unchanged. */
+#define LC_TRY(expr)                                                   \
+	do {                                                           \
+		int lc_try_rc_ = (expr);                               \
+		if (lc_try_rc_ < 0)                                    \
+			return lc_try_rc_;                             \
+	} while (0)
+
+/* Where low-level code leaves a human-readable account of what failed
+ * (file, line, sample index, key); the caller decides how to report it. */
+typedef struct lc_diag {
+	char msg[512];
+} lc_diag;
+
+/* printf-style: fill diag (if not NULL) and return err, so that a parser can
+ * write `return lc_fail(diag, LC_EDATA, "sample %zu: key 'hand_R' ...", i);` */
+int lc_fail(lc_diag *diag, int err, const char *fmt, ...)
+	__attribute__((format(printf, 3, 4)));
+
+#ifdef __cplusplus
+}
+#endif
+#endif

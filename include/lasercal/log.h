@@ -1,0 +1,24 @@
+/* One levelled logging macro: the level is checked before anything is formatted. */
+#ifndef LASERCAL_LOG_H
+#define LASERCAL_LOG_H
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+enum lc_log_level { LC_LOG_ERR = 0, LC_LOG_WARN = 1, LC_LOG_INFO = 2, LC_LOG_DEBUG = 3 };
+
+extern int lc_log_level;
+
+void lc_log_write(int level, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+
+#define LC_LOG(level, ...)                                           \
+	do {                                                         \
+		if ((level) <= lc_log_level)                         \
+			lc_log_write((level), __VA_ARGS__);          \
+	} while (0)
+
+#ifdef __cplusplus
+}
+#endif
+#endif

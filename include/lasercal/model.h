@@ -1,0 +1,75 @@
+/* The cell model of the paper (Section II): camera with the inverse Brown
+ * distortion, camera pose in the base, laser plane on the hand, working planes.
+ * Lengths in mm; angles in degrees at interfaces. Shared by the solver, the
+ * synthetic data generator, the renderer and the simulated camera. */
+#ifndef LASERCAL_MODEL_H
+#define LASERCAL_MODEL_H
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define LC_MAX_PLANES 16
+
+typedef struct lc_camera {
+	int width, height;          /* image size, px */
+	double fu, fv, skew, u0, v0; /* K = [[fu, skew*fu, u0],[0, fv, v0],[0,0,1]] */
+	double k1, k2, p1, p2;       /* eq. (1): maps distorted to undistorted */
+} lc_camera;
+
+/* A rigid transform p_parent = R p_child + t (R row-major). */
+typedef struct lc_rigid {
+	double R[9];
+	double t[3];
+} lc_rigid;
+
+typedef struct lc_cell {
+	lc_camera camera;
+	lc_rigid camera_in_base;         /* p_B = R_BC p_C + t_BC */
+	double laser_a[3];               /* laser plane in the hand frame, a = (n.T) n */
+	int n_planes;
+	double plane_a[LC_MAX_PLANES][3]; /* working planes in the base frame */
+} lc_cell;
+
+/* --- rotations --- */
+/* R = Rz(zyx[0]) Ry(zyx[1]) Rx(zyx[2]), degrees (the paper's theta, phi, varphi). */
+void lc_rot_from_zyx_deg(const double zyx[3], double R[9]);
+void lc_rot_to_zyx_deg(const double R[9], double zyx[3]);
+/* Rotation of angle_deg about a (not necessarily unit) axis. */
+void lc_rot_axis_angle_deg(const double axis[3], double angle_deg, double R[9]);
+/* C = A B for row-major 3x3. */
+void lc_mat3_mul(const double A[9], const double B[9], double C[9]);
+/* y = A x, y = A^T x */
+void lc_mat3_apply(const double A[9], const double x[3], double y[3]);
+void lc_mat3_apply_t(const double A[9], const double x[3], double y[3]);
+/* max |R R^T - I| entry: 0 for a rotation. */
+double lc_rot_orthonormality_error(const double R[9]);
+
+/* --- planes --- */
+/* a = d n with |n| = 1, d = |a| > 0; returns -1 if |a| is 0. */
+int lc_plane_from_a(const double a[3], double n[3], double *d);
+
+/* --- camera --- */
+/* Pixel (distorted) to the undistorted point on the unit-z plane: eqs. (2) then (1). */
+void lc_camera_undistort(const lc_camera *cam, double u, double v, double xu[2]);
+/* Inverse of lc_camera_undistort (Newton iterations); 0, or -1 when it does not
+ * converge (far outside the model's valid region). */
+int lc_camera_distort(const lc_camera *cam, const double xu[2], double uv[2]);
+/* Base-frame point to pixel; -1 when the point is behind the camera or the
+ * distortion cannot be inverted. */
+int lc_project_base_point(const lc_cell *cell, const double pB[3], double uv[2]);
+
+/* --- stripes --- */
+/* The laser plane of hand pose (R, t) in the base frame: n . x = d. */
+void lc_laser_plane_base(const lc_cell *cell, const double hand_R[9], const double hand_t[3],
+			 double n[3], double *d);
+/* The 3D line where the laser plane of hand pose (R, t) meets working plane
+ * `plane`: x = point + s dir, |dir| = 1, point closest to the base origin.
+ * -1 when the planes are parallel. */
+int lc_stripe_line_base(const lc_cell *cell, int plane, const double hand_R[9],
+			const double hand_t[3], double point[3], double dir[3]);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

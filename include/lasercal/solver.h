@@ -1,0 +1,81 @@
+/* The solver shim: closed form (paper III-A) and Ceres refinement (III-B)
+ * behind a C API. Opaque handle; create / add samples / solve / free; no C++
+ * exception ever crosses this boundary. Implemented in src/solver/. */
+#ifndef LASERCAL_SOLVER_H
+#define LASERCAL_SOLVER_H
+
+#include <stddef.h>
+
+#include "lasercal/common.h"
+#include "lasercal/model.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* One standard deviation of each refined parameter (result contract's sigma). */
+typedef struct lc_cell_sigma {
+	double fu, fv, skew, u0, v0, k1, k2, p1, p2;
+	double camera_zyx_deg[3];
+	double camera_t[3];
+	double laser_a[3];
+	double plane_a[LC_MAX_PLANES][3];
+} lc_cell_sigma;
+
+typedef struct lc_solution {
+	lc_cell closed_form;   /* the start that won, before refinement */
+	lc_cell refined;
+	lc_cell_sigma sigma;
+	int converged;         /* 1 when the refinement converged */
+	double rms_px;         /* RMS point-to-stripe distance, pixels */
+	size_t samples, points;
+	char start[32];        /* which start won: "full", "constrained", ... */
+	int starts_tried;
+	int iterations;
+	double cost;           /* final cost (sum of squared px residuals / 2) */
+	double seconds;        /* wall time of lc_solver_solve */
+} lc_solution;
+
+typedef struct lc_solver_options {
+	int image_width, image_height; /* needed for the constrained start */
+	int max_iterations;            /* refinement; default 100 */
+	int closed_form_only;          /* skip refinement (tests, benchmarks) */
+	int full_closed_form_only;     /* only the paper's unconstrained start, no others */
+	int estimate_distortion;       /* default 1: refine k1 k2 p1 p2 */
+	int compute_covariance;        /* default 1 */
+	int threads;                   /* default 1 */
+	int verbose;                   /* Ceres progress to stderr */
+} lc_solver_options;
+
+/* One image: the hand pose read back from the robot and its stripe centres. */
+typedef struct lc_sample_in {
+	int plane;          /* working-plane pose index, 0-based */
+	int group;          /* hand-orientation group */
+	int direction;      /* translation direction within the group; -1 = start pose */
+	int step;           /* index along the direction; 0 for the start pose */
+	const double *hand_R; /* 9, row-major, flange in base */
+	const double *hand_t; /* 3, mm */
+	const double *uv;   /* 2 * n_points pixel coordinates (distorted image) */
+	size_t n_points;
+} lc_sample_in;
+
+typedef struct lc_solver lc_solver;
+
+void lc_solver_options_default(lc_solver_options *opt);
+/* NULL only when out of memory. */
+lc_solver *lc_solver_create(const lc_solver_options *opt);
+/* Copies the sample. 0 or LC_EINVAL (message in lc_solver_error). */
+int lc_solver_add_sample(lc_solver *s, const lc_sample_in *sample);
+/* 0 on a converged calibration; LC_EDEGENERATE when the data cannot determine
+ * the solution (the message names the condition that failed), LC_ENOCONV when
+ * no start converged (out still holds the best attempt). */
+int lc_solver_solve(lc_solver *s, lc_solution *out);
+/* The closed form alone (the paper's, or constrained when `constrained`). */
+int lc_solver_closed_form(lc_solver *s, int constrained, lc_cell *out);
+const char *lc_solver_error(const lc_solver *s);
+void lc_solver_free(lc_solver *s);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

@@ -1,0 +1,45 @@
+#include "lasercal/common.h"
+
+#include <stdarg.h>
+#include <stdio.h>
+
+const char *lc_strerror(int err)
+{
+	switch (err) {
+	case LC_OK: return "success";
+	case LC_ENOMEM: return "out of memory";
+	case LC_EIO: return "input/output error";
+	case LC_EDATA: return "malformed data";
+	case LC_EINVAL: return "invalid argument";
+	case LC_EDEGENERATE: return "data cannot determine the solution";
+	case LC_ENOCONV: return "solver did not converge";
+	case LC_ELINK: return "link or device failure";
+	case LC_ETIMEOUT: return "timed out";
+	case LC_EINTERNAL: return "internal error";
+	default: return "unknown error";
+	}
+}
+
+int lc_exit_code(int err)
+{
+	switch (err) {
+	case LC_OK: return LC_EXIT_OK;
+	case LC_EINVAL: return LC_EXIT_USAGE;
+	case LC_ELINK:
+	case LC_ETIMEOUT: return LC_EXIT_HW;
+	case LC_EDATA:
+	case LC_EIO: return LC_EXIT_DATA;
+	default: return LC_EXIT_FAILED;
+	}
+}
+
+int lc_fail(lc_diag *diag, int err, const char *fmt, ...)
+{
+	if (diag) {
+		va_list ap;
+		va_start(ap, fmt);
+		vsnprintf(diag->msg, sizeof diag->msg, fmt, ap);
+		va_end(ap);
+	}
+	return err;
+}

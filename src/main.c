@@ -1,0 +1,46 @@
+/* lasercald: command-line entry point; dispatches to the subcommands. */
+#include <stdio.h>
+#include <string.h>
+
+#include "lasercal/cli.h"
+#include "lasercal/common.h"
+
+static const char usage[] =
+	"usage: lasercald --calibrate [-c FILE] [-o RESULT]   run one calibration on the configured cell\n"
+	"       lasercald --solve DIR [-o RESULT]             solve from a recorded dataset directory\n"
+	"       lasercald --detect IMAGE                      print the stripe centres found in one image\n"
+	"       lasercald --plan [-c FILE]                    print the motion plan; move nothing\n"
+	"       lasercald [-n] [-c FILE]                      run as a service\n"
+	"       lasercald --check-config [-c FILE] | --version | --help\n";
+
+struct command {
+	const char *name;
+	int (*run)(int argc, char **argv);
+};
+
+static const struct command commands[] = {
+	{ "--solve", lc_cmd_solve },
+	{ "--detect", lc_cmd_detect },
+	{ NULL, NULL },
+};
+
+int main(int argc, char **argv)
+{
+	if (argc < 2) {
+		fputs(usage, stderr);
+		return LC_EXIT_USAGE;
+	}
+	if (!strcmp(argv[1], "--help") || !strcmp(argv[1], "-h")) {
+		fputs(usage, stdout);
+		return LC_EXIT_OK;
+	}
+	if (!strcmp(argv[1], "--version")) {
+		printf("lasercald %s\n", LC_VERSION);
+		return LC_EXIT_OK;
+	}
+	for (const struct command *c = commands; c->name; c++)
+		if (!strcmp(argv[1], c->name))
+			return c->run(argc - 1, argv + 1);
+	fprintf(stderr, "lasercald: unknown command '%s'\n%s", argv[1], usage);
+	return LC_EXIT_USAGE;
+}
