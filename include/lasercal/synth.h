@@ -1,0 +1,77 @@
+/* Synthetic cells and observations with exact ground truth, for tests,
+ * benchmarks and the simulated cell (paper Section IV-A noise model). */
+#ifndef LASERCAL_SYNTH_H
+#define LASERCAL_SYNTH_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "lasercal/common.h"
+#include "lasercal/model.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Known cells by name: "paper-sim" (Section IV-A: 640x480, fu = fv = 1000,
+ * camera at [510 151 430], three planes), "paper-real" (a cell shaped like the
+ * Table I experiment: 1280x1024, strong distortion, camera ~840 mm from the
+ * base, plane poses 10-17 deg apart). Returns LC_EINVAL for an unknown name. */
+int lc_synth_cell(const char *name, lc_cell *truth);
+/* The names above, NULL-terminated. */
+extern const char *const lc_synth_cell_names[];
+
+/* The paper's motion shape: per plane, `groups` hand orientations; per
+ * orientation a start pose and `directions` translation directions of
+ * `steps` steps of `step_mm` each. */
+typedef struct lc_synth_plan_options {
+	int groups;             /* M, default 3 */
+	int directions;         /* N, default 3 */
+	int steps;              /* K, default 3 */
+	double step_mm;         /* default 20 */
+	int points_per_stripe;  /* L, default 60 */
+} lc_synth_plan_options;
+
+typedef struct lc_synth_noise {
+	double image_px;  /* sigma of each stripe point, per axis */
+	double hand_mm;   /* sigma of the hand position error, per axis */
+	double hand_deg;  /* sigma of the hand orientation error, per axis */
+} lc_synth_noise;
+
+typedef struct lc_synth_sample {
+	int plane, group, direction, step;
+	double hand_R[9], hand_t[3];  /* as commanded and read back (what the dataset records) */
+	double true_R[9], true_t[3];  /* the pose the hand really had (hand-pose error applied) */
+	double *uv;                   /* 2 * n_points, distorted pixels, image noise applied */
+	size_t n_points;
+} lc_synth_sample;
+
+void lc_synth_plan_options_default(lc_synth_plan_options *opt);
+/* Hand poses (groups * (1 + directions * steps) per plane) that put every
+ * stripe inside the image; uv is not filled yet. LC_EDEGENERATE when the cell
+ * cannot be planned (a plane out of view). Free with lc_synth_free. */
+int lc_synth_plan(const lc_cell *truth, const lc_synth_plan_options *opt,
+		  lc_synth_sample **out, size_t *n_out, lc_diag *diag);
+/* Apply the hand-pose error (true_* = hand_* perturbed) and compute each
+ * sample's stripe points from the true pose plus image noise; deterministic
+ * in seed. */
+int lc_synth_observe(const lc_cell *truth, lc_synth_sample *samples, size_t n,
+		     int points_per_stripe, const lc_synth_noise *noise, uint64_t seed,
+		     lc_diag *diag);
+void lc_synth_free(lc_synth_sample *samples, size_t n);
+
+/* Deterministic Gaussian random numbers (xoshiro256** + Box-Muller), so that
+ * every test and benchmark can print and replay its seed. */
+typedef struct lc_rng {
+	uint64_t s[4];
+	int has_spare;
+	double spare;
+} lc_rng;
+void lc_rng_seed(lc_rng *r, uint64_t seed);
+double lc_rng_uniform(lc_rng *r);  /* [0, 1) */
+double lc_rng_gauss(lc_rng *r);    /* N(0, 1) */
+
+#ifdef __cplusplus
+}
+#endif
+#endif

@@ -1,0 +1,67 @@
+// Internal types of the solver shim (C++ only; never exposed through include/).
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "lasercal/model.h"
+#include "lasercal/solver.h"
+
+namespace lc {
+
+struct Sample {
+	int plane = 0, group = 0, direction = -1, step = 0;
+	Eigen::Matrix3d R;  // flange rotation in the base
+	Eigen::Vector3d t;  // flange position in the base, mm
+	std::vector<Eigen::Vector2d> uv;  // stripe centres, distorted pixels
+};
+
+struct Problem {
+	std::vector<Sample> samples;
+	int width = 0, height = 0;
+	int n_planes = 0;  // 1 + the largest plane index
+};
+
+// Closed form of Section III-A (src/solver/closed_form.cpp).
+struct ClosedFormOptions {
+	// Constrained variant: principal point at the image centre, zero skew,
+	// fu = fv; used when the full closed form is ill-conditioned.
+	bool constrained = false;
+	// Radial distortion to remove from the points before the closed form,
+	// in pixel units about the image centre: x_u = x_d (1 + c1 r^2 + c2 r^4),
+	// r in pixels (so k1 = c1 fu^2, k2 = c2 fu^4 once fu is known).
+	double c1 = 0, c2 = 0;
+};
+
+// 0 on success; LC_EDEGENERATE with *err naming the failed condition.
+int closed_form(const Problem &pb, const ClosedFormOptions &opt, lc_cell *out, std::string *err);
+
+// Plumb-line estimate of (c1, c2) above from the curvature of the stripes
+// (images of straight lines). 0 on success.
+int estimate_distortion_from_curvature(const Problem &pb, double *c1, double *c2, std::string *err);
+
+// Refinement of eq. (26) with Ceres (src/solver/refine.cpp).
+struct RefineOptions {
+	int max_iterations = 100;
+	bool estimate_distortion = true;
+	bool compute_covariance = true;
+	int threads = 1;
+	bool verbose = false;
+	size_t max_points_per_sample = 0;  // 0 = all; a subsample speeds up start selection
+};
+
+struct RefineResult {
+	lc_cell cell{};
+	lc_cell_sigma sigma{};
+	bool converged = false;
+	double cost = 0;     // 0.5 * sum of squared residuals (px^2)
+	double rms_px = 0;
+	int iterations = 0;
+	size_t points = 0;
+};
+
+int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, RefineResult *out,
+	   std::string *err);
+
+}  // namespace lc
