@@ -65,3 +65,10 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 	   std::string *err);
 
 }  // namespace lc
+
+// The opaque handle behind include/lasercal/solver.h.
+struct lc_solver {
+	lc_solver_options opt;
+	lc::Problem pb;
+	std::string err;  // last error message, for lc_solver_error()
+};
