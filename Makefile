@@ -82,14 +82,15 @@ $(LIB): $(LIB_OBJ)
 $(BUILD)/lasercald: $(BUILD)/obj/src/main.o $(LIB)
 	$(CXX) $(LDFLAGS) $^ $(LDLIBS) -o $@
 
-# tools/NAME.c or tools/NAME/*.c
-.SECONDEXPANSION:
-$(BUILD)/%: $$(patsubst %.c,$(BUILD)/obj/%.o,$$(wildcard tools/$$*.c tools/$$*/*.c)) $(LIB)
-	$(CXX) $(LDFLAGS) $^ $(LDLIBS) -o $@
-
-$(BUILD)/bench/%: $$(patsubst %,$(BUILD)/obj/%.o,$$(basename $$(wildcard tools/bench/$$*.c tools/bench/$$*.cpp))) $(LIB)
-	@mkdir -p $(dir $@)
-	$(CXX) $(LDFLAGS) $^ $(LDLIBS) -o $@
+# One link rule per tool (tools/NAME.c or tools/NAME/*.c) and per benchmark.
+define link_rule
+$(1): $(2) $$(LIB)
+	@mkdir -p $$(dir $$@)
+	$$(CXX) $$(LDFLAGS) $$^ $$(LDLIBS) -o $$@
+endef
+obj_of = $(patsubst %,$(BUILD)/obj/%.o,$(basename $(1)))
+$(foreach t,$(TOOLS),$(eval $(call link_rule,$(BUILD)/$(t),$(call obj_of,$(wildcard tools/$(t).c tools/$(t)/*.c)))))
+$(foreach b,$(BENCH_SRC),$(eval $(call link_rule,$(BUILD)/bench/$(basename $(notdir $(b))),$(call obj_of,$(b)))))
 
 $(BUILD)/tests/%: $(BUILD)/obj/tests/unit/%.o $(LIB)
 	@mkdir -p $(dir $@)
