@@ -60,6 +60,17 @@ int lc_synth_observe(const lc_cell *truth, lc_synth_sample *samples, size_t n,
 		     lc_diag *diag);
 void lc_synth_free(lc_synth_sample *samples, size_t n);
 
+/* Stripe points stay this far inside the image border, px. */
+#define LC_SYNTH_MARGIN_PX 3.0
+/* The part of the stripe of hand pose (R, t) on plane `plane` that projects
+ * inside the image, margin_px from the border: x = point + s dir for s in
+ * s_range (point, dir as lc_stripe_line_base); chord_px (may be NULL) is the
+ * image distance between its ends. The longest visible piece when the curve
+ * leaves and re-enters the view. LC_EDEGENERATE when no part is visible. */
+int lc_synth_visible_segment(const lc_cell *cell, int plane, const double hand_R[9],
+			     const double hand_t[3], double margin_px, double point[3],
+			     double dir[3], double s_range[2], double *chord_px);
+
 /* Deterministic Gaussian random numbers (xoshiro256** + Box-Muller), so that
  * every test and benchmark can print and replay its seed. */
 typedef struct lc_rng {
