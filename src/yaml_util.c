@@ -1,0 +1,452 @@
+#include "lasercal/yaml_util.h"
+
+#include <errno.h>
+#include <limits.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* ---- writing ---- */
+
+const char *lc_yaml_fmt_double(char buf[LC_YAML_NUM_MAX], double v)
+{
+	if (isnan(v))
+		return strcpy(buf, ".nan");
+	if (isinf(v))
+		return strcpy(buf, v > 0 ? ".inf" : "-.inf");
+	char tmp[LC_YAML_NUM_MAX];
+	for (int prec = 15; prec <= 17; prec++) {
+		snprintf(tmp, sizeof tmp, "%.*g", prec, v);
+		if (strtod(tmp, NULL) == v)
+			break;
+	}
+	/* YAML 1.1 resolvers (PyYAML) only take "1.0e-05" as a float, not "1e-05". */
+	char *e = strchr(tmp, 'e');
+	size_t mant = e ? (size_t)(e - tmp) : strlen(tmp);
+	if (memchr(tmp, '.', mant))
+		return strcpy(buf, tmp);
+	snprintf(buf, LC_YAML_NUM_MAX, "%.*s.0%s", (int)mant, tmp, e ? e : "");
+	return buf;
+}
+
+void lc_yaml_put_doubles(FILE *f, const double *v, size_t n)
+{
+	char b[LC_YAML_NUM_MAX];
+	fputc('[', f);
+	for (size_t i = 0; i < n; i++) {
+		if (i)
+			fputs(", ", f);
+		fputs(lc_yaml_fmt_double(b, v[i]), f);
+	}
+	fputc(']', f);
+}
+
+void lc_yaml_put_string(FILE *f, const char *s)
+{
+	fputc('"', f);
+	for (const unsigned char *p = (const unsigned char *)s; *p; p++) {
+		if (*p == '"' || *p == '\\')
+			fprintf(f, "\\%c", *p);
+		else if (*p < 0x20 || *p == 0x7f)
+			fprintf(f, "\\x%02x", *p);
+		else
+			fputc(*p, f);
+	}
+	fputc('"', f);
+}
+
+/* ---- reading ---- */
+
+int lc_yaml_fail(lc_yaml_doc *d, const yaml_node_t *n, const char *ctx, lc_diag *diag,
+		 const char *fmt, ...)
+{
+	if (!diag)
+		return LC_EDATA;
+	char what[384];
+	va_list ap;
+	va_start(ap, fmt);
+	vsnprintf(what, sizeof what, fmt, ap);
+	va_end(ap);
+	const char *file = d && d->file ? d->file : "(yaml)";
+	if (n && ctx)
+		return lc_fail(diag, LC_EDATA, "%s:%d: %s: %s", file, lc_yaml_line(n), ctx, what);
+	if (n)
+		return lc_fail(diag, LC_EDATA, "%s:%d: %s", file, lc_yaml_line(n), what);
+	if (ctx)
+		return lc_fail(diag, LC_EDATA, "%s: %s: %s", file, ctx, what);
+	return lc_fail(diag, LC_EDATA, "%s: %s", file, what);
+}
+
+int lc_yaml_read_file(const char *path, unsigned char **buf, size_t *len, lc_diag *diag)
+{
+	*buf = NULL;
+	*len = 0;
+	FILE *f = fopen(path, "rb");
+	if (!f)
+		return lc_fail(diag, LC_EDATA, "%s: cannot open: %s", path, strerror(errno));
+	size_t cap = 1 << 16, n = 0;
+	unsigned char *b = malloc(cap);
+	if (!b) {
+		fclose(f);
+		return lc_fail(diag, LC_ENOMEM, "%s: out of memory", path);
+	}
+	for (;;) {
+		if (cap - n < 2) {
+			unsigned char *nb = cap > SIZE_MAX / 2 ? NULL : realloc(b, cap * 2);
+			if (!nb) {
+				free(b);
+				fclose(f);
+				return lc_fail(diag, LC_ENOMEM, "%s: out of memory", path);
+			}
+			b = nb;
+			cap *= 2;
+		}
+		size_t got = fread(b + n, 1, cap - n - 1, f);
+		n += got;
+		if (got == 0) {
+			if (ferror(f)) {
+				int e = errno;
+				free(b);
+				fclose(f);
+				return lc_fail(diag, LC_EDATA, "%s: cannot read: %s", path,
+					       strerror(e ? e : EIO));
+			}
+			break;
+		}
+	}
+	fclose(f);
+	b[n] = 0;
+	*buf = b;
+	*len = n;
+	return 0;
+}
+
+int lc_yaml_load_buffer(lc_yaml_doc *d, const char *file, const unsigned char *buf, size_t len,
+			lc_diag *diag)
+{
+	memset(d, 0, sizeof *d);
+	d->file = strdup(file ? file : "(yaml)");
+	if (!d->file)
+		return lc_fail(diag, LC_ENOMEM, "out of memory");
+	yaml_parser_t p;
+	if (!yaml_parser_initialize(&p)) {
+		free(d->file);
+		d->file = NULL;
+		return lc_fail(diag, LC_ENOMEM, "%s: cannot initialise the YAML parser", file);
+	}
+	yaml_parser_set_input_string(&p, buf, len);
+	if (!yaml_parser_load(&p, &d->doc)) {
+		int rc;
+		if (p.error == YAML_MEMORY_ERROR)
+			rc = lc_fail(diag, LC_ENOMEM, "%s: out of memory while parsing", d->file);
+		else if (p.context)
+			rc = lc_fail(diag, LC_EDATA, "%s:%zu: not valid YAML: %s (%s at line %zu)",
+				     d->file, p.problem_mark.line + 1, p.problem ? p.problem : "error",
+				     p.context, p.context_mark.line + 1);
+		else
+			rc = lc_fail(diag, LC_EDATA, "%s:%zu: not valid YAML: %s", d->file,
+				     p.problem_mark.line + 1, p.problem ? p.problem : "error");
+		yaml_parser_delete(&p);
+		free(d->file);
+		d->file = NULL;
+		return rc;
+	}
+	yaml_parser_delete(&p);
+	d->loaded = 1;
+	if (!yaml_document_get_root_node(&d->doc)) {
+		int rc = lc_fail(diag, LC_EDATA, "%s:1: empty document", d->file);
+		lc_yaml_doc_free(d);
+		return rc;
+	}
+	return 0;
+}
+
+int lc_yaml_load_file(lc_yaml_doc *d, const char *path, lc_diag *diag)
+{
+	unsigned char *buf;
+	size_t len;
+	memset(d, 0, sizeof *d);
+	LC_TRY(lc_yaml_read_file(path, &buf, &len, diag));
+	int rc = lc_yaml_load_buffer(d, path, buf, len, diag);
+	free(buf);
+	return rc;
+}
+
+void lc_yaml_doc_free(lc_yaml_doc *d)
+{
+	if (!d)
+		return;
+	if (d->loaded)
+		yaml_document_delete(&d->doc);
+	free(d->file);
+	memset(d, 0, sizeof *d);
+}
+
+yaml_node_t *lc_yaml_root(lc_yaml_doc *d)
+{
+	return d->loaded ? yaml_document_get_root_node(&d->doc) : NULL;
+}
+
+int lc_yaml_line(const yaml_node_t *n)
+{
+	return n ? (int)n->start_mark.line + 1 : 0;
+}
+
+static int scalar_is(const yaml_node_t *n, const char *s)
+{
+	size_t l = strlen(s);
+	return n && n->type == YAML_SCALAR_NODE && n->data.scalar.length == l &&
+	       memcmp(n->data.scalar.value, s, l) == 0;
+}
+
+yaml_node_t *lc_yaml_map_key(lc_yaml_doc *d, yaml_node_t *map, const char *key)
+{
+	if (!map || map->type != YAML_MAPPING_NODE)
+		return NULL;
+	for (yaml_node_pair_t *p = map->data.mapping.pairs.start; p < map->data.mapping.pairs.top; p++) {
+		yaml_node_t *k = yaml_document_get_node(&d->doc, p->key);
+		if (scalar_is(k, key))
+			return k;
+	}
+	return NULL;
+}
+
+yaml_node_t *lc_yaml_map_get(lc_yaml_doc *d, yaml_node_t *map, const char *key)
+{
+	if (!map || map->type != YAML_MAPPING_NODE)
+		return NULL;
+	for (yaml_node_pair_t *p = map->data.mapping.pairs.start; p < map->data.mapping.pairs.top; p++) {
+		yaml_node_t *k = yaml_document_get_node(&d->doc, p->key);
+		if (scalar_is(k, key))
+			return yaml_document_get_node(&d->doc, p->value);
+	}
+	return NULL;
+}
+
+int lc_yaml_is_null(const yaml_node_t *n)
+{
+	if (!n || n->type != YAML_SCALAR_NODE || n->data.scalar.style != YAML_PLAIN_SCALAR_STYLE)
+		return 0;
+	return scalar_is(n, "") || scalar_is(n, "~") || scalar_is(n, "null") ||
+	       scalar_is(n, "Null") || scalar_is(n, "NULL");
+}
+
+static int parse_bool(const yaml_node_t *n, int *out)
+{
+	if (!n || n->type != YAML_SCALAR_NODE || n->data.scalar.style != YAML_PLAIN_SCALAR_STYLE)
+		return 0;
+	if (scalar_is(n, "true") || scalar_is(n, "True") || scalar_is(n, "TRUE"))
+		return *out = 1, 1;
+	if (scalar_is(n, "false") || scalar_is(n, "False") || scalar_is(n, "FALSE"))
+		return *out = 0, 1;
+	return 0;
+}
+
+const char *lc_yaml_kind(const yaml_node_t *n)
+{
+	if (!n)
+		return "nothing";
+	switch (n->type) {
+	case YAML_MAPPING_NODE: return "a mapping";
+	case YAML_SEQUENCE_NODE: return "a list";
+	case YAML_SCALAR_NODE: break;
+	default: return "nothing";
+	}
+	if (n->data.scalar.style != YAML_PLAIN_SCALAR_STYLE)
+		return "a string";
+	double v;
+	int b;
+	if (lc_yaml_is_null(n))
+		return "null";
+	if (parse_bool(n, &b))
+		return "a boolean";
+	if (lc_yaml_parse_number((const char *)n->data.scalar.value, n->data.scalar.length, &v))
+		return "a number";
+	return "a string";
+}
+
+int lc_yaml_check_map(lc_yaml_doc *d, yaml_node_t *n, const char *ctx, lc_diag *diag)
+{
+	if (!n || n->type != YAML_MAPPING_NODE)
+		return lc_yaml_fail(d, n, ctx, diag, "expected a mapping, got %s", lc_yaml_kind(n));
+	yaml_node_pair_t *a0 = n->data.mapping.pairs.start, *top = n->data.mapping.pairs.top;
+	for (yaml_node_pair_t *a = a0; a < top; a++) {
+		yaml_node_t *ka = yaml_document_get_node(&d->doc, a->key);
+		if (!ka || ka->type != YAML_SCALAR_NODE)
+			continue;
+		for (yaml_node_pair_t *b = a0; b < a; b++) {
+			yaml_node_t *kb = yaml_document_get_node(&d->doc, b->key);
+			if (kb && kb->type == YAML_SCALAR_NODE &&
+			    kb->data.scalar.length == ka->data.scalar.length &&
+			    memcmp(kb->data.scalar.value, ka->data.scalar.value, ka->data.scalar.length) == 0)
+				return lc_yaml_fail(d, ka, ctx, diag,
+						    "duplicate key '%.64s' (first at line %d)",
+						    (const char *)ka->data.scalar.value, lc_yaml_line(kb));
+		}
+	}
+	return 0;
+}
+
+size_t lc_yaml_seq_len(const yaml_node_t *n)
+{
+	if (!n || n->type != YAML_SEQUENCE_NODE)
+		return 0;
+	return (size_t)(n->data.sequence.items.top - n->data.sequence.items.start);
+}
+
+yaml_node_t *lc_yaml_seq_at(lc_yaml_doc *d, const yaml_node_t *n, size_t i)
+{
+	if (i >= lc_yaml_seq_len(n))
+		return NULL;
+	return yaml_document_get_node(&d->doc, n->data.sequence.items.start[i]);
+}
+
+static int is_digit(char c)
+{
+	return c >= '0' && c <= '9';
+}
+
+int lc_yaml_parse_number(const char *s, size_t len, double *out)
+{
+	size_t i = 0;
+	int neg = 0;
+	if (i < len && (s[i] == '+' || s[i] == '-'))
+		neg = s[i++] == '-';
+	size_t rest = len - i;
+	const char *r = s + i;
+	/* the YAML spellings of the special values */
+	if (rest == 4 && (!memcmp(r, ".inf", 4) || !memcmp(r, ".Inf", 4) || !memcmp(r, ".INF", 4))) {
+		*out = neg ? -INFINITY : INFINITY;
+		return 1;
+	}
+	if (len == 4 && (!memcmp(s, ".nan", 4) || !memcmp(s, ".NaN", 4) || !memcmp(s, ".NAN", 4))) {
+		*out = NAN;
+		return 1;
+	}
+	size_t int_digits = 0, frac_digits = 0;
+	while (i < len && is_digit(s[i]))
+		i++, int_digits++;
+	if (i < len && s[i] == '.') {
+		i++;
+		while (i < len && is_digit(s[i]))
+			i++, frac_digits++;
+	}
+	if (int_digits + frac_digits == 0)
+		return 0;
+	if (i < len && (s[i] == 'e' || s[i] == 'E')) {
+		i++;
+		if (i < len && (s[i] == '+' || s[i] == '-'))
+			i++;
+		size_t exp_digits = 0;
+		while (i < len && is_digit(s[i]))
+			i++, exp_digits++;
+		if (!exp_digits)
+			return 0;
+	}
+	if (i != len)
+		return 0;
+	/* The token is delimited by a non-number character, so strtod stops at its end. */
+	char *end;
+	double v = strtod(s, &end);
+	if (end != s + len)
+		return 0;
+	*out = v;
+	return 1;
+}
+
+int lc_yaml_parse_int(const char *s, size_t len, int *out)
+{
+	size_t i = 0;
+	if (i < len && (s[i] == '+' || s[i] == '-'))
+		i++;
+	if (i == len)
+		return 0;
+	for (; i < len; i++)
+		if (!is_digit(s[i]))
+			return 0;
+	errno = 0;
+	char *end;
+	long v = strtol(s, &end, 10);
+	if (end != s + len || errno == ERANGE || v < INT_MIN || v > INT_MAX)
+		return 0;
+	*out = (int)v;
+	return 1;
+}
+
+static void snippet(const yaml_node_t *n, char *buf, size_t size)
+{
+	snprintf(buf, size, "%.40s%s", (const char *)n->data.scalar.value,
+		 n->data.scalar.length > 40 ? "..." : "");
+}
+
+int lc_yaml_get_double(lc_yaml_doc *d, yaml_node_t *n, const char *ctx, int flags, double *out,
+		       lc_diag *diag)
+{
+	char sn[48];
+	if (!n || n->type != YAML_SCALAR_NODE || lc_yaml_is_null(n))
+		return lc_yaml_fail(d, n, ctx, diag, "expected a number, got %s", lc_yaml_kind(n));
+	snippet(n, sn, sizeof sn);
+	if (n->data.scalar.style != YAML_PLAIN_SCALAR_STYLE)
+		return lc_yaml_fail(d, n, ctx, diag, "expected a number, got the string \"%s\"", sn);
+	if (!lc_yaml_parse_number((const char *)n->data.scalar.value, n->data.scalar.length, out))
+		return lc_yaml_fail(d, n, ctx, diag, "expected a number, got '%s'", sn);
+	if (!(flags & LC_YAML_ALLOW_NAN) && !isfinite(*out))
+		return lc_yaml_fail(d, n, ctx, diag, "expected a finite number, got '%s' (NaN/inf)", sn);
+	return 0;
+}
+
+int lc_yaml_get_int(lc_yaml_doc *d, yaml_node_t *n, const char *ctx, int *out, lc_diag *diag)
+{
+	char sn[48];
+	double v;
+	if (!n || n->type != YAML_SCALAR_NODE || lc_yaml_is_null(n))
+		return lc_yaml_fail(d, n, ctx, diag, "expected an integer, got %s", lc_yaml_kind(n));
+	snippet(n, sn, sizeof sn);
+	if (n->data.scalar.style != YAML_PLAIN_SCALAR_STYLE)
+		return lc_yaml_fail(d, n, ctx, diag, "expected an integer, got the string \"%s\"", sn);
+	const char *s = (const char *)n->data.scalar.value;
+	size_t len = n->data.scalar.length;
+	if (lc_yaml_parse_int(s, len, out))
+		return 0;
+	if (lc_yaml_parse_number(s, len, &v))
+		return lc_yaml_fail(d, n, ctx, diag, "expected an integer, got '%s'", sn);
+	return lc_yaml_fail(d, n, ctx, diag, "expected an integer, got '%s'", sn);
+}
+
+int lc_yaml_get_bool(lc_yaml_doc *d, yaml_node_t *n, const char *ctx, int *out, lc_diag *diag)
+{
+	if (parse_bool(n, out))
+		return 0;
+	return lc_yaml_fail(d, n, ctx, diag, "expected true or false, got %s", lc_yaml_kind(n));
+}
+
+int lc_yaml_get_doubles(lc_yaml_doc *d, yaml_node_t *n, const char *ctx, int flags, double *out,
+			size_t count, lc_diag *diag)
+{
+	if (!n || n->type != YAML_SEQUENCE_NODE)
+		return lc_yaml_fail(d, n, ctx, diag, "expected a list of %zu numbers, got %s", count,
+				    lc_yaml_kind(n));
+	size_t len = lc_yaml_seq_len(n);
+	if (len != count)
+		return lc_yaml_fail(d, n, ctx, diag, "expected a list of %zu numbers, got %zu", count,
+				    len);
+	for (size_t i = 0; i < count; i++) {
+		char sub[256];
+		snprintf(sub, sizeof sub, "%s[%zu]", ctx ? ctx : "list", i);
+		LC_TRY(lc_yaml_get_double(d, lc_yaml_seq_at(d, n, i), sub, flags, &out[i], diag));
+	}
+	return 0;
+}
+
+int lc_yaml_get_string(lc_yaml_doc *d, yaml_node_t *n, const char *ctx, const char **out,
+		       lc_diag *diag)
+{
+	if (!n || n->type != YAML_SCALAR_NODE || lc_yaml_is_null(n))
+		return lc_yaml_fail(d, n, ctx, diag, "expected a string, got %s", lc_yaml_kind(n));
+	if (strlen((const char *)n->data.scalar.value) != n->data.scalar.length)
+		return lc_yaml_fail(d, n, ctx, diag, "string contains a NUL character");
+	*out = (const char *)n->data.scalar.value;
+	return 0;
+}
