@@ -1,0 +1,506 @@
+// Refinement of eq. (26) with Ceres: Levenberg-Marquardt over the intrinsics,
+// the camera pose, the laser plane and the working planes, with pixel-space
+// point-to-stripe residuals, then the covariance of the result.
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <memory>
+
+#include "lasercal/log.h"
+#include "solver/problem.hpp"
+#include "solver/residuals.hpp"
+#include "solver/solve_internal.h"
+
+namespace lc {
+namespace {
+
+const double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// The parameter blocks. Planes are a unit normal (on a sphere manifold) plus
+// an offset, which stays regular for planes through the origin.
+struct Params {
+	double k[kIntrinsics];
+	double R0[9];  // reference camera rotation; R_BC = R0 exp([w]x)
+	double w[3] = { 0, 0, 0 };
+	double t[3];
+	double nE[3], s;
+	std::vector<std::array<double, 4>> planes;  // n (3), d
+
+	bool from_cell(const lc_cell &c, int n_planes, std::string *err)
+	{
+		const lc_camera &cam = c.camera;
+		const double kk[kIntrinsics] = { cam.fu, cam.fv, cam.skew, cam.u0, cam.v0,
+						 cam.k1, cam.k2, cam.p1, cam.p2 };
+		std::memcpy(k, kk, sizeof k);
+		std::memcpy(R0, c.camera_in_base.R, sizeof R0);
+		std::memcpy(t, c.camera_in_base.t, sizeof t);
+		if (lc_plane_from_a(c.laser_a, nE, &s) < 0) {
+			*err = "start: laser plane a = 0";
+			return false;
+		}
+		if (n_planes > LC_MAX_PLANES || n_planes > c.n_planes) {
+			*err = "start: fewer working planes than the data uses";
+			return false;
+		}
+		planes.assign(n_planes, {});
+		for (int p = 0; p < n_planes; p++) {
+			if (lc_plane_from_a(c.plane_a[p], planes[p].data(), &planes[p][3]) < 0) {
+				*err = "start: working plane " + std::to_string(p) + " has a = 0";
+				return false;
+			}
+		}
+		return true;
+	}
+
+	void rotation(double R[9]) const
+	{
+		double E[9];
+		ceres::AngleAxisToRotationMatrix(w, ceres::RowMajorAdapter3x3(E));
+		lc_mat3_mul(R0, E, R);
+	}
+
+	void to_cell(lc_cell *c) const
+	{
+		lc_camera &cam = c->camera;
+		cam.fu = k[kFu], cam.fv = k[kFv], cam.skew = k[kSkew], cam.u0 = k[kU0], cam.v0 = k[kV0];
+		cam.k1 = k[kK1], cam.k2 = k[kK2], cam.p1 = k[kP1], cam.p2 = k[kP2];
+		rotation(c->camera_in_base.R);
+		std::memcpy(c->camera_in_base.t, t, sizeof t);
+		for (int i = 0; i < 3; i++)
+			c->laser_a[i] = s * nE[i];
+		c->n_planes = (int)planes.size();
+		for (size_t p = 0; p < planes.size(); p++)
+			for (int i = 0; i < 3; i++)
+				c->plane_a[p][i] = planes[p][3] * planes[p][i];
+	}
+};
+
+// Hand pose of one sample, row-major, plus the points used from it.
+struct SampleData {
+	double R[9], t[3];
+	int plane;
+	std::vector<Eigen::Vector2d> uv;
+};
+
+// Blocks of the per-sample cost after the intrinsics: w, t, nE, s, n_p, d_p.
+// The stripe line l depends on these 14 numbers.
+constexpr int kExtSizes[6] = { 3, 3, 3, 1, 3, 1 };
+constexpr int kExtOffsets[6] = { 0, 3, 6, 9, 10, 13 };
+constexpr int kExt = 14;
+
+// All points of one sample: l and dl/d(extrinsic, laser, plane) are computed
+// once per sample (14-wide Jet), then each point needs only a 12-wide Jet over
+// (intrinsics, l) and the chain rule. Much cheaper than a 23-wide Jet per point.
+class SampleCost final : public ceres::CostFunction {
+public:
+	SampleCost(const double *R0, const SampleData *smp) : R0_(R0), smp_(smp)
+	{
+		set_num_residuals((int)smp->uv.size());
+		*mutable_parameter_block_sizes() = { kIntrinsics, 3, 3, 3, 1, 3, 1 };
+	}
+
+	bool Evaluate(double const *const *p, double *res, double **jac) const override
+	{
+		const double *k = p[0];
+		const size_t m = smp_->uv.size();
+		bool want_ext = false;
+		for (int b = 1; jac && b < 7; b++)
+			want_ext = want_ext || jac[b] != nullptr;
+
+		double l[3], dl[3][kExt];
+		if (want_ext) {
+			using JE = ceres::Jet<double, kExt>;
+			JE w[3], t[3], nE[3], np[3], s(p[4][0], 9), dp(p[6][0], 13), L[3];
+			for (int i = 0; i < 3; i++) {
+				w[i] = JE(p[1][i], i);
+				t[i] = JE(p[2][i], 3 + i);
+				nE[i] = JE(p[3][i], 6 + i);
+				np[i] = JE(p[5][i], 10 + i);
+			}
+			stripe_image_line(R0_, smp_->R, smp_->t, w, t, nE, s, np, dp, L);
+			for (int c = 0; c < 3; c++) {
+				l[c] = L[c].a;
+				for (int j = 0; j < kExt; j++)
+					dl[c][j] = L[c].v[j];
+			}
+		} else {
+			stripe_image_line(R0_, smp_->R, smp_->t, p[1], p[2], p[3], p[4][0], p[5], p[6][0], l);
+		}
+
+		if (!jac) {
+			for (size_t i = 0; i < m; i++)
+				res[i] = point_residual_px(k, l, smp_->uv[i].x(), smp_->uv[i].y());
+			return all_finite(res, m);
+		}
+
+		using JP = ceres::Jet<double, kIntrinsics + 3>;
+		JP K[kIntrinsics], L[3];
+		for (int i = 0; i < kIntrinsics; i++)
+			K[i] = JP(k[i], i);
+		for (int c = 0; c < 3; c++)
+			L[c] = JP(l[c], kIntrinsics + c);
+		for (size_t i = 0; i < m; i++) {
+			JP r = point_residual_px(K, L, smp_->uv[i].x(), smp_->uv[i].y());
+			res[i] = r.a;
+			if (jac[0])
+				for (int j = 0; j < kIntrinsics; j++)
+					jac[0][i * kIntrinsics + j] = r.v[j];
+			const double g0 = r.v[kIntrinsics], g1 = r.v[kIntrinsics + 1], g2 = r.v[kIntrinsics + 2];
+			for (int b = 0; b < 6; b++) {
+				if (!jac[b + 1])
+					continue;
+				const int n = kExtSizes[b], o = kExtOffsets[b];
+				for (int j = 0; j < n; j++)
+					jac[b + 1][i * n + j] = g0 * dl[0][o + j] + g1 * dl[1][o + j] + g2 * dl[2][o + j];
+			}
+		}
+		return all_finite(res, m);
+	}
+
+private:
+	static bool all_finite(const double *r, size_t m)
+	{
+		for (size_t i = 0; i < m; i++)
+			if (!std::isfinite(r[i]))
+				return false;
+		return true;
+	}
+	const double *R0_;
+	const SampleData *smp_;
+};
+
+std::vector<SampleData> select_points(const Problem &pb, size_t max_per_sample)
+{
+	std::vector<SampleData> out;
+	out.reserve(pb.samples.size());
+	for (const Sample &s : pb.samples) {
+		SampleData d;
+		for (int i = 0; i < 3; i++) {
+			d.t[i] = s.t[i];
+			for (int j = 0; j < 3; j++)
+				d.R[3 * i + j] = s.R(i, j);
+		}
+		d.plane = s.plane;
+		const size_t n = s.uv.size();
+		if (max_per_sample == 0 || n <= max_per_sample) {
+			d.uv = s.uv;
+		} else {
+			// evenly spread over the stripe, both ends included
+			for (size_t i = 0; i < max_per_sample; i++)
+				d.uv.push_back(s.uv[max_per_sample > 1 ? i * (n - 1) / (max_per_sample - 1) : n / 2]);
+		}
+		if (!d.uv.empty())
+			out.push_back(std::move(d));
+	}
+	return out;
+}
+
+// Finite, positive focal lengths, and every used point in front of the camera
+// (depth along its ray to the laser plane > 0).
+bool sane(const Params &P, const std::vector<SampleData> &data)
+{
+	for (double v : P.k)
+		if (!std::isfinite(v))
+			return false;
+	for (double v : { P.w[0], P.w[1], P.w[2], P.t[0], P.t[1], P.t[2], P.s })
+		if (!std::isfinite(v))
+			return false;
+	for (const auto &pl : P.planes)
+		for (double v : pl)
+			if (!std::isfinite(v))
+				return false;
+	if (!(P.k[kFu] > 0 && P.k[kFv] > 0))
+		return false;
+	double R[9];
+	P.rotation(R);
+	for (const SampleData &d : data) {
+		double nb[3], n1[3];
+		lc_mat3_apply(d.R, P.nE, nb);
+		double d1 = nb[0] * (d.t[0] - P.t[0]) + nb[1] * (d.t[1] - P.t[1]) + nb[2] * (d.t[2] - P.t[2]) + P.s;
+		lc_mat3_apply_t(R, nb, n1);
+		for (const Eigen::Vector2d &uv : d.uv) {
+			double xu[2], A[4];
+			undistort_with_jacobian(P.k, uv.x(), uv.y(), xu, A);
+			double z = d1 / (n1[0] * xu[0] + n1[1] * xu[1] + n1[2]);
+			if (!(z > 0))
+				return false;
+		}
+	}
+	return true;
+}
+
+// Contract quantities (fu..p2, zyx deg, t, laser a, plane a) as a function of
+// the packed ambient parameters, for propagating the covariance numerically.
+Eigen::VectorXd contract_values(const Eigen::VectorXd &x, const double R0[9], int n_planes)
+{
+	Eigen::VectorXd y(18 + 3 * n_planes);
+	for (int i = 0; i < kIntrinsics; i++)
+		y[i] = x[i];
+	double E[9], R[9], w[3] = { x[9], x[10], x[11] };
+	ceres::AngleAxisToRotationMatrix(w, ceres::RowMajorAdapter3x3(E));
+	lc_mat3_mul(R0, E, R);
+	double zyx[3];
+	lc_rot_to_zyx_deg(R, zyx);
+	for (int i = 0; i < 3; i++) {
+		y[9 + i] = zyx[i];
+		y[12 + i] = x[12 + i];
+		y[15 + i] = x[18] * x[15 + i];  // a = s nE
+	}
+	for (int p = 0; p < n_planes; p++)
+		for (int i = 0; i < 3; i++)
+			y[18 + 3 * p + i] = x[19 + 4 * p + 3] * x[19 + 4 * p + i];  // a = d n
+	return y;
+}
+
+// Covariance of the packed parameters via ceres::Covariance, scaled by the
+// residual variance, propagated to the contract's sigmas. false when the
+// Jacobian is rank deficient (sigmas stay NaN).
+bool covariance(ceres::Problem &problem, Params &P, const std::vector<char> &used, double cost,
+		size_t m, int tangent_dim, int threads, lc_cell_sigma *sig)
+{
+	std::vector<const double *> blocks = { P.k, P.w, P.t, P.nE, &P.s };
+	const int np = (int)P.planes.size();
+	for (int p = 0; p < np; p++)
+		if (used[p]) {
+			blocks.push_back(P.planes[p].data());
+			blocks.push_back(&P.planes[p][3]);
+		}
+	ceres::Covariance::Options co;
+	co.algorithm_type = ceres::DENSE_SVD;
+	co.num_threads = threads;
+	ceres::Covariance cov(co);
+	if (!cov.Compute(blocks, &problem))
+		return false;
+	// Packed ambient layout: k 0-8, w 9-11, t 12-14, nE 15-17, s 18, then
+	// per plane n (3) d (1) from 19 (unused planes: zero covariance).
+	const int dim = 19 + 4 * np;
+	Eigen::VectorXd x(dim);
+	Eigen::MatrixXd C = Eigen::MatrixXd::Zero(dim, dim);
+	for (int i = 0; i < kIntrinsics; i++)
+		x[i] = P.k[i];
+	for (int i = 0; i < 3; i++)
+		x[9 + i] = P.w[i], x[12 + i] = P.t[i], x[15 + i] = P.nE[i];
+	x[18] = P.s;
+	for (int p = 0; p < np; p++)
+		for (int i = 0; i < 4; i++)
+			x[19 + 4 * p + i] = P.planes[p][i];
+	std::vector<int> offs = { 0, 9, 12, 15, 18 }, sizes = { 9, 3, 3, 3, 1 };
+	for (int p = 0; p < np; p++)
+		if (used[p]) {
+			offs.push_back(19 + 4 * p), sizes.push_back(3);
+			offs.push_back(22 + 4 * p), sizes.push_back(1);
+		}
+	for (size_t a = 0; a < blocks.size(); a++)
+		for (size_t b = a; b < blocks.size(); b++) {
+			Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> B(sizes[a], sizes[b]);
+			if (!cov.GetCovarianceBlock(blocks[a], blocks[b], B.data()))
+				return false;
+			C.block(offs[a], offs[b], sizes[a], sizes[b]) = B;
+			C.block(offs[b], offs[a], sizes[b], sizes[a]) = B.transpose();
+		}
+	const double dof = (double)m - tangent_dim;
+	C *= dof > 0 ? 2 * cost / dof : kNaN;
+
+	// central differences; angles wrap at +-180 deg
+	const Eigen::VectorXd y0 = contract_values(x, P.R0, np);
+	Eigen::MatrixXd J(y0.size(), dim);
+	for (int j = 0; j < dim; j++) {
+		const double h = 1e-6 * std::max(1.0, std::fabs(x[j]));
+		Eigen::VectorXd xp = x, xm = x;
+		xp[j] += h, xm[j] -= h;
+		Eigen::VectorXd d = contract_values(xp, P.R0, np) - contract_values(xm, P.R0, np);
+		for (int i = 9; i < 12; i++)
+			d[i] = std::remainder(d[i], 360.0);
+		J.col(j) = d / (2 * h);
+	}
+	const Eigen::VectorXd var = (J * C * J.transpose()).diagonal();
+	auto sd = [&](int i) { return std::sqrt(std::max(0.0, var[i])); };
+	double *intr[kIntrinsics] = { &sig->fu, &sig->fv, &sig->skew, &sig->u0, &sig->v0,
+				      &sig->k1, &sig->k2, &sig->p1, &sig->p2 };
+	for (int i = 0; i < kIntrinsics; i++)
+		*intr[i] = sd(i);
+	for (int i = 0; i < 3; i++) {
+		sig->camera_zyx_deg[i] = sd(9 + i);
+		sig->camera_t[i] = sd(12 + i);
+		sig->laser_a[i] = sd(15 + i);
+	}
+	for (int p = 0; p < np; p++)
+		for (int i = 0; i < 3; i++)
+			sig->plane_a[p][i] = used[p] ? sd(18 + 3 * p + i) : kNaN;
+	return true;
+}
+
+void fill_nan(lc_cell_sigma *s)
+{
+	double *d = reinterpret_cast<double *>(s);
+	for (size_t i = 0; i < sizeof *s / sizeof(double); i++)
+		d[i] = kNaN;
+}
+
+}  // namespace
+
+int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, RefineResult *out,
+	   std::string *err)
+{
+	*out = RefineResult{};
+	out->cell = start;
+	fill_nan(&out->sigma);
+	Params P;
+	if (!P.from_cell(start, pb.n_planes, err))
+		return LC_EINVAL;
+	const std::vector<SampleData> data = select_points(pb, opt.max_points_per_sample);
+	if (data.empty()) {
+		*err = "refine: no stripe points";
+		return LC_EINVAL;
+	}
+
+	ceres::Problem problem;
+	problem.AddParameterBlock(P.k, kIntrinsics);
+	if (!opt.estimate_distortion)
+		problem.SetManifold(P.k, new ceres::SubsetManifold(kIntrinsics, { kK1, kK2, kP1, kP2 }));
+	problem.AddParameterBlock(P.w, 3);
+	problem.AddParameterBlock(P.t, 3);
+	problem.AddParameterBlock(P.nE, 3, new ceres::SphereManifold<3>());
+	problem.AddParameterBlock(&P.s, 1);
+	std::vector<char> used(P.planes.size(), 0);
+	size_t m = 0;
+	for (const SampleData &d : data) {
+		if (d.plane < 0 || d.plane >= (int)P.planes.size()) {
+			*err = "refine: sample with plane index " + std::to_string(d.plane) + " out of range";
+			return LC_EINVAL;
+		}
+		std::array<double, 4> &pl = P.planes[d.plane];
+		if (!used[d.plane]) {
+			used[d.plane] = 1;
+			problem.AddParameterBlock(pl.data(), 3, new ceres::SphereManifold<3>());
+			problem.AddParameterBlock(&pl[3], 1);
+		}
+		problem.AddResidualBlock(new SampleCost(P.R0, &d), nullptr,
+					 { P.k, P.w, P.t, P.nE, &P.s, pl.data(), &pl[3] });
+		m += d.uv.size();
+	}
+	int n_used = 0;
+	for (char u : used)
+		n_used += u;
+	const int tangent_dim = (opt.estimate_distortion ? 9 : 5) + 3 + 3 + 2 + 1 + 3 * n_used;
+	out->points = m;
+
+	if (opt.max_iterations <= 0) {  // evaluate the start only
+		double cost = 0;
+		problem.Evaluate(ceres::Problem::EvaluateOptions(), &cost, nullptr, nullptr, nullptr);
+		out->cost = cost;
+		out->rms_px = std::sqrt(2 * cost / (double)m);
+		return 0;
+	}
+
+	ceres::Solver::Options so;
+	so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+	so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+	so.max_num_iterations = opt.max_iterations;
+	so.function_tolerance = 1e-12;
+	so.parameter_tolerance = 1e-12;
+	so.gradient_tolerance = 1e-14;
+	so.num_threads = std::max(1, opt.threads);
+	so.minimizer_progress_to_stdout = opt.verbose;
+	so.logging_type = opt.verbose ? ceres::PER_MINIMIZER_ITERATION : ceres::SILENT;
+	ceres::Solver::Summary sum;
+	ceres::Solve(so, &problem, &sum);
+	if (opt.verbose)
+		LC_LOG(LC_LOG_INFO, "refine: %s", sum.BriefReport().c_str());
+
+	P.to_cell(&out->cell);
+	out->cost = sum.final_cost;
+	out->rms_px = std::sqrt(2 * sum.final_cost / (double)m);
+	out->iterations = sum.num_successful_steps + sum.num_unsuccessful_steps;
+	bool stalled = false;  // out of iterations but no longer moving
+	if (sum.termination_type == ceres::NO_CONVERGENCE && !sum.iterations.empty()) {
+		const ceres::IterationSummary &last = sum.iterations.back();
+		stalled = last.step_is_successful && std::fabs(last.cost_change) <= 1e-9 * last.cost;
+	}
+	const bool ok = sum.termination_type == ceres::CONVERGENCE || stalled;
+	out->converged = ok && sane(P, data);
+	if (!sane(P, data))
+		*err = "refine: result not sane (non-finite, fu <= 0 or points behind the camera)";
+	else if (!ok)
+		*err = "refine: " + sum.message;
+
+	if (opt.compute_covariance && out->converged &&
+	    !covariance(problem, P, used, sum.final_cost, m, tangent_dim, opt.threads, &out->sigma)) {
+		fill_nan(&out->sigma);
+		LC_LOG(LC_LOG_WARN, "refine: covariance rank deficient; sigmas not available");
+	}
+	return 0;
+}
+
+}  // namespace lc
+
+// --- test entry points (solve_internal.h) ---
+
+extern "C" int lc_refine_test_run(const lc_sample_in *samples, size_t n, int width, int height,
+				  const lc_cell *start, const lc_refine_test_options *o, lc_solution *out,
+				  char *err, size_t err_len)
+{
+	try {
+		auto t0 = std::chrono::steady_clock::now();
+		lc::Problem pb;
+		pb.width = width, pb.height = height;
+		for (size_t i = 0; i < n; i++) {
+			lc::Sample s;
+			s.plane = samples[i].plane, s.group = samples[i].group;
+			s.direction = samples[i].direction, s.step = samples[i].step;
+			for (int r = 0; r < 3; r++) {
+				s.t[r] = samples[i].hand_t[r];
+				for (int c = 0; c < 3; c++)
+					s.R(r, c) = samples[i].hand_R[3 * r + c];
+			}
+			for (size_t j = 0; j < samples[i].n_points; j++)
+				s.uv.emplace_back(samples[i].uv[2 * j], samples[i].uv[2 * j + 1]);
+			pb.n_planes = std::max(pb.n_planes, s.plane + 1);
+			pb.samples.push_back(std::move(s));
+		}
+		lc::RefineOptions ro;
+		ro.max_iterations = o->max_iterations;
+		ro.estimate_distortion = o->estimate_distortion;
+		ro.compute_covariance = o->compute_covariance;
+		ro.max_points_per_sample = o->max_points_per_sample;
+		lc::RefineResult rr;
+		std::string e;
+		int rc = lc::refine(pb, *start, ro, &rr, &e);
+		std::memset(out, 0, sizeof *out);
+		out->closed_form = *start;
+		out->refined = rr.cell;
+		out->sigma = rr.sigma;
+		out->converged = rr.converged;
+		out->rms_px = rr.rms_px;
+		out->samples = n;
+		out->points = rr.points;
+		out->iterations = rr.iterations;
+		out->cost = rr.cost;
+		out->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+		if (err && err_len)
+			snprintf(err, err_len, "%s", e.c_str());
+		return rc;
+	} catch (const std::exception &ex) {
+		if (err && err_len)
+			snprintf(err, err_len, "exception: %s", ex.what());
+		return LC_EINTERNAL;
+	}
+}
+
+extern "C" double lc_refine_test_residual_px(const lc_cell *cell, const double hand_R[9],
+					     const double hand_t[3], int plane, double u, double v)
+{
+	lc::Params P;
+	std::string e;
+	if (!P.from_cell(*cell, plane + 1, &e))
+		return lc::kNaN;
+	double l[3];
+	lc::stripe_image_line(P.R0, hand_R, hand_t, P.w, P.t, P.nE, P.s, P.planes[plane].data(),
+			      P.planes[plane][3], l);
+	return lc::point_residual_px(P.k, l, u, v);
+}

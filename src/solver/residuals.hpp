@@ -1,0 +1,88 @@
+// Templated pieces of the eq. (26) residual, shared by the refinement's cost
+// functions (with Jets) and the plain double evaluations (sanity, tests).
+#pragma once
+
+#include <ceres/rotation.h>
+
+#include <cmath>
+
+namespace lc {
+
+// Layout of the intrinsics parameter block.
+enum { kFu, kFv, kSkew, kU0, kV0, kK1, kK2, kP1, kP2, kIntrinsics };
+
+// The stripe of one sample as a homogeneous line l on the camera's unit-z
+// plane (l . [x_u 1] = 0). The stripe is the intersection of the laser plane of
+// the hand pose (base: nB = hand_R nE, nB . x = nB . hand_t + s) and the working
+// plane (np . x = dp); both planes are moved into the camera frame
+// (n' = R^T n, d' = d - n . t) and l = d2' n1' - d1' n2' is the line through the
+// images of all their common points.
+// The camera rotation is R_BC = R0 exp([w]x): a local perturbation of a
+// reference rotation, so there is no gimbal lock and w = 0 at the start.
+template <typename T>
+void stripe_image_line(const double R0[9], const double hand_R[9], const double hand_t[3],
+		       const T w[3], const T t[3], const T nE[3], const T &s, const T np[3],
+		       const T &dp, T l[3])
+{
+	T nb[3];
+	for (int i = 0; i < 3; i++)
+		nb[i] = hand_R[3 * i] * nE[0] + hand_R[3 * i + 1] * nE[1] + hand_R[3 * i + 2] * nE[2];
+	T d1 = nb[0] * hand_t[0] + nb[1] * hand_t[1] + nb[2] * hand_t[2] + s;
+
+	// R^T n = exp(-[w]x) (R0^T n)
+	T q1[3], q2[3];
+	for (int i = 0; i < 3; i++) {
+		q1[i] = R0[i] * nb[0] + R0[3 + i] * nb[1] + R0[6 + i] * nb[2];
+		q2[i] = R0[i] * np[0] + R0[3 + i] * np[1] + R0[6 + i] * np[2];
+	}
+	const T mw[3] = { -w[0], -w[1], -w[2] };
+	T n1[3], n2[3];
+	ceres::AngleAxisRotatePoint(mw, q1, n1);
+	ceres::AngleAxisRotatePoint(mw, q2, n2);
+	T d1c = d1 - (nb[0] * t[0] + nb[1] * t[1] + nb[2] * t[2]);
+	T d2c = dp - (np[0] * t[0] + np[1] * t[1] + np[2] * t[2]);
+	for (int i = 0; i < 3; i++)
+		l[i] = d2c * n1[i] - d1c * n2[i];
+}
+
+// Undistorted unit-z point of pixel (u, v), eqs. (2) then (1), and the 2x2
+// Jacobian A = d x_u / d x_d (row-major) needed for the pixel-space distance.
+template <typename T>
+void undistort_with_jacobian(const T k[kIntrinsics], double u, double v, T xu[2], T A[4])
+{
+	T y = (v - k[kV0]) / k[kFv];
+	T x = (u - k[kU0]) / k[kFu] - k[kSkew] * y;
+	T r2 = x * x + y * y;
+	T rad = k[kK1] * r2 + k[kK2] * r2 * r2;
+	T drad = k[kK1] + 2.0 * k[kK2] * r2;  // d rad / d r2
+	const T &p1 = k[kP1], &p2 = k[kP2];
+	xu[0] = x + rad * x + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
+	xu[1] = y + rad * y + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
+	T cross = 2.0 * x * y * drad + 2.0 * p1 * x + 2.0 * p2 * y;
+	A[0] = 1.0 + rad + 2.0 * x * x * drad + 2.0 * p1 * y + 6.0 * p2 * x;
+	A[1] = cross;
+	A[2] = cross;
+	A[3] = 1.0 + rad + 2.0 * y * y * drad + 6.0 * p1 * y + 2.0 * p2 * x;
+}
+
+// Signed distance in pixels from pixel (u, v) to the distorted image of line l:
+// g(u, v) = l . [x_u(u, v) 1] divided by |grad_(u,v) g|, i.e. the first-order
+// point-to-curve distance in the distorted image (so that residuals, cost and
+// sigmas are in pixels whatever the distortion).
+template <typename T>
+T point_residual_px(const T k[kIntrinsics], const T l[3], double u, double v)
+{
+	T xu[2], A[4];
+	undistort_with_jacobian(k, u, v, xu, A);
+	T g = l[0] * xu[0] + l[1] * xu[1] + l[2];
+	// gradient w.r.t. the distorted normalised point, then through K^-1:
+	// x = (u - u0)/fu - skew y, y = (v - v0)/fv
+	T gx = l[0] * A[0] + l[1] * A[2];
+	T gy = l[0] * A[1] + l[1] * A[3];
+	T gu = gx / k[kFu];
+	T gv = (gy - k[kSkew] * gx) / k[kFv];
+	using std::sqrt;
+	return g / sqrt(gu * gu + gv * gv);
+}
+
+}  // namespace lc
