@@ -68,6 +68,12 @@ void lc_rot_to_zyx_deg(const double R[9], double zyx[3])
 void lc_rot_axis_angle_deg(const double axis[3], double angle_deg, double R[9])
 {
 	double n = sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]);
+	if (!(n > 0)) {
+		/* no axis, no rotation (was NaN from 0/0) */
+		static const double I[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
+		memcpy(R, I, sizeof I);
+		return;
+	}
 	double x = axis[0] / n, y = axis[1] / n, z = axis[2] / n;
 	double c = cos(angle_deg * DEG), s = sin(angle_deg * DEG), C = 1 - c;
 	double T[9] = { c + x * x * C,     x * y * C - z * s, x * z * C + y * s,
