@@ -1,0 +1,311 @@
+/* Unit tests of the refinement (src/solver/refine.cpp) and the robust solve
+ * (src/solver/solve.cpp), on synthetic data from src/synth.c. Random cases
+ * print their seed; LC_SEED=N replays them. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "lasercal/log.h"
+#include "lasercal/model.h"
+#include "lasercal/solver.h"
+#include "lasercal/synth.h"
+#include "solver/solve_internal.h"
+
+#define CASE(desc, fn, state) { desc, fn, NULL, NULL, state }
+
+static uint64_t test_seed;
+
+static uint64_t seed_from_env(void)
+{
+	const char *s = getenv("LC_SEED");
+	if (s && *s)
+		return strtoull(s, NULL, 0);
+	return (uint64_t)time(NULL) ^ ((uint64_t)clock() << 32);
+}
+
+/* ------------------------------------------------------------ data --- */
+
+typedef struct dataset {
+	lc_synth_sample *s;
+	size_t n;
+	lc_sample_in *in;
+} dataset;
+
+static void dataset_make(const lc_cell *truth, int steps, double step_mm, int points,
+			 const lc_synth_noise *noise, uint64_t seed, dataset *d)
+{
+	lc_synth_plan_options po;
+	lc_synth_plan_options_default(&po);
+	po.steps = steps;
+	po.step_mm = step_mm;
+	po.points_per_stripe = points;
+	lc_diag diag = { "" };
+	int rc = lc_synth_plan(truth, &po, &d->s, &d->n, &diag);
+	if (rc < 0)
+		fail_msg("lc_synth_plan: %s", diag.msg);
+	lc_synth_noise none = { 0, 0, 0 };
+	rc = lc_synth_observe(truth, d->s, d->n, points, noise ? noise : &none, seed, &diag);
+	if (rc < 0)
+		fail_msg("lc_synth_observe: %s", diag.msg);
+	d->in = calloc(d->n, sizeof *d->in);
+	assert_non_null(d->in);
+	for (size_t i = 0; i < d->n; i++) {
+		const lc_synth_sample *s = &d->s[i];
+		d->in[i] = (lc_sample_in){ .plane = s->plane, .group = s->group, .direction = s->direction,
+					   .step = s->step, .hand_R = s->hand_R, .hand_t = s->hand_t,
+					   .uv = s->uv, .n_points = s->n_points };
+	}
+}
+
+static void dataset_free(dataset *d)
+{
+	lc_synth_free(d->s, d->n);
+	free(d->in);
+}
+
+static void cell_named(const char *name, lc_cell *c)
+{
+	assert_int_equal(lc_synth_cell(name, c), 0);
+}
+
+/* ---------------------------------------------------- comparisons --- */
+
+/* Largest error of any parameter, each relative to its natural scale:
+ * intrinsics in px relative to fu, distortion absolute, rotation entries,
+ * translations and plane vectors relative to the vector's length. */
+typedef struct cell_err {
+	double intr, dist, rot, t, laser, plane;
+} cell_err;
+
+static double vdiff(const double *a, const double *b, int n)
+{
+	double s = 0;
+	for (int i = 0; i < n; i++)
+		s += (a[i] - b[i]) * (a[i] - b[i]);
+	return sqrt(s);
+}
+
+static double vlen(const double *a, int n)
+{
+	double s = 0;
+	for (int i = 0; i < n; i++)
+		s += a[i] * a[i];
+	return sqrt(s);
+}
+
+static cell_err compare(const lc_cell *est, const lc_cell *tr)
+{
+	const lc_camera *a = &est->camera, *b = &tr->camera;
+	cell_err e = { 0, 0, 0, 0, 0, 0 };
+	double ia[5] = { a->fu, a->fv, a->skew * a->fu, a->u0, a->v0 };
+	double ib[5] = { b->fu, b->fv, b->skew * b->fu, b->u0, b->v0 };
+	e.intr = vdiff(ia, ib, 5) / b->fu;
+	double da[4] = { a->k1, a->k2, a->p1, a->p2 }, db[4] = { b->k1, b->k2, b->p1, b->p2 };
+	e.dist = vdiff(da, db, 4);
+	e.rot = vdiff(est->camera_in_base.R, tr->camera_in_base.R, 9);
+	e.t = vdiff(est->camera_in_base.t, tr->camera_in_base.t, 3) / vlen(tr->camera_in_base.t, 3);
+	e.laser = vdiff(est->laser_a, tr->laser_a, 3) / vlen(tr->laser_a, 3);
+	for (int p = 0; p < tr->n_planes; p++) {
+		double r = vdiff(est->plane_a[p], tr->plane_a[p], 3) / vlen(tr->plane_a[p], 3);
+		if (r > e.plane || isnan(r))
+			e.plane = isnan(r) ? INFINITY : r;
+	}
+	return e;
+}
+
+static double err_max(cell_err e)
+{
+	double v[6] = { e.intr, e.dist, e.rot, e.t, e.laser, e.plane }, m = 0;
+	for (int i = 0; i < 6; i++)
+		if (v[i] > m || isnan(v[i]))
+			m = isnan(v[i]) ? INFINITY : v[i];
+	return m;
+}
+
+static void print_err(const char *what, cell_err e)
+{
+	printf("  %-28s intr %.2e  dist %.2e  rot %.2e  t %.2e  laser %.2e  planes %.2e\n", what, e.intr,
+	       e.dist, e.rot, e.t, e.laser, e.plane);
+}
+
+/* The truth moved by a typical closed-form error. */
+static void perturb(const lc_cell *tr, lc_cell *c)
+{
+	*c = *tr;
+	c->camera.fu *= 1.03;
+	c->camera.fv *= 0.98;
+	c->camera.u0 += 6;
+	c->camera.v0 -= 4;
+	c->camera.skew += 0.002;
+	c->camera.k1 *= 0.8;
+	c->camera.k2 *= 0.5;
+	c->camera.p1 += 0.002;
+	c->camera.p2 -= 0.002;
+	double axis[3] = { 0.3, -1, 0.5 }, dR[9];
+	lc_rot_axis_angle_deg(axis, 1.0, dR);
+	lc_mat3_mul(dR, tr->camera_in_base.R, c->camera_in_base.R);
+	c->camera_in_base.t[0] += 10;
+	c->camera_in_base.t[1] -= 6;
+	c->camera_in_base.t[2] += 8;
+	c->laser_a[0] += 1;
+	c->laser_a[2] -= 2;
+	for (int p = 0; p < c->n_planes; p++) {
+		c->plane_a[p][0] += 3;
+		c->plane_a[p][1] -= 2;
+		c->plane_a[p][2] += 5;
+	}
+}
+
+/* ------------------------------------- noise-free recovery from near --- */
+
+typedef struct recover_case {
+	const char *cell;
+	int set_dist; /* 1: replace the cell's distortion by k1..p2 below */
+	double k1, k2, p1, p2;
+	int steps;
+	double step_mm;
+} recover_case;
+
+static void test_recover_noise_free(void **state)
+{
+	const recover_case *rc = *state;
+	lc_cell tr, start;
+	cell_named(rc->cell, &tr);
+	if (rc->set_dist) {
+		tr.camera.k1 = rc->k1, tr.camera.k2 = rc->k2, tr.camera.p1 = rc->p1, tr.camera.p2 = rc->p2;
+	}
+	dataset d;
+	dataset_make(&tr, rc->steps, rc->step_mm, 60, NULL, test_seed, &d);
+	perturb(&tr, &start);
+	lc_refine_test_options o = { .max_iterations = 100, .estimate_distortion = 1,
+				     .compute_covariance = 0, .max_points_per_sample = 0 };
+	lc_solution sol;
+	char err[256] = "";
+	int r = lc_refine_test_run(d.in, d.n, tr.camera.width, tr.camera.height, &start, &o, &sol, err,
+				   sizeof err);
+	assert_int_equal(r, 0);
+	print_err("start", compare(&start, &tr));
+	print_err("refined", compare(&sol.refined, &tr));
+	printf("  %zu samples, %zu points, %d iterations, rms %.3g px, %.3f s, converged %d %s\n",
+	       sol.samples, sol.points, sol.iterations, sol.rms_px, sol.seconds, sol.converged, err);
+	assert_true(sol.converged);
+	assert_true(err_max(compare(&sol.refined, &tr)) < 1e-8);
+	dataset_free(&d);
+}
+
+/* ------------------------------ pixel residual vs exact image distance --- */
+
+/* Pixel of the stripe line point at parameter s; -1 if it does not project. */
+static int line_px(const lc_cell *c, const double p0[3], const double dir[3], double s, double uv[2])
+{
+	double x[3] = { p0[0] + s * dir[0], p0[1] + s * dir[1], p0[2] + s * dir[2] };
+	return lc_project_base_point(c, x, uv);
+}
+
+static double dist_at(const lc_cell *c, const double p0[3], const double dir[3], double s,
+		      const double q[2])
+{
+	double uv[2];
+	if (line_px(c, p0, dir, s, uv) < 0)
+		return INFINITY;
+	return hypot(uv[0] - q[0], uv[1] - q[1]);
+}
+
+/* The residual of a pixel moved off the projected stripe by delta px along the
+ * curve's normal must match the exact distance to the distorted curve (found
+ * by golden-section search along the 3D line) to first order. */
+static void test_residual_is_pixel_distance(void **state)
+{
+	(void)state;
+	static const char *cells[] = { "paper-sim", "paper-real" };
+	for (int ci = 0; ci < 2; ci++) {
+		lc_cell tr;
+		cell_named(cells[ci], &tr);
+		if (ci == 0)
+			tr.camera.k1 = -0.2, tr.camera.k2 = 0.1, tr.camera.p1 = 0.002, tr.camera.p2 = -0.003;
+		dataset d;
+		dataset_make(&tr, 3, 20, 7, NULL, test_seed, &d);
+		double worst[3] = { 0, 0, 0 };
+		static const double deltas[3] = { 0.1, 1, 4 };
+		for (size_t i = 0; i < d.n; i += 5) {
+			const lc_synth_sample *s = &d.s[i];
+			double p0[3], dir[3];
+			assert_int_equal(lc_stripe_line_base(&tr, s->plane, s->true_R, s->true_t, p0, dir), 0);
+			for (size_t j = 0; j < s->n_points; j++) {
+				/* the line parameter of this point: search where it projects onto it */
+				const double *uv = &s->uv[2 * j];
+				double lo = -2000, hi = 2000;
+				for (int it = 0; it < 200; it++) {
+					double a = lo + (hi - lo) * 0.381966, b = hi - (hi - lo) * 0.381966;
+					if (dist_at(&tr, p0, dir, a, uv) < dist_at(&tr, p0, dir, b, uv))
+						hi = b;
+					else
+						lo = a;
+				}
+				double s0 = 0.5 * (lo + hi), u1[2], u2[2];
+				assert_true(dist_at(&tr, p0, dir, s0, uv) < 1e-6);
+				assert_int_equal(line_px(&tr, p0, dir, s0 - 1e-3, u1), 0);
+				assert_int_equal(line_px(&tr, p0, dir, s0 + 1e-3, u2), 0);
+				double tu = u2[0] - u1[0], tv = u2[1] - u1[1], tn = hypot(tu, tv);
+				double nu = -tv / tn, nv = tu / tn;
+				for (int k = 0; k < 3; k++) {
+					double q[2] = { uv[0] + deltas[k] * nu, uv[1] + deltas[k] * nv };
+					lo = s0 - 50, hi = s0 + 50;
+					for (int it = 0; it < 200; it++) {
+						double a = lo + (hi - lo) * 0.381966, b = hi - (hi - lo) * 0.381966;
+						if (dist_at(&tr, p0, dir, a, q) < dist_at(&tr, p0, dir, b, q))
+							hi = b;
+						else
+							lo = a;
+					}
+					double exact = dist_at(&tr, p0, dir, 0.5 * (lo + hi), q);
+					double r = fabs(lc_refine_test_residual_px(&tr, s->true_R, s->true_t, s->plane,
+										  q[0], q[1]));
+					double rel = fabs(r - exact) / exact;
+					if (rel > worst[k] || isnan(rel))
+						worst[k] = isnan(rel) ? INFINITY : rel;
+				}
+			}
+		}
+		printf("  %s: |residual - exact distance| / distance at 0.1, 1, 4 px: %.2e %.2e %.2e\n",
+		       cells[ci], worst[0], worst[1], worst[2]);
+		/* first order: the relative error shrinks in proportion to the offset */
+		assert_true(worst[0] < 2e-4);
+		assert_true(worst[1] < 2e-3);
+		assert_true(worst[2] < 1e-2);
+		dataset_free(&d);
+	}
+}
+
+/* ------------------------------------------------------------- main --- */
+
+static const recover_case rec_sim = { "paper-sim", 1, -0.2, 0.1, 0.002, -0.003, 3, 20 };
+static const recover_case rec_real40 = { "paper-real", 0, 0, 0, 0, 0, 3, 40 };
+static const recover_case rec_real12 = { "paper-real", 0, 0, 0, 0, 0, 3, 12 };
+
+int main(void)
+{
+	test_seed = seed_from_env();
+	printf("test_refine: seed %llu (LC_SEED=%llu replays)\n", (unsigned long long)test_seed,
+	       (unsigned long long)test_seed);
+	lc_log_level = LC_LOG_WARN;
+	const struct CMUnitTest tests[] = {
+		CASE("refine from the perturbed truth, paper-sim, k1=-0.2 k2=0.1: exact", test_recover_noise_free,
+		     (void *)&rec_sim),
+		CASE("refine from the perturbed truth, paper-real, 40 mm steps: exact", test_recover_noise_free,
+		     (void *)&rec_real40),
+		CASE("refine from the perturbed truth, paper-real, 12 mm steps: exact", test_recover_noise_free,
+		     (void *)&rec_real12),
+		CASE("pixel residual = exact distance to the distorted stripe, first order",
+		     test_residual_is_pixel_distance, NULL),
+	};
+	return cmocka_run_group_tests(tests, NULL, NULL);
+}
