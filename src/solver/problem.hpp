@@ -55,6 +55,7 @@ struct RefineResult {
 	lc_cell cell{};
 	lc_cell_sigma sigma{};
 	bool converged = false;
+	bool sane = false;   // finite, fu, fv > 0, every point in front of the camera
 	double cost = 0;     // 0.5 * sum of squared residuals (px^2)
 	double rms_px = 0;
 	int iterations = 0;

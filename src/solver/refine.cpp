@@ -395,6 +395,7 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 		problem.Evaluate(ceres::Problem::EvaluateOptions(), &cost, nullptr, nullptr, nullptr);
 		out->cost = cost;
 		out->rms_px = std::sqrt(2 * cost / (double)m);
+		out->sane = std::isfinite(cost) && sane(P, data);
 		return 0;
 	}
 
@@ -423,8 +424,9 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 		stalled = last.step_is_successful && std::fabs(last.cost_change) <= 1e-9 * last.cost;
 	}
 	const bool ok = sum.termination_type == ceres::CONVERGENCE || stalled;
-	out->converged = ok && sane(P, data);
-	if (!sane(P, data))
+	out->sane = sane(P, data);
+	out->converged = ok && out->sane;
+	if (!out->sane)
 		*err = "refine: result not sane (non-finite, fu <= 0 or points behind the camera)";
 	else if (!ok)
 		*err = "refine: " + sum.message;

@@ -1,0 +1,215 @@
+// lc_solver_solve: a robust start for the refinement, then the refinement on
+// all points and the covariance.
+//
+// The paper's closed form alone is fragile (short translations, plane poses
+// close together, strong distortion, hand-pose noise), so several closed-form
+// variants are computed, each is refined briefly on a subsample, and the best
+// (lowest cost among the sane ones) is refined on all points to convergence.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "lasercal/log.h"
+#include "solver/problem.hpp"
+
+namespace {
+
+struct Candidate {
+	const char *name;
+	lc::ClosedFormOptions cfo;
+	lc_cell closed_form{};
+	lc::RefineResult quick;  // the brief refinement on a subsample
+};
+
+// The plumb-line correction is radial distortion in pixel units about the
+// image centre; if the closed form did not already carry it over, express it
+// as the model's k1, k2 so that the refinement starts from it.
+void adopt_plumb_distortion(const lc::ClosedFormOptions &cfo, lc_cell *c)
+{
+	if ((cfo.c1 == 0 && cfo.c2 == 0) || c->camera.k1 != 0 || c->camera.k2 != 0)
+		return;
+	const double f2 = c->camera.fu * c->camera.fv;
+	c->camera.k1 = cfo.c1 * f2;
+	c->camera.k2 = cfo.c2 * f2 * f2;
+}
+
+void fill(const lc::Problem &pb, const Candidate &c, const lc::RefineResult &r, lc_solution *out)
+{
+	out->closed_form = c.closed_form;
+	out->refined = r.cell;
+	out->sigma = r.sigma;
+	out->converged = r.converged;
+	out->rms_px = r.rms_px;
+	out->samples = pb.samples.size();
+	out->points = r.points;
+	out->iterations = r.iterations;
+	out->cost = r.cost;
+	std::snprintf(out->start, sizeof out->start, "%s", c.name);
+}
+
+int solve(lc_solver *s, lc_solution *out)
+{
+	const lc_solver_options &opt = s->opt;
+	const lc::Problem &pb = s->pb;
+	if (pb.samples.empty()) {
+		s->err = "no samples";
+		return LC_EINVAL;
+	}
+
+	// (1) plumb-line distortion estimate for the "+plumb" starts
+	double c1 = 0, c2 = 0;
+	bool have_plumb = false;
+	if (!opt.full_closed_form_only) {
+		std::string e;
+		have_plumb = lc::estimate_distortion_from_curvature(pb, &c1, &c2, &e) == 0 &&
+			     std::isfinite(c1) && std::isfinite(c2) && (c1 != 0 || c2 != 0);
+		if (!have_plumb)
+			LC_LOG(LC_LOG_INFO, "solve: no plumb-line distortion estimate (%s)", e.c_str());
+	}
+
+	// (2) candidate starts, each refined briefly on a subsample
+	std::vector<Candidate> cands;
+	auto add = [&](const char *name, bool constrained, bool plumb) {
+		Candidate c;
+		c.name = name;
+		c.cfo.constrained = constrained;
+		if (plumb)
+			c.cfo.c1 = c1, c.cfo.c2 = c2;
+		cands.push_back(c);
+	};
+	add("full", false, false);
+	if (!opt.full_closed_form_only) {
+		if (have_plumb)
+			add("full+plumb", false, true);
+		add("constrained", true, false);
+		if (have_plumb)
+			add("constrained+plumb", true, true);
+	}
+
+	lc::RefineOptions quick;
+	quick.max_iterations = opt.closed_form_only ? 0 : 30;
+	quick.compute_covariance = false;
+	quick.threads = opt.threads;
+	quick.max_points_per_sample = 40;
+
+	std::string first_err;
+	std::vector<Candidate *> ranked;
+	Candidate *first_ok = nullptr;  // the first start whose closed form exists
+	for (Candidate &c : cands) {
+		std::string e;
+		if (lc::closed_form(pb, c.cfo, &c.closed_form, &e) < 0) {
+			LC_LOG(LC_LOG_INFO, "solve: start %s: %s", c.name, e.c_str());
+			if (first_err.empty())
+				first_err = std::string(c.name) + " closed form: " + e;
+			continue;
+		}
+		adopt_plumb_distortion(c.cfo, &c.closed_form);
+		out->starts_tried++;
+		if (!first_ok)
+			first_ok = &c;
+		c.quick.cell = c.closed_form;
+		// Distortion held at the start's value first: a poor start with free
+		// distortion is where the refinement runs away.
+		quick.estimate_distortion = false;
+		if (lc::refine(pb, c.closed_form, quick, &c.quick, &e) < 0) {
+			LC_LOG(LC_LOG_INFO, "solve: start %s: %s", c.name, e.c_str());
+			continue;
+		}
+		if (!opt.closed_form_only && opt.estimate_distortion) {
+			lc::RefineResult freed;
+			quick.estimate_distortion = true;
+			if (lc::refine(pb, c.quick.sane ? c.quick.cell : c.closed_form, quick, &freed, &e) == 0 &&
+			    freed.sane && (!c.quick.sane || freed.cost < c.quick.cost))
+				c.quick = freed;
+		}
+		LC_LOG(LC_LOG_INFO, "solve: start %s: quick cost %.6g (rms %.3g px)%s", c.name, c.quick.cost,
+		       c.quick.rms_px, c.quick.sane ? "" : ", not sane");
+		if (c.quick.sane)
+			ranked.push_back(&c);
+	}
+	if (out->starts_tried == 0) {
+		s->err = first_err.empty() ? "no start could be computed" : first_err;
+		return LC_EDEGENERATE;
+	}
+	std::sort(ranked.begin(), ranked.end(),
+		  [](const Candidate *a, const Candidate *b) { return a->quick.cost < b->quick.cost; });
+
+	if (opt.closed_form_only) {  // no refinement: report the best start as is
+		Candidate *c = ranked.empty() ? first_ok : ranked[0];
+		lc::RefineResult r = c->quick;
+		r.cell = c->closed_form;
+		r.converged = false;
+		fill(pb, *c, r, out);
+		return 0;
+	}
+	if (ranked.empty()) {
+		s->err = "no start refined to a sane solution";
+		fill(pb, *first_ok, first_ok->quick, out);
+		return LC_ENOCONV;
+	}
+
+	// (3) the best start on all points, to convergence; the runner-up if it fails
+	lc::RefineOptions full;
+	full.max_iterations = opt.max_iterations > 0 ? opt.max_iterations : 100;
+	full.estimate_distortion = opt.estimate_distortion;
+	full.compute_covariance = opt.compute_covariance;
+	full.threads = opt.threads;
+	full.verbose = opt.verbose;
+	bool have = false;
+	lc::RefineResult best;
+	for (size_t i = 0; i < ranked.size() && i < 2; i++) {
+		lc::RefineResult r;
+		std::string e;
+		if (lc::refine(pb, ranked[i]->quick.cell, full, &r, &e) < 0) {
+			s->err = e;
+			continue;
+		}
+		if (!r.converged)
+			s->err = std::string("start ") + ranked[i]->name + ": " + e;
+		if (!have || (r.converged && !best.converged) ||
+		    (r.converged == best.converged && r.cost < best.cost)) {
+			best = r;
+			fill(pb, *ranked[i], r, out);
+			have = true;
+		}
+		if (r.converged)
+			break;
+	}
+	if (!have)
+		return LC_EINTERNAL;
+	if (!best.converged)
+		return LC_ENOCONV;
+	s->err.clear();
+	return 0;
+}
+
+}  // namespace
+
+extern "C" int lc_solver_solve(lc_solver *s, lc_solution *out)
+{
+	if (!s || !out)
+		return LC_EINVAL;
+	auto t0 = std::chrono::steady_clock::now();
+	std::memset(out, 0, sizeof *out);
+	double *sig = reinterpret_cast<double *>(&out->sigma);
+	for (size_t i = 0; i < sizeof out->sigma / sizeof(double); i++)
+		sig[i] = std::numeric_limits<double>::quiet_NaN();
+	int rc;
+	try {
+		rc = solve(s, out);
+	} catch (const std::exception &e) {
+		s->err = std::string("solver: ") + e.what();
+		rc = LC_EINTERNAL;
+	} catch (...) {
+		s->err = "solver: unknown exception";
+		rc = LC_EINTERNAL;
+	}
+	out->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+	return rc;
+}
