@@ -1,12 +1,15 @@
 #include "lasercal/yaml_util.h"
 
 #include <errno.h>
+#include <fcntl.h>
 #include <limits.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 /* ---- writing ---- */
 
@@ -83,44 +86,53 @@ int lc_yaml_read_file(const char *path, unsigned char **buf, size_t *len, lc_dia
 {
 	*buf = NULL;
 	*len = 0;
-	FILE *f = fopen(path, "rb");
-	if (!f)
+	int fd = open(path, O_RDONLY | O_CLOEXEC);
+	if (fd < 0)
 		return lc_fail(diag, LC_EDATA, "%s: cannot open: %s", path, strerror(errno));
-	size_t cap = 1 << 16, n = 0;
+	struct stat st;
+	if (fstat(fd, &st) != 0 || S_ISDIR(st.st_mode)) {
+		int e = S_ISDIR(st.st_mode) ? EISDIR : errno;
+		close(fd);
+		return lc_fail(diag, LC_EDATA, "%s: cannot read: %s", path, strerror(e));
+	}
+	/* One allocation of the right size for regular files; grow for pipes. */
+	size_t cap = S_ISREG(st.st_mode) && st.st_size > 0 ? (size_t)st.st_size + 1 : 1 << 16;
+	size_t n = 0;
 	unsigned char *b = malloc(cap);
+	int rc = 0;
 	if (!b) {
-		fclose(f);
-		return lc_fail(diag, LC_ENOMEM, "%s: out of memory", path);
+		rc = lc_fail(diag, LC_ENOMEM, "%s: out of memory", path);
+		goto out;
 	}
 	for (;;) {
 		if (cap - n < 2) {
 			unsigned char *nb = cap > SIZE_MAX / 2 ? NULL : realloc(b, cap * 2);
 			if (!nb) {
-				free(b);
-				fclose(f);
-				return lc_fail(diag, LC_ENOMEM, "%s: out of memory", path);
+				rc = lc_fail(diag, LC_ENOMEM, "%s: out of memory", path);
+				goto out;
 			}
 			b = nb;
 			cap *= 2;
 		}
-		size_t got = fread(b + n, 1, cap - n - 1, f);
-		n += got;
-		if (got == 0) {
-			if (ferror(f)) {
-				int e = errno;
-				free(b);
-				fclose(f);
-				return lc_fail(diag, LC_EDATA, "%s: cannot read: %s", path,
-					       strerror(e ? e : EIO));
-			}
-			break;
+		ssize_t got = read(fd, b + n, cap - n - 1);
+		if (got < 0 && errno == EINTR)
+			continue;
+		if (got < 0) {
+			rc = lc_fail(diag, LC_EDATA, "%s: cannot read: %s", path, strerror(errno));
+			goto out;
 		}
+		if (got == 0)
+			break;
+		n += (size_t)got;
 	}
-	fclose(f);
 	b[n] = 0;
 	*buf = b;
 	*len = n;
-	return 0;
+	b = NULL;
+out:
+	free(b);
+	close(fd);
+	return rc;
 }
 
 int lc_yaml_load_buffer(lc_yaml_doc *d, const char *file, const unsigned char *buf, size_t len,
@@ -308,49 +320,96 @@ static int is_digit(char c)
 	return c >= '0' && c <= '9';
 }
 
+/* 10^0..10^22 are exact doubles: with a significand below 2^53 one IEEE
+ * multiply or divide is then correctly rounded (Clinger's fast path); the
+ * rest goes to strtod, which is slow on 17-digit input. */
+static const double pow10_exact[23] = { 1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,
+					1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+					1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22 };
+
+const char *lc_yaml_scan_number(const char *s, const char *end, double *out)
+{
+	const char *p = s;
+	int neg = 0;
+	if (p < end && (*p == '+' || *p == '-'))
+		neg = *p++ == '-';
+	if (end - p >= 4 && p[0] == '.' &&
+	    (!memcmp(p, ".inf", 4) || !memcmp(p, ".Inf", 4) || !memcmp(p, ".INF", 4))) {
+		*out = neg ? -INFINITY : INFINITY;
+		return p + 4;
+	}
+	if (p == s && end - p >= 4 && p[0] == '.' &&
+	    (!memcmp(p, ".nan", 4) || !memcmp(p, ".NaN", 4) || !memcmp(p, ".NAN", 4))) {
+		*out = NAN;
+		return p + 4;
+	}
+	uint64_t m = 0;
+	int nd = 0, digits = 0, scale = 0, exact = 1;
+	while (p < end && is_digit(*p)) {
+		int dg = *p++ - '0';
+		digits++;
+		if (m == 0 && dg == 0)
+			continue;
+		if (nd < 19)
+			m = m * 10 + (uint64_t)dg, nd++;
+		else
+			exact = 0;
+	}
+	if (p < end && *p == '.') {
+		p++;
+		while (p < end && is_digit(*p)) {
+			int dg = *p++ - '0';
+			digits++;
+			if (m == 0 && dg == 0) {
+				scale--;
+				continue;
+			}
+			if (nd < 19)
+				m = m * 10 + (uint64_t)dg, nd++, scale--;
+			else
+				exact = 0;
+		}
+	}
+	if (!digits)
+		return NULL;
+	if (p < end && (*p == 'e' || *p == 'E')) {
+		p++;
+		int eneg = 0, ed = 0, ev = 0;
+		if (p < end && (*p == '+' || *p == '-'))
+			eneg = *p++ == '-';
+		while (p < end && is_digit(*p)) {
+			if (ev < 100000)
+				ev = ev * 10 + (*p - '0');
+			p++, ed++;
+		}
+		if (!ed)
+			return NULL;
+		scale += eneg ? -ev : ev;
+	}
+	if (exact && m == 0) {
+		*out = neg ? -0.0 : 0.0;
+		return p;
+	}
+	if (exact && m <= (UINT64_C(1) << 53) && scale >= -22 && scale <= 22) {
+		double v = (double)m;
+		v = scale < 0 ? v / pow10_exact[-scale] : v * pow10_exact[scale];
+		*out = neg ? -v : v;
+		return p;
+	}
+	/* The grammar above is a subset of strtod's, so it stops at p too. */
+	char *e;
+	double v = strtod(s, &e);
+	if (e != p)
+		return NULL;
+	*out = v;
+	return p;
+}
+
 int lc_yaml_parse_number(const char *s, size_t len, double *out)
 {
-	size_t i = 0;
-	int neg = 0;
-	if (i < len && (s[i] == '+' || s[i] == '-'))
-		neg = s[i++] == '-';
-	size_t rest = len - i;
-	const char *r = s + i;
-	/* the YAML spellings of the special values */
-	if (rest == 4 && (!memcmp(r, ".inf", 4) || !memcmp(r, ".Inf", 4) || !memcmp(r, ".INF", 4))) {
-		*out = neg ? -INFINITY : INFINITY;
-		return 1;
-	}
-	if (len == 4 && (!memcmp(s, ".nan", 4) || !memcmp(s, ".NaN", 4) || !memcmp(s, ".NAN", 4))) {
-		*out = NAN;
-		return 1;
-	}
-	size_t int_digits = 0, frac_digits = 0;
-	while (i < len && is_digit(s[i]))
-		i++, int_digits++;
-	if (i < len && s[i] == '.') {
-		i++;
-		while (i < len && is_digit(s[i]))
-			i++, frac_digits++;
-	}
-	if (int_digits + frac_digits == 0)
-		return 0;
-	if (i < len && (s[i] == 'e' || s[i] == 'E')) {
-		i++;
-		if (i < len && (s[i] == '+' || s[i] == '-'))
-			i++;
-		size_t exp_digits = 0;
-		while (i < len && is_digit(s[i]))
-			i++, exp_digits++;
-		if (!exp_digits)
-			return 0;
-	}
-	if (i != len)
-		return 0;
-	/* The token is delimited by a non-number character, so strtod stops at its end. */
-	char *end;
-	double v = strtod(s, &end);
-	if (end != s + len)
+	double v;
+	const char *e = lc_yaml_scan_number(s, s + len, &v);
+	if (e != s + len)
 		return 0;
 	*out = v;
 	return 1;

@@ -85,6 +85,9 @@ int lc_yaml_get_string(lc_yaml_doc *d, yaml_node_t *n, const char *ctx, const ch
  * [-+]?(digits[.digits*]|.digits)([eE][-+]?digits)? or .nan/.inf forms.
  * Returns 1 and *out when s[0..len) is a number, 0 otherwise. */
 int lc_yaml_parse_number(const char *s, size_t len, double *out);
+/* The longest number of that syntax at s (not past end): returns the end of it,
+ * or NULL when s does not start with one. */
+const char *lc_yaml_scan_number(const char *s, const char *end, double *out);
 /* [-+]?digits within int range. */
 int lc_yaml_parse_int(const char *s, size_t len, int *out);
 
