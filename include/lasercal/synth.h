@@ -48,13 +48,22 @@ typedef struct lc_synth_sample {
 
 void lc_synth_plan_options_default(lc_synth_plan_options *opt);
 /* Hand poses (groups * (1 + directions * steps) per plane) that put every
- * stripe inside the image; uv is not filled yet. LC_EDEGENERATE when the cell
- * cannot be planned (a plane out of view). Free with lc_synth_free. */
+ * stripe inside the image; uv is not filled yet. Order: plane, group (numbered
+ * p * groups + m), then the start pose (direction -1, step 0) and direction
+ * 0..N-1 with steps 1..K (position = start + k * step_mm * direction).
+ * opt NULL = defaults; LC_EINVAL for bad options (directions must be 1..3);
+ * LC_EDEGENERATE when the cell cannot be planned (a plane out of view, or a
+ * stripe whose visible part spans under 40 % of the image diagonal: use
+ * shorter or fewer steps). Free with lc_synth_free. */
 int lc_synth_plan(const lc_cell *truth, const lc_synth_plan_options *opt,
 		  lc_synth_sample **out, size_t *n_out, lc_diag *diag);
-/* Apply the hand-pose error (true_* = hand_* perturbed) and compute each
- * sample's stripe points from the true pose plus image noise; deterministic
- * in seed. */
+/* Apply the hand-pose error (true_* = hand_* perturbed: t + N(0, hand_mm)
+ * per axis, R Rx(e1) Ry(e2) Rz(e3) with e_i ~ N(0, hand_deg)) and compute
+ * each sample's stripe points from the true pose: points_per_stripe points
+ * evenly spaced (image arc length) along the visible stripe, ends
+ * LC_SYNTH_MARGIN_PX inside the border, plus N(0, image_px) per axis.
+ * Replaces any earlier uv. noise NULL = none. Deterministic in seed: the
+ * same seed draws the same normalised errors at every noise level. */
 int lc_synth_observe(const lc_cell *truth, lc_synth_sample *samples, size_t n,
 		     int points_per_stripe, const lc_synth_noise *noise, uint64_t seed,
 		     lc_diag *diag);
