@@ -4,6 +4,7 @@
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
 
+#include <Eigen/Eigenvalues>
 #include <array>
 #include <chrono>
 #include <cmath>
@@ -94,8 +95,9 @@ constexpr int kExtOffsets[6] = { 0, 3, 6, 9, 10, 13 };
 constexpr int kExt = 14;
 
 // All points of one sample: l and dl/d(extrinsic, laser, plane) are computed
-// once per sample (14-wide Jet), then each point needs only a 12-wide Jet over
-// (intrinsics, l) and the chain rule. Much cheaper than a 23-wide Jet per point.
+// once per sample (14-wide Jet), then each point needs only its gradient over
+// (intrinsics, l), in closed form, and the chain rule. Much cheaper than a
+// 23-wide Jet per point.
 class SampleCost final : public ceres::CostFunction {
 public:
 	SampleCost(const double *R0, const SampleData *smp) : R0_(R0), smp_(smp)
@@ -138,19 +140,14 @@ public:
 			return all_finite(res, m);
 		}
 
-		using JP = ceres::Jet<double, kIntrinsics + 3>;
-		JP K[kIntrinsics], L[3];
-		for (int i = 0; i < kIntrinsics; i++)
-			K[i] = JP(k[i], i);
-		for (int c = 0; c < 3; c++)
-			L[c] = JP(l[c], kIntrinsics + c);
+		double r_grad[kIntrinsics + 3];
 		for (size_t i = 0; i < m; i++) {
-			JP r = point_residual_px(K, L, smp_->uv[i].x(), smp_->uv[i].y());
-			res[i] = r.a;
+			res[i] = point_residual_px_grad(k, l, smp_->uv[i].x(), smp_->uv[i].y(), r_grad);
+			const double *rv = r_grad;
 			if (jac[0])
 				for (int j = 0; j < kIntrinsics; j++)
-					jac[0][i * kIntrinsics + j] = r.v[j];
-			const double g0 = r.v[kIntrinsics], g1 = r.v[kIntrinsics + 1], g2 = r.v[kIntrinsics + 2];
+					jac[0][i * kIntrinsics + j] = rv[j];
+			const double g0 = rv[kIntrinsics], g1 = rv[kIntrinsics + 1], g2 = rv[kIntrinsics + 2];
 			for (int b = 0; b < 6; b++) {
 				if (!jac[b + 1])
 					continue;
@@ -234,6 +231,81 @@ bool sane(const Params &P, const std::vector<SampleData> &data)
 	return true;
 }
 
+void add_parameter_blocks(ceres::Problem *pr, Params *P, const std::vector<char> &used,
+			  bool estimate_distortion)
+{
+	pr->AddParameterBlock(P->k, kIntrinsics);
+	if (!estimate_distortion)
+		pr->SetManifold(P->k, new ceres::SubsetManifold(kIntrinsics, { kK1, kK2, kP1, kP2 }));
+	pr->AddParameterBlock(P->w, 3);
+	pr->AddParameterBlock(P->t, 3);
+	pr->AddParameterBlock(P->nE, 3, new ceres::SphereManifold<3>());
+	pr->AddParameterBlock(&P->s, 1);
+	for (size_t p = 0; p < P->planes.size(); p++)
+		if (used[p]) {
+			pr->AddParameterBlock(P->planes[p].data(), 3, new ceres::SphereManifold<3>());
+			pr->AddParameterBlock(&P->planes[p][3], 1);
+		}
+}
+
+struct Residual {
+	const SampleCost *cost;  // owned by the refinement's ceres::Problem
+	std::array<double *, 7> blocks;
+};
+
+constexpr int kSampleParams = kIntrinsics + kExt;  // 23 ambient numbers per sample
+
+// A constant-Jacobian stand-in for a SampleCost at the solution: rows S with
+// S^T S = J^T J of the sample (zero residuals; only the Jacobian matters).
+class SqrtInfoCost final : public ceres::CostFunction {
+public:
+	static SqrtInfoCost *from(const SampleCost &c, double *const *params)
+	{
+		const int m = c.num_residuals();
+		using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+		std::vector<RowMat> jb(7);
+		double *jp[7];
+		for (int b = 0; b < 7; b++) {
+			jb[b].resize(m, c.parameter_block_sizes()[b]);
+			jp[b] = jb[b].data();
+		}
+		std::vector<double> res(m);
+		if (!c.Evaluate(params, res.data(), jp))
+			return nullptr;
+		Eigen::MatrixXd J(m, kSampleParams);
+		for (int b = 0, col = 0; b < 7; col += (int)jb[b].cols(), b++)
+			J.middleCols(col, jb[b].cols()) = jb[b];
+		const Eigen::MatrixXd H = J.transpose() * J;
+		Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(H);
+		const Eigen::VectorXd ev = es.eigenvalues().cwiseMax(0.0).cwiseSqrt();
+		auto *s = new SqrtInfoCost;
+		s->S_ = ev.asDiagonal() * es.eigenvectors().transpose();
+		s->set_num_residuals(kSampleParams);
+		*s->mutable_parameter_block_sizes() = c.parameter_block_sizes();
+		return s;
+	}
+
+	bool Evaluate(double const *const *, double *res, double **jac) const override
+	{
+		for (int i = 0; i < kSampleParams; i++)
+			res[i] = 0;
+		if (!jac)
+			return true;
+		for (int b = 0, col = 0; b < 7; col += parameter_block_sizes()[b], b++) {
+			if (!jac[b])
+				continue;
+			const int n = parameter_block_sizes()[b];
+			for (int i = 0; i < kSampleParams; i++)
+				for (int j = 0; j < n; j++)
+					jac[b][i * n + j] = S_(i, col + j);
+		}
+		return true;
+	}
+
+private:
+	Eigen::MatrixXd S_;
+};
+
 // Contract quantities (fu..p2, zyx deg, t, laser a, plane a) as a function of
 // the packed ambient parameters, for propagating the covariance numerically.
 Eigen::VectorXd contract_values(const Eigen::VectorXd &x, const double R0[9], int n_planes)
@@ -260,9 +332,21 @@ Eigen::VectorXd contract_values(const Eigen::VectorXd &x, const double R0[9], in
 // Covariance of the packed parameters via ceres::Covariance, scaled by the
 // residual variance, propagated to the contract's sigmas. false when the
 // Jacobian is rank deficient (sigmas stay NaN).
-bool covariance(ceres::Problem &problem, Params &P, const std::vector<char> &used, double cost,
-		size_t m, int tangent_dim, int threads, lc_cell_sigma *sig)
+bool covariance(const std::vector<Residual> &residuals, Params &P, const std::vector<char> &used,
+		bool estimate_distortion, double cost, size_t m, int tangent_dim, int threads,
+		lc_cell_sigma *sig)
 {
+	// Same parameter blocks and the same J^T J as the refinement, with one
+	// 24-row square root of J_s^T J_s per sample instead of its hundreds of
+	// rows: the covariance is identical and ~25x cheaper to compute.
+	ceres::Problem problem;
+	add_parameter_blocks(&problem, &P, used, estimate_distortion);
+	for (const Residual &r : residuals) {
+		SqrtInfoCost *c = SqrtInfoCost::from(*r.cost, r.blocks.data());
+		if (!c)
+			return false;
+		problem.AddResidualBlock(c, nullptr, const_cast<double *const *>(r.blocks.data()), 7);
+	}
 	std::vector<const double *> blocks = { P.k, P.w, P.t, P.nE, &P.s };
 	const int np = (int)P.planes.size();
 	for (int p = 0; p < np; p++)
@@ -359,14 +443,6 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 		return LC_EINVAL;
 	}
 
-	ceres::Problem problem;
-	problem.AddParameterBlock(P.k, kIntrinsics);
-	if (!opt.estimate_distortion)
-		problem.SetManifold(P.k, new ceres::SubsetManifold(kIntrinsics, { kK1, kK2, kP1, kP2 }));
-	problem.AddParameterBlock(P.w, 3);
-	problem.AddParameterBlock(P.t, 3);
-	problem.AddParameterBlock(P.nE, 3, new ceres::SphereManifold<3>());
-	problem.AddParameterBlock(&P.s, 1);
 	std::vector<char> used(P.planes.size(), 0);
 	size_t m = 0;
 	for (const SampleData &d : data) {
@@ -374,15 +450,18 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 			*err = "refine: sample with plane index " + std::to_string(d.plane) + " out of range";
 			return LC_EINVAL;
 		}
-		std::array<double, 4> &pl = P.planes[d.plane];
-		if (!used[d.plane]) {
-			used[d.plane] = 1;
-			problem.AddParameterBlock(pl.data(), 3, new ceres::SphereManifold<3>());
-			problem.AddParameterBlock(&pl[3], 1);
-		}
-		problem.AddResidualBlock(new SampleCost(P.R0, &d), nullptr,
-					 { P.k, P.w, P.t, P.nE, &P.s, pl.data(), &pl[3] });
+		used[d.plane] = 1;
 		m += d.uv.size();
+	}
+	ceres::Problem problem;
+	add_parameter_blocks(&problem, &P, used, opt.estimate_distortion);
+	std::vector<Residual> residuals;
+	for (const SampleData &d : data) {
+		std::array<double, 4> &pl = P.planes[d.plane];
+		auto *c = new SampleCost(P.R0, &d);
+		Residual r{ c, { P.k, P.w, P.t, P.nE, &P.s, pl.data(), &pl[3] } };
+		problem.AddResidualBlock(c, nullptr, r.blocks.data(), 7);
+		residuals.push_back(r);
 	}
 	int n_used = 0;
 	for (char u : used)
@@ -432,7 +511,8 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 		*err = "refine: " + sum.message;
 
 	if (opt.compute_covariance && out->converged &&
-	    !covariance(problem, P, used, sum.final_cost, m, tangent_dim, opt.threads, &out->sigma)) {
+	    !covariance(residuals, P, used, opt.estimate_distortion, sum.final_cost, m, tangent_dim,
+			opt.threads, &out->sigma)) {
 		fill_nan(&out->sigma);
 		LC_LOG(LC_LOG_WARN, "refine: covariance rank deficient; sigmas not available");
 	}
@@ -505,4 +585,21 @@ extern "C" double lc_refine_test_residual_px(const lc_cell *cell, const double h
 	lc::stripe_image_line(P.R0, hand_R, hand_t, P.w, P.t, P.nE, P.s, P.planes[plane].data(),
 			      P.planes[plane][3], l);
 	return lc::point_residual_px(P.k, l, u, v);
+}
+
+extern "C" double lc_refine_test_gradient_error(const double k[9], const double l[3], double u, double v)
+{
+	using J = ceres::Jet<double, lc::kIntrinsics + 3>;
+	J K[lc::kIntrinsics], L[3];
+	for (int i = 0; i < lc::kIntrinsics; i++)
+		K[i] = J(k[i], i);
+	for (int c = 0; c < 3; c++)
+		L[c] = J(l[c], lc::kIntrinsics + c);
+	const J r = lc::point_residual_px(K, L, u, v);
+	double g[lc::kIntrinsics + 3];
+	const double ra = lc::point_residual_px_grad(k, l, u, v, g);
+	double worst = std::fabs(ra - r.a) / (1 + std::fabs(r.a));
+	for (int i = 0; i < lc::kIntrinsics + 3; i++)
+		worst = std::max(worst, std::fabs(g[i] - r.v[i]) / (1e-12 + std::fabs(r.v[i])));
+	return worst;
 }

@@ -85,4 +85,76 @@ T point_residual_px(const T k[kIntrinsics], const T l[3], double u, double v)
 	return g / sqrt(gu * gu + gv * gv);
 }
 
+// point_residual_px and its gradient w.r.t. (k[0..8], l[0..2]) in closed form:
+// the same function as the template above, ~10x cheaper than a 12-wide Jet,
+// which matters with 10^5 points. Checked against the Jet in test_refine.
+inline double point_residual_px_grad(const double k[kIntrinsics], const double l[3], double u,
+				     double v, double grad[kIntrinsics + 3])
+{
+	const double fu = k[kFu], fv = k[kFv], sk = k[kSkew];
+	const double k1 = k[kK1], k2 = k[kK2], p1 = k[kP1], p2 = k[kP2];
+	const double y = (v - k[kV0]) / fv;
+	const double x = (u - k[kU0]) / fu - sk * y;
+	const double r2 = x * x + y * y, rad = k1 * r2 + k2 * r2 * r2;
+	const double drad = k1 + 2 * k2 * r2, dd = 2 * k2;  // d rad/d r2, d drad/d r2
+	const double xu = x + rad * x + 2 * p1 * x * y + p2 * (r2 + 2 * x * x);
+	const double yu = y + rad * y + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y;
+	const double A00 = 1 + rad + 2 * x * x * drad + 2 * p1 * y + 6 * p2 * x;
+	const double A01 = 2 * x * y * drad + 2 * p1 * x + 2 * p2 * y;
+	const double A11 = 1 + rad + 2 * y * y * drad + 6 * p1 * y + 2 * p2 * x;
+	const double l0 = l[0], l1 = l[1];
+	const double g = l0 * xu + l1 * yu + l[2];
+	const double gx = l0 * A00 + l1 * A01, gy = l0 * A01 + l1 * A11;
+	const double gu = gx / fu, gv = (gy - sk * gx) / fv;
+	const double N = std::sqrt(gu * gu + gv * gv), r = g / N;
+
+	// derivatives of A w.r.t. x, y (second derivatives of the distortion)
+	const double A00x = 6 * x * drad + 4 * x * x * x * dd + 6 * p2;
+	const double A00y = 2 * y * drad + 4 * x * x * y * dd + 2 * p1;  // = A01x
+	const double A01y = 2 * x * drad + 4 * x * y * y * dd + 2 * p2;  // = A11x
+	const double A11y = 6 * y * drad + 4 * y * y * y * dd + 6 * p1;
+	const double gxx = l0 * A00x + l1 * A00y, gxy = l0 * A00y + l1 * A01y;
+	const double gyx = gxy, gyy = l0 * A01y + l1 * A11y;
+
+	// D[i] for i over (fu fv sk u0 v0 k1 k2 p1 p2 l0 l1 l2): of g, gx, gy
+	double Dg[12] = {}, Dgx[12] = {}, Dgy[12] = {};
+	// through x, y: x = (u - u0)/fu - sk y, y = (v - v0)/fv
+	const double dx[5] = { -(x + sk * y) / fu, sk * y / fv, -y, -1 / fu, sk / fv };
+	const double dy[5] = { 0, -y / fv, 0, 0, -1 / fv };
+	for (int i = 0; i < 5; i++) {
+		Dg[i] = gx * dx[i] + gy * dy[i];
+		Dgx[i] = gxx * dx[i] + gxy * dy[i];
+		Dgy[i] = gyx * dx[i] + gyy * dy[i];
+	}
+	const double lxy = l0 * x + l1 * y;
+	Dg[kK1] = lxy * r2;
+	Dg[kK2] = lxy * r2 * r2;
+	Dg[kP1] = l0 * 2 * x * y + l1 * (r2 + 2 * y * y);
+	Dg[kP2] = l0 * (r2 + 2 * x * x) + l1 * 2 * x * y;
+	// A00, A01, A11 w.r.t. k1 k2 p1 p2
+	const double a00[4] = { r2 + 2 * x * x, r2 * r2 + 4 * x * x * r2, 2 * y, 6 * x };
+	const double a01[4] = { 2 * x * y, 4 * x * y * r2, 2 * x, 2 * y };
+	const double a11[4] = { r2 + 2 * y * y, r2 * r2 + 4 * y * y * r2, 6 * y, 2 * x };
+	for (int j = 0; j < 4; j++) {
+		Dgx[kK1 + j] = l0 * a00[j] + l1 * a01[j];
+		Dgy[kK1 + j] = l0 * a01[j] + l1 * a11[j];
+	}
+	Dg[9] = xu, Dg[10] = yu, Dg[11] = 1;
+	Dgx[9] = A00, Dgx[10] = A01;
+	Dgy[9] = A01, Dgy[10] = A11;
+
+	for (int i = 0; i < 12; i++) {
+		double dgu = Dgx[i] / fu, dgv = (Dgy[i] - sk * Dgx[i]) / fv;
+		if (i == kFu)
+			dgu -= gu / fu;
+		else if (i == kFv)
+			dgv -= gv / fv;
+		else if (i == kSkew)
+			dgv -= gx / fv;
+		const double dN = (gu * dgu + gv * dgv) / N;
+		grad[i] = (Dg[i] - r * dN) / N;
+	}
+	return r;
+}
+
 }  // namespace lc

@@ -32,6 +32,10 @@ int lc_refine_test_run(const lc_sample_in *samples, size_t n, int width, int hei
 double lc_refine_test_residual_px(const lc_cell *cell, const double hand_R[9],
 				  const double hand_t[3], int plane, double u, double v);
 
+/* Largest relative difference between the closed-form gradient of the point
+ * residual w.r.t. (fu fv skew u0 v0 k1 k2 p1 p2, l) and the autodiff one. */
+double lc_refine_test_gradient_error(const double k[9], const double l[3], double u, double v);
+
 #ifdef __cplusplus
 }
 #endif

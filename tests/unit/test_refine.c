@@ -285,10 +285,71 @@ static void test_residual_is_pixel_distance(void **state)
 	}
 }
 
+/* ------------------------------------- closed-form gradient vs Jet --- */
+
+static void test_gradient_matches_autodiff(void **state)
+{
+	(void)state;
+	lc_rng rng;
+	lc_rng_seed(&rng, test_seed);
+	double worst = 0;
+	for (int i = 0; i < 2000; i++) {
+		double k[9] = { 800 + 600 * lc_rng_uniform(&rng), 800 + 600 * lc_rng_uniform(&rng),
+				0.05 * lc_rng_gauss(&rng), 300 + 50 * lc_rng_gauss(&rng), 240 + 50 * lc_rng_gauss(&rng),
+				0.5 * lc_rng_gauss(&rng), 0.3 * lc_rng_gauss(&rng), 0.03 * lc_rng_gauss(&rng),
+				0.03 * lc_rng_gauss(&rng) };
+		double l[3] = { lc_rng_gauss(&rng), lc_rng_gauss(&rng), lc_rng_gauss(&rng) };
+		double u = 640 * lc_rng_uniform(&rng), v = 480 * lc_rng_uniform(&rng);
+		double e = lc_refine_test_gradient_error(k, l, u, v);
+		if (e > worst || isnan(e))
+			worst = isnan(e) ? INFINITY : e;
+	}
+	printf("  largest relative difference over 2000 random cases: %.2e\n", worst);
+	assert_true(worst < 1e-7);
+}
+
+/* ----------------------------------------------------------- timing --- */
+
+/* Refinement time from the perturbed truth, covariance included (reported, not
+ * asserted beyond a generous bound: timing on a shared machine is noisy). */
+static void test_refine_timing(void **state)
+{
+	(void)state;
+	static const struct { int groups, points; } cases[] = { { 3, 60 }, { 7, 600 } };
+	lc_cell tr, start;
+	cell_named("paper-sim", &tr);
+	tr.camera.k1 = -0.2, tr.camera.k2 = 0.1;
+	lc_synth_noise noise = { 0.2, 0, 0 };
+	for (int i = 0; i < 2; i++) {
+		lc_synth_plan_options po;
+		lc_synth_plan_options_default(&po);
+		po.groups = cases[i].groups;
+		po.points_per_stripe = cases[i].points;
+		lc_diag diag = { "" };
+		dataset d;
+		assert_int_equal(lc_synth_plan(&tr, &po, &d.s, &d.n, &diag), 0);
+		assert_int_equal(lc_synth_observe(&tr, d.s, d.n, po.points_per_stripe, &noise, test_seed, &diag), 0);
+		d.in = calloc(d.n, sizeof *d.in);
+		for (size_t k = 0; k < d.n; k++)
+			d.in[k] = (lc_sample_in){ .plane = d.s[k].plane, .hand_R = d.s[k].hand_R,
+						  .hand_t = d.s[k].hand_t, .uv = d.s[k].uv,
+						  .n_points = d.s[k].n_points };
+		perturb(&tr, &start);
+		lc_refine_test_options o = { 100, 1, 1, 0 };
+		lc_solution sol;
+		char err[256] = "";
+		assert_int_equal(lc_refine_test_run(d.in, d.n, 640, 480, &start, &o, &sol, err, sizeof err), 0);
+		printf("  %zu samples x %d points: %.3f s (%d iterations, rms %.3f px, sigma fu %.3g)\n", sol.samples,
+		       cases[i].points, sol.seconds, sol.iterations, sol.rms_px, sol.sigma.fu);
+		assert_true(sol.converged);
+		dataset_free(&d);
+	}
+}
+
 /* ------------------------------------------------------------- main --- */
 
 static const recover_case rec_sim = { "paper-sim", 1, -0.2, 0.1, 0.002, -0.003, 3, 20 };
-static const recover_case rec_real40 = { "paper-real", 0, 0, 0, 0, 0, 3, 40 };
+static const recover_case rec_real40 = { "paper-real", 0, 0, 0, 0, 0, 2, 40 };
 static const recover_case rec_real12 = { "paper-real", 0, 0, 0, 0, 0, 3, 12 };
 
 int main(void)
@@ -304,6 +365,8 @@ int main(void)
 		     (void *)&rec_real40),
 		CASE("refine from the perturbed truth, paper-real, 12 mm steps: exact", test_recover_noise_free,
 		     (void *)&rec_real12),
+		CASE("closed-form residual gradient = autodiff gradient", test_gradient_matches_autodiff, NULL),
+		CASE("refinement time, 90 x 60 and 210 x 600 points", test_refine_timing, NULL),
 		CASE("pixel residual = exact distance to the distorted stripe, first order",
 		     test_residual_is_pixel_distance, NULL),
 	};
