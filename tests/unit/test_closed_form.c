@@ -1,0 +1,415 @@
+/* Unit tests of the closed form (src/solver/closed_form.cpp), the plumb line
+ * (src/solver/plumb_line.cpp) and the C API around them (src/solver/shim.cpp),
+ * on synthetic data from src/synth.c, through include/lasercal/solver.h only.
+ * Noisy cases use fixed seeds derived from one base seed, printed; LC_SEED=N
+ * replays with another. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "lasercal/model.h"
+#include "lasercal/solver.h"
+#include "lasercal/synth.h"
+
+#define CASE(desc, fn, state) { desc, fn, NULL, NULL, state }
+
+static uint64_t base_seed = 20261213;
+
+/* ------------------------------------------------------------ data --- */
+
+/* Changes the plan before the stripes are observed (may drop samples). */
+typedef void (*plan_edit)(lc_synth_sample *s, size_t *n);
+
+typedef struct dataset {
+	lc_cell truth;
+	lc_synth_sample *s;
+	size_t n;
+} dataset;
+
+static void dataset_make(const char *cell, int keep_distortion, double step_mm,
+			 const lc_synth_noise *noise, uint64_t seed, plan_edit edit, dataset *d)
+{
+	assert_int_equal(lc_synth_cell(cell, &d->truth), 0);
+	if (!keep_distortion) {
+		lc_camera *k = &d->truth.camera;
+		k->k1 = k->k2 = k->p1 = k->p2 = 0;
+	}
+	lc_synth_plan_options po;
+	lc_synth_plan_options_default(&po);
+	po.step_mm = step_mm;
+	lc_diag diag = { "" };
+	if (lc_synth_plan(&d->truth, &po, &d->s, &d->n, &diag) < 0)
+		fail_msg("lc_synth_plan: %s", diag.msg);
+	if (edit)
+		edit(d->s, &d->n);
+	lc_synth_noise none = { 0, 0, 0 };
+	if (lc_synth_observe(&d->truth, d->s, d->n, po.points_per_stripe, noise ? noise : &none, seed,
+			     &diag) < 0)
+		fail_msg("lc_synth_observe: %s", diag.msg);
+}
+
+static lc_solver *solver_for(const dataset *d, int estimate_distortion)
+{
+	lc_solver_options opt;
+	lc_solver_options_default(&opt);
+	opt.image_width = d->truth.camera.width;
+	opt.image_height = d->truth.camera.height;
+	opt.estimate_distortion = estimate_distortion;
+	lc_solver *s = lc_solver_create(&opt);
+	assert_non_null(s);
+	for (size_t i = 0; i < d->n; i++) {
+		const lc_synth_sample *x = &d->s[i];
+		lc_sample_in in = { .plane = x->plane, .group = x->group, .direction = x->direction,
+				    .step = x->step, .hand_R = x->hand_R, .hand_t = x->hand_t,
+				    .uv = x->uv, .n_points = x->n_points };
+		int rc = lc_solver_add_sample(s, &in);
+		if (rc < 0)
+			fail_msg("add_sample %zu: %s", i, lc_solver_error(s));
+	}
+	return s;
+}
+
+/* ---------------------------------------------------- comparisons --- */
+
+static double rel3(const double a[3], const double b[3])
+{
+	double d = 0, n = 0;
+	for (int i = 0; i < 3; i++) {
+		d += (a[i] - b[i]) * (a[i] - b[i]);
+		n += b[i] * b[i];
+	}
+	return sqrt(d / n);
+}
+
+static double frobenius_diff(const double A[9], const double B[9])
+{
+	double d = 0;
+	for (int i = 0; i < 9; i++)
+		d += (A[i] - B[i]) * (A[i] - B[i]);
+	return sqrt(d);
+}
+
+/* Errors of an estimate against the truth; relative unless named _px/_mm. */
+typedef struct errors {
+	double fu, fv, pp, pp_px, t, t_mm, R, laser, plane;
+} errors;
+
+static errors compare(const lc_cell *est, const lc_cell *truth)
+{
+	const lc_camera *e = &est->camera, *t = &truth->camera;
+	errors x;
+	x.fu = fabs(e->fu / t->fu - 1);
+	x.fv = fabs(e->fv / t->fv - 1);
+	x.pp_px = hypot(e->u0 - t->u0, e->v0 - t->v0);
+	x.pp = fmax(fabs(e->u0 / t->u0 - 1), fabs(e->v0 / t->v0 - 1));
+	x.t = rel3(est->camera_in_base.t, truth->camera_in_base.t);
+	double d[3];
+	for (int i = 0; i < 3; i++)
+		d[i] = est->camera_in_base.t[i] - truth->camera_in_base.t[i];
+	x.t_mm = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+	x.R = frobenius_diff(est->camera_in_base.R, truth->camera_in_base.R);
+	x.laser = rel3(est->laser_a, truth->laser_a);
+	x.plane = 0;
+	for (int p = 0; p < truth->n_planes; p++)
+		x.plane = fmax(x.plane, rel3(est->plane_a[p], truth->plane_a[p]));
+	return x;
+}
+
+/* ----------------------------------------------------- accuracy --- */
+
+typedef struct accuracy_case {
+	const char *cell;
+	int keep_distortion;   /* 0: the cell's distortion set to 0 */
+	double step_mm;
+	lc_synth_noise noise;
+	int constrained;
+	int plumb;             /* opt.estimate_distortion: plumb line before the closed form */
+	errors tol;            /* fu fv pp (pp_px unused) t (t_mm unused) R laser plane */
+	double k1_tol;         /* |k1 - true k1|, when plumb */
+	uint64_t seed_offset;
+} accuracy_case;
+
+static void test_accuracy(void **state)
+{
+	const accuracy_case *c = *state;
+	uint64_t seed = base_seed + c->seed_offset;
+	dataset d;
+	dataset_make(c->cell, c->keep_distortion, c->step_mm, &c->noise, seed, NULL, &d);
+	lc_solver *s = solver_for(&d, c->plumb);
+	lc_cell est;
+	int rc = lc_solver_closed_form(s, c->constrained, &est);
+	if (rc < 0)
+		fail_msg("closed form: %s (%d)", lc_solver_error(s), rc);
+	errors e = compare(&est, &d.truth);
+	printf("    %s %s, noise %g px %g mm %g deg, %g mm steps, seed %llu\n", c->cell,
+	       c->constrained ? "constrained" : "full", c->noise.image_px, c->noise.hand_mm,
+	       c->noise.hand_deg, c->step_mm, (unsigned long long)seed);
+	printf("    fu %.3f (rel %.2e) fv %.3f (rel %.2e) skew %.4f pp (%.2f, %.2f) off %.3g px\n",
+	       est.camera.fu, e.fu, est.camera.fv, e.fv, est.camera.skew, est.camera.u0,
+	       est.camera.v0, e.pp_px);
+	printf("    t_BC off %.3g mm (rel %.2e), R_BC Frobenius %.2e, laser_a rel %.2e, planes rel <= %.2e",
+	       e.t_mm, e.t, e.R, e.laser, e.plane);
+	if (c->plumb)
+		printf(", k1 %.4f k2 %.4f (true %.4f %.4f)", est.camera.k1, est.camera.k2,
+		       d.truth.camera.k1, d.truth.camera.k2);
+	printf("\n");
+
+	assert_int_equal(est.camera.width, d.truth.camera.width);
+	assert_int_equal(est.camera.height, d.truth.camera.height);
+	assert_int_equal(est.n_planes, d.truth.n_planes);
+	assert_true(lc_rot_orthonormality_error(est.camera_in_base.R) < 1e-9);
+	assert_true(e.fu <= c->tol.fu);
+	assert_true(e.fv <= c->tol.fv);
+	assert_true(e.pp <= c->tol.pp);
+	assert_true(e.t <= c->tol.t);
+	assert_true(e.R <= c->tol.R);
+	assert_true(e.laser <= c->tol.laser);
+	assert_true(e.plane <= c->tol.plane);
+	if (c->constrained) {
+		/* principal point at the image centre, fu = fv, no skew: by construction */
+		assert_true(fabs(est.camera.u0 - 0.5 * d.truth.camera.width) < 1e-9);
+		assert_true(fabs(est.camera.v0 - 0.5 * d.truth.camera.height) < 1e-9);
+		assert_true(fabs(est.camera.fu - est.camera.fv) < 1e-9 * est.camera.fu);
+		assert_true(fabs(est.camera.skew) < 1e-12);
+	}
+	if (c->plumb)
+		assert_true(fabs(est.camera.k1 - d.truth.camera.k1) <= c->k1_tol);
+	assert_true(est.camera.p1 == 0 && est.camera.p2 == 0);
+	lc_solver_free(s);
+	lc_synth_free(d.s, d.n);
+}
+
+#define EXACT { 1e-6, 1e-6, 1e-6, 0, 1e-6, 0, 1e-6, 1e-6, 1e-6 }
+#define HARD_NOISE { 0.1, 0.02, 0.005 }
+
+static const accuracy_case acc_sim_full = { "paper-sim", 0, 20, { 0, 0, 0 }, 0, 0, EXACT, 0, 0 };
+/* paper-sim has fu = fv, no skew and the principal point at the centre: the
+ * constrained model is exact there too. */
+static const accuracy_case acc_sim_constrained = { "paper-sim", 0, 20, { 0, 0, 0 }, 1, 0, EXACT, 0, 0 };
+/* The plumb line finds no curvature in straight stripes: still exact. */
+static const accuracy_case acc_sim_plumb = { "paper-sim", 0, 20, { 0, 0, 0 }, 0, 1, EXACT, 1e-6, 0 };
+static const accuracy_case acc_real_full = { "paper-real", 0, 20, { 0, 0, 0 }, 0, 0, EXACT, 0, 0 };
+/* Strong distortion (k1 0.51, k2 0.29, p1 p2 ~0.04 about a principal point
+ * 100 px off centre): plumb line about the image centre, then the closed form.
+ * Measured: full fu 3.2 %, pp 35 px, t_BC 2.4 mm; constrained fu 3.4 %,
+ * t_BC 33 mm. */
+static const accuracy_case acc_real_plumb_full = {
+	"paper-real", 1, 20, { 0, 0, 0 }, 0, 1, { 0.08, 0.08, 0.15, 0, 0.03, 0, 0.1, 0.03, 0.05 }, 0.3, 0
+};
+static const accuracy_case acc_real_plumb_constrained = {
+	"paper-real", 1, 20, { 0, 0, 0 }, 1, 1, { 0.08, 0.08, 0.25, 0, 0.08, 0, 0.3, 0.15, 0.3 }, 0.3, 0
+};
+/* The hard case: plane poses 10-17 deg apart, 12 mm steps, low noise. The
+ * constrained model cannot represent this camera's skew and off-centre
+ * principal point, so a few % in fu and tens of mm in t_BC is what it can do. */
+static const accuracy_case acc_hard_constrained = {
+	"paper-real", 0, 12, HARD_NOISE, 1, 0, { 0.05, 0.05, 0.25, 0, 0.08, 0, 0.3, 0.15, 0.3 }, 0, 1
+};
+static const accuracy_case acc_hard_full = {
+	"paper-real", 0, 12, HARD_NOISE, 0, 0, { 0.02, 0.02, 0.05, 0, 0.01, 0, 0.05, 0.02, 0.03 }, 0, 1
+};
+static const accuracy_case acc_hard_plumb_constrained = {
+	"paper-real", 1, 12, HARD_NOISE, 1, 1, { 0.08, 0.08, 0.25, 0, 0.08, 0, 0.3, 0.15, 0.3 }, 0.3, 2
+};
+
+/* ------------------------------------------------------ refusals --- */
+
+static void drop_where(lc_synth_sample *s, size_t *n, int (*drop)(const lc_synth_sample *))
+{
+	size_t k = 0;
+	for (size_t i = 0; i < *n; i++)
+		if (!drop(&s[i]))
+			s[k++] = s[i];
+	*n = k;
+}
+
+static int not_plane0(const lc_synth_sample *x) { return x->plane != 0; }
+static int group0_direction2(const lc_synth_sample *x) { return x->group == 0 && x->direction == 2; }
+static int group4_start(const lc_synth_sample *x) { return x->group == 4 && x->direction < 0; }
+
+static void one_plane(lc_synth_sample *s, size_t *n) { drop_where(s, n, not_plane0); }
+static void two_directions(lc_synth_sample *s, size_t *n) { drop_where(s, n, group0_direction2); }
+static void no_start(lc_synth_sample *s, size_t *n) { drop_where(s, n, group4_start); }
+
+/* Every group of a plane keeps its positions but takes the rotation of the
+ * plane's first group: all stripes on the plane are parallel. */
+static void one_rotation_per_plane(lc_synth_sample *s, size_t *n)
+{
+	for (size_t i = 0; i < *n; i++)
+		for (size_t j = 0; j < i; j++)
+			if (s[j].plane == s[i].plane) {
+				memcpy(s[i].hand_R, s[j].hand_R, sizeof s[i].hand_R);
+				memcpy(s[i].true_R, s[j].hand_R, sizeof s[i].true_R);
+				break;
+			}
+}
+
+/* Group 7's first step along direction 1 does not move. */
+static void zero_step(lc_synth_sample *s, size_t *n)
+{
+	const lc_synth_sample *start = NULL;
+	for (size_t i = 0; i < *n; i++)
+		if (s[i].group == 7 && s[i].direction < 0)
+			start = &s[i];
+	assert_non_null(start);
+	for (size_t i = 0; i < *n; i++)
+		if (s[i].group == 7 && s[i].direction == 1 && s[i].step == 1) {
+			memcpy(s[i].hand_t, start->hand_t, sizeof s[i].hand_t);
+			memcpy(s[i].true_t, start->hand_t, sizeof s[i].true_t);
+		}
+}
+
+typedef struct refusal_case {
+	plan_edit edit;
+	const char *says[3];  /* substrings of the message; NULL-terminated */
+} refusal_case;
+
+static const refusal_case ref_one_plane = { one_plane, { "one plane pose only", NULL } };
+static const refusal_case ref_parallel = { one_rotation_per_plane, { "all stripes parallel", "plane 0", NULL } };
+static const refusal_case ref_directions = { two_directions,
+					     { "fewer than three independent translation directions", "group 0", NULL } };
+static const refusal_case ref_zero = { zero_step, { "zero-length translation", "group 7", "direction 1" } };
+static const refusal_case ref_no_start = { no_start, { "no start pose", "plane 1 group 4", NULL } };
+
+static void test_refusal(void **state)
+{
+	const refusal_case *c = *state;
+	dataset d;
+	dataset_make("paper-sim", 0, 20, NULL, base_seed, c->edit, &d);
+	lc_solver *s = solver_for(&d, 0);
+	for (int constrained = 0; constrained < 2; constrained++) {
+		lc_cell est;
+		int rc = lc_solver_closed_form(s, constrained, &est);
+		printf("    %s: %d \"%s\"\n", constrained ? "constrained" : "full", rc, lc_solver_error(s));
+		assert_int_equal(rc, LC_EDEGENERATE);
+		for (int i = 0; i < 3 && c->says[i]; i++)
+			if (!strstr(lc_solver_error(s), c->says[i]))
+				fail_msg("message lacks \"%s\"", c->says[i]);
+	}
+	lc_solver_free(s);
+	lc_synth_free(d.s, d.n);
+}
+
+/* --------------------------------------------------- the C API --- */
+
+static void test_add_sample_validation(void **state)
+{
+	(void)state;
+	lc_solver *s = lc_solver_create(NULL);
+	assert_non_null(s);
+	double R[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 }, t[3] = { 1, 2, 3 }, uv[6] = { 1, 2, 3, 4, 5, 6 };
+	lc_sample_in good = { .plane = 0, .group = 0, .direction = -1, .step = 0, .hand_R = R,
+			      .hand_t = t, .uv = uv, .n_points = 3 };
+	assert_int_equal(lc_solver_add_sample(s, &good), 0);
+
+	static const struct {
+		const char *desc, *says;
+	} cases[] = {
+		{ "NaN in hand_t", "non-finite" },     { "infinite stripe point", "not finite" },
+		{ "non-orthonormal hand_R", "rotation" }, { "reflection as hand_R", "rotation" },
+		{ "plane 16", "plane 16" },            { "negative plane", "plane -1" },
+		{ "one point", "at least 2" },         { "NULL uv", "NULL" },
+	};
+	for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+		lc_sample_in x = good;
+		double R2[9], t2[3], uv2[6];
+		memcpy(R2, R, sizeof R);
+		memcpy(t2, t, sizeof t);
+		memcpy(uv2, uv, sizeof uv);
+		x.hand_R = R2;
+		x.hand_t = t2;
+		x.uv = uv2;
+		switch (i) {
+		case 0: t2[1] = NAN; break;
+		case 1: uv2[3] = INFINITY; break;
+		case 2: R2[1] = 1e-3; break;
+		case 3: R2[8] = -1; break;
+		case 4: x.plane = LC_MAX_PLANES; break;
+		case 5: x.plane = -1; break;
+		case 6: x.n_points = 1; break;
+		case 7: x.uv = NULL; break;
+		}
+		int rc = lc_solver_add_sample(s, &x);
+		printf("    %s: %d \"%s\"\n", cases[i].desc, rc, lc_solver_error(s));
+		assert_int_equal(rc, LC_EINVAL);
+		assert_non_null(strstr(lc_solver_error(s), cases[i].says));
+	}
+	assert_int_equal(lc_solver_add_sample(s, NULL), LC_EINVAL);
+	assert_int_equal(lc_solver_add_sample(NULL, &good), LC_EINVAL);
+
+	/* one sample is far from enough: refused, not crashed */
+	lc_cell out;
+	assert_int_equal(lc_solver_closed_form(s, 0, &out), LC_EDEGENERATE);
+	printf("    one sample: \"%s\"\n", lc_solver_error(s));
+	lc_solver_free(s);
+
+	s = lc_solver_create(NULL);
+	assert_int_equal(lc_solver_closed_form(s, 0, &out), LC_EINVAL);
+	assert_int_equal(lc_solver_closed_form(s, 0, NULL), LC_EINVAL);
+	assert_int_equal(lc_solver_closed_form(NULL, 0, &out), LC_EINVAL);
+	assert_non_null(lc_solver_error(NULL));
+	lc_solver_free(s);
+	lc_solver_free(NULL);
+}
+
+static void test_options_default(void **state)
+{
+	(void)state;
+	lc_solver_options o;
+	memset(&o, 0x5a, sizeof o);
+	lc_solver_options_default(&o);
+	assert_int_equal(o.max_iterations, 100);
+	assert_int_equal(o.estimate_distortion, 1);
+	assert_int_equal(o.compute_covariance, 1);
+	assert_int_equal(o.threads, 1);
+	assert_int_equal(o.closed_form_only, 0);
+	assert_int_equal(o.full_closed_form_only, 0);
+	assert_int_equal(o.verbose, 0);
+	assert_int_equal(o.image_width, 0);
+}
+
+int main(void)
+{
+	const char *env = getenv("LC_SEED");
+	if (env && *env)
+		base_seed = strtoull(env, NULL, 0);
+	printf("test_closed_form: base seed %llu (LC_SEED=N to replay another)\n",
+	       (unsigned long long)base_seed);
+	const struct CMUnitTest tests[] = {
+		CASE("full: paper-sim, noise-free, no distortion: all parameters to 1e-6", test_accuracy,
+		     (void *)&acc_sim_full),
+		CASE("constrained: paper-sim (its camera fits the constraints): all to 1e-6", test_accuracy,
+		     (void *)&acc_sim_constrained),
+		CASE("full + plumb line: paper-sim, straight stripes: still 1e-6, k1 ~ 0", test_accuracy,
+		     (void *)&acc_sim_plumb),
+		CASE("full: paper-real with distortion 0, noise-free: all to 1e-6", test_accuracy,
+		     (void *)&acc_real_full),
+		CASE("full + plumb line: paper-real, noise-free, k1 0.51: lands near", test_accuracy,
+		     (void *)&acc_real_plumb_full),
+		CASE("constrained + plumb line: paper-real, noise-free, k1 0.51: lands near", test_accuracy,
+		     (void *)&acc_real_plumb_constrained),
+		CASE("constrained: hard case (paper-real, 0.1 px 0.02 mm 0.005 deg, 12 mm steps)",
+		     test_accuracy, (void *)&acc_hard_constrained),
+		CASE("full: the same hard case", test_accuracy, (void *)&acc_hard_full),
+		CASE("constrained + plumb line: the hard case with distortion", test_accuracy,
+		     (void *)&acc_hard_plumb_constrained),
+		CASE("refuses: one plane pose only", test_refusal, (void *)&ref_one_plane),
+		CASE("refuses: all stripes parallel (groups of a plane share one rotation)", test_refusal,
+		     (void *)&ref_parallel),
+		CASE("refuses: fewer than three independent translation directions", test_refusal,
+		     (void *)&ref_directions),
+		CASE("refuses: zero-length translation", test_refusal, (void *)&ref_zero),
+		CASE("refuses: missing start pose", test_refusal, (void *)&ref_no_start),
+		CASE("add_sample validates its input; closed form without data", test_add_sample_validation,
+		     NULL),
+		CASE("lc_solver_options_default", test_options_default, NULL),
+	};
+	return cmocka_run_group_tests(tests, NULL, NULL);
+}
