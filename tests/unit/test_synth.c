@@ -13,6 +13,9 @@
 #include <string.h>
 #include <time.h>
 
+#include <unistd.h>
+
+#include "lasercal/dataset.h"
 #include "lasercal/model.h"
 #include "lasercal/synth.h"
 
@@ -573,6 +576,68 @@ static void test_observe_bad_args(void **state)
 	lc_synth_free(NULL, 0);
 }
 
+/* What lasercal-synth writes reads back bit for bit through the dataset
+ * contract (and passes the reader's checks: orthonormal hand_R, one rotation
+ * per group). */
+static void test_dataset_round_trip(void **state)
+{
+	lc_cell c;
+	lc_synth_sample *s;
+	size_t n;
+	plan_default("paper-real", &c, &s, &n);
+	lc_synth_noise noise = { 1, 1, 0.05 };
+	lc_diag diag = { "" };
+	assert_int_equal(lc_synth_observe(&c, s, n, 25, &noise, test_seed, &diag), 0);
+	const char *tmp = getenv("TMPDIR");
+	char dir[512];
+	snprintf(dir, sizeof dir, "%s/test_synth.XXXXXX", tmp && *tmp ? tmp : "/tmp");
+	assert_non_null(mkdtemp(dir));
+	lc_dataset_writer *w;
+	if (lc_dataset_writer_open(dir, c.camera.width, c.camera.height, &w, &diag) < 0)
+		fail_msg("writer: %s", diag.msg);
+	for (size_t i = 0; i < n; i++) {
+		lc_dataset_sample d;
+		memset(&d, 0, sizeof d);
+		d.plane = s[i].plane;
+		d.group = s[i].group;
+		d.direction = s[i].direction;
+		d.step = s[i].step;
+		memcpy(d.hand_R, s[i].hand_R, sizeof d.hand_R);
+		memcpy(d.hand_t, s[i].hand_t, sizeof d.hand_t);
+		d.points = s[i].uv;
+		d.n_points = s[i].n_points;
+		d.has_points = 1;
+		if (lc_dataset_writer_append(w, &d, &diag) < 0)
+			fail_msg("append %zu: %s", i, diag.msg);
+	}
+	assert_int_equal(lc_dataset_writer_close(w), 0);
+	lc_dataset ds;
+	if (lc_dataset_load(dir, &ds, &diag) < 0)
+		fail_msg("load %s: %s", dir, diag.msg);
+	assert_int_equal(ds.n_samples, n);
+	assert_int_equal(ds.image_width, 1280);
+	assert_int_equal(ds.image_height, 1024);
+	for (size_t i = 0; i < n; i++) {
+		const lc_dataset_sample *d = &ds.samples[i];
+		assert_int_equal(d->plane, s[i].plane);
+		assert_int_equal(d->group, s[i].group);
+		assert_int_equal(d->direction, s[i].direction);
+		assert_int_equal(d->step, s[i].step);
+		assert_memory_equal(d->hand_R, s[i].hand_R, sizeof d->hand_R);
+		assert_memory_equal(d->hand_t, s[i].hand_t, sizeof d->hand_t);
+		assert_int_equal(d->n_points, s[i].n_points);
+		assert_memory_equal(d->points, s[i].uv, sizeof *d->points * 2 * d->n_points);
+	}
+	lc_dataset_free(&ds);
+	char path[600];
+	snprintf(path, sizeof path, "%s/dataset.yaml", dir);
+	unlink(path);
+	snprintf(path, sizeof path, "%s/frames", dir);
+	rmdir(path);
+	rmdir(dir);
+	lc_synth_free(s, n);
+}
+
 int main(void)
 {
 	test_seed = seed_from_env();
@@ -601,6 +666,7 @@ int main(void)
 		CASE("observe: deterministic in the seed", test_observe_deterministic, NULL),
 		CASE("observe: noise levels as asked", test_observe_noise_levels, NULL),
 		CASE("observe: bad arguments", test_observe_bad_args, NULL),
+		CASE("dataset: written and loaded back bit for bit", test_dataset_round_trip, NULL),
 	};
 	return cmocka_run_group_tests_name("synth", tests, NULL, NULL);
 }
