@@ -1,0 +1,1021 @@
+/* Laser stripe detector (see include/lasercal/stripe.h).
+ *
+ * Coordinates inside: a "scan" index i runs across the scan lines (image
+ * columns when the stripe is closer to horizontal, rows otherwise) and a
+ * "profile" index k along each scan line, so one code path serves both
+ * orientations. Stage 1 works on 4x4 block sums D; stage 2 fits the full
+ * resolution profile of every scan line in a band around the coarse curve. */
+#pragma GCC optimize("O3")
+
+#include "lasercal/stripe.h"
+
+#include <float.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
+
+#define BLK 4          /* block size of the coarse image */
+#define RSTEP 2        /* step of the coarse second difference, blocks */
+#define KCAND 4        /* candidates kept per coarse scan line */
+#define MAXGAP 40      /* largest gap bridged by the chain, blocks */
+#define PROF_EXT 48    /* profile samples loaded beyond the search window */
+
+typedef struct cand {
+	float k;     /* subpixel position along the scan line, blocks */
+	float score; /* ridge response / noise */
+} cand;
+
+typedef struct chain {
+	int n;            /* nodes */
+	int *i;           /* scan index (blocks) */
+	float *k;         /* position (blocks) */
+	float *w;         /* score */
+	unsigned char *keep;
+	double poly[4];   /* k(i) = sum poly[j] t^j, t = (i - c0) / c1 */
+	double c0, c1;
+	int deg;
+	double score;     /* total score of kept nodes */
+	double mean_slope;
+	double resid;     /* RMS residual of kept nodes, blocks */
+	int i0, i1;       /* extent of kept nodes */
+	int nkept;
+} chain;
+
+typedef struct fitres {
+	double b, A, mu, s, rms;
+	int n, ok;
+	double pred;   /* predicted position */
+	double slope;  /* dk/di of the coarse curve */
+	int lo, hi;    /* fit window */
+} fitres;
+
+struct lc_stripe_detector {
+	int32_t *D;
+	size_t Dcap;
+	uint16_t *acc;
+	size_t acccap;
+	cand *cands;
+	int *ncand;
+	float *S;
+	int *prev;
+	size_t ccap;
+	chain ch[2];
+	size_t chcap;
+	fitres *fits;
+	size_t fcap;
+	float *prof;
+	unsigned char *psat;
+	size_t pcap;
+	float *tmp;
+	size_t tcap;
+	unsigned char *scratch;
+	size_t scap;
+};
+
+void lc_stripe_opts_default(lc_stripe_opts *o)
+{
+	memset(o, 0, sizeof *o);
+	o->min_width = 0.6;
+	o->max_width = 12;
+	o->min_snr = 5;
+	o->min_significance = 6;
+	o->min_length = 40;
+}
+
+lc_stripe_detector *lc_stripe_detector_create(void)
+{
+	return calloc(1, sizeof(lc_stripe_detector));
+}
+
+static void chain_free(chain *c)
+{
+	free(c->i);
+	free(c->k);
+	free(c->w);
+	free(c->keep);
+}
+
+void lc_stripe_detector_free(lc_stripe_detector *d)
+{
+	if (!d)
+		return;
+	free(d->D);
+	free(d->acc);
+	free(d->cands);
+	free(d->ncand);
+	free(d->S);
+	free(d->prev);
+	chain_free(&d->ch[0]);
+	chain_free(&d->ch[1]);
+	free(d->fits);
+	free(d->prof);
+	free(d->psat);
+	free(d->tmp);
+	free(d->scratch);
+	free(d);
+}
+
+void lc_stripe_result_free(lc_stripe_result *res)
+{
+	free(res->pts);
+	memset(res, 0, sizeof *res);
+}
+
+static int grow(void **p, size_t *cap, size_t need, size_t elem)
+{
+	if (need <= *cap)
+		return 0;
+	size_t n = need + need / 2 + 16;
+	void *q = realloc(*p, n * elem);
+	if (!q)
+		return LC_ENOMEM;
+	*p = q;
+	*cap = n;
+	return 0;
+}
+
+/* ---------- stage 1: block sums ---------- */
+
+static void block_sums8(const lc_image *img, int sign, int32_t *D, int NX, int NY, uint16_t *acc)
+{
+	int w4 = NX * BLK;
+	for (int Y = 0; Y < NY; Y++) {
+		const uint8_t *r0 = lc_image_row8(img, BLK * Y), *r1 = lc_image_row8(img, BLK * Y + 1);
+		const uint8_t *r2 = lc_image_row8(img, BLK * Y + 2), *r3 = lc_image_row8(img, BLK * Y + 3);
+		int32_t *out = D + (size_t)Y * NX;
+		int x = 0;
+#ifdef __SSE2__
+		const __m128i z = _mm_setzero_si128(), ones = _mm_set1_epi16(1);
+		for (; x + 16 <= w4; x += 16) {
+			__m128i a = _mm_loadu_si128((const __m128i *)(r0 + x));
+			__m128i b = _mm_loadu_si128((const __m128i *)(r1 + x));
+			__m128i c = _mm_loadu_si128((const __m128i *)(r2 + x));
+			__m128i e = _mm_loadu_si128((const __m128i *)(r3 + x));
+			__m128i lo = _mm_add_epi16(_mm_add_epi16(_mm_unpacklo_epi8(a, z), _mm_unpacklo_epi8(b, z)),
+						   _mm_add_epi16(_mm_unpacklo_epi8(c, z), _mm_unpacklo_epi8(e, z)));
+			__m128i hi = _mm_add_epi16(_mm_add_epi16(_mm_unpackhi_epi8(a, z), _mm_unpackhi_epi8(b, z)),
+						   _mm_add_epi16(_mm_unpackhi_epi8(c, z), _mm_unpackhi_epi8(e, z)));
+			__m128i plo = _mm_madd_epi16(lo, ones), phi = _mm_madd_epi16(hi, ones);
+			__m128 s0 = _mm_shuffle_ps(_mm_castsi128_ps(plo), _mm_castsi128_ps(phi), _MM_SHUFFLE(2, 0, 2, 0));
+			__m128 s1 = _mm_shuffle_ps(_mm_castsi128_ps(plo), _mm_castsi128_ps(phi), _MM_SHUFFLE(3, 1, 3, 1));
+			__m128i sum = _mm_add_epi32(_mm_castps_si128(s0), _mm_castps_si128(s1));
+			int32_t *o = out + x / BLK;
+			if (sign > 0) {
+				_mm_storeu_si128((__m128i *)o, sum);
+			} else {
+				__m128i old = _mm_loadu_si128((const __m128i *)o);
+				_mm_storeu_si128((__m128i *)o, _mm_sub_epi32(old, sum));
+			}
+		}
+#endif
+		for (int xx = x; xx < w4; xx++)
+			acc[xx] = (uint16_t)(r0[xx] + r1[xx] + r2[xx] + r3[xx]);
+		for (int X = x / BLK; X < NX; X++) {
+			int32_t s = acc[BLK * X] + acc[BLK * X + 1] + acc[BLK * X + 2] + acc[BLK * X + 3];
+			out[X] = sign > 0 ? s : out[X] - s;
+		}
+	}
+}
+
+static void block_sums16(const lc_image *img, int sign, int32_t *D, int NX, int NY)
+{
+	for (int Y = 0; Y < NY; Y++) {
+		int32_t *out = D + (size_t)Y * NX;
+		for (int X = 0; X < NX; X++) {
+			int32_t s = 0;
+			for (int r = 0; r < BLK; r++) {
+				const uint16_t *row = lc_image_row16(img, BLK * Y + r) + BLK * X;
+				s += row[0] + row[1] + row[2] + row[3];
+			}
+			out[X] = sign > 0 ? s : out[X] - s;
+		}
+	}
+}
+
+/* k-th smallest of a[0..n) (destroys the order). */
+static float select_k(float *a, int n, int k)
+{
+	int lo = 0, hi = n - 1;
+	while (lo < hi) {
+		float piv = a[(lo + hi) / 2];
+		int i = lo, j = hi;
+		while (i <= j) {
+			while (a[i] < piv)
+				i++;
+			while (a[j] > piv)
+				j--;
+			if (i <= j) {
+				float t = a[i];
+				a[i] = a[j];
+				a[j] = t;
+				i++;
+				j--;
+			}
+		}
+		if (k <= j)
+			hi = j;
+		else if (k >= i)
+			lo = i;
+		else
+			return a[k];
+	}
+	return a[k];
+}
+
+/* Coarse geometry of one orientation. */
+typedef struct coarse {
+	const int32_t *D;
+	int NI, NK;          /* scan lines, profile length (blocks) */
+	ptrdiff_t di, dk;    /* D offsets per scan step and per profile step */
+} coarse;
+
+static inline float Dat(const coarse *c, int i, int k)
+{
+	return (float)c->D[i * c->di + k * c->dk];
+}
+
+/* D at fractional k (linear interpolation), clamped. */
+static inline float Dfrac(const coarse *c, int i, float k)
+{
+	if (k < 0)
+		k = 0;
+	if (k > c->NK - 1)
+		k = (float)(c->NK - 1);
+	int k0 = (int)k;
+	if (k0 >= c->NK - 1)
+		return Dat(c, i, c->NK - 1);
+	float f = k - k0;
+	return (1 - f) * Dat(c, i, k0) + f * Dat(c, i, k0 + 1);
+}
+
+/* Candidates (local maxima of the across response) of every coarse scan line. */
+static void find_candidates(const coarse *c, float thr, float inv_noise, cand *cands, int *ncand)
+{
+	static const float tans[9] = { 0.f, 0.19891f, -0.19891f, 0.41421f, -0.41421f,
+				       0.66818f, -0.66818f, 1.f, -1.f };
+	for (int i = 0; i < c->NI; i++) {
+		cand *cc = cands + (size_t)i * KCAND;
+		int nc = 0;
+		float rprev = 0, rcur = 0;
+		for (int k = RSTEP; k < c->NK - RSTEP; k++) {
+			float r = 2 * Dat(c, i, k) - Dat(c, i, k - RSTEP) - Dat(c, i, k + RSTEP);
+			if (k >= RSTEP + 2 && rcur > thr && rcur >= rprev && rcur > r) {
+				/* local maximum at k - 1 */
+				int kk = k - 1;
+				float den = rprev - 2 * rcur + r;
+				float off = den < 0 ? 0.5f * (rprev - r) / den : 0;
+				float sc = rcur * inv_noise;
+				/* blob test: a stripe has a direction with no curvature */
+				if (i >= RSTEP && i < c->NI - RSTEP) {
+					float Dc = Dat(c, i, kk), best = FLT_MAX;
+					for (int t = 0; t < 9; t++) {
+						float dkk = RSTEP * tans[t];
+						float ra = 2 * Dc - Dfrac(c, i - RSTEP, kk - dkk) -
+							   Dfrac(c, i + RSTEP, kk + dkk);
+						if (ra < best)
+							best = ra;
+					}
+					if (best > 0.5f * rcur)
+						goto next;
+				}
+				if (nc < KCAND) {
+					cc[nc].k = kk + off;
+					cc[nc].score = sc;
+					nc++;
+				} else {
+					int worst = 0;
+					for (int j = 1; j < KCAND; j++)
+						if (cc[j].score < cc[worst].score)
+							worst = j;
+					if (sc > cc[worst].score) {
+						cc[worst].k = kk + off;
+						cc[worst].score = sc;
+					}
+				}
+			}
+		next:
+			if (k >= RSTEP + 1)
+				rprev = rcur;
+			rcur = r;
+		}
+		ncand[i] = nc;
+	}
+}
+
+/* Solve the n x n (n <= 5) symmetric system A x = b by Cholesky; -1 if not PD. */
+static int chol_solve(double *A, double *b, int n)
+{
+	for (int j = 0; j < n; j++) {
+		double s = A[j * n + j];
+		for (int p = 0; p < j; p++)
+			s -= A[j * n + p] * A[j * n + p];
+		if (!(s > 1e-300))
+			return -1;
+		double d = sqrt(s);
+		A[j * n + j] = d;
+		for (int i = j + 1; i < n; i++) {
+			double t = A[i * n + j];
+			for (int p = 0; p < j; p++)
+				t -= A[i * n + p] * A[j * n + p];
+			A[i * n + j] = t / d;
+		}
+	}
+	for (int i = 0; i < n; i++) {
+		double t = b[i];
+		for (int p = 0; p < i; p++)
+			t -= A[i * n + p] * b[p];
+		b[i] = t / A[i * n + i];
+	}
+	for (int i = n - 1; i >= 0; i--) {
+		double t = b[i];
+		for (int p = i + 1; p < n; p++)
+			t -= A[p * n + i] * b[p];
+		b[i] = t / A[i * n + i];
+	}
+	return 0;
+}
+
+static double poly_eval(const chain *ch, double i)
+{
+	double t = (i - ch->c0) / ch->c1, v = 0;
+	for (int j = ch->deg; j >= 0; j--)
+		v = v * t + ch->poly[j];
+	return v;
+}
+
+static double poly_slope(const chain *ch, double i)
+{
+	double t = (i - ch->c0) / ch->c1, v = 0;
+	for (int j = ch->deg; j >= 1; j--)
+		v = v * t + j * ch->poly[j];
+	return v / ch->c1;
+}
+
+/* Robust polynomial through the kept chain nodes (iterative trimming). */
+static int chain_fit(chain *ch)
+{
+	int imin = ch->i[0], imax = ch->i[0];
+	for (int j = 0; j < ch->n; j++) {
+		imin = ch->i[j] < imin ? ch->i[j] : imin;
+		imax = ch->i[j] > imax ? ch->i[j] : imax;
+	}
+	ch->c0 = 0.5 * (imin + imax);
+	ch->c1 = fmax(1.0, 0.5 * (imax - imin));
+	for (int j = 0; j < ch->n; j++)
+		ch->keep[j] = 1;
+	for (int round = 0; round < 4; round++) {
+		int nk = 0;
+		for (int j = 0; j < ch->n; j++)
+			nk += ch->keep[j];
+		int deg = nk >= 24 ? 3 : nk >= 12 ? 2 : nk >= 4 ? 1 : 0;
+		if (nk < 3)
+			return -1;
+		int m = deg + 1;
+		double A[16] = { 0 }, b[4] = { 0 };
+		for (int j = 0; j < ch->n; j++) {
+			if (!ch->keep[j])
+				continue;
+			double t = (ch->i[j] - ch->c0) / ch->c1, pw[4] = { 1, t, t * t, t * t * t };
+			for (int r = 0; r < m; r++) {
+				b[r] += pw[r] * ch->k[j];
+				for (int q = 0; q < m; q++)
+					A[r * m + q] += pw[r] * pw[q];
+			}
+		}
+		for (int r = 0; r < m; r++)
+			A[r * m + r] += 1e-9;
+		if (chol_solve(A, b, m) < 0)
+			return -1;
+		ch->deg = deg;
+		for (int r = 0; r < 4; r++)
+			ch->poly[r] = r < m ? b[r] : 0;
+		/* trim */
+		double ss = 0;
+		int cnt = 0;
+		for (int j = 0; j < ch->n; j++) {
+			double e = ch->k[j] - poly_eval(ch, ch->i[j]);
+			if (ch->keep[j]) {
+				ss += e * e;
+				cnt++;
+			}
+		}
+		double rms = sqrt(ss / (cnt > 0 ? cnt : 1));
+		double lim = fmax(1.0, 3 * rms);
+		if (round == 3)
+			break;
+		for (int j = 0; j < ch->n; j++)
+			ch->keep[j] = fabs(ch->k[j] - poly_eval(ch, ch->i[j])) <= lim;
+	}
+	ch->score = 0;
+	ch->nkept = 0;
+	ch->i0 = INT32_MAX;
+	ch->i1 = -1;
+	double ss = 0, sl = 0;
+	for (int j = 0; j < ch->n; j++) {
+		if (!ch->keep[j])
+			continue;
+		double e = ch->k[j] - poly_eval(ch, ch->i[j]);
+		ss += e * e;
+		ch->score += ch->w[j];
+		ch->nkept++;
+		ch->i0 = ch->i[j] < ch->i0 ? ch->i[j] : ch->i0;
+		ch->i1 = ch->i[j] > ch->i1 ? ch->i[j] : ch->i1;
+		sl += fabs(poly_slope(ch, ch->i[j]));
+	}
+	ch->resid = sqrt(ss / ch->nkept);
+	ch->mean_slope = sl / ch->nkept;
+	return 0;
+}
+
+/* Dynamic programming: the highest-scoring chain of candidates across scan lines. */
+static int build_chain(lc_stripe_detector *d, const coarse *c, chain *ch)
+{
+	int NI = c->NI;
+	float *S = d->S;
+	int *prev = d->prev;
+	float best = 0;
+	int bestn = -1;
+	for (int i = 0; i < NI; i++) {
+		for (int j = 0; j < d->ncand[i]; j++) {
+			const cand *cj = &d->cands[(size_t)i * KCAND + j];
+			float bs = 0;
+			int bp = -1;
+			for (int g = 1; g <= MAXGAP + 1 && i - g >= 0; g++) {
+				int ip = i - g;
+				for (int q = 0; q < d->ncand[ip]; q++) {
+					const cand *cq = &d->cands[(size_t)ip * KCAND + q];
+					float dk = fabsf(cj->k - cq->k);
+					if (dk > 1.5f + 1.2f * g)
+						continue;
+					float s = S[(size_t)ip * KCAND + q] - 1.0f * (g - 1) - 0.3f * dk;
+					if (s > bs) {
+						bs = s;
+						bp = ip * KCAND + q;
+					}
+				}
+			}
+			size_t me = (size_t)i * KCAND + j;
+			S[me] = cj->score + bs;
+			prev[me] = bp;
+			if (S[me] > best) {
+				best = S[me];
+				bestn = (int)me;
+			}
+		}
+	}
+	ch->n = 0;
+	if (bestn < 0)
+		return -1;
+	for (int p = bestn; p >= 0; p = prev[p])
+		ch->n++;
+	int j = ch->n;
+	for (int p = bestn; p >= 0; p = prev[p]) {
+		j--;
+		ch->i[j] = p / KCAND;
+		ch->k[j] = d->cands[p].k;
+		ch->w[j] = d->cands[p].score;
+	}
+	if (ch->n < 3)
+		return -1;
+	return chain_fit(ch);
+}
+
+/* ---------- stage 2: full-resolution profile fits ---------- */
+
+typedef struct fine {
+	const lc_image *img, *bg;
+	int NI, NK;            /* full-res scan lines and profile length */
+	ptrdiff_t istep, kstep;
+	float sat;
+	float *prof;           /* loaded profile, index k - base */
+	unsigned char *psat;
+	int base, L, H;        /* loaded range [L, H] */
+} fine;
+
+static void load_range(fine *f, int i, int lo, int hi)
+{
+	if (lo < 0)
+		lo = 0;
+	if (hi > f->NK - 1)
+		hi = f->NK - 1;
+	for (int k = lo; k <= hi; k++) {
+		if (k >= f->L && k <= f->H)
+			continue;
+		ptrdiff_t off = (ptrdiff_t)i * f->istep + (ptrdiff_t)k * f->kstep;
+		float v = f->img->bits == 8 ? ((const uint8_t *)f->img->data)[off]
+					    : ((const uint16_t *)f->img->data)[off];
+		f->psat[k - f->base] = v >= f->sat;
+		if (f->bg)
+			v -= f->bg->bits == 8 ? ((const uint8_t *)f->bg->data)[off]
+					      : ((const uint16_t *)f->bg->data)[off];
+		f->prof[k - f->base] = v;
+	}
+	if (lo < f->L)
+		f->L = lo;
+	if (hi > f->H)
+		f->H = hi;
+}
+
+/* Gaussian least squares on prof[lo..hi] (LM). */
+static void gauss_fit(const fine *f, int lo, int hi, double b, double A, double mu, double s,
+		      fitres *r)
+{
+	const float *p = f->prof - f->base;
+	const unsigned char *sat = f->psat - f->base;
+	double lambda = 1e-3, cost = 0, JtJ[16] = { 0 }, Jte[4] = { 0 };
+	int n = 0, have = 0;
+	r->ok = 0;
+	for (int it = 0; it < 16; it++) {
+		/* evaluate at the trial parameters */
+		double tb = b, tA = A, tmu = mu, ts = s;
+		if (have) {
+			double M[16], v[4];
+			for (int q = 0; q < 16; q++)
+				M[q] = JtJ[q];
+			for (int q = 0; q < 4; q++) {
+				M[q * 5] *= 1 + lambda;
+				v[q] = Jte[q];
+			}
+			if (chol_solve(M, v, 4) < 0) {
+				lambda *= 10;
+				if (lambda > 1e8)
+					break;
+				continue;
+			}
+			tb += v[0];
+			tA += v[1];
+			tmu += v[2];
+			ts += v[3];
+			if (ts < 0.3)
+				ts = 0.3;
+			if (tmu < lo - 2 || tmu > hi + 2 || ts > 60)
+				break;
+		}
+		double inv2 = 1.0 / (2 * ts * ts), is2 = 1.0 / (ts * ts), is3 = is2 / ts;
+		double d0 = lo - tmu;
+		double g = exp(-d0 * d0 * inv2), rr = exp(-(2 * d0 + 1) * inv2), q = exp(-2 * inv2);
+		double a00 = 0, a01 = 0, a02 = 0, a03 = 0, a11 = 0, a12 = 0, a13 = 0, a22 = 0, a23 = 0, a33 = 0;
+		double e0 = 0, e1 = 0, e2 = 0, e3 = 0, c = 0;
+		int cnt = 0;
+		for (int k = lo; k <= hi; k++) {
+			if (!sat[k]) {
+				double dd = k - tmu;
+				double e = p[k] - (tb + tA * g);
+				double j2 = tA * g * dd * is2, j3 = j2 * dd / ts;
+				(void)is3;
+				a00 += 1;
+				a01 += g;
+				a02 += j2;
+				a03 += j3;
+				a11 += g * g;
+				a12 += g * j2;
+				a13 += g * j3;
+				a22 += j2 * j2;
+				a23 += j2 * j3;
+				a33 += j3 * j3;
+				e0 += e;
+				e1 += e * g;
+				e2 += e * j2;
+				e3 += e * j3;
+				c += e * e;
+				cnt++;
+			}
+			g *= rr;
+			rr *= q;
+		}
+		if (cnt < 6)
+			break;
+		if (!have || c < cost) {
+			double step = have ? fabs(tmu - mu) : 1;
+			double sstep = have ? fabs(ts - s) : 1;
+			b = tb;
+			A = tA;
+			mu = tmu;
+			s = ts;
+			cost = c;
+			n = cnt;
+			double M[16] = { a00, a01, a02, a03, a01, a11, a12, a13,
+					 a02, a12, a22, a23, a03, a13, a23, a33 };
+			memcpy(JtJ, M, sizeof M);
+			Jte[0] = e0;
+			Jte[1] = e1;
+			Jte[2] = e2;
+			Jte[3] = e3;
+			lambda = have ? fmax(lambda * 0.1, 1e-7) : lambda;
+			if (have && step < 2e-5 && sstep < 1e-4 * s) {
+				r->ok = 1;
+				break;
+			}
+			have = 1;
+		} else {
+			lambda *= 10;
+			if (lambda > 1e8) {
+				r->ok = 1; /* cannot improve: at the minimum */
+				break;
+			}
+		}
+	}
+	r->b = b;
+	r->A = A;
+	r->mu = mu;
+	r->s = s;
+	r->n = n;
+	r->rms = n > 4 ? sqrt(cost / (n - 4)) : 0;
+	r->lo = lo;
+	r->hi = hi;
+	if (!(isfinite(mu) && isfinite(s) && isfinite(A)))
+		r->ok = 0;
+}
+
+/* Fit scan line i around the predicted position pred (full-res). */
+static void fit_line(fine *f, int i, double pred, double radius, fitres *r)
+{
+	r->ok = 0;
+	int c = (int)floor(pred + 0.5), R = (int)ceil(radius);
+	f->base = c - R - PROF_EXT - 2;
+	f->L = INT32_MAX;
+	f->H = INT32_MIN;
+	int slo = c - R, shi = c + R;
+	load_range(f, i, slo - 1, shi + 1);
+	const float *p = f->prof - f->base;
+	if (f->H - f->L < 4)
+		return;
+	/* peak of the [1 2 1] smoothed profile */
+	int kpk = -1;
+	float best = -FLT_MAX;
+	for (int k = (slo > f->L + 1 ? slo : f->L + 1); k <= (shi < f->H - 1 ? shi : f->H - 1); k++) {
+		float sm = p[k - 1] + 2 * p[k] + p[k + 1];
+		if (sm > best) {
+			best = sm;
+			kpk = k;
+		}
+	}
+	if (kpk < 0)
+		return;
+	load_range(f, i, kpk - PROF_EXT, kpk + PROF_EXT);
+	int L = f->L, H = f->H;
+	/* baseline: the minimum of the smoothed profile within the loaded range */
+	float bmin = FLT_MAX;
+	for (int k = L + 1; k <= H - 1; k++) {
+		float sm = 0.25f * (p[k - 1] + 2 * p[k] + p[k + 1]);
+		if (sm < bmin)
+			bmin = sm;
+	}
+	float peak = 0.25f * best;
+	if (!(peak > bmin))
+		return;
+	float half = bmin + 0.5f * (peak - bmin);
+	/* half-maximum crossings of the smoothed profile */
+	double yl = -1, yr = -1;
+	float prevs = peak;
+	for (int k = kpk - 1; k >= L + 1; k--) {
+		float sm = 0.25f * (p[k - 1] + 2 * p[k] + p[k + 1]);
+		if (sm < half) {
+			yl = k + (half - sm) / (prevs - sm);
+			break;
+		}
+		prevs = sm;
+	}
+	prevs = peak;
+	for (int k = kpk + 1; k <= H - 1; k++) {
+		float sm = 0.25f * (p[k - 1] + 2 * p[k] + p[k + 1]);
+		if (sm < half) {
+			yr = k - (half - sm) / (prevs - sm);
+			break;
+		}
+		prevs = sm;
+	}
+	if (yl < 0 || yr < 0)
+		return;
+	double fw = (yr - yl) / 2.3548, s0 = sqrt(fmax(fw * fw - 0.5, 0.16)), mu0 = 0.5 * (yl + yr);
+	for (int pass = 0; pass < 2; pass++) {
+		int lo = (int)floor(mu0 - 3 * s0 - 1), hi = (int)ceil(mu0 + 3 * s0 + 1);
+		if (hi - lo < 8) {
+			lo = (int)floor(mu0) - 4;
+			hi = lo + 9;
+		}
+		if (lo < L)
+			lo = L;
+		if (hi > H)
+			hi = H;
+		if (hi - lo < 6)
+			return;
+		double b0 = 0.5 * (p[lo] + p[hi]);
+		double A0 = p[kpk] - b0;
+		if (f->psat[kpk - f->base])
+			A0 *= 1.5;
+		gauss_fit(f, lo, hi, b0, A0 > 1 ? A0 : 1, mu0, s0, r);
+		if (!r->ok)
+			return;
+		if (fabs(r->s - s0) < 0.25 * s0 || pass == 1)
+			break;
+		mu0 = r->mu;
+		s0 = r->s;
+	}
+}
+
+/* ---------- driver ---------- */
+
+static int ensure_chain(chain *c, size_t n)
+{
+	void *a = realloc(c->i, n * sizeof *c->i), *b = NULL, *e = NULL, *g = NULL;
+	if (a)
+		c->i = a;
+	b = realloc(c->k, n * sizeof *c->k);
+	if (b)
+		c->k = b;
+	e = realloc(c->w, n * sizeof *c->w);
+	if (e)
+		c->w = e;
+	g = realloc(c->keep, n);
+	if (g)
+		c->keep = g;
+	return a && b && e && g ? 0 : LC_ENOMEM;
+}
+
+static int push_point(lc_stripe_result *res, double u, double v, double w, double s)
+{
+	if (res->n == res->cap) {
+		size_t cap = res->cap ? 2 * res->cap : 256;
+		lc_stripe_point *p = realloc(res->pts, cap * sizeof *p);
+		if (!p)
+			return LC_ENOMEM;
+		res->pts = p;
+		res->cap = cap;
+	}
+	res->pts[res->n++] = (lc_stripe_point){ u, v, w, s };
+	return 0;
+}
+
+static int cmp_float(const void *a, const void *b)
+{
+	float x = *(const float *)a, y = *(const float *)b;
+	return x < y ? -1 : x > y;
+}
+
+int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe_opts *opts,
+		     lc_stripe_result *res, lc_diag *diag)
+{
+	lc_stripe_opts defo;
+	if (!opts) {
+		lc_stripe_opts_default(&defo);
+		opts = &defo;
+	}
+	res->n = 0;
+	res->vertical = 0;
+	res->noise = 0;
+	res->rejected = 0;
+	if (!img || !img->data || (img->bits != 8 && img->bits != 16) || img->width < 1 || img->height < 1)
+		return lc_fail(diag, LC_EINVAL, "detect: bad image");
+	const lc_image *bg = opts->background;
+	if (bg && (bg->width != img->width || bg->height != img->height || bg->bits != img->bits))
+		return lc_fail(diag, LC_EINVAL,
+			       "detect: background %dx%d %d-bit does not match the image %dx%d %d-bit",
+			       bg->width, bg->height, bg->bits, img->width, img->height, img->bits);
+	int W = img->width, H = img->height, NX = W / BLK, NY = H / BLK;
+	if (NX < 2 * RSTEP + 3 || NY < 2 * RSTEP + 3)
+		return 0; /* too small to hold a stripe */
+	size_t nD = (size_t)NX * NY;
+	if (grow((void **)&d->D, &d->Dcap, nD, sizeof *d->D) ||
+	    grow((void **)&d->acc, &d->acccap, (size_t)W + 16, sizeof *d->acc))
+		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
+	if (img->bits == 8) {
+		block_sums8(img, 1, d->D, NX, NY, d->acc);
+		if (bg)
+			block_sums8(bg, -1, d->D, NX, NY, d->acc);
+	} else {
+		block_sums16(img, 1, d->D, NX, NY);
+		if (bg)
+			block_sums16(bg, -1, d->D, NX, NY);
+	}
+	/* noise of the coarse response, from a subsample (median absolute value) */
+	size_t nsamp = 0, maxs = 4096;
+	if (grow((void **)&d->tmp, &d->tcap, maxs + 16, sizeof *d->tmp))
+		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
+	size_t stepS = nD / maxs + 1;
+	for (size_t q = 0; q < nD && nsamp < maxs; q += stepS) {
+		int X = (int)(q % NX), Y = (int)(q / NX);
+		if (Y < RSTEP || Y >= NY - RSTEP)
+			continue;
+		const int32_t *Dp = d->D + (size_t)Y * NX + X;
+		d->tmp[nsamp++] = fabsf((float)(2 * Dp[0] - Dp[-RSTEP * NX] - Dp[RSTEP * NX]));
+	}
+	float rnoise = nsamp ? 1.4826f * select_k(d->tmp, (int)nsamp, (int)nsamp / 2) : 0;
+	float rfloor = 4 * 2.449f * 0.5f; /* 0.5 DN of pixel noise */
+	if (rnoise < rfloor)
+		rnoise = rfloor;
+	float thr = (float)opts->min_snr * rnoise;
+
+	/* both orientations: 0 = scan columns (stripe ~horizontal), 1 = scan rows */
+	coarse co[2] = {
+		{ d->D, NX, NY, 1, NX },
+		{ d->D, NY, NX, NX, 1 },
+	};
+	int NImax = NX > NY ? NX : NY;
+	if (grow((void **)&d->cands, &d->ccap, (size_t)NImax * KCAND, sizeof *d->cands))
+		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
+	d->ccap = (size_t)NImax * KCAND;
+	free(d->ncand);
+	free(d->S);
+	free(d->prev);
+	d->ncand = malloc((size_t)NImax * sizeof *d->ncand);
+	d->S = malloc((size_t)NImax * KCAND * sizeof *d->S);
+	d->prev = malloc((size_t)NImax * KCAND * sizeof *d->prev);
+	if (!d->ncand || !d->S || !d->prev || ensure_chain(&d->ch[0], (size_t)NImax + 1) ||
+	    ensure_chain(&d->ch[1], (size_t)NImax + 1))
+		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
+	int ok[2];
+	int min_blocks = opts->min_length / BLK;
+	for (int m = 0; m < 2; m++) {
+		find_candidates(&co[m], thr, 1.0f / rnoise, d->cands, d->ncand);
+		ok[m] = build_chain(d, &co[m], &d->ch[m]) == 0 && d->ch[m].nkept >= 3 &&
+			d->ch[m].i1 - d->ch[m].i0 + 1 >= min_blocks;
+	}
+	if (!ok[0] && !ok[1])
+		return 0;
+	int m = ok[0] && (!ok[1] || d->ch[0].score >= d->ch[1].score) ? 0 : 1;
+	int o = 1 - m;
+	if (ok[o] && d->ch[m].mean_slope > 1.05 && d->ch[o].mean_slope <= 1.05 &&
+	    d->ch[o].score >= 0.4 * d->ch[m].score)
+		m = o;
+	chain *ch = &d->ch[m];
+	res->vertical = m;
+
+	/* stage 2 */
+	fine f = { .img = img, .bg = bg };
+	f.NI = m == 0 ? W : H;
+	f.NK = m == 0 ? H : W;
+	f.istep = m == 0 ? 1 : (ptrdiff_t)img->stride;
+	f.kstep = m == 0 ? (ptrdiff_t)img->stride : 1;
+	if (bg && bg->stride != img->stride)
+		return lc_fail(diag, LC_EINVAL, "detect: background stride differs from the image");
+	f.sat = (float)(opts->saturation > 0 ? opts->saturation : img->maxval);
+	double radius = 6 + 2 * BLK * ch->resid;
+	size_t plen = (size_t)(2 * (radius + PROF_EXT) + 16);
+	if (grow((void **)&d->prof, &d->pcap, plen, sizeof *d->prof))
+		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
+	free(d->psat);
+	d->psat = malloc(d->pcap);
+	if (!d->psat)
+		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
+	f.prof = d->prof;
+	f.psat = d->psat;
+	int ia = BLK * ch->i0 - BLK, ib = BLK * ch->i1 + 2 * BLK - 1;
+	if (ia < 0)
+		ia = 0;
+	if (ib > f.NI - 1)
+		ib = f.NI - 1;
+	int nf = ib - ia + 1;
+	if (grow((void **)&d->fits, &d->fcap, (size_t)nf, sizeof *d->fits) ||
+	    grow((void **)&d->tmp, &d->tcap, (size_t)nf + 16, sizeof *d->tmp))
+		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
+	int nrms = 0;
+	for (int i = ia; i <= ib; i++) {
+		fitres *r = &d->fits[i - ia];
+		double ic = (i - 1.5) / BLK; /* coarse scan coordinate */
+		r->pred = BLK * poly_eval(ch, ic) + 1.5;
+		r->slope = poly_slope(ch, ic);
+		r->ok = 0;
+		if (r->pred < -radius || r->pred > f.NK - 1 + radius)
+			continue;
+		fit_line(&f, i, r->pred, radius, r);
+		if (r->ok && r->A > 0)
+			d->tmp[nrms++] = (float)r->rms;
+	}
+	if (nrms == 0)
+		return 0;
+	qsort(d->tmp, (size_t)nrms, sizeof *d->tmp, cmp_float);
+	double noise = d->tmp[nrms / 2];
+	if (noise < 0.3)
+		noise = 0.3;
+	res->noise = noise;
+
+	/* validation, pass 1: each fit on its own */
+	for (int i = ia; i <= ib; i++) {
+		fitres *r = &d->fits[i - ia];
+		if (!r->ok)
+			continue;
+		double cs = 1 / sqrt(1 + r->slope * r->slope);
+		double wperp = r->s * cs;
+		double sig = r->A * sqrt(r->s * 1.7725) / noise;
+		int good = r->A > 0 && wperp >= opts->min_width && wperp <= opts->max_width &&
+			   fabs(r->mu - r->pred) <= radius + 1 && sig >= opts->min_significance &&
+			   r->mu - r->lo >= 1.5 * r->s && r->hi - r->mu >= 1.5 * r->s &&
+			   r->mu >= 0 && r->mu <= f.NK - 1;
+		if (!good) {
+			r->ok = 0;
+			res->rejected++;
+		}
+	}
+	/* pass 2: consistency with the neighbours (position, width, amplitude,
+	 * residual): medians over windows of 2 NB + 1 scan lines centred on
+	 * chunks of CS lines, interpolated between chunk centres */
+	enum { NB = 12, CS = 8 };
+	float pos[2 * NB + 1], wid[2 * NB + 1], amp[2 * NB + 1], rr[2 * NB + 1];
+	int nchunk = (nf + CS - 1) / CS;
+	size_t need = (size_t)nf + 4 * (size_t)nchunk * sizeof(float) + 64;
+	if (grow((void **)&d->scratch, &d->scap, need, 1))
+		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
+	float *cmed = (float *)(void *)d->scratch; /* 4 per chunk: pos, width, amp, rms; NAN if none */
+	unsigned char *drop = d->scratch + 4 * (size_t)nchunk * sizeof(float);
+	for (int c = 0; c < nchunk; c++) {
+		int ctr = ia + c * CS + CS / 2, cnt = 0;
+		for (int j = ctr - NB; j <= ctr + NB; j++) {
+			if (j < ia || j > ib || !d->fits[j - ia].ok)
+				continue;
+			const fitres *q = &d->fits[j - ia];
+			pos[cnt] = (float)(q->mu - q->pred);
+			wid[cnt] = (float)q->s;
+			amp[cnt] = (float)q->A;
+			rr[cnt] = (float)q->rms;
+			cnt++;
+		}
+		float *cm = cmed + 4 * c;
+		if (cnt < 4) {
+			cm[0] = cm[1] = cm[2] = cm[3] = NAN;
+			continue;
+		}
+		cm[0] = select_k(pos, cnt, cnt / 2);
+		cm[1] = select_k(wid, cnt, cnt / 2);
+		cm[2] = select_k(amp, cnt, cnt / 2);
+		cm[3] = select_k(rr, cnt, cnt / 2);
+	}
+	for (int i = ia; i <= ib; i++) {
+		fitres *r = &d->fits[i - ia];
+		drop[i - ia] = 0;
+		if (!r->ok)
+			continue;
+		/* interpolate between the two nearest chunk centres */
+		double fc = (double)(i - ia - CS / 2) / CS;
+		int c0 = (int)floor(fc);
+		double t = fc - c0;
+		if (c0 < 0) {
+			c0 = 0;
+			t = 0;
+		}
+		if (c0 >= nchunk - 1) {
+			c0 = nchunk - 1;
+			t = 0;
+		}
+		const float *m0 = cmed + 4 * c0, *m1 = cmed + 4 * (c0 + 1 < nchunk ? c0 + 1 : c0);
+		if (isnan(m1[0]))
+			m1 = m0;
+		if (isnan(m0[0])) {
+			m0 = m1;
+			if (isnan(m0[0]))
+				continue; /* isolated: judged below */
+		}
+		double mp = (1 - t) * m0[0] + t * m1[0], mw = (1 - t) * m0[1] + t * m1[1];
+		double ma = (1 - t) * m0[2] + t * m1[2], mr = (1 - t) * m0[3] + t * m1[3];
+		double sp = 1.1 * sqrt(r->s) * noise / r->A;
+		double e = fabs((r->mu - r->pred) - mp);
+		if (e > fmax(1.0, 5 * sp) || r->s < 0.6 * mw || r->s > 1.6 * mw || r->A > 3 * ma ||
+		    (r->rms > 3 * mr && r->rms > 2 * noise))
+			drop[i - ia] = 1;
+	}
+	/* isolated survivors (no 3 neighbours within NB) are dropped too */
+	int nacc = 0;
+	for (int i = ia; i <= ib; i++) {
+		fitres *r = &d->fits[i - ia];
+		if (!r->ok)
+			continue;
+		int nb = 0;
+		for (int j = i - NB; j <= i + NB; j++)
+			if (j >= ia && j <= ib && j != i && d->fits[j - ia].ok && !drop[j - ia])
+				nb++;
+		if (drop[i - ia] || nb < 3) {
+			r->ok = 0;
+			res->rejected++;
+		} else {
+			nacc++;
+		}
+	}
+	if (nacc < opts->min_length / 3)
+		return 0;
+	for (int i = ia; i <= ib; i++) {
+		fitres *r = &d->fits[i - ia];
+		if (!r->ok)
+			continue;
+		double cs = 1 / sqrt(1 + r->slope * r->slope);
+		double u = m == 0 ? i : r->mu, v = m == 0 ? r->mu : i;
+		if (push_point(res, u, v, r->s * cs, r->A))
+			return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
+	}
+	return 0;
+}
+
+int lc_stripe_detect_once(const lc_image *img, const lc_stripe_opts *opts, lc_stripe_result *res,
+			  lc_diag *diag)
+{
+	lc_stripe_detector *d = lc_stripe_detector_create();
+	if (!d)
+		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
+	int rc = lc_stripe_detect(d, img, opts, res, diag);
+	lc_stripe_detector_free(d);
+	return rc;
+}

@@ -1,0 +1,421 @@
+/* Grey images and their files: binary PGM (P5) and greyscale PNG (libpng). */
+#include "lasercal/image.h"
+
+#include <errno.h>
+#include <png.h>
+#include <setjmp.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define MAX_FILE_BYTES ((size_t)1 << 31)
+
+static int check_size(int w, int h, const char *name, lc_diag *diag)
+{
+	if (w <= 0 || h <= 0)
+		return lc_fail(diag, LC_EDATA, "%s: zero-sized image (%dx%d)", name, w, h);
+	if (w > LC_IMAGE_MAX_SIDE || h > LC_IMAGE_MAX_SIDE || (long)w * h > LC_IMAGE_MAX_PIXELS)
+		return lc_fail(diag, LC_EDATA,
+			       "%s: image size %dx%d is absurdly large (limit %d per side, %ld pixels)",
+			       name, w, h, LC_IMAGE_MAX_SIDE, (long)LC_IMAGE_MAX_PIXELS);
+	return 0;
+}
+
+int lc_image_alloc(lc_image *img, int width, int height, int bits, int maxval, lc_diag *diag)
+{
+	memset(img, 0, sizeof *img);
+	if (bits != 8 && bits != 16)
+		return lc_fail(diag, LC_EINVAL, "image depth %d (need 8 or 16)", bits);
+	if (maxval == 0)
+		maxval = (1 << bits) - 1;
+	if (maxval < 1 || maxval > (1 << bits) - 1)
+		return lc_fail(diag, LC_EINVAL, "maxval %d out of range for %d-bit", maxval, bits);
+	int rc = check_size(width, height, "image", diag);
+	if (rc)
+		return rc == LC_EDATA ? LC_EINVAL : rc;
+	img->data = calloc((size_t)width * height, (size_t)bits / 8);
+	if (!img->data)
+		return lc_fail(diag, LC_ENOMEM, "out of memory for a %dx%d image", width, height);
+	img->width = width;
+	img->height = height;
+	img->bits = bits;
+	img->maxval = maxval;
+	img->stride = (size_t)width;
+	img->owned = 1;
+	return 0;
+}
+
+int lc_image_wrap(lc_image *img, void *data, int width, int height, size_t stride, int bits,
+		  int maxval, lc_diag *diag)
+{
+	memset(img, 0, sizeof *img);
+	if (!data || width <= 0 || height <= 0 || stride < (size_t)width || (bits != 8 && bits != 16))
+		return lc_fail(diag, LC_EINVAL, "bad image description %dx%d stride %zu bits %d",
+			       width, height, stride, bits);
+	if (maxval == 0)
+		maxval = (1 << bits) - 1;
+	if (maxval < 1 || maxval > (1 << bits) - 1)
+		return lc_fail(diag, LC_EINVAL, "maxval %d out of range for %d-bit", maxval, bits);
+	img->data = data;
+	img->width = width;
+	img->height = height;
+	img->stride = stride;
+	img->bits = bits;
+	img->maxval = maxval;
+	img->owned = 0;
+	return 0;
+}
+
+void lc_image_free(lc_image *img)
+{
+	if (img && img->owned)
+		free(img->data);
+	if (img)
+		memset(img, 0, sizeof *img);
+}
+
+/* ---------- PGM ---------- */
+
+/* Skip whitespace and '#' comments; 0 at end of data. */
+static int pgm_skip(const unsigned char *b, size_t len, size_t *pos)
+{
+	while (*pos < len) {
+		unsigned char c = b[*pos];
+		if (c == '#') {
+			while (*pos < len && b[*pos] != '\n' && b[*pos] != '\r')
+				(*pos)++;
+		} else if (c == ' ' || c == '\t' || c == '\n' || c == '\r' || c == '\v' || c == '\f') {
+			(*pos)++;
+		} else {
+			return 1;
+		}
+	}
+	return 0;
+}
+
+/* A decimal header field; -1 truncated, -2 not a number, -3 too large. */
+static int pgm_number(const unsigned char *b, size_t len, size_t *pos, long *out)
+{
+	if (!pgm_skip(b, len, pos))
+		return -1;
+	if (b[*pos] < '0' || b[*pos] > '9')
+		return -2;
+	long v = 0;
+	int big = 0;
+	while (*pos < len && b[*pos] >= '0' && b[*pos] <= '9') {
+		if (v < 100000000L)
+			v = v * 10 + (b[*pos] - '0');
+		else
+			big = 1;
+		(*pos)++;
+	}
+	if (*pos >= len)
+		return -1; /* a number must be followed by whitespace */
+	*out = v;
+	return big ? -3 : 0;
+}
+
+static int read_pgm(const unsigned char *b, size_t len, const char *name, lc_image *img,
+		    lc_diag *diag)
+{
+	static const char *const field[3] = { "width", "height", "maxval" };
+	long v[3];
+	size_t pos = 2;
+	for (int i = 0; i < 3; i++) {
+		int rc = pgm_number(b, len, &pos, &v[i]);
+		if (rc == -1)
+			return lc_fail(diag, LC_EDATA, "%s: truncated PGM header (no %s)", name, field[i]);
+		if (rc == -2)
+			return lc_fail(diag, LC_EDATA, "%s: bad PGM header: %s is not a number", name,
+				       field[i]);
+		if (rc == -3 && i < 2)
+			return lc_fail(diag, LC_EDATA,
+				       "%s: PGM %s is absurdly large (limit %d per side)", name,
+				       field[i], LC_IMAGE_MAX_SIDE);
+		if (rc == -3)
+			v[i] = 100000000L;
+	}
+	if (v[0] == 0 || v[1] == 0)
+		return lc_fail(diag, LC_EDATA, "%s: zero-sized image (%ldx%ld)", name, v[0], v[1]);
+	if (v[0] > LC_IMAGE_MAX_SIDE || v[1] > LC_IMAGE_MAX_SIDE)
+		return lc_fail(diag, LC_EDATA,
+			       "%s: image size %ldx%ld is absurdly large (limit %d per side)", name,
+			       v[0], v[1], LC_IMAGE_MAX_SIDE);
+	if (v[2] < 1 || v[2] > 65535)
+		return lc_fail(diag, LC_EDATA, "%s: PGM maxval %ld out of range 1..65535", name, v[2]);
+	LC_TRY(check_size((int)v[0], (int)v[1], name, diag));
+	pos++; /* exactly one whitespace byte ends the header */
+	int w = (int)v[0], h = (int)v[1], maxval = (int)v[2];
+	int bits = maxval > 255 ? 16 : 8;
+	size_t need = (size_t)w * h * (size_t)(bits / 8);
+	size_t have = len > pos ? len - pos : 0;
+	if (have < need)
+		return lc_fail(diag, LC_EDATA,
+			       "%s: truncated PGM: %zu bytes of pixel data, %dx%d %d-bit needs %zu",
+			       name, have, w, h, bits, need);
+	int rc = lc_image_alloc(img, w, h, bits, maxval, diag);
+	if (rc)
+		return rc == LC_EINVAL ? LC_EDATA : rc;
+	const unsigned char *p = b + pos;
+	if (bits == 8) {
+		uint8_t *d = img->data;
+		memcpy(d, p, need);
+		if (maxval < 255)
+			for (size_t i = 0; i < (size_t)w * h; i++)
+				if (d[i] > maxval) {
+					lc_image_free(img);
+					return lc_fail(diag, LC_EDATA,
+						       "%s: sample %d at (%zu, %zu) exceeds maxval %d",
+						       name, p[i], i % (size_t)w, i / (size_t)w, maxval);
+				}
+	} else {
+		uint16_t *d = img->data;
+		for (size_t i = 0; i < (size_t)w * h; i++) {
+			unsigned s = (unsigned)p[2 * i] << 8 | p[2 * i + 1];
+			if ((int)s > maxval) {
+				lc_image_free(img);
+				return lc_fail(diag, LC_EDATA,
+					       "%s: sample %u at (%zu, %zu) exceeds maxval %d (wrong depth?)",
+					       name, s, i % (size_t)w, i / (size_t)w, maxval);
+			}
+			d[i] = (uint16_t)s;
+		}
+	}
+	return 0;
+}
+
+/* ---------- PNG ---------- */
+
+struct png_src {
+	const unsigned char *buf;
+	size_t len, pos;
+	const char *name;
+	lc_diag *diag;
+	int failed;
+};
+
+static void png_err_fn(png_structp png, png_const_charp msg)
+{
+	struct png_src *s = png_get_error_ptr(png);
+	if (!s->failed)
+		lc_fail(s->diag, LC_EDATA, "%s: corrupt PNG: %s", s->name, msg);
+	s->failed = 1;
+	png_longjmp(png, 1);
+}
+
+static void png_warn_fn(png_structp png, png_const_charp msg)
+{
+	(void)png;
+	(void)msg;
+}
+
+static void png_read_fn(png_structp png, png_bytep out, png_size_t n)
+{
+	struct png_src *s = png_get_io_ptr(png);
+	if (s->len - s->pos < n) {
+		if (!s->failed)
+			lc_fail(s->diag, LC_EDATA, "%s: truncated PNG (%zu bytes)", s->name, s->len);
+		s->failed = 1;
+		png_longjmp(png, 1);
+	}
+	memcpy(out, s->buf + s->pos, n);
+	s->pos += n;
+}
+
+static int read_png(const unsigned char *b, size_t len, const char *name, lc_image *img,
+		    lc_diag *diag)
+{
+	struct png_src src = { .buf = b, .len = len, .pos = 0, .name = name, .diag = diag };
+	png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, &src, png_err_fn, png_warn_fn);
+	if (!png)
+		return lc_fail(diag, LC_ENOMEM, "%s: out of memory for the PNG reader", name);
+	png_infop info = png_create_info_struct(png);
+	/* volatile: modified between setjmp and longjmp */
+	png_bytep *volatile rows = NULL;
+	lc_image *volatile out = img;
+	memset(img, 0, sizeof *img);
+	if (!info) {
+		png_destroy_read_struct(&png, NULL, NULL);
+		return lc_fail(diag, LC_ENOMEM, "%s: out of memory for the PNG reader", name);
+	}
+	if (setjmp(png_jmpbuf(png))) {
+		free(rows);
+		lc_image_free(out);
+		png_destroy_read_struct(&png, &info, NULL);
+		return src.failed ? LC_EDATA : lc_fail(diag, LC_EDATA, "%s: corrupt PNG", name);
+	}
+	png_set_read_fn(png, &src, png_read_fn);
+	png_set_user_limits(png, LC_IMAGE_MAX_SIDE, LC_IMAGE_MAX_SIDE);
+	png_read_info(png, info);
+	png_uint_32 w = png_get_image_width(png, info), h = png_get_image_height(png, info);
+	int depth = png_get_bit_depth(png, info), ctype = png_get_color_type(png, info);
+	int rc = check_size((int)w, (int)h, name, diag);
+	if (rc) {
+		png_destroy_read_struct(&png, &info, NULL);
+		return rc;
+	}
+	if (ctype != PNG_COLOR_TYPE_GRAY || (depth != 8 && depth != 16)) {
+		png_destroy_read_struct(&png, &info, NULL);
+		return lc_fail(diag, LC_EDATA,
+			       "%s: unsupported PNG: colour type %d, bit depth %d (need 8- or 16-bit greyscale)",
+			       name, ctype, depth);
+	}
+	if (depth == 16) {
+		const union { uint16_t u; uint8_t b[2]; } one = { .u = 1 };
+		if (one.b[0] == 1)
+			png_set_swap(png);
+	}
+	png_read_update_info(png, info);
+	rc = lc_image_alloc(img, (int)w, (int)h, depth, 0, diag);
+	if (rc) {
+		png_destroy_read_struct(&png, &info, NULL);
+		return rc;
+	}
+	rows = malloc(sizeof(png_bytep) * h);
+	if (!rows)
+		png_error(png, "out of memory");
+	for (png_uint_32 y = 0; y < h; y++)
+		rows[y] = (png_bytep)img->data + (size_t)y * img->stride * (size_t)(depth / 8);
+	png_read_image(png, rows);
+	png_read_end(png, NULL);
+	free(rows);
+	png_destroy_read_struct(&png, &info, NULL);
+	return 0;
+}
+
+int lc_image_read_mem(const void *buf, size_t len, const char *name, lc_image *img, lc_diag *diag)
+{
+	const unsigned char *b = buf;
+	memset(img, 0, sizeof *img);
+	if (len == 0)
+		return lc_fail(diag, LC_EDATA, "%s: empty file (zero bytes)", name);
+	if (len >= 8 && !png_sig_cmp(b, 0, 8))
+		return read_png(b, len, name, img, diag);
+	if (len >= 2 && b[0] == 'P' && b[1] == '5')
+		return read_pgm(b, len, name, img, diag);
+	if (len >= 2 && b[0] == 'P' && b[1] == '2')
+		return lc_fail(diag, LC_EDATA, "%s: ASCII PGM (P2) is not supported, need binary P5",
+			       name);
+	if (len >= 4 && !memcmp(b, "\x89PNG", 4))
+		return lc_fail(diag, LC_EDATA, "%s: corrupt PNG signature", name);
+	return lc_fail(diag, LC_EDATA, "%s: not a PGM (P5) or PNG file (bad magic)", name);
+}
+
+int lc_image_read(const char *path, lc_image *img, lc_diag *diag)
+{
+	memset(img, 0, sizeof *img);
+	FILE *f = fopen(path, "rb");
+	if (!f)
+		return lc_fail(diag, LC_EIO, "%s: cannot open: %s", path, strerror(errno));
+	if (fseek(f, 0, SEEK_END) != 0) {
+		fclose(f);
+		return lc_fail(diag, LC_EIO, "%s: cannot seek (not a regular file?)", path);
+	}
+	long size = ftell(f);
+	rewind(f);
+	if (size < 0) {
+		fclose(f);
+		return lc_fail(diag, LC_EIO, "%s: cannot tell the size: %s", path, strerror(errno));
+	}
+	if ((size_t)size > MAX_FILE_BYTES) {
+		fclose(f);
+		return lc_fail(diag, LC_EDATA, "%s: file of %ld bytes is absurdly large", path, size);
+	}
+	unsigned char *buf = malloc(size ? (size_t)size : 1);
+	if (!buf) {
+		fclose(f);
+		return lc_fail(diag, LC_ENOMEM, "%s: out of memory (%ld bytes)", path, size);
+	}
+	size_t got = fread(buf, 1, (size_t)size, f);
+	int err = ferror(f);
+	fclose(f);
+	if (err || got != (size_t)size) {
+		free(buf);
+		return lc_fail(diag, LC_EIO, "%s: read error", path);
+	}
+	int rc = lc_image_read_mem(buf, got, path, img, diag);
+	free(buf);
+	return rc;
+}
+
+int lc_image_write_pgm(const char *path, const lc_image *img, lc_diag *diag)
+{
+	FILE *f = fopen(path, "wb");
+	if (!f)
+		return lc_fail(diag, LC_EIO, "%s: cannot create: %s", path, strerror(errno));
+	fprintf(f, "P5\n%d %d\n%d\n", img->width, img->height, img->maxval);
+	int ok = 1;
+	if (img->bits == 8) {
+		for (int y = 0; y < img->height && ok; y++)
+			ok = fwrite(lc_image_row8(img, y), 1, (size_t)img->width, f) == (size_t)img->width;
+	} else {
+		unsigned char *row = malloc((size_t)img->width * 2);
+		if (!row) {
+			fclose(f);
+			return lc_fail(diag, LC_ENOMEM, "%s: out of memory", path);
+		}
+		for (int y = 0; y < img->height && ok; y++) {
+			const uint16_t *s = lc_image_row16(img, y);
+			for (int x = 0; x < img->width; x++) {
+				row[2 * x] = (unsigned char)(s[x] >> 8);
+				row[2 * x + 1] = (unsigned char)(s[x] & 0xff);
+			}
+			ok = fwrite(row, 2, (size_t)img->width, f) == (size_t)img->width;
+		}
+		free(row);
+	}
+	if (fclose(f) != 0)
+		ok = 0;
+	return ok ? 0 : lc_fail(diag, LC_EIO, "%s: write error", path);
+}
+
+struct png_dst {
+	const char *path;
+	lc_diag *diag;
+};
+
+static void png_werr_fn(png_structp png, png_const_charp msg)
+{
+	struct png_dst *d = png_get_error_ptr(png);
+	lc_fail(d->diag, LC_EIO, "%s: PNG write failed: %s", d->path, msg);
+	png_longjmp(png, 1);
+}
+
+int lc_image_write_png(const char *path, const lc_image *img, lc_diag *diag)
+{
+	FILE *volatile f = fopen(path, "wb");
+	if (!f)
+		return lc_fail(diag, LC_EIO, "%s: cannot create: %s", path, strerror(errno));
+	struct png_dst dst = { path, diag };
+	png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &dst, png_werr_fn, png_warn_fn);
+	png_infop info = png ? png_create_info_struct(png) : NULL;
+	if (!png || !info) {
+		png_destroy_write_struct(&png, &info);
+		fclose(f);
+		return lc_fail(diag, LC_ENOMEM, "%s: out of memory", path);
+	}
+	if (setjmp(png_jmpbuf(png))) {
+		png_destroy_write_struct(&png, &info);
+		fclose(f);
+		return LC_EIO;
+	}
+	png_init_io(png, f);
+	png_set_IHDR(png, info, (png_uint_32)img->width, (png_uint_32)img->height, img->bits,
+		     PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
+		     PNG_FILTER_TYPE_DEFAULT);
+	png_set_compression_level(png, 1);
+	png_write_info(png, info);
+	if (img->bits == 16) {
+		const union { uint16_t u; uint8_t b[2]; } one = { .u = 1 };
+		if (one.b[0] == 1)
+			png_set_swap(png);
+	}
+	for (int y = 0; y < img->height; y++)
+		png_write_row(png, (png_const_bytep)img->data +
+					   (size_t)y * img->stride * (size_t)(img->bits / 8));
+	png_write_end(png, NULL);
+	png_destroy_write_struct(&png, &info);
+	if (fclose(f) != 0)
+		return lc_fail(diag, LC_EIO, "%s: write error", path);
+	return 0;
+}
