@@ -76,6 +76,8 @@ typedef struct lc_render_opts {
 	double speckle;     /* multiplicative speckle contrast on the laser light (std) */
 	double saturation;  /* clip level, DN (0 = the image's maxval) */
 	uint64_t seed;
+	int antithetic;     /* negate every noise and speckle draw (paired renders cancel the
+			     * noise to first order, for bias measurements) */
 } lc_render_opts;
 
 /* Render the canvas into out (allocated by the caller with lc_image_alloc,

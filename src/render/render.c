@@ -410,10 +410,11 @@ int lc_render_finish(const lc_canvas *cv, const lc_render_opts *opt, lc_image *o
 		return lc_fail(diag, LC_ENOMEM, "render: out of memory");
 	lc_render_rng rng;
 	lc_render_rng_seed(&rng, opt->seed);
+	double sgn = opt->antithetic ? -1 : 1;
 	for (size_t i = 0; i < n; i++) {
 		double l = cv->laser[i];
 		if (opt->speckle > 0 && l != 0) {
-			double m = 1 + opt->speckle * lc_render_rng_gauss(&rng);
+			double m = 1 + sgn * opt->speckle * lc_render_rng_gauss(&rng);
 			l *= m > 0 ? m : 0;
 		}
 		img[i] = cv->bg[i] + l;
@@ -430,7 +431,7 @@ int lc_render_finish(const lc_canvas *cv, const lc_render_opts *opt, lc_image *o
 		for (int x = 0; x < W; x++) {
 			double v = img[(size_t)y * W + x];
 			if (opt->noise > 0)
-				v += opt->noise * lc_render_rng_gauss(&rng);
+				v += sgn * opt->noise * lc_render_rng_gauss(&rng);
 			v = v < 0 ? 0 : v > sat ? sat : v;
 			int q = (int)floor(v + 0.5);
 			if (out->bits == 8)
