@@ -1,6 +1,7 @@
 #include "lasercal/yaml_util.h"
 
 #include <errno.h>
+#include <float.h>
 #include <fcntl.h>
 #include <limits.h>
 #include <math.h>
@@ -396,6 +397,29 @@ const char *lc_yaml_scan_number(const char *s, const char *end, double *out)
 		*out = neg ? -v : v;
 		return p;
 	}
+#if LDBL_MANT_DIG == 64 && (defined(__x86_64__) || defined(__i386__))
+	/* 17-digit input (what the writers print) on x86: m < 2^64 and 10^|scale|
+	 * <= 10^27 are exact in the 64-bit x87 significand, so r is the quotient
+	 * correctly rounded to 64 bits. Rounding r to double again is then right
+	 * unless r sits exactly halfway between two doubles (its 11 extra bits
+	 * are 10000000000): no halfway point can lie strictly between the exact
+	 * value and r. That rare case goes to strtod. */
+	if (exact && scale >= -27 && scale <= 27) {
+		static const long double p10l[28] = {
+			1e0L,  1e1L,  1e2L,  1e3L,  1e4L,  1e5L,  1e6L,  1e7L,  1e8L,  1e9L,
+			1e10L, 1e11L, 1e12L, 1e13L, 1e14L, 1e15L, 1e16L, 1e17L, 1e18L, 1e19L,
+			1e20L, 1e21L, 1e22L, 1e23L, 1e24L, 1e25L, 1e26L, 1e27L,
+		};
+		long double r = (long double)m;
+		r = scale < 0 ? r / p10l[-scale] : r * p10l[scale];
+		uint64_t sig;
+		memcpy(&sig, &r, sizeof sig); /* x87 layout: the significand comes first */
+		if ((sig & 0x7ff) != 0x400) {
+			*out = neg ? -(double)r : (double)r;
+			return p;
+		}
+	}
+#endif
 	/* The grammar above is a subset of strtod's, so it stops at p too. */
 	char *e;
 	double v = strtod(s, &e);
