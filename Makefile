@@ -75,6 +75,9 @@ $(BUILD)/obj/%.o: %.cpp
 	@mkdir -p $(dir $@)
 	$(CXX) $(CPPFLAGS) $(CXXFLAGS) -c $< -o $@
 
+# src/config_builtin.c embeds config/sim.yaml with .incbin.
+$(BUILD)/obj/src/config_builtin.o: config/sim.yaml
+
 $(LIB): $(LIB_OBJ)
 	@mkdir -p $(dir $@)
 	rm -f $@ && ar rcs $@ $^
