@@ -211,16 +211,341 @@ out:
 
 /* ---------------------------------------------------------------- reader */
 
+typedef struct reader {
+	lc_yaml_doc doc;
+	lc_diag *diag;
+} reader;
+
+/* The value of `key` in map; missing -> error naming the dotted path. */
+static int need(reader *r, yaml_node_t *map, const char *path, const char *key, yaml_node_t **out)
+{
+	*out = lc_yaml_map_get(&r->doc, map, key);
+	if (*out)
+		return 0;
+	return lc_yaml_fail(&r->doc, map, NULL, r->diag, "missing key '%s%s%s'", path,
+			    *path ? "." : "", key);
+}
+
+static int need_map(reader *r, yaml_node_t *map, const char *path, const char *key,
+		    yaml_node_t **out)
+{
+	char ctx[128];
+	LC_TRY(need(r, map, path, key, out));
+	snprintf(ctx, sizeof ctx, "key '%s%s%s'", path, *path ? "." : "", key);
+	return lc_yaml_check_map(&r->doc, *out, ctx, r->diag);
+}
+
+static int get_num(reader *r, yaml_node_t *map, const char *path, const char *key, int flags,
+		   double *out)
+{
+	yaml_node_t *n;
+	char ctx[128];
+	LC_TRY(need(r, map, path, key, &n));
+	snprintf(ctx, sizeof ctx, "key '%s.%s'", path, key);
+	return lc_yaml_get_double(&r->doc, n, ctx, flags, out, r->diag);
+}
+
+static int get_vec(reader *r, yaml_node_t *map, const char *path, const char *key, int flags,
+		   double *out, size_t count)
+{
+	yaml_node_t *n;
+	char ctx[128];
+	LC_TRY(need(r, map, path, key, &n));
+	snprintf(ctx, sizeof ctx, "key '%s.%s'", path, key);
+	return lc_yaml_get_doubles(&r->doc, n, ctx, flags, out, count, r->diag);
+}
+
+static int get_int(reader *r, yaml_node_t *map, const char *path, const char *key, int *out)
+{
+	yaml_node_t *n;
+	char ctx[128];
+	LC_TRY(need(r, map, path, key, &n));
+	snprintf(ctx, sizeof ctx, "key '%s.%s'", path, key);
+	return lc_yaml_get_int(&r->doc, n, ctx, out, r->diag);
+}
+
+static int get_count(reader *r, yaml_node_t *map, const char *path, const char *key, size_t *out)
+{
+	int v;
+	LC_TRY(get_int(r, map, path, key, &v));
+	if (v < 0)
+		return lc_yaml_fail(&r->doc, lc_yaml_map_get(&r->doc, map, key), NULL, r->diag,
+				    "key '%s.%s': %d is negative", path, key, v);
+	*out = (size_t)v;
+	return 0;
+}
+
+/* The nine camera numbers, shared by camera and sigma.camera. */
+static int read_camera_numbers(reader *r, yaml_node_t *m, const char *path, int flags,
+			       double *v[9])
+{
+	static const char *const keys[9] = { "fu", "fv", "skew", "u0", "v0", "k1", "k2", "p1", "p2" };
+	for (int i = 0; i < 9; i++)
+		LC_TRY(get_num(r, m, path, keys[i], flags, v[i]));
+	return 0;
+}
+
+static int read_planes(reader *r, yaml_node_t *parent, const char *path, int flags, int *n_out,
+		       double (*a)[3])
+{
+	yaml_node_t *n;
+	char key[128], ctx[160];
+	LC_TRY(need(r, parent, path, "working_planes", &n));
+	snprintf(key, sizeof key, "%s%sworking_planes", path, *path ? "." : "");
+	if (n->type != YAML_SEQUENCE_NODE)
+		return lc_yaml_fail(&r->doc, n, NULL, r->diag, "key '%s': expected a list, got %s", key,
+				    lc_yaml_kind(n));
+	size_t np = lc_yaml_seq_len(n);
+	if (np > LC_MAX_PLANES)
+		return lc_yaml_fail(&r->doc, n, NULL, r->diag, "key '%s': %zu planes, at most %d", key, np,
+				    LC_MAX_PLANES);
+	for (size_t i = 0; i < np; i++) {
+		yaml_node_t *item = lc_yaml_seq_at(&r->doc, n, i);
+		snprintf(ctx, sizeof ctx, "key '%s[%zu]'", key, i);
+		LC_TRY(lc_yaml_check_map(&r->doc, item, ctx, r->diag));
+		snprintf(ctx, sizeof ctx, "%s[%zu]", key, i);
+		LC_TRY(get_vec(r, item, ctx, "a", flags, a[i], 3));
+	}
+	*n_out = (int)np;
+	return 0;
+}
+
+/* camera, camera_in_base, laser_in_hand, working_planes under parent. */
+static int read_cell(reader *r, yaml_node_t *parent, const char *path, lc_cell *c)
+{
+	yaml_node_t *m, *n;
+	char p[96], ctx[128];
+	snprintf(p, sizeof p, "%s%scamera", path, *path ? "." : "");
+	LC_TRY(need_map(r, parent, path, "camera", &m));
+	LC_TRY(need(r, m, p, "image_size", &n));
+	snprintf(ctx, sizeof ctx, "key '%s.image_size'", p);
+	if (n->type != YAML_SEQUENCE_NODE || lc_yaml_seq_len(n) != 2)
+		return lc_yaml_fail(&r->doc, n, ctx, r->diag, "expected [width, height], got %s",
+				    lc_yaml_kind(n));
+	LC_TRY(lc_yaml_get_int(&r->doc, lc_yaml_seq_at(&r->doc, n, 0), ctx, &c->camera.width, r->diag));
+	LC_TRY(lc_yaml_get_int(&r->doc, lc_yaml_seq_at(&r->doc, n, 1), ctx, &c->camera.height, r->diag));
+	double *cam[9] = { &c->camera.fu, &c->camera.fv, &c->camera.skew, &c->camera.u0, &c->camera.v0,
+			   &c->camera.k1, &c->camera.k2, &c->camera.p1, &c->camera.p2 };
+	LC_TRY(read_camera_numbers(r, m, p, LC_YAML_FINITE, cam));
+
+	snprintf(p, sizeof p, "%s%scamera_in_base", path, *path ? "." : "");
+	LC_TRY(need_map(r, parent, path, "camera_in_base", &m));
+	LC_TRY(get_vec(r, m, p, "R", LC_YAML_FINITE, c->camera_in_base.R, 9));
+	LC_TRY(get_vec(r, m, p, "t", LC_YAML_FINITE, c->camera_in_base.t, 3));
+	/* zyx_deg is derived from R for people; R is what is read. */
+
+	snprintf(p, sizeof p, "%s%slaser_in_hand", path, *path ? "." : "");
+	LC_TRY(need_map(r, parent, path, "laser_in_hand", &m));
+	LC_TRY(get_vec(r, m, p, "a", LC_YAML_FINITE, c->laser_a, 3));
+
+	return read_planes(r, parent, path, LC_YAML_FINITE, &c->n_planes, c->plane_a);
+}
+
+static int read_sigma(reader *r, yaml_node_t *m, lc_cell_sigma *s)
+{
+	yaml_node_t *n;
+	double *cam[9] = { &s->fu, &s->fv, &s->skew, &s->u0, &s->v0, &s->k1, &s->k2, &s->p1, &s->p2 };
+	LC_TRY(need_map(r, m, "sigma", "camera", &n));
+	LC_TRY(read_camera_numbers(r, n, "sigma.camera", LC_YAML_ALLOW_NAN, cam));
+	LC_TRY(need_map(r, m, "sigma", "camera_in_base", &n));
+	LC_TRY(get_vec(r, n, "sigma.camera_in_base", "zyx_deg", LC_YAML_ALLOW_NAN, s->camera_zyx_deg, 3));
+	LC_TRY(get_vec(r, n, "sigma.camera_in_base", "t", LC_YAML_ALLOW_NAN, s->camera_t, 3));
+	LC_TRY(need_map(r, m, "sigma", "laser_in_hand", &n));
+	LC_TRY(get_vec(r, n, "sigma.laser_in_hand", "a", LC_YAML_ALLOW_NAN, s->laser_a, 3));
+	int np;
+	return read_planes(r, m, "sigma", LC_YAML_ALLOW_NAN, &np, s->plane_a);
+}
+
+static int read_fit(reader *r, yaml_node_t *m, lc_solution *sol)
+{
+	yaml_node_t *n;
+	LC_TRY(need(r, m, "fit", "converged", &n));
+	LC_TRY(lc_yaml_get_bool(&r->doc, n, "key 'fit.converged'", &sol->converged, r->diag));
+	LC_TRY(get_num(r, m, "fit", "rms_px", LC_YAML_ALLOW_NAN, &sol->rms_px));
+	LC_TRY(get_count(r, m, "fit", "samples", &sol->samples));
+	LC_TRY(get_count(r, m, "fit", "points", &sol->points));
+	/* extensions: optional */
+	if ((n = lc_yaml_map_get(&r->doc, m, "start"))) {
+		const char *st;
+		LC_TRY(lc_yaml_get_string(&r->doc, n, "key 'fit.start'", &st, r->diag));
+		snprintf(sol->start, sizeof sol->start, "%s", st);
+	}
+	if (lc_yaml_map_get(&r->doc, m, "starts_tried"))
+		LC_TRY(get_int(r, m, "fit", "starts_tried", &sol->starts_tried));
+	if (lc_yaml_map_get(&r->doc, m, "iterations"))
+		LC_TRY(get_int(r, m, "fit", "iterations", &sol->iterations));
+	if (lc_yaml_map_get(&r->doc, m, "cost"))
+		LC_TRY(get_num(r, m, "fit", "cost", LC_YAML_ALLOW_NAN, &sol->cost));
+	if (lc_yaml_map_get(&r->doc, m, "seconds"))
+		LC_TRY(get_num(r, m, "fit", "seconds", LC_YAML_ALLOW_NAN, &sol->seconds));
+	return 0;
+}
+
+static void sigma_nan(lc_cell_sigma *s)
+{
+	double *v = (double *)s;
+	for (size_t i = 0; i < sizeof *s / sizeof *v; i++)
+		v[i] = NAN;
+}
+
+static int read_result(reader *r, lc_solution *sol)
+{
+	yaml_node_t *root = lc_yaml_root(&r->doc), *n;
+	if (!root || root->type != YAML_MAPPING_NODE)
+		return lc_yaml_fail(&r->doc, root, NULL, r->diag,
+				    "expected a mapping with 'lasercal_result: 1' at the top, got %s",
+				    lc_yaml_kind(root));
+	LC_TRY(lc_yaml_check_map(&r->doc, root, "top level", r->diag));
+	int version;
+	if (!(n = lc_yaml_map_get(&r->doc, root, "lasercal_result")))
+		return lc_yaml_fail(&r->doc, root, NULL, r->diag,
+				    "missing key 'lasercal_result' (not a lasercal result?)");
+	LC_TRY(lc_yaml_get_int(&r->doc, n, "key 'lasercal_result'", &version, r->diag));
+	if (version != 1)
+		return lc_yaml_fail(&r->doc, n, "key 'lasercal_result'", r->diag,
+				    "version %d is not supported (this reader knows version 1)", version);
+	LC_TRY(read_cell(r, root, "", &sol->refined));
+
+	/* sigma, fit and closed_form are always written, but a hand-made truth
+	 * file may leave them out */
+	sigma_nan(&sol->sigma);
+	if (lc_yaml_map_get(&r->doc, root, "sigma")) {
+		LC_TRY(need_map(r, root, "", "sigma", &n));
+		LC_TRY(read_sigma(r, n, &sol->sigma));
+	}
+	sol->rms_px = NAN;
+	if (lc_yaml_map_get(&r->doc, root, "fit")) {
+		LC_TRY(need_map(r, root, "", "fit", &n));
+		LC_TRY(read_fit(r, n, sol));
+	}
+	if (lc_yaml_map_get(&r->doc, root, "closed_form")) {
+		LC_TRY(need_map(r, root, "", "closed_form", &n));
+		LC_TRY(read_cell(r, n, "closed_form", &sol->closed_form));
+	}
+	return 0;
+}
+
 int lc_result_read(const char *path, lc_solution *sol, lc_diag *diag)
 {
 	memset(sol, 0, sizeof *sol);
-	return lc_fail(diag, LC_EINTERNAL, "%s: the result reader is not implemented yet", path);
+	reader r = { .diag = diag };
+	LC_TRY(lc_yaml_load_file(&r.doc, path, diag));
+	int rc = read_result(&r, sol);
+	lc_yaml_doc_free(&r.doc);
+	if (rc < 0)
+		memset(sol, 0, sizeof *sol);
+	return rc;
 }
 
 /* ---------------------------------------------------------------- summary */
 
+static void cell_fmt(char *buf, size_t size, double v)
+{
+	if (isnan(v))
+		snprintf(buf, size, "%14s", "-");
+	else
+		snprintf(buf, size, "%14.6g", v);
+}
+
+static void row(FILE *out, const char *name, double cf, double ref, double sig, const double *truth,
+		int angle)
+{
+	char a[32], b[32], c[32];
+	cell_fmt(a, sizeof a, cf);
+	cell_fmt(b, sizeof b, ref);
+	cell_fmt(c, sizeof c, sig);
+	fprintf(out, "  %-22s%s%s%s", name, a, b, c);
+	if (truth) {
+		double err = ref - *truth;
+		if (angle) /* wrap to (-180, 180] */
+			err = err - 360 * ceil((err - 180) / 360);
+		char t[32], e[32];
+		cell_fmt(t, sizeof t, *truth);
+		cell_fmt(e, sizeof e, err);
+		fprintf(out, "%s%s", t, e);
+	}
+	fputc('\n', out);
+}
+
+static double dist3(const double a[3], const double b[3])
+{
+	double d0 = a[0] - b[0], d1 = a[1] - b[1], d2 = a[2] - b[2];
+	return sqrt(d0 * d0 + d1 * d1 + d2 * d2);
+}
+
 void lc_result_print_summary(FILE *out, const lc_solution *sol, const lc_cell *truth)
 {
-	fprintf(out, "converged: %s, rms %.3f px, %zu samples, %zu points, start %s\n",
-		sol->converged ? "yes" : "no", sol->rms_px, sol->samples, sol->points, sol->start);
+	const lc_cell *cf = &sol->closed_form, *rf = &sol->refined;
+	const lc_cell_sigma *sg = &sol->sigma;
+	char start[sizeof sol->start + 1];
+	snprintf(start, sizeof start, "%.*s", (int)sizeof sol->start, sol->start);
+
+	fprintf(out, "fit: %s, rms %.4g px, %zu samples, %zu points, start \"%s\"", 
+		sol->converged ? "converged" : "NOT converged", sol->rms_px, sol->samples, sol->points,
+		start[0] ? start : "?");
+	if (sol->starts_tried || sol->iterations || sol->seconds > 0)
+		fprintf(out, " (%d starts tried, %d iterations, cost %.4g, %.2f s)", sol->starts_tried,
+			sol->iterations, sol->cost, sol->seconds);
+	fputc('\n', out);
+
+	fprintf(out, "  %-22s%14s%14s%14s", "parameter", "closed form", "refined", "sigma");
+	if (truth)
+		fprintf(out, "%14s%14s", "true", "error");
+	fputc('\n', out);
+
+	const lc_camera *c0 = &cf->camera, *c1 = &rf->camera, *ct = truth ? &truth->camera : NULL;
+#define CAM_ROW(field, label) row(out, label, c0->field, c1->field, sg->field, ct ? &ct->field : NULL, 0)
+	CAM_ROW(fu, "fu [px]");
+	CAM_ROW(fv, "fv [px]");
+	CAM_ROW(skew, "skew");
+	CAM_ROW(u0, "u0 [px]");
+	CAM_ROW(v0, "v0 [px]");
+	CAM_ROW(k1, "k1");
+	CAM_ROW(k2, "k2");
+	CAM_ROW(p1, "p1");
+	CAM_ROW(p2, "p2");
+#undef CAM_ROW
+
+	double z0[3], z1[3], zt[3];
+	lc_rot_to_zyx_deg(cf->camera_in_base.R, z0);
+	lc_rot_to_zyx_deg(rf->camera_in_base.R, z1);
+	if (truth)
+		lc_rot_to_zyx_deg(truth->camera_in_base.R, zt);
+	static const char *const zyx_names[3] = { "camera theta (z) [deg]", "camera phi (y) [deg]",
+						  "camera varphi (x)[deg]" };
+	static const char *const t_names[3] = { "camera tx [mm]", "camera ty [mm]", "camera tz [mm]" };
+	for (int i = 0; i < 3; i++)
+		row(out, zyx_names[i], z0[i], z1[i], sg->camera_zyx_deg[i], truth ? &zt[i] : NULL, 1);
+	for (int i = 0; i < 3; i++)
+		row(out, t_names[i], cf->camera_in_base.t[i], rf->camera_in_base.t[i], sg->camera_t[i],
+		    truth ? &truth->camera_in_base.t[i] : NULL, 0);
+	for (int i = 0; i < 3; i++) {
+		char name[32];
+		snprintf(name, sizeof name, "laser a%c [mm]", "xyz"[i]);
+		row(out, name, cf->laser_a[i], rf->laser_a[i], sg->laser_a[i],
+		    truth ? &truth->laser_a[i] : NULL, 0);
+	}
+	int np = rf->n_planes < 0 ? 0 : rf->n_planes > LC_MAX_PLANES ? LC_MAX_PLANES : rf->n_planes;
+	for (int p = 0; p < np; p++)
+		for (int i = 0; i < 3; i++) {
+			char name[32];
+			snprintf(name, sizeof name, "plane %d a%c [mm]", p, "xyz"[i]);
+			row(out, name, p < cf->n_planes ? cf->plane_a[p][i] : NAN, rf->plane_a[p][i],
+			    sg->plane_a[p][i], truth && p < truth->n_planes ? &truth->plane_a[p][i] : NULL,
+			    0);
+		}
+
+	if (truth) {
+		/* the figures the paper reports: where the camera is, how it is turned */
+		double Rt[9], D[9];
+		for (int i = 0; i < 3; i++)
+			for (int j = 0; j < 3; j++)
+				Rt[3 * i + j] = truth->camera_in_base.R[3 * j + i];
+		lc_mat3_mul(Rt, rf->camera_in_base.R, D);
+		double cang = (D[0] + D[4] + D[8] - 1) / 2;
+		cang = cang > 1 ? 1 : cang < -1 ? -1 : cang;
+		fprintf(out, "camera position error %.4g mm, rotation error %.4g deg, laser plane error %.4g mm\n",
+			dist3(rf->camera_in_base.t, truth->camera_in_base.t), acos(cang) * 180 / M_PI,
+			dist3(rf->laser_a, truth->laser_a));
+	}
 }
