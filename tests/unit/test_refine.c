@@ -285,6 +285,87 @@ static void test_residual_is_pixel_distance(void **state)
 	}
 }
 
+/* ------------------------------------------- sigmas vs trial spread --- */
+
+#define N_SIGMA 27 /* 9 intrinsics, 3 angles, 3 t, 3 laser a, 3 x 3 plane a */
+
+static void cell_values(const lc_cell *c, double v[N_SIGMA])
+{
+	const lc_camera *k = &c->camera;
+	double in[9] = { k->fu, k->fv, k->skew, k->u0, k->v0, k->k1, k->k2, k->p1, k->p2 };
+	memcpy(v, in, sizeof in);
+	lc_rot_to_zyx_deg(c->camera_in_base.R, v + 9);
+	memcpy(v + 12, c->camera_in_base.t, 3 * sizeof(double));
+	memcpy(v + 15, c->laser_a, 3 * sizeof(double));
+	memcpy(v + 18, c->plane_a, 9 * sizeof(double));
+}
+
+static void sigma_values(const lc_cell_sigma *s, double v[N_SIGMA])
+{
+	double in[9] = { s->fu, s->fv, s->skew, s->u0, s->v0, s->k1, s->k2, s->p1, s->p2 };
+	memcpy(v, in, sizeof in);
+	memcpy(v + 9, s->camera_zyx_deg, 3 * sizeof(double));
+	memcpy(v + 12, s->camera_t, 3 * sizeof(double));
+	memcpy(v + 15, s->laser_a, 3 * sizeof(double));
+	memcpy(v + 18, s->plane_a, 9 * sizeof(double));
+}
+
+static const char *const sigma_names[N_SIGMA] = {
+	"fu", "fv", "skew", "u0", "v0", "k1", "k2", "p1", "p2", "theta", "phi", "varphi", "tx", "ty", "tz",
+	"laser ax", "laser ay", "laser az", "plane1 ax", "plane1 ay", "plane1 az", "plane2 ax", "plane2 ay",
+	"plane2 az", "plane3 ax", "plane3 ay", "plane3 az",
+};
+
+/* Image noise only: the reported sigmas (mean over trials) must match the
+ * standard deviation of the estimates over independent trials within 30 %.
+ * 100 trials: the spread itself is then known to ~7 %, so a 30 % miss on any
+ * of the 27 parameters is a real disagreement, not chance. */
+static void test_sigma_matches_spread(void **state)
+{
+	(void)state;
+	const int trials = 100;
+	lc_cell tr;
+	cell_named("paper-sim", &tr);
+	lc_synth_noise noise = { 0.5, 0, 0 };
+	double sum[N_SIGMA] = { 0 }, sum2[N_SIGMA] = { 0 }, sig[N_SIGMA] = { 0 }, truth[N_SIGMA];
+	cell_values(&tr, truth);
+	for (int t = 0; t < trials; t++) {
+		dataset d;
+		dataset_make(&tr, 3, 20, 60, &noise, test_seed + (uint64_t)t, &d);
+		lc_refine_test_options o = { 100, 1, 1, 0 };
+		lc_solution sol;
+		char err[256] = "";
+		assert_int_equal(lc_refine_test_run(d.in, d.n, 640, 480, &tr, &o, &sol, err, sizeof err), 0);
+		if (!sol.converged)
+			fail_msg("trial %d (seed %llu) did not converge: %s", t,
+				 (unsigned long long)(test_seed + (uint64_t)t), err);
+		double v[N_SIGMA], s[N_SIGMA];
+		cell_values(&sol.refined, v);
+		sigma_values(&sol.sigma, s);
+		for (int i = 0; i < N_SIGMA; i++) {
+			double e = v[i] - truth[i];
+			if (i >= 9 && i < 12)
+				e = remainder(e, 360.0);
+			sum[i] += e;
+			sum2[i] += e * e;
+			sig[i] += s[i];
+		}
+		dataset_free(&d);
+	}
+	double worst = 0;
+	printf("  %-10s %12s %12s %7s\n", "parameter", "spread", "sigma", "ratio");
+	for (int i = 0; i < N_SIGMA; i++) {
+		double mean = sum[i] / trials;
+		double spread = sqrt((sum2[i] - trials * mean * mean) / (trials - 1));
+		double ratio = (sig[i] / trials) / spread;
+		printf("  %-10s %12.4g %12.4g %7.3f\n", sigma_names[i], spread, sig[i] / trials, ratio);
+		if (fabs(ratio - 1) > worst || isnan(ratio))
+			worst = isnan(ratio) ? INFINITY : fabs(ratio - 1);
+	}
+	printf("  %d trials, 0.5 px image noise: worst |sigma/spread - 1| = %.3f\n", trials, worst);
+	assert_true(worst < 0.3);
+}
+
 /* ------------------------------------- closed-form gradient vs Jet --- */
 
 static void test_gradient_matches_autodiff(void **state)
@@ -326,7 +407,7 @@ static void test_refine_timing(void **state)
 		po.groups = cases[i].groups;
 		po.points_per_stripe = cases[i].points;
 		lc_diag diag = { "" };
-		dataset d;
+		dataset d = { NULL, 0, NULL };
 		assert_int_equal(lc_synth_plan(&tr, &po, &d.s, &d.n, &diag), 0);
 		assert_int_equal(lc_synth_observe(&tr, d.s, d.n, po.points_per_stripe, &noise, test_seed, &diag), 0);
 		d.in = calloc(d.n, sizeof *d.in);
@@ -345,6 +426,79 @@ static void test_refine_timing(void **state)
 		dataset_free(&d);
 	}
 }
+
+/* ------------------------------------------ lc_solver_solve end to end --- */
+
+typedef struct solve_case {
+	const char *cell;
+	int groups, steps;
+	double step_mm;
+	lc_synth_noise noise;
+	int exact; /* noise-free: fu within 1e-6 relative, every parameter tight */
+} solve_case;
+
+static void test_solve_end_to_end(void **state)
+{
+	const solve_case *sc = *state;
+	lc_cell tr;
+	cell_named(sc->cell, &tr);
+	lc_synth_plan_options po;
+	lc_synth_plan_options_default(&po);
+	po.groups = sc->groups;
+	po.steps = sc->steps;
+	po.step_mm = sc->step_mm;
+	lc_diag diag = { "" };
+	dataset d = { NULL, 0, NULL };
+	if (lc_synth_plan(&tr, &po, &d.s, &d.n, &diag) < 0)
+		fail_msg("lc_synth_plan: %s", diag.msg);
+	if (lc_synth_observe(&tr, d.s, d.n, po.points_per_stripe, &sc->noise, test_seed, &diag) < 0)
+		fail_msg("lc_synth_observe: %s", diag.msg);
+	lc_solver_options opt;
+	lc_solver_options_default(&opt);
+	opt.image_width = tr.camera.width;
+	opt.image_height = tr.camera.height;
+	lc_solver *s = lc_solver_create(&opt);
+	assert_non_null(s);
+	for (size_t i = 0; i < d.n; i++) {
+		lc_sample_in in = { .plane = d.s[i].plane, .group = d.s[i].group, .direction = d.s[i].direction,
+				    .step = d.s[i].step, .hand_R = d.s[i].hand_R, .hand_t = d.s[i].hand_t,
+				    .uv = d.s[i].uv, .n_points = d.s[i].n_points };
+		assert_int_equal(lc_solver_add_sample(s, &in), 0);
+	}
+	lc_solution sol;
+	int rc = lc_solver_solve(s, &sol);
+	cell_err ecf = compare(&sol.closed_form, &tr), erf = compare(&sol.refined, &tr);
+	print_err("winning closed form", ecf);
+	print_err("refined", erf);
+	printf("  rc %d (%s), start %s of %d, %zu samples, %zu points, %d iterations, rms %.3g px, %.3f s\n", rc,
+	       rc ? lc_solver_error(s) : "ok", sol.start, sol.starts_tried, sol.samples, sol.points,
+	       sol.iterations, sol.rms_px, sol.seconds);
+	printf("  fu %.6f (true %.6f, sigma %.3g), t error %.3f mm, rot error %.2e\n", sol.refined.camera.fu,
+	       tr.camera.fu, sol.sigma.fu, erf.t * vlen(tr.camera_in_base.t, 3), erf.rot);
+	assert_int_equal(rc, 0);
+	assert_true(sol.converged);
+	assert_true(sol.samples == d.n);
+	if (sc->exact) {
+		assert_true(fabs(sol.refined.camera.fu - tr.camera.fu) < 1e-6 * tr.camera.fu);
+		assert_true(err_max(erf) < 1e-6);
+	} else {
+		/* Low noise: close. Not "within k sigma": the sigmas treat every
+		 * point as independent, while a hand-pose error moves a whole
+		 * stripe, so with hand noise the true error exceeds them. */
+		assert_true(fabs(sol.refined.camera.fu - tr.camera.fu) < 0.01 * tr.camera.fu);
+		assert_true(erf.t * vlen(tr.camera_in_base.t, 3) < 5);
+		assert_true(erf.rot < 0.02);
+	}
+	lc_solver_free(s);
+	dataset_free(&d);
+}
+
+static const solve_case solve_sim_exact = { "paper-sim", 3, 3, 20, { 0, 0, 0 }, 1 };
+static const solve_case solve_sim_noise = { "paper-sim", 3, 3, 20, { 0.1, 0.02, 0.005 }, 0 };
+static const solve_case solve_real40_exact = { "paper-real", 3, 2, 40, { 0, 0, 0 }, 1 };
+static const solve_case solve_real12_exact = { "paper-real", 3, 3, 12, { 0, 0, 0 }, 1 };
+static const solve_case solve_real40_noise = { "paper-real", 3, 2, 40, { 0.1, 0.02, 0.005 }, 0 };
+static const solve_case solve_real12_noise = { "paper-real", 3, 3, 12, { 0.1, 0.02, 0.005 }, 0 };
 
 /* ------------------------------------------------------------- main --- */
 
@@ -365,10 +519,20 @@ int main(void)
 		     (void *)&rec_real40),
 		CASE("refine from the perturbed truth, paper-real, 12 mm steps: exact", test_recover_noise_free,
 		     (void *)&rec_real12),
+		CASE("reported sigmas = spread over 100 trials (paper-sim, image noise)", test_sigma_matches_spread,
+		     NULL),
 		CASE("closed-form residual gradient = autodiff gradient", test_gradient_matches_autodiff, NULL),
 		CASE("refinement time, 90 x 60 and 210 x 600 points", test_refine_timing, NULL),
 		CASE("pixel residual = exact distance to the distorted stripe, first order",
 		     test_residual_is_pixel_distance, NULL),
+		CASE("solve: paper-sim, no noise", test_solve_end_to_end, (void *)&solve_sim_exact),
+		CASE("solve: paper-sim, 0.1 px / 0.02 mm / 0.005 deg", test_solve_end_to_end, (void *)&solve_sim_noise),
+		CASE("solve: paper-real, 40 mm steps, no noise", test_solve_end_to_end, (void *)&solve_real40_exact),
+		CASE("solve: paper-real, 12 mm steps, no noise", test_solve_end_to_end, (void *)&solve_real12_exact),
+		CASE("solve: paper-real, 40 mm steps, 0.1 px / 0.02 mm / 0.005 deg", test_solve_end_to_end,
+		     (void *)&solve_real40_noise),
+		CASE("solve: paper-real, 12 mm steps, 0.1 px / 0.02 mm / 0.005 deg", test_solve_end_to_end,
+		     (void *)&solve_real12_noise),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
