@@ -1,0 +1,157 @@
+/* Accuracy of the stripe detector against the Cramer-Rao bound.
+ *
+ * Matrix: angles 0-165 deg (step 15), profile sigma 1.5-6 px, amplitude/noise
+ * 10-200, straight stripes rendered with exact ground truth into 16-bit
+ * 320x240 frames (16 bit so that quantisation is negligible; it is still
+ * included in the bound). Per cell, PAIRS antithetic pairs of frames (the
+ * second frame of a pair has every noise draw negated): the mean signed
+ * perpendicular error over a pair cancels the noise to first order, which is
+ * what makes a bias of 0.01 px measurable with a few frames; the RMS counts a
+ * pair as one independent sample. Points closer than 3 sigma to the image
+ * border are left out of the statistics (their profile is cut).
+ *
+ * Bound: sigma_b = sqrt(2 c / sqrt(pi)) sigma_n / a per centre
+ * (shared/notes/platform-facts.md). Requirements per cell: RMS <= 1.15 sigma_b,
+ * |bias| < 0.01 px, no error beyond 2 px, >= 2 points per 3 px of stripe.
+ * Seeds printed; LC_SEED=N replays a run. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "lasercal/render.h"
+#include "lasercal/stripe.h"
+
+#define CASE(desc, fn, state) { desc, fn, NULL, NULL, state }
+
+enum { W = 320, H = 240, PAIRS = 3 };
+static const double angles[] = { 0, 15, 30, 45, 60, 75, 90, 105, 120, 135, 150, 165 };
+static const double widths[] = { 1.5, 2.5, 4, 6 };
+static const double snrs[] = { 10, 30, 100, 200 };
+#define NA (sizeof angles / sizeof angles[0])
+#define NW (sizeof widths / sizeof widths[0])
+#define NS (sizeof snrs / sizeof snrs[0])
+
+static uint64_t base_seed;
+
+static uint64_t seed_from_env(void)
+{
+	const char *s = getenv("LC_SEED");
+	if (s && *s)
+		return strtoull(s, NULL, 0);
+	return (uint64_t)time(NULL) ^ ((uint64_t)clock() << 32);
+}
+
+typedef struct cell_stats {
+	double rms, crb, ratio, bias, density;
+	long n, outliers;
+} cell_stats;
+
+static void run_cell(lc_stripe_detector *det, lc_canvas *cv, lc_image *img, double angle,
+		     double c, double snr, uint64_t seed, cell_stats *st)
+{
+	const double A = 2000, sn = A / snr;
+	lc_polyline pl = { 0 };
+	lc_stripe_result res = { 0 };
+	lc_diag dg = { { 0 } };
+	double sum_sq = 0, sum = 0, len = 0;
+	long n = 0, nout = 0;
+	double m = 3 * c;
+	for (int p = 0; p < PAIRS; p++) {
+		lc_render_rng r;
+		lc_render_rng_seed(&r, seed + (uint64_t)p);
+		double cx = W / 2.0 + 40 * (lc_render_rng_uniform(&r) - 0.5);
+		double cy = H / 2.0 + 40 * (lc_render_rng_uniform(&r) - 0.5);
+		assert_int_equal(lc_render_line(&pl, W, H, cx, cy, angle), 0);
+		lc_canvas_clear(cv);
+		lc_canvas_background(cv, 1000 + 4 * sn, 0, 0);
+		lc_canvas_stripe(cv, &pl, c, A);
+		for (int anti = 0; anti < 2; anti++) {
+			lc_render_opts o = { .noise = sn, .seed = seed * 7919 + (uint64_t)p, .antithetic = anti };
+			assert_int_equal(lc_render_finish(cv, &o, img, &dg), 0);
+			assert_int_equal(lc_stripe_detect(det, img, NULL, &res, &dg), 0);
+			len += 0.5 * lc_polyline_length_in(&pl, m, m, W - 1 - m, H - 1 - m);
+			for (size_t i = 0; i < res.n; i++) {
+				double u = res.pts[i].u, v = res.pts[i].v, e;
+				lc_polyline_distance(&pl, u, v, &e);
+				if (fabs(e) > 2)
+					nout++;
+				if (u < m || v < m || u > W - 1 - m || v > H - 1 - m)
+					continue;
+				sum_sq += 0.5 * e * e;
+				sum += 0.5 * e;
+				n++;
+			}
+		}
+	}
+	st->n = n / 2;
+	st->outliers = nout;
+	st->rms = n ? sqrt(2 * sum_sq / n) : INFINITY;
+	st->bias = n ? 2 * sum / n : INFINITY;
+	st->crb = sqrt(2 * c / sqrt(M_PI)) * sqrt(sn * sn + 1.0 / 12) / A;
+	st->ratio = st->rms / st->crb;
+	st->density = len > 0 ? (n / 2.0) / len : 0;
+	lc_polyline_free(&pl);
+	lc_stripe_result_free(&res);
+}
+
+static void test_matrix(void **state)
+{
+	(void)state;
+	lc_stripe_detector *det = lc_stripe_detector_create();
+	lc_canvas cv;
+	lc_image img;
+	assert_non_null(det);
+	assert_int_equal(lc_canvas_init(&cv, W, H, NULL), 0);
+	assert_int_equal(lc_image_alloc(&img, W, H, 16, 0, NULL), 0);
+	double worst_ratio = 0, worst_bias = 0, min_density = INFINITY;
+	long outliers = 0, cells = 0, failed = 0;
+	printf("# accuracy matrix, %dx%d 16-bit, %d antithetic pairs per cell, LC_SEED=%llu\n", W, H,
+	       PAIRS, (unsigned long long)base_seed);
+	printf("# angle  sigma  A/N     n   rms_px   crb_px  rms/crb   bias_px  outl  pts/px\n");
+	for (size_t a = 0; a < NA; a++)
+		for (size_t w = 0; w < NW; w++)
+			for (size_t s = 0; s < NS; s++) {
+				uint64_t seed = base_seed + 1000 * (uint64_t)cells;
+				cell_stats st;
+				run_cell(det, &cv, &img, angles[a], widths[w], snrs[s], seed, &st);
+				int ok = st.ratio <= 1.15 && fabs(st.bias) < 0.01 && st.outliers == 0 &&
+					 st.density >= 2.0 / 3.0;
+				printf("%7.1f %6.2f %5.0f %5ld %8.5f %8.5f %8.3f %+9.5f %5ld %7.3f%s\n",
+				       angles[a], widths[w], snrs[s], st.n, st.rms, st.crb, st.ratio, st.bias,
+				       st.outliers, st.density, ok ? "" : "  <-- FAIL");
+				worst_ratio = fmax(worst_ratio, st.ratio);
+				worst_bias = fmax(worst_bias, fabs(st.bias));
+				min_density = fmin(min_density, st.density);
+				outliers += st.outliers;
+				failed += !ok;
+				cells++;
+			}
+	printf("# %ld cells: worst rms/crb %.3f, worst |bias| %.5f px, outliers %ld, min density %.3f pts/px, %ld failed\n",
+	       cells, worst_ratio, worst_bias, outliers, min_density, failed);
+	fflush(stdout);
+	lc_image_free(&img);
+	lc_canvas_free(&cv);
+	lc_stripe_detector_free(det);
+	assert_true(worst_ratio <= 1.15);
+	assert_true(worst_bias < 0.01);
+	assert_int_equal(outliers, 0);
+	assert_true(min_density >= 2.0 / 3.0);
+}
+
+int main(void)
+{
+	base_seed = seed_from_env();
+	printf("LC_SEED=%llu\n", (unsigned long long)base_seed);
+	const struct CMUnitTest tests[] = {
+		CASE("accuracy matrix: angles 0-165, sigma 1.5-6, A/N 10-200 within 1.15x CRB", test_matrix, NULL),
+	};
+	return cmocka_run_group_tests(tests, NULL, NULL);
+}
