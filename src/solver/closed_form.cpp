@@ -697,7 +697,11 @@ std::vector<Matrix3d> start_rotations(int n_axes, int n_rolls)
 	return out;
 }
 
-int camera_constrained(const Problem &pb, const Data &D, Camera *cam, std::string *err)
+// Constrained variant: the distinct local minima of (R_BC, f), best first.
+// With a camera the constraints do not fit exactly, a mirror-like wrong
+// minimum can win on cost; step 4 tells (it puts the stripes behind the camera).
+int camera_constrained(const Problem &pb, const Data &D, std::vector<Camera> *cams,
+		       std::string *err)
 {
 	if (pb.width <= 0 || pb.height <= 0) {
 		*err = "the constrained closed form needs the image size";
@@ -716,20 +720,34 @@ int camera_constrained(const Problem &pb, const Data &D, Camera *cam, std::strin
 	}
 	// Multi-start: the cost has local minima; focal lengths (normalised units,
 	// ~1.4 at a 90 deg field of view) from very wide to very long.
-	double best = INFINITY, best_lf = 0;
-	Matrix3d best_R = Matrix3d::Identity();
+	struct Minimum {
+		double cost;
+		Matrix3d R;
+		double logf;
+	};
+	std::vector<Minimum> minima;
 	for (const Matrix3d &R0 : start_rotations(32, 8))
 		for (double f0 : { 0.7, 1.5, 3.0, 6.0, 12.0 }) {
-			double cost = fit.run(R0, std::log(f0));
-			if (cost < best) {
-				best = cost;
-				best_R = fit.R;
-				best_lf = fit.logf;
-			}
+			Minimum m{ fit.run(R0, std::log(f0)), fit.R, fit.logf };
+			bool known = false;
+			for (auto &o : minima)
+				if (rotation_angle_deg(o.R, m.R) < 0.5 && std::abs(o.logf - m.logf) < 0.01) {
+					known = true;
+					if (m.cost < o.cost)
+						o = m;
+				}
+			if (!known)
+				minima.push_back(m);
 		}
-	double f = std::exp(best_lf);
-	cam->Kn << f, 0, c(0), 0, f, c(1), 0, 0, 1;
-	cam->RCB = best_R.transpose();
+	std::sort(minima.begin(), minima.end(),
+		  [](const Minimum &x, const Minimum &y) { return x.cost < y.cost; });
+	for (size_t k = 0; k < minima.size() && k < 8; k++) {
+		double f = std::exp(minima[k].logf);
+		Camera cam;
+		cam.Kn << f, 0, c(0), 0, f, c(1), 0, 0, 1;
+		cam.RCB = minima[k].R.transpose();
+		cams->push_back(cam);
+	}
 	return 0;
 }
 
@@ -878,24 +896,30 @@ int closed_form(const Problem &pb, const ClosedFormOptions &opt, lc_cell *out, s
 	LC_TRY(build_pairs(&D, err));
 	Vector3d nE;
 	LC_TRY(laser_normals(&D, &nE, err));
-	Camera cam;
-	if (opt.constrained)
-		LC_TRY(camera_constrained(pb, D, &cam, err));
-	else
-		LC_TRY(camera_full(D, &cam, err));
-	Placement pl;
-	LC_TRY(place(D, cam, &pl, err));
-	if (pl.s < 0) {
-		// The sign of nE was arbitrary: the laser offset must be positive.
-		nE = -nE;
-		pl.s = -pl.s;
+	std::vector<Camera> cams(1);
+	if (opt.constrained) {
+		cams.clear();
+		LC_TRY(camera_constrained(pb, D, &cams, err));
+	} else {
+		LC_TRY(camera_full(D, &cams[0], err));
 	}
-	if (!in_front(D, cam, pl)) {
-		*err = "the closed form puts the stripes behind the camera (inconsistent data)";
-		return LC_EDEGENERATE;
+	// Steps 4-5 for the first camera (of the constrained variant's minima)
+	// that puts the stripes in front of it.
+	for (const Camera &cam : cams) {
+		Placement pl;
+		LC_TRY(place(D, cam, &pl, err));
+		if (!in_front(D, cam, pl))
+			continue;
+		if (pl.s < 0) {
+			// The sign of nE was arbitrary: the laser offset must be positive.
+			nE = -nE;
+			pl.s = -pl.s;
+		}
+		fill_cell(pb, opt, D, cam, nE, pl, out);
+		return 0;
 	}
-	fill_cell(pb, opt, D, cam, nE, pl, out);
-	return 0;
+	*err = "the closed form puts the stripes behind the camera (inconsistent data)";
+	return LC_EDEGENERATE;
 }
 
 }  // namespace lc

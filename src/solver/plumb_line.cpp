@@ -22,6 +22,7 @@ struct PlumbLine {
 	// Stripe points about the image centre, divided by the half-diagonal so
 	// that the coefficients a1, a2 are of order one.
 	std::vector<std::vector<Vector2d>> stripes;
+	std::vector<Vector2d> side;  // per stripe: fixes the sign of its line normal
 	size_t n_points = 0;
 
 	// Residuals for x_u = x_d (1 + a1 rho^2 + a2 rho^4).
@@ -30,7 +31,8 @@ struct PlumbLine {
 		r->resize(Eigen::Index(n_points));
 		Eigen::Index k = 0;
 		std::vector<Vector2d> q;
-		for (const auto &pts : stripes) {
+		for (size_t j = 0; j < stripes.size(); j++) {
+			const auto &pts = stripes[j];
 			q.resize(pts.size());
 			Vector2d c = Vector2d::Zero();
 			for (size_t i = 0; i < pts.size(); i++) {
@@ -43,6 +45,8 @@ struct PlumbLine {
 			for (const auto &x : q)
 				S += (x - c) * (x - c).transpose();
 			Vector2d n = Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(S).eigenvectors().col(0);
+			if (n.dot(side[j]) < 0)
+				n = -n;  // a sign flip between evaluations would ruin the derivatives
 			for (size_t i = 0; i < pts.size(); i++) {
 				// Divide by |J^T n|, J = dq/dp = g I + 2 g' p p^T: the distance
 				// back in the distorted image, where the noise is.
@@ -133,6 +137,8 @@ int estimate_distortion_from_curvature(const Problem &pb, double *c1, double *c2
 		for (const auto &uv : s.uv)
 			pts.push_back(Vector2d(uv.x() - cx, uv.y() - cy) / half_diag);
 		pl.n_points += pts.size();
+		Vector2d along = pts.back() - pts.front();
+		pl.side.push_back(Vector2d(-along.y(), along.x()));
 		pl.stripes.push_back(std::move(pts));
 	}
 	if (pl.stripes.empty()) {

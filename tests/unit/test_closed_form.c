@@ -238,17 +238,39 @@ static void one_plane(lc_synth_sample *s, size_t *n) { drop_where(s, n, not_plan
 static void two_directions(lc_synth_sample *s, size_t *n) { drop_where(s, n, group0_direction2); }
 static void no_start(lc_synth_sample *s, size_t *n) { drop_where(s, n, group4_start); }
 
-/* Every group of a plane keeps its positions but takes the rotation of the
- * plane's first group: all stripes on the plane are parallel. */
+/* Every group of a plane repeats the poses of the plane's first group (same
+ * rotation), shifted by 5 mm per group along that group's first direction:
+ * all stripes on the plane are parallel in 3D. */
 static void one_rotation_per_plane(lc_synth_sample *s, size_t *n)
 {
-	for (size_t i = 0; i < *n; i++)
-		for (size_t j = 0; j < i; j++)
-			if (s[j].plane == s[i].plane) {
-				memcpy(s[i].hand_R, s[j].hand_R, sizeof s[i].hand_R);
-				memcpy(s[i].true_R, s[j].hand_R, sizeof s[i].true_R);
-				break;
-			}
+	for (size_t i = 0; i < *n; i++) {
+		const lc_synth_sample *first = NULL, *twin = NULL, *step1 = NULL;
+		for (size_t j = 0; j < *n && !first; j++)
+			if (s[j].plane == s[i].plane)
+				first = &s[j];
+		int m = s[i].group - first->group;
+		if (m == 0)
+			continue;
+		for (size_t j = 0; j < *n; j++) {
+			if (s[j].group != first->group)
+				continue;
+			if (s[j].direction == s[i].direction && s[j].step == s[i].step)
+				twin = &s[j];
+			if (s[j].direction == 0 && s[j].step == 1)
+				step1 = &s[j];
+		}
+		assert_non_null(twin);
+		assert_non_null(step1);
+		double k[3], len = 0;
+		for (int a = 0; a < 3; a++) {
+			k[a] = step1->hand_t[a] - first->hand_t[a];
+			len += k[a] * k[a];
+		}
+		memcpy(s[i].hand_R, twin->hand_R, sizeof s[i].hand_R);
+		memcpy(s[i].true_R, twin->hand_R, sizeof s[i].true_R);
+		for (int a = 0; a < 3; a++)
+			s[i].hand_t[a] = s[i].true_t[a] = twin->hand_t[a] + 5.0 * m * k[a] / sqrt(len);
+	}
 }
 
 /* Group 7's first step along direction 1 does not move. */
