@@ -480,7 +480,7 @@ void lc_result_print_summary(FILE *out, const lc_solution *sol, const lc_cell *t
 	char start[sizeof sol->start + 1];
 	snprintf(start, sizeof start, "%.*s", (int)sizeof sol->start, sol->start);
 
-	fprintf(out, "fit: %s, rms %.4g px, %zu samples, %zu points, start \"%s\"", 
+	fprintf(out, "fit: %s, rms %.4g px, %zu samples, %zu points, start \"%s\"",
 		sol->converged ? "converged" : "NOT converged", sol->rms_px, sol->samples, sol->points,
 		start[0] ? start : "?");
 	if (sol->starts_tried || sol->iterations || sol->seconds > 0)
@@ -511,8 +511,8 @@ void lc_result_print_summary(FILE *out, const lc_solution *sol, const lc_cell *t
 	lc_rot_to_zyx_deg(rf->camera_in_base.R, z1);
 	if (truth)
 		lc_rot_to_zyx_deg(truth->camera_in_base.R, zt);
-	static const char *const zyx_names[3] = { "camera theta (z) [deg]", "camera phi (y) [deg]",
-						  "camera varphi (x)[deg]" };
+	static const char *const zyx_names[3] = { "camera theta [deg]", "camera phi [deg]",
+						  "camera varphi [deg]" };
 	static const char *const t_names[3] = { "camera tx [mm]", "camera ty [mm]", "camera tz [mm]" };
 	for (int i = 0; i < 3; i++)
 		row(out, zyx_names[i], z0[i], z1[i], sg->camera_zyx_deg[i], truth ? &zt[i] : NULL, 1);

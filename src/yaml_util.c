@@ -404,7 +404,9 @@ const char *lc_yaml_scan_number(const char *s, const char *end, double *out)
 	 * unless r sits exactly halfway between two doubles (its 11 extra bits
 	 * are 10000000000): no halfway point can lie strictly between the exact
 	 * value and r. That rare case goes to strtod. */
-	if (exact && scale >= -27 && scale <= 27) {
+	/* valgrind runs x87 code at double precision: then r is not exact */
+	static volatile long double one = 1;
+	if (exact && scale >= -27 && scale <= 27 && one + LDBL_EPSILON != one) {
 		static const long double p10l[28] = {
 			1e0L,  1e1L,  1e2L,  1e3L,  1e4L,  1e5L,  1e6L,  1e7L,  1e8L,  1e9L,
 			1e10L, 1e11L, 1e12L, 1e13L, 1e14L, 1e15L, 1e16L, 1e17L, 1e18L, 1e19L,
