@@ -1,0 +1,381 @@
+/* The `staubli` robot driver: a Staubli CS8/CS9-class controller running the
+ * VAL3 server of drivers/robot/val3, over TCP or a serial line, speaking
+ * robot link protocol v1. Every number is checked before it is sent; a link
+ * lost while the arm may be moving is never papered over by a resend: the
+ * driver reconnects only to send STOP and switch the laser off, then fails. */
+#include "lasercal/link.h"
+#include "lasercal/log.h"
+
+#include <math.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef struct staubli {
+	lc_link *link;
+	lc_link_config cfg;
+	int laser_output;
+	double max_speed;
+	int in_motion;                 /* a MOVL may be executing */
+	volatile sig_atomic_t busy;    /* inside a request (stop() from a signal) */
+	char where[300];
+} staubli;
+
+#define MAX_MM 10000.0
+
+/* ---- options ---- */
+
+static int opt_choice(lc_yaml_doc *d, yaml_node_t *n, const char *ctx, const char *const *names,
+		      int *out, lc_diag *diag)
+{
+	const char *s;
+	LC_TRY(lc_yaml_get_string(d, n, ctx, &s, diag));
+	char all[128] = "";
+	for (int i = 0; names[i]; i++) {
+		if (!strcmp(s, names[i]))
+			return *out = i, 0;
+		snprintf(all + strlen(all), sizeof all - strlen(all), "%s%s", i ? ", " : "", names[i]);
+	}
+	return lc_yaml_fail(d, n, ctx, diag, "'%s' is not one of %s", s, all);
+}
+
+static int opt_double(lc_yaml_doc *d, yaml_node_t *n, const char *ctx, double lo, double hi,
+		      double *out, lc_diag *diag)
+{
+	LC_TRY(lc_yaml_get_double(d, n, ctx, LC_YAML_FINITE, out, diag));
+	if (*out < lo || *out > hi)
+		return lc_yaml_fail(d, n, ctx, diag, "%g is outside [%g, %g]", *out, lo, hi);
+	return 0;
+}
+
+static int opt_int(lc_yaml_doc *d, yaml_node_t *n, const char *ctx, int lo, int hi, int *out,
+		   lc_diag *diag)
+{
+	LC_TRY(lc_yaml_get_int(d, n, ctx, out, diag));
+	if (*out < lo || *out > hi)
+		return lc_yaml_fail(d, n, ctx, diag, "%d is outside [%d, %d]", *out, lo, hi);
+	return 0;
+}
+
+static int parse_timeouts(lc_yaml_doc *d, yaml_node_t *map, lc_link_config *c, lc_diag *diag)
+{
+	LC_TRY(lc_yaml_check_map(d, map, "staubli: key 'timeouts'", diag));
+	for (yaml_node_pair_t *p = map->data.mapping.pairs.start; p < map->data.mapping.pairs.top; p++) {
+		yaml_node_t *k = yaml_document_get_node(&d->doc, p->key);
+		yaml_node_t *v = yaml_document_get_node(&d->doc, p->value);
+		const char *key = k && k->type == YAML_SCALAR_NODE ? (const char *)k->data.scalar.value : "";
+		char ctx[96];
+		snprintf(ctx, sizeof ctx, "staubli: key 'timeouts.%.40s'", key);
+		if (!strcmp(key, "reply"))
+			LC_TRY(opt_double(d, v, ctx, 0.01, 60, &c->reply_timeout_s, diag));
+		else if (!strcmp(key, "retries"))
+			LC_TRY(opt_int(d, v, ctx, 0, 10, &c->retries, diag));
+		else if (!strcmp(key, "reconnect"))
+			LC_TRY(opt_double(d, v, ctx, 0, 600, &c->reconnect_s, diag));
+		else if (!strcmp(key, "connect"))
+			LC_TRY(opt_double(d, v, ctx, 0.01, 60, &c->transport.connect_timeout_s, diag));
+		else
+			return lc_yaml_fail(d, k, "staubli: key 'timeouts'", diag,
+					    "unknown key '%.40s' (reply, retries, reconnect, connect)", key);
+	}
+	return 0;
+}
+
+/* Parse the driver's options node (NULL: all defaults). Public to the tests
+ * through #include of this file. */
+static int parse_options(lc_yaml_doc *d, yaml_node_t *map, staubli *s, lc_diag *diag)
+{
+	static const char *const kinds[] = { "tcp", "serial", NULL };
+	static const char *const parities[] = { "none", "even", "odd", NULL };
+	static const char *const flows[] = { "none", "rtscts", "xonxoff", "dtrdsr", NULL };
+	lc_link_config *c = &s->cfg;
+	lc_transport_config *t = &c->transport;
+	lc_link_config_default(c);
+	s->laser_output = 0;
+	s->max_speed = 250.0;
+	if (!map)
+		return 0;
+	LC_TRY(lc_yaml_check_map(d, map, "staubli options", diag));
+	for (yaml_node_pair_t *p = map->data.mapping.pairs.start; p < map->data.mapping.pairs.top; p++) {
+		yaml_node_t *k = yaml_document_get_node(&d->doc, p->key);
+		yaml_node_t *v = yaml_document_get_node(&d->doc, p->value);
+		const char *key = k && k->type == YAML_SCALAR_NODE ? (const char *)k->data.scalar.value : "";
+		char ctx[96];
+		snprintf(ctx, sizeof ctx, "staubli: key '%.40s'", key);
+		int iv;
+		const char *str;
+		if (!strcmp(key, "transport")) {
+			LC_TRY(opt_choice(d, v, ctx, kinds, &iv, diag));
+			t->kind = (lc_transport_kind)iv;
+		} else if (!strcmp(key, "host")) {
+			LC_TRY(lc_yaml_get_string(d, v, ctx, &str, diag));
+			if (!*str || strlen(str) >= sizeof t->host)
+				return lc_yaml_fail(d, v, ctx, diag, "empty or too long");
+			snprintf(t->host, sizeof t->host, "%s", str);
+		} else if (!strcmp(key, "port")) {
+			LC_TRY(opt_int(d, v, ctx, 1, 65535, &t->port, diag));
+		} else if (!strcmp(key, "keepalive")) {
+			LC_TRY(lc_yaml_get_bool(d, v, ctx, &t->keepalive, diag));
+		} else if (!strcmp(key, "device")) {
+			LC_TRY(lc_yaml_get_string(d, v, ctx, &str, diag));
+			if (!*str || strlen(str) >= sizeof t->device)
+				return lc_yaml_fail(d, v, ctx, diag, "empty or too long");
+			snprintf(t->device, sizeof t->device, "%s", str);
+		} else if (!strcmp(key, "baud")) {
+			LC_TRY(opt_int(d, v, ctx, 50, 4000000, &t->baud, diag));
+		} else if (!strcmp(key, "parity")) {
+			LC_TRY(opt_choice(d, v, ctx, parities, &iv, diag));
+			t->parity = (lc_parity)iv;
+		} else if (!strcmp(key, "stopbits")) {
+			LC_TRY(opt_int(d, v, ctx, 1, 2, &t->stopbits, diag));
+		} else if (!strcmp(key, "flow")) {
+			LC_TRY(opt_choice(d, v, ctx, flows, &iv, diag));
+			t->flow = (lc_flow)iv;
+		} else if (!strcmp(key, "timeouts")) {
+			LC_TRY(parse_timeouts(d, v, c, diag));
+		} else if (!strcmp(key, "laser_output")) {
+			LC_TRY(opt_int(d, v, ctx, 0, 63, &s->laser_output, diag));
+		} else if (!strcmp(key, "max_speed")) {
+			LC_TRY(opt_double(d, v, ctx, 0.1, 2000, &s->max_speed, diag));
+		} else {
+			return lc_yaml_fail(d, k, "staubli options", diag,
+					    "unknown key '%.40s' (transport, host, port, keepalive, device, "
+					    "baud, parity, stopbits, flow, timeouts, laser_output, max_speed)",
+					    key);
+		}
+	}
+	if (t->kind == LC_TRANSPORT_SERIAL && !t->device[0])
+		return lc_yaml_fail(d, map, "staubli options", diag,
+				    "transport serial needs 'device' (e.g. /dev/ttyUSB0)");
+	return 0;
+}
+
+/* ---- requests ---- */
+
+static int request(staubli *s, const char *body, double extra_s, int flags, lc_link_reply *r,
+		   lc_diag *diag)
+{
+	s->busy = 1;
+	int rc = lc_link_request(s->link, body, extra_s, flags, r, diag);
+	s->busy = 0;
+	return rc;
+}
+
+/* Best effort: STOP, laser off; on a dead link only when reconnecting works. */
+static int stop_and_laser_off(staubli *s, int reconnect, lc_diag *diag)
+{
+	lc_link_reply r;
+	char body[32];
+	if (!lc_link_is_up(s->link) && (!reconnect || lc_link_reconnect(s->link, diag) < 0))
+		return LC_ELINK;
+	int rc = request(s, "STOP", 0, 0, &r, diag);
+	snprintf(body, sizeof body, "DOUT %d 0", s->laser_output);
+	int rc2 = request(s, body, 0, 0, &r, diag);
+	s->in_motion = 0;
+	return rc < 0 ? rc : rc2;
+}
+
+/* A request that may touch motion: never resent after a reconnect. */
+static int motion_request(staubli *s, const char *body, double extra_s, lc_link_reply *r,
+			  lc_diag *diag)
+{
+	int rc = request(s, body, extra_s, s->in_motion ? 0 : LC_LINK_REPLAY, r, diag);
+	if (rc != LC_ELINK || !s->in_motion)
+		return rc;
+	char why[sizeof diag->msg];
+	snprintf(why, sizeof why, "%s", diag ? diag->msg : "link down");
+	lc_diag d2 = { { 0 } };
+	if (stop_and_laser_off(s, 1, &d2) == 0)
+		return lc_fail(diag, LC_ELINK, "%s; lost during motion: reconnected, arm stopped, laser off",
+			       why);
+	return lc_fail(diag, LC_ELINK, "%s; lost during motion, could not stop the arm: %s", why,
+		       d2.msg);
+}
+
+static int er_fail(staubli *s, const lc_link_reply *r, const char *what, lc_diag *diag)
+{
+	int rc = LC_ELINK;
+	switch (r->code) {
+	case LC_LINK_UNREACHABLE:
+	case LC_LINK_WORKSPACE:
+	case LC_LINK_BADARG: rc = LC_EINVAL; break;
+	case LC_LINK_TIMEOUT: rc = LC_ETIMEOUT; break;
+	default: break;
+	}
+	const char *hint = r->code == LC_LINK_ESTOP ? " (emergency stop)" :
+			   r->code == LC_LINK_NOPOWER ? " (arm power off)" :
+			   r->code == LC_LINK_NOTREMOTE ? " (pendant not in remote mode)" : "";
+	return lc_fail(diag, rc, "staubli %s: %s refused: %d %s%s", s->where, what, r->code,
+		       lc_link_code_word(r->code), hint);
+}
+
+static int check_stat(staubli *s, lc_diag *diag)
+{
+	lc_link_reply r;
+	LC_TRY(request(s, "STAT", 0, LC_LINK_REPLAY, &r, diag));
+	if (!r.ok)
+		return er_fail(s, &r, "STAT", diag);
+	int v[6];
+	if (r.data.n != 6)
+		return lc_fail(diag, LC_EDATA, "staubli %s: malformed STAT reply '%s'", s->where, r.line);
+	for (int i = 0; i < 6; i++)
+		if (!lc_link_parse_uint(r.data.s[i], r.data.len[i], 99, &v[i]))
+			return lc_fail(diag, LC_EDATA, "staubli %s: malformed STAT reply '%s'", s->where,
+				       r.line);
+	if (v[1])
+		return lc_fail(diag, LC_ELINK, "staubli %s: emergency stop engaged", s->where);
+	if (!v[0])
+		return lc_fail(diag, LC_ELINK, "staubli %s: arm power is off (enable it on the pendant)",
+			       s->where);
+	if (v[2] != 4)
+		return lc_fail(diag, LC_ELINK, "staubli %s: controller not in remote mode (mode %d)",
+			       s->where, v[2]);
+	return 0;
+}
+
+/* ---- ops ---- */
+
+static void st_close(void *state)
+{
+	staubli *s = state;
+	if (!s)
+		return;
+	lc_link_close(s->link);
+	free(s);
+}
+
+static int st_open(const lc_driver_env *env, void **state, lc_diag *diag)
+{
+	staubli *s = calloc(1, sizeof *s);
+	if (!s)
+		return lc_fail(diag, LC_ENOMEM, "staubli: out of memory");
+	int rc = parse_options(env ? env->doc : NULL, env ? env->options : NULL, s, diag);
+	if (rc < 0) {
+		free(s);
+		return rc == LC_EDATA ? LC_EINVAL : rc;
+	}
+	lc_transport_describe(&s->cfg.transport, s->where, sizeof s->where);
+	rc = lc_link_open(&s->cfg, &s->link, diag);
+	if (rc < 0) {
+		free(s);
+		return rc;
+	}
+	char body[32];
+	lc_link_reply r;
+	snprintf(body, sizeof body, "DOUT %d 0", s->laser_output);
+	if ((rc = check_stat(s, diag)) < 0 || (rc = request(s, body, 0, LC_LINK_REPLAY, &r, diag)) < 0 ||
+	    (!r.ok && (rc = er_fail(s, &r, "DOUT", diag)) < 0)) {
+		st_close(s);
+		return rc;
+	}
+	LC_LOG(LC_LOG_INFO, "staubli %s: %s, laser on output %d", s->where, lc_link_server(s->link),
+	       s->laser_output);
+	*state = s;
+	return 0;
+}
+
+static int st_move(void *state, const lc_rigid *pose, double speed, lc_diag *diag)
+{
+	staubli *s = state;
+	double p[6];
+	if (lc_staubli_from_rigid(pose, p) < 0)
+		return lc_fail(diag, LC_EINVAL, "staubli: move target is not a finite rigid transform");
+	for (int i = 0; i < 3; i++)
+		if (fabs(p[i]) > MAX_MM)
+			return lc_fail(diag, LC_EINVAL, "staubli: move target %c = %g mm out of range",
+				       "xyz"[i], p[i]);
+	if (!isfinite(speed) || speed <= 0 || speed > s->max_speed)
+		return lc_fail(diag, LC_EINVAL, "staubli: speed %g mm/s outside (0, %g]", speed,
+			       s->max_speed);
+	char body[LC_LINK_LINE_MAX + 1] = "MOVL";
+	for (int i = 0; i < 6; i++)
+		LC_TRY(lc_link_put_num(body, sizeof body, p[i],
+				       i < 3 ? LC_LINK_MM_DECIMALS : LC_LINK_DEG_DECIMALS));
+	LC_TRY(lc_link_put_num(body, sizeof body, speed, LC_LINK_MM_DECIMALS));
+	lc_link_reply r;
+	/* from here the arm may move, even if no reply ever comes */
+	int was = s->in_motion;
+	s->in_motion = 1;
+	int rc = motion_request(s, body, 0, &r, diag);
+	if (rc < 0)
+		return rc;
+	if (!r.ok) {
+		s->in_motion = was;
+		return er_fail(s, &r, "MOVL", diag);
+	}
+	return 0;
+}
+
+static int st_wait(void *state, double timeout_s, lc_diag *diag)
+{
+	staubli *s = state;
+	if (!isfinite(timeout_s) || timeout_s <= 0 || timeout_s > 3600)
+		return lc_fail(diag, LC_EINVAL, "staubli: settle timeout %g s outside (0, 3600]", timeout_s);
+	char body[32] = "WAIT";
+	LC_TRY(lc_link_put_num(body, sizeof body, timeout_s, 3));
+	lc_link_reply r;
+	LC_TRY(motion_request(s, body, timeout_s, &r, diag));
+	if (!r.ok)
+		return er_fail(s, &r, "WAIT", diag);
+	s->in_motion = 0;
+	return 0;
+}
+
+static int st_read_pose(void *state, lc_rigid *pose, lc_diag *diag)
+{
+	staubli *s = state;
+	lc_link_reply r;
+	LC_TRY(motion_request(s, "POSE", 0, &r, diag));
+	if (!r.ok)
+		return er_fail(s, &r, "POSE", diag);
+	double p[6];
+	if (r.data.n != 6)
+		return lc_fail(diag, LC_EDATA, "staubli %s: POSE reply '%s' has %d fields, not 6",
+			       s->where, r.line, r.data.n);
+	for (int i = 0; i < 6; i++)
+		LC_TRY(lc_link_reply_num(&r, i, i < 3 ? -MAX_MM : -360, i < 3 ? MAX_MM : 360, &p[i], diag));
+	lc_staubli_to_rigid(p, pose);
+	return 0;
+}
+
+static int st_laser(void *state, int on, lc_diag *diag)
+{
+	staubli *s = state;
+	char body[32];
+	snprintf(body, sizeof body, "DOUT %d %d", s->laser_output, on ? 1 : 0);
+	lc_link_reply r;
+	LC_TRY(motion_request(s, body, 0, &r, diag));
+	return r.ok ? 0 : er_fail(s, &r, "DOUT", diag);
+}
+
+static int st_stop(void *state)
+{
+	staubli *s = state;
+	if (!s || !s->link)
+		return LC_ELINK;
+	if (s->busy) {
+		/* re-entered from a signal: no waiting, the main path discards the replies */
+		char body[32];
+		snprintf(body, sizeof body, "DOUT %d 0", s->laser_output);
+		int rc = lc_link_send_nowait(s->link, "STOP");
+		int rc2 = lc_link_send_nowait(s->link, body);
+		return rc < 0 ? rc : rc2;
+	}
+	lc_diag d = { { 0 } };
+	int rc = stop_and_laser_off(s, 0, &d);
+	if (rc < 0)
+		LC_LOG(LC_LOG_WARN, "staubli %s: stop: %s", s->where, d.msg[0] ? d.msg : "link down");
+	return rc;
+}
+
+const lc_robot_ops lc_robot_staubli = {
+	.name = "staubli",
+	.open = st_open,
+	.move = st_move,
+	.wait_settled = st_wait,
+	.read_pose = st_read_pose,
+	.laser = st_laser,
+	.stop = st_stop,
+	.close = st_close,
+};
