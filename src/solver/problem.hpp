@@ -49,6 +49,9 @@ struct RefineOptions {
 	int threads = 1;
 	bool verbose = false;
 	size_t max_points_per_sample = 0;  // 0 = all; a subsample speeds up start selection
+	// Levenberg-Marquardt's first trust region: small for a rough start, large
+	// (nearly Gauss-Newton) when the start is already close.
+	double initial_trust_region_radius = 1e4;
 };
 
 struct RefineResult {

@@ -482,6 +482,7 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 	so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
 	so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
 	so.max_num_iterations = opt.max_iterations;
+	so.initial_trust_region_radius = opt.initial_trust_region_radius;
 	so.function_tolerance = 1e-12;
 	so.parameter_tolerance = 1e-12;
 	so.gradient_tolerance = 1e-14;

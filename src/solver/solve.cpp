@@ -20,6 +20,14 @@
 
 namespace {
 
+double since(std::chrono::steady_clock::time_point t0)
+{
+	return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+const size_t kStartPoints = 60;  // per sample, for the closed forms
+const size_t kQuickPoints = 40;  // per sample, for ranking the starts
+
 struct Candidate {
 	const char *name;
 	lc::ClosedFormOptions cfo;
@@ -53,6 +61,25 @@ void fill(const lc::Problem &pb, const Candidate &c, const lc::RefineResult &r, 
 	std::snprintf(out->start, sizeof out->start, "%s", c.name);
 }
 
+// The same samples with at most `max` points each, evenly spread along the
+// stripe: the closed forms and the plumb-line fit only need a start's worth of
+// points, and their cost grows with the point count.
+lc::Problem thinned(const lc::Problem &pb, size_t max)
+{
+	lc::Problem t = pb;
+	for (lc::Sample &smp : t.samples) {
+		const size_t n = smp.uv.size();
+		if (n <= max)
+			continue;
+		std::vector<Eigen::Vector2d> keep;
+		keep.reserve(max);
+		for (size_t i = 0; i < max; i++)
+			keep.push_back(smp.uv[i * (n - 1) / (max - 1)]);
+		smp.uv.swap(keep);
+	}
+	return t;
+}
+
 int solve(lc_solver *s, lc_solution *out)
 {
 	const lc_solver_options &opt = s->opt;
@@ -61,16 +88,19 @@ int solve(lc_solver *s, lc_solution *out)
 		s->err = "no samples";
 		return LC_EINVAL;
 	}
+	const auto t0 = std::chrono::steady_clock::now();
+	const lc::Problem start_pb = thinned(pb, kStartPoints);
 
 	// (1) plumb-line distortion estimate for the "+plumb" starts
 	double c1 = 0, c2 = 0;
 	bool have_plumb = false;
 	if (!opt.full_closed_form_only) {
 		std::string e;
-		have_plumb = lc::estimate_distortion_from_curvature(pb, &c1, &c2, &e) == 0 &&
+		have_plumb = lc::estimate_distortion_from_curvature(start_pb, &c1, &c2, &e) == 0 &&
 			     std::isfinite(c1) && std::isfinite(c2) && (c1 != 0 || c2 != 0);
 		if (!have_plumb)
 			LC_LOG(LC_LOG_INFO, "solve: no plumb-line distortion estimate (%s)", e.c_str());
+		LC_LOG(LC_LOG_DEBUG, "solve: plumb line c1 %.4g c2 %.4g, %.3f s", c1, c2, since(t0));
 	}
 
 	// (2) candidate starts, each refined briefly on a subsample
@@ -96,20 +126,22 @@ int solve(lc_solver *s, lc_solution *out)
 	quick.max_iterations = opt.closed_form_only ? 0 : 30;
 	quick.compute_covariance = false;
 	quick.threads = opt.threads;
-	quick.max_points_per_sample = 40;
+	quick.max_points_per_sample = kQuickPoints;
 
 	std::string first_err;
 	std::vector<Candidate *> ranked;
 	Candidate *first_ok = nullptr;  // the first start whose closed form exists
 	for (Candidate &c : cands) {
 		std::string e;
-		if (lc::closed_form(pb, c.cfo, &c.closed_form, &e) < 0) {
+		if (lc::closed_form(start_pb, c.cfo, &c.closed_form, &e) < 0) {
 			LC_LOG(LC_LOG_INFO, "solve: start %s: %s", c.name, e.c_str());
 			if (first_err.empty())
 				first_err = std::string(c.name) + " closed form: " + e;
 			continue;
 		}
 		adopt_plumb_distortion(c.cfo, &c.closed_form);
+		LC_LOG(LC_LOG_DEBUG, "solve: start %s: closed form fu %.2f, %.3f s", c.name, c.closed_form.camera.fu,
+		       since(t0));
 		out->starts_tried++;
 		if (!first_ok)
 			first_ok = &c;
@@ -128,8 +160,8 @@ int solve(lc_solver *s, lc_solution *out)
 			    freed.sane && (!c.quick.sane || freed.cost < c.quick.cost))
 				c.quick = freed;
 		}
-		LC_LOG(LC_LOG_INFO, "solve: start %s: quick cost %.6g (rms %.3g px)%s", c.name, c.quick.cost,
-		       c.quick.rms_px, c.quick.sane ? "" : ", not sane");
+		LC_LOG(LC_LOG_DEBUG, "solve: start %s: quick cost %.6g (rms %.3g px)%s, %.3f s", c.name,
+		       c.quick.cost, c.quick.rms_px, c.quick.sane ? "" : ", not sane", since(t0));
 		if (c.quick.sane)
 			ranked.push_back(&c);
 	}
@@ -161,6 +193,7 @@ int solve(lc_solver *s, lc_solution *out)
 	full.compute_covariance = opt.compute_covariance;
 	full.threads = opt.threads;
 	full.verbose = opt.verbose;
+	full.initial_trust_region_radius = 1e8;  // the quick refinement is already close
 	bool have = false;
 	lc::RefineResult best;
 	for (size_t i = 0; i < ranked.size() && i < 2; i++) {
@@ -170,6 +203,8 @@ int solve(lc_solver *s, lc_solution *out)
 			s->err = e;
 			continue;
 		}
+		LC_LOG(LC_LOG_DEBUG, "solve: final from %s: cost %.6g, %d iterations, %s, %.3f s", ranked[i]->name,
+		       r.cost, r.iterations, r.converged ? "converged" : "not converged", since(t0));
 		if (!r.converged)
 			s->err = std::string("start ") + ranked[i]->name + ": " + e;
 		if (!have || (r.converged && !best.converged) ||
