@@ -234,7 +234,20 @@ static int not_plane0(const lc_synth_sample *x) { return x->plane != 0; }
 static int group0_direction2(const lc_synth_sample *x) { return x->group == 0 && x->direction == 2; }
 static int group4_start(const lc_synth_sample *x) { return x->group == 4 && x->direction < 0; }
 
+static int plane2(const lc_synth_sample *x) { return x->plane == 2; }
+static int plane1_not_group3(const lc_synth_sample *x) { return x->plane == 1 && x->group != 3; }
+
 static void one_plane(lc_synth_sample *s, size_t *n) { drop_where(s, n, not_plane0); }
+static void two_planes(lc_synth_sample *s, size_t *n) { drop_where(s, n, plane2); }
+static void one_group_on_plane1(lc_synth_sample *s, size_t *n) { drop_where(s, n, plane1_not_group3); }
+
+/* Group 5 (plane 1) is also used on plane 2 (by renumbering group 6). */
+static void group_on_two_planes(lc_synth_sample *s, size_t *n)
+{
+	for (size_t i = 0; i < *n; i++)
+		if (s[i].group == 6)
+			s[i].group = 5;
+}
 static void two_directions(lc_synth_sample *s, size_t *n) { drop_where(s, n, group0_direction2); }
 static void no_start(lc_synth_sample *s, size_t *n) { drop_where(s, n, group4_start); }
 
@@ -291,30 +304,72 @@ static void zero_step(lc_synth_sample *s, size_t *n)
 typedef struct refusal_case {
 	plan_edit edit;
 	const char *says[3];  /* substrings of the message; NULL-terminated */
+	int code;             /* 0 = LC_EDEGENERATE */
 } refusal_case;
 
-static const refusal_case ref_one_plane = { one_plane, { "one plane pose only", NULL } };
-static const refusal_case ref_parallel = { one_rotation_per_plane, { "all stripes parallel", "plane 0", NULL } };
-static const refusal_case ref_directions = { two_directions,
-					     { "fewer than three independent translation directions", "group 0", NULL } };
-static const refusal_case ref_zero = { zero_step, { "zero-length translation", "group 7", "direction 1" } };
-static const refusal_case ref_no_start = { no_start, { "no start pose", "plane 1 group 4", NULL } };
+static const refusal_case ref_one_plane = { .edit = one_plane, .says = { "one plane pose only" } };
+static const refusal_case ref_parallel = { .edit = one_rotation_per_plane,
+					   .says = { "all stripes parallel", "plane 0" } };
+static const refusal_case ref_directions = {
+	.edit = two_directions, .says = { "fewer than three independent translation directions", "group 0" }
+};
+static const refusal_case ref_zero = { .edit = zero_step,
+				       .says = { "zero-length translation", "group 7", "direction 1" } };
+static const refusal_case ref_no_start = { .edit = no_start, .says = { "no start pose", "plane 1 group 4" } };
+static const refusal_case ref_one_group = { .edit = one_group_on_plane1,
+					    .says = { "plane 1 has 1 hand-orientation group" } };
+static const refusal_case ref_group_twice = { .edit = group_on_two_planes,
+					      .says = { "group 5 appears on planes 1 and 2" },
+					      .code = LC_EINVAL };
 
+/* Each refusal noise-free and at the hard case's noise: the checks must not
+ * depend on exact data. */
 static void test_refusal(void **state)
 {
 	const refusal_case *c = *state;
-	dataset d;
-	dataset_make("paper-sim", 0, 20, NULL, base_seed, c->edit, &d);
-	lc_solver *s = solver_for(&d, 0);
-	for (int constrained = 0; constrained < 2; constrained++) {
-		lc_cell est;
-		int rc = lc_solver_closed_form(s, constrained, &est);
-		printf("    %s: %d \"%s\"\n", constrained ? "constrained" : "full", rc, lc_solver_error(s));
-		assert_int_equal(rc, LC_EDEGENERATE);
-		for (int i = 0; i < 3 && c->says[i]; i++)
-			if (!strstr(lc_solver_error(s), c->says[i]))
-				fail_msg("message lacks \"%s\"", c->says[i]);
+	const lc_synth_noise levels[2] = { { 0, 0, 0 }, HARD_NOISE };
+	for (int l = 0; l < 2; l++) {
+		dataset d;
+		dataset_make("paper-sim", 0, 20, &levels[l], base_seed + 10, c->edit, &d);
+		lc_solver *s = solver_for(&d, 0);
+		for (int constrained = 0; constrained < 2; constrained++) {
+			lc_cell est;
+			int rc = lc_solver_closed_form(s, constrained, &est);
+			printf("    %s, noise %g px: %d \"%s\"\n", constrained ? "constrained" : "full",
+			       levels[l].image_px, rc, lc_solver_error(s));
+			assert_int_equal(rc, c->code ? c->code : LC_EDEGENERATE);
+			for (int i = 0; i < 3 && c->says[i]; i++)
+				if (!strstr(lc_solver_error(s), c->says[i]))
+					fail_msg("message lacks \"%s\"", c->says[i]);
+		}
+		lc_solver_free(s);
+		lc_synth_free(d.s, d.n);
 	}
+}
+
+/* Two planes x three groups give six vanishing directions: too few for the
+ * full closed form (8 unknowns), enough for the constrained one (4), which is
+ * exact on paper-sim's camera. */
+static void test_two_planes(void **state)
+{
+	(void)state;
+	dataset d;
+	dataset_make("paper-sim", 0, 20, NULL, base_seed, two_planes, &d);
+	lc_solver *s = solver_for(&d, 0);
+	lc_cell est;
+	int rc = lc_solver_closed_form(s, 0, &est);
+	printf("    full: %d \"%s\"\n", rc, lc_solver_error(s));
+	assert_int_equal(rc, LC_EDEGENERATE);
+	assert_non_null(strstr(lc_solver_error(s), "needs 8"));
+	rc = lc_solver_closed_form(s, 1, &est);
+	if (rc < 0)
+		fail_msg("constrained: %s", lc_solver_error(s));
+	d.truth.n_planes = 2;
+	errors e = compare(&est, &d.truth);
+	printf("    constrained: fu rel %.2e, t_BC %.2e mm, R_BC %.2e, laser rel %.2e, planes rel %.2e\n",
+	       e.fu, e.t_mm, e.R, e.laser, e.plane);
+	assert_int_equal(est.n_planes, 2);
+	assert_true(e.fu < 1e-6 && e.t < 1e-6 && e.R < 1e-6 && e.laser < 1e-6 && e.plane < 1e-6);
 	lc_solver_free(s);
 	lc_synth_free(d.s, d.n);
 }
@@ -429,6 +484,9 @@ int main(void)
 		     (void *)&ref_directions),
 		CASE("refuses: zero-length translation", test_refusal, (void *)&ref_zero),
 		CASE("refuses: missing start pose", test_refusal, (void *)&ref_no_start),
+		CASE("refuses: a plane with one group", test_refusal, (void *)&ref_one_group),
+		CASE("refuses (EINVAL): a group on two planes", test_refusal, (void *)&ref_group_twice),
+		CASE("two planes: full refuses, constrained recovers paper-sim exactly", test_two_planes, NULL),
 		CASE("add_sample validates its input; closed form without data", test_add_sample_validation,
 		     NULL),
 		CASE("lc_solver_options_default", test_options_default, NULL),
