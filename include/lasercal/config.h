@@ -3,7 +3,10 @@
 #ifndef LASERCAL_CONFIG_H
 #define LASERCAL_CONFIG_H
 
+#include <stdint.h>
+
 #include "lasercal/common.h"
+#include "lasercal/driver.h"
 #include "lasercal/model.h"
 #include "lasercal/yaml_util.h"
 
@@ -61,6 +64,56 @@ int lc_config_load_builtin(lc_config *cfg, lc_diag *diag);
 /* -c FILE, else LC_CONFIG_DEFAULT_PATH if it exists, else the built-in cell. */
 int lc_config_load_default(const char *path_or_null, lc_config *cfg, lc_diag *diag);
 void lc_config_free(lc_config *cfg);
+
+/* ---- extensions (config format: the comment block of config/sim.yaml) ---- */
+
+/* Load and validate YAML text (len bytes); `name` is the file named in messages. */
+int lc_config_load_buffer(const char *name, const char *text, size_t len, lc_config *cfg,
+			  lc_diag *diag);
+/* config/sim.yaml as compiled in (src/config_builtin.c), NUL-terminated. */
+extern const char lc_config_builtin_yaml[];
+
+/* The environment a driver of cfg is opened with (dc = &cfg->camera or &cfg->robot). */
+void lc_config_driver_env(lc_config *cfg, const lc_driver_config *dc, lc_driver_env *env);
+/* Both drivers are compiled in and accept their options (their check_options
+ * ops; nothing is opened). LC_EINVAL naming FILE:LINE and the key. A driver
+ * without check_options is reported in *unchecked (may be NULL) as "camera"
+ * or "robot" bits 1 and 2. */
+int lc_config_check_drivers(lc_config *cfg, int *unchecked, lc_diag *diag);
+
+/* Helpers for drivers parsing their own options. `path` is the dotted place of
+ * the mapping ("camera.options"); messages read "FILE:LINE: key 'PATH.KEY': ...".
+ * All return LC_EINVAL (or LC_ENOMEM) on error. */
+/* map is NULL (no options) or a mapping whose keys are all in `allowed`
+ * (NULL-terminated) and distinct. */
+int lc_config_check_keys(lc_yaml_doc *d, yaml_node_t *map, const char *path,
+			 const char *const *allowed, lc_diag *diag);
+/* Optional values: 0 with *out unchanged when key is absent, 1 when read. */
+int lc_config_opt_double(lc_yaml_doc *d, yaml_node_t *map, const char *path, const char *key,
+			 double lo, double hi, double *out, lc_diag *diag);
+int lc_config_opt_int(lc_yaml_doc *d, yaml_node_t *map, const char *path, const char *key, int lo,
+		      int hi, int *out, lc_diag *diag);
+/* true/false or 0/1. */
+int lc_config_opt_bool(lc_yaml_doc *d, yaml_node_t *map, const char *path, const char *key,
+		       int *out, lc_diag *diag);
+int lc_config_opt_string(lc_yaml_doc *d, yaml_node_t *map, const char *path, const char *key,
+			 const char **out, lc_diag *diag);
+/* A 64-bit seed (decimal, 0..2^64-1). */
+int lc_config_opt_u64(lc_yaml_doc *d, yaml_node_t *map, const char *path, const char *key,
+		      uint64_t *out, lc_diag *diag);
+/* Overrides of a cell, in the format of the config's `cell:` section with every
+ * key optional (camera: {...}, laser_in_hand: {a}, working_planes: [...]);
+ * the keys camera, laser_in_hand and working_planes of `map` are read (the
+ * caller checks map's other keys); what they do not name is left alone. */
+int lc_config_cell_overrides(lc_yaml_doc *d, yaml_node_t *map, const char *path, lc_cell *cell,
+			     lc_diag *diag);
+/* The options mapping of section "camera" or "robot" of a config document and
+ * the driver named there (NULL when absent): lets one simulated driver read
+ * a shared setting of its partner (the sim camera the sim robot's hand noise). */
+yaml_node_t *lc_config_section_options(lc_yaml_doc *d, const char *section, const char **driver);
+
+/* lasercald --check-config [-c FILE] (src/cli_check_config.c): exit code. */
+int lc_cmd_check_config(int argc, char **argv);
 
 #ifdef __cplusplus
 }

@@ -51,6 +51,9 @@ typedef struct lc_camera_ops {
 	 * seconds); frames queued earlier are dropped. */
 	int (*capture)(void *state, double not_before, lc_frame *frame, lc_diag *diag);
 	void (*close)(void *state);
+	/* Optional: parse and check the options without opening anything
+	 * (--check-config); LC_EINVAL with "FILE:LINE: key '...'" in diag. */
+	int (*check_options)(const lc_driver_env *env, lc_diag *diag);
 } lc_camera_ops;
 
 typedef struct lc_robot_status {
@@ -71,6 +74,8 @@ typedef struct lc_robot_ops {
 	/* Best effort, also from a signal path: stop motion, laser off. */
 	int (*stop)(void *state);
 	void (*close)(void *state);
+	/* Optional: as lc_camera_ops.check_options; never connects or moves. */
+	int (*check_options)(const lc_driver_env *env, lc_diag *diag);
 } lc_robot_ops;
 
 /* NULL when no driver of that name is compiled in. */

@@ -1,0 +1,240 @@
+/* Simulated robot: reports exactly the poses it was commanded (what a real
+ * controller believes), optionally taking the time a linear move at the
+ * commanded speed would take. The arm's positioning error (hand_noise_*) is
+ * accepted here, where an integrator would write it, but applied by the
+ * simulated camera, which renders the pose the hand really has.
+ * Reach and workspace are the run loop's checks; only non-finite or
+ * non-rotation poses and bad speeds are refused here. */
+#include <errno.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "lasercal/config.h"
+#include "lasercal/driver.h"
+#include "lasercal/log.h"
+#include "lasercal/sim.h"
+#include "lasercal/synth.h"
+
+#define OPT_PATH "robot.options"
+
+typedef struct sim_robot_opts {
+	double hand_noise_mm, hand_noise_deg;
+	int motion_time;
+	double settle_s;
+	uint64_t seed;
+} sim_robot_opts;
+
+#define SIM_ROBOT_MAGIC 0x5349524fu /* "SIRO": guards the accessors in sim.h */
+
+typedef struct sim_robot {
+	uint32_t magic;
+	sim_robot_opts o;
+	lc_rigid from, to;   /* the current move: from -> to */
+	double t_start, t_end; /* CLOCK_MONOTONIC; t_end includes the settling */
+	double move_s;       /* the motion part of the move */
+	int laser_on;
+	int stopped;
+	lc_rng rng;
+	uint64_t moves;
+} sim_robot;
+
+static const char *const robot_keys[] = { "hand_noise_mm", "hand_noise_deg", "motion_time",
+					  "settle_s", "seed", NULL };
+
+static int parse_opts(const lc_driver_env *env, sim_robot_opts *o, lc_diag *diag)
+{
+	memset(o, 0, sizeof *o);
+	o->seed = 1;
+	lc_yaml_doc *d = env->doc;
+	yaml_node_t *m = env->options;
+	if (!m)
+		return 0;
+	LC_TRY(lc_config_check_keys(d, m, OPT_PATH, robot_keys, diag));
+	LC_TRY(lc_config_opt_double(d, m, OPT_PATH, "hand_noise_mm", 0, 10, &o->hand_noise_mm, diag));
+	LC_TRY(lc_config_opt_double(d, m, OPT_PATH, "hand_noise_deg", 0, 5, &o->hand_noise_deg, diag));
+	LC_TRY(lc_config_opt_bool(d, m, OPT_PATH, "motion_time", &o->motion_time, diag));
+	LC_TRY(lc_config_opt_double(d, m, OPT_PATH, "settle_s", 0, 60, &o->settle_s, diag));
+	LC_TRY(lc_config_opt_u64(d, m, OPT_PATH, "seed", &o->seed, diag));
+	return 0;
+}
+
+static double now_s(void)
+{
+	struct timespec ts;
+	clock_gettime(CLOCK_MONOTONIC, &ts);
+	return ts.tv_sec + ts.tv_nsec * 1e-9;
+}
+
+static void sleep_s(double s)
+{
+	if (!(s > 0))
+		return;
+	struct timespec ts = { (time_t)s, (long)((s - floor(s)) * 1e9) };
+	while (nanosleep(&ts, &ts) != 0 && errno == EINTR)
+		;
+}
+
+static int sim_check_options(const lc_driver_env *env, lc_diag *diag)
+{
+	sim_robot_opts o;
+	return parse_opts(env, &o, diag);
+}
+
+static int sim_open(const lc_driver_env *env, void **state, lc_diag *diag)
+{
+	*state = NULL;
+	sim_robot *r = calloc(1, sizeof *r);
+	if (!r)
+		return lc_fail(diag, LC_ENOMEM, "sim robot: out of memory");
+	int rc = parse_opts(env, &r->o, diag);
+	if (rc < 0) {
+		free(r);
+		return rc;
+	}
+	/* home: flange pointing down, above the middle of the workspace */
+	static const lc_rigid home = { { 1, 0, 0, 0, -1, 0, 0, 0, -1 }, { 400, 0, 600 } };
+	r->magic = SIM_ROBOT_MAGIC;
+	r->from = r->to = home;
+	r->t_start = r->t_end = now_s();
+	lc_rng_seed(&r->rng, r->o.seed);
+	*state = r;
+	return 0;
+}
+
+static int pose_ok(const lc_rigid *p)
+{
+	for (int i = 0; i < 9; i++)
+		if (!isfinite(p->R[i]))
+			return 0;
+	for (int i = 0; i < 3; i++)
+		if (!isfinite(p->t[i]))
+			return 0;
+	return lc_rot_orthonormality_error(p->R) < 1e-6;
+}
+
+/* Where the flange is at time t: position linear in time, the rotation
+ * switching halfway (the run loop only reads poses once settled). */
+static void pose_at(const sim_robot *r, double t, lc_rigid *p)
+{
+	double f = r->move_s > 0 ? (t - r->t_start) / r->move_s : 1;
+	if (f >= 1) {
+		*p = r->to;
+		return;
+	}
+	if (f < 0)
+		f = 0;
+	*p = f < 0.5 ? r->from : r->to;
+	for (int i = 0; i < 3; i++)
+		p->t[i] = r->from.t[i] + f * (r->to.t[i] - r->from.t[i]);
+}
+
+static int sim_move(void *state, const lc_rigid *pose, double speed_mm_s, lc_diag *diag)
+{
+	sim_robot *r = state;
+	if (!pose_ok(pose))
+		return lc_fail(diag, LC_EINVAL, "sim robot: refused a move to a non-finite or non-rotation pose");
+	if (!(speed_mm_s > 0) || !isfinite(speed_mm_s))
+		return lc_fail(diag, LC_EINVAL, "sim robot: refused a move at speed %g mm/s", speed_mm_s);
+	double t = now_s();
+	pose_at(r, t, &r->from);
+	r->to = *pose;
+	r->t_start = t;
+	r->stopped = 0;
+	r->moves++;
+	double dist = 0;
+	for (int i = 0; i < 3; i++)
+		dist += (r->to.t[i] - r->from.t[i]) * (r->to.t[i] - r->from.t[i]);
+	dist = sqrt(dist);
+	if (r->o.motion_time) {
+		r->move_s = dist / speed_mm_s;
+		/* settling: settle_s, up to 20 % longer, as a real arm varies */
+		r->t_end = t + r->move_s + r->o.settle_s * (1 + 0.2 * lc_rng_uniform(&r->rng));
+	} else {
+		r->move_s = 0;
+		r->t_end = t;
+	}
+	LC_LOG(LC_LOG_DEBUG, "sim robot: move %llu to [%.3f %.3f %.3f], %.1f mm, %.2f s",
+	       (unsigned long long)r->moves, pose->t[0], pose->t[1], pose->t[2], dist,
+	       r->t_end - t);
+	return 0;
+}
+
+static int sim_wait_settled(void *state, double timeout_s, lc_diag *diag)
+{
+	sim_robot *r = state;
+	double left = r->t_end - now_s();
+	if (left <= 0)
+		return 0;
+	if (left > timeout_s) {
+		sleep_s(timeout_s);
+		return lc_fail(diag, LC_ETIMEOUT, "sim robot: not settled after %g s", timeout_s);
+	}
+	sleep_s(left);
+	return 0;
+}
+
+static int sim_read_pose(void *state, lc_rigid *pose, lc_diag *diag)
+{
+	sim_robot *r = state;
+	pose_at(r, now_s(), pose);
+	return 0;
+}
+
+static int sim_laser(void *state, int on, lc_diag *diag)
+{
+	((sim_robot *)state)->laser_on = on != 0;
+	return 0;
+}
+
+static int sim_stop(void *state)
+{
+	sim_robot *r = state;
+	double t = now_s();
+	if (t < r->t_end) {
+		lc_rigid here;
+		pose_at(r, t, &here);
+		r->from = r->to = here;
+		r->t_start = r->t_end = t;
+		r->move_s = 0;
+	}
+	r->laser_on = 0;
+	r->stopped = 1;
+	return 0;
+}
+
+static void sim_close(void *state)
+{
+	if (state)
+		((sim_robot *)state)->magic = 0;
+	free(state);
+}
+
+int lc_sim_robot_hand_noise(void *state, double *mm, double *deg)
+{
+	const sim_robot *r = state;
+	if (!r || r->magic != SIM_ROBOT_MAGIC)
+		return LC_EINVAL;
+	*mm = r->o.hand_noise_mm;
+	*deg = r->o.hand_noise_deg;
+	return 0;
+}
+
+int lc_sim_robot_laser(void *state)
+{
+	const sim_robot *r = state;
+	return r && r->magic == SIM_ROBOT_MAGIC ? r->laser_on : LC_EINVAL;
+}
+
+const lc_robot_ops lc_robot_sim_ops = {
+	.name = "sim",
+	.open = sim_open,
+	.move = sim_move,
+	.wait_settled = sim_wait_settled,
+	.read_pose = sim_read_pose,
+	.laser = sim_laser,
+	.stop = sim_stop,
+	.close = sim_close,
+	.check_options = sim_check_options,
+};
