@@ -136,10 +136,61 @@ out:
 	return rc;
 }
 
+/* libyaml's scanner is quadratic in the nesting depth (200000 '[' take
+ * minutes), so refuse absurd nesting before parsing. A lexical estimate that
+ * skips comments and quoted scalars is enough: real files nest a few levels. */
+#define MAX_DEPTH 64
+
+static int check_nesting(const unsigned char *buf, size_t len, const char *file, lc_diag *diag)
+{
+	size_t line = 1, flow = 0, dashes = 0;
+	int bol = 1; /* only blanks and "- " since the start of the line */
+	unsigned char prev = '\n', quote = 0;
+	for (size_t i = 0; i < len; i++) {
+		unsigned char c = buf[i];
+		if (c == '\n') {
+			line++, bol = 1, dashes = 0, prev = c;
+			if (quote == 0)
+				continue;
+		}
+		if (quote) {
+			if (quote == '"' && c == '\\' && i + 1 < len)
+				i++;
+			else if (c == quote)
+				quote = 0;
+			prev = c;
+			continue;
+		}
+		int blank_before = prev == ' ' || prev == '\t' || prev == '\n';
+		if (c == '#' && blank_before) {
+			while (i + 1 < len && buf[i + 1] != '\n')
+				i++;
+			continue;
+		}
+		if ((c == '"' || c == '\'') &&
+		    (blank_before || prev == '[' || prev == '{' || prev == ',' || prev == ':'))
+			quote = c;
+		else if (c == '[' || c == '{')
+			flow++;
+		else if ((c == ']' || c == '}') && flow > 0)
+			flow--;
+		if (bol && c == '-' && i + 1 < len && (buf[i + 1] == ' ' || buf[i + 1] == '\n'))
+			dashes++;
+		else if (c != ' ' && c != '\t')
+			bol = 0;
+		if (flow > MAX_DEPTH || dashes > MAX_DEPTH)
+			return lc_fail(diag, LC_EDATA, "%s:%zu: not accepted: collections nested deeper than %d",
+				       file, line, MAX_DEPTH);
+		prev = c;
+	}
+	return 0;
+}
+
 int lc_yaml_load_buffer(lc_yaml_doc *d, const char *file, const unsigned char *buf, size_t len,
 			lc_diag *diag)
 {
 	memset(d, 0, sizeof *d);
+	LC_TRY(check_nesting(buf, len, file ? file : "(yaml)", diag));
 	d->file = strdup(file ? file : "(yaml)");
 	if (!d->file)
 		return lc_fail(diag, LC_ENOMEM, "out of memory");

@@ -223,6 +223,9 @@ static const bad_case bad_cases[] = {
 	  { "sample 2", "key 'image'", "expected a string" }, 0 },
 	{ "duplicate key in a sample", HDR S0 S1 L_PLANE("0") L_GROUP("0") L_DIR("0") L_STEP("2") L_R(R_ID) L_T(T0) "    plane: 0 #<\n" L_PTS(P0),
 	  { "sample 2", "duplicate key 'plane'", "first at line 19" }, 0 },
+	{ "flow nesting deeper than 64 (libyaml is quadratic in depth)",
+	  "lasercal_dataset: 1\nlaser: line\nfoo: " "[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[ #<\n",
+	  { "nested deeper than 64" }, 0 },
 	{ "fast-path tag written by hand", HDR S0 S1 L_PLANE("0") L_GROUP("0") L_DIR("0") L_STEP("2") L_R(R_ID) L_T(T0) L_PTS("!lc7 #<"),
 	  { "sample 2", "key 'points'", "unexpected tag" }, 0 },
 };
@@ -593,6 +596,70 @@ static void test_number_syntax(void **state)
 	}
 }
 
+/* Random damage to a valid file: the loader returns 0 or LC_EDATA with the
+ * file named, never crashes (run under valgrind for leaks). */
+static void test_mutations(void **state)
+{
+	(void)state;
+	rng_state = seed_from_env() ^ 0x77;
+	static const char base[] = HDR S0 S1
+		"  - plane: 1\n    group: 1\n    direction: -1\n    step: 0\n"
+		"    hand_R: [0, -1, 0, 1, 0, 0, 0, 0, 1]\n    hand_t: [1.0e+2, 2, 3]\n"
+		"    image: \"frames/000000.pgm\"\n    background: frames/000000_off.pgm\n"
+		"    points:\n      - [1, 2]\n      - [3.5, -4e-3]\n"
+		"  - {plane: 1, group: 1, direction: 0, step: 1, hand_R: [0, -1, 0, 1, 0, 0, 0, 0, 1],\n"
+		"     hand_t: [1, 2, 4], points: [[5, 6]]}\n";
+	static const char alphabet[] = "[]{}:,-#\"'!&*|>? \n\t0123456789.eE+-abz~\\";
+	char *dir = make_dataset(base), path[1100];
+	snprintf(path, sizeof path, "%s/dataset.yaml", dir);
+	char text[sizeof base * 3];
+	int ok = 0, bad = 0;
+	for (int it = 0; it < 3000; it++) {
+		size_t n = sizeof base - 1;
+		memcpy(text, base, n);
+		int edits = 1 + (int)(rnd() * 4);
+		for (int e = 0; e < edits; e++) {
+			size_t at = (size_t)(rnd() * (double)n);
+			double kind = rnd();
+			if (kind < 0.5) { /* replace a byte */
+				text[at] = alphabet[(size_t)(rnd() * (sizeof alphabet - 1))];
+			} else if (kind < 0.75 && n > 10) { /* delete a run */
+				size_t len = 1 + (size_t)(rnd() * 8);
+				if (at + len > n)
+					len = n - at;
+				memmove(text + at, text + at + len, n - at - len);
+				n -= len;
+			} else if (n + 16 < sizeof text) { /* duplicate a run */
+				size_t len = 1 + (size_t)(rnd() * 15);
+				if (at + len > n)
+					len = n - at;
+				memmove(text + at + len, text + at, n - at);
+				n += len;
+			}
+		}
+		text[n] = 0;
+		FILE *f = fopen(path, "wb");
+		assert_non_null(f);
+		fwrite(text, 1, n, f);
+		fclose(f);
+		lc_dataset ds;
+		lc_diag diag = { "" };
+		int rc = lc_dataset_load(dir, &ds, &diag);
+		if (rc == 0) {
+			ok++;
+			assert_true(ds.n_samples > 0);
+		} else {
+			bad++;
+			if (rc != LC_EDATA || !strstr(diag.msg, path))
+				fail_msg("iteration %d: rc %d, message: %s\n%s", it, rc, diag.msg, text);
+			assert_null(ds.samples);
+		}
+		lc_dataset_free(&ds);
+	}
+	print_message("mutations: %d loaded, %d refused\n", ok, bad);
+	rm_tree(dir);
+}
+
 static void test_large_dataset_is_fast(void **state)
 {
 	(void)state;
@@ -645,6 +712,7 @@ int main(void)
 	tests[n++] = (struct CMUnitTest)cmocka_unit_test(test_writer_errors);
 	tests[n++] = (struct CMUnitTest)cmocka_unit_test(test_fast_path_matches_libyaml);
 	tests[n++] = (struct CMUnitTest)cmocka_unit_test(test_number_syntax);
+	tests[n++] = (struct CMUnitTest)cmocka_unit_test(test_mutations);
 	tests[n++] = (struct CMUnitTest)cmocka_unit_test(test_large_dataset_is_fast);
 	return _cmocka_run_group_tests("dataset", tests, n, NULL, NULL);
 }
