@@ -493,6 +493,67 @@ static void test_solve_end_to_end(void **state)
 	dataset_free(&d);
 }
 
+/* One hand orientation per plane: no crossing stripes, no closed form. The
+ * solve must refuse with LC_EDEGENERATE and name the condition. */
+static void test_solve_degenerate(void **state)
+{
+	(void)state;
+	lc_cell tr;
+	cell_named("paper-sim", &tr);
+	lc_synth_plan_options po;
+	lc_synth_plan_options_default(&po);
+	po.groups = 1;
+	lc_diag diag = { "" };
+	dataset d = { NULL, 0, NULL };
+	assert_int_equal(lc_synth_plan(&tr, &po, &d.s, &d.n, &diag), 0);
+	lc_synth_noise none = { 0, 0, 0 };
+	assert_int_equal(lc_synth_observe(&tr, d.s, d.n, po.points_per_stripe, &none, test_seed, &diag), 0);
+	lc_solver_options opt;
+	lc_solver_options_default(&opt);
+	opt.image_width = tr.camera.width;
+	opt.image_height = tr.camera.height;
+	lc_solver *s = lc_solver_create(&opt);
+	assert_non_null(s);
+	for (size_t i = 0; i < d.n; i++) {
+		lc_sample_in in = { .plane = d.s[i].plane, .group = d.s[i].group, .direction = d.s[i].direction,
+				    .step = d.s[i].step, .hand_R = d.s[i].hand_R, .hand_t = d.s[i].hand_t,
+				    .uv = d.s[i].uv, .n_points = d.s[i].n_points };
+		assert_int_equal(lc_solver_add_sample(s, &in), 0);
+	}
+	lc_solution sol;
+	int rc = lc_solver_solve(s, &sol);
+	printf("  rc %d: %s\n", rc, lc_solver_error(s));
+	assert_int_equal(rc, LC_EDEGENERATE);
+	assert_non_null(strstr(lc_solver_error(s), "group"));
+	assert_int_equal(sol.converged, 0);
+	lc_solver_free(s);
+	dataset_free(&d);
+}
+
+/* Pure translations of one hand orientation on one plane leave most of the
+ * cell undetermined: the refinement still returns (at the truth, converged),
+ * and the sigmas are NaN rather than garbage. */
+static void test_rank_deficient_covariance(void **state)
+{
+	(void)state;
+	lc_cell tr;
+	cell_named("paper-sim", &tr);
+	dataset d;
+	dataset_make(&tr, 3, 20, 60, NULL, test_seed, &d);
+	size_t n = 0;
+	for (size_t i = 0; i < d.n; i++)
+		if (d.in[i].plane == 0 && d.in[i].group == 0)
+			d.in[n++] = d.in[i];
+	lc_refine_test_options o = { 100, 1, 1, 0 };
+	lc_solution sol;
+	char err[256] = "";
+	int rc = lc_refine_test_run(d.in, n, 640, 480, &tr, &o, &sol, err, sizeof err);
+	printf("  %zu samples: rc %d, converged %d, sigma fu %g %s\n", n, rc, sol.converged, sol.sigma.fu, err);
+	assert_int_equal(rc, 0);
+	assert_true(isnan(sol.sigma.fu) && isnan(sol.sigma.camera_t[0]) && isnan(sol.sigma.plane_a[0][2]));
+	dataset_free(&d);
+}
+
 static const solve_case solve_sim_exact = { "paper-sim", 3, 3, 20, { 0, 0, 0 }, 1 };
 static const solve_case solve_sim_noise = { "paper-sim", 3, 3, 20, { 0.1, 0.02, 0.005 }, 0 };
 static const solve_case solve_real40_exact = { "paper-real", 3, 2, 40, { 0, 0, 0 }, 1 };
@@ -525,6 +586,8 @@ int main(void)
 		CASE("refinement time, 90 x 60 and 210 x 600 points", test_refine_timing, NULL),
 		CASE("pixel residual = exact distance to the distorted stripe, first order",
 		     test_residual_is_pixel_distance, NULL),
+		CASE("solve: one orientation per plane -> LC_EDEGENERATE naming it", test_solve_degenerate, NULL),
+		CASE("rank-deficient covariance -> NaN sigmas, no failure", test_rank_deficient_covariance, NULL),
 		CASE("solve: paper-sim, no noise", test_solve_end_to_end, (void *)&solve_sim_exact),
 		CASE("solve: paper-sim, 0.1 px / 0.02 mm / 0.005 deg", test_solve_end_to_end, (void *)&solve_sim_noise),
 		CASE("solve: paper-real, 40 mm steps, no noise", test_solve_end_to_end, (void *)&solve_real40_exact),
