@@ -96,7 +96,7 @@ int lc_link_unframe(const char *line, size_t len, int *seq, const char **body, s
 	size_t sp = 1;
 	while (sp < end && is_digit(line[sp]))
 		sp++;
-	if (sp == end || line[sp] != ' ' || sp + 1 >= end)
+	if (sp == 1 || sp == end || line[sp] != ' ' || sp + 1 >= end)
 		return LC_EDATA;
 	for (size_t i = 1; i < end; i++)
 		if (line[i] < 0x20 || line[i] > 0x7e || line[i] == '$' || line[i] == '*')
