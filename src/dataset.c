@@ -240,12 +240,9 @@ static int fast_line(fast_table *t, const char *p, const char *eol, const char *
 	const char *start = skip_sp(p, eol), *q = start;
 	if (q >= eol || *q != '[')
 		return 0;
-	/* every point opens a bracket: an upper bound for the allocation */
-	size_t cap = 0;
-	for (const char *c = start + 1; (c = memchr(c, '[', (size_t)(eol - c))); c++)
-		cap++;
-	if (cap == 0)
-		return 0;
+	/* a point takes at least 5 characters ("[u,v]"): an upper bound, trimmed
+	 * below; counting the brackets first costs more than it saves */
+	size_t cap = (size_t)(eol - start) / 5 + 1;
 	double *uv = malloc(2 * cap * sizeof *uv);
 	if (!uv)
 		return -1;
@@ -291,7 +288,8 @@ static int fast_line(fast_table *t, const char *p, const char *eol, const char *
 		t->e = e;
 		t->cap = ncap;
 	}
-	t->e[t->n].uv = uv;
+	double *trimmed = realloc(uv, 2 * n * sizeof *uv);
+	t->e[t->n].uv = trimmed ? trimmed : uv;
 	t->e[t->n].n = n;
 	t->n++;
 	*from = start;
