@@ -174,7 +174,12 @@ int solve(lc_solver *s, lc_solution *out)
 
 	if (opt.closed_form_only) {  // no refinement: report the best start as is
 		Candidate *c = ranked.empty() ? first_ok : ranked[0];
-		lc::RefineResult r = c->quick;
+		lc::RefineOptions eval = quick;
+		eval.max_points_per_sample = 0;  // rms over all points
+		lc::RefineResult r;
+		std::string e;
+		if (lc::refine(pb, c->closed_form, eval, &r, &e) < 0)
+			r = c->quick;
 		r.cell = c->closed_form;
 		r.converged = false;
 		fill(pb, *c, r, out);

@@ -554,6 +554,52 @@ static void test_rank_deficient_covariance(void **state)
 	dataset_free(&d);
 }
 
+/* The option paths: closed_form_only (no refinement, the start as is),
+ * full_closed_form_only (only the paper's start), estimate_distortion = 0
+ * (distortion kept, its sigmas zero). */
+static void test_solve_options(void **state)
+{
+	(void)state;
+	lc_cell tr;
+	cell_named("paper-sim", &tr);
+	dataset d;
+	lc_synth_noise noise = { 0.1, 0.02, 0.005 };
+	dataset_make(&tr, 3, 20, 60, &noise, test_seed, &d);
+	for (int variant = 0; variant < 3; variant++) {
+		lc_solver_options opt;
+		lc_solver_options_default(&opt);
+		opt.image_width = tr.camera.width;
+		opt.image_height = tr.camera.height;
+		opt.closed_form_only = variant == 0;
+		opt.full_closed_form_only = variant == 1;
+		opt.estimate_distortion = variant != 2;
+		lc_solver *s = lc_solver_create(&opt);
+		assert_non_null(s);
+		for (size_t i = 0; i < d.n; i++)
+			assert_int_equal(lc_solver_add_sample(s, &d.in[i]), 0);
+		lc_solution sol;
+		int rc = lc_solver_solve(s, &sol);
+		printf("  variant %d: rc %d, start %s of %d, converged %d, rms %.3f px, sigma k1 %g, %.3f s\n", variant,
+		       rc, sol.start, sol.starts_tried, sol.converged, sol.rms_px, sol.sigma.k1, sol.seconds);
+		assert_int_equal(rc, 0);
+		if (variant == 0) {
+			assert_int_equal(sol.converged, 0);
+			assert_memory_equal(&sol.refined, &sol.closed_form, sizeof sol.refined);
+			assert_true(sol.rms_px > 0);
+		} else if (variant == 1) {
+			assert_true(sol.converged);
+			assert_string_equal(sol.start, "full");
+			assert_int_equal(sol.starts_tried, 1);
+		} else {
+			assert_true(sol.converged);
+			assert_true(sol.refined.camera.k1 == sol.closed_form.camera.k1);
+			assert_true(sol.sigma.k1 == 0 && sol.sigma.fu > 0);
+		}
+		lc_solver_free(s);
+	}
+	dataset_free(&d);
+}
+
 static const solve_case solve_sim_exact = { "paper-sim", 3, 3, 20, { 0, 0, 0 }, 1 };
 static const solve_case solve_sim_noise = { "paper-sim", 3, 3, 20, { 0.1, 0.02, 0.005 }, 0 };
 static const solve_case solve_real40_exact = { "paper-real", 3, 2, 40, { 0, 0, 0 }, 1 };
@@ -588,6 +634,7 @@ int main(void)
 		     test_residual_is_pixel_distance, NULL),
 		CASE("solve: one orientation per plane -> LC_EDEGENERATE naming it", test_solve_degenerate, NULL),
 		CASE("rank-deficient covariance -> NaN sigmas, no failure", test_rank_deficient_covariance, NULL),
+		CASE("solve options: closed form only, paper start only, distortion fixed", test_solve_options, NULL),
 		CASE("solve: paper-sim, no noise", test_solve_end_to_end, (void *)&solve_sim_exact),
 		CASE("solve: paper-sim, 0.1 px / 0.02 mm / 0.005 deg", test_solve_end_to_end, (void *)&solve_sim_noise),
 		CASE("solve: paper-real, 40 mm steps, no noise", test_solve_end_to_end, (void *)&solve_real40_exact),
