@@ -24,6 +24,7 @@
 #define KCAND 4        /* candidates kept per coarse scan line */
 #define MAXGAP 40      /* largest gap bridged by the chain, blocks */
 #define PROF_EXT 48    /* profile samples loaded beyond the search window */
+#define SMAX 20.0      /* largest profile sigma along a scan line, px */
 
 typedef struct cand {
 	float k;     /* subpixel position along the scan line, blocks */
@@ -50,6 +51,10 @@ typedef struct fitres {
 	double b, A, mu, s, rms;
 	int n, ok;
 	double pred;   /* predicted position */
+	double mu0, s0; /* initial centre and width (half-maximum crossings) */
+	double gfl, gsxx; /* background slope on the flanks and its sum of squares */
+	double g;      /* smoothed background slope used in the fit */
+	int kpk, pre;  /* peak sample; 1 when the preparation succeeded */
 	double slope;  /* dk/di of the coarse curve */
 	int lo, hi;    /* fit window */
 } fitres;
@@ -495,6 +500,7 @@ typedef struct fine {
 	float *prof;           /* loaded profile, index k - base */
 	unsigned char *psat;
 	int base, L, H;        /* loaded range [L, H] */
+	int cap;               /* size of prof and psat */
 } fine;
 
 static void load_range(fine *f, int i, int lo, int hi)
@@ -503,6 +509,12 @@ static void load_range(fine *f, int i, int lo, int hi)
 		lo = 0;
 	if (hi > f->NK - 1)
 		hi = f->NK - 1;
+	if (lo < f->base)
+		lo = f->base;
+	if (hi > f->base + f->cap - 1)
+		hi = f->base + f->cap - 1;
+	if (f->L <= f->H && (lo > f->H + 1 || hi < f->L - 1))
+		return; /* keep the loaded range contiguous */
 	for (int k = lo; k <= hi; k++) {
 		if (k >= f->L && k <= f->H)
 			continue;
@@ -632,10 +644,13 @@ static void gauss_fit(const fine *f, int lo, int hi, double b, double A, double 
 		r->ok = 0;
 }
 
-/* Fit scan line i around the predicted position pred (full-res). */
-static void fit_line(fine *f, int i, double pred, double radius, fitres *r)
+/* Stage 2a of scan line i: find the peak near the predicted position,
+ * initial centre and width from the half-maximum crossings, the fit window,
+ * and the background slope on the flanks outside the window. */
+static void fit_prepare(fine *f, int i, double pred, double radius, fitres *r)
 {
 	r->ok = 0;
+	r->pre = 0;
 	int c = (int)floor(pred + 0.5), R = (int)ceil(radius);
 	f->base = c - R - PROF_EXT - 2;
 	f->L = INT32_MAX;
@@ -659,6 +674,7 @@ static void fit_line(fine *f, int i, double pred, double radius, fitres *r)
 		return;
 	load_range(f, i, kpk - PROF_EXT, kpk + PROF_EXT);
 	int L = f->L, H = f->H;
+	float peak = 0.25f * best;
 	/* baseline: the minimum of the smoothed profile within the loaded range */
 	float bmin = FLT_MAX;
 	for (int k = L + 1; k <= H - 1; k++) {
@@ -666,7 +682,6 @@ static void fit_line(fine *f, int i, double pred, double radius, fitres *r)
 		if (sm < bmin)
 			bmin = sm;
 	}
-	float peak = 0.25f * best;
 	if (!(peak > bmin))
 		return;
 	float half = bmin + 0.5f * (peak - bmin);
@@ -692,7 +707,58 @@ static void fit_line(fine *f, int i, double pred, double radius, fitres *r)
 	}
 	if (yl < 0 || yr < 0)
 		return;
-	double fw = (yr - yl) / 2.3548, s0 = sqrt(fmax(fw * fw - 0.5, 0.16)), mu0 = 0.5 * (yl + yr);
+	double fw = (yr - yl) / 2.3548;
+	r->s0 = sqrt(fmax(fw * fw - 0.5, 0.16));
+	if (r->s0 > SMAX)
+		return;
+	r->mu0 = 0.5 * (yl + yr);
+	r->kpk = kpk;
+	/* background slope on the flanks [lo - F, lo) and (hi, hi + F] */
+	int lo = (int)floor(r->mu0 - 3 * r->s0 - 1), hi = (int)ceil(r->mu0 + 3 * r->s0 + 1);
+	int F = 6 + (int)(1.5 * r->s0);
+	double n = 0, sk = 0, sp = 0, skk = 0, skp = 0;
+	for (int k = lo - F; k <= hi + F; k++) {
+		if (k >= lo && k <= hi) {
+			k = hi;
+			continue;
+		}
+		if (k < L || k > H || f->psat[k - f->base])
+			continue;
+		double dk = k - r->mu0;
+		n++;
+		sk += dk;
+		sp += p[k];
+		skk += dk * dk;
+		skp += dk * p[k];
+	}
+	double sxx = skk - sk * sk / (n > 0 ? n : 1);
+	if (n >= 6 && sxx > 0) {
+		r->gfl = (skp - sk * sp / n) / sxx;
+		r->gsxx = sxx;
+	} else {
+		r->gfl = NAN;
+		r->gsxx = 0;
+	}
+	r->pre = 1;
+}
+
+/* Stage 2b: the Gaussian least-squares fit of the profile with the
+ * (smoothed) background slope g removed. */
+static void fit_solve(fine *f, int i, double g, fitres *r)
+{
+	r->ok = 0;
+	double mu0 = r->mu0, s0 = r->s0;
+	int lo0 = (int)floor(mu0 - 3 * s0 - 1), hi0 = (int)ceil(mu0 + 3 * s0 + 1);
+	int extra = (int)(1.5 * s0) + 4;
+	f->base = lo0 - extra - 10;
+	f->L = INT32_MAX;
+	f->H = INT32_MIN;
+	load_range(f, i, lo0 - extra, hi0 + extra);
+	int L = f->L, H = f->H;
+	float *p = f->prof - f->base;
+	if (g != 0)
+		for (int k = L; k <= H; k++)
+			p[k] -= (float)(g * (k - mu0));
 	for (int pass = 0; pass < 2; pass++) {
 		int lo = (int)floor(mu0 - 3 * s0 - 1), hi = (int)ceil(mu0 + 3 * s0 + 1);
 		if (hi - lo < 8) {
@@ -706,8 +772,13 @@ static void fit_line(fine *f, int i, double pred, double radius, fitres *r)
 		if (hi - lo < 6)
 			return;
 		double b0 = 0.5 * (p[lo] + p[hi]);
-		double A0 = p[kpk] - b0;
-		if (f->psat[kpk - f->base])
+		int kc = (int)floor(mu0 + 0.5);
+		if (kc < lo)
+			kc = lo;
+		if (kc > hi)
+			kc = hi;
+		double A0 = p[kc] - b0;
+		if (f->psat[kc - f->base])
 			A0 *= 1.5;
 		gauss_fit(f, lo, hi, b0, A0 > 1 ? A0 : 1, mu0, s0, r);
 		if (!r->ok)
@@ -716,6 +787,41 @@ static void fit_line(fine *f, int i, double pred, double radius, fitres *r)
 			break;
 		mu0 = r->mu;
 		s0 = r->s;
+	}
+}
+
+/* out[i] = median of the valid (non-NaN) val[j], |j - c| <= nb, for the
+ * centre c of i's chunk of cs values, interpolated linearly between chunk
+ * centres; NaN where a chunk has fewer than 4 valid values. out may be val. */
+static void local_medians(const float *val, int n, int nb, int cs, float *cm, float *out)
+{
+	float buf[64];
+	int nchunk = (n + cs - 1) / cs;
+	for (int c = 0; c < nchunk; c++) {
+		int ctr = c * cs + cs / 2, cnt = 0;
+		for (int j = ctr - nb; j <= ctr + nb && cnt < 64; j++)
+			if (j >= 0 && j < n && !isnan(val[j]))
+				buf[cnt++] = val[j];
+		cm[c] = cnt >= 4 ? select_k(buf, cnt, cnt / 2) : NAN;
+	}
+	for (int i = 0; i < n; i++) {
+		double fc = (double)(i - cs / 2) / cs;
+		int c0 = (int)floor(fc);
+		double t = fc - c0;
+		if (c0 < 0) {
+			c0 = 0;
+			t = 0;
+		}
+		if (c0 >= nchunk - 1) {
+			c0 = nchunk - 1;
+			t = 0;
+		}
+		float m0 = cm[c0], m1 = cm[c0 + 1 < nchunk ? c0 + 1 : c0];
+		if (isnan(m1))
+			m1 = m0;
+		if (isnan(m0))
+			m0 = m1;
+		out[i] = (float)((1 - t) * m0 + t * m1);
 	}
 }
 
@@ -856,7 +962,7 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 		return lc_fail(diag, LC_EINVAL, "detect: background stride differs from the image");
 	f.sat = (float)(opts->saturation > 0 ? opts->saturation : img->maxval);
 	double radius = 6 + 2 * BLK * ch->resid;
-	size_t plen = (size_t)(2 * (radius + PROF_EXT) + 16);
+	size_t plen = (size_t)fmax(2 * (radius + PROF_EXT) + 16, 9 * SMAX + 64);
 	if (grow((void **)&d->prof, &d->pcap, plen, sizeof *d->prof))
 		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
 	free(d->psat);
@@ -865,6 +971,7 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
 	f.prof = d->prof;
 	f.psat = d->psat;
+	f.cap = (int)d->pcap;
 	int ia = BLK * ch->i0 - BLK, ib = BLK * ch->i1 + 2 * BLK - 1;
 	if (ia < 0)
 		ia = 0;
@@ -874,16 +981,39 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 	if (grow((void **)&d->fits, &d->fcap, (size_t)nf, sizeof *d->fits) ||
 	    grow((void **)&d->tmp, &d->tcap, (size_t)nf + 16, sizeof *d->tmp))
 		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
-	int nrms = 0;
+	/* scratch: 6 float arrays of nf values plus chunk medians */
+	enum { NB = 12, CS = 8 };
+	int nchunk = (nf + CS - 1) / CS;
+	size_t need = (6 * (size_t)nf + (size_t)nchunk + 64) * sizeof(float) + (size_t)nf;
+	if (grow((void **)&d->scratch, &d->scap, need, 1))
+		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
+	float *va = (float *)(void *)d->scratch, *vb = va + nf, *vc = vb + nf, *vd = vc + nf;
+	float *ve = vd + nf, *vf = ve + nf, *cm = vf + nf;
+	unsigned char *drop = (unsigned char *)(cm + nchunk + 16);
+
+	/* stage 2a: peaks, initial estimates, flank slopes */
 	for (int i = ia; i <= ib; i++) {
 		fitres *r = &d->fits[i - ia];
 		double ic = (i - 1.5) / BLK; /* coarse scan coordinate */
 		r->pred = BLK * poly_eval(ch, ic) + 1.5;
 		r->slope = poly_slope(ch, ic);
 		r->ok = 0;
+		r->pre = 0;
 		if (r->pred < -radius || r->pred > f.NK - 1 + radius)
 			continue;
-		fit_line(&f, i, r->pred, radius, r);
+		fit_prepare(&f, i, r->pred, radius, r);
+		va[i - ia] = r->pre && isfinite(r->gfl) ? (float)r->gfl : NAN;
+	}
+	/* the background slope, smoothed along the stripe */
+	local_medians(va, nf, NB, CS, cm, vb);
+	/* stage 2b: the fits */
+	int nrms = 0;
+	for (int i = ia; i <= ib; i++) {
+		fitres *r = &d->fits[i - ia];
+		if (!r->pre)
+			continue;
+		r->g = isfinite(vb[i - ia]) ? vb[i - ia] : 0;
+		fit_solve(&f, i, r->g, r);
 		if (r->ok && r->A > 0)
 			d->tmp[nrms++] = (float)r->rms;
 	}
@@ -895,7 +1025,8 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 		noise = 0.3;
 	res->noise = noise;
 
-	/* validation, pass 1: each fit on its own */
+	/* validation, pass 1: each fit on its own (including a flank slope
+	 * that disagrees with its neighbours: something else is next to the stripe) */
 	for (int i = ia; i <= ib; i++) {
 		fitres *r = &d->fits[i - ia];
 		if (!r->ok)
@@ -903,96 +1034,108 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 		double cs = 1 / sqrt(1 + r->slope * r->slope);
 		double wperp = r->s * cs;
 		double sig = r->A * sqrt(r->s * 1.7725) / noise;
+		double gsig = r->gsxx > 0 ? noise / sqrt(r->gsxx) : INFINITY;
+		int flank_bad = isfinite(r->gfl) && fabs(r->gfl - r->g) > 5 * gsig + 0.02 * r->A / r->s;
 		int good = r->A > 0 && wperp >= opts->min_width && wperp <= opts->max_width &&
 			   fabs(r->mu - r->pred) <= radius + 1 && sig >= opts->min_significance &&
 			   r->mu - r->lo >= 1.5 * r->s && r->hi - r->mu >= 1.5 * r->s &&
-			   r->mu >= 0 && r->mu <= f.NK - 1;
+			   r->mu >= 0 && r->mu <= f.NK - 1 && !flank_bad;
 		if (!good) {
 			r->ok = 0;
 			res->rejected++;
 		}
 	}
-	/* pass 2: consistency with the neighbours (position, width, amplitude,
-	 * residual): medians over windows of 2 NB + 1 scan lines centred on
-	 * chunks of CS lines, interpolated between chunk centres */
-	enum { NB = 12, CS = 8 };
-	float pos[2 * NB + 1], wid[2 * NB + 1], amp[2 * NB + 1], rr[2 * NB + 1];
-	int nchunk = (nf + CS - 1) / CS;
-	size_t need = (size_t)nf + 4 * (size_t)nchunk * sizeof(float) + 64;
-	if (grow((void **)&d->scratch, &d->scap, need, 1))
-		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
-	float *cmed = (float *)(void *)d->scratch; /* 4 per chunk: pos, width, amp, rms; NAN if none */
-	unsigned char *drop = d->scratch + 4 * (size_t)nchunk * sizeof(float);
-	for (int c = 0; c < nchunk; c++) {
-		int ctr = ia + c * CS + CS / 2, cnt = 0;
-		for (int j = ctr - NB; j <= ctr + NB; j++) {
-			if (j < ia || j > ib || !d->fits[j - ia].ok)
-				continue;
-			const fitres *q = &d->fits[j - ia];
-			pos[cnt] = (float)(q->mu - q->pred);
-			wid[cnt] = (float)q->s;
-			amp[cnt] = (float)q->A;
-			rr[cnt] = (float)q->rms;
-			cnt++;
-		}
-		float *cm = cmed + 4 * c;
-		if (cnt < 4) {
-			cm[0] = cm[1] = cm[2] = cm[3] = NAN;
-			continue;
-		}
-		cm[0] = select_k(pos, cnt, cnt / 2);
-		cm[1] = select_k(wid, cnt, cnt / 2);
-		cm[2] = select_k(amp, cnt, cnt / 2);
-		cm[3] = select_k(rr, cnt, cnt / 2);
+	/* pass 2: consistency with the neighbours (position, width, amplitude, residual) */
+	for (int i = ia; i <= ib; i++) {
+		const fitres *q = &d->fits[i - ia];
+		int okq = q->ok;
+		va[i - ia] = okq ? (float)(q->mu - q->pred) : NAN;
+		vc[i - ia] = okq ? (float)q->s : NAN;
+		vd[i - ia] = okq ? (float)q->A : NAN;
+		ve[i - ia] = okq ? (float)q->rms : NAN;
 	}
+	local_medians(va, nf, NB, CS, cm, vb);
+	local_medians(vc, nf, NB, CS, cm, vc);
+	local_medians(vd, nf, NB, CS, cm, vf);
+	local_medians(ve, nf, NB, CS, cm, ve);
 	for (int i = ia; i <= ib; i++) {
 		fitres *r = &d->fits[i - ia];
-		drop[i - ia] = 0;
+		int j = i - ia;
+		drop[j] = 0;
 		if (!r->ok)
 			continue;
-		/* interpolate between the two nearest chunk centres */
-		double fc = (double)(i - ia - CS / 2) / CS;
-		int c0 = (int)floor(fc);
-		double t = fc - c0;
-		if (c0 < 0) {
-			c0 = 0;
-			t = 0;
+		if (isnan(vb[j])) {
+			drop[j] = 1; /* no neighbours */
+			continue;
 		}
-		if (c0 >= nchunk - 1) {
-			c0 = nchunk - 1;
-			t = 0;
-		}
-		const float *m0 = cmed + 4 * c0, *m1 = cmed + 4 * (c0 + 1 < nchunk ? c0 + 1 : c0);
-		if (isnan(m1[0]))
-			m1 = m0;
-		if (isnan(m0[0])) {
-			m0 = m1;
-			if (isnan(m0[0]))
-				continue; /* isolated: judged below */
-		}
-		double mp = (1 - t) * m0[0] + t * m1[0], mw = (1 - t) * m0[1] + t * m1[1];
-		double ma = (1 - t) * m0[2] + t * m1[2], mr = (1 - t) * m0[3] + t * m1[3];
 		double sp = 1.1 * sqrt(r->s) * noise / r->A;
-		double e = fabs((r->mu - r->pred) - mp);
-		if (e > fmax(1.0, 5 * sp) || r->s < 0.6 * mw || r->s > 1.6 * mw || r->A > 3 * ma ||
-		    (r->rms > 3 * mr && r->rms > 2 * noise))
-			drop[i - ia] = 1;
+		double e = fabs((r->mu - r->pred) - vb[j]);
+		if (e > fmax(1.0, 5 * sp) || r->s < 0.6 * vc[j] || r->s > 1.6 * vc[j] || r->A > 3 * vf[j] ||
+		    (r->rms > 3 * ve[j] && r->rms > 2 * noise))
+			drop[j] = 1;
 	}
-	/* isolated survivors (no 3 neighbours within NB) are dropped too */
-	int nacc = 0;
 	for (int i = ia; i <= ib; i++) {
 		fitres *r = &d->fits[i - ia];
-		if (!r->ok)
-			continue;
-		int nb = 0;
-		for (int j = i - NB; j <= i + NB; j++)
-			if (j >= ia && j <= ib && j != i && d->fits[j - ia].ok && !drop[j - ia])
-				nb++;
-		if (drop[i - ia] || nb < 3) {
+		if (r->ok && drop[i - ia]) {
 			r->ok = 0;
 			res->rejected++;
+		}
+	}
+	/* runs of accepted fits (gaps of up to 4 scan lines): trim faint ends
+	 * (the cap of a stripe that ends), drop short runs and runs whose
+	 * amplitude envelope is a bump (a blob seen as a short stripe) */
+	int nacc = 0;
+	for (int i = ia; i <= ib;) {
+		if (!d->fits[i - ia].ok) {
+			i++;
+			continue;
+		}
+		int j0 = i, j1 = i, last = i;
+		for (int j = i + 1; j <= ib && j - last <= 5; j++)
+			if (d->fits[j - ia].ok)
+				last = j1 = j;
+		i = j1 + 1;
+		int cnt = 0;
+		for (int j = j0; j <= j1; j++)
+			if (d->fits[j - ia].ok)
+				va[cnt++] = (float)d->fits[j - ia].A;
+		float medA = select_k(va, cnt, cnt / 2);
+		float p90 = select_k(va, cnt, (int)(0.9 * (cnt - 1)));
+		for (int end = 0; end < 2; end++)
+			for (int k = 0; k < cnt / 3; k++) {
+				int j = end == 0 ? j0 : j1;
+				while (j >= j0 && j <= j1 && !d->fits[j - ia].ok)
+					j += end == 0 ? 1 : -1;
+				if (j < j0 || j > j1)
+					break;
+				fitres *r = &d->fits[j - ia];
+				if (r->A >= 0.85 * medA)
+					break;
+				r->ok = 0;
+				res->rejected++;
+				if (end == 0)
+					j0 = j + 1;
+				else
+					j1 = j - 1;
+			}
+		cnt = 0;
+		for (int j = j0; j <= j1; j++)
+			cnt += d->fits[j - ia].ok;
+		double span = j1 - j0 + 1, wmed = 0;
+		for (int j = j0, c2 = 0; j <= j1; j++)
+			if (d->fits[j - ia].ok)
+				vb[c2++] = (float)(d->fits[j - ia].s / sqrt(1 + d->fits[j - ia].slope * d->fits[j - ia].slope));
+		if (cnt > 0)
+			wmed = select_k(vb, cnt, cnt / 2);
+		int keep = cnt >= 8 && medA >= 0.5 * p90 && span >= 6 * wmed;
+		if (!keep) {
+			for (int j = j0; j <= j1; j++)
+				if (d->fits[j - ia].ok) {
+					d->fits[j - ia].ok = 0;
+					res->rejected++;
+				}
 		} else {
-			nacc++;
+			nacc += cnt;
 		}
 	}
 	if (nacc < opts->min_length / 3)
