@@ -21,6 +21,7 @@ struct command {
 static const struct command commands[] = {
 	{ "--solve", lc_cmd_solve },
 	{ "--detect", lc_cmd_detect },
+	{ "--check-config", lc_cmd_check_config },
 	{ NULL, NULL },
 };
 

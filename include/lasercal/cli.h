@@ -9,6 +9,7 @@ extern "C" {
 /* argv[0] is the subcommand's own name ("--solve"), the rest its arguments. */
 int lc_cmd_solve(int argc, char **argv);   /* src/cli_solve.c */
 int lc_cmd_detect(int argc, char **argv);  /* src/cli_detect.c */
+int lc_cmd_check_config(int argc, char **argv); /* src/cli_check_config.c */
 
 #ifdef __cplusplus
 }
