@@ -38,6 +38,12 @@ static char *path_join(const char *dir, const char *name)
 	return p;
 }
 
+static double det3(const double R[9])
+{
+	return R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6]) +
+	       R[2] * (R[3] * R[7] - R[4] * R[6]);
+}
+
 static int mkdir_one(const char *path, lc_diag *diag)
 {
 	if (mkdir(path, 0755) == 0)
@@ -46,6 +52,15 @@ static int mkdir_one(const char *path, lc_diag *diag)
 	if (errno == EEXIST && stat(path, &st) == 0 && S_ISDIR(st.st_mode))
 		return 0;
 	return lc_fail(diag, LC_EIO, "%s: cannot create directory: %s", path, strerror(errno));
+}
+
+static void fsync_dir(const char *dir)
+{
+	int fd = open(dir, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+	if (fd < 0 || fsync(fd) != 0)
+		LC_LOG(LC_LOG_WARN, "%s: fsync of the directory failed: %s", dir, strerror(errno));
+	if (fd >= 0)
+		close(fd);
 }
 
 /* fflush + fsync: what has been appended survives a crash of the run. */
@@ -90,6 +105,8 @@ int lc_dataset_writer_open(const char *dir, int image_width, int image_height,
 		free(w);
 		return rc;
 	}
+	/* the new directory entries must survive a crash as much as the data */
+	fsync_dir(dir);
 	/* `samples:` last so that items can be appended as a block sequence and
 	 * the file is valid YAML after every append. */
 	fprintf(w->f, "lasercal_dataset: 1\nlaser: line\nimage_size: [%d, %d]\nsamples:\n",
@@ -124,9 +141,14 @@ int lc_dataset_writer_append(lc_dataset_writer *w, const lc_dataset_sample *s, l
 	    (s->n_points && (!s->points || !all_finite(s->points, 2 * s->n_points))))
 		return lc_fail(diag, LC_EINVAL, "%s: sample %zu: non-finite pose or points", w->path,
 			       w->n);
-	if (s->plane < 0 || s->direction < -1)
-		return lc_fail(diag, LC_EINVAL, "%s: sample %zu: bad plane %d or direction %d",
-			       w->path, w->n, s->plane, s->direction);
+	if (s->plane < 0 || s->plane >= LC_MAX_PLANES || s->group < 0 || s->direction < -1 ||
+	    (s->direction == -1 && s->step != 0) || (s->direction >= 0 && s->step < 1))
+		return lc_fail(diag, LC_EINVAL,
+			       "%s: sample %zu: plane %d, group %d, direction %d, step %d break the conventions",
+			       w->path, w->n, s->plane, s->group, s->direction, s->step);
+	if (lc_rot_orthonormality_error(s->hand_R) > 1e-6 || det3(s->hand_R) < 0)
+		return lc_fail(diag, LC_EINVAL, "%s: sample %zu: hand_R is not a rotation", w->path,
+			       w->n);
 
 	FILE *f = w->f;
 	fprintf(f, "  - plane: %d\n    group: %d\n    direction: %d\n    step: %d\n", s->plane,
@@ -406,12 +428,6 @@ static int load_int_key(loader *L, yaml_node_t *map, size_t i, const char *key, 
 	LC_TRY(req_key(L, map, i, key, &n));
 	key_ctx(ctx, sizeof ctx, i, key);
 	return lc_yaml_get_int(&L->doc, n, ctx, out, L->diag);
-}
-
-static double det3(const double R[9])
-{
-	return R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6]) +
-	       R[2] * (R[3] * R[7] - R[4] * R[6]);
 }
 
 /* Angle of Ra^T Rb, degrees. */

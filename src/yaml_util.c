@@ -331,26 +331,73 @@ const char *lc_yaml_kind(const yaml_node_t *n)
 	return "a string";
 }
 
+typedef struct key_ref {
+	const yaml_node_t *k;
+	size_t order;
+} key_ref;
+
+static int key_eq(const yaml_node_t *a, const yaml_node_t *b)
+{
+	return a->data.scalar.length == b->data.scalar.length &&
+	       memcmp(a->data.scalar.value, b->data.scalar.value, a->data.scalar.length) == 0;
+}
+
+static int cmp_key_ref(const void *pa, const void *pb)
+{
+	const key_ref *a = pa, *b = pb;
+	size_t la = a->k->data.scalar.length, lb = b->k->data.scalar.length;
+	if (la != lb)
+		return la < lb ? -1 : 1;
+	int c = memcmp(a->k->data.scalar.value, b->k->data.scalar.value, la);
+	if (c)
+		return c;
+	return (a->order > b->order) - (a->order < b->order);
+}
+
+static int dup_fail(lc_yaml_doc *d, const yaml_node_t *later, const yaml_node_t *first,
+		    const char *ctx, lc_diag *diag)
+{
+	return lc_yaml_fail(d, later, ctx, diag, "duplicate key '%.64s' (first at line %d)",
+			    (const char *)later->data.scalar.value, lc_yaml_line(first));
+}
+
 int lc_yaml_check_map(lc_yaml_doc *d, yaml_node_t *n, const char *ctx, lc_diag *diag)
 {
 	if (!n || n->type != YAML_MAPPING_NODE)
 		return lc_yaml_fail(d, n, ctx, diag, "expected a mapping, got %s", lc_yaml_kind(n));
 	yaml_node_pair_t *a0 = n->data.mapping.pairs.start, *top = n->data.mapping.pairs.top;
-	for (yaml_node_pair_t *a = a0; a < top; a++) {
-		yaml_node_t *ka = yaml_document_get_node(&d->doc, a->key);
-		if (!ka || ka->type != YAML_SCALAR_NODE)
-			continue;
-		for (yaml_node_pair_t *b = a0; b < a; b++) {
-			yaml_node_t *kb = yaml_document_get_node(&d->doc, b->key);
-			if (kb && kb->type == YAML_SCALAR_NODE &&
-			    kb->data.scalar.length == ka->data.scalar.length &&
-			    memcmp(kb->data.scalar.value, ka->data.scalar.value, ka->data.scalar.length) == 0)
-				return lc_yaml_fail(d, ka, ctx, diag,
-						    "duplicate key '%.64s' (first at line %d)",
-						    (const char *)ka->data.scalar.value, lc_yaml_line(kb));
+	size_t np = (size_t)(top - a0);
+	if (np <= 16) {
+		/* the usual small mapping: pairwise */
+		for (yaml_node_pair_t *a = a0; a < top; a++) {
+			yaml_node_t *ka = yaml_document_get_node(&d->doc, a->key);
+			if (!ka || ka->type != YAML_SCALAR_NODE)
+				continue;
+			for (yaml_node_pair_t *b = a0; b < a; b++) {
+				yaml_node_t *kb = yaml_document_get_node(&d->doc, b->key);
+				if (kb && kb->type == YAML_SCALAR_NODE && key_eq(ka, kb))
+					return dup_fail(d, ka, kb, ctx, diag);
+			}
 		}
+		return 0;
 	}
-	return 0;
+	/* a big one (only a hostile file): sort, so it stays O(n log n) */
+	key_ref *refs = malloc(np * sizeof *refs);
+	if (!refs)
+		return lc_fail(diag, LC_ENOMEM, "out of memory");
+	size_t m = 0;
+	for (size_t i = 0; i < np; i++) {
+		yaml_node_t *k = yaml_document_get_node(&d->doc, a0[i].key);
+		if (k && k->type == YAML_SCALAR_NODE)
+			refs[m++] = (key_ref){ k, i };
+	}
+	qsort(refs, m, sizeof *refs, cmp_key_ref);
+	int rc = 0;
+	for (size_t i = 1; i < m && rc == 0; i++)
+		if (key_eq(refs[i - 1].k, refs[i].k))
+			rc = dup_fail(d, refs[i].k, refs[i - 1].k, ctx, diag);
+	free(refs);
+	return rc;
 }
 
 size_t lc_yaml_seq_len(const yaml_node_t *n)

@@ -226,6 +226,9 @@ static const bad_case bad_cases[] = {
 	{ "flow nesting deeper than 64 (libyaml is quadratic in depth)",
 	  "lasercal_dataset: 1\nlaser: line\nfoo: " "[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[ #<\n",
 	  { "nested deeper than 64" }, 0 },
+	{ "duplicate key in a sample with many keys", HDR S0 S1 L_PLANE("0") L_GROUP("0") L_DIR("0") L_STEP("2") L_R(R_ID) L_T(T0) L_PTS(P0)
+	  "    x0: 0\n    x1: 1\n    x2: 2\n    x3: 3\n    x4: 4\n    x5: 5\n    x6: 6\n    x7: 7\n    x8: 8\n    x9: 9\n    x10: 10\n    x11: 11\n    x12: 12\n    x13: 13\n    x14: 14\n    x15: 15\n    x16: 16\n    x17: 17\n    x3: again #<\n",
+	  { "sample 2", "duplicate key 'x3'", "first at line 29" }, 0 },
 	{ "fast-path tag written by hand", HDR S0 S1 L_PLANE("0") L_GROUP("0") L_DIR("0") L_STEP("2") L_R(R_ID) L_T(T0) L_PTS("!lc7 #<"),
 	  { "sample 2", "key 'points'", "unexpected tag" }, 0 },
 };
@@ -508,6 +511,26 @@ static void test_writer_errors(void **state)
 	s.hand_t[1] = NAN;
 	assert_int_equal(lc_dataset_writer_append(w, &s, &diag), LC_EINVAL);
 	assert_non_null(strstr(diag.msg, "sample 0"));
+	/* what the reader would refuse is refused at once */
+	s.hand_t[1] = 0;
+	s.step = 1; /* a start pose has step 0 */
+	assert_int_equal(lc_dataset_writer_append(w, &s, &diag), LC_EINVAL);
+	s.step = 0;
+	s.plane = LC_MAX_PLANES;
+	assert_int_equal(lc_dataset_writer_append(w, &s, &diag), LC_EINVAL);
+	s.plane = 0;
+	s.hand_R[8] = -1; /* a reflection */
+	assert_int_equal(lc_dataset_writer_append(w, &s, &diag), LC_EINVAL);
+	assert_non_null(strstr(diag.msg, "hand_R"));
+	s.hand_R[8] = 1;
+	s.image = "frames/000000.pgm";
+	assert_int_equal(lc_dataset_writer_append(w, &s, &diag), 0);
+	lc_dataset ds;
+	if (lc_dataset_load(dir, &ds, &diag))
+		fail_msg("%s", diag.msg);
+	assert_int_equal(ds.n_samples, 1); /* the refused ones left no trace */
+	assert_false(ds.samples[0].has_points);
+	lc_dataset_free(&ds);
 	assert_int_equal(lc_dataset_writer_close(w), 0);
 	assert_int_equal(lc_dataset_writer_close(NULL), 0);
 	rm_tree(dir);
