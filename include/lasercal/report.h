@@ -1,0 +1,34 @@
+/* The report written next to a result file: interop files for other tools
+ * and pictures for people. */
+#ifndef LASERCAL_REPORT_H
+#define LASERCAL_REPORT_H
+
+#include "lasercal/common.h"
+#include "lasercal/dataset.h"
+#include "lasercal/solver.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef struct lc_report_files {
+	char opencv[1024];       /* RESULT_BASE.opencv.yaml */
+	char camera_info[1024];  /* RESULT_BASE.camera_info.yaml */
+	char pose[1024];         /* RESULT_BASE.pose.txt */
+	char residuals_png[1024];/* RESULT_BASE.residuals.png */
+	int n_overlays;
+	char overlay[16][1024];  /* RESULT_BASE.plane<P>.png */
+	double plumb_bob_max_err_px; /* max error of the plumb_bob fit over the image */
+} lc_report_files;
+
+/* result_path names the result file (e.g. out/lasercal-result.yaml); the
+ * report files take its name without the .yaml suffix as their base. ds gives
+ * the samples (points, images) behind sol; it may be NULL (then no pictures).
+ * Each file is written atomically. */
+int lc_report_write(const char *result_path, const lc_solution *sol, const lc_dataset *ds,
+		    lc_report_files *files, lc_diag *diag);
+
+#ifdef __cplusplus
+}
+#endif
+#endif
