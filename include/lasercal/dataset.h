@@ -29,13 +29,29 @@ typedef struct lc_dataset {
 	size_t n_samples;
 } lc_dataset;
 
-/* Read DIR/dataset.yaml. On error diag names the file, the sample index and the key. */
+/* Read DIR/dataset.yaml. Every malformed input is LC_EDATA (exit code 4) with
+ * diag reading "DIR/dataset.yaml:LINE: sample N: key 'K': what is wrong":
+ * missing/unreadable files, not YAML, a version other than 1, laser other
+ * than "line", missing keys, wrong types or lengths, NaN/inf, plane outside
+ * 0..LC_MAX_PLANES-1, negative group, direction < -1, start poses with
+ * step != 0 and other samples with step < 1, hand_R not a rotation (1e-6,
+ * det > 0), a group whose rotations differ by more than 0.5 deg or that
+ * spans two planes, image/background files missing (relative to DIR, or
+ * absolute), duplicate keys, nesting deeper than 64. Unknown keys are
+ * ignored. On error ds is left empty (nothing to free). */
 int lc_dataset_load(const char *dir, lc_dataset *ds, lc_diag *diag);
+/* Frees what lc_dataset_load allocated; safe to call twice. */
 void lc_dataset_free(lc_dataset *ds);
 
 /* Writing, for the run loop and the synthetic generator: create DIR (and
- * DIR/frames), write the header; append samples one at a time, each flushed
- * and fsync'ed so that a run that dies keeps what it recorded. */
+ * DIR/frames), write the header (an existing DIR/dataset.yaml is replaced);
+ * append samples one at a time, each flushed and fsync'ed so that a run that
+ * dies keeps what it recorded; the file is valid YAML after every append.
+ * Numbers are written so that they read back bit-identical. append refuses
+ * (LC_EINVAL, nothing written) a sample the reader would reject on its own:
+ * non-finite numbers, broken index conventions, hand_R not a rotation; a
+ * points list is written when has_points or n_points is set. Write errors
+ * are LC_EIO naming the file. */
 typedef struct lc_dataset_writer lc_dataset_writer;
 int lc_dataset_writer_open(const char *dir, int image_width, int image_height,
 			   lc_dataset_writer **out, lc_diag *diag);

@@ -12,10 +12,16 @@ extern "C" {
 #endif
 
 /* Write atomically: PATH.tmp, fsync, rename over PATH (fsync of the directory).
- * When keep_prev is set and PATH exists, it is first kept as PATH.prev. */
+ * When keep_prev is set and PATH exists, it is first kept as PATH.prev (a hard
+ * link, so PATH never disappears). On error (LC_EIO, the message names the
+ * path and the errno text) PATH is untouched and PATH.tmp removed. Numbers
+ * read back bit-identical; NaN is written .nan. Besides the contract's keys,
+ * fit carries start, starts_tried, iterations, cost and seconds. */
 int lc_result_write(const char *path, const lc_solution *sol, int keep_prev, lc_diag *diag);
-/* Read a result file back (camera, camera_in_base, laser_in_hand, working_planes,
- * sigma, fit); diag names the file, line and key on error. */
+/* Read a result file back: the main values into refined, closed_form, sigma
+ * and fit. LC_EDATA with "FILE:LINE: key 'sigma.camera.fu': ..." on error.
+ * sigma, fit and closed_form may be absent (a hand-written truth file): then
+ * sigma and rms_px are NaN and closed_form is all zero. */
 int lc_result_read(const char *path, lc_solution *sol, lc_diag *diag);
 /* The human summary printed by --solve and --calibrate. When truth is given
  * (simulated cell) the true values and errors are printed too. */
