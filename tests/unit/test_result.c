@@ -154,7 +154,9 @@ static void assert_same_solution(const lc_solution *a, const lc_solution *b, int
 static void test_round_trip(void **state)
 {
 	(void)state;
-	for (int np = 0; np <= 3; np += 3) {
+	static const int plane_counts[] = { 0, 3, LC_MAX_PLANES };
+	for (size_t k = 0; k < 3; k++) {
+		int np = plane_counts[k];
 		char *dir = make_tmpdir(), path[1024];
 		snprintf(path, sizeof path, "%s/result.yaml", dir);
 		lc_solution a, b;
@@ -337,7 +339,20 @@ static void test_failed_write_keeps_old(void **state)
 	}
 	assert_int_equal(access(tmp, F_OK), -1);
 
-	/* 4. the writer refuses nonsense before touching anything */
+	/* 4. PATH.prev cannot be replaced (a directory is in the way) */
+	assert_int_equal(unlink(prev), 0);
+	assert_int_equal(mkdir(prev, 0755), 0);
+	rc = lc_result_write(path, &s, 1, &diag);
+	print_message(".prev blocked: %s\n", diag.msg);
+	assert_int_equal(rc, LC_EIO);
+	assert_non_null(strstr(diag.msg, prev));
+	now = slurp(path);
+	assert_string_equal(now, old);
+	free(now);
+	assert_int_equal(access(tmp, F_OK), -1);
+	assert_int_equal(rmdir(prev), 0);
+
+	/* 5. the writer refuses nonsense before touching anything */
 	s.refined.n_planes = LC_MAX_PLANES + 1;
 	assert_int_equal(lc_result_write(path, &s, 1, &diag), LC_EINVAL);
 	now = slurp(path);
