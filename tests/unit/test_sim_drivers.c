@@ -1,0 +1,617 @@
+/* Simulated drivers: the sim robot moves and reads back what it was told,
+ * takes the time a move takes when asked, refuses bad poses; the sim camera
+ * renders the stripe where the model puts it (the detector agrees with the
+ * projected true line to sub-pixel), nothing with the laser off, respects
+ * not_before, applies the hand-pose error once per pose; two cameras at once
+ * are independent; the files camera replays frames in name order. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <ftw.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "lasercal/config.h"
+#include "lasercal/driver.h"
+#include "lasercal/image.h"
+#include "lasercal/render.h"
+#include "lasercal/sim.h"
+#include "lasercal/stripe.h"
+#include "lasercal/synth.h"
+
+static double now_s(void)
+{
+	struct timespec ts;
+	clock_gettime(CLOCK_MONOTONIC, &ts);
+	return ts.tv_sec + ts.tv_nsec * 1e-9;
+}
+
+/* A config-like document; env->options = the section's options. */
+static void make_env(lc_yaml_doc *doc, const char *text, const char *section, lc_driver_env *env)
+{
+	lc_diag diag = { { 0 } };
+	int rc = lc_yaml_load_buffer(doc, "test.yaml", (const unsigned char *)text, strlen(text), &diag);
+	if (rc)
+		print_error("%s\n", diag.msg);
+	assert_int_equal(rc, 0);
+	memset(env, 0, sizeof *env);
+	env->doc = doc;
+	env->options = lc_config_section_options(doc, section, NULL);
+	env->config_path = "test.yaml";
+}
+
+static void *open_camera(const char *text, lc_diag *diag_out)
+{
+	lc_yaml_doc doc;
+	lc_driver_env env;
+	make_env(&doc, text, "camera", &env);
+	void *st = NULL;
+	lc_diag diag = { { 0 } };
+	int rc = lc_camera_driver("sim")->open(&env, &st, &diag);
+	lc_yaml_doc_free(&doc); /* the driver keeps no pointer into the document */
+	if (diag_out)
+		*diag_out = diag;
+	if (rc) {
+		if (!diag_out)
+			print_error("open: %s\n", diag.msg);
+		return NULL;
+	}
+	return st;
+}
+
+#define CAM_SIM(extra)                 \
+	"camera:\n"                    \
+	"  driver: sim\n"              \
+	"  options:\n"                 \
+	"    cell: paper-sim\n"        \
+	"    camera: {k1: -0.15, k2: 0.05}\n" \
+	extra
+
+/* ------------------------------------------------------------ robot --- */
+
+static void test_robot_moves_and_reads_back(void **state)
+{
+	(void)state;
+	const lc_robot_ops *ops = lc_robot_driver("sim");
+	assert_non_null(ops);
+	lc_yaml_doc doc;
+	lc_driver_env env;
+	make_env(&doc, "robot:\n  driver: sim\n  options:\n    hand_noise_mm: 0.02\n    hand_noise_deg: 0.005\n",
+		 "robot", &env);
+	void *r;
+	lc_diag diag = { { 0 } };
+	assert_int_equal(ops->open(&env, &r, &diag), 0);
+	lc_yaml_doc_free(&doc);
+
+	lc_rigid p = { { 0, 1, 0, 1, 0, 0, 0, 0, -1 }, { 512.25, 140.5, 230.125 } }, back;
+	assert_int_equal(ops->move(r, &p, 100, &diag), 0);
+	assert_int_equal(ops->wait_settled(r, 1.0, &diag), 0);
+	assert_int_equal(ops->read_pose(r, &back, &diag), 0);
+	assert_memory_equal(&p, &back, sizeof p); /* exactly what was commanded */
+
+	assert_int_equal(ops->laser(r, 1, &diag), 0);
+	assert_int_equal(lc_sim_robot_laser(r), 1);
+	double mm, deg;
+	assert_int_equal(lc_sim_robot_hand_noise(r, &mm, &deg), 0);
+	assert_true(mm == 0.02 && deg == 0.005);
+
+	/* refused: NaN, not a rotation, bad speed; the pose stays */
+	lc_rigid bad = p;
+	bad.t[1] = NAN;
+	assert_int_equal(ops->move(r, &bad, 100, &diag), LC_EINVAL);
+	bad = p;
+	bad.R[0] = 2;
+	assert_int_equal(ops->move(r, &bad, 100, &diag), LC_EINVAL);
+	bad = p;
+	bad.R[4] = INFINITY;
+	assert_int_equal(ops->move(r, &bad, 100, &diag), LC_EINVAL);
+	assert_int_equal(ops->move(r, &p, -5, &diag), LC_EINVAL);
+	assert_int_equal(ops->move(r, &p, NAN, &diag), LC_EINVAL);
+	assert_int_equal(ops->read_pose(r, &back, &diag), 0);
+	assert_memory_equal(&p, &back, sizeof p);
+
+	assert_int_equal(ops->stop(r), 0);
+	assert_int_equal(lc_sim_robot_laser(r), 0);
+	ops->close(r);
+}
+
+static void test_robot_motion_time(void **state)
+{
+	(void)state;
+	const lc_robot_ops *ops = lc_robot_driver("sim");
+	lc_yaml_doc doc;
+	lc_driver_env env;
+	make_env(&doc, "robot:\n  driver: sim\n  options:\n    motion_time: true\n    settle_s: 0.02\n",
+		 "robot", &env);
+	void *r;
+	lc_diag diag = { { 0 } };
+	assert_int_equal(ops->open(&env, &r, &diag), 0);
+	lc_yaml_doc_free(&doc);
+	lc_rigid a, mid, b;
+	assert_int_equal(ops->read_pose(r, &a, &diag), 0);
+	b = a;
+	b.t[0] += 40; /* 40 mm at 400 mm/s: 0.1 s + 0.02..0.024 s settling */
+	double t0 = now_s();
+	assert_int_equal(ops->move(r, &b, 400, &diag), 0);
+	struct timespec ts = { 0, 50 * 1000 * 1000 };
+	nanosleep(&ts, NULL);
+	assert_int_equal(ops->read_pose(r, &mid, &diag), 0);
+	assert_true(mid.t[0] > a.t[0] + 5 && mid.t[0] < b.t[0] - 5); /* under way */
+	/* a timeout shorter than the move */
+	assert_int_equal(ops->wait_settled(r, 0.01, &diag), LC_ETIMEOUT);
+	assert_non_null(strstr(diag.msg, "not settled"));
+	assert_int_equal(ops->wait_settled(r, 5, &diag), 0);
+	double dt = now_s() - t0;
+	assert_true(dt >= 0.119 && dt < 0.5);
+	assert_int_equal(ops->read_pose(r, &mid, &diag), 0);
+	assert_memory_equal(&mid, &b, sizeof b);
+
+	/* stop during a move: the arm stays where it was */
+	lc_rigid c = b;
+	c.t[1] += 400; /* 1 s */
+	assert_int_equal(ops->move(r, &c, 400, &diag), 0);
+	nanosleep(&ts, NULL);
+	assert_int_equal(ops->stop(r), 0);
+	lc_rigid s1, s2;
+	assert_int_equal(ops->read_pose(r, &s1, &diag), 0);
+	assert_int_equal(ops->wait_settled(r, 1, &diag), 0);
+	assert_int_equal(ops->read_pose(r, &s2, &diag), 0);
+	assert_memory_equal(&s1, &s2, sizeof s1);
+	assert_true(s1.t[1] > b.t[1] && s1.t[1] < c.t[1] - 100);
+	ops->close(r);
+}
+
+static void test_robot_bad_options(void **state)
+{
+	(void)state;
+	const lc_robot_ops *ops = lc_robot_driver("sim");
+	lc_yaml_doc doc;
+	lc_driver_env env;
+	make_env(&doc, "robot:\n  driver: sim\n  options:\n    settle: 1\n", "robot", &env);
+	void *r = (void *)1;
+	lc_diag diag = { { 0 } };
+	assert_int_equal(ops->open(&env, &r, &diag), LC_EINVAL);
+	assert_null(r);
+	assert_non_null(strstr(diag.msg, "test.yaml:4: unknown key 'robot.options.settle'"));
+	assert_int_equal(ops->check_options(&env, &diag), LC_EINVAL);
+	lc_yaml_doc_free(&doc);
+}
+
+/* ----------------------------------------------------------- camera --- */
+
+/* Distances of the detected centres from the true stripe's image. */
+static void stripe_errors(const lc_cell *truth, int plane, const lc_rigid *hand,
+			  const lc_stripe_result *res, double *mean, double *max)
+{
+	double p0[3], dir[3];
+	assert_int_equal(lc_stripe_line_base(truth, plane, hand->R, hand->t, p0, dir), 0);
+	lc_polyline pl = { 0 };
+	assert_int_equal(lc_render_base_line(&pl, truth, p0, dir, 0.25, 20), 0);
+	double sum = 0, worst = 0;
+	for (size_t i = 0; i < res->n; i++) {
+		double d = lc_polyline_distance(&pl, res->pts[i].u, res->pts[i].v, NULL);
+		sum += d;
+		worst = fmax(worst, d);
+	}
+	*mean = res->n ? sum / res->n : INFINITY;
+	*max = worst;
+	lc_polyline_free(&pl);
+}
+
+static void test_camera_stripe_where_the_model_says(void **state)
+{
+	(void)state;
+	void *cam = open_camera(CAM_SIM("    noise: 0.5\n    seed: 7\n"), NULL);
+	assert_non_null(cam);
+	const lc_camera_ops *ops = lc_camera_driver("sim");
+	lc_cell truth;
+	assert_int_equal(lc_sim_camera_truth(cam, &truth), 0);
+	assert_true(truth.camera.k1 == -0.15 && truth.camera.k2 == 0.05 && truth.camera.fu == 1000);
+	int w, h;
+	ops->frame_size(cam, &w, &h);
+	assert_int_equal(w, 640);
+	assert_int_equal(h, 480);
+
+	lc_synth_sample *smp;
+	size_t n;
+	lc_diag diag = { { 0 } };
+	assert_int_equal(lc_synth_plan(&truth, NULL, &smp, &n, &diag), 0);
+	lc_stripe_detector *det = lc_stripe_detector_create();
+	assert_non_null(det);
+	lc_stripe_opts so;
+	lc_stripe_opts_default(&so);
+	double worst_mean = 0, worst_max = 0;
+	/* every 7th pose: all planes, groups and directions appear */
+	for (size_t i = 0; i < n; i += 7) {
+		lc_scene_state sc = { .laser_on = 1, .plane = smp[i].plane };
+		memcpy(sc.hand.R, smp[i].hand_R, sizeof sc.hand.R);
+		memcpy(sc.hand.t, smp[i].hand_t, sizeof sc.hand.t);
+		ops->scene(cam, &sc);
+		lc_rigid th;
+		assert_int_equal(lc_sim_camera_true_hand(cam, &th), 0);
+		assert_memory_equal(&th, &sc.hand, sizeof th); /* no hand noise configured */
+		lc_frame fr;
+		assert_int_equal(ops->capture(cam, 0, &fr, &diag), 0);
+		assert_int_equal(fr.image.width, 640);
+		assert_int_equal(fr.image.bits, 8);
+		lc_stripe_result res = { 0 };
+		assert_int_equal(lc_stripe_detect(det, &fr.image, &so, &res, &diag), 0);
+		double mean, max;
+		stripe_errors(&truth, sc.plane, &th, &res, &mean, &max);
+		if (res.n < 250 || mean > 0.02 || max > 0.1)
+			print_error("pose %zu: %zu centres, mean %.4f px, max %.4f px\n", i, res.n, mean, max);
+		assert_true(res.n >= 250);
+		worst_mean = fmax(worst_mean, mean);
+		worst_max = fmax(worst_max, max);
+		lc_stripe_result_free(&res);
+	}
+	print_message("sim camera vs projected truth at noise 0.5 DN: worst mean %.4f px, worst max %.4f px\n",
+		      worst_mean, worst_max);
+	assert_true(worst_mean < 0.02);
+	assert_true(worst_max < 0.1);
+
+	/* laser off: background only, no stripe */
+	lc_scene_state off = { .laser_on = 0, .plane = smp[0].plane };
+	memcpy(off.hand.R, smp[0].hand_R, sizeof off.hand.R);
+	memcpy(off.hand.t, smp[0].hand_t, sizeof off.hand.t);
+	ops->scene(cam, &off);
+	lc_frame fr;
+	assert_int_equal(ops->capture(cam, 0, &fr, &diag), 0);
+	lc_stripe_result res = { 0 };
+	assert_int_equal(lc_stripe_detect(det, &fr.image, &so, &res, &diag), 0);
+	assert_int_equal(res.n, 0);
+	int maxv = 0;
+	for (int y = 0; y < fr.image.height; y++)
+		for (int x = 0; x < fr.image.width; x++)
+			maxv = lc_image_get(&fr.image, x, y) > maxv ? lc_image_get(&fr.image, x, y) : maxv;
+	assert_true(maxv < 12 + 6 * 0.5 + 1); /* background 12 DN + noise */
+	lc_stripe_result_free(&res);
+
+	lc_stripe_detector_free(det);
+	lc_synth_free(smp, n);
+	ops->close(cam);
+}
+
+static void test_camera_not_before(void **state)
+{
+	(void)state;
+	void *cam = open_camera(CAM_SIM(""), NULL);
+	assert_non_null(cam);
+	const lc_camera_ops *ops = lc_camera_driver("sim");
+	lc_diag diag = { { 0 } };
+	lc_frame fr;
+	double t0 = now_s(), nb = t0 + 0.08;
+	assert_int_equal(ops->capture(cam, nb, &fr, &diag), 0);
+	assert_true(fr.timestamp >= nb);
+	assert_true(now_s() - t0 >= 0.08);
+	uint64_t seq = fr.sequence;
+	/* a not_before in the past: at once, later timestamp, next sequence */
+	double last = fr.timestamp;
+	assert_int_equal(ops->capture(cam, t0, &fr, &diag), 0);
+	assert_true(fr.timestamp >= last);
+	assert_int_equal(fr.sequence, seq + 1);
+	ops->close(cam);
+}
+
+static void scene_at(const lc_camera_ops *ops, void *cam, const lc_synth_sample *s, int laser)
+{
+	lc_scene_state sc = { .laser_on = laser, .plane = s->plane };
+	memcpy(sc.hand.R, s->hand_R, sizeof sc.hand.R);
+	memcpy(sc.hand.t, s->hand_t, sizeof sc.hand.t);
+	ops->scene(cam, &sc);
+}
+
+static void test_two_cameras_independent(void **state)
+{
+	(void)state;
+	const lc_camera_ops *ops = lc_camera_driver("sim");
+	const char *ta = CAM_SIM("    seed: 11\n    hand_noise_mm: 0.3\n");
+	const char *tb = "camera:\n  driver: sim\n  options:\n    cell: paper-real\n    seed: 12\n    bits: 16\n    exposure: 3000\n    background: 200\n    noise: 8\n";
+	void *a = open_camera(ta, NULL), *b = open_camera(tb, NULL), *a2 = open_camera(ta, NULL);
+	assert_non_null(a);
+	assert_non_null(b);
+	assert_non_null(a2);
+	lc_cell ca, cb;
+	assert_int_equal(lc_sim_camera_truth(a, &ca), 0);
+	assert_int_equal(lc_sim_camera_truth(b, &cb), 0);
+	int w, h;
+	ops->frame_size(b, &w, &h);
+	assert_int_equal(w, 1280);
+	assert_int_equal(h, 1024);
+	lc_synth_sample *sa, *sb;
+	size_t na, nb;
+	lc_diag diag = { { 0 } };
+	assert_int_equal(lc_synth_plan(&ca, NULL, &sa, &na, &diag), 0);
+	assert_int_equal(lc_synth_plan(&cb, NULL, &sb, &nb, &diag), 0);
+
+	/* a and b interleaved; a2 (same options as a) alone afterwards */
+	size_t npix = 640 * 480;
+	unsigned char *fa = malloc(3 * npix);
+	assert_non_null(fa);
+	for (int k = 0; k < 3; k++) {
+		scene_at(ops, a, &sa[10 * k], 1);
+		scene_at(ops, b, &sb[10 * k + 1], 1);
+		lc_frame f1, f2;
+		assert_int_equal(ops->capture(a, 0, &f1, &diag), 0);
+		assert_int_equal(ops->capture(b, 0, &f2, &diag), 0);
+		assert_int_equal(f2.image.bits, 16);
+		memcpy(fa + k * npix, f1.image.data, npix);
+		/* b's 16-bit stripe is found too */
+		lc_stripe_result res = { 0 };
+		assert_int_equal(lc_stripe_detect_once(&f2.image, NULL, &res, &diag), 0);
+		assert_true(res.n > 300);
+		double mean, max;
+		lc_rigid hb;
+		assert_int_equal(lc_sim_camera_true_hand(b, &hb), 0);
+		stripe_errors(&cb, sb[10 * k + 1].plane, &hb, &res, &mean, &max);
+		assert_true(mean < 0.1);
+		lc_stripe_result_free(&res);
+	}
+	for (int k = 0; k < 3; k++) {
+		scene_at(ops, a2, &sa[10 * k], 1);
+		lc_frame f;
+		assert_int_equal(ops->capture(a2, 0, &f, &diag), 0);
+		assert_memory_equal(fa + k * npix, f.image.data, npix);
+	}
+	uint64_t poses, frames;
+	assert_int_equal(lc_sim_camera_counts(a, &poses, &frames), 0);
+	assert_int_equal(poses, 3);
+	assert_int_equal(frames, 3);
+	/* the accessors refuse what is not a sim camera state */
+	int bogus[64] = { 0 };
+	assert_int_equal(lc_sim_camera_truth(bogus, &ca), LC_EINVAL);
+	assert_int_equal(lc_sim_robot_laser(bogus), LC_EINVAL);
+	free(fa);
+	lc_synth_free(sa, na);
+	lc_synth_free(sb, nb);
+	ops->close(a);
+	ops->close(b);
+	ops->close(a2);
+}
+
+static void test_camera_hand_noise(void **state)
+{
+	(void)state;
+	const lc_camera_ops *ops = lc_camera_driver("sim");
+	/* no noise key of its own: the sim robot's of the same file */
+	const char *text = CAM_SIM("    seed: 3\n")
+		"robot:\n  driver: sim\n  options:\n    hand_noise_mm: 0.5\n    hand_noise_deg: 0.1\n";
+	void *cam = open_camera(text, NULL);
+	assert_non_null(cam);
+	lc_cell truth;
+	assert_int_equal(lc_sim_camera_truth(cam, &truth), 0);
+	lc_synth_sample *s;
+	size_t n;
+	lc_diag diag = { { 0 } };
+	assert_int_equal(lc_synth_plan(&truth, NULL, &s, &n, &diag), 0);
+	double sum2 = 0, ang2 = 0;
+	int count = 0;
+	for (size_t i = 0; i < n; i++) {
+		scene_at(ops, cam, &s[i], 1);
+		lc_rigid th, again;
+		assert_int_equal(lc_sim_camera_true_hand(cam, &th), 0);
+		/* the same pose again (laser off, a retry): the same true hand */
+		scene_at(ops, cam, &s[i], 0);
+		assert_int_equal(lc_sim_camera_true_hand(cam, &again), 0);
+		assert_memory_equal(&th, &again, sizeof th);
+		for (int k = 0; k < 3; k++)
+			sum2 += pow(th.t[k] - s[i].hand_t[k], 2);
+		double dR[9], Rt[9];
+		for (int r = 0; r < 3; r++)
+			for (int c = 0; c < 3; c++)
+				Rt[3 * r + c] = s[i].hand_R[3 * c + r];
+		lc_mat3_mul(Rt, th.R, dR);
+		double ang = acos(fmin(1, (dR[0] + dR[4] + dR[8] - 1) / 2)) * 180 / M_PI;
+		ang2 += ang * ang;
+		count++;
+	}
+	double rms_mm = sqrt(sum2 / (3 * count)), rms_deg = sqrt(ang2 / (3 * count));
+	print_message("hand noise: rms %.3f mm per axis, %.4f deg per axis (configured 0.5, 0.1)\n",
+		      rms_mm, rms_deg);
+	assert_true(rms_mm > 0.35 && rms_mm < 0.65);
+	assert_true(rms_deg > 0.07 && rms_deg < 0.13);
+	uint64_t poses, frames;
+	assert_int_equal(lc_sim_camera_counts(cam, &poses, &frames), 0);
+	assert_int_equal(poses, n);
+	lc_synth_free(s, n);
+	ops->close(cam);
+}
+
+static void test_camera_no_stripe_poses(void **state)
+{
+	(void)state;
+	const lc_camera_ops *ops = lc_camera_driver("sim");
+	void *cam = open_camera(CAM_SIM("    no_stripe_poses: [1]\n"), NULL);
+	assert_non_null(cam);
+	lc_cell truth;
+	assert_int_equal(lc_sim_camera_truth(cam, &truth), 0);
+	lc_synth_sample *s;
+	size_t n;
+	lc_diag diag = { { 0 } };
+	assert_int_equal(lc_synth_plan(&truth, NULL, &s, &n, &diag), 0);
+	for (int i = 0; i < 3; i++) {
+		scene_at(ops, cam, &s[i], 1);
+		for (int retry = 0; retry < 2; retry++) {
+			lc_frame f;
+			assert_int_equal(ops->capture(cam, 0, &f, &diag), 0);
+			lc_stripe_result res = { 0 };
+			assert_int_equal(lc_stripe_detect_once(&f.image, NULL, &res, &diag), 0);
+			if (i == 1)
+				assert_int_equal(res.n, 0);
+			else
+				assert_true(res.n > 200);
+			lc_stripe_result_free(&res);
+		}
+	}
+	lc_synth_free(s, n);
+	ops->close(cam);
+}
+
+static void test_camera_bad_options(void **state)
+{
+	(void)state;
+	lc_diag diag = { { 0 } };
+	static const struct {
+		const char *opts, *want;
+	} cases[] = {
+		{ "    expo: 3\n", "test.yaml:6: unknown key 'camera.options.expo'" },
+		{ "    bits: 12\n", "test.yaml:6: key 'camera.options.bits': 12, must be 8 or 16" },
+		{ "    stripe_sigma: 0\n", "test.yaml:6: key 'camera.options.stripe_sigma'" },
+		{ "    no_stripe_poses: [-1]\n", "no_stripe_poses'[0]: -1 is negative" },
+		{ "    camera: {k1: -50}\n", "not invertible" },
+		{ "    working_planes: []\n", "test.yaml:6: key 'camera.options.working_planes': 0 planes" },
+	};
+	for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+		char text[512];
+		snprintf(text, sizeof text, "camera:\n  driver: sim\n  options:\n    cell: paper-sim\n    noise: 1\n%s",
+			 cases[i].opts);
+		void *cam = open_camera(text, &diag);
+		if (cam || !strstr(diag.msg, cases[i].want))
+			print_error("case %zu: %s\n", i, diag.msg);
+		assert_null(cam);
+		assert_non_null(strstr(diag.msg, cases[i].want));
+	}
+	/* no cell and no nominal cell */
+	void *cam = open_camera("camera:\n  driver: sim\n  options:\n    noise: 1\n", &diag);
+	assert_null(cam);
+	assert_non_null(strstr(diag.msg, "no nominal cell"));
+}
+
+/* ------------------------------------------------------------ files --- */
+
+static int rm_entry(const char *path, const struct stat *st, int flag, struct FTW *ftw)
+{
+	(void)st;
+	(void)flag;
+	(void)ftw;
+	return remove(path);
+}
+
+static void test_files_camera(void **state)
+{
+	(void)state;
+	char dir[] = "/tmp/lasercal-test-files-XXXXXX";
+	assert_non_null(mkdtemp(dir));
+	lc_diag diag = { { 0 } };
+	/* three frames, written out of name order, one PNG */
+	const char *names[3] = { "b.pgm", "a.pgm", "c.png" };
+	lc_image img[3];
+	for (int i = 0; i < 3; i++) {
+		assert_int_equal(lc_image_alloc(&img[i], 8, 4, 8, 0, &diag), 0);
+		memset(img[i].data, 10 * (i + 1), 32);
+		char path[256];
+		snprintf(path, sizeof path, "%s/%s", dir, names[i]);
+		if (i == 2)
+			assert_int_equal(lc_image_write_png(path, &img[i], &diag), 0);
+		else
+			assert_int_equal(lc_image_write_pgm(path, &img[i], &diag), 0);
+	}
+	char junk[256];
+	snprintf(junk, sizeof junk, "%s/notes.txt", dir);
+	FILE *f = fopen(junk, "w");
+	fputs("not a frame\n", f);
+	fclose(f);
+
+	const lc_camera_ops *ops = lc_camera_driver("files");
+	assert_non_null(ops);
+	for (int loop = 0; loop < 2; loop++) {
+		char text[512];
+		snprintf(text, sizeof text, "camera:\n  driver: files\n  options:\n    dir: %s\n    loop: %s\n", dir,
+			 loop ? "true" : "false");
+		lc_yaml_doc doc;
+		lc_driver_env env;
+		make_env(&doc, text, "camera", &env);
+		assert_int_equal(ops->check_options(&env, &diag), 0);
+		void *cam;
+		assert_int_equal(ops->open(&env, &cam, &diag), 0);
+		lc_yaml_doc_free(&doc);
+		int w, h;
+		ops->frame_size(cam, &w, &h);
+		assert_int_equal(w, 8);
+		assert_int_equal(h, 4);
+		/* name order: a (20), b (10), c (30) */
+		int want[3] = { 20, 10, 30 };
+		for (int k = 0; k < 3; k++) {
+			lc_frame fr;
+			assert_int_equal(ops->capture(cam, 0, &fr, &diag), 0);
+			assert_int_equal(lc_image_get(&fr.image, 3, 2), want[k]);
+			assert_int_equal(fr.sequence, (uint64_t)k);
+		}
+		lc_frame fr;
+		double nb = now_s() + 0.03;
+		if (loop) {
+			assert_int_equal(ops->capture(cam, nb, &fr, &diag), 0);
+			assert_int_equal(lc_image_get(&fr.image, 0, 0), 20);
+			assert_true(fr.timestamp >= nb);
+		} else {
+			assert_int_equal(ops->capture(cam, 0, &fr, &diag), LC_ELINK);
+			assert_non_null(strstr(diag.msg, "replayed"));
+		}
+		ops->close(cam);
+	}
+
+	/* a frame of another size is an error naming it */
+	lc_image big;
+	assert_int_equal(lc_image_alloc(&big, 9, 4, 8, 0, &diag), 0);
+	char path[256];
+	snprintf(path, sizeof path, "%s/d.pgm", dir);
+	assert_int_equal(lc_image_write_pgm(path, &big, &diag), 0);
+	char text[512];
+	snprintf(text, sizeof text, "camera:\n  driver: files\n  options:\n    dir: %s\n", dir);
+	lc_yaml_doc doc;
+	lc_driver_env env;
+	make_env(&doc, text, "camera", &env);
+	void *cam;
+	assert_int_equal(ops->open(&env, &cam, &diag), 0);
+	lc_frame fr;
+	for (int k = 0; k < 3; k++)
+		assert_int_equal(ops->capture(cam, 0, &fr, &diag), 0);
+	assert_int_equal(ops->capture(cam, 0, &fr, &diag), LC_EDATA);
+	assert_non_null(strstr(diag.msg, "d.pgm"));
+	ops->close(cam);
+	lc_yaml_doc_free(&doc);
+
+	/* options: dir missing, unknown key, no frames */
+	make_env(&doc, "camera:\n  driver: files\n  options:\n    loop: true\n", "camera", &env);
+	assert_int_equal(ops->check_options(&env, &diag), LC_EINVAL);
+	assert_non_null(strstr(diag.msg, "missing key 'camera.options.dir'"));
+	lc_yaml_doc_free(&doc);
+	make_env(&doc, "camera:\n  driver: files\n  options:\n    dir: /tmp\n    fps: 3\n", "camera", &env);
+	assert_int_equal(ops->check_options(&env, &diag), LC_EINVAL);
+	assert_non_null(strstr(diag.msg, "test.yaml:5: unknown key 'camera.options.fps'"));
+	lc_yaml_doc_free(&doc);
+	make_env(&doc, "camera:\n  driver: files\n  options:\n    dir: /nonexistent-frames\n", "camera", &env);
+	assert_int_equal(ops->open(&env, &cam, &diag), LC_EIO);
+	assert_non_null(strstr(diag.msg, "/nonexistent-frames"));
+	lc_yaml_doc_free(&doc);
+
+	for (int i = 0; i < 3; i++)
+		lc_image_free(&img[i]);
+	lc_image_free(&big);
+	nftw(dir, rm_entry, 8, FTW_DEPTH | FTW_PHYS);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_robot_moves_and_reads_back),
+		cmocka_unit_test(test_robot_motion_time),
+		cmocka_unit_test(test_robot_bad_options),
+		cmocka_unit_test(test_camera_stripe_where_the_model_says),
+		cmocka_unit_test(test_camera_not_before),
+		cmocka_unit_test(test_two_cameras_independent),
+		cmocka_unit_test(test_camera_hand_noise),
+		cmocka_unit_test(test_camera_no_stripe_poses),
+		cmocka_unit_test(test_camera_bad_options),
+		cmocka_unit_test(test_files_camera),
+	};
+	return cmocka_run_group_tests(tests, NULL, NULL);
+}
