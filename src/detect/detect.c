@@ -1101,6 +1101,7 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 				va[cnt++] = (float)d->fits[j - ia].A;
 		float medA = select_k(va, cnt, cnt / 2);
 		float p90 = select_k(va, cnt, (int)(0.9 * (cnt - 1)));
+		float p10 = select_k(va, cnt, (int)(0.1 * (cnt - 1)));
 		for (int end = 0; end < 2; end++)
 			for (int k = 0; k < cnt / 3; k++) {
 				int j = end == 0 ? j0 : j1;
@@ -1127,7 +1128,9 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 				vb[c2++] = (float)(d->fits[j - ia].s / sqrt(1 + d->fits[j - ia].slope * d->fits[j - ia].slope));
 		if (cnt > 0)
 			wmed = select_k(vb, cnt, cnt / 2);
-		int keep = cnt >= 8 && medA >= 0.5 * p90 && span >= 6 * wmed;
+		/* a stripe keeps its amplitude along a run; blobs (even several in a
+		 * row) have a bump-shaped envelope */
+		int keep = cnt >= 8 && medA >= 0.5 * p90 && p10 >= 0.4 * p90 && span >= 6 * wmed;
 		if (!keep) {
 			for (int j = j0; j <= j1; j++)
 				if (d->fits[j - ia].ok) {

@@ -292,6 +292,11 @@ static void test_scene(void **state)
 		assert_int_equal(lc_stripe_detect(det, &img, &opts, &res, &dg), 0);
 		total += (long)res.n;
 		if (sc->no_stripe) {
+			if (res.n && getenv("LC_DUMP_DIR")) {
+				char dp[512];
+				snprintf(dp, sizeof dp, "%s/failed.pgm", getenv("LC_DUMP_DIR"));
+				lc_image_write_pgm(dp, &img, NULL);
+			}
 			if (res.n)
 				fail_msg("frame %d (seed %llu): %zu centres invented, first at (%.1f, %.1f)", f,
 					 (unsigned long long)seed, res.n, res.pts[0].u, res.pts[0].v);
