@@ -241,6 +241,15 @@ static void st_close(void *state)
 	staubli *s = state;
 	if (!s)
 		return;
+	if (s->link) {
+		const lc_link_stats *k = lc_link_get_stats(s->link);
+		LC_LOG(LC_LOG_INFO,
+		       "staubli %s: link: %lu requests, %lu retries, %lu timeouts, %lu bad checksums, "
+		       "%lu unparseable, %lu stale replies, %lu overlong lines, %lu bytes dropped, "
+		       "%lu reconnects",
+		       s->where, k->requests, k->retries, k->timeouts, k->cksum_errors, k->syntax_errors,
+		       k->stale_replies, k->overlong_lines, k->dropped_bytes, k->reconnects);
+	}
 	lc_link_close(s->link);
 	free(s);
 }
