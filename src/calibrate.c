@@ -1,0 +1,167 @@
+/* Dataset -> solver -> solution, and the positioning error against a truth. */
+#include "lasercal/calibrate.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "lasercal/image.h"
+#include "lasercal/log.h"
+#include "lasercal/stripe.h"
+
+/* Detect the stripe of sample i from its image (and laser-off frame). */
+static int detect_sample(lc_dataset *ds, size_t i, lc_stripe_detector *det, lc_diag *diag)
+{
+	lc_dataset_sample *s = &ds->samples[i];
+	char path[4096];
+	lc_image img = { 0 }, bg = { 0 };
+	lc_stripe_result res = { 0 };
+	lc_diag why = { "" };
+	int rc;
+
+	snprintf(path, sizeof path, "%s/%s", ds->dir, s->image);
+	rc = lc_image_read(path, &img, &why);
+	if (rc == 0 && s->background) {
+		snprintf(path, sizeof path, "%s/%s", ds->dir, s->background);
+		rc = lc_image_read(path, &bg, &why);
+	}
+	if (rc == 0) {
+		lc_stripe_opts opts;
+		lc_stripe_opts_default(&opts);
+		opts.background = s->background ? &bg : NULL;
+		rc = lc_stripe_detect(det, &img, &opts, &res, &why);
+	}
+	if (rc < 0) {
+		rc = lc_fail(diag, LC_EDATA, "%s/dataset.yaml: sample %zu: %s", ds->dir, i, why.msg);
+	} else {
+		double *pts = res.n ? malloc(2 * res.n * sizeof *pts) : NULL;
+		if (res.n && !pts) {
+			rc = lc_fail(diag, LC_ENOMEM, "out of memory");
+		} else {
+			for (size_t k = 0; k < res.n; k++) {
+				pts[2 * k] = res.pts[k].u;
+				pts[2 * k + 1] = res.pts[k].v;
+			}
+			free(s->points);
+			s->points = pts;
+			s->n_points = res.n;
+			s->has_points = 1;
+			if (res.n == 0)
+				LC_LOG(LC_LOG_WARN, "%s/dataset.yaml: sample %zu: no stripe found in %s; sample skipped",
+				       ds->dir, i, s->image);
+		}
+	}
+	lc_stripe_result_free(&res);
+	lc_image_free(&bg);
+	lc_image_free(&img);
+	return rc;
+}
+
+static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, lc_diag *diag)
+{
+	lc_stripe_detector *det = NULL;
+	int rc = 0;
+	for (size_t i = 0; i < ds->n_samples && rc == 0; i++) {
+		lc_dataset_sample *s = &ds->samples[i];
+		if (s->image && (redetect || !s->has_points)) {
+			if (!det && !(det = lc_stripe_detector_create())) {
+				rc = lc_fail(diag, LC_ENOMEM, "out of memory");
+				break;
+			}
+			if ((rc = detect_sample(ds, i, det, diag)) < 0)
+				break;
+		}
+		if (!s->has_points) {
+			rc = lc_fail(diag, LC_EDATA, "%s/dataset.yaml: sample %zu: neither 'points' nor 'image'",
+				     ds->dir, i);
+			break;
+		}
+		if (s->n_points < 2)
+			continue; /* no stripe: nothing to fit */
+		lc_sample_in in = {
+			.plane = s->plane, .group = s->group, .direction = s->direction, .step = s->step,
+			.hand_R = s->hand_R, .hand_t = s->hand_t, .uv = s->points, .n_points = s->n_points,
+		};
+		if (lc_solver_add_sample(solver, &in) < 0)
+			rc = lc_fail(diag, LC_EDATA, "%s/dataset.yaml: sample %zu: %s", ds->dir, i,
+				     lc_solver_error(solver));
+	}
+	lc_stripe_detector_free(det);
+	return rc;
+}
+
+int lc_solve_dataset(lc_dataset *ds, const lc_solver_options *opt_in, int redetect, lc_solution *sol,
+		     lc_diag *diag)
+{
+	lc_solver_options opt = *opt_in;
+	opt.image_width = ds->image_width;
+	opt.image_height = ds->image_height;
+	memset(sol, 0, sizeof *sol);
+	lc_solver *solver = lc_solver_create(&opt);
+	if (!solver)
+		return lc_fail(diag, LC_ENOMEM, "out of memory");
+	int rc = add_samples(solver, ds, redetect, diag);
+	if (rc == 0) {
+		rc = lc_solver_solve(solver, sol);
+		if (rc < 0)
+			lc_fail(diag, rc, "%s", lc_solver_error(solver));
+		else if (!sol->converged)
+			rc = lc_fail(diag, LC_ENOCONV, "the refinement did not converge");
+	}
+	lc_solver_free(solver);
+	return rc;
+}
+
+/* Pixel -> point on plane p of cell c (base frame); -1 when the ray misses. */
+static int backproject(const lc_cell *c, int p, double u, double v, double X[3])
+{
+	double xu[2], ray_c[3], ray[3], n[3], d;
+	lc_camera_undistort(&c->camera, u, v, xu);
+	ray_c[0] = xu[0];
+	ray_c[1] = xu[1];
+	ray_c[2] = 1;
+	lc_mat3_apply(c->camera_in_base.R, ray_c, ray);
+	if (lc_plane_from_a(c->plane_a[p], n, &d) < 0)
+		return -1;
+	const double *o = c->camera_in_base.t;
+	double den = n[0] * ray[0] + n[1] * ray[1] + n[2] * ray[2];
+	if (fabs(den) < 1e-12)
+		return -1;
+	double s = (d - (n[0] * o[0] + n[1] * o[1] + n[2] * o[2])) / den;
+	if (!(s > 0))
+		return -1;
+	for (int i = 0; i < 3; i++)
+		X[i] = o[i] + s * ray[i];
+	return 0;
+}
+
+int lc_positioning_error(const lc_cell *est, const lc_cell *truth, int plane, double *mean_mm,
+			 double *max_mm)
+{
+	enum { GRID = 21 };
+	double sum = 0, worst = 0;
+	int n = 0;
+	if (plane < 0 || plane >= truth->n_planes || plane >= est->n_planes)
+		return LC_EINVAL;
+	for (int i = 0; i < GRID; i++)
+		for (int j = 0; j < GRID; j++) {
+			double u = (truth->camera.width - 1) * (0.05 + 0.9 * i / (GRID - 1));
+			double v = (truth->camera.height - 1) * (0.05 + 0.9 * j / (GRID - 1));
+			double a[3], b[3];
+			if (backproject(truth, plane, u, v, b) < 0 || backproject(est, plane, u, v, a) < 0)
+				continue;
+			double e = sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
+					(a[2] - b[2]) * (a[2] - b[2]));
+			sum += e;
+			if (e > worst)
+				worst = e;
+			n++;
+		}
+	if (n == 0)
+		return LC_EDEGENERATE;
+	*mean_mm = sum / n;
+	if (max_mm)
+		*max_mm = worst;
+	return 0;
+}
