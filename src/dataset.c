@@ -33,8 +33,9 @@ static char *path_join(const char *dir, const char *name)
 	if (!p)
 		return NULL;
 	memcpy(p, dir, a);
-	p[a] = '/';
-	memcpy(p + a + 1, name, b + 1);
+	if (a == 0 || dir[a - 1] != '/')
+		p[a++] = '/';
+	memcpy(p + a, name, b + 1);
 	return p;
 }
 
@@ -52,6 +53,25 @@ static int mkdir_one(const char *path, lc_diag *diag)
 	if (errno == EEXIST && stat(path, &st) == 0 && S_ISDIR(st.st_mode))
 		return 0;
 	return lc_fail(diag, LC_EIO, "%s: cannot create directory: %s", path, strerror(errno));
+}
+
+/* mkdir -p: a run may record into a new tree (runs/2026-12-13/run-3). */
+static int mkdir_parents(const char *path, lc_diag *diag)
+{
+	char *p = strdup(path);
+	if (!p)
+		return lc_fail(diag, LC_ENOMEM, "out of memory");
+	int rc = 0;
+	for (char *q = p + 1; *q && rc == 0; q++) {
+		if (*q != '/')
+			continue;
+		*q = 0;
+		if (mkdir(p, 0755) != 0 && errno != EEXIST)
+			rc = lc_fail(diag, LC_EIO, "%s: cannot create directory: %s", p, strerror(errno));
+		*q = '/';
+	}
+	free(p);
+	return rc < 0 ? rc : mkdir_one(path, diag);
 }
 
 static void fsync_dir(const char *dir)
@@ -83,7 +103,7 @@ int lc_dataset_writer_open(const char *dir, int image_width, int image_height,
 	if (image_width <= 0 || image_height <= 0)
 		return lc_fail(diag, LC_EINVAL, "dataset writer: image size %dx%d is not positive",
 			       image_width, image_height);
-	LC_TRY(mkdir_one(dir, diag));
+	LC_TRY(mkdir_parents(dir, diag));
 	char *frames = path_join(dir, "frames");
 	if (!frames)
 		return lc_fail(diag, LC_ENOMEM, "out of memory");
@@ -98,7 +118,7 @@ int lc_dataset_writer_open(const char *dir, int image_width, int image_height,
 		return lc_fail(diag, LC_ENOMEM, "out of memory");
 	}
 	/* An existing dataset.yaml in DIR is replaced: the run records afresh. */
-	w->f = fopen(w->path, "w");
+	w->f = fopen(w->path, "we");
 	if (!w->f) {
 		rc = lc_fail(diag, LC_EIO, "%s: cannot create: %s", w->path, strerror(errno));
 		free(w->path);
@@ -149,6 +169,9 @@ int lc_dataset_writer_append(lc_dataset_writer *w, const lc_dataset_sample *s, l
 	if (lc_rot_orthonormality_error(s->hand_R) > 1e-6 || det3(s->hand_R) < 0)
 		return lc_fail(diag, LC_EINVAL, "%s: sample %zu: hand_R is not a rotation", w->path,
 			       w->n);
+	if (!s->has_points && !s->n_points && !s->image)
+		return lc_fail(diag, LC_EINVAL, "%s: sample %zu: has neither points nor an image",
+			       w->path, w->n);
 
 	FILE *f = w->f;
 	fprintf(f, "  - plane: %d\n    group: %d\n    direction: %d\n    step: %d\n", s->plane,

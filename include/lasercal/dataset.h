@@ -43,14 +43,16 @@ int lc_dataset_load(const char *dir, lc_dataset *ds, lc_diag *diag);
 /* Frees what lc_dataset_load allocated; safe to call twice. */
 void lc_dataset_free(lc_dataset *ds);
 
-/* Writing, for the run loop and the synthetic generator: create DIR (and
- * DIR/frames), write the header (an existing DIR/dataset.yaml is replaced);
+/* Writing, for the run loop and the synthetic generator: create DIR (with
+ * its parents) and DIR/frames, write the header (an existing DIR/dataset.yaml is replaced);
  * append samples one at a time, each flushed and fsync'ed so that a run that
  * dies keeps what it recorded; the file is valid YAML after every append.
  * Numbers are written so that they read back bit-identical. append refuses
  * (LC_EINVAL, nothing written) a sample the reader would reject on its own:
- * non-finite numbers, broken index conventions, hand_R not a rotation; a
- * points list is written when has_points or n_points is set. Write errors
+ * non-finite numbers, broken index conventions, hand_R not a rotation,
+ * neither points nor an image; a points list is written when has_points or
+ * n_points is set. Save a sample's image files before appending it: the
+ * reader checks that they exist. Write errors
  * are LC_EIO naming the file. */
 typedef struct lc_dataset_writer lc_dataset_writer;
 int lc_dataset_writer_open(const char *dir, int image_width, int image_height,

@@ -426,7 +426,7 @@ static void test_writer_round_trip(void **state)
 	(void)state;
 	rng_state = seed_from_env();
 	char *dir = make_tmpdir(), sub[1024];
-	snprintf(sub, sizeof sub, "%s/run", dir); /* the writer creates DIR and DIR/frames */
+	snprintf(sub, sizeof sub, "%s/runs/1/", dir); /* the writer creates DIR (-p) and DIR/frames */
 	const size_t n = 20;
 	lc_dataset_sample *s = make_samples(n, 7, 1);
 	s[3].n_points = 0; /* an empty points list stays an empty list */
@@ -523,6 +523,7 @@ static void test_writer_errors(void **state)
 	assert_int_equal(lc_dataset_writer_append(w, &s, &diag), LC_EINVAL);
 	assert_non_null(strstr(diag.msg, "hand_R"));
 	s.hand_R[8] = 1;
+	assert_int_equal(lc_dataset_writer_append(w, &s, &diag), LC_EINVAL); /* no points, no image */
 	s.image = "frames/000000.pgm";
 	assert_int_equal(lc_dataset_writer_append(w, &s, &diag), 0);
 	lc_dataset ds;
