@@ -150,6 +150,9 @@ static const bad_case bad_cases[] = {
 	{ "plane_change unknown", "  plane_change: operator", "  plane_change: sometimes #<", 0, 0, { "key 'cell.plane_change'", "operator or stations" }, 0 },
 	/* ---- camera / robot sections ---- */
 	{ "unknown key in camera", "camera:\n  driver: sim", "camera:\n  drver: sim #<", 0, 0, { "unknown key 'camera.drver'", "driver, options" }, 0 },
+	{ "unknown key in robot", "robot:\n  driver: sim", "robot:\n  driver: sim\n  drivr: x #<", 0, 0, { "unknown key 'robot.drivr'", "driver, options" }, 0 },
+	{ "robot driver missing", "robot:\n  driver: sim\n  options:", "robot:\n  options: #<", 0, 0, { "missing key 'robot.driver'" }, 0 },
+	{ "output is a list", "output:\n  dataset_dir: ds\n  result: r.yaml\n", "output: [ds] #<\n", 0, 0, { "key 'output'", "expected a mapping" }, 0 },
 	{ "camera driver missing", "camera:\n  driver: sim\n  options:\n    cell", "camera:\n  options: #<\n    cell", 0, 0, { "missing key 'camera.driver'" }, 0 },
 	{ "bad driver name", "camera:\n  driver: sim", "camera:\n  driver: Sim Cam #<", 0, 0, { "key 'camera.driver'", "not a driver name" }, 0 },
 	{ "driver name is a list", "camera:\n  driver: sim", "camera:\n  driver: [sim] #<", 0, 0, { "key 'camera.driver'", "expected a string" }, 0 },
