@@ -331,6 +331,16 @@ static int read_cell(reader *r, yaml_node_t *parent, const char *path, lc_cell *
 	snprintf(p, sizeof p, "%s%scamera_in_base", path, *path ? "." : "");
 	LC_TRY(need_map(r, parent, path, "camera_in_base", &m));
 	LC_TRY(get_vec(r, m, p, "R", LC_YAML_FINITE, c->camera_in_base.R, 9));
+	const double *R = c->camera_in_base.R;
+	double det = R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6]) +
+		     R[2] * (R[3] * R[7] - R[4] * R[6]);
+	double orth = lc_rot_orthonormality_error(R);
+	/* only the refined pose must be a rotation: an initial estimate is
+	 * recorded as the solver found it */
+	if (!*path && (orth > 1e-6 || det < 0))
+		return lc_yaml_fail(&r->doc, lc_yaml_map_get(&r->doc, m, "R"), NULL, r->diag,
+				    "key '%s.R': not a rotation (|R R^T - I| = %.3g, det = %.6f)", p,
+				    orth, det);
 	LC_TRY(get_vec(r, m, p, "t", LC_YAML_FINITE, c->camera_in_base.t, 3));
 	/* zyx_deg is derived from R for people; R is what is read. */
 

@@ -380,6 +380,7 @@ static const bad_case bad_cases[] = {
 	{ "camera.fu is NaN", "  fu: ", "  fu: .nan #<\n  x_fu: ", { "key 'camera.fu'", "NaN" } },
 	{ "camera.image_size has 3", "  image_size: [1280, 1024]\n", "  image_size: [1, 2, 3] #<\n", { "key 'camera.image_size'", "[width, height]" } },
 	{ "camera_in_base.R has 8", "  R: [", "  R: [1, 2, 3, 4, 5, 6, 7, 8] #<\n  x_R: [", { "key 'camera_in_base.R'", "9 numbers, got 8" } },
+	{ "camera_in_base.R not a rotation", "  R: [", "  R: [2, 0, 0, 0, 1, 0, 0, 0, 1] #<\n  x_R: [", { "key 'camera_in_base.R'", "not a rotation" } },
 	{ "laser_in_hand missing", "laser_in_hand:\n  a:", "x_laser_in_hand:\n  a:", { "missing key 'laser_in_hand'" } },
 	{ "working_planes not a list", "working_planes:\n  - a:", "working_planes: 3 #<\nx_wp:\n  - a:", { "key 'working_planes'", "expected a list" } },
 	{ "a working plane lacks a", "working_planes:\n  - a:", "working_planes:\n  - b: 1 #<\n    a2:", { "missing key 'working_planes[0].a'" } },
