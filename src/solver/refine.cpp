@@ -5,6 +5,7 @@
 #include <ceres/rotation.h>
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
 #include <array>
 #include <chrono>
 #include <cmath>
@@ -38,7 +39,13 @@ struct Params {
 		const double kk[kIntrinsics] = { cam.fu, cam.fv, cam.skew, cam.u0, cam.v0,
 						 cam.k1, cam.k2, cam.p1, cam.p2 };
 		std::memcpy(k, kk, sizeof k);
-		std::memcpy(R0, c.camera_in_base.R, sizeof R0);
+		// nearest rotation: a start from a linear closed form need not be exactly orthonormal
+		Eigen::Matrix3d R = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(c.camera_in_base.R);
+		Eigen::JacobiSVD<Eigen::Matrix3d> svd(R, Eigen::ComputeFullU | Eigen::ComputeFullV);
+		Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+		D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
+		Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> R0map(R0);
+		R0map = svd.matrixU() * D * svd.matrixV().transpose();
 		std::memcpy(t, c.camera_in_base.t, sizeof t);
 		if (lc_plane_from_a(c.laser_a, nE, &s) < 0) {
 			*err = "start: laser plane a = 0";
@@ -213,19 +220,25 @@ bool sane(const Params &P, const std::vector<SampleData> &data)
 				return false;
 	if (!(P.k[kFu] > 0 && P.k[kFv] > 0))
 		return false;
+	// Depth along each point's ray to its working plane (the camera looks at
+	// the plate; the laser plane can pass close to the camera centre, where
+	// its depth is ill-conditioned).
 	double R[9];
 	P.rotation(R);
 	for (const SampleData &d : data) {
-		double nb[3], n1[3];
-		lc_mat3_apply(d.R, P.nE, nb);
-		double d1 = nb[0] * (d.t[0] - P.t[0]) + nb[1] * (d.t[1] - P.t[1]) + nb[2] * (d.t[2] - P.t[2]) + P.s;
-		lc_mat3_apply_t(R, nb, n1);
+		const std::array<double, 4> &pl = P.planes[d.plane];
+		double nc[3];
+		lc_mat3_apply_t(R, pl.data(), nc);
+		const double dc = pl[3] - (pl[0] * P.t[0] + pl[1] * P.t[1] + pl[2] * P.t[2]);
 		for (const Eigen::Vector2d &uv : d.uv) {
 			double xu[2], A[4];
 			undistort_with_jacobian(P.k, uv.x(), uv.y(), xu, A);
-			double z = d1 / (n1[0] * xu[0] + n1[1] * xu[1] + n1[2]);
-			if (!(z > 0))
+			double z = dc / (nc[0] * xu[0] + nc[1] * xu[1] + nc[2]);
+			if (!(z > 0)) {
+				LC_LOG(LC_LOG_DEBUG, "refine: pixel (%.1f, %.1f) of plane %d at depth %g", uv.x(), uv.y(),
+				       d.plane, z);
 				return false;
+			}
 		}
 	}
 	return true;

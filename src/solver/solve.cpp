@@ -160,8 +160,9 @@ int solve(lc_solver *s, lc_solution *out)
 			    freed.sane && (!c.quick.sane || freed.cost < c.quick.cost))
 				c.quick = freed;
 		}
-		LC_LOG(LC_LOG_DEBUG, "solve: start %s: quick cost %.6g (rms %.3g px)%s, %.3f s", c.name,
-		       c.quick.cost, c.quick.rms_px, c.quick.sane ? "" : ", not sane", since(t0));
+		LC_LOG(LC_LOG_DEBUG, "solve: start %s: quick cost %.6g (rms %.3g px, %d iterations)%s, %.3f s",
+		       c.name, c.quick.cost, c.quick.rms_px, c.quick.iterations, c.quick.sane ? "" : ", not sane",
+		       since(t0));
 		if (c.quick.sane)
 			ranked.push_back(&c);
 	}
