@@ -1,0 +1,148 @@
+/* Stripe detector benchmark: throughput (Mpx/s, best of several repetitions,
+ * one core) on 8-bit frames of 640x480, 1280x1024 and 1920x1080, and, on
+ * the same frames in the same run, the OpenCV baseline (full-frame Gaussian
+ * derivative Hessian / Steger detector, src/detect/cv_baseline.cpp) with the
+ * accuracy of both against the rendered ground truth and the speed ratio.
+ * Frames: a curved stripe (image of a 3D line through a distorting camera),
+ * profile sigma 2.5 px, amplitude 150 DN over an ambient gradient, noise 3 DN.
+ * Environment: LC_SEED, LC_REPS (repetitions of our detector, default 200). */
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+
+#include "detect/cv_baseline.h"
+#include "lasercal/render.h"
+#include "lasercal/stripe.h"
+
+static double now_s(void)
+{
+	struct timespec ts;
+	clock_gettime(CLOCK_MONOTONIC, &ts);
+	return ts.tv_sec + ts.tv_nsec * 1e-9;
+}
+
+static uint64_t env_u64(const char *name, uint64_t def)
+{
+	const char *v = getenv(name);
+	return v && *v ? strtoull(v, NULL, 0) : def;
+}
+
+typedef struct acc {
+	size_t n, outliers;
+	double rms, bias, density;
+} acc;
+
+/* Errors of the points against the truth; points farther than 3 px are
+ * counted as outliers (false detections) and left out of the RMS. */
+static acc accuracy(const lc_stripe_result *res, const lc_polyline *pl, int w, int h, double margin)
+{
+	acc a = { 0 };
+	double sq = 0, sum = 0;
+	for (size_t i = 0; i < res->n; i++) {
+		double u = res->pts[i].u, v = res->pts[i].v, e;
+		if (u < margin || v < margin || u > w - 1 - margin || v > h - 1 - margin)
+			continue;
+		lc_polyline_distance(pl, u, v, &e);
+		if (fabs(e) > 3) {
+			a.outliers++;
+			continue;
+		}
+		sq += e * e;
+		sum += e;
+		a.n++;
+	}
+	a.rms = a.n ? sqrt(sq / a.n) : NAN;
+	a.bias = a.n ? sum / a.n : NAN;
+	double len = lc_polyline_length_in(pl, margin, margin, w - 1 - margin, h - 1 - margin);
+	a.density = len > 0 ? a.n / len : 0;
+	return a;
+}
+
+int main(void)
+{
+	static const int sizes[3][2] = { { 640, 480 }, { 1280, 1024 }, { 1920, 1080 } };
+	uint64_t seed = env_u64("LC_SEED", 12345);
+	int reps = (int)env_u64("LC_REPS", 200);
+	const double sigma = 2.5, amp = 150, noise = 3;
+	printf("bench_detect: 8-bit frames, curved stripe sigma %.1f px, A %.0f DN, noise %.0f DN, "
+	       "LC_SEED=%llu, best of %d (ours) / 5 (OpenCV) runs, one thread\n",
+	       sigma, amp, noise, (unsigned long long)seed, reps);
+	double crb = sqrt(2 * sigma / sqrt(M_PI)) * sqrt(noise * noise + 1.0 / 12) / amp;
+	printf("Cramer-Rao bound per centre: %.4f px\n", crb);
+	printf("%-10s %-8s %9s %9s %7s %8s %9s %8s %6s %7s\n", "size", "detector", "ms", "Mpx/s", "points",
+	       "rms_px", "rms/crb", "bias_px", "outl", "pts/px");
+	int status = 0;
+	for (int s = 0; s < 3; s++) {
+		int W = sizes[s][0], H = sizes[s][1];
+		lc_canvas cv;
+		lc_image img;
+		lc_diag dg = { { 0 } };
+		if (lc_canvas_init(&cv, W, H, &dg) || lc_image_alloc(&img, W, H, 8, 0, &dg)) {
+			fprintf(stderr, "bench_detect: %s\n", dg.msg);
+			return 1;
+		}
+		/* the camera: fu scaled with the width, barrel distortion */
+		lc_camera cam = { .width = W, .height = H, .fu = 0.8 * W, .fv = 0.8 * W, .u0 = W / 2.0 + 3,
+				  .v0 = H / 2.0 - 2, .k1 = -0.25, .k2 = 0.05 };
+		double p0[3] = { 3, 40 + 0.1 * s, 500 }, dir[3] = { 0.94, 0.34, 0.2 };
+		lc_polyline pl = { 0 };
+		if (lc_render_camera_line(&pl, &cam, p0, dir, 1.0, 30) < 0) {
+			fprintf(stderr, "bench_detect: the stripe misses the frame\n");
+			return 1;
+		}
+		lc_canvas_background(&cv, 30, 0.02, -0.015);
+		lc_canvas_stripe(&cv, &pl, sigma, amp);
+		lc_render_opts ro = { .noise = noise, .seed = seed + (uint64_t)s };
+		lc_render_finish(&cv, &ro, &img, &dg);
+
+		lc_stripe_detector *det = lc_stripe_detector_create();
+		lc_stripe_result res = { 0 };
+		double best = INFINITY;
+		for (int r = 0; r < reps; r++) {
+			double t0 = now_s();
+			int rc = lc_stripe_detect(det, &img, NULL, &res, &dg);
+			double t = now_s() - t0;
+			if (rc) {
+				fprintf(stderr, "bench_detect: %s\n", dg.msg);
+				return 1;
+			}
+			if (t < best)
+				best = t;
+		}
+		acc a = accuracy(&res, &pl, W, H, 3 * sigma);
+		double mpx = W * (double)H / best / 1e6;
+		char name[32];
+		snprintf(name, sizeof name, "%dx%d", W, H);
+		printf("%-10s %-8s %9.3f %9.1f %7zu %8.4f %9.3f %+8.4f %6zu %7.3f\n", name, "lasercal", best * 1e3,
+		       mpx, res.n, a.rms, a.rms / crb, a.bias, a.outliers, a.density);
+
+		lc_stripe_result cres = { 0 };
+		double cbest = INFINITY;
+		for (int r = 0; r < 5; r++) {
+			double t0 = now_s();
+			int rc = lc_cv_steger_detect(&img, sigma, 0.3, &cres, &dg);
+			double t = now_s() - t0;
+			if (rc) {
+				fprintf(stderr, "bench_detect: %s\n", dg.msg);
+				status = 1;
+				break;
+			}
+			if (t < cbest)
+				cbest = t;
+		}
+		acc c = accuracy(&cres, &pl, W, H, 3 * sigma);
+		double cmpx = W * (double)H / cbest / 1e6;
+		printf("%-10s %-8s %9.3f %9.1f %7zu %8.4f %9.3f %+8.4f %6zu %7.3f\n", name, "opencv", cbest * 1e3,
+		       cmpx, cres.n, c.rms, c.rms / crb, c.bias, c.outliers, c.density);
+		printf("%-10s speed ratio lasercal / OpenCV baseline: %.1fx\n", name, cbest / best);
+		lc_stripe_result_free(&res);
+		lc_stripe_result_free(&cres);
+		lc_stripe_detector_free(det);
+		lc_polyline_free(&pl);
+		lc_image_free(&img);
+		lc_canvas_free(&cv);
+	}
+	return status;
+}
