@@ -22,6 +22,8 @@ static const struct command commands[] = {
 	{ "--solve", lc_cmd_solve },
 	{ "--detect", lc_cmd_detect },
 	{ "--check-config", lc_cmd_check_config },
+	{ "--calibrate", lc_cmd_calibrate },
+	{ "--plan", lc_cmd_plan },
 	{ NULL, NULL },
 };
 

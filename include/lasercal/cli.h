@@ -10,6 +10,8 @@ extern "C" {
 int lc_cmd_solve(int argc, char **argv);   /* src/cli_solve.c */
 int lc_cmd_detect(int argc, char **argv);  /* src/cli_detect.c */
 int lc_cmd_check_config(int argc, char **argv); /* src/cli_check_config.c */
+int lc_cmd_calibrate(int argc, char **argv); /* src/cli_calibrate.c */
+int lc_cmd_plan(int argc, char **argv);      /* src/cli_calibrate.c */
 
 #ifdef __cplusplus
 }

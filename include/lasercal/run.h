@@ -1,0 +1,70 @@
+/* The automatic calibration run: move, settle, read the pose back, capture a
+ * fresh frame, detect, record; then solve, write the result and the report.
+ * Shared by `lasercald --calibrate` and the service. */
+#ifndef LASERCAL_RUN_H
+#define LASERCAL_RUN_H
+
+#include <stddef.h>
+
+#include "lasercal/common.h"
+#include "lasercal/config.h"
+#include "lasercal/report.h"
+#include "lasercal/solver.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef struct lc_run_progress {
+	size_t pose;       /* poses done (recorded or skipped) */
+	size_t poses;      /* poses in the plan */
+	int plane;
+	double elapsed_s;
+	double eta_s;      /* NaN until a pose is done */
+	const char *phase; /* "moving", "capturing", "solving", "paused" */
+} lc_run_progress;
+
+typedef struct lc_run_hooks {
+	void *ctx;
+	/* plane_change: operator: the plane must be moved to pose `plane`. Return
+	 * 0 once it is in place, < 0 to abort the run. NULL = abort. */
+	int (*confirm_plane)(void *ctx, int plane, int n_planes);
+	void (*progress)(void *ctx, const lc_run_progress *p);
+	/* Polled between steps: nonzero aborts (signal, control socket). */
+	int (*should_abort)(void *ctx);
+} lc_run_hooks;
+
+typedef struct lc_run_options {
+	const char *dataset_root; /* NULL: cfg->dataset_dir; the run records into ROOT/<UTC time> */
+	const char *result_path;  /* NULL: cfg->result_path */
+	int write_report;         /* default 1 (lc_run_options_default) */
+} lc_run_options;
+
+typedef struct lc_run_outcome {
+	char dataset_dir[1100];   /* where this run recorded (kept whatever happens) */
+	char result_path[1024];
+	size_t poses_planned, poses_recorded, poses_skipped;
+	int solved;               /* sol is valid */
+	lc_solution sol;
+	int have_truth;           /* simulated camera: the true cell and errors */
+	lc_cell truth;
+	double pos_err_mean_mm[LC_MAX_PLANES], pos_err_max_mm[LC_MAX_PLANES];
+	int have_report;
+	lc_report_files report;
+	double seconds;
+} lc_run_outcome;
+
+void lc_run_options_default(lc_run_options *opt);
+/* 0 on a converged calibration with the result written. Errors (diag says
+ * what happened; the dataset recorded so far is always kept): LC_EINVAL (plan
+ * or envelope refused before any motion, unknown driver), LC_ELINK /
+ * LC_ETIMEOUT (robot or camera), LC_EIO (disk), LC_EDEGENERATE / LC_ENOCONV
+ * (solve). An abort (hook or operator) returns LC_RUN_ABORTED (positive). */
+#define LC_RUN_ABORTED 1
+int lc_run_calibration(lc_config *cfg, const lc_run_options *opt, const lc_run_hooks *hooks,
+		       lc_run_outcome *out, lc_diag *diag);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

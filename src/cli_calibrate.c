@@ -1,0 +1,228 @@
+/* lasercald --calibrate [-c FILE] [-o RESULT]: one calibration run on the
+ * configured cell, and lasercald --plan: the plan, moving nothing. */
+#include <getopt.h>
+#include <math.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "lasercal/cli.h"
+#include "lasercal/config.h"
+#include "lasercal/log.h"
+#include "lasercal/plan.h"
+#include "lasercal/result.h"
+#include "lasercal/run.h"
+
+static volatile sig_atomic_t stop_requested;
+
+static void on_signal(int sig)
+{
+	(void)sig;
+	stop_requested = 1;
+}
+
+typedef struct cli_ctx {
+	int tty;          /* progress redrawn in place on a terminal */
+	int quiet;
+	size_t last_logged;
+} cli_ctx;
+
+static int cli_should_abort(void *ctx)
+{
+	(void)ctx;
+	return stop_requested;
+}
+
+static void cli_progress(void *ctx, const lc_run_progress *p)
+{
+	cli_ctx *c = ctx;
+	if (c->quiet)
+		return;
+	char eta[32] = "-";
+	if (isfinite(p->eta_s))
+		snprintf(eta, sizeof eta, "%.1f s", p->eta_s);
+	if (c->tty) {
+		fprintf(stderr, "\r\033[Kpose %zu of %zu  plane %d  %-9s elapsed %.1f s  ETA %s", p->pose, p->poses,
+			p->plane, p->phase, p->elapsed_s, eta);
+		if (!strcmp(p->phase, "solving") || !strcmp(p->phase, "paused"))
+			fputc('\n', stderr);
+	}
+	/* The log gets a line per tenth of the run. */
+	size_t tenth = p->poses >= 10 ? p->poses / 10 : 1;
+	if (!c->tty && (p->pose / tenth != c->last_logged / tenth || p->pose == p->poses) &&
+	    strcmp(p->phase, "moving") == 0) {
+		LC_LOG(LC_LOG_INFO, "pose %zu of %zu, elapsed %.1f s, ETA %s", p->pose, p->poses, p->elapsed_s, eta);
+		c->last_logged = p->pose;
+	}
+}
+
+static int cli_confirm_plane(void *ctx, int plane, int n_planes)
+{
+	(void)ctx;
+	char line[64];
+	fprintf(stderr, "\nPlane change: put the working plane in pose %d (of %d), then press Enter "
+		"(or type 'abort'): ", plane + 1, n_planes);
+	fflush(stderr);
+	if (!fgets(line, sizeof line, stdin) || stop_requested || !strncmp(line, "abort", 5)) {
+		fprintf(stderr, "\n");
+		return -1;
+	}
+	return 0;
+}
+
+static int load_config(const char *path, lc_config *cfg)
+{
+	lc_diag diag = { "" };
+	int rc = lc_config_load_default(path, cfg, &diag);
+	if (rc < 0) {
+		LC_LOG(LC_LOG_ERR, "%s", diag.msg);
+		return rc;
+	}
+	if (!strcmp(cfg->path, LC_CONFIG_BUILTIN_NAME))
+		printf("lasercald: using the built-in simulated cell (no -c FILE and no %s)\n", LC_CONFIG_DEFAULT_PATH);
+	else
+		printf("lasercald: using configuration %s\n", cfg->path);
+	fflush(stdout);
+	return 0;
+}
+
+static void print_outcome(const lc_run_outcome *o)
+{
+	printf("\nrun: %zu of %zu poses recorded, %zu skipped, %.1f s; dataset %s\n", o->poses_recorded,
+	       o->poses_planned, o->poses_skipped, o->seconds, o->dataset_dir);
+	if (!o->solved)
+		return;
+	lc_result_print_summary(stdout, &o->sol, o->have_truth ? &o->truth : NULL);
+	if (o->have_truth) {
+		printf("positioning error of back-projected points (estimated vs true cell):\n");
+		for (int p = 0; p < o->truth.n_planes; p++)
+			printf("  plane %d: mean %.4f mm, max %.4f mm\n", p, o->pos_err_mean_mm[p], o->pos_err_max_mm[p]);
+	}
+	if (o->have_report) {
+		printf("report: %s, %s, %s, %s", o->report.opencv, o->report.camera_info, o->report.pose,
+		       o->report.residuals_png);
+		for (int i = 0; i < o->report.n_overlays; i++)
+			printf(", %s", o->report.overlay[i]);
+		printf(" (plumb_bob fit max error %.3f px)\n", o->report.plumb_bob_max_err_px);
+	}
+}
+
+static int run_exit_code(int rc)
+{
+	switch (rc) {
+	case 0: return LC_EXIT_OK;
+	case LC_RUN_ABORTED: return LC_EXIT_FAILED;
+	case LC_EINVAL: return LC_EXIT_USAGE;
+	case LC_ELINK:
+	case LC_ETIMEOUT: return LC_EXIT_HW;
+	case LC_EDATA: return LC_EXIT_DATA;
+	default: return LC_EXIT_FAILED;
+	}
+}
+
+int lc_cmd_calibrate(int argc, char **argv)
+{
+	static const struct option longopts[] = {
+		{ "config", required_argument, NULL, 'c' },
+		{ "output", required_argument, NULL, 'o' },
+		{ "dataset", required_argument, NULL, 'd' },
+		{ "no-report", no_argument, NULL, 'N' },
+		{ "quiet", no_argument, NULL, 'q' },
+		{ "help", no_argument, NULL, 'h' },
+		{ NULL, 0, NULL, 0 },
+	};
+	const char *cfg_path = NULL;
+	lc_run_options opt;
+	lc_run_options_default(&opt);
+	cli_ctx ctx = { .tty = isatty(2) };
+	int c;
+	optind = 1;
+	while ((c = getopt_long(argc, argv, "c:o:d:qh", longopts, NULL)) != -1) {
+		switch (c) {
+		case 'c': cfg_path = optarg; break;
+		case 'o': opt.result_path = optarg; break;
+		case 'd': opt.dataset_root = optarg; break;
+		case 'N': opt.write_report = 0; break;
+		case 'q': ctx.quiet = 1; break;
+		case 'h':
+			puts("usage: lasercald --calibrate [-c FILE] [-o RESULT] [--dataset ROOT] [--no-report] [-q]");
+			return LC_EXIT_OK;
+		default: return LC_EXIT_USAGE;
+		}
+	}
+	if (optind != argc) {
+		fprintf(stderr, "lasercald --calibrate: unexpected argument '%s'\n", argv[optind]);
+		return LC_EXIT_USAGE;
+	}
+	lc_config cfg;
+	if (load_config(cfg_path, &cfg) < 0)
+		return LC_EXIT_USAGE;
+
+	struct sigaction sa = { .sa_handler = on_signal };
+	sigemptyset(&sa.sa_mask);
+	sigaction(SIGINT, &sa, NULL);
+	sigaction(SIGTERM, &sa, NULL);
+
+	lc_run_hooks hooks = { .ctx = &ctx, .confirm_plane = cli_confirm_plane, .progress = cli_progress,
+			       .should_abort = cli_should_abort };
+	lc_run_outcome *out = calloc(1, sizeof *out);
+	if (!out) {
+		lc_config_free(&cfg);
+		return LC_EXIT_FAILED;
+	}
+	lc_diag diag = { "" };
+	int rc = lc_run_calibration(&cfg, &opt, &hooks, out, &diag);
+	if (ctx.tty && !ctx.quiet)
+		fputc('\n', stderr);
+	if (!ctx.quiet)
+		print_outcome(out);
+	if (rc == 0) {
+		printf("result written to %s (the previous one, if any, kept as %s.prev)\n", out->result_path,
+		       out->result_path);
+	} else {
+		LC_LOG(LC_LOG_ERR, "%s", diag.msg);
+		if (out->dataset_dir[0])
+			LC_LOG(LC_LOG_ERR, "the dataset recorded so far is kept in %s (lasercald --solve %s)",
+			       out->dataset_dir, out->dataset_dir);
+	}
+	int code = run_exit_code(rc);
+	free(out);
+	lc_config_free(&cfg);
+	return code;
+}
+
+int lc_cmd_plan(int argc, char **argv)
+{
+	const char *cfg_path = NULL;
+	int c;
+	optind = 1;
+	while ((c = getopt(argc, argv, "c:h")) != -1) {
+		switch (c) {
+		case 'c': cfg_path = optarg; break;
+		case 'h': puts("usage: lasercald --plan [-c FILE]"); return LC_EXIT_OK;
+		default: return LC_EXIT_USAGE;
+		}
+	}
+	if (optind != argc) {
+		fprintf(stderr, "lasercald --plan: unexpected argument '%s'\n", argv[optind]);
+		return LC_EXIT_USAGE;
+	}
+	lc_config cfg;
+	if (load_config(cfg_path, &cfg) < 0)
+		return LC_EXIT_USAGE;
+	lc_plan plan;
+	lc_diag diag = { "" };
+	int rc = lc_plan_build(&cfg, &plan, &diag);
+	if (rc < 0) {
+		LC_LOG(LC_LOG_ERR, "%s: plan refused: %s", cfg.path, diag.msg);
+		lc_config_free(&cfg);
+		return LC_EXIT_USAGE;
+	}
+	lc_plan_print(stdout, &plan);
+	printf("# every pose is inside the safety envelope; nothing was moved\n");
+	lc_plan_free(&plan);
+	lc_config_free(&cfg);
+	return LC_EXIT_OK;
+}

@@ -1,0 +1,408 @@
+/* The calibration run loop (issue 4): plan, drivers, per-pose capture and
+ * detection, the dataset on disk at once, solve, result, report. */
+#include "lasercal/run.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "lasercal/calibrate.h"
+#include "lasercal/dataset.h"
+#include "lasercal/driver.h"
+#include "lasercal/image.h"
+#include "lasercal/log.h"
+#include "lasercal/plan.h"
+#include "lasercal/result.h"
+#include "lasercal/sim.h"
+#include "lasercal/stripe.h"
+
+void lc_run_options_default(lc_run_options *opt)
+{
+	memset(opt, 0, sizeof *opt);
+	opt->write_report = 1;
+}
+
+static double now_s(void)
+{
+	struct timespec ts;
+	clock_gettime(CLOCK_MONOTONIC, &ts);
+	return ts.tv_sec + ts.tv_nsec * 1e-9;
+}
+
+/* Everything a run holds, torn down in reverse by run_close. */
+typedef struct run {
+	lc_config *cfg;
+	const lc_run_hooks *hooks;
+	lc_run_outcome *out;
+	const lc_camera_ops *cam_ops;
+	const lc_robot_ops *rob_ops;
+	void *cam, *rob;
+	lc_dataset_writer *writer;
+	lc_stripe_detector *det;
+	lc_plan plan;
+	double t0;
+} run;
+
+static int aborted(const run *r)
+{
+	return r->hooks && r->hooks->should_abort && r->hooks->should_abort(r->hooks->ctx);
+}
+
+static void report_progress(const run *r, size_t done, int plane, const char *phase)
+{
+	if (!r->hooks || !r->hooks->progress)
+		return;
+	lc_run_progress p = { .pose = done, .poses = r->plan.n, .plane = plane, .phase = phase };
+	p.elapsed_s = now_s() - r->t0;
+	p.eta_s = done ? p.elapsed_s / done * (r->plan.n - done) : NAN;
+	r->hooks->progress(r->hooks->ctx, &p);
+}
+
+/* Stop the arm and switch the laser off; best effort, the link may be gone. */
+static void make_safe(run *r)
+{
+	if (r->rob) {
+		r->rob_ops->stop(r->rob);
+	}
+}
+
+static int open_drivers(run *r, lc_diag *diag)
+{
+	lc_config *cfg = r->cfg;
+	r->cam_ops = lc_camera_driver(cfg->camera.name);
+	if (!r->cam_ops)
+		return lc_fail(diag, LC_EINVAL, "%s: camera driver '%s' is not compiled in (have: %s)", cfg->path,
+			       cfg->camera.name, lc_camera_driver_names());
+	r->rob_ops = lc_robot_driver(cfg->robot.name);
+	if (!r->rob_ops)
+		return lc_fail(diag, LC_EINVAL, "%s: robot driver '%s' is not compiled in (have: %s)", cfg->path,
+			       cfg->robot.name, lc_robot_driver_names());
+	lc_driver_env env;
+	lc_diag why = { "" };
+	lc_config_driver_env(cfg, &cfg->robot, &env);
+	int rc = r->rob_ops->open(&env, &r->rob, &why);
+	if (rc < 0) {
+		r->rob = NULL;
+		return lc_fail(diag, rc == LC_EINVAL ? LC_EINVAL : LC_ELINK, "robot '%s': %s", cfg->robot.name, why.msg);
+	}
+	lc_config_driver_env(cfg, &cfg->camera, &env);
+	rc = r->cam_ops->open(&env, &r->cam, &why);
+	if (rc < 0) {
+		r->cam = NULL;
+		return lc_fail(diag, rc == LC_EINVAL ? LC_EINVAL : LC_ELINK, "camera '%s': %s", cfg->camera.name, why.msg);
+	}
+	int w, h;
+	r->cam_ops->frame_size(r->cam, &w, &h);
+	if (w != cfg->nominal.camera.width || h != cfg->nominal.camera.height)
+		return lc_fail(diag, LC_EINVAL, "camera '%s' delivers %dx%d frames but the cell says %dx%d",
+			       cfg->camera.name, w, h, cfg->nominal.camera.width, cfg->nominal.camera.height);
+	return 0;
+}
+
+static void run_close(run *r)
+{
+	if (r->writer)
+		lc_dataset_writer_close(r->writer);
+	lc_stripe_detector_free(r->det);
+	if (r->cam)
+		r->cam_ops->close(r->cam);
+	if (r->rob) {
+		lc_diag ignore;
+		r->rob_ops->laser(r->rob, 0, &ignore);
+		r->rob_ops->close(r->rob);
+	}
+	lc_plan_free(&r->plan);
+}
+
+/* ROOT/<UTC time>, made unique with a suffix when two runs start in one second. */
+static int make_dataset_dir(const char *root, char *dir, size_t len, lc_diag *diag)
+{
+	if (mkdir(root, 0755) < 0 && errno != EEXIST)
+		return lc_fail(diag, LC_EIO, "%s: cannot create the dataset directory: %s", root, strerror(errno));
+	time_t t = time(NULL);
+	struct tm tm;
+	gmtime_r(&t, &tm);
+	char stamp[32];
+	strftime(stamp, sizeof stamp, "%Y%m%dT%H%M%SZ", &tm);
+	for (int k = 0; k < 100; k++) {
+		if (k == 0)
+			snprintf(dir, len, "%s/%s", root, stamp);
+		else
+			snprintf(dir, len, "%s/%s-%d", root, stamp, k);
+		if (mkdir(dir, 0755) == 0)
+			return 0;
+		if (errno != EEXIST)
+			return lc_fail(diag, LC_EIO, "%s: cannot create: %s", dir, strerror(errno));
+	}
+	return lc_fail(diag, LC_EIO, "%s: too many runs in one second", root);
+}
+
+/* The driver owns frame memory until its next capture: keep a copy. */
+static int copy_frame(lc_image *dst, const lc_image *src, lc_diag *diag)
+{
+	lc_image_free(dst);
+	int rc = lc_image_alloc(dst, src->width, src->height, src->bits, src->maxval, diag);
+	if (rc < 0)
+		return rc;
+	size_t bytes = (size_t)src->bits / 8;
+	for (int y = 0; y < src->height; y++)
+		memcpy((char *)dst->data + (size_t)y * dst->stride * bytes,
+		       (const char *)src->data + (size_t)y * src->stride * bytes, (size_t)src->width * bytes);
+	return 0;
+}
+
+/* Capture a frame taken after t_settled and detect the stripe in it. */
+static int capture_and_detect(run *r, const lc_plan_pose *p, const lc_rigid *actual, double t_settled,
+			      lc_image *img, lc_image *bg, lc_stripe_result *res, lc_diag *diag)
+{
+	lc_frame frame;
+	lc_diag why = { "" };
+	lc_scene_state scene = { .hand = *actual, .laser_on = 1, .plane = p->plane };
+	int rc = r->rob_ops->laser(r->rob, 1, &why);
+	if (rc < 0)
+		return lc_fail(diag, LC_ELINK, "robot: laser on: %s", why.msg);
+	if (r->cam_ops->scene)
+		r->cam_ops->scene(r->cam, &scene);
+	rc = r->cam_ops->capture(r->cam, t_settled, &frame, &why);
+	if (rc < 0)
+		return lc_fail(diag, rc == LC_ETIMEOUT ? LC_ETIMEOUT : LC_ELINK, "camera: %s", why.msg);
+	if (frame.timestamp < t_settled)
+		return lc_fail(diag, LC_ELINK, "camera: frame %llu was exposed %.3f s before the arm settled",
+			       (unsigned long long)frame.sequence, t_settled - frame.timestamp);
+	if ((rc = copy_frame(img, &frame.image, diag)) < 0)
+		return rc;
+
+	int have_bg = 0;
+	if (r->cfg->plan.laser_off_frame) {
+		if ((rc = r->rob_ops->laser(r->rob, 0, &why)) < 0)
+			return lc_fail(diag, LC_ELINK, "robot: laser off: %s", why.msg);
+		scene.laser_on = 0;
+		if (r->cam_ops->scene)
+			r->cam_ops->scene(r->cam, &scene);
+		rc = r->cam_ops->capture(r->cam, now_s(), &frame, &why);
+		if (rc < 0)
+			return lc_fail(diag, LC_ELINK, "camera: laser-off frame: %s", why.msg);
+		if ((rc = copy_frame(bg, &frame.image, diag)) < 0)
+			return rc;
+		have_bg = 1;
+	}
+	lc_stripe_opts opts;
+	lc_stripe_opts_default(&opts);
+	opts.background = have_bg ? bg : NULL;
+	if ((rc = lc_stripe_detect(r->det, img, &opts, res, &why)) < 0)
+		return lc_fail(diag, LC_EDATA, "detector: %s", why.msg);
+	return 0;
+}
+
+/* Record pose i: frames to DIR/frames, the sample appended (fsync) at once. */
+static int record_sample(run *r, size_t i, const lc_plan_pose *p, const lc_rigid *actual,
+			 const lc_image *img, const lc_image *bg, const lc_stripe_result *res, lc_diag *diag)
+{
+	char rel[64], rel_bg[64], path[1300];
+	snprintf(rel, sizeof rel, "frames/%06zu.pgm", i);
+	snprintf(path, sizeof path, "%s/%s", r->out->dataset_dir, rel);
+	int rc = lc_image_write_pgm(path, img, diag);
+	if (rc < 0)
+		return LC_EIO;
+	if (r->cfg->plan.laser_off_frame) {
+		snprintf(rel_bg, sizeof rel_bg, "frames/%06zu_off.pgm", i);
+		snprintf(path, sizeof path, "%s/%s", r->out->dataset_dir, rel_bg);
+		if (lc_image_write_pgm(path, bg, diag) < 0)
+			return LC_EIO;
+	}
+	double *pts = malloc(2 * res->n * sizeof *pts);
+	if (!pts)
+		return lc_fail(diag, LC_ENOMEM, "out of memory");
+	for (size_t k = 0; k < res->n; k++) {
+		pts[2 * k] = res->pts[k].u;
+		pts[2 * k + 1] = res->pts[k].v;
+	}
+	lc_dataset_sample s = { .plane = p->plane, .group = p->group, .direction = p->direction, .step = p->step,
+				.image = rel, .background = r->cfg->plan.laser_off_frame ? rel_bg : NULL,
+				.points = pts, .n_points = res->n, .has_points = 1 };
+	memcpy(s.hand_R, actual->R, sizeof s.hand_R);
+	memcpy(s.hand_t, actual->t, sizeof s.hand_t);
+	rc = lc_dataset_writer_append(r->writer, &s, diag);
+	free(pts);
+	return rc < 0 ? LC_EIO : 0;
+}
+
+static int plane_change(run *r, int plane, lc_diag *diag)
+{
+	if (r->cfg->plane_change == LC_PLANE_CHANGE_STATIONS)
+		return 0;
+	lc_diag ignore;
+	r->rob_ops->laser(r->rob, 0, &ignore);
+	report_progress(r, 0, plane, "paused");
+	LC_LOG(LC_LOG_INFO, "plane change: waiting for the operator to put the working plane in pose %d", plane);
+	if (!r->hooks || !r->hooks->confirm_plane ||
+	    r->hooks->confirm_plane(r->hooks->ctx, plane, r->plan.n_planes) < 0) {
+		lc_fail(diag, LC_RUN_ABORTED, "aborted at the change to plane pose %d", plane);
+		return LC_RUN_ABORTED;
+	}
+	return 0;
+}
+
+static int move_and_settle(run *r, const lc_plan_pose *p, lc_rigid *actual, double *t_settled, lc_diag *diag)
+{
+	lc_diag why = { "" };
+	int rc = r->rob_ops->move(r->rob, &p->flange, r->plan.speed_mm_s, &why);
+	if (rc < 0)
+		return lc_fail(diag, rc == LC_EINVAL ? LC_EINVAL : LC_ELINK, "robot: move: %s", why.msg);
+	rc = r->rob_ops->wait_settled(r->rob, r->cfg->plan.settle_timeout_s, &why);
+	if (rc < 0)
+		return lc_fail(diag, rc == LC_ETIMEOUT ? LC_ETIMEOUT : LC_ELINK, "robot: waiting to settle: %s", why.msg);
+	*t_settled = now_s();
+	rc = r->rob_ops->read_pose(r->rob, actual, &why);
+	if (rc < 0)
+		return lc_fail(diag, LC_ELINK, "robot: reading the pose back: %s", why.msg);
+	return 0;
+}
+
+static int run_poses(run *r, lc_diag *diag)
+{
+	lc_image img = { 0 }, bg = { 0 };
+	lc_stripe_result res = { 0 };
+	int plane = r->plan.n ? r->plan.poses[0].plane : 0, rc = 0;
+	size_t done = 0;
+	for (size_t i = 0; i < r->plan.n && rc == 0; i++) {
+		const lc_plan_pose *p = &r->plan.poses[i];
+		if (aborted(r)) {
+			rc = lc_fail(diag, LC_RUN_ABORTED, "aborted at pose %zu of %zu", i + 1, r->plan.n);
+			break;
+		}
+		if (p->plane != plane) {
+			if ((rc = plane_change(r, p->plane, diag)) != 0)
+				break;
+			plane = p->plane;
+		}
+		report_progress(r, done, plane, "moving");
+		lc_rigid actual;
+		double t_settled = 0;
+		if ((rc = move_and_settle(r, p, &actual, &t_settled, diag)) < 0)
+			break;
+		report_progress(r, done, plane, "capturing");
+		int tries = 0;
+		for (;;) {
+			if ((rc = capture_and_detect(r, p, &actual, t_settled, &img, &bg, &res, diag)) < 0)
+				break;
+			if (res.n >= 2 || tries++ >= r->cfg->plan.capture_retries)
+				break;
+			LC_LOG(LC_LOG_WARN, "pose %zu: no stripe in the frame; capturing again (%d of %d)", i, tries,
+			       r->cfg->plan.capture_retries);
+			t_settled = now_s();
+		}
+		if (rc < 0)
+			break;
+		if (res.n < 2) {
+			LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): no stripe after %d "
+			       "captures; pose skipped", i, p->plane, p->group, p->direction, p->step, tries);
+			r->out->poses_skipped++;
+		} else {
+			if ((rc = record_sample(r, i, p, &actual, &img, &bg, &res, diag)) < 0)
+				break;
+			r->out->poses_recorded++;
+		}
+		done++;
+		report_progress(r, done, plane, "moving");
+	}
+	lc_stripe_result_free(&res);
+	lc_image_free(&bg);
+	lc_image_free(&img);
+	return rc;
+}
+
+static int solve_and_write(run *r, const lc_run_options *opt, lc_diag *diag)
+{
+	lc_dataset ds;
+	int rc = lc_dataset_load(r->out->dataset_dir, &ds, diag);
+	if (rc < 0)
+		return rc;
+	report_progress(r, r->plan.n, -1, "solving");
+	lc_solver_options so;
+	lc_solver_options_default(&so);
+	rc = lc_solve_dataset(&ds, &so, 0, &r->out->sol, diag);
+	r->out->solved = (rc == 0 || rc == LC_ENOCONV);
+	if (r->out->have_truth && r->out->solved)
+		for (int p = 0; p < r->out->truth.n_planes && p < r->out->sol.refined.n_planes; p++)
+			lc_positioning_error(&r->out->sol.refined, &r->out->truth, p, &r->out->pos_err_mean_mm[p],
+					     &r->out->pos_err_max_mm[p]);
+	if (rc == 0) {
+		rc = lc_result_write(r->out->result_path, &r->out->sol, 1, diag);
+		if (rc == 0 && opt->write_report) {
+			lc_diag why = { "" };
+			if (lc_report_write(r->out->result_path, &r->out->sol, &ds, &r->out->report, &why) == 0)
+				r->out->have_report = 1;
+			else
+				LC_LOG(LC_LOG_WARN, "report: %s", why.msg);
+		}
+	}
+	lc_dataset_free(&ds);
+	return rc;
+}
+
+int lc_run_calibration(lc_config *cfg, const lc_run_options *opt_in, const lc_run_hooks *hooks,
+		       lc_run_outcome *out, lc_diag *diag)
+{
+	lc_run_options opt;
+	if (opt_in)
+		opt = *opt_in;
+	else
+		lc_run_options_default(&opt);
+	memset(out, 0, sizeof *out);
+	run r = { .cfg = cfg, .hooks = hooks, .out = out, .t0 = now_s() };
+	snprintf(out->result_path, sizeof out->result_path, "%s", opt.result_path ? opt.result_path : cfg->result_path);
+
+	/* Everything is checked before the robot moves. */
+	int rc = lc_plan_build(cfg, &r.plan, diag);
+	if (rc < 0) {
+		rc = LC_EINVAL;
+		goto done;
+	}
+	out->poses_planned = r.plan.n;
+	if ((rc = open_drivers(&r, diag)) < 0)
+		goto done;
+	if (!strcmp(cfg->camera.name, "sim") && lc_sim_camera_truth(r.cam, &out->truth) == 0)
+		out->have_truth = 1;
+	lc_rigid here;
+	lc_diag why = { "" };
+	if ((rc = r.rob_ops->read_pose(r.rob, &here, &why)) < 0) {
+		rc = lc_fail(diag, LC_ELINK, "robot: reading the current pose: %s", why.msg);
+		goto done;
+	}
+	if ((rc = lc_plan_check_safety(&cfg->safety, &r.plan, &here, diag)) < 0)
+		goto done;
+	if (!(r.det = lc_stripe_detector_create())) {
+		rc = lc_fail(diag, LC_ENOMEM, "out of memory");
+		goto done;
+	}
+	if ((rc = make_dataset_dir(opt.dataset_root ? opt.dataset_root : cfg->dataset_dir, out->dataset_dir,
+				   sizeof out->dataset_dir, diag)) < 0)
+		goto done;
+	if ((rc = lc_dataset_writer_open(out->dataset_dir, cfg->nominal.camera.width, cfg->nominal.camera.height,
+					 &r.writer, diag)) < 0) {
+		rc = LC_EIO;
+		goto done;
+	}
+	LC_LOG(LC_LOG_INFO, "recording %zu poses into %s", r.plan.n, out->dataset_dir);
+
+	rc = run_poses(&r, diag);
+	if (rc != 0) {
+		make_safe(&r);
+		goto done;
+	}
+	lc_diag ignore;
+	r.rob_ops->laser(r.rob, 0, &ignore);
+	lc_dataset_writer_close(r.writer);
+	r.writer = NULL;
+	rc = solve_and_write(&r, &opt, diag);
+done:
+	run_close(&r);
+	out->seconds = now_s() - r.t0;
+	return rc;
+}
