@@ -97,9 +97,15 @@ int solve(lc_solver *s, lc_solution *out)
 	if (!opt.full_closed_form_only) {
 		std::string e;
 		have_plumb = lc::estimate_distortion_from_curvature(start_pb, &c1, &c2, &e) == 0 &&
-			     std::isfinite(c1) && std::isfinite(c2) && (c1 != 0 || c2 != 0);
+			     std::isfinite(c1) && std::isfinite(c2);
 		if (!have_plumb)
 			LC_LOG(LC_LOG_INFO, "solve: no plumb-line distortion estimate (%s)", e.c_str());
+		// A correction that moves the image corners by under half a pixel
+		// cannot change the closed form: skip the "+plumb" starts.
+		const double rc = 0.5 * std::hypot(pb.width > 0 ? pb.width : opt.image_width,
+						   pb.height > 0 ? pb.height : opt.image_height);
+		if (have_plumb && std::fabs(c1) * rc * rc * rc + std::fabs(c2) * std::pow(rc, 5) < 0.5)
+			have_plumb = false;
 		LC_LOG(LC_LOG_DEBUG, "solve: plumb line c1 %.4g c2 %.4g, %.3f s", c1, c2, since(t0));
 	}
 
@@ -170,8 +176,12 @@ int solve(lc_solver *s, lc_solution *out)
 		s->err = first_err.empty() ? "no start could be computed" : first_err;
 		return LC_EDEGENERATE;
 	}
-	std::sort(ranked.begin(), ranked.end(),
-		  [](const Candidate *a, const Candidate *b) { return a->quick.cost < b->quick.cost; });
+	std::stable_sort(ranked.begin(), ranked.end(),
+			 [](const Candidate *a, const Candidate *b) { return a->quick.cost < b->quick.cost; });
+	// Starts that reached the same minimum tie: prefer the simplest (earliest).
+	for (size_t i = 1; i < ranked.size(); i++)
+		if (ranked[i]->quick.cost <= ranked[0]->quick.cost * (1 + 1e-9) && ranked[i] < ranked[0])
+			std::swap(ranked[0], ranked[i]);
 
 	if (opt.closed_form_only) {  // no refinement: report the best start as is
 		Candidate *c = ranked.empty() ? first_ok : ranked[0];
