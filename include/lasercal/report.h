@@ -19,12 +19,18 @@ typedef struct lc_report_files {
 	int n_overlays;
 	char overlay[16][1024];  /* RESULT_BASE.plane<P>.png */
 	double plumb_bob_max_err_px; /* max error of the plumb_bob fit over the image */
+	double plumb_bob_rms_px;     /* its RMS over every pixel */
+	double skew_ignored_px;      /* OpenCV ignores K[0][1]: how far that moves a pixel, max */
+	double residual_rms_px;      /* RMS of the plotted point-to-curve residuals (NaN: no ds) */
 } lc_report_files;
 
 /* result_path names the result file (e.g. out/lasercal-result.yaml); the
  * report files take its name without the .yaml suffix as their base. ds gives
  * the samples (points, images) behind sol; it may be NULL (then no pictures).
- * Each file is written atomically. */
+ * Each file is written atomically, and all of them only once every one has
+ * been built and written to its PATH.tmp: on error (LC_EIO naming the file
+ * and the errno text; LC_EINVAL for a bad solution) no report file is
+ * changed and no .tmp is left. files may be NULL. */
 int lc_report_write(const char *result_path, const lc_solution *sol, const lc_dataset *ds,
 		    lc_report_files *files, lc_diag *diag);
 

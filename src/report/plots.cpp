@@ -1,0 +1,354 @@
+// Pictures of the report, drawn with cv:: imgproc and encoded to PNG in
+// memory: one overlay per plane (detected centres and fitted stripe curves
+// over a captured frame) and the residual plot.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <exception>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "lasercal/image.h"
+#include "lasercal/log.h"
+#include "lasercal/render.h"
+#include "report/report_internal.h"
+
+namespace {
+
+const int kFont = cv::FONT_HERSHEY_SIMPLEX;
+
+int to_buf(const cv::Mat &img, lc_report_buf *out, const char *what, lc_diag *diag)
+{
+	std::vector<unsigned char> png;
+	if (!cv::imencode(".png", img, png))
+		return lc_fail(diag, LC_EINTERNAL, "report: PNG encoding of %s failed", what);
+	out->data = static_cast<unsigned char *>(std::malloc(png.size()));
+	if (!out->data)
+		return lc_fail(diag, LC_ENOMEM, "report: out of memory for %s", what);
+	std::memcpy(out->data, png.data(), png.size());
+	out->len = png.size();
+	return 0;
+}
+
+// Text with a dark halo, readable on any frame.
+void label(cv::Mat &img, const std::string &s, cv::Point at, double scale, cv::Scalar colour,
+	   bool halo = true)
+{
+	if (halo)
+		cv::putText(img, s, at, kFont, scale, cv::Scalar(0, 0, 0), 3, cv::LINE_AA);
+	cv::putText(img, s, at, kFont, scale, colour, 1, cv::LINE_AA);
+}
+
+// The frame as 8-bit BGR; empty when it cannot be read or has another size.
+cv::Mat load_frame(const lc_dataset *ds, const char *rel, int w, int h)
+{
+	std::string path = rel[0] == '/' || !ds->dir ? std::string(rel) : std::string(ds->dir) + "/" + rel;
+	lc_image img;
+	lc_diag d;
+	if (lc_image_read(path.c_str(), &img, &d) < 0) {
+		LC_LOG(LC_LOG_WARN, "report overlay: %s", d.msg);
+		return cv::Mat();
+	}
+	cv::Mat out;
+	if (img.width == w && img.height == h) {
+		cv::Mat grey(h, w, CV_8U);
+		double scale = 255.0 / (img.maxval > 0 ? img.maxval : 255);
+		for (int y = 0; y < h; y++)
+			for (int x = 0; x < w; x++)
+				grey.at<unsigned char>(y, x) =
+					cv::saturate_cast<unsigned char>(lc_image_get(&img, x, y) * scale);
+		cv::cvtColor(grey, out, cv::COLOR_GRAY2BGR);
+	} else {
+		LC_LOG(LC_LOG_WARN, "report overlay: %s is %dx%d, the camera %dx%d; not used", path.c_str(),
+		       img.width, img.height, w, h);
+	}
+	lc_image_free(&img);
+	return out;
+}
+
+} // namespace
+
+extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, int plane,
+				     lc_report_buf *out, char *frame, lc_diag *diag)
+{
+	out->data = nullptr;
+	out->len = 0;
+	frame[0] = 0;
+	try {
+		int w = cell->camera.width, h = cell->camera.height;
+		// The frame: the plane's sample with an image and the most centres
+		// (its stripe is the most visible); the next one if it cannot be read.
+		std::vector<size_t> cand;
+		size_t n_samples = 0, n_points = 0;
+		for (size_t i = 0; i < ds->n_samples; i++)
+			if (ds->samples[i].plane == plane) {
+				n_samples++;
+				n_points += ds->samples[i].n_points;
+				if (ds->samples[i].image)
+					cand.push_back(i);
+			}
+		std::stable_sort(cand.begin(), cand.end(), [ds](size_t a, size_t b) {
+			return ds->samples[a].n_points > ds->samples[b].n_points;
+		});
+		cv::Mat img;
+		for (size_t i : cand) {
+			img = load_frame(ds, ds->samples[i].image, w, h);
+			if (!img.empty()) {
+				std::snprintf(frame, 1024, "%s", ds->samples[i].image);
+				break;
+			}
+		}
+		if (img.empty())
+			img = cv::Mat(h, w, CV_8UC3, cv::Scalar(96, 96, 96));
+
+		const cv::Scalar curve_col(255, 0, 255), centre_col(0, 255, 0);
+		const int shift = 4; // sub-pixel drawing: 1/16 px
+		size_t missing = 0;
+		for (size_t i = 0; i < ds->n_samples; i++) {
+			const lc_dataset_sample *s = &ds->samples[i];
+			if (s->plane != plane)
+				continue;
+			lc_polyline pl = {};
+			if (lc_report_sample_curve(cell, s, 2, &pl) == 0 && pl.n >= 2) {
+				std::vector<cv::Point> pts(pl.n);
+				for (size_t k = 0; k < pl.n; k++)
+					pts[k] = cv::Point((int)std::lround(pl.pts[2 * k] * (1 << shift)),
+							   (int)std::lround(pl.pts[2 * k + 1] * (1 << shift)));
+				cv::polylines(img, pts, false, curve_col, 1, cv::LINE_AA, shift);
+			} else {
+				missing++;
+			}
+			lc_polyline_free(&pl);
+		}
+		// Centres after the curves, so they stay visible on top of them.
+		for (size_t i = 0; i < ds->n_samples; i++) {
+			const lc_dataset_sample *s = &ds->samples[i];
+			if (s->plane != plane)
+				continue;
+			for (size_t k = 0; k < s->n_points; k++) {
+				double x = s->points[2 * k], y = s->points[2 * k + 1];
+				cv::Point c((int)std::lround(x * (1 << shift)), (int)std::lround(y * (1 << shift)));
+				int r = 2 << shift;
+				cv::line(img, c - cv::Point(r, 0), c + cv::Point(r, 0), centre_col, 1, cv::LINE_AA, shift);
+				cv::line(img, c - cv::Point(0, r), c + cv::Point(0, r), centre_col, 1, cv::LINE_AA, shift);
+			}
+		}
+
+		// Legend, scaled with the image so it stays legible on 1280x1024.
+		double sc = std::max(0.45, w / 1600.0);
+		int lh = (int)std::lround(26 * sc / 0.5);
+		cv::Point at(10, lh);
+		char b[1200];
+		std::snprintf(b, sizeof b, "plane %d: %zu samples, %zu detected centres", plane, n_samples, n_points);
+		label(img, b, at, sc, cv::Scalar(255, 255, 255));
+		at.y += lh;
+		label(img, "+ detected centre", at, sc, centre_col);
+		at.y += lh;
+		label(img, "- fitted stripe (refined model)", at, sc, curve_col);
+		at.y += lh;
+		std::snprintf(b, sizeof b, "frame: %s", frame[0] ? frame : "none captured (grey canvas)");
+		label(img, b, at, sc * 0.8, cv::Scalar(255, 255, 255));
+		if (missing) {
+			at.y += lh;
+			std::snprintf(b, sizeof b, "%zu samples whose fitted stripe misses the image", missing);
+			label(img, b, at, sc * 0.8, cv::Scalar(0, 160, 255));
+		}
+		char what[64];
+		std::snprintf(what, sizeof what, "the plane %d overlay", plane);
+		return to_buf(img, out, what, diag);
+	} catch (const std::exception &e) {
+		std::free(out->data);
+		out->data = nullptr;
+		return lc_fail(diag, LC_EINTERNAL, "report: plane %d overlay: %s", plane, e.what());
+	} catch (...) {
+		std::free(out->data);
+		out->data = nullptr;
+		return lc_fail(diag, LC_EINTERNAL, "report: plane %d overlay: unknown exception", plane);
+	}
+}
+
+namespace {
+
+// 1, 2 or 5 times a power of ten, about span / n.
+double nice_step(double span, int n)
+{
+	double raw = span / n, p = std::pow(10.0, std::floor(std::log10(raw)));
+	for (double m : { 1.0, 2.0, 5.0, 10.0 })
+		if (m * p >= raw)
+			return m * p;
+	return 10 * p;
+}
+
+std::string tick_text(double v, double step)
+{
+	int dec = step >= 1 ? 0 : (int)std::ceil(-std::log10(step) - 1e-9);
+	char b[32];
+	std::snprintf(b, sizeof b, "%.*f", dec, std::fabs(v) < step * 1e-6 ? 0.0 : v);
+	return b;
+}
+
+// A plot panel: data range mapped onto a pixel rectangle.
+struct Panel {
+	cv::Rect r;
+	double x0, x1, y0, y1;
+	cv::Point2d px(double x, double y) const
+	{
+		return cv::Point2d(r.x + (x - x0) / (x1 - x0) * r.width, r.y + r.height - (y - y0) / (y1 - y0) * r.height);
+	}
+};
+
+const cv::Scalar kInk(40, 40, 40), kGrid(225, 225, 225);
+
+void axes(cv::Mat &img, const Panel &p, const std::string &xlab, const std::string &ylab, double sc)
+{
+	double xs = nice_step(p.x1 - p.x0, 8), ys = nice_step(p.y1 - p.y0, 6);
+	for (double x = std::ceil(p.x0 / xs) * xs; x <= p.x1 + xs * 1e-9; x += xs) {
+		cv::Point2d a = p.px(x, p.y0);
+		cv::line(img, cv::Point((int)a.x, p.r.y), cv::Point((int)a.x, p.r.y + p.r.height), kGrid, 1);
+		std::string t = tick_text(x, xs);
+		int base = 0;
+		cv::Size ts = cv::getTextSize(t, kFont, sc, 1, &base);
+		label(img, t, cv::Point((int)a.x - ts.width / 2, p.r.y + p.r.height + ts.height + 8), sc, kInk, false);
+	}
+	for (double y = std::ceil(p.y0 / ys) * ys; y <= p.y1 + ys * 1e-9; y += ys) {
+		cv::Point2d a = p.px(p.x0, y);
+		cv::line(img, cv::Point(p.r.x, (int)a.y), cv::Point(p.r.x + p.r.width, (int)a.y), kGrid, 1);
+		std::string t = tick_text(y, ys);
+		int base = 0;
+		cv::Size ts = cv::getTextSize(t, kFont, sc, 1, &base);
+		label(img, t, cv::Point(p.r.x - ts.width - 8, (int)a.y + ts.height / 2), sc, kInk, false);
+	}
+	cv::rectangle(img, p.r, kInk, 1);
+	int base = 0;
+	cv::Size xs_sz = cv::getTextSize(xlab, kFont, sc * 1.1, 1, &base);
+	label(img, xlab, cv::Point(p.r.x + (p.r.width - xs_sz.width) / 2, p.r.y + p.r.height + 50), sc * 1.1, kInk,
+	      false);
+	// The y label is drawn horizontally above the axis: rotated Hershey text
+	// is hard to read.
+	label(img, ylab, cv::Point(p.r.x - 60, p.r.y - 12), sc * 1.1, kInk, false);
+}
+
+// Colours per plane, distinguishable and printable.
+cv::Scalar plane_colour(int p)
+{
+	static const cv::Scalar c[] = { { 180, 119, 31 }, { 14, 127, 255 }, { 44, 160, 44 }, { 40, 39, 214 },
+					{ 189, 103, 148 }, { 75, 86, 140 }, { 194, 119, 227 }, { 127, 127, 127 } };
+	return c[p % 8];
+}
+
+} // namespace
+
+extern "C" int lc_report_residual_png(const lc_report_residuals *r, double solver_rms_px,
+				      lc_report_buf *out, lc_diag *diag)
+{
+	out->data = nullptr;
+	out->len = 0;
+	try {
+		const int W = 1400, H = 1000;
+		const double sc = 0.55;
+		cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
+		char b[256];
+		std::snprintf(b, sizeof b, "lasercal fit residuals: distance of each detected centre to its fitted stripe");
+		label(img, b, cv::Point(20, 34), 0.8, kInk, false);
+		std::snprintf(b, sizeof b, "%zu points, %zu samples, RMS %.3f px (solver: %.3f px)", r->n, r->n_samples,
+			      r->rms, solver_rms_px);
+		label(img, b, cv::Point(20, 66), 0.7, cv::Scalar(0, 0, 160), false);
+		if (r->missing) {
+			std::snprintf(b, sizeof b, "%zu points without a fitted stripe in the image (not shown)", r->missing);
+			label(img, b, cv::Point(20, 92), 0.55, cv::Scalar(0, 100, 200), false);
+		}
+		if (r->n == 0) {
+			label(img, "no detected centres: nothing to plot", cv::Point(W / 2 - 250, H / 2), 0.9, kInk, false);
+			return to_buf(img, out, "the residual plot", diag);
+		}
+
+		// Range: the bulk of the data, symmetric; the rest is counted, not lost.
+		std::vector<double> a(r->d, r->d + r->n);
+		for (double &x : a)
+			x = std::fabs(x);
+		std::sort(a.begin(), a.end());
+		double p999 = a[std::min(a.size() - 1, (size_t)(0.999 * (double)a.size()))];
+		double R = std::max({ 4 * r->rms, p999 * 1.05, 1e-3 });
+		R = std::ceil(R / nice_step(R, 4)) * nice_step(R, 4);
+		size_t beyond = 0;
+		for (size_t i = 0; i < r->n; i++)
+			beyond += std::fabs(r->d[i]) > R;
+
+		// Histogram (top).
+		const int bins = 61;
+		std::vector<size_t> hist(bins, 0);
+		for (size_t i = 0; i < r->n; i++) {
+			int k = (int)std::floor((r->d[i] + R) / (2 * R) * bins);
+			hist[std::min(bins - 1, std::max(0, k))]++;
+		}
+		size_t hmax = *std::max_element(hist.begin(), hist.end());
+		Panel h{ cv::Rect(110, 140, W - 160, 300), -R, R, 0, (double)hmax * 1.1 };
+		axes(img, h, "signed residual (px)", "points per bin", sc);
+		for (int k = 0; k < bins; k++) {
+			cv::Point2d p0 = h.px(-R + 2 * R * k / bins, 0), p1 = h.px(-R + 2 * R * (k + 1) / bins, (double)hist[k]);
+			cv::rectangle(img, cv::Point((int)p0.x + 1, (int)p1.y), cv::Point((int)p1.x - 1, (int)p0.y),
+				      cv::Scalar(200, 150, 90), cv::FILLED);
+		}
+		// The normal curve with sigma = RMS: what pure detection noise would give.
+		std::vector<cv::Point> g;
+		double binw = 2 * R / bins;
+		for (int k = 0; k <= 400; k++) {
+			double x = -R + 2 * R * k / 400;
+			double y = (double)r->n * binw / (r->rms * std::sqrt(2 * M_PI)) *
+				   std::exp(-x * x / (2 * r->rms * r->rms));
+			g.push_back(h.px(x, std::min(y, h.y1)));
+		}
+		cv::polylines(img, g, false, cv::Scalar(0, 0, 200), 2, cv::LINE_AA);
+		label(img, "normal with sigma = RMS", cv::Point(h.r.x + h.r.width - 270, h.r.y + 24), sc, cv::Scalar(0, 0, 200),
+		      false);
+		if (beyond) {
+			std::snprintf(b, sizeof b, "%zu beyond +-%.3g px (in the end bins)", beyond, R);
+			label(img, b, cv::Point(h.r.x + 10, h.r.y + 24), sc, kInk, false);
+		}
+
+		// Residual vs sample index (bottom), coloured by plane.
+		double xmax = std::max<double>(1, (double)r->n_samples - 1);
+		Panel s{ cv::Rect(110, 580, W - 160, 300), -0.5, xmax + 0.5, -R, R };
+		axes(img, s, "sample index (dataset order)", "signed residual (px)", sc);
+		cv::line(img, s.px(s.x0, 0), s.px(s.x1, 0), kInk, 1);
+		for (double lvl : { -r->rms, r->rms })
+			for (double x = s.x0; x < s.x1; x += (s.x1 - s.x0) / 120)
+				cv::line(img, s.px(x, lvl), s.px(std::min(s.x1, x + (s.x1 - s.x0) / 240), lvl),
+					 cv::Scalar(0, 0, 200), 1, cv::LINE_AA);
+		for (size_t i = 0; i < r->n; i++) {
+			double y = std::max(-R, std::min(R, r->d[i]));
+			cv::circle(img, s.px(r->sample[i], y), 1, plane_colour(r->plane[i]), cv::FILLED, cv::LINE_AA);
+		}
+		// Plane legend with per-plane RMS.
+		cv::Point at(s.r.x, s.r.y + s.r.height + 85);
+		label(img, "dashed: +-RMS.", at, sc, cv::Scalar(0, 0, 200), false);
+		at.x += 170;
+		for (int p = 0; p < LC_MAX_PLANES; p++) {
+			if (!r->plane_n[p])
+				continue;
+			std::snprintf(b, sizeof b, "plane %d: RMS %.3f px (%zu pts)", p, r->plane_rms[p], r->plane_n[p]);
+			cv::circle(img, at + cv::Point(0, -5), 5, plane_colour(p), cv::FILLED, cv::LINE_AA);
+			label(img, b, at + cv::Point(12, 0), sc, kInk, false);
+			at.x += 330;
+			if (at.x > W - 300) {
+				at.x = s.r.x + 170;
+				at.y += 24;
+			}
+		}
+		return to_buf(img, out, "the residual plot", diag);
+	} catch (const std::exception &e) {
+		std::free(out->data);
+		out->data = nullptr;
+		return lc_fail(diag, LC_EINTERNAL, "report: residual plot: %s", e.what());
+	} catch (...) {
+		std::free(out->data);
+		out->data = nullptr;
+		return lc_fail(diag, LC_EINTERNAL, "report: residual plot: unknown exception");
+	}
+}
