@@ -505,7 +505,7 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 	ceres::Solver::Summary sum;
 	ceres::Solve(so, &problem, &sum);
 	if (opt.verbose)
-		LC_LOG(LC_LOG_INFO, "refine: %s", sum.BriefReport().c_str());
+		LC_LOG(LC_LOG_INFO, "refine: %s", sum.FullReport().c_str());
 
 	P.to_cell(&out->cell);
 	out->cost = sum.final_cost;
