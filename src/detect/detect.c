@@ -62,6 +62,8 @@ typedef struct fitres {
 struct lc_stripe_detector {
 	int32_t *D;
 	size_t Dcap;
+	float *R;
+	size_t Rcap;
 	uint16_t *acc;
 	size_t acccap;
 	cand *cands;
@@ -110,6 +112,7 @@ void lc_stripe_detector_free(lc_stripe_detector *d)
 	if (!d)
 		return;
 	free(d->D);
+	free(d->R);
 	free(d->acc);
 	free(d->cands);
 	free(d->ncand);
@@ -258,57 +261,82 @@ static inline float Dfrac(const coarse *c, int i, float k)
 	return (1 - f) * Dat(c, i, k0) + f * Dat(c, i, k0 + 1);
 }
 
-/* Candidates (local maxima of the across response) of every coarse scan line. */
-static void find_candidates(const coarse *c, float thr, float inv_noise, cand *cands, int *ncand)
+/* Keep the KCAND best candidates of scan line i. */
+static void add_candidate(cand *cc, int *nc, float k, float sc)
+{
+	if (*nc < KCAND) {
+		cc[*nc].k = k;
+		cc[*nc].score = sc;
+		(*nc)++;
+		return;
+	}
+	int worst = 0;
+	for (int j = 1; j < KCAND; j++)
+		if (cc[j].score < cc[worst].score)
+			worst = j;
+	if (sc > cc[worst].score) {
+		cc[worst].k = k;
+		cc[worst].score = sc;
+	}
+}
+
+/* Candidates (local maxima of the across response r = 2 D(k) - D(k - 2) -
+ * D(k + 2) along each coarse scan line) of orientation `mode`; r is computed
+ * row by row into R (NX * NY floats) so that the loops vectorise. */
+static void find_candidates(const coarse *c, int mode, int NX, int NY, float *R, float thr,
+			    float inv_noise, cand *cands, int *ncand)
 {
 	static const float tans[9] = { 0.f, 0.19891f, -0.19891f, 0.41421f, -0.41421f,
 				       0.66818f, -0.66818f, 1.f, -1.f };
-	for (int i = 0; i < c->NI; i++) {
-		cand *cc = cands + (size_t)i * KCAND;
-		int nc = 0;
-		float rprev = 0, rcur = 0;
-		for (int k = RSTEP; k < c->NK - RSTEP; k++) {
-			float r = 2 * Dat(c, i, k) - Dat(c, i, k - RSTEP) - Dat(c, i, k + RSTEP);
-			if (k >= RSTEP + 2 && rcur > thr && rcur >= rprev && rcur > r) {
-				/* local maximum at k - 1 */
-				int kk = k - 1;
-				float den = rprev - 2 * rcur + r;
-				float off = den < 0 ? 0.5f * (rprev - r) / den : 0;
-				float sc = rcur * inv_noise;
-				/* blob test: a stripe has a direction with no curvature */
-				if (i >= RSTEP && i < c->NI - RSTEP) {
-					float Dc = Dat(c, i, kk), best = FLT_MAX;
-					for (int t = 0; t < 9; t++) {
-						float dkk = RSTEP * tans[t];
-						float ra = 2 * Dc - Dfrac(c, i - RSTEP, kk - dkk) -
-							   Dfrac(c, i + RSTEP, kk + dkk);
-						if (ra < best)
-							best = ra;
-					}
-					if (best > 0.5f * rcur)
-						goto next;
-				}
-				if (nc < KCAND) {
-					cc[nc].k = kk + off;
-					cc[nc].score = sc;
-					nc++;
-				} else {
-					int worst = 0;
-					for (int j = 1; j < KCAND; j++)
-						if (cc[j].score < cc[worst].score)
-							worst = j;
-					if (sc > cc[worst].score) {
-						cc[worst].k = kk + off;
-						cc[worst].score = sc;
-					}
-				}
+	const int32_t *D = c->D;
+	for (int Y = 0; Y < NY; Y++) {
+		float *r = R + (size_t)Y * NX;
+		const int32_t *d0 = D + (size_t)Y * NX;
+		if (mode == 0) {
+			if (Y < RSTEP || Y >= NY - RSTEP) {
+				for (int X = 0; X < NX; X++)
+					r[X] = 0;
+				continue;
 			}
-		next:
-			if (k >= RSTEP + 1)
-				rprev = rcur;
-			rcur = r;
+			const int32_t *dm = d0 - RSTEP * NX, *dp = d0 + RSTEP * NX;
+			for (int X = 0; X < NX; X++)
+				r[X] = (float)(2 * d0[X] - dm[X] - dp[X]);
+		} else {
+			for (int X = 0; X < RSTEP; X++)
+				r[X] = r[NX - 1 - X] = 0;
+			for (int X = RSTEP; X < NX - RSTEP; X++)
+				r[X] = (float)(2 * d0[X] - d0[X - RSTEP] - d0[X + RSTEP]);
 		}
-		ncand[i] = nc;
+	}
+	for (int i = 0; i < c->NI; i++)
+		ncand[i] = 0;
+	/* local maxima along k, found row by row */
+	int Y0 = mode == 0 ? RSTEP + 1 : 0, Y1 = mode == 0 ? NY - RSTEP - 2 : NY - 1;
+	for (int Y = Y0; Y <= Y1; Y++) {
+		const float *r = R + (size_t)Y * NX;
+		const float *rm = mode == 0 ? r - NX : r - 1, *rp = mode == 0 ? r + NX : r + 1;
+		int X0 = mode == 0 ? 0 : RSTEP + 1, X1 = mode == 0 ? NX - 1 : NX - RSTEP - 2;
+		for (int X = X0; X <= X1; X++) {
+			float rc = r[X];
+			if (!(rc > thr) || rc < rm[X] || rc <= rp[X])
+				continue;
+			int i = mode == 0 ? X : Y, kk = mode == 0 ? Y : X;
+			float den = rm[X] - 2 * rc + rp[X];
+			float off = den < 0 ? 0.5f * (rm[X] - rp[X]) / den : 0;
+			/* blob test: a stripe has a direction with no curvature */
+			if (i >= RSTEP && i < c->NI - RSTEP) {
+				float Dc = Dat(c, i, kk), best = FLT_MAX;
+				for (int t = 0; t < 9; t++) {
+					float dkk = RSTEP * tans[t];
+					float ra = 2 * Dc - Dfrac(c, i - RSTEP, kk - dkk) - Dfrac(c, i + RSTEP, kk + dkk);
+					if (ra < best)
+						best = ra;
+				}
+				if (best > 0.5f * rc)
+					continue;
+			}
+			add_candidate(cands + (size_t)i * KCAND, &ncand[i], kk + off, rc * inv_noise);
+		}
 	}
 }
 
@@ -619,7 +647,7 @@ static void gauss_fit(const fine *f, int lo, int hi, double b, double A, double 
 			Jte[2] = e2;
 			Jte[3] = e3;
 			lambda = have ? fmax(lambda * 0.1, 1e-7) : lambda;
-			if (have && step < 2e-5 && sstep < 1e-4 * s) {
+			if (have && step < 1e-4 && sstep < 1e-3 * s) {
 				r->ok = 1;
 				break;
 			}
@@ -672,41 +700,60 @@ static void fit_prepare(fine *f, int i, double pred, double radius, fitres *r)
 	}
 	if (kpk < 0)
 		return;
-	load_range(f, i, kpk - PROF_EXT, kpk + PROF_EXT);
-	int L = f->L, H = f->H;
 	float peak = 0.25f * best;
-	/* baseline: the minimum of the smoothed profile within the loaded range */
-	float bmin = FLT_MAX;
-	for (int k = L + 1; k <= H - 1; k++) {
-		float sm = 0.25f * (p[k - 1] + 2 * p[k] + p[k + 1]);
-		if (sm < bmin)
-			bmin = sm;
-	}
-	if (!(peak > bmin))
-		return;
-	float half = bmin + 0.5f * (peak - bmin);
-	/* half-maximum crossings of the smoothed profile */
+	/* baseline (minimum of the smoothed profile within +-E of the peak) and
+	 * half-maximum crossings; E grows when the profile turns out wider */
 	double yl = -1, yr = -1;
-	float prevs = peak;
-	for (int k = kpk - 1; k >= L + 1; k--) {
-		float sm = 0.25f * (p[k - 1] + 2 * p[k] + p[k + 1]);
-		if (sm < half) {
-			yl = k + (half - sm) / (prevs - sm);
-			break;
+	int L = 0, H = 0;
+	for (int E = 12, round = 0; round < 4; round++) {
+		load_range(f, i, kpk - E, kpk + E);
+		L = f->L > kpk - E ? f->L : kpk - E;
+		H = f->H < kpk + E ? f->H : kpk + E;
+		float bmin = FLT_MAX;
+		for (int k = L + 1; k <= H - 1; k++) {
+			float sm = 0.25f * (p[k - 1] + 2 * p[k] + p[k + 1]);
+			if (sm < bmin)
+				bmin = sm;
 		}
-		prevs = sm;
-	}
-	prevs = peak;
-	for (int k = kpk + 1; k <= H - 1; k++) {
-		float sm = 0.25f * (p[k - 1] + 2 * p[k] + p[k + 1]);
-		if (sm < half) {
-			yr = k - (half - sm) / (prevs - sm);
-			break;
+		if (!(peak > bmin))
+			return;
+		float half = bmin + 0.5f * (peak - bmin);
+		yl = yr = -1;
+		float prevs = peak;
+		for (int k = kpk - 1; k >= L + 1; k--) {
+			float sm = 0.25f * (p[k - 1] + 2 * p[k] + p[k + 1]);
+			if (sm < half) {
+				yl = k + (half - sm) / (prevs - sm);
+				break;
+			}
+			prevs = sm;
 		}
-		prevs = sm;
+		prevs = peak;
+		for (int k = kpk + 1; k <= H - 1; k++) {
+			float sm = 0.25f * (p[k - 1] + 2 * p[k] + p[k + 1]);
+			if (sm < half) {
+				yr = k - (half - sm) / (prevs - sm);
+				break;
+			}
+			prevs = sm;
+		}
+		int need = yl < 0 || yr < 0 ? 2 * E : (int)ceil(3.5 * (yr - yl) / 2.3548 + 2);
+		if (need <= E || E >= PROF_EXT)
+			break;
+		E = need < PROF_EXT ? need : PROF_EXT;
 	}
 	if (yl < 0 || yr < 0)
 		return;
+	/* flanks need loading too */
+	{
+		double sw = (yr - yl) / 2.3548;
+		int reach = (int)ceil(4.5 * sw + 8);
+		if (reach > PROF_EXT)
+			reach = PROF_EXT;
+		load_range(f, i, kpk - reach, kpk + reach);
+		L = f->L;
+		H = f->H;
+	}
 	double fw = (yr - yl) / 2.3548;
 	r->s0 = sqrt(fmax(fw * fw - 0.5, 0.16));
 	if (r->s0 > SMAX)
@@ -858,11 +905,6 @@ static int push_point(lc_stripe_result *res, double u, double v, double w, doubl
 	return 0;
 }
 
-static int cmp_float(const void *a, const void *b)
-{
-	float x = *(const float *)a, y = *(const float *)b;
-	return x < y ? -1 : x > y;
-}
 
 int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe_opts *opts,
 		     lc_stripe_result *res, lc_diag *diag)
@@ -888,6 +930,7 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 		return 0; /* too small to hold a stripe */
 	size_t nD = (size_t)NX * NY;
 	if (grow((void **)&d->D, &d->Dcap, nD, sizeof *d->D) ||
+	    grow((void **)&d->R, &d->Rcap, nD, sizeof *d->R) ||
 	    grow((void **)&d->acc, &d->acccap, (size_t)W + 16, sizeof *d->acc))
 		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
 	if (img->bits == 8) {
@@ -938,7 +981,7 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 	int ok[2];
 	int min_blocks = opts->min_length / BLK;
 	for (int m = 0; m < 2; m++) {
-		find_candidates(&co[m], thr, 1.0f / rnoise, d->cands, d->ncand);
+		find_candidates(&co[m], m, NX, NY, d->R, thr, 1.0f / rnoise, d->cands, d->ncand);
 		ok[m] = build_chain(d, &co[m], &d->ch[m]) == 0 && d->ch[m].nkept >= 3 &&
 			d->ch[m].i1 - d->ch[m].i0 + 1 >= min_blocks;
 	}
@@ -1019,8 +1062,7 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 	}
 	if (nrms == 0)
 		return 0;
-	qsort(d->tmp, (size_t)nrms, sizeof *d->tmp, cmp_float);
-	double noise = d->tmp[nrms / 2];
+	double noise = select_k(d->tmp, nrms, nrms / 2);
 	if (noise < 0.3)
 		noise = 0.3;
 	res->noise = noise;
