@@ -638,7 +638,9 @@ static void test_mutations(void **state)
 	snprintf(path, sizeof path, "%s/dataset.yaml", dir);
 	char text[sizeof base * 3];
 	int ok = 0, bad = 0;
-	for (int it = 0; it < 3000; it++) {
+	const char *env = getenv("LASERCAL_TEST_MUTATIONS"); /* longer campaigns by hand */
+	int iterations = env ? atoi(env) : 3000;
+	for (int it = 0; it < iterations; it++) {
 		size_t n = sizeof base - 1;
 		memcpy(text, base, n);
 		int edits = 1 + (int)(rnd() * 4);

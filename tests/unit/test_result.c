@@ -14,6 +14,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "lasercal/model.h"
@@ -509,6 +510,51 @@ static void test_summary(void **state)
 	free(buf);
 }
 
+/* Random damage to a valid result: 0 or LC_EDATA naming the file, never a crash. */
+static void test_mutations(void **state)
+{
+	(void)state;
+	const char *env = getenv("LASERCAL_TEST_SEED");
+	uint64_t x = env ? strtoull(env, NULL, 0) : (uint64_t)time(NULL);
+	print_message("seed %llu (set LASERCAL_TEST_SEED to replay)\n", (unsigned long long)x);
+	char *dir = make_tmpdir(), path[1024];
+	snprintf(path, sizeof path, "%s/r.yaml", dir);
+	lc_solution s, r;
+	make_solution(&s, 2);
+	lc_diag diag = { "" };
+	assert_int_equal(lc_result_write(path, &s, 0, &diag), 0);
+	char *base = slurp(path);
+	size_t n0 = strlen(base);
+	char *text = malloc(2 * n0 + 64);
+	static const char alphabet[] = "[]{}:,-#\"'!&*|>? \n0123456789.eE+-az~";
+	int ok = 0;
+	for (int it = 0; it < 2000; it++) {
+		size_t n = n0;
+		memcpy(text, base, n);
+		for (int e = 0; e < 1 + it % 3; e++) {
+			x ^= x << 13, x ^= x >> 7, x ^= x << 17; /* xorshift64 */
+			size_t at = (size_t)(x % n);
+			if (x % 3 == 0 && n > 20) {
+				memmove(text + at, text + at + 1, n - at - 1);
+				n--;
+			} else {
+				text[at] = alphabet[(x >> 20) % (sizeof alphabet - 1)];
+			}
+		}
+		text[n] = 0;
+		write_text(path, text);
+		int rc = lc_result_read(path, &r, &diag);
+		if (rc == 0)
+			ok++;
+		else if (rc != LC_EDATA || !strstr(diag.msg, path))
+			fail_msg("iteration %d: rc %d: %s", it, rc, diag.msg);
+	}
+	print_message("mutations: %d read, %d refused\n", ok, 2000 - ok);
+	free(text);
+	free(base);
+	rm_tree(dir);
+}
+
 int main(void)
 {
 	enum { N_BAD = sizeof bad_cases / sizeof bad_cases[0] };
@@ -520,6 +566,7 @@ int main(void)
 	tests[n++] = (struct CMUnitTest)cmocka_unit_test(test_failed_write_keeps_old);
 	tests[n++] = (struct CMUnitTest)cmocka_unit_test(test_read_missing_and_minimal);
 	tests[n++] = (struct CMUnitTest)cmocka_unit_test(test_summary);
+	tests[n++] = (struct CMUnitTest)cmocka_unit_test(test_mutations);
 	for (size_t i = 0; i < N_BAD; i++)
 		tests[n++] = (struct CMUnitTest){ bad_cases[i].desc, test_bad_case, NULL, NULL,
 						  (void *)&bad_cases[i] };
