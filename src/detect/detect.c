@@ -943,7 +943,7 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 			block_sums16(bg, -1, d->D, NX, NY);
 	}
 	/* noise of the coarse response, from a subsample (median absolute value) */
-	size_t nsamp = 0, maxs = 4096;
+	size_t nsamp = 0, maxs = 1536;
 	if (grow((void **)&d->tmp, &d->tcap, maxs + 16, sizeof *d->tmp))
 		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
 	size_t stepS = nD / maxs + 1;
@@ -1025,7 +1025,7 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 	    grow((void **)&d->tmp, &d->tcap, (size_t)nf + 16, sizeof *d->tmp))
 		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
 	/* scratch: 6 float arrays of nf values plus chunk medians */
-	enum { NB = 12, CS = 8 };
+	enum { NB = 16, CS = 16 };
 	int nchunk = (nf + CS - 1) / CS;
 	size_t need = (6 * (size_t)nf + (size_t)nchunk + 64) * sizeof(float) + (size_t)nf;
 	if (grow((void **)&d->scratch, &d->scap, need, 1))
