@@ -120,6 +120,8 @@ static int cmd_index(const char *s, size_t n)
 
 /* ---- arm ---- */
 
+static double time_scale = 1.0;   /* --time-scale: motion runs this many times faster */
+
 static double seg_duration(const double *from, const move *m)
 {
 	double d = 0, a = 0;
@@ -130,7 +132,7 @@ static double seg_duration(const double *from, const move *m)
 		a = fmax(a, da);
 	}
 	/* orientation at 90 deg/s; a move is never instant */
-	return fmax(fmax(sqrt(d) / m->v, a / 90.0), 0.01);
+	return fmax(fmax(sqrt(d) / m->v, a / 90.0), 0.01) / time_scale;
 }
 
 static void interp(const emu *e, double t, double out[6])
@@ -671,7 +673,7 @@ static int parse_fault(emu *e, int kind, const char *spec)
 static void usage(void)
 {
 	fputs("usage: staubli-emu (--tcp HOST:PORT | --serial PATH | --pty [--pty-link PATH])\n"
-	      "  [--log FILE] [--reach MM] [--settle S] [--speed-limit MM_S]\n"
+	      "  [--log FILE] [--reach MM] [--settle S] [--speed-limit MM_S] [--time-scale K]\n"
 	      "  [--box XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX] [--home X,Y,Z,RX,RY,RZ] [--baud N]\n"
 	      "  [--nopower] [--local] [--estop-now] [--proto N]\n"
 	      "faults, SPEC = [CMD:]N[:ARG], N counting new requests (of CMD) from 1:\n"
@@ -726,6 +728,7 @@ int main(int argc, char **argv)
 			i++;
 		} else if (!strcmp(a, "--reach") && v) e->reach = atof(v), i++;
 		else if (!strcmp(a, "--settle") && v) e->settle_s = atof(v), i++;
+		else if (!strcmp(a, "--time-scale") && v && atof(v) > 0) time_scale = atof(v), i++;
 		else if (!strcmp(a, "--speed-limit") && v) e->speed_limit = atof(v), i++;
 		else if (!strcmp(a, "--box") && v) {
 			if (sscanf(v, "%lf,%lf,%lf,%lf,%lf,%lf", &e->box[0], &e->box[1], &e->box[2], &e->box[3],
