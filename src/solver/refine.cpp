@@ -4,7 +4,7 @@
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
 
-#include <Eigen/Eigenvalues>
+#include <Eigen/QR>
 #include <Eigen/SVD>
 #include <array>
 #include <chrono>
@@ -101,15 +101,29 @@ constexpr int kExtSizes[6] = { 3, 3, 3, 1, 3, 1 };
 constexpr int kExtOffsets[6] = { 0, 3, 6, 9, 10, 13 };
 constexpr int kExt = 14;
 
-// All points of one sample: l and dl/d(extrinsic, laser, plane) are computed
-// once per sample (14-wide Jet), then each point needs only its gradient over
-// (intrinsics, l), in closed form, and the chain rule. Much cheaper than a
-// 23-wide Jet per point.
+// All points of one sample. l and dl/d(extrinsic, laser, plane) are computed
+// once per sample (14-wide Jet); each point needs only its gradient over
+// (intrinsics, l), in closed form.
+//
+// Ceres does not see the m point residuals but an exact compression of them:
+// every point's Jacobian row is [g_k, g_l D] with D = dl/d(ext) the same for
+// the whole sample, so with M = [g_k g_l] (m x 12) = Q R the sample's part of
+// the Levenberg-Marquardt model is
+//     |r + J dx|^2 = |Q^T r + R T dx|^2 + |r - Q Q^T r|^2,   T = diag(I_9, D),
+// i.e. 12 rows (Q^T r, R T) plus one row |r - Q Q^T r| with zero Jacobian. Cost,
+// gradient, J^T J and hence every step are those of the full problem, while
+// Ceres handles 13 rows per sample instead of hundreds. (Without Jacobians the
+// residual is (|r|, 0, ...): only its norm is used then.) Samples with fewer
+// points than that are passed as they are.
+constexpr int kRowsCompressed = kIntrinsics + 3 + 1;
+
 class SampleCost final : public ceres::CostFunction {
 public:
 	SampleCost(const double *R0, const SampleData *smp) : R0_(R0), smp_(smp)
 	{
-		set_num_residuals((int)smp->uv.size());
+		const int m = (int)smp->uv.size();
+		compressed_ = m > kRowsCompressed;
+		set_num_residuals(compressed_ ? kRowsCompressed : m);
 		*mutable_parameter_block_sizes() = { kIntrinsics, 3, 3, 3, 1, 3, 1 };
 	}
 
@@ -117,12 +131,8 @@ public:
 	{
 		const double *k = p[0];
 		const size_t m = smp_->uv.size();
-		bool want_ext = false;
-		for (int b = 1; jac && b < 7; b++)
-			want_ext = want_ext || jac[b] != nullptr;
-
 		double l[3], dl[3][kExt];
-		if (want_ext) {
+		if (jac) {
 			using JE = ceres::Jet<double, kExt>;
 			JE w[3], t[3], nE[3], np[3], s(p[4][0], 9), dp(p[6][0], 13), L[3];
 			for (int i = 0; i < 3; i++) {
@@ -142,40 +152,69 @@ public:
 		}
 
 		if (!jac) {
-			for (size_t i = 0; i < m; i++)
-				res[i] = point_residual_px(k, l, smp_->uv[i].x(), smp_->uv[i].y());
-			return all_finite(res, m);
+			double ss = 0;
+			for (size_t i = 0; i < m; i++) {
+				const double r = point_residual_px(k, l, smp_->uv[i].x(), smp_->uv[i].y());
+				if (!compressed_)
+					res[i] = r;
+				ss += r * r;
+			}
+			if (compressed_) {
+				res[0] = std::sqrt(ss);
+				std::fill(res + 1, res + kRowsCompressed, 0.0);
+			}
+			return std::isfinite(ss);
 		}
 
-		double r_grad[kIntrinsics + 3];
+		// point residuals r and M = d r / d(k, l)
+		Eigen::Matrix<double, Eigen::Dynamic, kIntrinsics + 3> M(m, kIntrinsics + 3);
+		Eigen::VectorXd r(m);
 		for (size_t i = 0; i < m; i++) {
-			res[i] = point_residual_px_grad(k, l, smp_->uv[i].x(), smp_->uv[i].y(), r_grad);
-			const double *rv = r_grad;
-			if (jac[0])
+			double g[kIntrinsics + 3];
+			r[i] = point_residual_px_grad(k, l, smp_->uv[i].x(), smp_->uv[i].y(), g);
+			for (int j = 0; j < kIntrinsics + 3; j++)
+				M(i, j) = g[j];
+		}
+		if (!r.allFinite() || !M.allFinite())
+			return false;
+		const int rows = num_residuals();
+		Eigen::Matrix<double, Eigen::Dynamic, kIntrinsics + 3> B;  // rows x 12: d res / d(k, l)
+		if (compressed_) {
+			Eigen::HouseholderQR<Eigen::Matrix<double, Eigen::Dynamic, kIntrinsics + 3>> qr(M);
+			const Eigen::VectorXd qtr = qr.householderQ().adjoint() * r;
+			const Eigen::VectorXd y = qtr.head(kIntrinsics + 3);
+			for (int i = 0; i < kIntrinsics + 3; i++)
+				res[i] = y[i];
+			res[kIntrinsics + 3] = std::sqrt(std::max(0.0, r.squaredNorm() - y.squaredNorm()));
+			B.setZero(rows, kIntrinsics + 3);
+			B.topRows(kIntrinsics + 3) =
+				qr.matrixQR().topRows(kIntrinsics + 3).template triangularView<Eigen::Upper>();
+		} else {
+			for (size_t i = 0; i < m; i++)
+				res[i] = r[i];
+			B = M;
+		}
+		if (jac[0])
+			for (int i = 0; i < rows; i++)
 				for (int j = 0; j < kIntrinsics; j++)
-					jac[0][i * kIntrinsics + j] = rv[j];
-			const double g0 = rv[kIntrinsics], g1 = rv[kIntrinsics + 1], g2 = rv[kIntrinsics + 2];
-			for (int b = 0; b < 6; b++) {
-				if (!jac[b + 1])
-					continue;
-				const int n = kExtSizes[b], o = kExtOffsets[b];
+					jac[0][i * kIntrinsics + j] = B(i, j);
+		for (int b = 0; b < 6; b++) {
+			if (!jac[b + 1])
+				continue;
+			const int n = kExtSizes[b], o = kExtOffsets[b];
+			for (int i = 0; i < rows; i++) {
+				const double g0 = B(i, kIntrinsics), g1 = B(i, kIntrinsics + 1), g2 = B(i, kIntrinsics + 2);
 				for (int j = 0; j < n; j++)
 					jac[b + 1][i * n + j] = g0 * dl[0][o + j] + g1 * dl[1][o + j] + g2 * dl[2][o + j];
 			}
 		}
-		return all_finite(res, m);
+		return true;
 	}
 
 private:
-	static bool all_finite(const double *r, size_t m)
-	{
-		for (size_t i = 0; i < m; i++)
-			if (!std::isfinite(r[i]))
-				return false;
-		return true;
-	}
 	const double *R0_;
 	const SampleData *smp_;
+	bool compressed_;
 };
 
 std::vector<SampleData> select_points(const Problem &pb, size_t max_per_sample)
@@ -261,64 +300,6 @@ void add_parameter_blocks(ceres::Problem *pr, Params *P, const std::vector<char>
 		}
 }
 
-struct Residual {
-	const SampleCost *cost;  // owned by the refinement's ceres::Problem
-	std::array<double *, 7> blocks;
-};
-
-constexpr int kSampleParams = kIntrinsics + kExt;  // 23 ambient numbers per sample
-
-// A constant-Jacobian stand-in for a SampleCost at the solution: rows S with
-// S^T S = J^T J of the sample (zero residuals; only the Jacobian matters).
-class SqrtInfoCost final : public ceres::CostFunction {
-public:
-	static SqrtInfoCost *from(const SampleCost &c, double *const *params)
-	{
-		const int m = c.num_residuals();
-		using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-		std::vector<RowMat> jb(7);
-		double *jp[7];
-		for (int b = 0; b < 7; b++) {
-			jb[b].resize(m, c.parameter_block_sizes()[b]);
-			jp[b] = jb[b].data();
-		}
-		std::vector<double> res(m);
-		if (!c.Evaluate(params, res.data(), jp))
-			return nullptr;
-		Eigen::MatrixXd J(m, kSampleParams);
-		for (int b = 0, col = 0; b < 7; col += (int)jb[b].cols(), b++)
-			J.middleCols(col, jb[b].cols()) = jb[b];
-		const Eigen::MatrixXd H = J.transpose() * J;
-		Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(H);
-		const Eigen::VectorXd ev = es.eigenvalues().cwiseMax(0.0).cwiseSqrt();
-		auto *s = new SqrtInfoCost;
-		s->S_ = ev.asDiagonal() * es.eigenvectors().transpose();
-		s->set_num_residuals(kSampleParams);
-		*s->mutable_parameter_block_sizes() = c.parameter_block_sizes();
-		return s;
-	}
-
-	bool Evaluate(double const *const *, double *res, double **jac) const override
-	{
-		for (int i = 0; i < kSampleParams; i++)
-			res[i] = 0;
-		if (!jac)
-			return true;
-		for (int b = 0, col = 0; b < 7; col += parameter_block_sizes()[b], b++) {
-			if (!jac[b])
-				continue;
-			const int n = parameter_block_sizes()[b];
-			for (int i = 0; i < kSampleParams; i++)
-				for (int j = 0; j < n; j++)
-					jac[b][i * n + j] = S_(i, col + j);
-		}
-		return true;
-	}
-
-private:
-	Eigen::MatrixXd S_;
-};
-
 // Contract quantities (fu..p2, zyx deg, t, laser a, plane a) as a function of
 // the packed ambient parameters, for propagating the covariance numerically.
 Eigen::VectorXd contract_values(const Eigen::VectorXd &x, const double R0[9], int n_planes)
@@ -345,21 +326,12 @@ Eigen::VectorXd contract_values(const Eigen::VectorXd &x, const double R0[9], in
 // Covariance of the packed parameters via ceres::Covariance, scaled by the
 // residual variance, propagated to the contract's sigmas. false when the
 // Jacobian is rank deficient (sigmas stay NaN).
-bool covariance(const std::vector<Residual> &residuals, Params &P, const std::vector<char> &used,
-		bool estimate_distortion, double cost, size_t m, int tangent_dim, int threads,
-		lc_cell_sigma *sig)
+bool covariance(ceres::Problem &problem, Params &P, const std::vector<char> &used, double cost,
+		size_t m, int tangent_dim, int threads, lc_cell_sigma *sig)
 {
-	// Same parameter blocks and the same J^T J as the refinement, with one
-	// 24-row square root of J_s^T J_s per sample instead of its hundreds of
-	// rows: the covariance is identical and ~25x cheaper to compute.
-	ceres::Problem problem;
-	add_parameter_blocks(&problem, &P, used, estimate_distortion);
-	for (const Residual &r : residuals) {
-		SqrtInfoCost *c = SqrtInfoCost::from(*r.cost, r.blocks.data());
-		if (!c)
-			return false;
-		problem.AddResidualBlock(c, nullptr, const_cast<double *const *>(r.blocks.data()), 7);
-	}
+	// The problem's Jacobian is the compressed one of SampleCost: the same
+	// J^T J as the m point rows, so the same covariance, at a fraction of the
+	// cost of a dense SVD of m rows.
 	std::vector<const double *> blocks = { P.k, P.w, P.t, P.nE, &P.s };
 	const int np = (int)P.planes.size();
 	for (int p = 0; p < np; p++)
@@ -468,13 +440,10 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 	}
 	ceres::Problem problem;
 	add_parameter_blocks(&problem, &P, used, opt.estimate_distortion);
-	std::vector<Residual> residuals;
 	for (const SampleData &d : data) {
 		std::array<double, 4> &pl = P.planes[d.plane];
-		auto *c = new SampleCost(P.R0, &d);
-		Residual r{ c, { P.k, P.w, P.t, P.nE, &P.s, pl.data(), &pl[3] } };
-		problem.AddResidualBlock(c, nullptr, r.blocks.data(), 7);
-		residuals.push_back(r);
+		problem.AddResidualBlock(new SampleCost(P.R0, &d), nullptr,
+					 { P.k, P.w, P.t, P.nE, &P.s, pl.data(), &pl[3] });
 	}
 	int n_used = 0;
 	for (char u : used)
@@ -525,8 +494,7 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 		*err = "refine: " + sum.message;
 
 	if (opt.compute_covariance && out->converged &&
-	    !covariance(residuals, P, used, opt.estimate_distortion, sum.final_cost, m, tangent_dim,
-			opt.threads, &out->sigma)) {
+	    !covariance(problem, P, used, sum.final_cost, m, tangent_dim, opt.threads, &out->sigma)) {
 		fill_nan(&out->sigma);
 		LC_LOG(LC_LOG_WARN, "refine: covariance rank deficient; sigmas not available");
 	}
