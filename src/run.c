@@ -119,10 +119,28 @@ static void run_close(run *r)
 	lc_plan_free(&r->plan);
 }
 
+/* mkdir -p */
+static int make_dirs(const char *path)
+{
+	char buf[1024];
+	if (snprintf(buf, sizeof buf, "%s", path) >= (int)sizeof buf) {
+		errno = ENAMETOOLONG;
+		return -1;
+	}
+	for (char *p = buf + 1; *p; p++)
+		if (*p == '/') {
+			*p = 0;
+			if (mkdir(buf, 0755) < 0 && errno != EEXIST)
+				return -1;
+			*p = '/';
+		}
+	return mkdir(buf, 0755) < 0 && errno != EEXIST ? -1 : 0;
+}
+
 /* ROOT/<UTC time>, made unique with a suffix when two runs start in one second. */
 static int make_dataset_dir(const char *root, char *dir, size_t len, lc_diag *diag)
 {
-	if (mkdir(root, 0755) < 0 && errno != EEXIST)
+	if (make_dirs(root) < 0)
 		return lc_fail(diag, LC_EIO, "%s: cannot create the dataset directory: %s", root, strerror(errno));
 	time_t t = time(NULL);
 	struct tm tm;
@@ -168,7 +186,9 @@ static int capture_and_detect(run *r, const lc_plan_pose *p, const lc_rigid *act
 		return lc_fail(diag, LC_ELINK, "robot: laser on: %s", why.msg);
 	if (r->cam_ops->scene)
 		r->cam_ops->scene(r->cam, &scene);
+	double t0 = now_s();
 	rc = r->cam_ops->capture(r->cam, t_settled, &frame, &why);
+	r->out->capture_s += now_s() - t0;
 	if (rc < 0)
 		return lc_fail(diag, rc == LC_ETIMEOUT ? LC_ETIMEOUT : LC_ELINK, "camera: %s", why.msg);
 	if (frame.timestamp < t_settled)
@@ -184,7 +204,9 @@ static int capture_and_detect(run *r, const lc_plan_pose *p, const lc_rigid *act
 		scene.laser_on = 0;
 		if (r->cam_ops->scene)
 			r->cam_ops->scene(r->cam, &scene);
-		rc = r->cam_ops->capture(r->cam, now_s(), &frame, &why);
+		t0 = now_s();
+		rc = r->cam_ops->capture(r->cam, t0, &frame, &why);
+		r->out->capture_s += now_s() - t0;
 		if (rc < 0)
 			return lc_fail(diag, LC_ELINK, "camera: laser-off frame: %s", why.msg);
 		if ((rc = copy_frame(bg, &frame.image, diag)) < 0)
@@ -251,6 +273,7 @@ static int plane_change(run *r, int plane, lc_diag *diag)
 static int move_and_settle(run *r, const lc_plan_pose *p, lc_rigid *actual, double *t_settled, lc_diag *diag)
 {
 	lc_diag why = { "" };
+	double t0 = now_s();
 	int rc = r->rob_ops->move(r->rob, &p->flange, r->plan.speed_mm_s, &why);
 	if (rc < 0)
 		return lc_fail(diag, rc == LC_EINVAL ? LC_EINVAL : LC_ELINK, "robot: move: %s", why.msg);
@@ -258,6 +281,7 @@ static int move_and_settle(run *r, const lc_plan_pose *p, lc_rigid *actual, doub
 	if (rc < 0)
 		return lc_fail(diag, rc == LC_ETIMEOUT ? LC_ETIMEOUT : LC_ELINK, "robot: waiting to settle: %s", why.msg);
 	*t_settled = now_s();
+	r->out->motion_s += *t_settled - t0;
 	rc = r->rob_ops->read_pose(r->rob, actual, &why);
 	if (rc < 0)
 		return lc_fail(diag, LC_ELINK, "robot: reading the pose back: %s", why.msg);
@@ -326,7 +350,10 @@ static int solve_and_write(run *r, const lc_run_options *opt, lc_diag *diag)
 	report_progress(r, r->plan.n, -1, "solving");
 	lc_solver_options so;
 	lc_solver_options_default(&so);
+	double t0 = now_s();
 	rc = lc_solve_dataset(&ds, &so, 0, &r->out->sol, diag);
+	r->out->solve_s = now_s() - t0;
+	t0 = now_s();
 	r->out->solved = (rc == 0 || rc == LC_ENOCONV);
 	if (r->out->have_truth && r->out->solved)
 		for (int p = 0; p < r->out->truth.n_planes && p < r->out->sol.refined.n_planes; p++)
@@ -342,8 +369,24 @@ static int solve_and_write(run *r, const lc_run_options *opt, lc_diag *diag)
 				LC_LOG(LC_LOG_WARN, "report: %s", why.msg);
 		}
 	}
+	r->out->report_s = now_s() - t0;
 	lc_dataset_free(&ds);
 	return rc;
+}
+
+/* VmHWM of this process, kB (0 when /proc is not there). */
+static long peak_rss_kb(void)
+{
+	FILE *f = fopen("/proc/self/status", "r");
+	char line[256];
+	long kb = 0;
+	if (!f)
+		return 0;
+	while (fgets(line, sizeof line, f))
+		if (sscanf(line, "VmHWM: %ld", &kb) == 1)
+			break;
+	fclose(f);
+	return kb;
 }
 
 int lc_run_calibration(lc_config *cfg, const lc_run_options *opt_in, const lc_run_hooks *hooks,
@@ -392,6 +435,7 @@ int lc_run_calibration(lc_config *cfg, const lc_run_options *opt_in, const lc_ru
 	LC_LOG(LC_LOG_INFO, "recording %zu poses into %s", r.plan.n, out->dataset_dir);
 
 	rc = run_poses(&r, diag);
+	out->peak_rss_recording_kb = peak_rss_kb();
 	if (rc != 0) {
 		make_safe(&r);
 		goto done;

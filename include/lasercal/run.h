@@ -51,7 +51,12 @@ typedef struct lc_run_outcome {
 	double pos_err_mean_mm[LC_MAX_PLANES], pos_err_max_mm[LC_MAX_PLANES];
 	int have_report;
 	lc_report_files report;
-	double seconds;
+	double seconds;           /* the whole run */
+	double motion_s;          /* in the robot's move / settle calls */
+	double capture_s;         /* in the camera's capture calls (exposure, rendering) */
+	double solve_s;           /* solving from the recorded dataset */
+	double report_s;          /* writing the result and the report */
+	long peak_rss_recording_kb; /* peak resident memory when recording ended (before the solve) */
 } lc_run_outcome;
 
 void lc_run_options_default(lc_run_options *opt);
