@@ -97,17 +97,19 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 			return ds->samples[a].n_points > ds->samples[b].n_points;
 		});
 		cv::Mat img;
+		size_t shown = (size_t)-1;
 		for (size_t i : cand) {
 			img = load_frame(ds, ds->samples[i].image, w, h);
 			if (!img.empty()) {
 				std::snprintf(frame, 1024, "%s", ds->samples[i].image);
+				shown = i;
 				break;
 			}
 		}
 		if (img.empty())
 			img = cv::Mat(h, w, CV_8UC3, cv::Scalar(96, 96, 96));
 
-		const cv::Scalar curve_col(255, 0, 255), centre_col(0, 255, 0);
+		const cv::Scalar curve_col(255, 0, 255), centre_col(0, 255, 0), shown_col(0, 255, 255);
 		const int shift = 4; // sub-pixel drawing: 1/16 px
 		size_t missing = 0;
 		for (size_t i = 0; i < ds->n_samples; i++) {
@@ -131,12 +133,14 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 			const lc_dataset_sample *s = &ds->samples[i];
 			if (s->plane != plane)
 				continue;
+			// The centres found in the frame shown stand out, to be compared with its stripe.
+			const cv::Scalar &col = i == shown ? shown_col : centre_col;
 			for (size_t k = 0; k < s->n_points; k++) {
 				double x = s->points[2 * k], y = s->points[2 * k + 1];
 				cv::Point c((int)std::lround(x * (1 << shift)), (int)std::lround(y * (1 << shift)));
 				int r = 2 << shift;
-				cv::line(img, c - cv::Point(r, 0), c + cv::Point(r, 0), centre_col, 1, cv::LINE_AA, shift);
-				cv::line(img, c - cv::Point(0, r), c + cv::Point(0, r), centre_col, 1, cv::LINE_AA, shift);
+				cv::line(img, c - cv::Point(r, 0), c + cv::Point(r, 0), col, 1, cv::LINE_AA, shift);
+				cv::line(img, c - cv::Point(0, r), c + cv::Point(0, r), col, 1, cv::LINE_AA, shift);
 			}
 		}
 
@@ -152,7 +156,13 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 		at.y += lh;
 		label(img, "- fitted stripe (refined model)", at, sc, curve_col);
 		at.y += lh;
-		std::snprintf(b, sizeof b, "frame: %s", frame[0] ? frame : "none captured (grey canvas)");
+		if (frame[0]) {
+			label(img, "+ centres of the frame shown", at, sc, shown_col);
+			at.y += lh;
+			std::snprintf(b, sizeof b, "frame: %s (sample %zu)", frame, shown);
+		} else {
+			std::snprintf(b, sizeof b, "frame: none captured (grey canvas)");
+		}
 		label(img, b, at, sc * 0.8, cv::Scalar(255, 255, 255));
 		if (missing) {
 			at.y += lh;

@@ -20,6 +20,7 @@
 #include <string.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "lasercal/dataset.h"
@@ -246,7 +247,13 @@ static void fixture_free(fixture *f)
 		free(f->ds.samples[i].image);
 	free(f->ds.samples);
 	lc_synth_free(f->ss, f->n);
-	rm_tree(f->dir);
+	/* LC_TEST_KEEP=1 keeps the files to look at. */
+	if (getenv("LC_TEST_KEEP")) {
+		printf("kept %s\n", f->dir);
+		free(f->dir);
+	} else {
+		rm_tree(f->dir);
+	}
 }
 
 static void out_path(const fixture *f, char *buf, size_t n)
@@ -618,8 +625,12 @@ static void test_report_paper_real(void **state)
 	out_path(&f, res, sizeof res);
 	lc_report_files files;
 	lc_diag d;
+	struct timespec t0, t1;
+	clock_gettime(CLOCK_MONOTONIC, &t0);
 	if (lc_report_write(res, &f.sol, &f.ds, &files, &d) < 0)
 		fail_msg("%s", d.msg);
+	clock_gettime(CLOCK_MONOTONIC, &t1);
+	printf("report written in %.2f s\n", (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec));
 	printf("report: plumb_bob max %.3f px RMS %.3f px, residual RMS %.4f px\n", files.plumb_bob_max_err_px,
 	       files.plumb_bob_rms_px, files.residual_rms_px);
 	char listing[4096], odir[1100];
