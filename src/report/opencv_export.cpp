@@ -198,7 +198,11 @@ extern "C" int lc_report_fit_opencv(const lc_camera *c, int n, double step_px, l
 
 		// Error over every pixel of the image, so that the stated maximum
 		// holds for any pixel a user may try, not just the fitting grid.
-		double worst = 0, sum2 = 0, skew_worst = 0;
+		double worst = 0, sum2 = 0, skew_worst = 0, ring[4] = { 0, 0, 0, 0 };
+		double rmax = 0;
+		for (int cu = 0; cu < 2; cu++)
+			for (int cv_ = 0; cv_ < 2; cv_++)
+				rmax = std::fmax(rmax, std::hypot(cu * (c->width - 1) - c->u0, cv_ * (c->height - 1) - c->v0));
 		for (int v = 0; v < c->height; v++) {
 			skew_worst = std::fmax(skew_worst, std::fabs(c->skew * c->fu * (v - c->v0) / c->fv));
 			for (int u = 0; u < c->width; u++) {
@@ -209,8 +213,13 @@ extern "C" int lc_report_fit_opencv(const lc_camera *c, int n, double step_px, l
 				if (!(e2 <= worst * worst))
 					worst = std::sqrt(e2);
 				sum2 += e2;
+				double fr = std::hypot(u - c->u0, v - c->v0) / rmax;
+				int b = fr <= 0.25 ? 0 : fr <= 0.5 ? 1 : fr <= 0.75 ? 2 : 3;
+				ring[b] = std::fmax(ring[b], std::sqrt(e2));
 			}
 		}
+		for (int b = 0; b < 4; b++)
+			out->max_px_by_radius[b] = b ? std::fmax(ring[b], out->max_px_by_radius[b - 1]) : ring[0];
 		out->max_px = worst;
 		out->rms_px = std::sqrt(sum2 / ((double)c->width * c->height));
 		out->skew_px = skew_worst;
@@ -275,6 +284,8 @@ extern "C" int lc_report_opencv_text(const lc_cell *cell, const lc_plumb_bob *pb
 		fs << "distortion_coefficients" << mat_of(pb->D, 1, 5);
 		fs << "plumb_bob_fit_max_error_px" << pb->max_px;
 		fs << "plumb_bob_fit_rms_px" << pb->rms_px;
+		fs.writeComment(" max error within 25, 50, 75, 100 % of the largest distance from (u0, v0) to a pixel");
+		fs << "plumb_bob_fit_max_error_px_by_radius" << mat_of(pb->max_px_by_radius, 1, 4);
 		fs.writeComment(" cv::projectPoints and cv::undistort ignore camera_matrix[0][1] (skew);"
 				" dropping it moves pixels by up to this much");
 		fs << "skew_ignored_by_opencv_max_px" << pb->skew_px;

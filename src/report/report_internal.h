@@ -31,6 +31,9 @@ typedef struct lc_plumb_bob {
 	int n;              /* coefficients: 5 plumb_bob, 8 rational, 12 + thin prism */
 	double D[12];       /* k1 k2 p1 p2 k3 [k4 k5 k6 [s1 s2 s3 s4]], OpenCV's order */
 	double max_px, rms_px;
+	/* max error within 25, 50, 75, 100 % of the largest distance from the
+	 * principal point to a pixel: how far out the fit can be trusted */
+	double max_px_by_radius[4];
 	double skew_px;     /* max |skew * fu * y_d| over the image: what OpenCV's
 			     * projectPoints/undistort, which ignore K[0][1], get wrong */
 } lc_plumb_bob;

@@ -357,6 +357,11 @@ static void test_plumb_bob_paper_real(void **state)
 	assert_int_equal(lc_report_fit_plumb_bob(&c.camera, 4, &pb, &d), 0);
 	printf("paper-real 1280x1024: plumb_bob max %.3f px, RMS %.3f px; skew ignored by OpenCV: %.2f px\n",
 	       pb.max_px, pb.rms_px, pb.skew_px);
+	printf("  max within 25/50/75/100 %% of the radius: %.3f %.3f %.3f %.3f px\n", pb.max_px_by_radius[0],
+	       pb.max_px_by_radius[1], pb.max_px_by_radius[2], pb.max_px_by_radius[3]);
+	assert_true(pb.max_px_by_radius[3] == pb.max_px);
+	for (int b = 1; b < 4; b++)
+		assert_true(pb.max_px_by_radius[b] >= pb.max_px_by_radius[b - 1]);
 	check_optimal(&c.camera, &pb);
 	/* plumb_bob cannot express paper-real's strong inverse model (its
 	 * tangential terms act on x_d, with r_d up to 0.72): measured 36.6 px
