@@ -61,6 +61,15 @@ int lc_stripe_detect_once(const lc_image *img, const lc_stripe_opts *opts, lc_st
 			  lc_diag *diag);
 void lc_stripe_result_free(lc_stripe_result *res);
 
+/* For datasets (--solve on samples with an image but no points): read
+ * `path` (and the laser-off frame `background_path`, may be NULL), detect,
+ * and return the centres as 2 * n doubles u0 v0 u1 v1 ... (malloc'ed; NULL
+ * and n = 0 when no stripe is found, which is not an error). LC_EIO /
+ * LC_EDATA with diag naming the file for unreadable, corrupt or mismatched
+ * images. */
+int lc_stripe_detect_file(const char *path, const char *background_path, const lc_stripe_opts *opts,
+			  double **uv, size_t *n, lc_diag *diag);
+
 #ifdef __cplusplus
 }
 #endif

@@ -614,6 +614,35 @@ static void test_cli_background(void **state)
 	lc_image_free(&bg);
 }
 
+static void test_detect_file(void **state)
+{
+	(void)state;
+	scene sc = { "file", .w = 320, .h = 240, .bits = 8, .angle = 75, .sigma = 2, .amp = 150, .noise = 3, .bg = 20 };
+	scene s2 = { "file", .w = 200, .h = 240, .bits = 8, .noise = 3, .bg = 20, .no_stripe = 1 };
+	lc_polyline pl = { 0 }, pl2 = { 0 };
+	char path[512], other[512], missing[600];
+	write_scene(&sc, "file.pgm", 0, &pl, path, sizeof path);
+	write_scene(&s2, "other.pgm", 0, &pl2, other, sizeof other);
+	double *uv = NULL;
+	size_t n = 0;
+	lc_diag dg = { { 0 } };
+	assert_int_equal(lc_stripe_detect_file(path, NULL, NULL, &uv, &n, &dg), 0);
+	assert_true(n > 200);
+	for (size_t i = 0; i < n; i++)
+		assert_true(lc_polyline_distance(&pl, uv[2 * i], uv[2 * i + 1], NULL) < 1);
+	free(uv);
+	assert_int_equal(lc_stripe_detect_file(other, NULL, NULL, &uv, &n, &dg), 0);
+	assert_int_equal(n, 0);
+	assert_null(uv);
+	snprintf(missing, sizeof missing, "%s/none.pgm", tmpdir);
+	assert_int_equal(lc_stripe_detect_file(missing, NULL, NULL, &uv, &n, &dg), LC_EIO);
+	assert_non_null(strstr(dg.msg, missing));
+	assert_int_equal(lc_stripe_detect_file(path, other, NULL, &uv, &n, &dg), LC_EDATA);
+	assert_non_null(strstr(dg.msg, other));
+	lc_polyline_free(&pl);
+	lc_polyline_free(&pl2);
+}
+
 typedef struct cli_err_case {
 	const char *desc;
 	const char *content; /* file content; NULL: no file */
@@ -696,6 +725,7 @@ int main(void)
 	tests[n++] = (struct CMUnitTest)CASE("--detect prints u v width strength (PGM 8-bit, PNG 16-bit)", test_cli_centres, NULL);
 	tests[n++] = (struct CMUnitTest)CASE("--detect on a frame without stripe: exit 0, '# no stripe found'", test_cli_no_stripe, NULL);
 	tests[n++] = (struct CMUnitTest)CASE("--detect --background removes a lamp", test_cli_background, NULL);
+	tests[n++] = (struct CMUnitTest)CASE("lc_stripe_detect_file: centres, none, missing file, mismatched background", test_detect_file, NULL);
 	for (size_t i = 0; i < sizeof cli_errs / sizeof cli_errs[0]; i++)
 		tests[n++] = (struct CMUnitTest)CASE(cli_errs[i].desc, test_cli_error, (void *)&cli_errs[i]);
 	int rc = _cmocka_run_group_tests("detect", tests, n, NULL, NULL);
