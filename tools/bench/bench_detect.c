@@ -32,7 +32,39 @@ static uint64_t env_u64(const char *name, uint64_t def)
 typedef struct acc {
 	size_t n, outliers;
 	double rms, bias, density;
+	double rms_smooth; /* RMS of the error smoothed along the stripe (Gaussian, SMOOTH px) */
 } acc;
+
+#define SMOOTH 2.5
+
+typedef struct perr {
+	double s, e; /* arc position, signed error */
+} perr;
+
+static int cmp_perr(const void *a, const void *b)
+{
+	double x = ((const perr *)a)->s, y = ((const perr *)b)->s;
+	return x < y ? -1 : x > y;
+}
+
+/* Arc-length position of the point of pl nearest to (u, v). */
+static double arc_pos(const lc_polyline *pl, double u, double v)
+{
+	double best = INFINITY, pos = 0, acc_len = 0;
+	for (size_t i = 0; i + 1 < pl->n; i++) {
+		double ax = pl->pts[2 * i], ay = pl->pts[2 * i + 1];
+		double dx = pl->pts[2 * i + 2] - ax, dy = pl->pts[2 * i + 3] - ay, l2 = dx * dx + dy * dy;
+		double t = l2 > 0 ? ((u - ax) * dx + (v - ay) * dy) / l2 : 0;
+		t = t < 0 ? 0 : t > 1 ? 1 : t;
+		double d = hypot(u - ax - t * dx, v - ay - t * dy);
+		if (d < best) {
+			best = d;
+			pos = acc_len + t * sqrt(l2);
+		}
+		acc_len += sqrt(l2);
+	}
+	return pos;
+}
 
 /* Errors of the points against the truth; points farther than 3 px are
  * counted as outliers (false detections) and left out of the RMS. */
@@ -40,6 +72,7 @@ static acc accuracy(const lc_stripe_result *res, const lc_polyline *pl, int w, i
 {
 	acc a = { 0 };
 	double sq = 0, sum = 0;
+	perr *pe = malloc((res->n + 1) * sizeof *pe);
 	for (size_t i = 0; i < res->n; i++) {
 		double u = res->pts[i].u, v = res->pts[i].v, e;
 		if (u < margin || v < margin || u > w - 1 - margin || v > h - 1 - margin)
@@ -51,8 +84,29 @@ static acc accuracy(const lc_stripe_result *res, const lc_polyline *pl, int w, i
 		}
 		sq += e * e;
 		sum += e;
+		pe[a.n].s = arc_pos(pl, u, v);
+		pe[a.n].e = e;
 		a.n++;
 	}
+	/* the error of a centre line smoothed along the stripe: what a detector
+	 * that smooths along the stripe (the baseline) reports per point */
+	qsort(pe, a.n, sizeof *pe, cmp_perr);
+	double sqs = 0;
+	size_t lo = 0;
+	for (size_t i = 0; i < a.n; i++) {
+		while (pe[lo].s < pe[i].s - 3 * SMOOTH)
+			lo++;
+		double wsum = 0, esum = 0;
+		for (size_t j = lo; j < a.n && pe[j].s <= pe[i].s + 3 * SMOOTH; j++) {
+			double wt = exp(-0.5 * (pe[j].s - pe[i].s) * (pe[j].s - pe[i].s) / (SMOOTH * SMOOTH));
+			wsum += wt;
+			esum += wt * pe[j].e;
+		}
+		double es = esum / wsum;
+		sqs += es * es;
+	}
+	a.rms_smooth = a.n ? sqrt(sqs / a.n) : NAN;
+	free(pe);
 	a.rms = a.n ? sqrt(sq / a.n) : NAN;
 	a.bias = a.n ? sum / a.n : NAN;
 	double len = lc_polyline_length_in(pl, margin, margin, w - 1 - margin, h - 1 - margin);
@@ -71,8 +125,10 @@ int main(void)
 	       sigma, amp, noise, (unsigned long long)seed, reps);
 	double crb = sqrt(2 * sigma / sqrt(M_PI)) * sqrt(noise * noise + 1.0 / 12) / amp;
 	printf("Cramer-Rao bound per centre: %.4f px\n", crb);
-	printf("%-10s %-8s %9s %9s %7s %8s %9s %8s %6s %7s\n", "size", "detector", "ms", "Mpx/s", "points",
-	       "rms_px", "rms/crb", "bias_px", "outl", "pts/px");
+	printf("(rms_sm: the error smoothed along the stripe with a %.1f px Gaussian, as the baseline's\n"
+	       " smoothing does to its own points; rms/crb compares per-point rms with the per-profile bound)\n", SMOOTH);
+	printf("%-10s %-8s %9s %9s %7s %8s %9s %8s %8s %6s %7s\n", "size", "detector", "ms", "Mpx/s", "points",
+	       "rms_px", "rms/crb", "rms_sm", "bias_px", "outl", "pts/px");
 	int status = 0;
 	for (int s = 0; s < 3; s++) {
 		int W = sizes[s][0], H = sizes[s][1];
@@ -115,8 +171,8 @@ int main(void)
 		double mpx = W * (double)H / best / 1e6;
 		char name[32];
 		snprintf(name, sizeof name, "%dx%d", W, H);
-		printf("%-10s %-8s %9.3f %9.1f %7zu %8.4f %9.3f %+8.4f %6zu %7.3f\n", name, "lasercal", best * 1e3,
-		       mpx, res.n, a.rms, a.rms / crb, a.bias, a.outliers, a.density);
+		printf("%-10s %-8s %9.3f %9.1f %7zu %8.4f %9.3f %8.4f %+8.4f %6zu %7.3f\n", name, "lasercal",
+		       best * 1e3, mpx, res.n, a.rms, a.rms / crb, a.rms_smooth, a.bias, a.outliers, a.density);
 
 		lc_stripe_result cres = { 0 };
 		double cbest = INFINITY;
@@ -134,8 +190,8 @@ int main(void)
 		}
 		acc c = accuracy(&cres, &pl, W, H, 3 * sigma);
 		double cmpx = W * (double)H / cbest / 1e6;
-		printf("%-10s %-8s %9.3f %9.1f %7zu %8.4f %9.3f %+8.4f %6zu %7.3f\n", name, "opencv", cbest * 1e3,
-		       cmpx, cres.n, c.rms, c.rms / crb, c.bias, c.outliers, c.density);
+		printf("%-10s %-8s %9.3f %9.1f %7zu %8.4f %9.3f %8.4f %+8.4f %6zu %7.3f\n", name, "opencv",
+		       cbest * 1e3, cmpx, cres.n, c.rms, c.rms / crb, c.rms_smooth, c.bias, c.outliers, c.density);
 		printf("%-10s speed ratio lasercal / OpenCV baseline: %.1fx\n", name, cbest / best);
 		lc_stripe_result_free(&res);
 		lc_stripe_result_free(&cres);
