@@ -12,6 +12,7 @@
 #include <cstring>
 #include <exception>
 #include <limits>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -25,6 +26,7 @@ double since(std::chrono::steady_clock::time_point t0)
 	return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+const size_t kStartGroups = 3;   // per plane, for the closed forms
 const size_t kStartPoints = 60;  // per sample, for the closed forms
 const size_t kQuickPoints = 40;  // per sample, for ranking the starts
 
@@ -61,21 +63,32 @@ void fill(const lc::Problem &pb, const Candidate &c, const lc::RefineResult &r, 
 	std::snprintf(out->start, sizeof out->start, "%s", c.name);
 }
 
-// The same samples with at most `max` points each, evenly spread along the
-// stripe: the closed forms and the plumb-line fit only need a start's worth of
-// points, and their cost grows with the point count.
-lc::Problem thinned(const lc::Problem &pb, size_t max)
+// The data a start needs: at most `max_groups` hand-orientation groups per
+// plane (the first ones) and `max_points` points per sample, evenly spread
+// along the stripe. The closed form's cost grows with the cube of the number
+// of samples, and the refinement on all data follows anyway.
+lc::Problem thinned(const lc::Problem &pb, size_t max_groups, size_t max_points)
 {
 	lc::Problem t = pb;
-	for (lc::Sample &smp : t.samples) {
-		const size_t n = smp.uv.size();
-		if (n <= max)
-			continue;
-		std::vector<Eigen::Vector2d> keep;
-		keep.reserve(max);
-		for (size_t i = 0; i < max; i++)
-			keep.push_back(smp.uv[i * (n - 1) / (max - 1)]);
-		smp.uv.swap(keep);
+	t.samples.clear();
+	std::map<int, std::vector<int>> groups;  // plane -> groups kept
+	for (const lc::Sample &smp : pb.samples) {
+		std::vector<int> &g = groups[smp.plane];
+		if (std::find(g.begin(), g.end(), smp.group) == g.end()) {
+			if (g.size() >= max_groups)
+				continue;
+			g.push_back(smp.group);
+		}
+		lc::Sample c = smp;
+		const size_t n = c.uv.size();
+		if (n > max_points) {
+			std::vector<Eigen::Vector2d> keep;
+			keep.reserve(max_points);
+			for (size_t i = 0; i < max_points; i++)
+				keep.push_back(c.uv[i * (n - 1) / (max_points - 1)]);
+			c.uv.swap(keep);
+		}
+		t.samples.push_back(std::move(c));
 	}
 	return t;
 }
@@ -89,7 +102,8 @@ int solve(lc_solver *s, lc_solution *out)
 		return LC_EINVAL;
 	}
 	const auto t0 = std::chrono::steady_clock::now();
-	const lc::Problem start_pb = thinned(pb, kStartPoints);
+	const lc::Problem start_pb = thinned(pb, kStartGroups, kStartPoints);
+	const bool start_is_subset = start_pb.samples.size() < pb.samples.size();
 
 	// (1) plumb-line distortion estimate for the "+plumb" starts
 	double c1 = 0, c2 = 0;
@@ -139,7 +153,10 @@ int solve(lc_solver *s, lc_solution *out)
 	Candidate *first_ok = nullptr;  // the first start whose closed form exists
 	for (Candidate &c : cands) {
 		std::string e;
-		if (lc::closed_form(start_pb, c.cfo, &c.closed_form, &e) < 0) {
+		int rc = lc::closed_form(start_pb, c.cfo, &c.closed_form, &e);
+		if (rc < 0 && start_is_subset)  // the groups left out may be the ones it needs
+			rc = lc::closed_form(thinned(pb, pb.samples.size(), kStartPoints), c.cfo, &c.closed_form, &e);
+		if (rc < 0) {
 			LC_LOG(LC_LOG_INFO, "solve: start %s: %s", c.name, e.c_str());
 			if (first_err.empty())
 				first_err = std::string(c.name) + " closed form: " + e;
