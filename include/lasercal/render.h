@@ -74,6 +74,7 @@ typedef struct lc_render_opts {
 	double noise;       /* additive Gaussian noise sigma, DN */
 	double blur;        /* Gaussian blur sigma of the optical image, px (0 = none) */
 	double speckle;     /* multiplicative speckle contrast on the laser light (std) */
+	double speckle_grain; /* speckle grain: Gaussian correlation sigma, px (0 = per pixel) */
 	double saturation;  /* clip level, DN (0 = the image's maxval) */
 	uint64_t seed;
 	int antithetic;     /* negate every noise and speckle draw (paired renders cancel the

@@ -411,14 +411,38 @@ int lc_render_finish(const lc_canvas *cv, const lc_render_opts *opt, lc_image *o
 	lc_render_rng rng;
 	lc_render_rng_seed(&rng, opt->seed);
 	double sgn = opt->antithetic ? -1 : 1;
+	double *field = NULL;
+	if (opt->speckle > 0 && opt->speckle_grain > 0) {
+		/* correlated speckle: white noise blurred to the grain, unit variance */
+		field = malloc(n * sizeof *field);
+		if (!field) {
+			free(img);
+			return lc_fail(diag, LC_ENOMEM, "render: out of memory");
+		}
+		for (size_t i = 0; i < n; i++)
+			field[i] = lc_render_rng_gauss(&rng);
+		if (blur_image(field, W, H, opt->speckle_grain)) {
+			free(field);
+			free(img);
+			return lc_fail(diag, LC_ENOMEM, "render: out of memory");
+		}
+		double s2 = 0;
+		for (size_t i = 0; i < n; i++)
+			s2 += field[i] * field[i];
+		double inv = s2 > 0 ? 1 / sqrt(s2 / n) : 0;
+		for (size_t i = 0; i < n; i++)
+			field[i] *= inv;
+	}
 	for (size_t i = 0; i < n; i++) {
 		double l = cv->laser[i];
 		if (opt->speckle > 0 && l != 0) {
-			double m = 1 + sgn * opt->speckle * lc_render_rng_gauss(&rng);
+			double g = field ? field[i] : lc_render_rng_gauss(&rng);
+			double m = 1 + sgn * opt->speckle * g;
 			l *= m > 0 ? m : 0;
 		}
 		img[i] = cv->bg[i] + l;
 	}
+	free(field);
 	if (opt->blur > 0) {
 		int rc = blur_image(img, W, H, opt->blur);
 		if (rc) {

@@ -45,7 +45,7 @@ typedef struct scene {
 	int w, h, bits, maxval;     /* maxval 0: 2^bits - 1 */
 	double angle, sigma, amp, noise;
 	double bg, gx, gy;        /* ambient: level and gradient (DN/px) */
-	double blur, speckle, sat;
+	double blur, speckle, grain, sat;
 	int curved;               /* stripe = image of a 3D line through a distorting camera */
 	int blobs;                /* specular blobs away from the stripe (saturating) */
 	int blob_on_stripe;       /* one more blob centred on the stripe */
@@ -215,7 +215,7 @@ static void render_scene(const scene *sc, uint64_t seed, lc_polyline *pl, lc_ima
 			masks[(*nmasks)++] = q;
 		}
 	}
-	lc_render_opts o = { .noise = sc->noise, .blur = sc->blur, .speckle = sc->speckle,
+	lc_render_opts o = { .noise = sc->noise, .blur = sc->blur, .speckle = sc->speckle, .speckle_grain = sc->grain,
 			     .saturation = sc->sat, .seed = seed * 31 + 1 };
 	assert_int_equal(lc_render_finish(&cv, &o, img, NULL), 0);
 	if (bgimg) {
@@ -404,6 +404,10 @@ static const scene scenes[] = {
 	/* speckle, blobs, reflections */
 	{ "laser speckle (contrast 0.15)", S8, .angle = 40, .sigma = 2.5, .amp = 150, .noise = 2, .bg = 20,
 	  .speckle = 0.15, .max_rms = 0.2, .min_density = 0.6 },
+	/* correlated speckle really moves the light's centre: ~0.35 px RMS here,
+	 * the point is that it is tolerated (no outliers, the stripe is kept) */
+	{ "laser speckle with 1.5 px grain (contrast 0.2)", S8, .angle = 115, .sigma = 3, .amp = 150, .noise = 2,
+	  .bg = 20, .speckle = 0.2, .grain = 1.5, .max_rms = 0.5, .min_density = 0.6 },
 	{ "specular blobs off and on the stripe", S8, .angle = 12, .sigma = 2.5, .amp = 120, .noise = 3,
 	  .bg = 25, .blobs = 6, .blob_on_stripe = 1, .max_ratio = 1.3, .min_density = 0.6 },
 	{ "reflections (parallel and crossing, 40%)", S8, .angle = 65, .sigma = 2.5, .amp = 140, .noise = 3,

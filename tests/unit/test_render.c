@@ -284,6 +284,25 @@ static void test_blur_and_speckle(void **state)
 	print_message("  speckle factor mean %.3f sd %.3f (1, 0.2)\n", mean, sdv);
 	assert_true(fabs(mean - 1) < 0.05);
 	assert_true(fabs(sdv - 0.2) < 0.04);
+	/* with grain: same contrast, neighbours correlated */
+	lc_render_opts og = { .speckle = 0.2, .speckle_grain = 2.0, .seed = base_seed };
+	assert_int_equal(lc_render_finish(&cv, &og, &img, NULL), 0);
+	double c1 = 0, c0 = 0, q1 = 0, q2 = 0;
+	n = 0;
+	for (int y = 56; y <= 64; y++)
+		for (int x = 0; x + 1 < W; x++) {
+			double r0 = (double)lc_image_get(&img, x, y) / lc_image_get(&ref, x, y) - 1;
+			double r1 = (double)lc_image_get(&img, x + 1, y) / lc_image_get(&ref, x + 1, y) - 1;
+			c1 += r0 * r1;
+			c0 += r0 * r0;
+			q1 += r0;
+			q2 += r0 * r0;
+			n++;
+		}
+	double corr = c1 / c0, sdg = sqrt(q2 / n - (q1 / n) * (q1 / n));
+	print_message("  grain 2 px: sd %.3f (0.2), neighbour correlation %.2f\n", sdg, corr);
+	assert_true(fabs(sdg - 0.2) < 0.08); /* few independent grains per frame */
+	assert_true(corr > 0.7);
 	lc_image_free(&ref);
 	lc_polyline_free(&pl);
 	lc_image_free(&img);
