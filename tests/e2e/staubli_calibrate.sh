@@ -5,7 +5,8 @@
 # positioning errors to 0.01 mm; the link quantises poses to 0.001 mm and
 # 0.0001 deg). Then faults in the middle of a run: a lost reply (the run
 # still converges), an E-stop and a lost link during motion (the run stops
-# with exit 3, STOP and laser off reach the arm, the dataset is kept).
+# with exit 3, STOP and laser off reach the arm, the dataset is kept), and
+# SIGTERM to lasercald (exit 1, STOP and laser off, dataset kept).
 set -u
 BUILD=${BUILD:-build}
 ROOT=$(pwd)
@@ -110,6 +111,25 @@ for tr in tcp pty; do
 	check "$tr: E-stop: STOP and laser off sent after it" bash -c \
 		"sed -n '/E-STOP engaged/,\$p' $tr-estop.emu.log | grep -q 'STOP received' && [ \"\$(grep 'DOUT 0 =' $tr-estop.emu.log | tail -n 1 | sed 's/.*= //;s/ .*//')\" = 0 ]"
 	check "$tr: E-stop: no result file" test ! -e $tr-estop.result.yaml
+
+	start_emu $tr $tr-term
+	pre=
+	[ $tr = pty ] && pre=$SHIM
+	LD_PRELOAD=$pre "$LASERCALD" --calibrate -c $tr-term.yaml -o $tr-term.result.yaml --dataset $tr-term-ds \
+		>$tr-term.log 2>&1 </dev/null &
+	lpid=$!
+	for ((i = 0; i < 200; i++)); do
+		grep -q 'move 20 accepted' $tr-term.emu.log 2>/dev/null && break
+		sleep 0.05
+	done
+	kill -TERM $lpid
+	wait $lpid
+	rc=$?
+	check "$tr: SIGTERM mid-run: run stops (exit 1)" test $rc -eq 1 ||
+		{ echo "     exit $rc"; tail -n 5 $tr-term.log $tr-term.emu.log | sed 's/^/     | /'; }
+	check "$tr: SIGTERM: STOP and laser off reached the arm" bash -c \
+		"grep -q 'STOP received' $tr-term.emu.log && [ \"\$(grep 'DOUT 0 =' $tr-term.emu.log | tail -n 1 | sed 's/.*= //;s/ .*//')\" = 0 ]"
+	check "$tr: SIGTERM: dataset kept" test "$(samples $tr-term-ds)" -ge 15
 
 	silent=
 	[ $tr = pty ] && silent=:5
