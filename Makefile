@@ -50,6 +50,8 @@ TEST_SRC  := $(wildcard tests/unit/test_*.c)
 TEST_BINS := $(TEST_SRC:tests/unit/%.c=$(BUILD)/tests/%)
 
 .PHONY: all deps test bench clean tools tests benches
+# Keep object files of tests and tools (intermediate files to make).
+.SECONDARY:
 all: $(BUILD)/lasercald $(TOOL_BINS)
 
 tools: $(TOOL_BINS)

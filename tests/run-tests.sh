@@ -10,6 +10,7 @@ pass=0 fail=0 skip=0 failed=()
 run_one() {
 	local name=$1; shift
 	local log="$logs/$name.log" start end rc
+	mkdir -p "$(dirname "$log")"
 	start=$(date +%s.%N)
 	"$@" >"$log" 2>&1
 	rc=$?
