@@ -318,12 +318,12 @@ static const char *const sigma_names[N_SIGMA] = {
 
 /* Image noise only: the reported sigmas (mean over trials) must match the
  * standard deviation of the estimates over independent trials within 30 %.
- * 100 trials: the spread itself is then known to ~7 %, so a 30 % miss on any
- * of the 27 parameters is a real disagreement, not chance. */
+ * 150 trials: the spread itself is then known to ~6 %, so a 30 % miss on any
+ * of the 27 parameters is a real disagreement (5 standard errors), not chance. */
 static void test_sigma_matches_spread(void **state)
 {
 	(void)state;
-	const int trials = 100;
+	const int trials = 150;
 	lc_cell tr;
 	cell_named("paper-sim", &tr);
 	lc_synth_noise noise = { 0.5, 0, 0 };
@@ -331,7 +331,7 @@ static void test_sigma_matches_spread(void **state)
 	cell_values(&tr, truth);
 	for (int t = 0; t < trials; t++) {
 		dataset d;
-		dataset_make(&tr, 3, 20, 60, &noise, test_seed + (uint64_t)t, &d);
+		dataset_make(&tr, 3, 20, 30, &noise, test_seed + (uint64_t)t, &d);
 		lc_refine_test_options o = { 100, 1, 1, 0 };
 		lc_solution sol;
 		char err[256] = "";
@@ -626,7 +626,7 @@ int main(void)
 		     (void *)&rec_real40),
 		CASE("refine from the perturbed truth, paper-real, 12 mm steps: exact", test_recover_noise_free,
 		     (void *)&rec_real12),
-		CASE("reported sigmas = spread over 100 trials (paper-sim, image noise)", test_sigma_matches_spread,
+		CASE("reported sigmas = spread over 150 trials (paper-sim, image noise)", test_sigma_matches_spread,
 		     NULL),
 		CASE("closed-form residual gradient = autodiff gradient", test_gradient_matches_autodiff, NULL),
 		CASE("refinement time, 90 x 60 and 210 x 600 points", test_refine_timing, NULL),
