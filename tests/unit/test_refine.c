@@ -353,16 +353,20 @@ static void test_sigma_matches_spread(void **state)
 		dataset_free(&d);
 	}
 	double worst = 0;
+	int worst_i = 0;
 	printf("  %-10s %12s %12s %7s\n", "parameter", "spread", "sigma", "ratio");
 	for (int i = 0; i < N_SIGMA; i++) {
 		double mean = sum[i] / trials;
 		double spread = sqrt((sum2[i] - trials * mean * mean) / (trials - 1));
 		double ratio = (sig[i] / trials) / spread;
 		printf("  %-10s %12.4g %12.4g %7.3f\n", sigma_names[i], spread, sig[i] / trials, ratio);
-		if (fabs(ratio - 1) > worst || isnan(ratio))
+		if (fabs(ratio - 1) > worst || isnan(ratio)) {
 			worst = isnan(ratio) ? INFINITY : fabs(ratio - 1);
+			worst_i = i;
+		}
 	}
-	printf("  %d trials, 0.5 px image noise: worst |sigma/spread - 1| = %.3f\n", trials, worst);
+	printf("  %d trials, 0.5 px image noise: worst |sigma/spread - 1| = %.3f (%s)\n", trials, worst,
+	       sigma_names[worst_i]);
 	assert_true(worst < 0.3);
 }
 
