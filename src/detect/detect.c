@@ -55,6 +55,7 @@ typedef struct fitres {
 	double gfl, gsxx; /* background slope on the flanks and its sum of squares */
 	double g;      /* smoothed background slope used in the fit */
 	int kpk, pre;  /* peak sample; 1 when the preparation succeeded */
+	double hw;     /* half width at half maximum of the (smoothed) profile */
 	double slope;  /* dk/di of the coarse curve */
 	int lo, hi;    /* fit window */
 } fitres;
@@ -301,11 +302,23 @@ static void find_candidates(const coarse *c, int mode, int NX, int NY, float *R,
 			const int32_t *dm = d0 - RSTEP * NX, *dp = d0 + RSTEP * NX;
 			for (int X = 0; X < NX; X++)
 				r[X] = (float)(2 * d0[X] - dm[X] - dp[X]);
+			/* twice the step too (same noise): wide or clipped (flat-topped) stripes */
+			if (Y >= 2 * RSTEP && Y < NY - 2 * RSTEP) {
+				const int32_t *dm2 = d0 - 2 * RSTEP * NX, *dp2 = d0 + 2 * RSTEP * NX;
+				for (int X = 0; X < NX; X++) {
+					float r2 = (float)(2 * d0[X] - dm2[X] - dp2[X]);
+					r[X] = r2 > r[X] ? r2 : r[X];
+				}
+			}
 		} else {
 			for (int X = 0; X < RSTEP; X++)
 				r[X] = r[NX - 1 - X] = 0;
 			for (int X = RSTEP; X < NX - RSTEP; X++)
 				r[X] = (float)(2 * d0[X] - d0[X - RSTEP] - d0[X + RSTEP]);
+			for (int X = 2 * RSTEP; X < NX - 2 * RSTEP; X++) {
+				float r2 = (float)(2 * d0[X] - d0[X - 2 * RSTEP] - d0[X + 2 * RSTEP]);
+				r[X] = r2 > r[X] ? r2 : r[X];
+			}
 		}
 	}
 	for (int i = 0; i < c->NI; i++)
@@ -759,6 +772,7 @@ static void fit_prepare(fine *f, int i, double pred, double radius, fitres *r)
 	if (r->s0 > SMAX)
 		return;
 	r->mu0 = 0.5 * (yl + yr);
+	r->hw = 0.5 * (yr - yl);
 	r->kpk = kpk;
 	/* background slope on the flanks [lo - F, lo) and (hi, hi + F] */
 	int lo = (int)floor(r->mu0 - 3 * r->s0 - 1), hi = (int)ceil(r->mu0 + 3 * r->s0 + 1);
@@ -796,7 +810,7 @@ static void fit_solve(fine *f, int i, double g, fitres *r)
 	r->ok = 0;
 	double mu0 = r->mu0, s0 = r->s0;
 	int lo0 = (int)floor(mu0 - 3 * s0 - 1), hi0 = (int)ceil(mu0 + 3 * s0 + 1);
-	int extra = (int)(1.5 * s0) + 4;
+	int extra = (int)(1.5 * s0) + 4 + (int)ceil(r->hw > 3 * s0 ? r->hw - 3 * s0 + 2 * s0 : 0);
 	f->base = lo0 - extra - 10;
 	f->L = INT32_MAX;
 	f->H = INT32_MIN;
@@ -806,8 +820,26 @@ static void fit_solve(fine *f, int i, double g, fitres *r)
 	if (g != 0)
 		for (int k = L; k <= H; k++)
 			p[k] -= (float)(g * (k - mu0));
+	/* a clipped top: width and amplitude from the plateau and the half-level
+	 * crossings, window beyond the plateau */
+	double A0sat = 0, half = 3 * s0;
+	int kc0 = (int)floor(mu0 + 0.5);
+	if (kc0 >= L && kc0 <= H && f->psat[kc0 - f->base]) {
+		int pl = kc0, pr = kc0;
+		while (pl - 1 >= L && f->psat[pl - 1 - f->base])
+			pl--;
+		while (pr + 1 <= H && f->psat[pr + 1 - f->base])
+			pr++;
+		double xs = 0.5 * (pr - pl + 1);
+		if (r->hw > xs) {
+			s0 = sqrt(fmax((r->hw * r->hw - xs * xs) / (2 * M_LN2), 0.25));
+			double bb = 0.5 * (p[L] + p[H]);
+			A0sat = (f->sat - bb) * exp(fmin(xs * xs / (2 * s0 * s0), 20));
+			half = fmax(3 * s0, xs + 2.5 * s0);
+		}
+	}
 	for (int pass = 0; pass < 2; pass++) {
-		int lo = (int)floor(mu0 - 3 * s0 - 1), hi = (int)ceil(mu0 + 3 * s0 + 1);
+		int lo = (int)floor(mu0 - half - 1), hi = (int)ceil(mu0 + half + 1);
 		if (hi - lo < 8) {
 			lo = (int)floor(mu0) - 4;
 			hi = lo + 9;
@@ -826,7 +858,7 @@ static void fit_solve(fine *f, int i, double g, fitres *r)
 			kc = hi;
 		double A0 = p[kc] - b0;
 		if (f->psat[kc - f->base])
-			A0 *= 1.5;
+			A0 = A0sat > A0 ? A0sat - (b0 - 0.5 * (p[L] + p[H])) : 1.5 * A0;
 		gauss_fit(f, lo, hi, b0, A0 > 1 ? A0 : 1, mu0, s0, r);
 		if (!r->ok)
 			return;
@@ -834,6 +866,7 @@ static void fit_solve(fine *f, int i, double g, fitres *r)
 			break;
 		mu0 = r->mu;
 		s0 = r->s;
+		half = fmax(half, 3 * s0);
 	}
 }
 
@@ -1005,7 +1038,7 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 		return lc_fail(diag, LC_EINVAL, "detect: background stride differs from the image");
 	f.sat = (float)(opts->saturation > 0 ? opts->saturation : img->maxval);
 	double radius = 6 + 2 * BLK * ch->resid;
-	size_t plen = (size_t)fmax(2 * (radius + PROF_EXT) + 16, 9 * SMAX + 64);
+	size_t plen = (size_t)fmax(2 * (radius + PROF_EXT) + 16, 20 * SMAX + 64);
 	if (grow((void **)&d->prof, &d->pcap, plen, sizeof *d->prof))
 		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
 	free(d->psat);

@@ -399,6 +399,8 @@ static const scene scenes[] = {
 	  .bg = 20, .max_rms = 0.1, .min_density = 2.0 / 3 },
 	{ "clipped 2x over-exposure, sigma 2, 135 deg", S8, .angle = 135, .sigma = 2, .amp = 470, .noise = 2,
 	  .bg = 20, .max_rms = 0.1, .min_density = 2.0 / 3 },
+	{ "clipped 10x over-exposure, sigma 5, 60 deg (beyond the issue's 2x)", S8, .angle = 60, .sigma = 5, .amp = 2350,
+	  .noise = 2, .bg = 20, .max_rms = 0.1, .min_density = 2.0 / 3 },
 	{ "clipped 2x over-exposure 12-bit (maxval 4000), sigma 2.5, 95 deg", S16, .maxval = 4000, .angle = 95, .sigma = 2.5,
 	  .amp = 7600, .noise = 30, .bg = 200, .sat = 4000, .max_rms = 0.1, .min_density = 2.0 / 3 },
 	/* speckle, blobs, reflections */
