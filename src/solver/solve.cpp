@@ -195,9 +195,10 @@ int solve(lc_solver *s, lc_solution *out)
 	}
 	std::stable_sort(ranked.begin(), ranked.end(),
 			 [](const Candidate *a, const Candidate *b) { return a->quick.cost < b->quick.cost; });
-	// Starts that reached the same minimum tie: prefer the simplest (earliest).
+	// Starts that reached the same minimum (or the noise-free floor) tie:
+	// prefer the simplest (earliest).
 	for (size_t i = 1; i < ranked.size(); i++)
-		if (ranked[i]->quick.cost <= ranked[0]->quick.cost * (1 + 1e-9) && ranked[i] < ranked[0])
+		if (ranked[i]->quick.cost <= ranked[0]->quick.cost * (1 + 1e-9) + 1e-12 && ranked[i] < ranked[0])
 			std::swap(ranked[0], ranked[i]);
 
 	if (opt.closed_form_only) {  // no refinement: report the best start as is
