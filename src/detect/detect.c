@@ -68,17 +68,21 @@ struct lc_stripe_detector {
 	uint16_t *acc;
 	size_t acccap;
 	cand *cands;
-	int *ncand;
-	float *S;
-	int *prev;
 	size_t ccap;
+	int *ncand;
+	size_t ncap;
+	float *S;
+	size_t Scap;
+	int *prev;
+	size_t prevcap;
 	chain ch[2];
 	size_t chcap;
 	fitres *fits;
 	size_t fcap;
 	float *prof;
-	unsigned char *psat;
 	size_t pcap;
+	unsigned char *psat;
+	size_t psatcap;
 	float *tmp;
 	size_t tcap;
 	unsigned char *scratch;
@@ -609,7 +613,7 @@ static void gauss_fit(const fine *f, int lo, int hi, double b, double A, double 
 			if (tmu < lo - 2 || tmu > hi + 2 || ts > 60)
 				break;
 		}
-		double inv2 = 1.0 / (2 * ts * ts), is2 = 1.0 / (ts * ts), is3 = is2 / ts;
+		double inv2 = 1.0 / (2 * ts * ts), is2 = 1.0 / (ts * ts);
 		double d0 = lo - tmu;
 		double g = exp(-d0 * d0 * inv2), rr = exp(-(2 * d0 + 1) * inv2), q = exp(-2 * inv2);
 		double a00 = 0, a01 = 0, a02 = 0, a03 = 0, a11 = 0, a12 = 0, a13 = 0, a22 = 0, a23 = 0, a33 = 0;
@@ -620,7 +624,6 @@ static void gauss_fit(const fine *f, int lo, int hi, double b, double A, double 
 				double dd = k - tmu;
 				double e = p[k] - (tb + tA * g);
 				double j2 = tA * g * dd * is2, j3 = j2 * dd / ts;
-				(void)is3;
 				a00 += 1;
 				a01 += g;
 				a02 += j2;
@@ -810,7 +813,7 @@ static void fit_solve(fine *f, int i, double g, fitres *r)
 	r->ok = 0;
 	double mu0 = r->mu0, s0 = r->s0;
 	int lo0 = (int)floor(mu0 - 3 * s0 - 1), hi0 = (int)ceil(mu0 + 3 * s0 + 1);
-	int extra = (int)(1.5 * s0) + 4 + (int)ceil(r->hw > 3 * s0 ? r->hw - 3 * s0 + 2 * s0 : 0);
+	int extra = (int)(1.5 * s0) + 4; /* the clipped-top window below stays inside */
 	f->base = lo0 - extra - 10;
 	f->L = INT32_MAX;
 	f->H = INT32_MIN;
@@ -1001,16 +1004,15 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 	int NImax = NX > NY ? NX : NY;
 	if (grow((void **)&d->cands, &d->ccap, (size_t)NImax * KCAND, sizeof *d->cands))
 		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
-	d->ccap = (size_t)NImax * KCAND;
-	free(d->ncand);
-	free(d->S);
-	free(d->prev);
-	d->ncand = malloc((size_t)NImax * sizeof *d->ncand);
-	d->S = malloc((size_t)NImax * KCAND * sizeof *d->S);
-	d->prev = malloc((size_t)NImax * KCAND * sizeof *d->prev);
-	if (!d->ncand || !d->S || !d->prev || ensure_chain(&d->ch[0], (size_t)NImax + 1) ||
-	    ensure_chain(&d->ch[1], (size_t)NImax + 1))
+	if (grow((void **)&d->ncand, &d->ncap, (size_t)NImax, sizeof *d->ncand) ||
+	    grow((void **)&d->S, &d->Scap, (size_t)NImax * KCAND, sizeof *d->S) ||
+	    grow((void **)&d->prev, &d->prevcap, (size_t)NImax * KCAND, sizeof *d->prev))
 		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
+	if ((size_t)NImax + 1 > d->chcap) {
+		if (ensure_chain(&d->ch[0], (size_t)NImax + 1) || ensure_chain(&d->ch[1], (size_t)NImax + 1))
+			return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
+		d->chcap = (size_t)NImax + 1;
+	}
 	int ok[2];
 	int min_blocks = opts->min_length / BLK;
 	for (int m = 0; m < 2; m++) {
@@ -1041,9 +1043,7 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 	size_t plen = (size_t)fmax(2 * (radius + PROF_EXT) + 16, 20 * SMAX + 64);
 	if (grow((void **)&d->prof, &d->pcap, plen, sizeof *d->prof))
 		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
-	free(d->psat);
-	d->psat = malloc(d->pcap);
-	if (!d->psat)
+	if (grow((void **)&d->psat, &d->psatcap, d->pcap, 1))
 		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
 	f.prof = d->prof;
 	f.psat = d->psat;
