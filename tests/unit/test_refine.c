@@ -439,6 +439,7 @@ typedef struct solve_case {
 	double step_mm;
 	lc_synth_noise noise;
 	int exact; /* noise-free: fu within 1e-6 relative, every parameter tight */
+	const char *start; /* when set: the winning start must begin with this */
 } solve_case;
 
 static void test_solve_end_to_end(void **state)
@@ -482,6 +483,8 @@ static void test_solve_end_to_end(void **state)
 	assert_int_equal(rc, 0);
 	assert_true(sol.converged);
 	assert_true(sol.samples == d.n);
+	if (sc->start)
+		assert_true(strncmp(sol.start, sc->start, strlen(sc->start)) == 0);
 	if (sc->exact) {
 		assert_true(fabs(sol.refined.camera.fu - tr.camera.fu) < 1e-6 * tr.camera.fu);
 		assert_true(err_max(erf) < 1e-6);
@@ -604,12 +607,14 @@ static void test_solve_options(void **state)
 	dataset_free(&d);
 }
 
-static const solve_case solve_sim_exact = { "paper-sim", 3, 3, 20, { 0, 0, 0 }, 1 };
-static const solve_case solve_sim_noise = { "paper-sim", 3, 3, 20, { 0.1, 0.02, 0.005 }, 0 };
-static const solve_case solve_real40_exact = { "paper-real", 3, 2, 40, { 0, 0, 0 }, 1 };
-static const solve_case solve_real12_exact = { "paper-real", 3, 3, 12, { 0, 0, 0 }, 1 };
-static const solve_case solve_real40_noise = { "paper-real", 3, 2, 40, { 0.1, 0.02, 0.005 }, 0 };
-static const solve_case solve_real12_noise = { "paper-real", 3, 3, 12, { 0.1, 0.02, 0.005 }, 0 };
+static const solve_case solve_sim_exact = { "paper-sim", 3, 3, 20, { 0, 0, 0 }, 1, NULL };
+static const solve_case solve_sim_noise = { "paper-sim", 3, 3, 20, { 0.1, 0.02, 0.005 }, 0, NULL };
+static const solve_case solve_real40_exact = { "paper-real", 3, 2, 40, { 0, 0, 0 }, 1, NULL };
+static const solve_case solve_real12_exact = { "paper-real", 3, 3, 12, { 0, 0, 0 }, 1, NULL };
+static const solve_case solve_real40_noise = { "paper-real", 3, 2, 40, { 0.1, 0.02, 0.005 }, 0, NULL };
+static const solve_case solve_real12_noise = { "paper-real", 3, 3, 12, { 0.1, 0.02, 0.005 }, 0, NULL };
+/* two orientations per plane: the paper's closed form refuses, the constrained one carries */
+static const solve_case solve_sim_2groups = { "paper-sim", 2, 3, 20, { 0.1, 0.02, 0.005 }, 0, "constrained" };
 
 /* ------------------------------------------------------------- main --- */
 
@@ -647,6 +652,8 @@ int main(void)
 		     (void *)&solve_real40_noise),
 		CASE("solve: paper-real, 12 mm steps, 0.1 px / 0.02 mm / 0.005 deg", test_solve_end_to_end,
 		     (void *)&solve_real12_noise),
+		CASE("solve: paper-sim, 2 orientations per plane: the constrained start carries", test_solve_end_to_end,
+		     (void *)&solve_sim_2groups),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
