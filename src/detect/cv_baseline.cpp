@@ -1,6 +1,7 @@
 // OpenCV baseline of the stripe detector (see cv_baseline.h).
 #include "detect/cv_baseline.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -71,7 +72,7 @@ int push(lc_stripe_result *res, double u, double v, double w, double s)
 
 } // namespace
 
-extern "C" int lc_cv_steger_detect(const lc_image *img, double sigma, double rel_thresh,
+extern "C" int lc_cv_steger_detect(const lc_image *img, double sigma, double rel_thresh, int method,
 				   lc_stripe_result *res, lc_diag *diag)
 {
 	try {
@@ -82,14 +83,26 @@ extern "C" int lc_cv_steger_detect(const lc_image *img, double sigma, double rel
 			    img->stride * (size_t)(img->bits / 8));
 		// working images kept across calls (as the C detector keeps its
 		// workspace): no page faults for fresh buffers in the timing
-		static thread_local cv::Mat f, k0, k1, k2, rx, ry, rxx, ryy, rxy, lam, nxm, nym;
+		static thread_local cv::Mat f, bl, k0, k1, k2, rx, ry, rxx, ryy, rxy, lam, nxm, nym;
 		src.convertTo(f, CV_32F);
-		gauss_kernels(sigma, k0, k1, k2);
-		cv::sepFilter2D(f, rx, CV_32F, k1, k0, cv::Point(-1, -1), 0, cv::BORDER_REPLICATE);
-		cv::sepFilter2D(f, ry, CV_32F, k0, k1, cv::Point(-1, -1), 0, cv::BORDER_REPLICATE);
-		cv::sepFilter2D(f, rxx, CV_32F, k2, k0, cv::Point(-1, -1), 0, cv::BORDER_REPLICATE);
-		cv::sepFilter2D(f, ryy, CV_32F, k0, k2, cv::Point(-1, -1), 0, cv::BORDER_REPLICATE);
-		cv::sepFilter2D(f, rxy, CV_32F, k1, k1, cv::Point(-1, -1), 0, cv::BORDER_REPLICATE);
+		if (method == LC_CV_BLUR_SOBEL) {
+			// smoothing by sqrt(sigma^2 - 0.5) so that with the Sobel's own [1 2 1]
+			// (variance 1/2) the total is sigma
+			double sb = std::sqrt(std::max(sigma * sigma - 0.5, 0.25));
+			cv::GaussianBlur(f, bl, cv::Size(0, 0), sb, sb, cv::BORDER_REPLICATE);
+			cv::Sobel(bl, rx, CV_32F, 1, 0, 3, 1.0 / 8, 0, cv::BORDER_REPLICATE);
+			cv::Sobel(bl, ry, CV_32F, 0, 1, 3, 1.0 / 8, 0, cv::BORDER_REPLICATE);
+			cv::Sobel(bl, rxx, CV_32F, 2, 0, 3, 1.0 / 4, 0, cv::BORDER_REPLICATE);
+			cv::Sobel(bl, ryy, CV_32F, 0, 2, 3, 1.0 / 4, 0, cv::BORDER_REPLICATE);
+			cv::Sobel(bl, rxy, CV_32F, 1, 1, 3, 1.0 / 4, 0, cv::BORDER_REPLICATE);
+		} else {
+			gauss_kernels(sigma, k0, k1, k2);
+			cv::sepFilter2D(f, rx, CV_32F, k1, k0, cv::Point(-1, -1), 0, cv::BORDER_REPLICATE);
+			cv::sepFilter2D(f, ry, CV_32F, k0, k1, cv::Point(-1, -1), 0, cv::BORDER_REPLICATE);
+			cv::sepFilter2D(f, rxx, CV_32F, k2, k0, cv::Point(-1, -1), 0, cv::BORDER_REPLICATE);
+			cv::sepFilter2D(f, ryy, CV_32F, k0, k2, cv::Point(-1, -1), 0, cv::BORDER_REPLICATE);
+			cv::sepFilter2D(f, rxy, CV_32F, k1, k1, cv::Point(-1, -1), 0, cv::BORDER_REPLICATE);
+		}
 		// eigen analysis at every pixel: the strongest negative curvature
 		lam.create(f.size(), CV_32F);
 		nxm.create(f.size(), CV_32F);

@@ -1,8 +1,10 @@
 /* Stripe detector benchmark: throughput (Mpx/s, best of several repetitions,
  * one core) on 8-bit frames of 640x480, 1280x1024 and 1920x1080, and, on
  * the same frames in the same run, the OpenCV baseline (full-frame Gaussian
- * derivative Hessian / Steger detector, src/detect/cv_baseline.cpp) with the
- * accuracy of both against the rendered ground truth and the speed ratio.
+ * derivative Hessian / Steger detector, src/detect/cv_baseline.cpp, in two
+ * variants: cv::sepFilter2D with Gaussian derivative kernels, and
+ * cv::GaussianBlur + 3x3 cv::Sobel) with the accuracy of all against the
+ * rendered ground truth and the speed ratios.
  * Frames: a curved stripe (image of a 3D line through a distorting camera),
  * profile sigma 2.5 px, amplitude 150 DN over an ambient gradient, noise 3 DN.
  * Environment: LC_SEED, LC_REPS (repetitions of our detector, default 200). */
@@ -174,25 +176,32 @@ int main(void)
 		printf("%-10s %-8s %9.3f %9.1f %7zu %8.4f %9.3f %8.4f %+8.4f %6zu %7.3f\n", name, "lasercal",
 		       best * 1e3, mpx, res.n, a.rms, a.rms / crb, a.rms_smooth, a.bias, a.outliers, a.density);
 
+		static const struct {
+			int method;
+			const char *name;
+		} base[2] = { { LC_CV_SEPFILTER, "cv-sep" }, { LC_CV_BLUR_SOBEL, "cv-sobel" } };
 		lc_stripe_result cres = { 0 };
-		double cbest = INFINITY;
-		for (int r = 0; r < 5; r++) {
-			double t0 = now_s();
-			int rc = lc_cv_steger_detect(&img, sigma, 0.3, &cres, &dg);
-			double t = now_s() - t0;
-			if (rc) {
-				fprintf(stderr, "bench_detect: %s\n", dg.msg);
-				status = 1;
-				break;
+		for (int b = 0; b < 2; b++) {
+			double cbest = INFINITY;
+			for (int r = 0; r < 5; r++) {
+				double t0 = now_s();
+				int rc = lc_cv_steger_detect(&img, sigma, 0.3, base[b].method, &cres, &dg);
+				double t = now_s() - t0;
+				if (rc) {
+					fprintf(stderr, "bench_detect: %s\n", dg.msg);
+					status = 1;
+					break;
+				}
+				if (t < cbest)
+					cbest = t;
 			}
-			if (t < cbest)
-				cbest = t;
+			acc c = accuracy(&cres, &pl, W, H, 3 * sigma);
+			double cmpx = W * (double)H / cbest / 1e6;
+			printf("%-10s %-8s %9.3f %9.1f %7zu %8.4f %9.3f %8.4f %+8.4f %6zu %7.3f\n", name, base[b].name,
+			       cbest * 1e3, cmpx, cres.n, c.rms, c.rms / crb, c.rms_smooth, c.bias, c.outliers, c.density);
+			printf("%-10s speed ratio lasercal / OpenCV baseline (%s): %.1fx\n", name, base[b].name,
+			       cbest / best);
 		}
-		acc c = accuracy(&cres, &pl, W, H, 3 * sigma);
-		double cmpx = W * (double)H / cbest / 1e6;
-		printf("%-10s %-8s %9.3f %9.1f %7zu %8.4f %9.3f %8.4f %+8.4f %6zu %7.3f\n", name, "opencv",
-		       cbest * 1e3, cmpx, cres.n, c.rms, c.rms / crb, c.rms_smooth, c.bias, c.outliers, c.density);
-		printf("%-10s speed ratio lasercal / OpenCV baseline: %.1fx\n", name, cbest / best);
 		lc_stripe_result_free(&res);
 		lc_stripe_result_free(&cres);
 		lc_stripe_detector_free(det);
