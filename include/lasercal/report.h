@@ -27,10 +27,12 @@ typedef struct lc_report_files {
 /* result_path names the result file (e.g. out/lasercal-result.yaml); the
  * report files take its name without the .yaml suffix as their base. ds gives
  * the samples (points, images) behind sol; it may be NULL (then no pictures).
- * Each file is written atomically, and all of them only once every one has
- * been built and written to its PATH.tmp: on error (LC_EIO naming the file
- * and the errno text; LC_EINVAL for a bad solution) no report file is
- * changed and no .tmp is left. files may be NULL. */
+ * Each file is written atomically (PATH.tmp, fsync, rename), and the renames
+ * start only once every file has been built and written: an error (LC_EIO
+ * naming the file and the errno text; LC_EINVAL for a bad solution) leaves
+ * the previous report unchanged and no .tmp behind; only a rename failing
+ * midway (not seen in practice: same directory) leaves the files before it
+ * new. files may be NULL. */
 int lc_report_write(const char *result_path, const lc_solution *sol, const lc_dataset *ds,
 		    lc_report_files *files, lc_diag *diag);
 

@@ -682,6 +682,48 @@ static void test_report_undistorted_camera(void **state)
 	fixture_free(&f);
 }
 
+/* No samples at all, and a plane nobody imaged: grey overlays, an empty
+ * residual plot, still every file. */
+static void test_report_empty_dataset(void **state)
+{
+	(void)state;
+	fixture f;
+	fixture_make(&f, "paper-sim", 0, 0);
+	size_t n = f.ds.n_samples;
+	char res[1024];
+	out_path(&f, res, sizeof res);
+	lc_report_files files;
+	lc_diag d;
+	f.ds.n_samples = 0;
+	assert_int_equal(lc_report_write(res, &f.sol, &f.ds, &files, &d), 0);
+	assert_true(isnan(files.residual_rms_px));
+	rgb im;
+	assert_int_equal(read_png(files.residuals_png, &im), 0);
+	free(im.px);
+	assert_int_equal(files.n_overlays, f.truth.n_planes);
+	for (int p = 0; p < files.n_overlays; p++) {
+		assert_int_equal(read_png(files.overlay[p], &im), 0);
+		assert_true(pix(&im, im.w / 2, im.h - 2)[0] == 96);
+		free(im.px);
+	}
+	/* Samples of plane 2 only: planes 0 and 1 still get their overlay. */
+	f.ds.n_samples = n;
+	for (size_t i = 0; i < n; i++)
+		if (f.ds.samples[i].plane != 2)
+			f.ds.samples[i].n_points = 0;
+	/* A stale .tmp of a crashed run does not get in the way. */
+	char stale[1100];
+	snprintf(stale, sizeof stale, "%s.tmp", files.pose);
+	FILE *fp = fopen(stale, "w");
+	fputs("half", fp);
+	fclose(fp);
+	assert_int_equal(lc_report_write(res, &f.sol, &f.ds, &files, &d), 0);
+	assert_int_equal(access(stale, F_OK), -1);
+	assert_true(files.residual_rms_px < 0.01);
+	f.ds.n_samples = n;
+	fixture_free(&f);
+}
+
 /* Hand-computed poses: R = Rx(90) Rz(90) = [[0 -1 0] [0 0 -1] [1 0 0]] is the
  * Staubli frame (90, 0, 90) and the quaternion (0.5, 0.5, -0.5, 0.5); at the
  * pole R = Ry(90) Rz(30) it is (0, 90, 30). Random rotations round-trip. */
@@ -861,6 +903,7 @@ int main(void)
 		cmocka_unit_test(test_plumb_bob_paper_real),
 		cmocka_unit_test(test_report_paper_real),
 		cmocka_unit_test(test_report_undistorted_camera),
+		cmocka_unit_test(test_report_empty_dataset),
 		cmocka_unit_test(test_pose_cases),
 		cmocka_unit_test(test_errors),
 	};
