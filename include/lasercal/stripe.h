@@ -1,14 +1,34 @@
 /* Laser stripe detector: subpixel stripe centres from one grey frame.
  *
- * Method: a coarse search on a 4x4 block-sum image (ridge response across
- * the stripe, per block column and per block row, chained by dynamic
- * programming into the dominant stripe, a robust smooth curve through the
- * chain, the better of the two scan orientations); then, only in a band
- * around that curve, a Gaussian least-squares fit (background, amplitude,
- * centre, width; saturated samples left out) of the cross-profile of every
- * image column (stripe closer to horizontal) or row (closer to vertical),
- * followed by validation (significance, width, continuity). Centres are in
- * pixels, pixel (x, y) centred at (x, y), ordered along the stripe. */
+ * Method (src/detect/detect.c):
+ * 1. Coarse, on 4x4 block sums of the frame (minus the laser-off frame when
+ *    given): the second difference across the scan direction at steps of 8
+ *    and 16 px (narrow, wide and clipped stripes), its noise from a robust
+ *    (median) estimate, local maxima per block column and per block row;
+ *    candidates with curvature in every direction (round blobs) are dropped.
+ *    Dynamic programming chains the candidates of successive block lines
+ *    into the highest-scoring stripe (gaps bridged), a trimmed polynomial
+ *    through the chain gives the predicted curve; of the two scan
+ *    orientations the stronger one is kept, and the one where the stripe is
+ *    closer to the scan's normal (slope <= ~1) is preferred.
+ * 2. Fine, only in a band around that curve: per image column (stripe
+ *    closer to horizontal) or row, the peak near the prediction, initial
+ *    centre and width from the half-maximum crossings (from the plateau for a
+ *    clipped top), the background slope on the flanks (median-smoothed along
+ *    the stripe and removed), then a Gaussian least-squares fit
+ *    (Levenberg-Marquardt; background, amplitude, centre, width; clipped
+ *    samples >= saturation left out). This is the maximum-likelihood centre
+ *    and reaches the Cramer-Rao bound in tests/unit/test_detect_accuracy.c.
+ * 3. Validation: significance of the amplitude against the noise (median fit
+ *    residual), width range, a window that holds the profile, flank slope
+ *    consistent with the neighbours' (something else next to the stripe),
+ *    position / width / amplitude / residual consistent with the local
+ *    medians, and per run of accepted fits: faint ends trimmed (the cap of a
+ *    stripe that ends), runs too short or with a bump-shaped amplitude
+ *    envelope (blobs) dropped. Fewer than min_length / 3 centres: none.
+ *
+ * Centres are in pixels, pixel (x, y) centred at (x, y), ordered along the
+ * stripe (by scan index), about one per column or row. */
 #ifndef LASERCAL_STRIPE_H
 #define LASERCAL_STRIPE_H
 
