@@ -1,6 +1,7 @@
-/* lasercald --detect IMAGE [--background IMAGE]: print the stripe centres of one image,
+/* lasercald --detect IMAGE [--background IMAGE] [--saturation DN]: print the stripe centres of one image,
  * one line per centre "u v width strength" (pixels, DN), '#' comment lines. */
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "lasercal/cli.h"
@@ -9,15 +10,29 @@
 #include "lasercal/stripe.h"
 
 static const char detect_usage[] =
-	"usage: lasercald --detect IMAGE [--background IMAGE]\n"
+	"usage: lasercald --detect IMAGE [--background IMAGE] [--saturation DN]\n"
 	"  IMAGE: binary PGM (8/16-bit) or greyscale PNG (8/16-bit)\n"
 	"  --background IMAGE: laser-off frame of the same view, subtracted before detection\n"
+	"  --saturation DN: samples at or above DN are clipped (default: the image's maxval)\n"
 	"  prints one line per stripe centre: u v width strength\n";
 
 int lc_cmd_detect(int argc, char **argv)
 {
 	const char *path = NULL, *bgpath = NULL;
+	double saturation = 0;
 	for (int i = 1; i < argc; i++) {
+		if (!strcmp(argv[i], "--saturation")) {
+			char *end = NULL;
+			if (i + 1 < argc)
+				saturation = strtod(argv[i + 1], &end);
+			if (i + 1 >= argc || end == argv[i + 1] || *end || !(saturation > 0)) {
+				fprintf(stderr, "lasercald --detect: --saturation needs a positive number\n%s",
+					detect_usage);
+				return LC_EXIT_USAGE;
+			}
+			i++;
+			continue;
+		}
 		if (!strcmp(argv[i], "--background") || !strcmp(argv[i], "-b")) {
 			if (i + 1 >= argc) {
 				fprintf(stderr, "lasercald --detect: %s needs a file\n%s", argv[i], detect_usage);
@@ -51,6 +66,7 @@ int lc_cmd_detect(int argc, char **argv)
 	}
 	lc_stripe_opts opts;
 	lc_stripe_opts_default(&opts);
+	opts.saturation = saturation;
 	if (bgpath) {
 		rc = lc_image_read(bgpath, &bg, &diag);
 		if (rc) {

@@ -649,6 +649,40 @@ static void test_detect_file(void **state)
 	lc_polyline_free(&pl2);
 }
 
+/* --saturation: a 12-bit camera's clipped frame in a 16-bit PNG (maxval 65535) */
+static double cli_median_width(char **argv, int argc)
+{
+	static char out[1 << 20], err[4096];
+	assert_int_equal(run_cli(argc, argv, out, sizeof out, err, sizeof err), 0);
+	double w[4096];
+	size_t n = 0;
+	for (char *line = strtok(out, "\n"); line && n < 4096; line = strtok(NULL, "\n")) {
+		double u, v, s;
+		if (line[0] != '#' && sscanf(line, "%lf %lf %lf %lf", &u, &v, &w[n], &s) == 4)
+			n++;
+	}
+	assert_true(n > 100);
+	qsort(w, n, sizeof *w, cmp_d);
+	return w[n / 2];
+}
+
+static void test_cli_saturation(void **state)
+{
+	(void)state;
+	scene sc = { "cli", .w = 320, .h = 240, .bits = 16, .angle = 20, .sigma = 2.5, .amp = 7600, .noise = 20,
+		     .bg = 200, .sat = 4000 };
+	lc_polyline pl = { 0 };
+	char path[512];
+	write_scene(&sc, "clip12.png", 1, &pl, path, sizeof path);
+	char *a1[] = { "--detect", path, NULL };
+	char *a2[] = { "--detect", path, "--saturation", "4000", NULL };
+	double w1 = cli_median_width(a1, 2), w2 = cli_median_width(a2, 4);
+	print_message("  median width without --saturation %.3f, with %.3f (true 2.5)\n", w1, w2);
+	assert_true(fabs(w2 / 2.5 - 1) < 0.03);
+	assert_true(fabs(w1 / 2.5 - 1) > 0.1);
+	lc_polyline_free(&pl);
+}
+
 typedef struct cli_err_case {
 	const char *desc;
 	const char *content; /* file content; NULL: no file */
@@ -668,6 +702,7 @@ static const cli_err_case cli_errs[] = {
 	{ "background of another size: exit 4", NULL, 0, 1, 4, "background" },
 	{ "no image: usage, exit 2", NULL, 0, 2, 2, "usage" },
 	{ "unknown option: usage, exit 2", NULL, 0, 3, 2, "unknown option" },
+	{ "bad --saturation: usage, exit 2", NULL, 0, 4, 2, "--saturation needs" },
 };
 
 static void test_cli_error(void **state)
@@ -698,6 +733,9 @@ static void test_cli_error(void **state)
 	} else if (c->extra == 2) {
 		char *argv[] = { "--detect", NULL };
 		rc = run_cli(1, argv, out, sizeof out, err, sizeof err);
+	} else if (c->extra == 4) {
+		char *argv[] = { "--detect", path, "--saturation", "x12", NULL };
+		rc = run_cli(4, argv, out, sizeof out, err, sizeof err);
 	} else if (c->extra == 3) {
 		char *argv[] = { "--detect", "--frobnicate", path, NULL };
 		rc = run_cli(3, argv, out, sizeof out, err, sizeof err);
@@ -731,6 +769,7 @@ int main(void)
 	tests[n++] = (struct CMUnitTest)CASE("--detect prints u v width strength (PGM 8-bit, PNG 16-bit)", test_cli_centres, NULL);
 	tests[n++] = (struct CMUnitTest)CASE("--detect on a frame without stripe: exit 0, '# no stripe found'", test_cli_no_stripe, NULL);
 	tests[n++] = (struct CMUnitTest)CASE("--detect --background removes a lamp", test_cli_background, NULL);
+	tests[n++] = (struct CMUnitTest)CASE("--detect --saturation: clipped 12-bit data in a 16-bit PNG", test_cli_saturation, NULL);
 	tests[n++] = (struct CMUnitTest)CASE("lc_stripe_detect_file: centres, none, missing file, mismatched background", test_detect_file, NULL);
 	for (size_t i = 0; i < sizeof cli_errs / sizeof cli_errs[0]; i++)
 		tests[n++] = (struct CMUnitTest)CASE(cli_errs[i].desc, test_cli_error, (void *)&cli_errs[i]);
