@@ -111,6 +111,31 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 
 		const cv::Scalar curve_col(255, 0, 255), centre_col(0, 255, 0), shown_col(0, 255, 255);
 		const int shift = 4; // sub-pixel drawing: 1/16 px
+		// Centres first, thinned to one mark every kMarkGap px along each stripe
+		// (detectors give one per pixel column: unthinned they bury the frame
+		// and the curves); the curves go on top.
+		const double kMarkGap = 9;
+		size_t drawn = 0, shown_pts = 0;
+		for (size_t i = 0; i < ds->n_samples; i++) {
+			const lc_dataset_sample *s = &ds->samples[i];
+			if (s->plane != plane)
+				continue;
+			const cv::Scalar &col = i == shown ? shown_col : centre_col;
+			double lx = 0, ly = 0;
+			for (size_t k = 0; k < s->n_points; k++) {
+				double x = s->points[2 * k], y = s->points[2 * k + 1];
+				shown_pts++;
+				if (k > 0 && std::hypot(x - lx, y - ly) < kMarkGap)
+					continue;
+				lx = x;
+				ly = y;
+				drawn++;
+				cv::Point c((int)std::lround(x * (1 << shift)), (int)std::lround(y * (1 << shift)));
+				int r = 3 << shift;
+				cv::line(img, c - cv::Point(r, r), c + cv::Point(r, r), col, 1, cv::LINE_AA, shift);
+				cv::line(img, c - cv::Point(r, -r), c + cv::Point(r, -r), col, 1, cv::LINE_AA, shift);
+			}
+		}
 		size_t missing = 0;
 		for (size_t i = 0; i < ds->n_samples; i++) {
 			const lc_dataset_sample *s = &ds->samples[i];
@@ -128,21 +153,6 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 			}
 			lc_polyline_free(&pl);
 		}
-		// Centres after the curves, so they stay visible on top of them.
-		for (size_t i = 0; i < ds->n_samples; i++) {
-			const lc_dataset_sample *s = &ds->samples[i];
-			if (s->plane != plane)
-				continue;
-			// The centres found in the frame shown stand out, to be compared with its stripe.
-			const cv::Scalar &col = i == shown ? shown_col : centre_col;
-			for (size_t k = 0; k < s->n_points; k++) {
-				double x = s->points[2 * k], y = s->points[2 * k + 1];
-				cv::Point c((int)std::lround(x * (1 << shift)), (int)std::lround(y * (1 << shift)));
-				int r = 2 << shift;
-				cv::line(img, c - cv::Point(r, 0), c + cv::Point(r, 0), col, 1, cv::LINE_AA, shift);
-				cv::line(img, c - cv::Point(0, r), c + cv::Point(0, r), col, 1, cv::LINE_AA, shift);
-			}
-		}
 
 		// Legend, scaled with the image so it stays legible on 1280x1024.
 		double sc = std::max(0.45, w / 1600.0);
@@ -152,12 +162,17 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 		std::snprintf(b, sizeof b, "plane %d: %zu samples, %zu detected centres", plane, n_samples, n_points);
 		label(img, b, at, sc, cv::Scalar(255, 255, 255));
 		at.y += lh;
-		label(img, "+ detected centre", at, sc, centre_col);
+		if (drawn < shown_pts)
+			std::snprintf(b, sizeof b, "x detected centre (%zu of %zu marked, one per %.0f px)", drawn, shown_pts,
+				      kMarkGap);
+		else
+			std::snprintf(b, sizeof b, "x detected centre");
+		label(img, b, at, sc, centre_col);
 		at.y += lh;
 		label(img, "- fitted stripe (refined model)", at, sc, curve_col);
 		at.y += lh;
 		if (frame[0]) {
-			label(img, "+ centres of the frame shown", at, sc, shown_col);
+			label(img, "x centres of the frame shown", at, sc, shown_col);
 			at.y += lh;
 			std::snprintf(b, sizeof b, "frame: %s (sample %zu)", frame, shown);
 		} else {
@@ -343,13 +358,15 @@ extern "C" int lc_report_residual_png(const lc_report_residuals *r, double solve
 			if (!r->plane_n[p])
 				continue;
 			std::snprintf(b, sizeof b, "plane %d: RMS %.3f px (%zu pts)", p, r->plane_rms[p], r->plane_n[p]);
-			cv::circle(img, at + cv::Point(0, -5), 5, plane_colour(p), cv::FILLED, cv::LINE_AA);
-			label(img, b, at + cv::Point(12, 0), sc, kInk, false);
-			at.x += 330;
-			if (at.x > W - 300) {
+			int base = 0;
+			int tw = cv::getTextSize(b, kFont, sc, 1, &base).width + 12 + 30;
+			if (at.x + tw > W - 20) {
 				at.x = s.r.x + 170;
 				at.y += 24;
 			}
+			cv::circle(img, at + cv::Point(0, -5), 5, plane_colour(p), cv::FILLED, cv::LINE_AA);
+			label(img, b, at + cv::Point(12, 0), sc, kInk, false);
+			at.x += tw;
 		}
 		return to_buf(img, out, "the residual plot", diag);
 	} catch (const std::exception &e) {
