@@ -4,6 +4,7 @@
  * the previous report whole. */
 #include "lasercal/report.h"
 
+#include <ctype.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <libgen.h>
@@ -427,9 +428,15 @@ int lc_report_write(const char *result_path, const lc_solution *sol, const lc_da
 		base[blen - 5] = 0;
 	else if (blen > 4 && strcmp(base + blen - 4, ".yml") == 0)
 		base[blen - 4] = 0;
-	/* Name the camera after the result file, without its directory. */
-	const char *name = strrchr(base, '/');
-	name = name ? name + 1 : base;
+	/* Name the camera after the result file, without its directory, in the
+	 * characters camera_info_manager accepts ([A-Za-z0-9_]). */
+	const char *stem = strrchr(base, '/');
+	stem = stem ? stem + 1 : base;
+	char name[64];
+	size_t nl = 0;
+	for (; stem[nl] && nl < sizeof name - 1; nl++)
+		name[nl] = isalnum((unsigned char)stem[nl]) ? stem[nl] : '_';
+	name[nl] = 0;
 
 	pending p[4 + LC_MAX_PLANES];
 	int n = 0, rc = 0, first_overlay = -1, residual_at = -1;
@@ -451,7 +458,7 @@ int lc_report_write(const char *result_path, const lc_solution *sol, const lc_da
 		goto out;
 	n++;
 	snprintf(p[n].path, sizeof p[n].path, "%s.camera_info.yaml", base);
-	rc = ros_text(&cell->camera, &pb, *name ? name : "lasercal", &p[n].buf, diag);
+	rc = ros_text(&cell->camera, &pb, nl ? name : "lasercal", &p[n].buf, diag);
 	if (rc < 0)
 		goto out;
 	n++;

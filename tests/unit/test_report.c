@@ -9,6 +9,7 @@
 #include <stdint.h>
 #include <cmocka.h>
 
+#include <ctype.h>
 #include <dirent.h>
 #include <errno.h>
 #include <ftw.h>
@@ -436,7 +437,12 @@ static void check_ros(const char *path, const lc_cell *c, const double D[5])
 	assert_int_equal(lc_yaml_get_int(&doc, lc_yaml_map_get(&doc, root, "image_height"), "h", &h, &d), 0);
 	assert_int_equal(w, c->camera.width);
 	assert_int_equal(h, c->camera.height);
-	const char *model;
+	const char *model, *name;
+	assert_int_equal(lc_yaml_get_string(&doc, lc_yaml_map_get(&doc, root, "camera_name"), "n", &name, &d), 0);
+	assert_true(*name);
+	for (const char *q = name; *q; q++)
+		if (!isalnum((unsigned char)*q) && *q != '_')
+			fail_msg("camera_name '%s' is not [A-Za-z0-9_]", name);
 	assert_int_equal(lc_yaml_get_string(&doc, lc_yaml_map_get(&doc, root, "distortion_model"), "m", &model, &d), 0);
 	assert_string_equal(model, "plumb_bob");
 	struct {
@@ -736,7 +742,7 @@ static void test_pose_cases(void **state)
 	assert_int_equal(lc_synth_cell("paper-sim", &f.truth), 0);
 	f.sol.refined = f.truth;
 	char res[1024];
-	snprintf(res, sizeof res, "%s/pose.yaml", f.dir);
+	snprintf(res, sizeof res, "%s/cell-2.pose.yaml", f.dir);
 	lc_diag d;
 	lc_report_files files;
 
@@ -747,6 +753,9 @@ static void test_pose_cases(void **state)
 	f.sol.refined.camera_in_base.t[2] = 300;
 	assert_int_equal(lc_report_write(res, &f.sol, NULL, &files, &d), 0);
 	check_pose(files.pose, &f.sol.refined);
+	char *ros = slurp(files.camera_info, NULL);
+	assert_non_null(strstr(ros, "\ncamera_name: \"cell_2_pose\"\n"));
+	free(ros);
 	lc_yaml_doc doc;
 	assert_int_equal(lc_yaml_load_file(&doc, files.pose, &d), 0);
 	double st[6], q[4];
