@@ -1176,9 +1176,15 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 				va[cnt++] = (float)d->fits[j - ia].A;
 		float medA = select_k(va, cnt, cnt / 2);
 		float p90 = select_k(va, cnt, (int)(0.9 * (cnt - 1)));
-		float p10 = select_k(va, cnt, (int)(0.1 * (cnt - 1)));
+		cnt = 0;
+		for (int j = j0; j <= j1; j++)
+			if (d->fits[j - ia].ok)
+				vb[cnt++] = (float)d->fits[j - ia].s;
+		double smed = select_k(vb, cnt, cnt / 2); /* profile sigma along the scan lines */
+		/* a stripe that ends has a cap: a few faint fits (within ~2.5 sigma) */
+		int maxtrim = (int)ceil(2.5 * smed);
 		for (int end = 0; end < 2; end++)
-			for (int k = 0; k < cnt / 3; k++) {
+			for (int k = 0; k < maxtrim && k < cnt / 3; k++) {
 				int j = end == 0 ? j0 : j1;
 				while (j >= j0 && j <= j1 && !d->fits[j - ia].ok)
 					j += end == 0 ? 1 : -1;
@@ -1194,18 +1200,17 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 				else
 					j1 = j - 1;
 			}
+		/* a stripe keeps its amplitude over a long stretch (it may change at
+		 * an edge of the surface); a blob, even several in a row, is bright
+		 * over a few sigma only */
+		int nhigh = 0;
 		cnt = 0;
 		for (int j = j0; j <= j1; j++)
-			cnt += d->fits[j - ia].ok;
-		double span = j1 - j0 + 1, wmed = 0;
-		for (int j = j0, c2 = 0; j <= j1; j++)
-			if (d->fits[j - ia].ok)
-				vb[c2++] = (float)(d->fits[j - ia].s / sqrt(1 + d->fits[j - ia].slope * d->fits[j - ia].slope));
-		if (cnt > 0)
-			wmed = select_k(vb, cnt, cnt / 2);
-		/* a stripe keeps its amplitude along a run; blobs (even several in a
-		 * row) have a bump-shaped envelope */
-		int keep = cnt >= 8 && medA >= 0.5 * p90 && p10 >= 0.4 * p90 && span >= 6 * wmed;
+			if (d->fits[j - ia].ok) {
+				cnt++;
+				nhigh += d->fits[j - ia].A >= 0.5 * p90;
+			}
+		int keep = cnt >= 8 && nhigh >= 8 && nhigh >= 5 * smed;
 		if (!keep) {
 			for (int j = j0; j <= j1; j++)
 				if (d->fits[j - ia].ok) {

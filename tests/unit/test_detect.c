@@ -52,6 +52,7 @@ typedef struct scene {
 	double refl_amp;          /* reflections: a parallel and a crossing weaker stripe */
 	int occlusions;           /* dark occluders across the stripe */
 	int partial;              /* the stripe starts in the middle of the frame */
+	double albedo;            /* laser light times this on the right half (a darker surface) */
 	int ambient_line;         /* a bright ambient line (lamp), removed by the background frame */
 	int use_background;       /* a laser-off frame is rendered and subtracted */
 	int no_stripe;
@@ -185,6 +186,10 @@ static void render_scene(const scene *sc, uint64_t seed, lc_polyline *pl, lc_ima
 			lc_polyline_free(&rp);
 		}
 	}
+	if (sc->albedo > 0)
+		for (int y = 0; y < sc->h; y++)
+			for (int x = sc->w / 2; x < sc->w; x++)
+				cv.laser[(size_t)y * sc->w + x] *= (float)sc->albedo;
 	for (int b = 0; b < sc->blobs; b++) {
 		/* away from the stripe */
 		for (int tries = 0; tries < 100; tries++) {
@@ -419,6 +424,9 @@ static const scene scenes[] = {
 	  .occlusions = 1, .max_ratio = 1.3, .min_density = 0.6 },
 	{ "partly visible stripe (starts mid-frame)", S8, .angle = 160, .sigma = 2.5, .amp = 140, .noise = 3,
 	  .bg = 20, .partial = 1, .max_ratio = 1.3, .min_density = 0.6 },
+	{ "surface edge: laser 3x dimmer on the right half", S8, .angle = 10, .sigma = 2.5, .amp = 180, .noise = 3,
+	  .bg = 20, .albedo = 0.33, .max_ratio = 2.4 /* sqrt((1 + 9) / 2) = 2.24 with the bound of the bright half */,
+	  .min_density = 2.0 / 3 },
 	/* no stripe */
 	{ "no stripe: noise only (8-bit)", S8, .noise = 3, .bg = 40, .no_stripe = 1, .frames = 5 },
 	{ "no stripe: noise only (16-bit)", S16, .noise = 50, .bg = 3000, .no_stripe = 1, .frames = 5 },
