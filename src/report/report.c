@@ -403,6 +403,10 @@ static int check_cell(const lc_cell *c, lc_diag *diag)
 			return lc_fail(diag, LC_EINVAL, "report: the solution has non-finite values");
 	if (c->n_planes < 0 || c->n_planes > LC_MAX_PLANES)
 		return lc_fail(diag, LC_EINVAL, "report: %d working planes", c->n_planes);
+	for (int p = 0; p < c->n_planes; p++)
+		for (int i = 0; i < 3; i++)
+			if (!isfinite(c->plane_a[p][i]))
+				return lc_fail(diag, LC_EINVAL, "report: working plane %d is not finite", p);
 	return 0;
 }
 
