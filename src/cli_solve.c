@@ -8,6 +8,7 @@
 #include "lasercal/cli.h"
 #include "lasercal/dataset.h"
 #include "lasercal/log.h"
+#include "lasercal/report.h"
 #include "lasercal/result.h"
 #include "lasercal/solver.h"
 
@@ -15,10 +16,11 @@
 
 static void solve_usage(FILE *f)
 {
-	fputs("usage: lasercald --solve DIR [-o RESULT] [--redetect] [--paper-start] [--threads N] [-q]\n"
+	fputs("usage: lasercald --solve DIR [-o RESULT] [--redetect] [--paper-start] [--no-report] [--threads N] [-q]\n"
 	      "  DIR            dataset directory (DIR/dataset.yaml, lasercal_dataset: 1)\n"
 	      "  -o RESULT      result file (default " DEFAULT_RESULT "; the previous one is kept as RESULT.prev)\n"
 	      "  --redetect     detect the stripes in the images even where points are recorded\n"
+	      "  --no-report    do not write the report files next to the result\n"
 	      "  --paper-start  only the paper's closed form as the start (no robust starts)\n"
 	      "  --threads N    solver threads (default 1)\n"
 	      "  -q             no summary\n",
@@ -32,18 +34,20 @@ int lc_cmd_solve(int argc, char **argv)
 		{ "paper-start", no_argument, NULL, 'P' },
 		{ "threads", required_argument, NULL, 'j' },
 		{ "redetect", no_argument, NULL, 'R' },
+		{ "no-report", no_argument, NULL, 'N' },
 		{ "quiet", no_argument, NULL, 'q' },
 		{ "help", no_argument, NULL, 'h' },
 		{ NULL, 0, NULL, 0 },
 	};
 	const char *out_path = DEFAULT_RESULT;
-	int paper_start = 0, threads = 1, quiet = 0, redetect = 0, c;
+	int paper_start = 0, threads = 1, quiet = 0, redetect = 0, no_report = 0, c;
 	optind = 1;
 	while ((c = getopt_long(argc, argv, "o:qhj:", longopts, NULL)) != -1) {
 		switch (c) {
 		case 'o': out_path = optarg; break;
 		case 'P': paper_start = 1; break;
 		case 'R': redetect = 1; break;
+		case 'N': no_report = 1; break;
 		case 'j': threads = atoi(optarg); break;
 		case 'q': quiet = 1; break;
 		case 'h': solve_usage(stdout); return LC_EXIT_OK;
@@ -105,6 +109,15 @@ int lc_cmd_solve(int argc, char **argv)
 	}
 	if (!quiet)
 		printf("result written to %s\n", out_path);
+	if (!no_report) {
+		lc_report_files files;
+		if (lc_report_write(out_path, &sol, &ds, &files, &diag) < 0)
+			LC_LOG(LC_LOG_WARN, "report: %s", diag.msg);
+		else if (!quiet)
+			printf("report: %s, %s, %s, %s and %d overlay(s); plumb_bob fit max error %.3f px\n",
+			       files.opencv, files.camera_info, files.pose, files.residuals_png, files.n_overlays,
+			       files.plumb_bob_max_err_px);
+	}
 out:
 	lc_dataset_free(&ds);
 	return exit_code;
