@@ -214,6 +214,64 @@ static void test_rx(void **st)
 	assert_string_equal(ev, "O|L:$3 C*3|");
 }
 
+/* Random garbage with valid frames spliced in: every frame comes out intact
+ * (a '$' always starts a line, a frame holds no '$' and ends in CR), nothing
+ * longer than the limit ever comes out. */
+static void test_rx_random(void **st)
+{
+	rng_state = test_seed ^ 0x9e3779b97f4a7c15ULL;
+	static const char alphabet[] = "$$\r\r\n*0123456789 OKER-.STATMOVLx\x01\xff";
+	enum { N = 200000 };
+	char *in = malloc(N + 200000);
+	size_t len = 0;
+	int frames = 0, found = 0;
+	char want[64][LC_LINK_LINE_MAX + 1];
+	while (len < N) {
+		if (urand() < 0.02 && frames < 64) {
+			char body[40];
+			snprintf(body, sizeof body, "OK %d", frames);
+			int n = lc_link_frame(want[frames], (int)(urand() * 9999) + 1, body);
+			assert_true(n > 0);
+			memcpy(in + len, want[frames], (size_t)n);
+			want[frames][n - 1] = 0;  /* compare without the CR */
+			len += (size_t)n;
+			frames++;
+		} else {
+			in[len++] = alphabet[(size_t)(urand() * (sizeof alphabet - 1))];
+		}
+	}
+	lc_link_rx rx;
+	lc_link_rx_init(&rx);
+	int next = 0;
+	for (size_t off = 0; off < len;) {
+		size_t chunk = 1 + (size_t)(urand() * 50);
+		if (chunk > len - off)
+			chunk = len - off;
+		size_t used = 0;
+		while (used < chunk) {
+			int ev;
+			used += lc_link_rx_feed(&rx, in + off + used, chunk - used, &ev);
+			if (ev != LC_RX_LINE)
+				continue;
+			assert_true(rx.len + 1 <= LC_LINK_LINE_MAX);
+			int seq, why;
+			const char *b;
+			size_t bl;
+			int ok = lc_link_unframe(rx.buf, rx.len, &seq, &b, &bl, &why) == 0;
+			/* garbage may, rarely, form a valid frame by chance: that is
+			 * what the checksum's 1/65536 means, not a failure */
+			if (next < frames && !strcmp(rx.buf, want[next])) {
+				assert_true(ok);
+				next++, found++;
+			}
+		}
+		off += chunk;
+	}
+	if (found != frames)
+		fail_msg("seed %llu: %d of %d frames recovered", (unsigned long long)test_seed, found, frames);
+	free(in);
+}
+
 /* ------------------------------------------------------------- numbers --- */
 
 static void test_numbers(void **st)
@@ -514,6 +572,7 @@ int main(void)
 		CASE("framing: exact bytes, the 96-byte limit, refused bodies", test_frame),
 		CASE("unframing: checksum vs syntax errors, seq range", test_unframe),
 		CASE("line assembly: drop before $, resync, overlong, any chunking", test_rx),
+		CASE("line assembly: frames spliced into random garbage all recovered", test_rx_random),
 		CASE("numbers: strict parse, fixed decimals, NaN/inf/range refused", test_numbers),
 		CASE("replies: OK data, ER code+word, malformed", test_reply),
 		CASE("pose: hand-multiplied Rx Ry Rz cases", test_pose_hand_cases),
