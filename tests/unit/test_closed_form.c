@@ -98,7 +98,7 @@ static double frobenius_diff(const double A[9], const double B[9])
 
 /* Errors of an estimate against the truth; relative unless named _px/_mm. */
 typedef struct errors {
-	double fu, fv, pp, pp_px, t, t_mm, R, laser, plane;
+	double fu, fv, pp, pp_px, t, t_mm, R, laser, plane, plane_mm;
 } errors;
 
 static errors compare(const lc_cell *est, const lc_cell *truth)
@@ -116,9 +116,14 @@ static errors compare(const lc_cell *est, const lc_cell *truth)
 	x.t_mm = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
 	x.R = frobenius_diff(est->camera_in_base.R, truth->camera_in_base.R);
 	x.laser = rel3(est->laser_a, truth->laser_a);
-	x.plane = 0;
-	for (int p = 0; p < truth->n_planes; p++)
+	x.plane = x.plane_mm = 0;
+	for (int p = 0; p < truth->n_planes; p++) {
 		x.plane = fmax(x.plane, rel3(est->plane_a[p], truth->plane_a[p]));
+		x.plane_mm = fmax(x.plane_mm, rel3(est->plane_a[p], truth->plane_a[p]) *
+						      sqrt(truth->plane_a[p][0] * truth->plane_a[p][0] +
+							   truth->plane_a[p][1] * truth->plane_a[p][1] +
+							   truth->plane_a[p][2] * truth->plane_a[p][2]));
+	}
 	return x;
 }
 
@@ -131,7 +136,9 @@ typedef struct accuracy_case {
 	lc_synth_noise noise;
 	int constrained;
 	int plumb;             /* opt.estimate_distortion: plumb line before the closed form */
-	errors tol;            /* fu fv pp (pp_px unused) t (t_mm unused) R laser plane */
+	errors tol;            /* fu fv pp (pp_px unused) t (t_mm unused) R laser plane, and
+				* plane_mm instead of plane when > 0 (a plane through the
+				* base origin has no relative error) */
 	double k1_tol;         /* |k1 - true k1|, when plumb */
 	uint64_t seed_offset;
 } accuracy_case;
@@ -154,8 +161,8 @@ static void test_accuracy(void **state)
 	printf("    fu %.3f (rel %.2e) fv %.3f (rel %.2e) skew %.4f pp (%.2f, %.2f) off %.3g px\n",
 	       est.camera.fu, e.fu, est.camera.fv, e.fv, est.camera.skew, est.camera.u0,
 	       est.camera.v0, e.pp_px);
-	printf("    t_BC off %.3g mm (rel %.2e), R_BC Frobenius %.2e, laser_a rel %.2e, planes rel <= %.2e",
-	       e.t_mm, e.t, e.R, e.laser, e.plane);
+	printf("    t_BC off %.3g mm (rel %.2e), R_BC Frobenius %.2e, laser_a rel %.2e, planes rel <= %.2e (<= %.3g mm)",
+	       e.t_mm, e.t, e.R, e.laser, e.plane, e.plane_mm);
 	if (c->plumb)
 		printf(", k1 %.4f k2 %.4f (true %.4f %.4f)", est.camera.k1, est.camera.k2,
 		       d.truth.camera.k1, d.truth.camera.k2);
@@ -171,7 +178,10 @@ static void test_accuracy(void **state)
 	assert_true(e.t <= c->tol.t);
 	assert_true(e.R <= c->tol.R);
 	assert_true(e.laser <= c->tol.laser);
-	assert_true(e.plane <= c->tol.plane);
+	if (c->tol.plane_mm > 0)
+		assert_true(e.plane_mm <= c->tol.plane_mm);
+	else
+		assert_true(e.plane <= c->tol.plane);
 	if (c->constrained) {
 		/* principal point at the image centre, fu = fv, no skew: by construction */
 		assert_true(fabs(est.camera.u0 - 0.5 * d.truth.camera.width) < 1e-9);
@@ -186,7 +196,7 @@ static void test_accuracy(void **state)
 	lc_synth_free(d.s, d.n);
 }
 
-#define EXACT { 1e-6, 1e-6, 1e-6, 0, 1e-6, 0, 1e-6, 1e-6, 1e-6 }
+#define EXACT { 1e-6, 1e-6, 1e-6, 0, 1e-6, 0, 1e-6, 1e-6, 1e-6, 0 }
 #define HARD_NOISE { 0.1, 0.02, 0.005 }
 
 static const accuracy_case acc_sim_full = { "paper-sim", 0, 20, { 0, 0, 0 }, 0, 0, EXACT, 0, 0 };
@@ -201,22 +211,36 @@ static const accuracy_case acc_real_full = { "paper-real", 0, 20, { 0, 0, 0 }, 0
  * Measured: full fu 3.2 %, pp 35 px, t_BC 2.4 mm; constrained fu 3.4 %,
  * t_BC 33 mm. */
 static const accuracy_case acc_real_plumb_full = {
-	"paper-real", 1, 20, { 0, 0, 0 }, 0, 1, { 0.08, 0.08, 0.15, 0, 0.03, 0, 0.1, 0.03, 0.05 }, 0.3, 0
+	"paper-real", 1, 20, { 0, 0, 0 }, 0, 1, { 0.08, 0.08, 0.15, 0, 0.03, 0, 0.1, 0.03, 0.05, 0 }, 0.3, 0
 };
 static const accuracy_case acc_real_plumb_constrained = {
-	"paper-real", 1, 20, { 0, 0, 0 }, 1, 1, { 0.08, 0.08, 0.25, 0, 0.08, 0, 0.3, 0.15, 0.3 }, 0.3, 0
+	"paper-real", 1, 20, { 0, 0, 0 }, 1, 1, { 0.08, 0.08, 0.25, 0, 0.08, 0, 0.3, 0.15, 0.3, 0 }, 0.3, 0
 };
 /* The hard case: plane poses 10-17 deg apart, 12 mm steps, low noise. The
  * constrained model cannot represent this camera's skew and off-centre
- * principal point, so a few % in fu and tens of mm in t_BC is what it can do. */
+ * principal point, so a few % in fu and tens of mm in t_BC is what it can do.
+ * Worst of 100 seeds: constrained fu 1.1 %, t_BC 27 mm; full fu 0.7 %,
+ * pp 24 px, t_BC 4.4 mm; constrained + plumb line fu 3.9 %, t_BC 34 mm. */
 static const accuracy_case acc_hard_constrained = {
-	"paper-real", 0, 12, HARD_NOISE, 1, 0, { 0.05, 0.05, 0.25, 0, 0.08, 0, 0.3, 0.15, 0.3 }, 0, 1
+	"paper-real", 0, 12, HARD_NOISE, 1, 0, { 0.05, 0.05, 0.25, 0, 0.08, 0, 0.3, 0.15, 0.3, 0 }, 0, 1
 };
 static const accuracy_case acc_hard_full = {
-	"paper-real", 0, 12, HARD_NOISE, 0, 0, { 0.02, 0.02, 0.05, 0, 0.01, 0, 0.05, 0.02, 0.03 }, 0, 1
+	"paper-real", 0, 12, HARD_NOISE, 0, 0, { 0.02, 0.02, 0.1, 0, 0.01, 0, 0.05, 0.02, 0.06, 0 }, 0, 1
 };
 static const accuracy_case acc_hard_plumb_constrained = {
-	"paper-real", 1, 12, HARD_NOISE, 1, 1, { 0.08, 0.08, 0.25, 0, 0.08, 0, 0.3, 0.15, 0.3 }, 0.3, 2
+	"paper-real", 1, 12, HARD_NOISE, 1, 1, { 0.08, 0.08, 0.25, 0, 0.08, 0, 0.3, 0.15, 0.3, 0 }, 0.3, 2
+};
+
+/* The paper's noise (Section IV-A: 1 px, 1 mm, 0.05 deg), 20 mm steps: no
+ * refusal and a usable start. Worst of 100 seeds: full fu 12 %, pp 144 px,
+ * t_BC 66 mm, planes 67 mm; constrained fu 1.5 %, t_BC 8 mm, planes 69 mm (a
+ * small tilt of a plane moves its foot point a far from the stripes). */
+#define PAPER_NOISE { 1, 1, 0.05 }
+static const accuracy_case acc_paper_noise_full = {
+	"paper-sim", 0, 20, PAPER_NOISE, 0, 0, { 0.25, 0.25, 1.0, 0, 0.2, 0, 0.3, 0.25, 0, 120 }, 0, 3
+};
+static const accuracy_case acc_paper_noise_constrained = {
+	"paper-sim", 0, 20, PAPER_NOISE, 1, 0, { 0.05, 0.05, 1e-9, 0, 0.04, 0, 0.1, 0.2, 0, 120 }, 0, 3
 };
 
 /* ------------------------------------------------------ refusals --- */
@@ -477,6 +501,10 @@ int main(void)
 		CASE("full: the same hard case", test_accuracy, (void *)&acc_hard_full),
 		CASE("constrained + plumb line: the hard case with distortion", test_accuracy,
 		     (void *)&acc_hard_plumb_constrained),
+		CASE("full: paper-sim at the paper's noise (1 px, 1 mm, 0.05 deg)", test_accuracy,
+		     (void *)&acc_paper_noise_full),
+		CASE("constrained: paper-sim at the paper's noise", test_accuracy,
+		     (void *)&acc_paper_noise_constrained),
 		CASE("refuses: one plane pose only", test_refusal, (void *)&ref_one_plane),
 		CASE("refuses: all stripes parallel (groups of a plane share one rotation)", test_refusal,
 		     (void *)&ref_parallel),
