@@ -893,6 +893,10 @@ int closed_form(const Problem &pb, const ClosedFormOptions &opt, lc_cell *out, s
 		*err = strf("%d planes (1..%d)", pb.n_planes, LC_MAX_PLANES);
 		return LC_EINVAL;
 	}
+	if ((opt.c1 != 0 || opt.c2 != 0) && (pb.width <= 0 || pb.height <= 0)) {
+		*err = "a distortion correction about the image centre needs the image size";
+		return LC_EINVAL;
+	}
 	Data D;
 	LC_TRY(build_groups(pb, opt, &D, err));
 	LC_TRY(build_pairs(&D, err));
