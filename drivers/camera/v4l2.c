@@ -56,6 +56,7 @@ typedef struct v4l2_opts {
 	double timeout;
 	v4l2_control_cfg ctrl[MAX_CONTROLS];
 	int n_ctrl;
+	char config[256];          /* the config file, for messages about controls */
 } v4l2_opts;
 
 typedef struct v4l2_buffer_map {
@@ -168,11 +169,14 @@ static int parse_opts(const lc_driver_env *env, v4l2_opts *o, lc_diag *diag)
 		return lc_fail(diag, LC_EINVAL, "%s:%d: key '" OPT_PATH ".device': path too long", d->file,
 			       lc_yaml_line(lc_yaml_map_get(d, m, "device")));
 	snprintf(o->device, sizeof o->device, "%s", dev);
+	snprintf(o->config, sizeof o->config, "%s", d->file ? d->file : "(config)");
 
 	yaml_node_t *sz = lc_yaml_map_get(d, m, "size");
 	if (sz) {
 		double wh[2];
-		LC_TRY(lc_yaml_get_doubles(d, sz, "key '" OPT_PATH ".size'", LC_YAML_FINITE, wh, 2, diag));
+		/* a config error, whatever the reader's code */
+		if (lc_yaml_get_doubles(d, sz, "key '" OPT_PATH ".size'", LC_YAML_FINITE, wh, 2, diag) < 0)
+			return LC_EINVAL;
 		if (wh[0] < 1 || wh[1] < 1 || wh[0] > LC_IMAGE_MAX_SIDE || wh[1] > LC_IMAGE_MAX_SIDE ||
 		    wh[0] != floor(wh[0]) || wh[1] != floor(wh[1]))
 			return lc_fail(diag, LC_EINVAL,
@@ -203,7 +207,8 @@ static int parse_opts(const lc_driver_env *env, v4l2_opts *o, lc_diag *diag)
 			return lc_fail(diag, LC_EINVAL,
 				       "%s:%d: key '" OPT_PATH ".controls': expected a mapping of control names to integers, got %s",
 				       d->file, lc_yaml_line(cm), lc_yaml_kind(cm));
-		LC_TRY(lc_yaml_check_map(d, cm, "key '" OPT_PATH ".controls'", diag));
+		if (lc_yaml_check_map(d, cm, "key '" OPT_PATH ".controls'", diag) < 0)
+			return LC_EINVAL;
 		for (yaml_node_pair_t *p = cm->data.mapping.pairs.start; p < cm->data.mapping.pairs.top; p++) {
 			yaml_node_t *k = yaml_document_get_node(&d->doc, p->key);
 			yaml_node_t *v = yaml_document_get_node(&d->doc, p->value);
@@ -217,7 +222,8 @@ static int parse_opts(const lc_driver_env *env, v4l2_opts *o, lc_diag *diag)
 			char ctx[128];
 			snprintf(ctx, sizeof ctx, "key '" OPT_PATH ".controls.%s'", key);
 			int val;
-			LC_TRY(lc_yaml_get_int(d, v, ctx, &val, diag));
+			if (lc_yaml_get_int(d, v, ctx, &val, diag) < 0)
+				return LC_EINVAL;
 			v4l2_control_cfg *c = &o->ctrl[o->n_ctrl++];
 			snprintf(c->name, sizeof c->name, "%s", key);
 			c->value = val;
@@ -420,8 +426,8 @@ static int set_controls(v4l2_camera *c, lc_diag *diag)
 		if (find_control(c, k->name, &q) < 0) {
 			if (errno == ENODEV)
 				return dev_fail(c, diag, "VIDIOC_QUERY_EXT_CTRL");
-			return lc_fail(diag, LC_EINVAL, "%s: no control '%s' (" OPT_PATH ".controls, line %d)",
-				       c->name, k->name, k->line);
+			return lc_fail(diag, LC_EINVAL, "%s: no control '%s' (%s:%d: key '" OPT_PATH ".controls.%s')",
+				       c->name, k->name, c->o.config, k->line, k->name);
 		}
 		if (q.type != V4L2_CTRL_TYPE_INTEGER && q.type != V4L2_CTRL_TYPE_BOOLEAN &&
 		    q.type != V4L2_CTRL_TYPE_MENU && q.type != V4L2_CTRL_TYPE_INTEGER_MENU)
