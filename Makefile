@@ -101,7 +101,12 @@ $(BUILD)/tests/%: $(BUILD)/obj/tests/unit/%.o $(LIB)
 	@mkdir -p $(dir $@)
 	$(CXX) $(LDFLAGS) $^ $(LDLIBS) $(TEST_LDLIBS) -o $@
 
-test: all $(TEST_BINS)
+# LD_PRELOAD shim that lets libserialport open a pty (tests only).
+$(BUILD)/tests/pty_shim.so: tests/shim/pty_shim.c
+	@mkdir -p $(dir $@)
+	$(CC) -shared -fPIC -O2 -Wall -Wextra -Werror -o $@ $< -ldl
+
+test: all $(TEST_BINS) $(BUILD)/tests/pty_shim.so
 	@BUILD=$(BUILD) tests/run-tests.sh $(TEST_BINS)
 
 bench: all $(BENCH_BINS)

@@ -10,9 +10,10 @@
 set -u
 BUILD=${BUILD:-build}
 ROOT=$(pwd)
-LASERCALD=$ROOT/$BUILD/lasercald
-EMU=$ROOT/$BUILD/staubli-emu
-SHIM=$ROOT/$BUILD/tests/pty_shim.so
+case $BUILD in /*) ;; *) BUILD=$ROOT/$BUILD ;; esac
+LASERCALD=$BUILD/lasercald
+EMU=$BUILD/staubli-emu
+SHIM=$BUILD/tests/pty_shim.so
 for b in "$LASERCALD" "$EMU"; do
 	[ -x "$b" ] || { echo "missing $b"; exit 77; }
 done
