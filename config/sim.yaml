@@ -29,7 +29,7 @@
 #   driver: sim                           sim | files | (v4l2, not yet compiled in)
 #   options: {...}                        the driver's own keys, see below
 # robot:                                  required
-#   driver: sim                           sim | (staubli, not yet compiled in)
+#   driver: sim                           sim | staubli (protocol v1 over TCP or serial; see config/lasercald.yaml)
 #   options: {...}
 # plan:                                   optional, the paper's motion shape (Section IV-B)
 #   groups: 3                             M hand orientations per plane, 1..64
