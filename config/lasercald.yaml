@@ -36,13 +36,15 @@ camera:
   driver: v4l2                        # not compiled in yet: --check-config says so, naming this line
   options:
     device: /dev/v4l/by-id/usb-The_Imaging_Source_Europe_GmbH_DMK_33UX174_12345678-video-index0
-    size: [1280, 1024]
-    pixel_format: Y16                 # 16-bit grey (12 significant bits); GREY for 8-bit
-    controls:                         # V4L2 controls set at open, read back and checked
-      exposure_auto: 1                # 1 = manual exposure (V4L2_EXPOSURE_MANUAL)
+    size: [1280, 1024]                # the device must accept exactly this (S_FMT is checked)
+    pixel_format: Y16                 # 16-bit grey; GREY for 8-bit; also Y10, Y12, YUYV, UYVY (luma)
+    fps: 15                           # frame interval (S_PARM); omit to keep the device's
+    controls:                         # set at open in this order, read back, logged; a missing one is an error
+      auto_exposure: 1                # "Auto Exposure" 1 = manual (V4L2_EXPOSURE_MANUAL): before the time
       exposure_time_absolute: 80      # in 100 us units: 8 ms, the laser dominates the ambient light
       gain: 0
-    buffers: 4                        # frames queued before the robot settled are dropped
+    buffers: 4                        # 2..32 mmap buffers; frames exposed before the robot settled are dropped
+    timeout: 2.0                      # s to wait for a fresh frame, then a camera error
 
 robot:
   driver: staubli

@@ -650,6 +650,28 @@ static void test_check_options(void **state)
 	lc_yaml_doc_free(&doc);
 }
 
+/* The shipped example cell's camera options are valid for this driver. */
+static void test_example_config(void **state)
+{
+	(void)state;
+	lc_yaml_doc doc;
+	lc_diag diag = { { 0 } };
+	if (lc_yaml_load_file(&doc, "config/lasercald.yaml", &diag) < 0) {
+		print_message("config/lasercald.yaml not found from here: skipped\n");
+		skip();
+	}
+	const char *driver = NULL;
+	lc_driver_env env = { .doc = &doc, .config_path = "config/lasercald.yaml" };
+	env.options = lc_config_section_options(&doc, "camera", &driver);
+	assert_non_null(driver);
+	assert_string_equal(driver, "v4l2");
+	int rc = lc_camera_v4l2_ops.check_options(&env, &diag);
+	if (rc)
+		print_error("%s\n", diag.msg);
+	assert_int_equal(rc, 0);
+	lc_yaml_doc_free(&doc);
+}
+
 /* ----------------------------------------------------------- controls --- */
 
 static void test_controls(void **state)
@@ -851,6 +873,7 @@ int main(void)
 		cmocka_unit_test_teardown(test_defaults_and_interval, teardown),
 		cmocka_unit_test_teardown(test_open_errors, teardown),
 		cmocka_unit_test(test_check_options),
+		cmocka_unit_test(test_example_config),
 		cmocka_unit_test_teardown(test_controls, teardown),
 		cmocka_unit_test_teardown(test_capture_cases, teardown),
 		cmocka_unit_test_teardown(test_eof_timestamps, teardown),
