@@ -24,6 +24,7 @@ static const struct command commands[] = {
 	{ "--check-config", lc_cmd_check_config },
 	{ "--calibrate", lc_cmd_calibrate },
 	{ "--plan", lc_cmd_plan },
+	{ "-n", lc_cmd_service },
 	{ NULL, NULL },
 };
 
