@@ -828,10 +828,8 @@ static int take_lock(svc *s)
 		ssize_t n = pread(s->lock_fd, pid, sizeof pid - 1, 0);
 		pid[n > 0 ? n : 0] = 0;
 		pid[strcspn(pid, "\n")] = 0;
-		LC_LOG(LC_LOG_ERR, "another lasercald%s%s is already running on %s (lock %s held); refusing to start",
-		       pid[0] ? " (pid " : "", pid[0] ? pid : "", s->state_dir, path);
-		if (pid[0])
-			fprintf(stderr, "lasercald: (pid %s above)\n", pid);
+		LC_LOG(LC_LOG_ERR, "another lasercald%s%s%s is already running on %s (lock %s held); refusing to start",
+		       pid[0] ? " (pid " : "", pid, pid[0] ? ")" : "", s->state_dir, path);
 		return LC_EINVAL;
 	}
 	char pid[32];
