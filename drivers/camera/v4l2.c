@@ -73,7 +73,7 @@ typedef struct v4l2_camera {
 	int width, height;
 	uint32_t bytesperline, min_bytes;
 	double interval;           /* s, from G_PARM; 0 if unknown */
-	int ts_monotonic, ts_eof;  /* buffer timestamp kind */
+	int ts_monotonic;          /* as QUERYBUF said at open: only for the warning */
 	v4l2_buffer_map *bufs;
 	unsigned n_bufs;
 	int streaming;
@@ -494,11 +494,8 @@ static int start_streaming(v4l2_camera *c, lc_diag *diag)
 			return dev_fail(c, diag, "mmap");
 		c->bufs[i].start = p;
 		c->bufs[i].length = b.length;
-		if (i == 0) {
-			uint32_t src = b.flags & V4L2_BUF_FLAG_TSTAMP_SRC_MASK;
+		if (i == 0)
 			c->ts_monotonic = (b.flags & V4L2_BUF_FLAG_TIMESTAMP_MASK) == V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC;
-			c->ts_eof = src == V4L2_BUF_FLAG_TSTAMP_SRC_EOF;
-		}
 		if (xioctl(c, VIDIOC_QBUF, &b) < 0)
 			return dev_fail(c, diag, "VIDIOC_QBUF");
 	}
@@ -698,9 +695,14 @@ static int v4l2_capture(void *state, double not_before, lc_frame *frame, lc_diag
 				return lc_fail(diag, LC_EIO, "%s: %u corrupt frames in a row", c->name, errors);
 			continue;
 		}
-		double ts = c->ts_monotonic ? b.timestamp.tv_sec + b.timestamp.tv_usec * 1e-6 : t_deq;
+		/* the kind of stamp is per buffer (vivid switches it by a control) */
+		int mono = (b.flags & V4L2_BUF_FLAG_TIMESTAMP_MASK) == V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC;
+		int eof = (b.flags & V4L2_BUF_FLAG_TSTAMP_SRC_MASK) == V4L2_BUF_FLAG_TSTAMP_SRC_EOF;
+		double ts = mono ? b.timestamp.tv_sec + b.timestamp.tv_usec * 1e-6 : t_deq;
 		/* an end-of-frame stamp: the exposure began up to a frame earlier */
-		double exposed = c->ts_monotonic && c->ts_eof ? ts - c->interval : ts;
+		double exposed = mono && eof ? ts - c->interval : ts;
+		/* QBUF writes the struct back (sequence, stamp cleared): keep them first */
+		uint32_t sequence = b.sequence;
 		if (exposed < not_before) {
 			c->stats.dropped_stale++;
 			LC_TRY(requeue(c, &b, diag));
@@ -712,7 +714,7 @@ static int v4l2_capture(void *state, double not_before, lc_frame *frame, lc_diag
 		frame->image = c->img;
 		frame->image.owned = 0; /* the driver's buffer: the caller must not free it */
 		frame->timestamp = exposed;
-		frame->sequence = b.sequence;
+		frame->sequence = sequence;
 		return 0;
 	}
 }

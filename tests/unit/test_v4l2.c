@@ -320,6 +320,11 @@ static int fake_ioctl(int fd, unsigned long req, void *arg)
 			return fail_errno(EINVAL);
 		F.queued[b->index] = 1;
 		F.qorder[(F.qhead + F.qcount++) % FAKE_MAX_BUFS] = b->index;
+		/* like vb2: the struct comes back describing a queued, empty buffer */
+		b->sequence = 0;
+		b->bytesused = 0;
+		memset(&b->timestamp, 0, sizeof b->timestamp);
+		b->flags = F.tsflags | V4L2_BUF_FLAG_QUEUED;
 		return 0;
 	}
 	case VIDIOC_DQBUF: {
