@@ -646,7 +646,7 @@ static int v4l2_capture(void *state, double not_before, lc_frame *frame, lc_diag
 	for (;;) {
 		double left = deadline - now_s();
 		if (left <= 0)
-			return lc_fail(diag, LC_ETIMEOUT, "%s: no fresh frame within %g s", c->name,
+			return lc_fail(diag, LC_ETIMEOUT, "%s: no fresh frame within %.3g s (timeout)", c->name,
 				       deadline - start);
 		struct pollfd pfd = { .fd = c->fd, .events = POLLIN };
 		int n = c->sys->poll(&pfd, 1, (int)ceil(left * 1000));
@@ -656,7 +656,7 @@ static int v4l2_capture(void *state, double not_before, lc_frame *frame, lc_diag
 			return lc_fail(diag, LC_EIO, "%s: poll: %s", c->name, strerror(errno));
 		}
 		if (n == 0)
-			return lc_fail(diag, LC_ETIMEOUT, "%s: no frame within %g s (timeout)", c->name,
+			return lc_fail(diag, LC_ETIMEOUT, "%s: no frame within %.3g s (timeout)", c->name,
 				       now_s() - start);
 		struct v4l2_buffer b;
 		memset(&b, 0, sizeof b);
@@ -664,8 +664,16 @@ static int v4l2_capture(void *state, double not_before, lc_frame *frame, lc_diag
 		b.memory = V4L2_MEMORY_MMAP;
 		if (xioctl(c, VIDIOC_DQBUF, &b) < 0) {
 			int e = errno;
-			if (e == EAGAIN)
+			if (e == EAGAIN) {
+				/* woken by an error, not a frame: polling again would spin */
+				if (pfd.revents & (POLLHUP | POLLNVAL))
+					return lc_fail(diag, LC_ELINK, "%s: device lost (poll revents 0x%x)", c->name,
+						       (unsigned)pfd.revents);
+				if (pfd.revents & POLLERR)
+					return lc_fail(diag, LC_EIO, "%s: the device reports an error and has no frame (poll revents 0x%x)",
+						       c->name, (unsigned)pfd.revents);
 				continue;
+			}
 			if (e == ENODEV)
 				return lc_fail(diag, LC_ELINK, "%s: device lost (VIDIOC_DQBUF: %s)", c->name,
 					       strerror(e));

@@ -5,7 +5,8 @@
  * the packed YUV formats, padded rows), a format or size the device changes
  * is refused naming both, controls looked up by name, clamped values reported,
  * missing controls named, DQBUF EIO and corrupt frames dropped and counted,
- * ENODEV mid-stream -> LC_ELINK, poll timeout -> LC_ETIMEOUT, frames exposed
+ * ENODEV mid-stream -> LC_ELINK, poll POLLERR / POLLHUP without a frame ->
+ * LC_EIO / LC_ELINK (no spinning), poll timeout -> LC_ETIMEOUT, frames exposed
  * before not_before dropped, bad options with file:line, a regular file and a
  * missing path named; a real /dev/video* capture device if there is one. */
 #include <stdarg.h>
@@ -332,6 +333,8 @@ static int fake_ioctl(int fd, unsigned long req, void *arg)
 		if (!F.streaming || F.next_ev >= F.n_ev || !F.qcount)
 			return fail_errno(EAGAIN);
 		const fake_event *e = &F.ev[F.next_ev++];
+		if (e->err == EPIPE || e->err == ESHUTDOWN)
+			return fail_errno(EAGAIN);
 		if (e->err)
 			return fail_errno(e->err);
 		unsigned i = F.qorder[F.qhead];
@@ -384,7 +387,9 @@ static int fake_poll(struct pollfd *fds, nfds_t n, int timeout_ms)
 {
 	(void)n, (void)timeout_ms;
 	if (F.next_ev < F.n_ev && F.qcount) {
-		fds[0].revents = POLLIN;
+		int e = F.ev[F.next_ev].err;
+		/* EPIPE / ESHUTDOWN in the script: woken with POLLERR / POLLHUP, no frame */
+		fds[0].revents = e == EPIPE ? POLLERR : e == ESHUTDOWN ? POLLHUP : POLLIN;
 		return 1;
 	}
 	fds[0].revents = 0;
@@ -721,6 +726,8 @@ static const struct capture_case {
 	{ "ENODEV mid-stream", { STALE(4), { ENODEV, 0, 0, 0 } }, 2, LC_ELINK, 0, 1, 0, FAKE_PATH ": device lost" },
 	{ "poll timeout", { { 0 } }, 0, LC_ETIMEOUT, 0, 0, 0, FAKE_PATH ": no frame within" },
 	{ "only stale frames, then none", { STALE(5), STALE(4) }, 2, LC_ETIMEOUT, 0, 2, 0, FAKE_PATH },
+	{ "poll POLLERR without a frame", { { EPIPE, 0, 0, 0 }, FRESH }, 2, LC_EIO, 0, 0, 0, FAKE_PATH ": the device reports an error" },
+	{ "poll POLLHUP without a frame", { STALE(3), { ESHUTDOWN, 0, 0, 0 }, FRESH }, 3, LC_ELINK, 0, 1, 0, FAKE_PATH ": device lost" },
 	{ "DQBUF EINVAL is an I/O error", { { EINVAL, 0, 0, 0 } }, 1, LC_EIO, 0, 0, 0, FAKE_PATH ": VIDIOC_DQBUF" },
 };
 
