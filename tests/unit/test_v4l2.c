@@ -53,6 +53,7 @@ typedef struct fake_ctrl {
 	const char *name;
 	uint32_t type;
 	int64_t min, max, value;
+	uint32_t flags;
 } fake_ctrl;
 
 /* One DQBUF: an errno, or a frame with these flags, bytes missing and age
@@ -85,6 +86,8 @@ static struct fake {
 	fake_event ev[64];
 	int n_ev, next_ev;
 	double fps;
+	int fixed_rate;           /* no V4L2_CAP_TIMEPERFRAME */
+	unsigned max_bufs;        /* REQBUFS grants at most this many (0: 32) */
 } F;
 
 static void fake_reset(void)
@@ -99,9 +102,9 @@ static void fake_reset(void)
 	F.tsflags = V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC | V4L2_BUF_FLAG_TSTAMP_SRC_SOE;
 	F.fps = 30;
 	const fake_ctrl c[] = {
-		{ V4L2_CID_EXPOSURE_AUTO, "Auto Exposure", V4L2_CTRL_TYPE_MENU, 0, 3, 3 },
-		{ V4L2_CID_EXPOSURE_ABSOLUTE, "Exposure Time, Absolute", V4L2_CTRL_TYPE_INTEGER, 1, 50, 10 },
-		{ V4L2_CID_GAIN, "Gain", V4L2_CTRL_TYPE_INTEGER, 0, 100, 20 },
+		{ V4L2_CID_EXPOSURE_AUTO, "Auto Exposure", V4L2_CTRL_TYPE_MENU, 0, 3, 3, 0 },
+		{ V4L2_CID_EXPOSURE_ABSOLUTE, "Exposure Time, Absolute", V4L2_CTRL_TYPE_INTEGER, 1, 50, 10, 0 },
+		{ V4L2_CID_GAIN, "Gain", V4L2_CTRL_TYPE_INTEGER, 0, 100, 20, 0 },
 	};
 	memcpy(F.ctrl, c, sizeof c);
 	F.n_ctrl = 3;
@@ -249,7 +252,7 @@ static int fake_ioctl(int fd, unsigned long req, void *arg)
 		if (F.fps > 60) /* the fake's sensor limit */
 			F.fps = 60;
 		memset(&p->parm, 0, sizeof p->parm);
-		p->parm.capture.capability = V4L2_CAP_TIMEPERFRAME;
+		p->parm.capture.capability = F.fixed_rate ? 0 : V4L2_CAP_TIMEPERFRAME;
 		p->parm.capture.timeperframe.numerator = 1000;
 		p->parm.capture.timeperframe.denominator = (uint32_t)(F.fps * 1000 + 0.5);
 		return 0;
@@ -273,6 +276,7 @@ static int fake_ioctl(int fd, unsigned long req, void *arg)
 		snprintf(q->name, sizeof q->name, "%s", F.ctrl[i].name);
 		q->minimum = F.ctrl[i].min;
 		q->maximum = F.ctrl[i].max;
+		q->flags = F.ctrl[i].flags;
 		q->step = 1;
 		return 0;
 	}
@@ -294,6 +298,8 @@ static int fake_ioctl(int fd, unsigned long req, void *arg)
 		assert_int_equal(r->memory, V4L2_MEMORY_MMAP);
 		if (r->count > FAKE_MAX_BUFS)
 			r->count = FAKE_MAX_BUFS;
+		if (F.max_bufs && r->count > F.max_bufs)
+			r->count = F.max_bufs;
 		for (unsigned i = 0; i < FAKE_MAX_BUFS; i++) {
 			free(F.mem[i]);
 			F.mem[i] = NULL;
@@ -569,31 +575,6 @@ static void test_defaults_and_interval(void **state)
 
 /* ------------------------------------------------------- open errors --- */
 
-static const struct open_case {
-	const char *desc;
-	void (*setup)(void);
-	const char *opts;
-	int rc;
-	const char *msg[3];
-} open_cases[] = {
-	{ "size changed by the device", NULL, DEV "    size: [1280, 1024]\n    pixel_format: Y16\n", LC_EINVAL,
-	  { FAKE_PATH ": format refused", "asked 1280x1024 Y16", "gave 640x480 Y16" } },
-	{ "format changed by the device", NULL, DEV "    size: [640, 480]\n    pixel_format: GREY\n", LC_EINVAL,
-	  { FAKE_PATH ": format refused", "asked 640x480 GREY", "gave 640x480 YUYV" } },
-	{ "not a capture device", NULL, DEV, LC_EINVAL, { FAKE_PATH, "not a single-planar video capture device", "Fake Camera" } },
-	{ "no streaming I/O", NULL, DEV, LC_EINVAL, { FAKE_PATH, "does not support streaming" } },
-	{ "control missing", NULL, DEV "    controls:\n      gain: 3\n      white_balance_temperature: 5000\n",
-	  LC_EINVAL, { FAKE_PATH ": no control 'white_balance_temperature'", "test.yaml:7: key 'camera.options.controls.white_balance_temperature'" } },
-	{ "no device key", NULL, "    buffers: 4\n", LC_EINVAL, { "test.yaml:4", "missing key 'camera.options.device'" } },
-	{ "unknown key", NULL, DEV "    exposure: 3\n", LC_EINVAL, { "test.yaml:5", "unknown key 'camera.options.exposure'" } },
-	{ "one buffer", NULL, DEV "    buffers: 1\n", LC_EINVAL, { "test.yaml:5", "camera.options.buffers", "out of range [2, 32]" } },
-	{ "33 buffers", NULL, DEV "    buffers: 33\n", LC_EINVAL, { "test.yaml:5", "camera.options.buffers" } },
-	{ "MJPEG not supported", NULL, DEV "    pixel_format: MJPG\n", LC_EINVAL, { "test.yaml:5", "pixel_format", "'MJPG' is not supported" } },
-	{ "bad size", NULL, DEV "    size: [640]\n", LC_EINVAL, { "test.yaml:5", "camera.options.size" } },
-	{ "control not an integer", NULL, DEV "    controls:\n      gain: high\n", LC_EINVAL, { "test.yaml:6", "camera.options.controls.gain" } },
-	{ "wrong path", NULL, "    device: /fake/video9\n", LC_ELINK, { "/fake/video9: cannot open the camera" } },
-};
-
 static void setup_force_size(void)
 {
 	F.force_w = 640;
@@ -612,16 +593,56 @@ static void setup_read_only_io(void)
 	F.caps = V4L2_CAP_VIDEO_CAPTURE | V4L2_CAP_READWRITE;
 }
 
+static void setup_fixed_rate(void)
+{
+	F.fixed_rate = 1;
+}
+static void setup_one_buffer(void)
+{
+	F.max_bufs = 1;
+}
+static void setup_read_only_gain(void)
+{
+	F.ctrl[2].flags = V4L2_CTRL_FLAG_READ_ONLY;
+}
+
+static const struct open_case {
+	const char *desc;
+	void (*setup)(void);
+	const char *opts;
+	int rc;
+	const char *msg[3];
+} open_cases[] = {
+	{ "size changed by the device", setup_force_size, DEV "    size: [1280, 1024]\n    pixel_format: Y16\n", LC_EINVAL,
+	  { FAKE_PATH ": format refused", "asked 1280x1024 Y16", "gave 640x480 Y16" } },
+	{ "format changed by the device", setup_force_yuyv, DEV "    size: [640, 480]\n    pixel_format: GREY\n", LC_EINVAL,
+	  { FAKE_PATH ": format refused", "asked 640x480 GREY", "gave 640x480 YUYV" } },
+	{ "not a capture device", setup_output_only, DEV, LC_EINVAL, { FAKE_PATH, "not a single-planar video capture device", "Fake Camera" } },
+	{ "no streaming I/O", setup_read_only_io, DEV, LC_EINVAL, { FAKE_PATH, "does not support streaming" } },
+	{ "control missing", NULL, DEV "    controls:\n      gain: 3\n      white_balance_temperature: 5000\n",
+	  LC_EINVAL, { FAKE_PATH ": no control 'white_balance_temperature'", "test.yaml:7: key 'camera.options.controls.white_balance_temperature'" } },
+	{ "no device key", NULL, "    buffers: 4\n", LC_EINVAL, { "test.yaml:4", "missing key 'camera.options.device'" } },
+	{ "unknown key", NULL, DEV "    exposure: 3\n", LC_EINVAL, { "test.yaml:5", "unknown key 'camera.options.exposure'" } },
+	{ "one buffer", NULL, DEV "    buffers: 1\n", LC_EINVAL, { "test.yaml:5", "camera.options.buffers", "out of range [2, 32]" } },
+	{ "33 buffers", NULL, DEV "    buffers: 33\n", LC_EINVAL, { "test.yaml:5", "camera.options.buffers" } },
+	{ "MJPEG not supported", NULL, DEV "    pixel_format: MJPG\n", LC_EINVAL, { "test.yaml:5", "pixel_format", "'MJPG' is not supported" } },
+	{ "bad size", NULL, DEV "    size: [640]\n", LC_EINVAL, { "test.yaml:5", "camera.options.size" } },
+	{ "control not an integer", NULL, DEV "    controls:\n      gain: high\n", LC_EINVAL, { "test.yaml:6", "camera.options.controls.gain" } },
+	{ "fps on a fixed-rate device", setup_fixed_rate, DEV "    fps: 30\n", LC_EINVAL, { FAKE_PATH ": the device cannot set its frame interval" } },
+	{ "device grants one buffer", setup_one_buffer, DEV, LC_EIO, { FAKE_PATH ": asked 4 buffers, the device gave 1" } },
+	{ "read-only control", setup_read_only_gain, DEV "    controls: {gain: 3}\n", LC_EINVAL, { FAKE_PATH ": control 'gain' is read-only" } },
+	{ "wrong path", NULL, "    device: /fake/video9\n", LC_ELINK, { "/fake/video9: cannot open the camera" } },
+};
+
 static void test_open_errors(void **state)
 {
 	(void)state;
-	void (*const setups[])(void) = { setup_force_size, setup_force_yuyv, setup_output_only, setup_read_only_io };
 	for (size_t k = 0; k < sizeof open_cases / sizeof open_cases[0]; k++) {
 		const struct open_case *oc = &open_cases[k];
 		print_message("case: %s\n", oc->desc);
 		fake_reset();
-		if (k < sizeof setups / sizeof setups[0])
-			setups[k]();
+		if (oc->setup)
+			oc->setup();
 		void *st;
 		lc_diag diag;
 		int rc = open_cam(&fake_sys, oc->opts, &st, &diag);
@@ -814,6 +835,10 @@ static void test_not_a_device(void **state)
 	char want[200];
 	snprintf(want, sizeof want, "%s (-> %s): not a V4L2 device", link, file);
 	expect_msg(&diag, want);
+
+	/* a character device, but not a V4L2 one */
+	assert_int_equal(open_cam(&lc_v4l2_sys_real, "    device: /dev/null\n", &st, &diag), LC_EINVAL);
+	expect_msg(&diag, "/dev/null: not a V4L2 device");
 
 	snprintf(opts, sizeof opts, "    device: %s/missing\n", dir);
 	assert_int_equal(open_cam(&lc_v4l2_sys_real, opts, &st, &diag), LC_ELINK);
