@@ -34,7 +34,7 @@ DEPS_PKGS := build-essential pkg-config libceres-dev libeigen3-dev libgoogle-glo
 
 MAIN_SRC  := src/main.c
 LIB_C     := $(filter-out $(MAIN_SRC),$(wildcard src/*.c src/*/*.c drivers/*/*.c))
-LIB_CXX   := $(wildcard src/solver/*.cpp src/*/*.cpp)
+LIB_CXX   := $(wildcard src/solver/*.cpp src/*/*.cpp drivers/*/*.cpp)
 LIB_OBJ   := $(LIB_C:%.c=$(BUILD)/obj/%.o) $(sort $(LIB_CXX:%.cpp=$(BUILD)/obj/%.o))
 LIB       := $(BUILD)/liblasercal.a
 

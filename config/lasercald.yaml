@@ -33,7 +33,7 @@ cell:
   plane_change: operator              # the run pauses and prompts before each new plate pose
 
 camera:
-  driver: v4l2                        # not compiled in yet: --check-config says so, naming this line
+  driver: v4l2
   options:
     device: /dev/v4l/by-id/usb-The_Imaging_Source_Europe_GmbH_DMK_33UX174_12345678-video-index0
     size: [1280, 1024]                # the device must accept exactly this (S_FMT is checked)

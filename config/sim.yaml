@@ -26,7 +26,7 @@
 #                                         prompts at each plane change) | stations (the
 #                                         plane poses are fixed stations, no pause)
 # camera:                                 required
-#   driver: sim                           sim | files | (v4l2, not yet compiled in)
+#   driver: sim                           sim | files | v4l2 (see config/lasercald.yaml)
 #   options: {...}                        the driver's own keys, see below
 # robot:                                  required
 #   driver: sim                           sim | staubli (protocol v1 over TCP or serial; see config/lasercald.yaml)

@@ -9,11 +9,13 @@
 
 extern const lc_camera_ops lc_camera_sim_ops;
 extern const lc_camera_ops lc_camera_files_ops;
+extern const lc_camera_ops lc_camera_v4l2_ops;
 extern const lc_robot_ops lc_robot_sim_ops;
 
 static const lc_camera_ops *const camera_drivers[] = {
 	&lc_camera_sim_ops,
 	&lc_camera_files_ops,
+	&lc_camera_v4l2_ops,
 	NULL,
 };
 
@@ -42,7 +44,7 @@ const lc_robot_ops *lc_robot_driver(const char *name)
 /* Fixed lists: the names are known at compile time, no buffer to manage. */
 const char *lc_camera_driver_names(void)
 {
-	return "sim, files";
+	return "sim, files, v4l2";
 }
 
 const char *lc_robot_driver_names(void)

@@ -158,7 +158,7 @@ static const bad_case bad_cases[] = {
 	{ "driver name is a list", "camera:\n  driver: sim", "camera:\n  driver: [sim] #<", 0, 0, { "key 'camera.driver'", "expected a string" }, 0 },
 	{ "camera options not a mapping", "  options:\n    cell: paper-sim\n    noise: 1.0\n", "  options: 5 #<\n", 0, 0, { "key 'camera.options'", "expected a mapping" }, 0 },
 	{ "robot section is a string", "robot:\n  driver: sim\n  options:\n    hand_noise_mm: 0.02\n", "robot: sim #<\n", 0, 0, { "key 'robot'", "expected a mapping" }, 0 },
-	{ "camera driver not compiled in", "camera:\n  driver: sim", "camera:\n  driver: v4l2 #<", 0, 0, { "key 'camera.driver'", "driver 'v4l2' is not compiled in", "sim, files" }, 1 },
+	{ "camera driver not compiled in", "camera:\n  driver: sim", "camera:\n  driver: gige #<", 0, 0, { "key 'camera.driver'", "driver 'gige' is not compiled in", "sim, files, v4l2" }, 1 },
 	{ "robot driver not compiled in", "robot:\n  driver: sim", "robot:\n  driver: fanuc #<", 0, 0, { "key 'robot.driver'", "driver 'fanuc' is not compiled in", "sim" }, 1 },
 	{ "unknown key in camera.options", "    noise: 1.0", "    noise: 1.0\n    nosie: 2 #<", 0, 0, { "unknown key 'camera.options.nosie'", "exposure" }, 1 },
 	{ "camera.options.noise negative", "    noise: 1.0", "    noise: -1 #<", 0, 0, { "key 'camera.options.noise'", "out of range" }, 1 },
@@ -461,16 +461,13 @@ static void test_example_real_cell(void **state)
 	assert_string_equal(cfg.robot.name, "staubli");
 	assert_int_equal(cfg.plane_change, LC_PLANE_CHANGE_OPERATOR);
 	assert_int_equal(cfg.nominal.camera.width, 1280);
-	/* fails only because v4l2 is not compiled in, naming the line */
-	assert_int_equal(lc_config_check_drivers(&cfg, NULL, &diag), LC_EINVAL);
-	const char *at = strstr(text, "driver: v4l2");
-	assert_non_null(at);
-	int line = 1;
-	for (const char *p = text; p < at; p++)
-		line += *p == '\n';
-	char want[1100];
-	snprintf(want, sizeof want, "%s:%d: key 'camera.driver': driver 'v4l2' is not compiled in", path, line);
-	assert_non_null(strstr(diag.msg, want));
+	/* both drivers accept their options (nothing is opened) */
+	int unchecked0 = -1;
+	rc = lc_config_check_drivers(&cfg, &unchecked0, &diag);
+	if (rc)
+		print_error("%s\n", diag.msg);
+	assert_int_equal(rc, 0);
+	assert_int_equal(unchecked0 & 1, 0); /* the v4l2 camera checked its options */
 	lc_config_free(&cfg);
 
 	/* the same file with a sim camera: the Staubli options pass */
@@ -543,7 +540,7 @@ static void test_registry(void **state)
 			}
 		}
 	}
-	assert_null(lc_camera_driver("v4l2"));
+	assert_non_null(lc_camera_driver("v4l2"));
 	assert_null(lc_camera_driver(NULL));
 	assert_null(lc_robot_driver("nope"));
 }
