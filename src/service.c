@@ -158,6 +158,10 @@ typedef struct client {
 	size_t out_sent;
 	int eof;          /* the peer is done sending (or quit): close once replies are out */
 	int wait_run_end; /* an abort reply deferred until the run has stopped */
+	/* Bytes read but not yet handled: while an abort reply is deferred, later
+	 * commands wait here so that replies stay in order. */
+	char pend[4096];
+	size_t pend_len;
 } client;
 
 typedef struct svc {
@@ -196,7 +200,9 @@ typedef struct svc {
 	size_t last_recorded;
 } svc;
 
-static int sig_pipe_wr = -1; /* for the signal handler only */
+/* For the signal handler only: the flags are the truth, the byte wakes poll(). */
+static int sig_pipe_wr = -1;
+static volatile sig_atomic_t got_term, got_hup;
 
 static double now_mono(void)
 {
@@ -208,7 +214,11 @@ static double now_mono(void)
 static void on_signal(int sig)
 {
 	int saved = errno;
-	char c = sig == SIGHUP ? 'H' : 'T';
+	char c = 's';
+	if (sig == SIGHUP)
+		got_hup = 1;
+	else
+		got_term = 1;
 	if (sig_pipe_wr >= 0 && write(sig_pipe_wr, &c, 1) < 0) {
 		/* pipe full: a byte is already pending, that is enough */
 	}
@@ -703,18 +713,12 @@ static void handle_line(svc *s, client *c, char *line)
 	}
 }
 
-/* Read what the client sent and answer every complete line. -1: gone. */
-static int client_read(svc *s, client *c)
+/* Answer every complete line of buf; stops early after quit or a deferred
+ * abort and returns how many bytes it used. */
+static size_t client_feed(svc *s, client *c, const char *buf, size_t n)
 {
-	char buf[4096];
-	ssize_t n = recv(c->fd, buf, sizeof buf, MSG_DONTWAIT);
-	if (n < 0)
-		return errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR ? 0 : -1;
-	if (n == 0) {
-		c->eof = 1;
-		return 0;
-	}
-	for (ssize_t i = 0; i < n && !c->eof; i++) {
+	size_t i;
+	for (i = 0; i < n && !c->eof && !c->wait_run_end; i++) {
 		char ch = buf[i];
 		if (ch == '\n') {
 			if (!c->discarding) {
@@ -733,6 +737,33 @@ static int client_read(svc *s, client *c)
 			c->in[c->in_len++] = ch;
 		}
 	}
+	return i;
+}
+
+/* Handle what was kept back by a deferred abort. */
+static void client_feed_pending(svc *s, client *c)
+{
+	size_t used = client_feed(s, c, c->pend, c->pend_len);
+	memmove(c->pend, c->pend + used, c->pend_len - used);
+	c->pend_len -= used;
+	if (c->eof)
+		c->pend_len = 0; /* after quit nothing more is read */
+}
+
+/* Read what the client sent and answer every complete line. -1: gone. */
+static int client_read(svc *s, client *c)
+{
+	if (c->wait_run_end || c->pend_len)
+		return 0;
+	ssize_t n = recv(c->fd, c->pend, sizeof c->pend, MSG_DONTWAIT);
+	if (n < 0)
+		return errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR ? 0 : -1;
+	if (n == 0) {
+		c->eof = 1;
+		return 0;
+	}
+	c->pend_len = (size_t)n;
+	client_feed_pending(s, c);
 	return 0;
 }
 
@@ -981,6 +1012,7 @@ static void finish_run(svc *s)
 		last_run_json(s, &b);
 		reply_sb(c, "OK ", &b);
 		sb_free(&b);
+		client_feed_pending(s, c);
 	}
 	if (s->reload_pending && !s->stopping)
 		reload_config(s);
@@ -989,26 +1021,26 @@ static void finish_run(svc *s)
 static void handle_wake(svc *s)
 {
 	char buf[64];
-	ssize_t n;
-	while ((n = read(s->wake_rd, buf, sizeof buf)) > 0) {
-		for (ssize_t i = 0; i < n; i++) {
-			if (buf[i] == 'T' && !s->stopping) {
-				s->stopping = 1;
-				notify(s, "STOPPING=1");
-				if (s->worker_active) {
-					LC_LOG(LC_LOG_INFO, "signal: stopping; aborting the run first");
-					request_abort(s);
-				} else {
-					LC_LOG(LC_LOG_INFO, "signal: stopping");
-				}
-			} else if (buf[i] == 'H') {
-				if (s->worker_active) {
-					s->reload_pending = 1;
-					LC_LOG(LC_LOG_INFO, "SIGHUP: a run is active; reloading the configuration when it ends");
-				} else if (!s->stopping) {
-					reload_config(s);
-				}
-			}
+	while (read(s->wake_rd, buf, sizeof buf) > 0) {
+	}
+	int term = got_term, hup = got_hup;
+	got_term = got_hup = 0;
+	if (term && !s->stopping) {
+		s->stopping = 1;
+		notify(s, "STOPPING=1");
+		if (s->worker_active) {
+			LC_LOG(LC_LOG_INFO, "signal: stopping; aborting the run first");
+			request_abort(s);
+		} else {
+			LC_LOG(LC_LOG_INFO, "signal: stopping");
+		}
+	}
+	if (hup) {
+		if (s->worker_active) {
+			s->reload_pending = 1;
+			LC_LOG(LC_LOG_INFO, "SIGHUP: a run is active; reloading the configuration when it ends");
+		} else if (!s->stopping) {
+			reload_config(s);
 		}
 	}
 	pthread_mutex_lock(&s->mu);
@@ -1031,7 +1063,7 @@ static void main_loop(svc *s)
 			if (!c)
 				continue;
 			short ev = 0;
-			if (!c->eof && c->out.len - c->out_sent < OUT_STOP_READING)
+			if (!c->eof && !c->wait_run_end && !c->pend_len && c->out.len - c->out_sent < OUT_STOP_READING)
 				ev |= POLLIN;
 			if (c->out.len > c->out_sent)
 				ev |= POLLOUT;
@@ -1058,6 +1090,9 @@ static void main_loop(svc *s)
 			int gone = 0;
 			if (pfd[k].revents & (POLLIN | POLLHUP | POLLERR))
 				gone = client_read(s, c) < 0;
+			/* Hung up while its abort reply is deferred: nobody to answer. */
+			if ((pfd[k].revents & POLLHUP) && c->wait_run_end)
+				gone = 1;
 			if (!gone)
 				gone = client_flush(c) < 0;
 			/* Done: it has sent EOF or quit, all replies are out, none is pending. */

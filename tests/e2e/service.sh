@@ -214,6 +214,12 @@ ds2=$(jfield dataset <abort.json)
 check "abort: dataset on disk with 60 samples" test "$(samples "$ds2")" -eq 60
 check "abort: idle again" state_is idle
 check "abort: the current result is unchanged" bash -c "'$CTL_BIN' --socket '$SOCK' --json status | grep -q '\"last_result\":\"$res\"'"
+# A deferred abort reply keeps the order of replies on one connection.
+check "calibrate again: exit 0" ctl calibrate
+check "pauses again" wait_state paused 300
+printf 'abort\nstatus\n' | ctl --raw >order.out 2>&1
+check "abort then status on one connection: replies in order" \
+	bash -c "sed -n 1p order.out | grep -q '\"outcome\":\"aborted\"' && sed -n 2p order.out | grep -q '^OK {\"state\":\"idle\"'"
 
 # ---- 6. SIGTERM during a run: robot stopped, laser off, dataset kept, exit 0 ----
 sed -i -e 's/^  plane_change: operator.*/  plane_change: stations/' -e 's/^    motion_time: false.*/    motion_time: true/' cell.yaml
