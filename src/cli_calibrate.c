@@ -109,17 +109,10 @@ static void print_outcome(const lc_run_outcome *o)
 	}
 }
 
+/* An aborted run failed; everything else maps as everywhere (lc_exit_code). */
 static int run_exit_code(int rc)
 {
-	switch (rc) {
-	case 0: return LC_EXIT_OK;
-	case LC_RUN_ABORTED: return LC_EXIT_FAILED;
-	case LC_EINVAL: return LC_EXIT_USAGE;
-	case LC_ELINK:
-	case LC_ETIMEOUT: return LC_EXIT_HW;
-	case LC_EDATA: return LC_EXIT_DATA;
-	default: return LC_EXIT_FAILED;
-	}
+	return rc == LC_RUN_ABORTED ? LC_EXIT_FAILED : lc_exit_code(rc);
 }
 
 int lc_cmd_calibrate(int argc, char **argv)
