@@ -15,27 +15,9 @@
 
 #include "lasercal/model.h"
 #include "lasercal/synth.h"
-
-#define CASE(desc, fn, state) { desc, fn, NULL, NULL, state }
+#include "test_util.h"
 
 static uint64_t test_seed;
-
-static uint64_t seed_from_env(void)
-{
-	const char *s = getenv("LC_SEED");
-	if (s && *s)
-		return strtoull(s, NULL, 0);
-	return (uint64_t)time(NULL) ^ ((uint64_t)clock() << 32);
-}
-
-static double max_abs_diff(const double *a, const double *b, int n)
-{
-	double m = 0;
-	for (int i = 0; i < n; i++)
-		if (fabs(a[i] - b[i]) > m || isnan(a[i] - b[i]))
-			m = isnan(a[i] - b[i]) ? INFINITY : fabs(a[i] - b[i]);
-	return m;
-}
 
 static double det3(const double R[9])
 {
@@ -416,7 +398,7 @@ static void test_stripe_on_both_planes(void **state)
 
 int main(void)
 {
-	test_seed = seed_from_env();
+	test_seed = seed_from_env(clock_seed());
 	printf("test_model: seed %llu (set LC_SEED to replay)\n", (unsigned long long)test_seed);
 	const struct CMUnitTest tests[] = {
 		CASE("zyx round trip: identity", test_zyx_case, (void *)&zyx_identity),

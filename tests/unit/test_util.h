@@ -1,0 +1,89 @@
+/* Helpers shared by the cmocka unit tests (tests/unit/test_*.c). Header-only:
+ * every test binary is one .c file, so everything here is static inline (or a
+ * macro) and costs nothing where unused. Include it after <cmocka.h>. */
+#ifndef LASERCAL_TEST_UTIL_H
+#define LASERCAL_TEST_UTIL_H
+
+#include <ftw.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+/* One cmocka test with a description and a state pointer, no setup/teardown. */
+#define CASE(desc, fn, state) { desc, fn, NULL, NULL, state }
+
+/* A seed that changes from run to run (wall clock and CPU clock): the default
+ * of tests whose random cases differ every run. */
+static inline uint64_t clock_seed(void)
+{
+	return (uint64_t)time(NULL) ^ ((uint64_t)clock() << 32);
+}
+
+/* The seed of a test's random cases: $LC_SEED (strtoull, any base) when set
+ * and non-empty, else dflt (a fixed number, or clock_seed()). The caller
+ * prints it. */
+static inline uint64_t seed_from_env(uint64_t dflt)
+{
+	const char *s = getenv("LC_SEED");
+	if (s && *s)
+		return strtoull(s, NULL, 0);
+	return dflt;
+}
+
+/* nftw callback of rm_tree: remove one entry (children come first). */
+static inline int rm_entry(const char *path, const struct stat *st, int flag, struct FTW *ftw)
+{
+	(void)st;
+	(void)flag;
+	(void)ftw;
+	return remove(path);
+}
+
+/* A new empty directory $TMPDIR/lasercal-test-TAG-XXXXXX (/tmp without
+ * TMPDIR); fails the test if it can't. Malloc'ed path; rm_tree frees it. */
+static inline char *make_tmpdir(const char *tag)
+{
+	const char *base = getenv("TMPDIR");
+	char tmpl[512];
+	snprintf(tmpl, sizeof tmpl, "%s/lasercal-test-%s-XXXXXX", base && *base ? base : "/tmp", tag);
+	char *d = mkdtemp(tmpl);
+	assert_non_null(d);
+	return strdup(d);
+}
+
+/* Remove dir and everything below it (symlinks not followed), then free the
+ * path. NULL is a no-op. */
+static inline void rm_tree(char *dir)
+{
+	if (dir)
+		nftw(dir, rm_entry, 16, FTW_DEPTH | FTW_PHYS);
+	free(dir);
+}
+
+/* 1-based line of the first "#<" marker in text, 0 if none. */
+static inline int marker_line(const char *text)
+{
+	const char *m = strstr(text, "#<");
+	if (!m)
+		return 0;
+	int line = 1;
+	for (const char *p = text; p < m; p++)
+		line += *p == '\n';
+	return line;
+}
+
+/* max |a[i] - b[i]| over n values; INFINITY if any difference is NaN. */
+static inline double max_abs_diff(const double *a, const double *b, int n)
+{
+	double m = 0;
+	for (int i = 0; i < n; i++)
+		m = fmax(m, isnan(a[i] - b[i]) ? INFINITY : fabs(a[i] - b[i]));
+	return m;
+}
+
+#endif
