@@ -933,11 +933,21 @@ static int setup_socket(svc *s)
 		LC_LOG(LC_LOG_ERR, "socket: %s", strerror(errno));
 		return LC_EIO;
 	}
-	/* We hold the lock, so a socket file left there is a dead instance's. */
+	/* A socket file left there is a dead instance's, unless someone answers
+	 * on it: a service on another state dir, which must not lose its socket. */
 	struct stat st;
 	if (lstat(s->sock_path, &st) == 0) {
 		if (!S_ISSOCK(st.st_mode)) {
 			LC_LOG(LC_LOG_ERR, "%s exists and is not a socket; not replacing it", s->sock_path);
+			return LC_EINVAL;
+		}
+		int probe = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+		int alive = probe >= 0 && connect(probe, (struct sockaddr *)&a, sizeof a) == 0;
+		if (probe >= 0)
+			close(probe);
+		if (alive) {
+			LC_LOG(LC_LOG_ERR, "%s: another lasercald is already running on this socket; refusing to start",
+			       s->sock_path);
 			return LC_EINVAL;
 		}
 		unlink(s->sock_path);

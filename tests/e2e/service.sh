@@ -159,6 +159,16 @@ check "second instance: says another one is running" grep -q 'already running' s
 second_pid=$!
 wait_exit $second_pid 100 || kill -KILL $second_pid 2>/dev/null
 check "second instance on the same socket: refused, the first still answers" ctl status
+"$LASERCALD" -n --socket "$SOCK" --state-dir "$tmp/state-other" >second3.log 2>&1 </dev/null &
+second_pid=$!
+if wait_exit $second_pid 100; then
+	check "another state dir on the same socket: exit 2" test "$exit_rc" -eq 2
+else
+	kill -KILL $second_pid 2>/dev/null
+	check "another state dir on the same socket: exits at once" false
+fi
+check "another state dir on the same socket: says so" grep -q 'already running on this socket' second3.log
+check "... and the first keeps its socket" ctl status
 
 # ---- 4. SIGTERM when idle: exit 0, socket removed ----
 kill -TERM "$svc_pid"
