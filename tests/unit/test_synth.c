@@ -19,18 +19,10 @@
 #include "lasercal/model.h"
 #include "lasercal/synth.h"
 
-#define CASE(desc, fn, state) { desc, fn, NULL, NULL, state }
+#include "test_util.h"
 #define DEG (M_PI / 180.0)
 
 static uint64_t test_seed;
-
-static uint64_t seed_from_env(void)
-{
-	const char *s = getenv("LC_SEED");
-	if (s && *s)
-		return strtoull(s, NULL, 0);
-	return (uint64_t)time(NULL) ^ ((uint64_t)clock() << 32);
-}
 
 static double dot3(const double a[3], const double b[3])
 {
@@ -640,7 +632,7 @@ static void test_dataset_round_trip(void **state)
 
 int main(void)
 {
-	test_seed = seed_from_env();
+	test_seed = seed_from_env(clock_seed());
 	printf("test_synth: seed %llu (set LC_SEED to replay)\n", (unsigned long long)test_seed);
 	const struct CMUnitTest tests[] = {
 		CASE("rng: reference outputs", test_rng_reference, NULL),
