@@ -19,17 +19,9 @@
 #include "lasercal/synth.h"
 #include "solver/solve_internal.h"
 
-#define CASE(desc, fn, state) { desc, fn, NULL, NULL, state }
+#include "test_util.h"
 
 static uint64_t test_seed;
-
-static uint64_t seed_from_env(void)
-{
-	const char *s = getenv("LC_SEED");
-	if (s && *s)
-		return strtoull(s, NULL, 0);
-	return (uint64_t)time(NULL) ^ ((uint64_t)clock() << 32);
-}
 
 /* ------------------------------------------------------------ data --- */
 
@@ -624,7 +616,7 @@ static const recover_case rec_real12 = { "paper-real", 0, 0, 0, 0, 0, 3, 12 };
 
 int main(void)
 {
-	test_seed = seed_from_env();
+	test_seed = seed_from_env(clock_seed());
 	printf("test_refine: seed %llu (LC_SEED=%llu replays)\n", (unsigned long long)test_seed,
 	       (unsigned long long)test_seed);
 	lc_log_level = LC_LOG_WARN;
