@@ -17,17 +17,9 @@
 
 #include "lasercal/render.h"
 
-#define CASE(desc, fn, state) { desc, fn, NULL, NULL, state }
+#include "test_util.h"
 
 static uint64_t base_seed;
-
-static uint64_t seed_from_env(void)
-{
-	const char *s = getenv("LC_SEED");
-	if (s && *s)
-		return strtoull(s, NULL, 0);
-	return (uint64_t)time(NULL) ^ ((uint64_t)clock() << 32);
-}
 
 static void test_polyline_geometry(void **state)
 {
@@ -334,7 +326,7 @@ static void test_blob_and_occluder(void **state)
 
 int main(void)
 {
-	base_seed = seed_from_env();
+	base_seed = seed_from_env(clock_seed());
 	printf("LC_SEED=%llu\n", (unsigned long long)base_seed);
 	const struct CMUnitTest tests[] = {
 		CASE("polyline distance, sign, clipped length; image-space line", test_polyline_geometry, NULL),
