@@ -24,17 +24,9 @@
 #include "lasercal/render.h"
 #include "lasercal/stripe.h"
 
-#define CASE(desc, fn, state) { desc, fn, NULL, NULL, state }
+#include "test_util.h"
 
 static uint64_t base_seed;
-
-static uint64_t seed_from_env(void)
-{
-	const char *s = getenv("LC_SEED");
-	if (s && *s)
-		return strtoull(s, NULL, 0);
-	return (uint64_t)time(NULL) ^ ((uint64_t)clock() << 32);
-}
 
 typedef struct rect {
 	double x0, y0, x1, y1;
@@ -761,7 +753,7 @@ static void test_cli_error(void **state)
 
 int main(void)
 {
-	base_seed = seed_from_env();
+	base_seed = seed_from_env(clock_seed());
 	printf("LC_SEED=%llu\n", (unsigned long long)base_seed);
 	snprintf(tmpdir, sizeof tmpdir, "/tmp/lc_test_detect.XXXXXX");
 	if (!mkdtemp(tmpdir)) {
