@@ -29,7 +29,7 @@
 #include "lasercal/render.h"
 #include "lasercal/stripe.h"
 
-#define CASE(desc, fn, state) { desc, fn, NULL, NULL, state }
+#include "test_util.h"
 
 enum { W = 320, H = 240, PAIRS = 3 };
 static const double angles[] = { 0, 15, 30, 45, 60, 75, 90, 105, 120, 135, 150, 165 };
@@ -40,14 +40,6 @@ static const double snrs[] = { 10, 30, 100, 200 };
 #define NS (sizeof snrs / sizeof snrs[0])
 
 static uint64_t base_seed;
-
-static uint64_t seed_from_env(void)
-{
-	const char *s = getenv("LC_SEED");
-	if (s && *s)
-		return strtoull(s, NULL, 0);
-	return (uint64_t)time(NULL) ^ ((uint64_t)clock() << 32);
-}
 
 typedef struct cell_stats {
 	double rms, crb, ratio, bias, density;
@@ -148,7 +140,7 @@ static void test_matrix(void **state)
 
 int main(void)
 {
-	base_seed = seed_from_env();
+	base_seed = seed_from_env(clock_seed());
 	printf("LC_SEED=%llu\n", (unsigned long long)base_seed);
 	const struct CMUnitTest tests[] = {
 		CASE("accuracy matrix: angles 0-165, sigma 1.5-6, A/N 10-200 within 1.15x CRB", test_matrix, NULL),
