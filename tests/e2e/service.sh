@@ -231,10 +231,21 @@ printf 'abort\nstatus\n' | ctl --raw >order.out 2>&1
 check "abort then status on one connection: replies in order" \
 	bash -c "sed -n 1p order.out | grep -q '\"outcome\":\"aborted\"' && sed -n 2p order.out | grep -q '^OK {\"state\":\"idle\"'"
 
+# A run that fails (a pose outside the safety box): state error, then a new run is allowed.
+cp cell.yaml cell-good.yaml
+sed -i 's/^    max: \[850.0, 450.0, 700.0\]/    max: [850.0, 450.0, 250.0]/' cell.yaml
+kill -HUP "$svc_pid"
+for ((i = 0; i < 50; i++)); do [ "$(grep -c 'configuration reloaded' svc2.log)" -ge 2 ] && break; sleep 0.1; done
+check "calibrate (pose outside the box): exit 0 (started)" ctl calibrate
+check "refused plan: state error" wait_state error 100
+check "refused plan: last run failed, says why" bash -c "'$CTL_BIN' --socket '$SOCK' --json status | grep -q '\"outcome\":\"failed\",\"message\":\"[^\"]*safety box'"
+check "refused plan: readable status shows it" bash -c "'$CTL_BIN' --socket '$SOCK' status | grep -q '^last run: failed'"
+cp cell-good.yaml cell.yaml
+
 # ---- 6. SIGTERM during a run: robot stopped, laser off, dataset kept, exit 0 ----
 sed -i -e 's/^  plane_change: operator.*/  plane_change: stations/' -e 's/^    motion_time: false.*/    motion_time: true/' cell.yaml
 kill -HUP "$svc_pid"
-for ((i = 0; i < 50; i++)); do [ "$(grep -c 'configuration reloaded' svc2.log)" -ge 2 ] && break; sleep 0.1; done
+for ((i = 0; i < 50; i++)); do [ "$(grep -c 'configuration reloaded' svc2.log)" -ge 3 ] && break; sleep 0.1; done
 check "calibrate (slow arm): exit 0" ctl calibrate
 seen=" "
 for ((i = 0; i < 300; i++)); do
