@@ -20,17 +20,9 @@
 /* the driver's statics (parse_options) */
 #include "../../drivers/robot/staubli.c"
 
-#define CASE(desc, fn) { desc, fn, NULL, NULL, NULL }
+#include "test_util.h"
 
 static uint64_t test_seed;
-
-static uint64_t seed_from_env(void)
-{
-	const char *s = getenv("LC_SEED");
-	if (s && *s)
-		return strtoull(s, NULL, 0);
-	return (uint64_t)time(NULL) ^ ((uint64_t)clock() << 32);
-}
 
 /* xorshift64*: enough for test inputs, same on every platform */
 static uint64_t rng_state;
@@ -392,14 +384,6 @@ static void test_reply(void **st)
 
 /* ---------------------------------------------------------------- pose --- */
 
-static double maxdiff(const double *a, const double *b, int n)
-{
-	double m = 0;
-	for (int i = 0; i < n; i++)
-		m = fmax(m, isnan(a[i] - b[i]) ? INFINITY : fabs(a[i] - b[i]));
-	return m;
-}
-
 static void test_pose_hand_cases(void **st)
 {
 	const double h = sqrt(3) / 2;
@@ -423,10 +407,10 @@ static void test_pose_hand_cases(void **st)
 		lc_rigid T;
 		double back[6];
 		lc_staubli_to_rigid(cases[i].p, &T);
-		if (maxdiff(T.R, cases[i].R, 9) > 1e-12 || maxdiff(T.t, cases[i].p, 3) != 0)
-			fail_msg("%s: to_rigid R differs by %g", cases[i].desc, maxdiff(T.R, cases[i].R, 9));
+		if (max_abs_diff(T.R, cases[i].R, 9) > 1e-12 || max_abs_diff(T.t, cases[i].p, 3) != 0)
+			fail_msg("%s: to_rigid R differs by %g", cases[i].desc, max_abs_diff(T.R, cases[i].R, 9));
 		assert_int_equal(lc_staubli_from_rigid(&T, back), 0);
-		if (maxdiff(back, cases[i].back, 6) > 1e-9)
+		if (max_abs_diff(back, cases[i].back, 6) > 1e-9)
 			fail_msg("%s: from_rigid %g %g %g %g %g %g", cases[i].desc, back[0], back[1], back[2],
 				 back[3], back[4], back[5]);
 	}
@@ -455,13 +439,13 @@ static void test_pose_round_trip(void **st)
 		lc_staubli_to_rigid(p, &T);
 		assert_int_equal(lc_staubli_from_rigid(&T, back), 0);
 		lc_staubli_to_rigid(back, &T2);
-		if (maxdiff(T.R, T2.R, 9) > 1e-9 || back[3] <= -180 || back[3] > 180 || back[4] < -90 ||
+		if (max_abs_diff(T.R, T2.R, 9) > 1e-9 || back[3] <= -180 || back[3] > 180 || back[4] < -90 ||
 		    back[4] > 90 || back[5] <= -180 || back[5] > 180)
 			fail_msg("seed %llu case %d: %g %g %g -> %g %g %g (R diff %g)",
 				 (unsigned long long)test_seed, k, p[3], p[4], p[5], back[3], back[4], back[5],
-				 maxdiff(T.R, T2.R, 9));
+				 max_abs_diff(T.R, T2.R, 9));
 		/* away from the lock the angles themselves come back */
-		if (fabs(p[4]) < 89 && maxdiff(p, back, 6) > 1e-9)
+		if (fabs(p[4]) < 89 && max_abs_diff(p, back, 6) > 1e-9)
 			fail_msg("seed %llu case %d: angles differ", (unsigned long long)test_seed, k);
 	}
 }
@@ -565,21 +549,21 @@ static void test_move_refused_before_sending(void **st)
 
 int main(void)
 {
-	test_seed = seed_from_env();
+	test_seed = seed_from_env(clock_seed());
 	printf("seed %llu (LC_SEED)\n", (unsigned long long)test_seed);
 	const struct CMUnitTest tests[] = {
-		CASE("Fletcher-16: published and hand-computed values", test_fletcher16),
-		CASE("framing: exact bytes, the 96-byte limit, refused bodies", test_frame),
-		CASE("unframing: checksum vs syntax errors, seq range", test_unframe),
-		CASE("line assembly: drop before $, resync, overlong, any chunking", test_rx),
-		CASE("line assembly: frames spliced into random garbage all recovered", test_rx_random),
-		CASE("numbers: strict parse, fixed decimals, NaN/inf/range refused", test_numbers),
-		CASE("replies: OK data, ER code+word, malformed", test_reply),
-		CASE("pose: hand-multiplied Rx Ry Rz cases", test_pose_hand_cases),
-		CASE("pose: random round trips incl. gimbal lock", test_pose_round_trip),
-		CASE("pose: non-finite and non-rotations refused", test_pose_refused),
-		CASE("staubli options: every key, errors with file:line", test_options),
-		CASE("staubli move: bad numbers refused before sending", test_move_refused_before_sending),
+		CASE("Fletcher-16: published and hand-computed values", test_fletcher16, NULL),
+		CASE("framing: exact bytes, the 96-byte limit, refused bodies", test_frame, NULL),
+		CASE("unframing: checksum vs syntax errors, seq range", test_unframe, NULL),
+		CASE("line assembly: drop before $, resync, overlong, any chunking", test_rx, NULL),
+		CASE("line assembly: frames spliced into random garbage all recovered", test_rx_random, NULL),
+		CASE("numbers: strict parse, fixed decimals, NaN/inf/range refused", test_numbers, NULL),
+		CASE("replies: OK data, ER code+word, malformed", test_reply, NULL),
+		CASE("pose: hand-multiplied Rx Ry Rz cases", test_pose_hand_cases, NULL),
+		CASE("pose: random round trips incl. gimbal lock", test_pose_round_trip, NULL),
+		CASE("pose: non-finite and non-rotations refused", test_pose_refused, NULL),
+		CASE("staubli options: every key, errors with file:line", test_options, NULL),
+		CASE("staubli move: bad numbers refused before sending", test_move_refused_before_sending, NULL),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
