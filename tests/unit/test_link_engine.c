@@ -23,7 +23,7 @@
 /* the engine's statics (next_seq) */
 #include "../../src/link/link.c"
 
-#define CASE(desc, fn) { desc, fn, NULL, NULL, NULL }
+#include "test_util.h"
 
 /* ---- scripted server ---- */
 
@@ -392,17 +392,17 @@ static void test_connect_refused(void **st)
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
-		CASE("seq numbers run 9998, 9999, 1", test_seq_wrap),
-		CASE("a stale reply is skipped, the matching one taken", test_stale_reply_skipped),
-		CASE("no reply: 3 retries with the same seq and bytes, then link down", test_no_reply_retries_same_seq),
-		CASE("$0 ER 10 CKSUM: retried at once with the same seq", test_cksum_error_retried_at_once),
-		CASE("a reply with a bad checksum: retried at once", test_damaged_reply_retried),
-		CASE("WAIT: reply timeout + its argument", test_wait_extra_timeout),
-		CASE("connection lost: a replayable request reconnects and goes through", test_reconnect_replayable),
-		CASE("connection lost at a MOVL: not resent; reconnect then STOP", test_reconnect_not_for_motion),
-		CASE("a well-framed malformed reply is a data error", test_malformed_reply),
-		CASE("HELO: protocol version checked", test_helo_version),
-		CASE("connect refused names the peer", test_connect_refused),
+		CASE("seq numbers run 9998, 9999, 1", test_seq_wrap, NULL),
+		CASE("a stale reply is skipped, the matching one taken", test_stale_reply_skipped, NULL),
+		CASE("no reply: 3 retries with the same seq and bytes, then link down", test_no_reply_retries_same_seq, NULL),
+		CASE("$0 ER 10 CKSUM: retried at once with the same seq", test_cksum_error_retried_at_once, NULL),
+		CASE("a reply with a bad checksum: retried at once", test_damaged_reply_retried, NULL),
+		CASE("WAIT: reply timeout + its argument", test_wait_extra_timeout, NULL),
+		CASE("connection lost: a replayable request reconnects and goes through", test_reconnect_replayable, NULL),
+		CASE("connection lost at a MOVL: not resent; reconnect then STOP", test_reconnect_not_for_motion, NULL),
+		CASE("a well-framed malformed reply is a data error", test_malformed_reply, NULL),
+		CASE("HELO: protocol version checked", test_helo_version, NULL),
+		CASE("connect refused names the peer", test_connect_refused, NULL),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
