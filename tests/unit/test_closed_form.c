@@ -18,7 +18,7 @@
 #include "lasercal/solver.h"
 #include "lasercal/synth.h"
 
-#define CASE(desc, fn, state) { desc, fn, NULL, NULL, state }
+#include "test_util.h"
 
 static uint64_t base_seed = 20261213;
 
@@ -478,9 +478,7 @@ static void test_options_default(void **state)
 
 int main(void)
 {
-	const char *env = getenv("LC_SEED");
-	if (env && *env)
-		base_seed = strtoull(env, NULL, 0);
+	base_seed = seed_from_env(base_seed);
 	printf("test_closed_form: base seed %llu (LC_SEED=N to replay another)\n",
 	       (unsigned long long)base_seed);
 	const struct CMUnitTest tests[] = {
