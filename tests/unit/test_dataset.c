@@ -20,48 +20,21 @@
 #include "lasercal/dataset.h"
 #include "lasercal/model.h"
 #include "lasercal/yaml_util.h"
+#include "test_util.h"
 
 /* ------------------------------------------------------------ helpers */
-
-static int rm_entry(const char *path, const struct stat *st, int flag, struct FTW *ftw)
-{
-	(void)st;
-	(void)flag;
-	(void)ftw;
-	return remove(path);
-}
-
-static char *make_tmpdir(void)
-{
-	const char *base = getenv("TMPDIR");
-	char tmpl[512];
-	snprintf(tmpl, sizeof tmpl, "%s/lasercal-test-dataset-XXXXXX", base && *base ? base : "/tmp");
-	char *d = mkdtemp(tmpl);
-	assert_non_null(d);
-	return strdup(d);
-}
-
-static void rm_tree(char *dir)
-{
-	if (dir)
-		nftw(dir, rm_entry, 16, FTW_DEPTH | FTW_PHYS);
-	free(dir);
-}
 
 static void write_file(const char *dir, const char *name, const char *text)
 {
 	char path[1024];
 	snprintf(path, sizeof path, "%s/%s", dir, name);
-	FILE *f = fopen(path, "wb");
-	assert_non_null(f);
-	fputs(text, f);
-	assert_int_equal(fclose(f), 0);
+	write_text(path, text);
 }
 
 /* A dataset dir with frames/000000.pgm and its background, and dataset.yaml = text. */
 static char *make_dataset(const char *text)
 {
-	char *dir = make_tmpdir(), frames[1024];
+	char *dir = make_tmpdir("dataset"), frames[1024];
 	snprintf(frames, sizeof frames, "%s/frames", dir);
 	assert_int_equal(mkdir(frames, 0755), 0);
 	write_file(dir, "frames/000000.pgm", "P5\n1 1\n255\n\x80");
@@ -69,18 +42,6 @@ static char *make_dataset(const char *text)
 	if (text)
 		write_file(dir, "dataset.yaml", text);
 	return dir;
-}
-
-/* 1-based line of the first line containing "#<", 0 if none. */
-static int marker_line(const char *text)
-{
-	const char *m = strstr(text, "#<");
-	if (!m)
-		return 0;
-	int line = 1;
-	for (const char *p = text; p < m; p++)
-		line += *p == '\n';
-	return line;
 }
 
 /* ------------------------------------------------------------ fixtures */
@@ -349,14 +310,6 @@ static double rnd(void)
 	return (double)(z >> 11) / 9007199254740992.0;
 }
 
-static uint64_t seed_from_env(void)
-{
-	const char *s = getenv("LASERCAL_TEST_SEED");
-	uint64_t seed = s ? strtoull(s, NULL, 0) : (uint64_t)time(NULL);
-	print_message("seed %llu (set LASERCAL_TEST_SEED to replay)\n", (unsigned long long)seed);
-	return seed;
-}
-
 static void random_rotation(double R[9])
 {
 	double axis[3] = { rnd() - 0.5, rnd() - 0.5, rnd() - 0.5 + 1e-3 };
@@ -424,8 +377,8 @@ static void assert_same_sample(const lc_dataset_sample *a, const lc_dataset_samp
 static void test_writer_round_trip(void **state)
 {
 	(void)state;
-	rng_state = seed_from_env();
-	char *dir = make_tmpdir(), sub[1024];
+	rng_state = lasercal_test_seed();
+	char *dir = make_tmpdir("dataset"), sub[1024];
 	snprintf(sub, sizeof sub, "%s/runs/1/", dir); /* the writer creates DIR (-p) and DIR/frames */
 	const size_t n = 20;
 	lc_dataset_sample *s = make_samples(n, 7, 1);
@@ -541,7 +494,7 @@ static void test_writer_errors(void **state)
 static void test_fast_path_matches_libyaml(void **state)
 {
 	(void)state;
-	rng_state = seed_from_env() ^ 0x5555;
+	rng_state = lasercal_test_seed() ^ 0x5555;
 	const char *fmts[] = { "%.17g", "%.16g", "%.15g", "%.3f", "%.1f", "%.0f", "%e", "%.20e", "%g" };
 	char *flow = malloc(1 << 20), *block = malloc(1 << 20);
 	size_t nf = 0, nb = 0;
@@ -593,7 +546,7 @@ static void test_number_syntax(void **state)
 		if (ok != cases[i].ok)
 			fail_msg("'%s': parse %d, want %d", cases[i].s, ok, cases[i].ok);
 	}
-	rng_state = seed_from_env() ^ 0xaaaa;
+	rng_state = lasercal_test_seed() ^ 0xaaaa;
 	char buf[64];
 	for (int i = 0; i < 200000; i++) {
 		uint64_t bits = ((uint64_t)(rnd() * 4294967296.0) << 32) | (uint64_t)(rnd() * 4294967296.0);
@@ -625,7 +578,7 @@ static void test_number_syntax(void **state)
 static void test_mutations(void **state)
 {
 	(void)state;
-	rng_state = seed_from_env() ^ 0x77;
+	rng_state = lasercal_test_seed() ^ 0x77;
 	static const char base[] = HDR S0 S1
 		"  - plane: 1\n    group: 1\n    direction: -1\n    step: 0\n"
 		"    hand_R: [0, -1, 0, 1, 0, 0, 0, 0, 1]\n    hand_t: [1.0e+2, 2, 3]\n"
@@ -689,10 +642,10 @@ static void test_mutations(void **state)
 static void test_large_dataset_is_fast(void **state)
 {
 	(void)state;
-	rng_state = seed_from_env() ^ 0x1234;
+	rng_state = lasercal_test_seed() ^ 0x1234;
 	const size_t n = 210, np = 600;
 	lc_dataset_sample *s = make_samples(n, np, 0);
-	char *dir = make_tmpdir();
+	char *dir = make_tmpdir("dataset");
 	lc_dataset_writer *w;
 	lc_diag diag = { "" };
 	assert_int_equal(lc_dataset_writer_open(dir, 640, 480, &w, &diag), 0);

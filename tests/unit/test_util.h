@@ -35,6 +35,17 @@ static inline uint64_t seed_from_env(uint64_t dflt)
 	return dflt;
 }
 
+/* The seed of the dataset and result tests' random cases:
+ * $LASERCAL_TEST_SEED (strtoull, any base) when set, else the time; printed
+ * (print_message) with how to replay it. */
+static inline uint64_t lasercal_test_seed(void)
+{
+	const char *s = getenv("LASERCAL_TEST_SEED");
+	uint64_t seed = s ? strtoull(s, NULL, 0) : (uint64_t)time(NULL);
+	print_message("seed %llu (set LASERCAL_TEST_SEED to replay)\n", (unsigned long long)seed);
+	return seed;
+}
+
 /* nftw callback of rm_tree: remove one entry (children come first). */
 static inline int rm_entry(const char *path, const struct stat *st, int flag, struct FTW *ftw)
 {
@@ -57,12 +68,24 @@ static inline char *make_tmpdir(const char *tag)
 }
 
 /* Remove dir and everything below it (symlinks not followed), then free the
- * path. NULL is a no-op. */
+ * path; dir is made writable first in case a test left it read-only. NULL is
+ * a no-op. */
 static inline void rm_tree(char *dir)
 {
-	if (dir)
+	if (dir) {
+		chmod(dir, 0700);
 		nftw(dir, rm_entry, 16, FTW_DEPTH | FTW_PHYS);
+	}
 	free(dir);
+}
+
+/* Write text to path (created or truncated); fails the test on any error. */
+static inline void write_text(const char *path, const char *text)
+{
+	FILE *f = fopen(path, "wb");
+	assert_non_null(f);
+	fputs(text, f);
+	assert_int_equal(fclose(f), 0);
 }
 
 /* 1-based line of the first "#<" marker in text, 0 if none. */
