@@ -20,35 +20,9 @@
 #include "lasercal/model.h"
 #include "lasercal/result.h"
 #include "lasercal/yaml_util.h"
+#include "test_util.h"
 
 /* ------------------------------------------------------------ helpers */
-
-static int rm_entry(const char *path, const struct stat *st, int flag, struct FTW *ftw)
-{
-	(void)st;
-	(void)flag;
-	(void)ftw;
-	return remove(path);
-}
-
-static char *make_tmpdir(void)
-{
-	const char *base = getenv("TMPDIR");
-	char tmpl[512];
-	snprintf(tmpl, sizeof tmpl, "%s/lasercal-test-result-XXXXXX", base && *base ? base : "/tmp");
-	char *d = mkdtemp(tmpl);
-	assert_non_null(d);
-	return strdup(d);
-}
-
-static void rm_tree(char *dir)
-{
-	if (dir) {
-		chmod(dir, 0755);
-		nftw(dir, rm_entry, 16, FTW_DEPTH | FTW_PHYS);
-	}
-	free(dir);
-}
 
 static char *slurp(const char *path)
 {
@@ -60,14 +34,6 @@ static char *slurp(const char *path)
 	buf[n] = 0;
 	fclose(f);
 	return buf;
-}
-
-static void write_text(const char *path, const char *text)
-{
-	FILE *f = fopen(path, "wb");
-	assert_non_null(f);
-	fputs(text, f);
-	assert_int_equal(fclose(f), 0);
 }
 
 /* A solution with awkward numbers everywhere and NaN sigmas. */
@@ -158,7 +124,7 @@ static void test_round_trip(void **state)
 	static const int plane_counts[] = { 0, 3, LC_MAX_PLANES };
 	for (size_t k = 0; k < 3; k++) {
 		int np = plane_counts[k];
-		char *dir = make_tmpdir(), path[1024];
+		char *dir = make_tmpdir("result"), path[1024];
 		snprintf(path, sizeof path, "%s/result.yaml", dir);
 		lc_solution a, b;
 		make_solution(&a, np);
@@ -176,7 +142,7 @@ static void test_round_trip(void **state)
 static void test_contract_shape(void **state)
 {
 	(void)state;
-	char *dir = make_tmpdir(), path[1024];
+	char *dir = make_tmpdir("result"), path[1024];
 	snprintf(path, sizeof path, "%s/r.yaml", dir);
 	lc_solution s;
 	make_solution(&s, 2);
@@ -248,7 +214,7 @@ static void test_contract_shape(void **state)
 static void test_keep_prev(void **state)
 {
 	(void)state;
-	char *dir = make_tmpdir(), path[1024], prev[1100], tmp[1100];
+	char *dir = make_tmpdir("result"), path[1024], prev[1100], tmp[1100];
 	snprintf(path, sizeof path, "%s/res.yaml", dir);
 	snprintf(prev, sizeof prev, "%s.prev", path);
 	snprintf(tmp, sizeof tmp, "%s.tmp", path);
@@ -282,7 +248,7 @@ static void test_keep_prev(void **state)
 static void test_failed_write_keeps_old(void **state)
 {
 	(void)state;
-	char *dir = make_tmpdir(), path[1024], prev[1100], tmp[1100];
+	char *dir = make_tmpdir("result"), path[1024], prev[1100], tmp[1100];
 	snprintf(path, sizeof path, "%s/res.yaml", dir);
 	snprintf(prev, sizeof prev, "%s.prev", path);
 	snprintf(tmp, sizeof tmp, "%s.tmp", path);
@@ -392,19 +358,10 @@ static const bad_case bad_cases[] = {
 	{ "duplicate top-level key", "fit:\n", "fit: {}\nfit: #<\n", { "duplicate key 'fit'" } },
 };
 
-static int marker_line(const char *text)
-{
-	const char *m = strstr(text, "#<");
-	int line = 1;
-	for (const char *p = text; m && p < m; p++)
-		line += *p == '\n';
-	return m ? line : 0;
-}
-
 static void test_bad_case(void **state)
 {
 	const bad_case *c = *state;
-	char *dir = make_tmpdir(), path[1024];
+	char *dir = make_tmpdir("result"), path[1024];
 	snprintf(path, sizeof path, "%s/r.yaml", dir);
 	lc_solution s;
 	make_solution(&s, 1);
@@ -445,7 +402,7 @@ static void test_bad_case(void **state)
 static void test_read_missing_and_minimal(void **state)
 {
 	(void)state;
-	char *dir = make_tmpdir(), path[1024];
+	char *dir = make_tmpdir("result"), path[1024];
 	lc_solution r;
 	lc_diag diag = { "" };
 	snprintf(path, sizeof path, "%s/none.yaml", dir);
@@ -514,10 +471,8 @@ static void test_summary(void **state)
 static void test_mutations(void **state)
 {
 	(void)state;
-	const char *env = getenv("LASERCAL_TEST_SEED");
-	uint64_t x = env ? strtoull(env, NULL, 0) : (uint64_t)time(NULL);
-	print_message("seed %llu (set LASERCAL_TEST_SEED to replay)\n", (unsigned long long)x);
-	char *dir = make_tmpdir(), path[1024];
+	uint64_t x = lasercal_test_seed();
+	char *dir = make_tmpdir("result"), path[1024];
 	snprintf(path, sizeof path, "%s/r.yaml", dir);
 	lc_solution s, r;
 	make_solution(&s, 2);
