@@ -33,35 +33,11 @@
 #include "lasercal/synth.h"
 #include "lasercal/yaml_util.h"
 #include "report/report_internal.h"
+#include "test_util.h"
 
 #define DEG (M_PI / 180.0)
 
 /* ------------------------------------------------------------ helpers */
-
-static int rm_entry(const char *path, const struct stat *st, int flag, struct FTW *ftw)
-{
-	(void)st;
-	(void)flag;
-	(void)ftw;
-	return remove(path);
-}
-
-static char *make_tmpdir(void)
-{
-	const char *base = getenv("TMPDIR");
-	char tmpl[512];
-	snprintf(tmpl, sizeof tmpl, "%s/lasercal-test-report-XXXXXX", base && *base ? base : "/tmp");
-	char *d = mkdtemp(tmpl);
-	assert_non_null(d);
-	return strdup(d);
-}
-
-static void rm_tree(char *dir)
-{
-	if (dir)
-		nftw(dir, rm_entry, 16, FTW_DEPTH | FTW_PHYS);
-	free(dir);
-}
 
 /* Names in dir (not . and ..), sorted, joined with spaces. */
 static void list_dir(const char *dir, char *out, size_t n)
@@ -193,7 +169,7 @@ static void fixture_make(fixture *f, const char *cell, double image_px, int with
 	lc_synth_noise noise = { .image_px = image_px };
 	if (lc_synth_observe(&f->truth, f->ss, f->n, 60, &noise, 4242, &d) < 0)
 		fail_msg("observe: %s", d.msg);
-	f->dir = make_tmpdir();
+	f->dir = make_tmpdir("report");
 	f->ds.dir = f->dir;
 	f->ds.image_width = f->truth.camera.width;
 	f->ds.image_height = f->truth.camera.height;
@@ -738,7 +714,7 @@ static void test_pose_cases(void **state)
 	(void)state;
 	fixture f;
 	memset(&f, 0, sizeof f);
-	f.dir = make_tmpdir();
+	f.dir = make_tmpdir("report");
 	assert_int_equal(lc_synth_cell("paper-sim", &f.truth), 0);
 	f.sol.refined = f.truth;
 	char res[1024];
