@@ -18,6 +18,7 @@
 #include "lasercal/driver.h"
 #include "lasercal/sim.h"
 #include "lasercal/synth.h"
+#include "test_util.h"
 
 #define GOOD                                          \
 	"lasercal_config: 1\n"                        \
@@ -80,18 +81,6 @@ static char *replace(const char *text, const char *find, const char *repl)
 	memcpy(out + a, repl, r);
 	memcpy(out + a + r, at + f, t - a - f + 1);
 	return out;
-}
-
-/* 1-based line of the first "#<", 0 if none. */
-static int marker_line(const char *text)
-{
-	const char *m = strstr(text, "#<");
-	if (!m)
-		return 0;
-	int line = 1;
-	for (const char *p = text; p < m; p++)
-		line += *p == '\n';
-	return line;
 }
 
 typedef struct bad_case {
