@@ -20,6 +20,7 @@
 #include "lasercal/log.h"
 #include "lasercal/solver.h"
 #include "lasercal/synth.h"
+#include "test_util.h"
 
 typedef struct matrix_case {
 	const char *desc;
@@ -112,15 +113,13 @@ static void run_case(void **state)
 
 int main(void)
 {
-	const char *s = getenv("LC_SEED");
-	if (s && *s)
-		base_seed = strtoull(s, NULL, 0);
+	base_seed = seed_from_env(base_seed);
 	printf("test_solve_matrix: base seed %llu (LC_SEED to replay), %d trials per case\n",
 	       (unsigned long long)base_seed, TRIALS);
 	lc_log_level = LC_LOG_ERR;
 	struct CMUnitTest tests[sizeof cases / sizeof cases[0]];
 	for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
-		struct CMUnitTest t = { cases[i].desc, run_case, NULL, NULL, (void *)&cases[i] };
+		struct CMUnitTest t = CASE(cases[i].desc, run_case, (void *)&cases[i]);
 		tests[i] = t;
 	}
 	return cmocka_run_group_tests(tests, NULL, NULL);
