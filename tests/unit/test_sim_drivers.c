@@ -26,6 +26,7 @@
 #include "lasercal/sim.h"
 #include "lasercal/stripe.h"
 #include "lasercal/synth.h"
+#include "test_util.h"
 
 static double now_s(void)
 {
@@ -486,14 +487,6 @@ static void test_camera_bad_options(void **state)
 }
 
 /* ------------------------------------------------------------ files --- */
-
-static int rm_entry(const char *path, const struct stat *st, int flag, struct FTW *ftw)
-{
-	(void)st;
-	(void)flag;
-	(void)ftw;
-	return remove(path);
-}
 
 static void test_files_camera(void **state)
 {
