@@ -15,7 +15,7 @@
 
 #include "lasercal/image.h"
 
-#define CASE(desc, fn, state) { desc, fn, NULL, NULL, state }
+#include "test_util.h"
 
 static char tmpdir[256];
 
