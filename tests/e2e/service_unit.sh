@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # config/lasercald.service is accepted by systemd-analyze verify (with
 # ExecStart pointing at the built binary; man pages not installed here), and
-# man/lasercalctl.1 formats without warnings. Skips (77) without systemd-analyze.
+# the man pages format without warnings. Skips (77) without systemd-analyze.
 set -u
 BUILD=${BUILD:-build}
 ROOT=$(pwd)
@@ -20,8 +20,9 @@ check "systemd-analyze verify accepts the unit" systemd-analyze verify --man=no 
 check "Type=notify, DevicePolicy=closed, ProtectSystem=strict" \
 	bash -c "grep -q '^Type=notify' config/lasercald.service && grep -q '^DevicePolicy=closed' config/lasercald.service && grep -q '^ProtectSystem=strict' config/lasercald.service"
 if command -v groff >/dev/null 2>&1; then
-	check "man/lasercalctl.1 formats without warnings" \
-		bash -c "groff -man -Tutf8 -ww -z man/lasercalctl.1 2>&1 | (! grep -q .)"
+	for m in man/lasercalctl.1 man/lasercald.8; do
+		check "$m formats without warnings" bash -c "groff -man -Tutf8 -ww -z $m 2>&1 | (! grep -q .)"
+	done
 fi
 [ $fails -eq 0 ] && echo "all checks passed" || echo "$fails check(s) failed"
 [ $fails -eq 0 ]
