@@ -39,6 +39,16 @@ check "progress in the log" grep -q 'pose 90 of 90' run1.log
 check "second run keeps the previous result as .prev" expect_exit 0 run1b.log "$LASERCALD" --calibrate -c "$CONFIG" -o lasercal-result.yaml
 check ".prev exists" test -s lasercal-result.yaml.prev
 
+# The recorded dataset replays: as recorded, re-detected from its frames, and
+# with the points removed (detected from the images then).
+ds=$(ls -d lasercal-dataset/*/ | head -n 1)
+check "recorded dataset solves again" expect_exit 0 replay.log "$LASERCALD" --solve "$ds" -o replay.yaml --no-report
+check "--redetect from the frames converges" expect_exit 0 redetect.log "$LASERCALD" --solve "$ds" --redetect -o redetect.yaml --no-report
+mkdir -p nopoints && ln -s "$(cd "$ds" && pwd)/frames" nopoints/frames
+grep -v '^    points:' "$ds/dataset.yaml" >nopoints/dataset.yaml
+check "images without points: detected, converges" expect_exit 0 nopoints.log "$LASERCALD" --solve nopoints -o nopoints.yaml --no-report
+check "images without points: all 90 samples used" grep -q '90 samples' nopoints.log
+
 # 2. Plane change by the operator: confirmed, and aborted.
 sed 's/^  plane_change: stations.*/  plane_change: operator/' "$CONFIG" >operator.yaml
 printf '\n\n' >enter.txt
