@@ -33,6 +33,10 @@ check "second solve keeps the previous result as .prev" expect_exit 0 "$tmp/solv
 check ".prev exists" test -s "$tmp/r.yaml.prev"
 check "no temporary file left" bash -c "! ls '$tmp'/r.yaml.tmp* 2>/dev/null | grep -q ."
 
+check "--paper-start: converges from the paper's closed form" expect_exit 0 "$tmp/paper.log" "$LASERCALD" --solve "$tmp/good" -o "$tmp/p.yaml" --paper-start --no-report
+check "--paper-start: the summary names the start" grep -q 'start "full"' "$tmp/paper.log"
+check "report files next to the result" bash -c "ls '$tmp'/r.opencv.yaml '$tmp'/r.camera_info.yaml '$tmp'/r.pose.txt '$tmp'/r.residuals.png >/dev/null"
+
 # A degenerate dataset: keep only plane 0 (one plane pose).
 mkdir -p "$tmp/oneplane"
 awk '/^samples:/ {print; ins=1; next}
