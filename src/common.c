@@ -2,6 +2,7 @@
 
 #include <stdarg.h>
 #include <stdio.h>
+#include <time.h>
 
 const char *lc_strerror(int err)
 {
@@ -42,4 +43,12 @@ int lc_fail(lc_diag *diag, int err, const char *fmt, ...)
 		va_end(ap);
 	}
 	return err;
+}
+
+void lc_utc_stamp(char *buf, size_t len)
+{
+	time_t t = time(NULL);
+	struct tm tm;
+	gmtime_r(&t, &tm);
+	strftime(buf, len, "%Y%m%dT%H%M%SZ", &tm);
 }

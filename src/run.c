@@ -142,11 +142,8 @@ static int make_dataset_dir(const char *root, char *dir, size_t len, lc_diag *di
 {
 	if (make_dirs(root) < 0)
 		return lc_fail(diag, LC_EIO, "%s: cannot create the dataset directory: %s", root, strerror(errno));
-	time_t t = time(NULL);
-	struct tm tm;
-	gmtime_r(&t, &tm);
 	char stamp[32];
-	strftime(stamp, sizeof stamp, "%Y%m%dT%H%M%SZ", &tm);
+	lc_utc_stamp(stamp, sizeof stamp);
 	for (int k = 0; k < 100; k++) {
 		if (k == 0)
 			snprintf(dir, len, "%s/%s", root, stamp);

@@ -566,11 +566,8 @@ static void cmd_result(svc *s, client *c)
 /* results/<UTC time>.yaml, unused so far (several runs in one second). */
 static int pick_result_path(svc *s)
 {
-	time_t t = time(NULL);
-	struct tm tm;
-	gmtime_r(&t, &tm);
 	char stamp[32];
-	strftime(stamp, sizeof stamp, "%Y%m%dT%H%M%SZ", &tm);
+	lc_utc_stamp(stamp, sizeof stamp);
 	for (int k = 0; k < 100; k++) {
 		if (k == 0)
 			snprintf(s->run_result, sizeof s->run_result, "%s/%s.yaml", s->results_dir, stamp);

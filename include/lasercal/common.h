@@ -45,6 +45,9 @@ int lc_exit_code(int err);
 			return lc_try_rc_;                             \
 	} while (0)
 
+/* UTC time as a file-name stamp, "20261213T120000Z" (buf of at least 17 bytes). */
+void lc_utc_stamp(char *buf, size_t len);
+
 /* Where low-level code leaves a human-readable account of what failed
  * (file, line, sample index, key); the caller decides how to report it. */
 typedef struct lc_diag {

@@ -10,8 +10,9 @@
 set -u
 BUILD=${BUILD:-build}
 ROOT=$(pwd)
-LASERCALD=$ROOT/$BUILD/lasercald
-CTL_BIN=$ROOT/$BUILD/lasercalctl
+case $BUILD in /*) ;; *) BUILD=$BUILD ;; esac
+LASERCALD=$BUILD/lasercald
+CTL_BIN=$BUILD/lasercalctl
 for b in "$LASERCALD" "$CTL_BIN"; do
 	[ -x "$b" ] || { echo "missing $b"; exit 77; }
 done

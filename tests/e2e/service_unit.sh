@@ -5,8 +5,9 @@
 set -u
 BUILD=${BUILD:-build}
 ROOT=$(pwd)
+case $BUILD in /*) ;; *) BUILD=$BUILD ;; esac
 command -v systemd-analyze >/dev/null 2>&1 || { echo "no systemd-analyze"; exit 77; }
-[ -x "$ROOT/$BUILD/lasercald" ] || { echo "missing $BUILD/lasercald"; exit 77; }
+[ -x "$BUILD/lasercald" ] || { echo "missing $BUILD/lasercald"; exit 77; }
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 fails=0
@@ -14,8 +15,8 @@ check() {
 	local what=$1; shift
 	if "$@"; then echo "ok   - $what"; else echo "FAIL - $what"; fails=$((fails + 1)); fi
 }
-sed "s#^ExecStart=/usr/sbin/lasercald #ExecStart=$ROOT/$BUILD/lasercald #" config/lasercald.service >"$tmp/lasercald.service"
-check "the unit's ExecStart was rewritten for the test" grep -q "^ExecStart=$ROOT/$BUILD/lasercald -n" "$tmp/lasercald.service"
+sed "s#^ExecStart=/usr/sbin/lasercald #ExecStart=$BUILD/lasercald #" config/lasercald.service >"$tmp/lasercald.service"
+check "the unit's ExecStart was rewritten for the test" grep -q "^ExecStart=$BUILD/lasercald -n" "$tmp/lasercald.service"
 check "systemd-analyze verify accepts the unit" systemd-analyze verify --man=no "$tmp/lasercald.service"
 check "Type=notify, DevicePolicy=closed, ProtectSystem=strict" \
 	bash -c "grep -q '^Type=notify' config/lasercald.service && grep -q '^DevicePolicy=closed' config/lasercald.service && grep -q '^ProtectSystem=strict' config/lasercald.service"
