@@ -10,7 +10,7 @@
 set -u
 BUILD=${BUILD:-build}
 ROOT=$(pwd)
-case $BUILD in /*) ;; *) BUILD=$BUILD ;; esac
+case $BUILD in /*) ;; *) BUILD=$ROOT/$BUILD ;; esac
 LASERCALD=$BUILD/lasercald
 CTL_BIN=$BUILD/lasercalctl
 for b in "$LASERCALD" "$CTL_BIN"; do

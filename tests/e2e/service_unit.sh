@@ -5,7 +5,7 @@
 set -u
 BUILD=${BUILD:-build}
 ROOT=$(pwd)
-case $BUILD in /*) ;; *) BUILD=$BUILD ;; esac
+case $BUILD in /*) ;; *) BUILD=$ROOT/$BUILD ;; esac
 command -v systemd-analyze >/dev/null 2>&1 || { echo "no systemd-analyze"; exit 77; }
 [ -x "$BUILD/lasercald" ] || { echo "missing $BUILD/lasercald"; exit 77; }
 tmp=$(mktemp -d)
