@@ -49,7 +49,7 @@ BENCH_BINS := $(sort $(patsubst tools/bench/%,$(BUILD)/bench/%,$(basename $(BENC
 TEST_SRC  := $(wildcard tests/unit/test_*.c)
 TEST_BINS := $(TEST_SRC:tests/unit/%.c=$(BUILD)/tests/%)
 
-.PHONY: all deps test bench clean tools tests benches
+.PHONY: all deps test bench clean tools tests benches install
 # Keep object files of tests and tools (intermediate files to make).
 .SECONDARY:
 all: $(BUILD)/lasercald $(TOOL_BINS)
@@ -111,6 +111,27 @@ test: all $(TEST_BINS) $(BUILD)/tests/pty_shim.so
 
 bench: all $(BENCH_BINS)
 	@set -e; for b in $(BENCH_BINS); do echo "== $$b"; $$b; done
+
+# make install [PREFIX=/usr/local] [DESTDIR=] [SYSCONFDIR=/etc] [UNITDIR=...]: the
+# binaries, the example config (never overwriting an existing one), the unit
+# with the installed path of lasercald, the man pages.
+PREFIX     ?= /usr/local
+SYSCONFDIR ?= /etc
+UNITDIR    ?= $(if $(filter /usr,$(PREFIX)),/usr/lib/systemd/system,$(PREFIX)/lib/systemd/system)
+MANDIR     ?= $(PREFIX)/share/man
+install: $(BUILD)/lasercald $(BUILD)/lasercalctl
+	install -d $(DESTDIR)$(PREFIX)/sbin $(DESTDIR)$(PREFIX)/bin $(DESTDIR)$(SYSCONFDIR)/lasercal \
+	  $(DESTDIR)$(UNITDIR) $(DESTDIR)$(MANDIR)/man1 $(DESTDIR)$(MANDIR)/man8
+	install -m 0755 $(BUILD)/lasercald $(DESTDIR)$(PREFIX)/sbin/lasercald
+	install -m 0755 $(BUILD)/lasercalctl $(DESTDIR)$(PREFIX)/bin/lasercalctl
+	@if [ -e $(DESTDIR)$(SYSCONFDIR)/lasercal/lasercald.yaml ]; then \
+	  echo "keeping $(DESTDIR)$(SYSCONFDIR)/lasercal/lasercald.yaml"; \
+	else install -m 0644 config/lasercald.yaml $(DESTDIR)$(SYSCONFDIR)/lasercal/lasercald.yaml; fi
+	sed -e 's#/usr/sbin/lasercald#$(PREFIX)/sbin/lasercald#' -e 's#/etc/lasercal/#$(SYSCONFDIR)/lasercal/#' \
+	  config/lasercald.service >$(DESTDIR)$(UNITDIR)/lasercald.service
+	chmod 0644 $(DESTDIR)$(UNITDIR)/lasercald.service
+	install -m 0644 man/lasercalctl.1 $(DESTDIR)$(MANDIR)/man1/lasercalctl.1
+	install -m 0644 man/lasercald.8 $(DESTDIR)$(MANDIR)/man8/lasercald.8
 
 clean:
 	rm -rf $(BUILD)
