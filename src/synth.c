@@ -3,6 +3,8 @@
  * generator and the solver share one definition of the cell. */
 #include "lasercal/synth.h"
 
+#include "lasercal/dataset.h"
+
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -597,5 +599,38 @@ int lc_synth_observe(const lc_cell *truth, lc_synth_sample *samples, size_t n,
 			uv[j] += noise->image_px * lc_rng_gauss(&rng);
 	}
 	free(sv);
+	return rc;
+}
+
+void lc_synth_sample_input(const lc_synth_sample *s, lc_sample_in *in)
+{
+	lc_sample_in v = { .plane = s->plane, .group = s->group, .direction = s->direction, .step = s->step,
+			   .hand_R = s->hand_R, .hand_t = s->hand_t, .uv = s->uv, .n_points = s->n_points };
+	*in = v;
+}
+
+int lc_synth_write_dataset(const char *dir, const lc_cell *cell, const lc_synth_sample *s, size_t n,
+			   lc_diag *diag)
+{
+	lc_dataset_writer *w;
+	LC_TRY(lc_dataset_writer_open(dir, cell->camera.width, cell->camera.height, &w, diag));
+	int rc = 0;
+	for (size_t i = 0; i < n && rc == 0; i++) {
+		lc_dataset_sample d;
+		memset(&d, 0, sizeof d);
+		d.plane = s[i].plane;
+		d.group = s[i].group;
+		d.direction = s[i].direction;
+		d.step = s[i].step;
+		memcpy(d.hand_R, s[i].hand_R, sizeof d.hand_R);
+		memcpy(d.hand_t, s[i].hand_t, sizeof d.hand_t);
+		d.points = s[i].uv;
+		d.n_points = s[i].n_points;
+		d.has_points = 1;
+		rc = lc_dataset_writer_append(w, &d, diag);
+	}
+	int rc2 = lc_dataset_writer_close(w);
+	if (rc == 0 && rc2 < 0)
+		rc = lc_fail(diag, rc2, "%s/dataset.yaml: closing failed", dir);
 	return rc;
 }

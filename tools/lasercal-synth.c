@@ -109,32 +109,6 @@ static char *join(const char *dir, const char *name)
 	return p;
 }
 
-static int write_dataset(const char *dir, const lc_cell *cell, const lc_synth_sample *s, size_t n,
-			 lc_diag *diag)
-{
-	lc_dataset_writer *w;
-	LC_TRY(lc_dataset_writer_open(dir, cell->camera.width, cell->camera.height, &w, diag));
-	int rc = 0;
-	for (size_t i = 0; i < n && rc == 0; i++) {
-		lc_dataset_sample d;
-		memset(&d, 0, sizeof d);
-		d.plane = s[i].plane;
-		d.group = s[i].group;
-		d.direction = s[i].direction;
-		d.step = s[i].step;
-		memcpy(d.hand_R, s[i].hand_R, sizeof d.hand_R);
-		memcpy(d.hand_t, s[i].hand_t, sizeof d.hand_t);
-		d.points = s[i].uv;
-		d.n_points = s[i].n_points;
-		d.has_points = 1;
-		rc = lc_dataset_writer_append(w, &d, diag);
-	}
-	int rc2 = lc_dataset_writer_close(w);
-	if (rc == 0 && rc2 < 0)
-		rc = lc_fail(diag, rc2, "%s/dataset.yaml: closing failed", dir);
-	return rc;
-}
-
 static int write_truth(const char *dir, const lc_cell *cell, size_t n_samples, size_t n_points,
 		       lc_diag *diag)
 {
@@ -320,7 +294,7 @@ int main(int argc, char **argv)
 	size_t points = 0;
 	for (size_t i = 0; i < n; i++)
 		points += s[i].n_points;
-	rc = write_dataset(out, &cell, s, n, &diag);
+	rc = lc_synth_write_dataset(out, &cell, s, n, &diag);
 	if (rc == 0)
 		rc = write_truth(out, &cell, n, points, &diag);
 	if (rc == 0)

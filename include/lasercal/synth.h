@@ -8,6 +8,7 @@
 
 #include "lasercal/common.h"
 #include "lasercal/model.h"
+#include "lasercal/solver.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -68,6 +69,12 @@ int lc_synth_observe(const lc_cell *truth, lc_synth_sample *samples, size_t n,
 		     int points_per_stripe, const lc_synth_noise *noise, uint64_t seed,
 		     lc_diag *diag);
 void lc_synth_free(lc_synth_sample *samples, size_t n);
+/* The solver's view of a sample (points not copied: valid while s lives). */
+void lc_synth_sample_input(const lc_synth_sample *s, lc_sample_in *in);
+/* DIR/dataset.yaml (dataset contract) of samples observed on cell's camera;
+ * diag names the file on error. */
+int lc_synth_write_dataset(const char *dir, const lc_cell *cell, const lc_synth_sample *s, size_t n,
+			   lc_diag *diag);
 
 /* Stripe points stay this far inside the image border, px. */
 #define LC_SYNTH_MARGIN_PX 3.0

@@ -66,9 +66,8 @@ static lc_solver *solver_for(const dataset *d, int estimate_distortion)
 	assert_non_null(s);
 	for (size_t i = 0; i < d->n; i++) {
 		const lc_synth_sample *x = &d->s[i];
-		lc_sample_in in = { .plane = x->plane, .group = x->group, .direction = x->direction,
-				    .step = x->step, .hand_R = x->hand_R, .hand_t = x->hand_t,
-				    .uv = x->uv, .n_points = x->n_points };
+		lc_sample_in in;
+		lc_synth_sample_input(x, &in);
 		int rc = lc_solver_add_sample(s, &in);
 		if (rc < 0)
 			fail_msg("add_sample %zu: %s", i, lc_solver_error(s));

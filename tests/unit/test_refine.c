@@ -49,12 +49,8 @@ static void dataset_make(const lc_cell *truth, int steps, double step_mm, int po
 		fail_msg("lc_synth_observe: %s", diag.msg);
 	d->in = calloc(d->n, sizeof *d->in);
 	assert_non_null(d->in);
-	for (size_t i = 0; i < d->n; i++) {
-		const lc_synth_sample *s = &d->s[i];
-		d->in[i] = (lc_sample_in){ .plane = s->plane, .group = s->group, .direction = s->direction,
-					   .step = s->step, .hand_R = s->hand_R, .hand_t = s->hand_t,
-					   .uv = s->uv, .n_points = s->n_points };
-	}
+	for (size_t i = 0; i < d->n; i++)
+		lc_synth_sample_input(&d->s[i], &d->in[i]);
 }
 
 static void dataset_free(dataset *d)
@@ -457,9 +453,8 @@ static void test_solve_end_to_end(void **state)
 	lc_solver *s = lc_solver_create(&opt);
 	assert_non_null(s);
 	for (size_t i = 0; i < d.n; i++) {
-		lc_sample_in in = { .plane = d.s[i].plane, .group = d.s[i].group, .direction = d.s[i].direction,
-				    .step = d.s[i].step, .hand_R = d.s[i].hand_R, .hand_t = d.s[i].hand_t,
-				    .uv = d.s[i].uv, .n_points = d.s[i].n_points };
+		lc_sample_in in;
+		lc_synth_sample_input(&d.s[i], &in);
 		assert_int_equal(lc_solver_add_sample(s, &in), 0);
 	}
 	lc_solution sol;
@@ -514,9 +509,8 @@ static void test_solve_degenerate(void **state)
 	lc_solver *s = lc_solver_create(&opt);
 	assert_non_null(s);
 	for (size_t i = 0; i < d.n; i++) {
-		lc_sample_in in = { .plane = d.s[i].plane, .group = d.s[i].group, .direction = d.s[i].direction,
-				    .step = d.s[i].step, .hand_R = d.s[i].hand_R, .hand_t = d.s[i].hand_t,
-				    .uv = d.s[i].uv, .n_points = d.s[i].n_points };
+		lc_sample_in in;
+		lc_synth_sample_input(&d.s[i], &in);
 		assert_int_equal(lc_solver_add_sample(s, &in), 0);
 	}
 	lc_solution sol;

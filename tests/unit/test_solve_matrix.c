@@ -75,10 +75,8 @@ static void run_case(void **state)
 		lc_solver *s = lc_solver_create(&opt);
 		assert_non_null(s);
 		for (size_t i = 0; i < n; i++) {
-			lc_sample_in in = { .plane = smp[i].plane, .group = smp[i].group,
-					    .direction = smp[i].direction, .step = smp[i].step,
-					    .hand_R = smp[i].hand_R, .hand_t = smp[i].hand_t,
-					    .uv = smp[i].uv, .n_points = smp[i].n_points };
+			lc_sample_in in;
+			lc_synth_sample_input(&smp[i], &in);
 			assert_int_equal(lc_solver_add_sample(s, &in), 0);
 		}
 		lc_solution sol;

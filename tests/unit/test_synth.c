@@ -584,25 +584,8 @@ static void test_dataset_round_trip(void **state)
 	char dir[512];
 	snprintf(dir, sizeof dir, "%s/test_synth.XXXXXX", tmp && *tmp ? tmp : "/tmp");
 	assert_non_null(mkdtemp(dir));
-	lc_dataset_writer *w;
-	if (lc_dataset_writer_open(dir, c.camera.width, c.camera.height, &w, &diag) < 0)
-		fail_msg("writer: %s", diag.msg);
-	for (size_t i = 0; i < n; i++) {
-		lc_dataset_sample d;
-		memset(&d, 0, sizeof d);
-		d.plane = s[i].plane;
-		d.group = s[i].group;
-		d.direction = s[i].direction;
-		d.step = s[i].step;
-		memcpy(d.hand_R, s[i].hand_R, sizeof d.hand_R);
-		memcpy(d.hand_t, s[i].hand_t, sizeof d.hand_t);
-		d.points = s[i].uv;
-		d.n_points = s[i].n_points;
-		d.has_points = 1;
-		if (lc_dataset_writer_append(w, &d, &diag) < 0)
-			fail_msg("append %zu: %s", i, diag.msg);
-	}
-	assert_int_equal(lc_dataset_writer_close(w), 0);
+	if (lc_synth_write_dataset(dir, &c, s, n, &diag) < 0)
+		fail_msg("write: %s", diag.msg);
 	lc_dataset ds;
 	if (lc_dataset_load(dir, &ds, &diag) < 0)
 		fail_msg("load %s: %s", dir, diag.msg);

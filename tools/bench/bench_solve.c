@@ -85,10 +85,8 @@ static lc_solver *make_solver(const lc_cell *truth, const lc_synth_plan_options 
 	opt.compute_covariance = 0;
 	lc_solver *s = lc_solver_create(&opt);
 	for (size_t i = 0; s && i < n; i++) {
-		lc_sample_in in = { .plane = smp[i].plane, .group = smp[i].group,
-				    .direction = smp[i].direction, .step = smp[i].step,
-				    .hand_R = smp[i].hand_R, .hand_t = smp[i].hand_t,
-				    .uv = smp[i].uv, .n_points = smp[i].n_points };
+		lc_sample_in in;
+		lc_synth_sample_input(&smp[i], &in);
 		if (lc_solver_add_sample(s, &in) < 0) {
 			fprintf(stderr, "bench_solve: sample %zu: %s\n", i, lc_solver_error(s));
 			lc_solver_free(s);
