@@ -49,7 +49,8 @@ BENCH_BINS := $(sort $(patsubst tools/bench/%,$(BUILD)/bench/%,$(basename $(BENC
 TEST_SRC  := $(wildcard tests/unit/test_*.c)
 TEST_BINS := $(TEST_SRC:tests/unit/%.c=$(BUILD)/tests/%)
 
-.PHONY: all deps test bench clean tools tests benches install
+.PHONY: all deps test bench clean tools tests benches install check
+
 # Keep object files of tests and tools (intermediate files to make).
 .SECONDARY:
 all: $(BUILD)/lasercald $(TOOL_BINS)
@@ -57,6 +58,12 @@ all: $(BUILD)/lasercald $(TOOL_BINS)
 tools: $(TOOL_BINS)
 tests: $(TEST_BINS)
 benches: $(BENCH_BINS)
+
+# Fragments with one job each (mk/vm.mk, mk/fuzz.mk, ...) add packages to
+# DEPS_PKGS, their own targets, and the targets `make check` runs after `make
+# test` to CHECK_TARGETS.
+CHECK_TARGETS :=
+-include $(sort $(wildcard mk/*.mk))
 
 deps:
 	@missing=""; for p in $(DEPS_PKGS); do \
@@ -108,6 +115,12 @@ $(BUILD)/tests/pty_shim.so: tests/shim/pty_shim.c
 
 test: all $(TEST_BINS) $(BUILD)/tests/pty_shim.so
 	@BUILD=$(BUILD) tests/run-tests.sh $(TEST_BINS)
+
+# Everything CI runs: the test suite, then each fragment's check in turn
+# (sequential: the suites time serial links and must not share the 2 cores).
+check:
+	$(MAKE) test
+	@set -e; for t in $(CHECK_TARGETS); do echo "== make $$t"; $(MAKE) $$t; done
 
 bench: all $(BENCH_BINS)
 	@set -e; for b in $(BENCH_BINS); do echo "== $$b"; $$b; done

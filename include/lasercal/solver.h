@@ -45,6 +45,11 @@ typedef struct lc_solver_options {
 	int compute_covariance;        /* default 1 */
 	int threads;                   /* default 1 */
 	int verbose;                   /* Ceres progress to stderr */
+	/* Errors-in-variables refinement: one standard deviation of the robot's
+	 * hand-pose error (per axis). Both 0 = the paper's estimator (eq. 26). */
+	double hand_sigma_mm, hand_sigma_deg;
+	double pixel_sigma;            /* stripe-point noise, px; 0 = from the detector / the fit */
+	int robust_loss;               /* 1 = robust loss on stripe points, scale from pixel noise */
 } lc_solver_options;
 
 /* One image: the hand pose read back from the robot and its stripe centres. */
