@@ -1,0 +1,87 @@
+/* Fisher information of a calibration and the uncertainty it predicts
+ * (issue 8, parts 2 and 3): the Cramer-Rao bound of every cell parameter and
+ * of the positioning error on each working plane, for given hand poses and a
+ * given noise model, before anything moves. Implemented in
+ * src/solver/fisher.cpp (Eigen + Ceres Jets).
+ *
+ * The model is the refinement's (src/solver/residuals.hpp): the pixel-space
+ * point-to-stripe distance of every stripe point, parameters fu fv skew u0 v0
+ * k1 k2 p1 p2 (k1..p2 only with estimate_distortion), camera rotation (3) and
+ * translation (3), laser plane (unit normal: 2 tangent dof, offset) and every
+ * used working plane (2 + 1). Each point has noise pixel_sigma across the
+ * stripe. Each sample's hand pose has the error of src/synth.c: true_t =
+ * t + N(0, hand_sigma_mm) per base axis, true_R = R Rx(e1) Ry(e2) Rz(e3) with
+ * e_i ~ N(0, hand_sigma_deg); these six numbers per sample are nuisance
+ * parameters with prior information 1/sigma^2, eliminated by the Schur
+ * complement. The bound is the inverse of the reduced information matrix; it
+ * is what an efficient (errors-in-variables) estimator reaches, and with
+ * hand sigmas 0 what the paper's estimator (eq. 26) reaches. */
+#ifndef LASERCAL_FISHER_H
+#define LASERCAL_FISHER_H
+
+#include <stddef.h>
+#include <stdio.h>
+
+#include "lasercal/common.h"
+#include "lasercal/config.h"
+#include "lasercal/model.h"
+#include "lasercal/plan.h"
+#include "lasercal/solver.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef struct lc_noise_model {
+	double pixel_sigma;    /* stripe-point noise across the stripe, px (> 0) */
+	double hand_sigma_mm;  /* hand position error per base axis, mm (>= 0) */
+	double hand_sigma_deg; /* hand orientation error per axis, deg (>= 0) */
+} lc_noise_model;
+
+/* Below this reciprocal condition number of the scaled information matrix a
+ * plan counts as degenerate (lc_predict_* return LC_EDEGENERATE). */
+#define LC_FISHER_MIN_RCOND 1e-9
+
+typedef struct lc_prediction {
+	lc_cell_sigma sigma;   /* Cramer-Rao std dev of each contract parameter
+				* (same units as lc_solution.sigma; NaN for planes
+				* not observed and for fixed distortion terms) */
+	int n_planes;          /* planes observed (1 + largest plane index) */
+	double positioning_mm[LC_MAX_PLANES]; /* predicted RMS positioning error per
+				* plane: RMS over the image grid of
+				* lc_positioning_error, to first order */
+	int n_params;          /* tangent-space parameters of the cell */
+	int rank;              /* numerical rank of the scaled information */
+	double rcond;          /* smallest / largest singular value of the
+				* information scaled to unit diagonal (1 = perfect) */
+	double condition;      /* 1 / rcond */
+	size_t points;         /* stripe points used */
+	char weak[256];        /* the least determined parameter combination in
+				* words, e.g. "fu +0.71, camera t_z -0.70" */
+} lc_prediction;
+
+/* Prediction for samples observed on cell `truth` (hand poses as commanded,
+ * noise-free stripe points at the density the detector delivers). opt NULL =
+ * lc_solver_options_default (estimate_distortion is used). 0 with out filled;
+ * LC_EDEGENERATE when the information matrix is singular or its rcond is
+ * below LC_FISHER_MIN_RCOND (out->weak names the combination, diag says so
+ * too); LC_EINVAL for bad input. */
+int lc_predict_samples(const lc_cell *truth, const lc_sample_in *samples, size_t n,
+		       const lc_noise_model *noise, const lc_solver_options *opt,
+		       lc_prediction *out, lc_diag *diag);
+
+/* Prediction for a motion plan on the config's nominal cell: the stripes of
+ * every pose are made with the synthetic observation code (noise-free), with
+ * points_per_stripe points each; 0 = the detector's density (one point per
+ * pixel of visible stripe length). Same return values as above. */
+int lc_predict_plan(const lc_config *cfg, const lc_plan *plan, const lc_noise_model *noise,
+		    int points_per_stripe, lc_prediction *out, lc_diag *diag);
+
+/* The prediction as text, one line per parameter ("# " prefixed), for
+ * lasercald --plan and the benchmarks. */
+void lc_prediction_print(FILE *out, const lc_prediction *p);
+
+#ifdef __cplusplus
+}
+#endif
+#endif
