@@ -134,7 +134,7 @@ UNITDIR    ?= $(if $(filter /usr,$(PREFIX)),/usr/lib/systemd/system,$(PREFIX)/li
 MANDIR     ?= $(PREFIX)/share/man
 install: $(BUILD)/lasercald $(BUILD)/lasercalctl
 	install -d $(DESTDIR)$(PREFIX)/sbin $(DESTDIR)$(PREFIX)/bin $(DESTDIR)$(SYSCONFDIR)/lasercal \
-	  $(DESTDIR)$(UNITDIR) $(DESTDIR)$(MANDIR)/man1 $(DESTDIR)$(MANDIR)/man8
+	  $(DESTDIR)$(UNITDIR) $(DESTDIR)$(MANDIR)/man1 $(DESTDIR)$(MANDIR)/man5 $(DESTDIR)$(MANDIR)/man8
 	install -m 0755 $(BUILD)/lasercald $(DESTDIR)$(PREFIX)/sbin/lasercald
 	install -m 0755 $(BUILD)/lasercalctl $(DESTDIR)$(PREFIX)/bin/lasercalctl
 	@if [ -e $(DESTDIR)$(SYSCONFDIR)/lasercal/lasercald.yaml ]; then \
@@ -145,6 +145,7 @@ install: $(BUILD)/lasercald $(BUILD)/lasercalctl
 	chmod 0644 $(DESTDIR)$(UNITDIR)/lasercald.service
 	install -m 0644 man/lasercalctl.1 $(DESTDIR)$(MANDIR)/man1/lasercalctl.1
 	install -m 0644 man/lasercald.8 $(DESTDIR)$(MANDIR)/man8/lasercald.8
+	install -m 0644 man/lasercald.yaml.5 $(DESTDIR)$(MANDIR)/man5/lasercald.yaml.5
 
 clean:
 	rm -rf $(BUILD)

@@ -13,7 +13,8 @@ check() {
 make -s install BUILD="$BUILD" DESTDIR="$root" PREFIX=/usr >"$root.log" 2>&1 ||
 	{ echo "FAIL - make install"; cat "$root.log"; rm -f "$root.log"; exit 1; }
 for f in usr/sbin/lasercald usr/bin/lasercalctl etc/lasercal/lasercald.yaml \
-	usr/lib/systemd/system/lasercald.service usr/share/man/man1/lasercalctl.1 usr/share/man/man8/lasercald.8; do
+	usr/lib/systemd/system/lasercald.service usr/share/man/man1/lasercalctl.1 usr/share/man/man8/lasercald.8 \
+	usr/share/man/man5/lasercald.yaml.5; do
 	check "installed $f" test -s "$root/$f"
 done
 check "binaries executable" test -x "$root/usr/sbin/lasercald" -a -x "$root/usr/bin/lasercalctl"
