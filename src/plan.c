@@ -156,3 +156,22 @@ void lc_plan_free(lc_plan *plan)
 	plan->poses = NULL;
 	plan->n = 0;
 }
+
+int lc_plan_copy_poses(const lc_plan *src, const size_t *idx, size_t n, lc_plan *dst, lc_diag *diag)
+{
+	lc_plan p = *src;
+	p.n = n;
+	p.poses = malloc((n ? n : 1) * sizeof *p.poses);
+	if (!p.poses)
+		return lc_fail(diag, LC_ENOMEM, "out of memory for a plan of %zu poses", n);
+	for (size_t i = 0; i < n; i++) {
+		size_t k = idx ? idx[i] : i;
+		if (k >= src->n) {
+			free(p.poses);
+			return lc_fail(diag, LC_EINVAL, "pose %zu is not in the plan of %zu poses", k, src->n);
+		}
+		p.poses[i] = src->poses[k];
+	}
+	*dst = p;
+	return 0;
+}

@@ -399,7 +399,7 @@ int lc_run_calibration(lc_config *cfg, const lc_run_options *opt_in, const lc_ru
 	snprintf(out->result_path, sizeof out->result_path, "%s", opt.result_path ? opt.result_path : cfg->result_path);
 
 	/* Everything is checked before the robot moves. */
-	int rc = lc_plan_build(cfg, &r.plan, diag);
+	int rc = opt.plan ? lc_plan_copy(opt.plan, &r.plan, diag) : lc_plan_build(cfg, &r.plan, diag);
 	if (rc < 0) {
 		rc = LC_EINVAL;
 		goto done;
@@ -441,7 +441,8 @@ int lc_run_calibration(lc_config *cfg, const lc_run_options *opt_in, const lc_ru
 	r.rob_ops->laser(r.rob, 0, &ignore);
 	lc_dataset_writer_close(r.writer);
 	r.writer = NULL;
-	rc = solve_and_write(&r, &opt, diag);
+	if (!opt.record_only)
+		rc = solve_and_write(&r, &opt, diag);
 done:
 	run_close(&r);
 	out->seconds = now_s() - r.t0;

@@ -46,6 +46,10 @@ int lc_safety_check_position(const lc_safety_config *safety, const double t[3], 
 /* The plan as a table: one line per pose (index, plane, group, direction,
  * step, x y z rx ry rz in the Staubli convention). */
 void lc_plan_print(FILE *out, const lc_plan *plan);
+/* A copy of src that dst owns; n of the poses idx[] of src in that order
+ * (idx NULL: all of them). LC_EINVAL for an index out of range. */
+int lc_plan_copy_poses(const lc_plan *src, const size_t *idx, size_t n, lc_plan *dst, lc_diag *diag);
+#define lc_plan_copy(src, dst, diag) lc_plan_copy_poses((src), NULL, (src)->n, (dst), (diag))
 void lc_plan_free(lc_plan *plan);
 
 #ifdef __cplusplus

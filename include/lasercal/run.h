@@ -38,6 +38,10 @@ typedef struct lc_run_options {
 	const char *dataset_root; /* NULL: cfg->dataset_dir; the run records into ROOT/<UTC time> */
 	const char *result_path;  /* NULL: cfg->result_path */
 	int write_report;         /* default 1 (lc_run_options_default) */
+	/* NULL: the plan is lc_plan_build(cfg). Else these poses are run (copied;
+	 * checked against the envelope like a built plan). */
+	const struct lc_plan *plan;
+	int record_only;          /* stop once recorded: no solve, no result (verify) */
 } lc_run_options;
 
 typedef struct lc_run_outcome {
@@ -60,7 +64,8 @@ typedef struct lc_run_outcome {
 } lc_run_outcome;
 
 void lc_run_options_default(lc_run_options *opt);
-/* 0 on a converged calibration with the result written. Errors (diag says
+/* 0 on a converged calibration with the result written (with record_only:
+ * 0 once every pose is recorded or skipped). Errors (diag says
  * what happened; the dataset recorded so far is always kept): LC_EINVAL (plan
  * or envelope refused before any motion, unknown driver), LC_ELINK /
  * LC_ETIMEOUT (robot or camera), LC_EIO (disk), LC_EDEGENERATE / LC_ENOCONV
