@@ -20,7 +20,12 @@
  *              OK {"plane":N}; ER not paused
  *   result     the current calibration: OK {"path":...,"created":...,"rms_px":...,
  *              camera, camera_in_base, laser_in_hand, working_planes}; ER no result
- *   verify     ER not implemented
+ *   verify     check the current calibration with a few poses (no solve); the
+ *              reply comes once the check has ended: OK {"outcome":"pass|drift",
+ *              "drift":BOOL,"verdict":...,"rms_px":...,"max_px":...,"rms_mm":...,
+ *              "max_mm":...,"points":N,"poses":N,"recorded":N,"drift_px":...,
+ *              "drift_mm":...,"result":PATH,"dataset":PATH,"report":PATH};
+ *              ER busy / no calibration / verify aborted|failed: ...
  *   help       OK {"commands":[...]}
  *   quit       OK {"bye":true}, then the service closes the connection
  *   Lines longer than LC_SERVICE_LINE_MAX bytes get "ER line too long" at once
@@ -62,6 +67,7 @@
 #include "lasercal/model.h"
 #include "lasercal/result.h"
 #include "lasercal/run.h"
+#include "lasercal/verify.h"
 
 #define MAX_CLIENTS 32
 #define OUT_STOP_READING (64 * 1024) /* a client that does not read its replies */
@@ -191,6 +197,10 @@ typedef struct svc {
 	int run_rc;
 	lc_diag run_diag;
 	char run_result[1100];
+	int run_verify;            /* the worker runs a verify, not a calibration */
+	lc_verify_outcome *vout;
+	char verify_result[1100];  /* the calibration the verify checks */
+	char verify_dir[1000];     /* state/verify: the verify runs' datasets */
 
 	/* the main thread's record of the last run */
 	char last_result[1100];
@@ -198,7 +208,14 @@ typedef struct svc {
 	char last_outcome[16], last_msg[512], last_dataset[1100];
 	double last_rms, last_seconds;
 	size_t last_recorded;
+	char last_kind[16];        /* "calibrate" or "verify" */
+	int have_last_verify;
+	char last_verify_outcome[16], last_verify_time[32], last_verify_report[1200];
+	lc_verify_outcome last_verify; /* verdict, figures, dataset (the run part only in part) */
 } svc;
+
+static int start_worker(svc *s, client *c);
+static void verify_json(svc *s, sbuf *b);
 
 /* For the signal handler only: the flags are the truth, the byte wakes poll(). */
 static int sig_pipe_wr = -1;
@@ -290,10 +307,10 @@ static void notify_status(svc *s)
 	else if (s->state == ST_RUNNING && s->have_prog && !strcmp(s->phase, "solving"))
 		snprintf(st, sizeof st, "calibrating: solving (%zu poses)", s->prog.poses);
 	else if (s->state == ST_RUNNING && s->have_prog)
-		snprintf(st, sizeof st, "calibrating: pose %zu of %zu, plane %d", s->prog.pose, s->prog.poses,
-			 s->prog.plane);
+		snprintf(st, sizeof st, "%s: pose %zu of %zu, plane %d", s->run_verify ? "verifying" : "calibrating",
+			 s->prog.pose, s->prog.poses, s->prog.plane);
 	else if (s->state == ST_RUNNING)
-		snprintf(st, sizeof st, "calibrating: starting");
+		snprintf(st, sizeof st, "%s: starting", s->run_verify ? "verifying" : "calibrating");
 	else if (s->state == ST_ERROR)
 		snprintf(st, sizeof st, "error: %.200s", s->last_msg);
 	else
@@ -367,7 +384,8 @@ static void *worker_main(void *arg)
 	lc_run_hooks hooks = { .ctx = s, .confirm_plane = hook_confirm_plane, .progress = hook_progress,
 			       .should_abort = hook_should_abort };
 	lc_diag diag = { "" };
-	int rc = lc_run_calibration(s->cfg, &opt, &hooks, s->out, &diag);
+	int rc = s->run_verify ? lc_verify_run(s->cfg, s->verify_result, s->verify_dir, &hooks, s->vout, &diag)
+			       : lc_run_calibration(s->cfg, &opt, &hooks, s->out, &diag);
 	pthread_mutex_lock(&s->mu);
 	s->run_rc = rc;
 	s->run_diag = diag;
@@ -446,6 +464,8 @@ static void status_json(svc *s, sbuf *b)
 	else
 		sb_printf(b, ",\"paused_plane\":null");
 	sb_printf(b, ",\"stopping\":%s", s->stopping ? "true" : "false");
+	sb_printf(b, ",\"run\":");
+	sb_json_str(b, busy ? (s->run_verify ? "verify" : "calibrate") : NULL);
 	pthread_mutex_unlock(&s->mu);
 	sb_printf(b, ",\"last_result\":");
 	sb_json_str(b, s->last_result[0] ? s->last_result : NULL);
@@ -459,10 +479,15 @@ static void status_json(svc *s, sbuf *b)
 		sb_json_num(b, s->last_rms);
 		sb_printf(b, ",\"seconds\":");
 		sb_json_num(b, s->last_seconds);
-		sb_printf(b, "}");
+		sb_printf(b, ",\"kind\":\"%s\"}", s->last_kind);
 	} else {
 		sb_printf(b, "null");
 	}
+	sb_printf(b, ",\"last_verify\":");
+	if (s->have_last_verify)
+		verify_json(s, b);
+	else
+		sb_printf(b, "null");
 	sb_printf(b, ",\"config\":");
 	sb_json_str(b, s->cfg->path);
 	sb_printf(b, ",\"state_dir\":");
@@ -476,7 +501,7 @@ static void last_run_json(svc *s, sbuf *b)
 	sb_json_str(b, s->last_msg);
 	sb_printf(b, ",\"dataset\":");
 	sb_json_str(b, s->last_dataset[0] ? s->last_dataset : NULL);
-	sb_printf(b, ",\"samples\":%zu}", s->last_recorded);
+	sb_printf(b, ",\"samples\":%zu,\"kind\":\"%s\"}", s->last_recorded, s->last_kind);
 }
 
 static void json_vec(sbuf *b, const double *v, int n)
@@ -600,6 +625,22 @@ static void cmd_calibrate(svc *s, client *c)
 		reply(c, "ER out of memory");
 		return;
 	}
+	s->run_verify = 0;
+	if (start_worker(s, c) < 0)
+		return;
+	LC_LOG(LC_LOG_INFO, "calibration started (configuration %s)", s->cfg->path);
+	sbuf b = { 0 };
+	sb_printf(&b, "{\"state\":\"running\",\"result\":");
+	sb_json_str(&b, s->run_result);
+	sb_printf(&b, "}");
+	reply_sb(c, "OK ", &b);
+	sb_free(&b);
+}
+
+/* Start the worker (a calibration, or a verify with s->run_verify); on
+ * failure the client got its ER reply. */
+static int start_worker(svc *s, client *c)
+{
 	pthread_mutex_lock(&s->mu);
 	s->state = ST_RUNNING;
 	s->abort_req = s->continue_req = 0;
@@ -618,14 +659,103 @@ static void cmd_calibrate(svc *s, client *c)
 		s->state = ST_IDLE;
 		pthread_mutex_unlock(&s->mu);
 		reply(c, "ER cannot start the run: %s", strerror(rc));
-		return;
+		return -1;
 	}
 	s->worker_active = 1;
-	LC_LOG(LC_LOG_INFO, "calibration started (configuration %s)", s->cfg->path);
+	return 0;
+}
+
+/* The verify of the current result; the reply waits for its end (finish_run). */
+static void cmd_verify(svc *s, client *c)
+{
+	if (s->stopping) {
+		reply(c, "ER shutting down");
+		return;
+	}
+	if (s->worker_active) {
+		reply(c, "ER busy: a %s is running (lasercalctl status)", s->run_verify ? "verify" : "calibration");
+		return;
+	}
+	if (!s->last_result[0]) {
+		reply(c, "ER no calibration to verify (run 'lasercalctl calibrate')");
+		return;
+	}
+	if (!s->vout && !(s->vout = malloc(sizeof *s->vout))) {
+		reply(c, "ER out of memory");
+		return;
+	}
+	snprintf(s->verify_result, sizeof s->verify_result, "%s", s->last_result);
+	snprintf(s->verify_dir, sizeof s->verify_dir, "%.900s/verify", s->state_dir);
+	s->run_verify = 1;
+	if (start_worker(s, c) < 0)
+		return;
+	LC_LOG(LC_LOG_INFO, "verify started: %d poses against %s", s->cfg->verify.poses, s->verify_result);
+	c->wait_run_end = 2; /* answered by finish_run() */
+}
+
+static void verify_json(svc *s, sbuf *b)
+{
+	const lc_verify_outcome *v = &s->last_verify;
+	const lc_verify_stats *st = &v->stats;
+	sb_printf(b, "{\"outcome\":\"%s\",\"time\":", s->last_verify_outcome);
+	sb_json_str(b, s->last_verify_time);
+	sb_printf(b, ",\"drift\":%s,\"verdict\":", !strcmp(s->last_verify_outcome, "drift") ? "true" : "false");
+	sb_json_str(b, v->verdict);
+	sb_printf(b, ",\"rms_px\":");
+	sb_json_num(b, st->points ? st->rms_px : NAN);
+	sb_printf(b, ",\"max_px\":");
+	sb_json_num(b, st->points ? st->max_px : NAN);
+	sb_printf(b, ",\"rms_mm\":");
+	sb_json_num(b, st->points ? st->rms_mm : NAN);
+	sb_printf(b, ",\"max_mm\":");
+	sb_json_num(b, st->points ? st->max_mm : NAN);
+	sb_printf(b, ",\"points\":%zu,\"poses\":%zu,\"recorded\":%zu,\"drift_px\":", st->points,
+		  v->run.poses_planned, v->run.poses_recorded);
+	sb_json_num(b, v->limits.drift_px);
+	sb_printf(b, ",\"drift_mm\":");
+	sb_json_num(b, v->limits.drift_mm);
+	sb_printf(b, ",\"result\":");
+	sb_json_str(b, v->result_path);
+	sb_printf(b, ",\"dataset\":");
+	sb_json_str(b, v->run.dataset_dir[0] ? v->run.dataset_dir : NULL);
+	sb_printf(b, ",\"report\":");
+	sb_json_str(b, s->last_verify_report[0] ? s->last_verify_report : NULL);
+	sb_printf(b, "}");
+}
+
+/* The worker's verify has ended: keep its figures for status; the state. */
+static int record_verify(svc *s, int rc)
+{
+	lc_verify_outcome *v = s->vout;
+	s->have_last_verify = 1;
+	s->last_verify = *v;
+	s->last_verify.run.sol = (lc_solution){ 0 }; /* not used */
+	lc_utc_stamp(s->last_verify_time, sizeof s->last_verify_time);
+	snprintf(s->last_verify_report, sizeof s->last_verify_report, "%s", v->report_path);
+	s->last_rms = v->stats.points ? v->stats.rms_px : NAN;
+	const char *outcome = rc == 0 ? (v->drift ? "drift" : "pass") : rc == LC_RUN_ABORTED ? "aborted" : "failed";
+	snprintf(s->last_verify_outcome, sizeof s->last_verify_outcome, "%s", outcome);
+	snprintf(s->last_outcome, sizeof s->last_outcome, "%s", outcome);
+	if (rc == 0) {
+		snprintf(s->last_msg, sizeof s->last_msg, "%s", v->verdict);
+		LC_LOG(rc == 0 && !v->drift ? LC_LOG_INFO : LC_LOG_WARN, "verify of %s: %s (dataset %s)", v->result_path,
+		       v->verdict, v->run.dataset_dir);
+		return ST_IDLE;
+	}
+	snprintf(s->last_msg, sizeof s->last_msg, "%s", s->run_diag.msg);
+	snprintf(s->last_verify.verdict, sizeof s->last_verify.verdict, "%s: %.240s", outcome, s->run_diag.msg);
+	LC_LOG(rc == LC_RUN_ABORTED ? LC_LOG_INFO : LC_LOG_ERR, "verify %s: %s", outcome, s->run_diag.msg);
+	return rc == LC_RUN_ABORTED ? ST_IDLE : ST_ERROR;
+}
+
+static void verify_reply(svc *s, client *c)
+{
+	if (strcmp(s->last_verify_outcome, "pass") && strcmp(s->last_verify_outcome, "drift")) {
+		reply(c, "ER verify %s: %s", s->last_verify_outcome, s->last_msg);
+		return;
+	}
 	sbuf b = { 0 };
-	sb_printf(&b, "{\"state\":\"running\",\"result\":");
-	sb_json_str(&b, s->run_result);
-	sb_printf(&b, "}");
+	verify_json(s, &b);
 	reply_sb(c, "OK ", &b);
 	sb_free(&b);
 }
@@ -638,32 +768,44 @@ static void request_abort(svc *s)
 	pthread_mutex_unlock(&s->mu);
 }
 
-static void handle_line(svc *s, client *c, char *line)
+const char *const lc_service_commands[] = { "status", "calibrate", "abort", "continue", "result",
+					    "verify", "help", "quit", NULL };
+
+int lc_service_parse_command(char *line, const char **cmd, char **arg, char *err, size_t errlen)
 {
 	size_t n = strlen(line);
+	*cmd = *arg = NULL;
 	if (n && line[n - 1] == '\r')
 		line[--n] = 0;
 	for (size_t i = 0; i < n; i++)
-		if ((unsigned char)line[i] < 0x20 && line[i] != '\t') {
-			reply(c, "ER malformed command (control characters)");
-			return;
-		} else if ((unsigned char)line[i] >= 0x7f) {
-			reply(c, "ER malformed command (not ASCII)");
-			return;
-		}
-	char *save = NULL, *cmd = strtok_r(line, " \t", &save);
-	if (!cmd)
-		return; /* blank line */
-	char *extra = strtok_r(NULL, " \t", &save);
-	static const char *const known[] = { "status", "calibrate", "abort", "continue", "result", "verify", "help",
-					     "quit", NULL };
+		if ((unsigned char)line[i] < 0x20 && line[i] != '\t')
+			return snprintf(err, errlen, "malformed command (control characters)"), LC_EDATA;
+		else if ((unsigned char)line[i] >= 0x7f)
+			return snprintf(err, errlen, "malformed command (not ASCII)"), LC_EDATA;
+	char *save = NULL, *word = strtok_r(line, " \t", &save);
+	if (!word)
+		return 0; /* blank line */
 	int k = 0;
-	while (known[k] && strcmp(known[k], cmd))
+	while (lc_service_commands[k] && strcmp(lc_service_commands[k], word))
 		k++;
-	if (!known[k]) {
-		reply(c, "ER unknown command '%.40s' (try 'help')", cmd);
+	if (!lc_service_commands[k])
+		return snprintf(err, errlen, "unknown command '%.40s' (try 'help')", word), LC_EDATA;
+	*cmd = lc_service_commands[k];
+	*arg = strtok_r(NULL, " \t", &save);
+	return 1;
+}
+
+static void handle_line(svc *s, client *c, char *line)
+{
+	const char *cmd;
+	char *extra, why[96];
+	int rc = lc_service_parse_command(line, &cmd, &extra, why, sizeof why);
+	if (rc < 0) {
+		reply(c, "ER %s", why);
 		return;
 	}
+	if (rc == 0)
+		return; /* blank line */
 	if (extra) {
 		reply(c, "ER '%s' takes no argument", cmd);
 		return;
@@ -700,7 +842,7 @@ static void handle_line(svc *s, client *c, char *line)
 	} else if (!strcmp(cmd, "result")) {
 		cmd_result(s, c);
 	} else if (!strcmp(cmd, "verify")) {
-		reply(c, "ER not implemented");
+		cmd_verify(s, c);
 	} else if (!strcmp(cmd, "help")) {
 		reply(c, "OK {\"commands\":[\"status\",\"calibrate\",\"abort\",\"continue\",\"result\",\"verify\","
 			 "\"help\",\"quit\"]}");
@@ -975,15 +1117,18 @@ static void finish_run(svc *s)
 {
 	pthread_join(s->worker, NULL);
 	s->worker_active = 0;
-	lc_run_outcome *o = s->out;
+	lc_run_outcome *o = s->run_verify ? &s->vout->run : s->out;
 	int rc = s->run_rc;
 	s->have_last_run = 1;
+	snprintf(s->last_kind, sizeof s->last_kind, "%s", s->run_verify ? "verify" : "calibrate");
 	snprintf(s->last_dataset, sizeof s->last_dataset, "%s", o->dataset_dir);
 	s->last_recorded = o->poses_recorded;
 	s->last_seconds = o->seconds;
 	s->last_rms = o->solved ? o->sol.rms_px : NAN;
 	int st;
-	if (rc == 0) {
+	if (s->run_verify) {
+		st = record_verify(s, rc);
+	} else if (rc == 0) {
 		snprintf(s->last_outcome, sizeof s->last_outcome, "converged");
 		snprintf(s->last_msg, sizeof s->last_msg, "result %.490s", o->result_path);
 		set_current(s, o->result_path);
@@ -1014,10 +1159,15 @@ static void finish_run(svc *s)
 		client *c = s->clients[i];
 		if (!c || !c->wait_run_end)
 			continue;
+		int verify_waiter = c->wait_run_end == 2;
 		c->wait_run_end = 0;
 		sbuf b = { 0 };
-		last_run_json(s, &b);
-		reply_sb(c, "OK ", &b);
+		if (verify_waiter) {
+			verify_reply(s, c);
+		} else {
+			last_run_json(s, &b);
+			reply_sb(c, "OK ", &b);
+		}
 		sb_free(&b);
 		client_feed_pending(s, c);
 	}
@@ -1209,6 +1359,7 @@ out:
 		free(s->cfg);
 	}
 	free(s->out);
+	free(s->vout);
 	pthread_cond_destroy(&s->cv);
 	pthread_mutex_destroy(&s->mu);
 	free(s);

@@ -3,6 +3,8 @@
 #ifndef LASERCAL_SERVICE_H
 #define LASERCAL_SERVICE_H
 
+#include <stddef.h>
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -23,6 +25,16 @@ typedef struct lc_service_options {
  * process exit code (0 after a clean stop, 2 for a configuration error or a
  * second instance, 1 for other start-up failures). */
 int lc_service_run(const lc_service_options *opt);
+
+/* The control-socket commands (NULL-terminated), and the parser of one
+ * command line, free of the service's state (tests/fuzz/fuzz_service.c).
+ * line is one line without its '\n', modified in place (a trailing '\r' is
+ * dropped). Returns 1 with *cmd (an entry of lc_service_commands) and *arg
+ * (the first word after it, or NULL), 0 for a blank line, or LC_EDATA with
+ * the reason of the ER reply in err (control characters, not ASCII, unknown
+ * command). */
+extern const char *const lc_service_commands[];
+int lc_service_parse_command(char *line, const char **cmd, char **arg, char *err, size_t errlen);
 
 #ifdef __cplusplus
 }
