@@ -9,7 +9,9 @@
  * after it (the fresh-frame contract of lc_camera_ops.capture).
  *
  * Pixel formats: GREY, YUYV and UYVY (luma, 8-bit), Y10/Y12/Y16 (16-bit
- * images, maxval 1023/4095/65535). No MJPEG yet.
+ * images, maxval 1023/4095/65535), and MJPG/JPEG when configured (decoded to
+ * 8-bit grey through OpenCV, v4l2_mjpeg.cpp; a frame that is not a whole JPEG
+ * of the negotiated size is a corrupt frame).
  *
  * Options (camera.options): device (required), size [w, h], pixel_format,
  * fps, buffers (2..32, default 4), timeout (s per frame, default 2),
@@ -32,6 +34,7 @@
 #include "lasercal/config.h"
 #include "lasercal/driver.h"
 #include "lasercal/log.h"
+#include "v4l2_mjpeg.h"
 #include "v4l2_sys.h"
 
 #define OPT_PATH "camera.options"
@@ -89,10 +92,10 @@ typedef struct v4l2_format_desc {
 	const char *name;
 	uint32_t fourcc;
 	int bits, maxval;
-	int bytes_per_pixel;
+	int bytes_per_pixel;       /* 0: compressed (JPEG), used only when configured */
 } v4l2_format_desc;
 
-/* Also the order tried when the config names no format. */
+/* Also the order tried when the config names no format (raw ones only). */
 static const v4l2_format_desc formats[] = {
 	{ "GREY", V4L2_PIX_FMT_GREY, 8, 255, 1 },
 	{ "Y16", V4L2_PIX_FMT_Y16, 16, 65535, 2 },
@@ -100,6 +103,8 @@ static const v4l2_format_desc formats[] = {
 	{ "Y10", V4L2_PIX_FMT_Y10, 16, 1023, 2 },
 	{ "YUYV", V4L2_PIX_FMT_YUYV, 8, 255, 2 },
 	{ "UYVY", V4L2_PIX_FMT_UYVY, 8, 255, 2 },
+	{ "MJPG", V4L2_PIX_FMT_MJPEG, 8, 255, 0 },
+	{ "JPEG", V4L2_PIX_FMT_JPEG, 8, 255, 0 },
 };
 #define N_FORMATS (sizeof formats / sizeof formats[0])
 
@@ -192,9 +197,11 @@ static int parse_opts(const lc_driver_env *env, v4l2_opts *o, lc_diag *diag)
 		for (size_t i = 0; i < N_FORMATS; i++)
 			if (!strcmp(pf, formats[i].name))
 				o->fourcc = formats[i].fourcc;
+		if (!strcmp(pf, "MJPEG"))
+			o->fourcc = V4L2_PIX_FMT_MJPEG;
 		if (!o->fourcc)
 			return lc_fail(diag, LC_EINVAL,
-				       "%s:%d: key '" OPT_PATH ".pixel_format': '%.20s' is not supported (GREY, Y10, Y12, Y16, YUYV, UYVY)",
+				       "%s:%d: key '" OPT_PATH ".pixel_format': '%.20s' is not supported (GREY, Y10, Y12, Y16, YUYV, UYVY, MJPG or MJPEG, JPEG)",
 				       d->file, lc_yaml_line(lc_yaml_map_get(d, m, "pixel_format")), pf);
 	}
 	LC_TRY(lc_config_opt_double(d, m, OPT_PATH, "fps", 0.01, 10000, &o->fps, diag));
@@ -312,6 +319,15 @@ static int try_format(v4l2_camera *c, uint32_t fourcc, int w, int h, int strict,
 		return lc_fail(diag, LC_EINVAL, "%s: %dx%d %s is interlaced (field %u); a progressive format is needed",
 			       c->name, w, h, fourcc_str(fourcc, a), f.fmt.pix.field);
 	const v4l2_format_desc *fd = format_of(fourcc);
+	if (!fd->bytes_per_pixel) {
+		/* JPEG: any length; an empty frame is short, the decoder judges the rest */
+		c->fourcc = fourcc;
+		c->width = w;
+		c->height = h;
+		c->bytesperline = 0;
+		c->min_bytes = 1;
+		return 0;
+	}
 	uint32_t row = (uint32_t)w * (uint32_t)fd->bytes_per_pixel;
 	uint32_t bpl = f.fmt.pix.bytesperline ? f.fmt.pix.bytesperline : row;
 	if (bpl < row)
@@ -339,9 +355,10 @@ static int negotiate_format(v4l2_camera *c, lc_diag *diag)
 		return lc_fail(diag, LC_EDATA, "%s: current size %dx%d; set " OPT_PATH ".size", c->name, w, h);
 	if (c->o.fourcc)
 		return try_format(c, c->o.fourcc, w, h, 1, diag);
-	if (format_of(cur.fmt.pix.pixelformat))
+	const v4l2_format_desc *cf = format_of(cur.fmt.pix.pixelformat);
+	if (cf && cf->bytes_per_pixel)
 		return try_format(c, cur.fmt.pix.pixelformat, w, h, 1, diag);
-	for (size_t i = 0; i < N_FORMATS; i++) {
+	for (size_t i = 0; i < N_FORMATS && formats[i].bytes_per_pixel; i++) {
 		int rc = try_format(c, formats[i].fourcc, w, h, 0, diag);
 		if (rc <= 0)
 			return rc;
@@ -593,10 +610,14 @@ static double now_s(void)
 	return ts.tv_sec + ts.tv_nsec * 1e-9;
 }
 
-/* Device bytes -> the lc_image (luma only for the packed YUV formats). */
-static void convert(v4l2_camera *c, const uint8_t *src)
+/* Device bytes -> the lc_image (luma only for the packed YUV formats, JPEG
+ * decoded). 0, or LC_EDATA with the reason in why (a corrupt frame). */
+static int convert(v4l2_camera *c, const uint8_t *src, size_t bytesused, char *why, size_t why_len)
 {
 	lc_image *im = &c->img;
+	if (c->fourcc == V4L2_PIX_FMT_MJPEG || c->fourcc == V4L2_PIX_FMT_JPEG)
+		return lc_v4l2_mjpeg_decode(src, bytesused, (uint8_t *)im->data, im->stride, c->width, c->height,
+					    why, why_len);
 	for (int y = 0; y < c->height; y++) {
 		const uint8_t *s = src + (size_t)y * c->bytesperline;
 		switch (c->fourcc) {
@@ -624,6 +645,7 @@ static void convert(v4l2_camera *c, const uint8_t *src)
 		}
 		}
 	}
+	return 0;
 }
 
 static int requeue(v4l2_camera *c, struct v4l2_buffer *b, lc_diag *diag)
@@ -690,19 +712,12 @@ static int v4l2_capture(void *state, double not_before, lc_frame *frame, lc_diag
 		if (b.index >= c->n_bufs)
 			return lc_fail(diag, LC_EIO, "%s: VIDIOC_DQBUF returned buffer %u of %u", c->name, b.index,
 				       c->n_bufs);
-		if ((b.flags & V4L2_BUF_FLAG_ERROR) || b.bytesused < c->min_bytes) {
-			c->stats.dropped_corrupt++;
-			if (b.flags & V4L2_BUF_FLAG_ERROR)
-				LC_LOG(LC_LOG_WARN, "%s: frame %u flagged corrupt by the driver; dropped", c->name,
-				       b.sequence);
-			else
-				LC_LOG(LC_LOG_WARN, "%s: frame %u has %u bytes, %u expected; dropped", c->name,
-				       b.sequence, b.bytesused, c->min_bytes);
-			LC_TRY(requeue(c, &b, diag));
-			if (++errors > max_errors)
-				return lc_fail(diag, LC_EIO, "%s: %u corrupt frames in a row", c->name, errors);
-			continue;
-		}
+		/* why a frame is corrupt; checked again after decoding (JPEG) */
+		char why[160] = "";
+		if (b.flags & V4L2_BUF_FLAG_ERROR)
+			snprintf(why, sizeof why, "flagged corrupt by the driver");
+		else if (b.bytesused < c->min_bytes)
+			snprintf(why, sizeof why, "%u bytes, %u expected", b.bytesused, c->min_bytes);
 		/* the kind of stamp is per buffer (vivid switches it by a control) */
 		int mono = (b.flags & V4L2_BUF_FLAG_TIMESTAMP_MASK) == V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC;
 		int eof = (b.flags & V4L2_BUF_FLAG_TSTAMP_SRC_MASK) == V4L2_BUF_FLAG_TSTAMP_SRC_EOF;
@@ -711,12 +726,25 @@ static int v4l2_capture(void *state, double not_before, lc_frame *frame, lc_diag
 		double exposed = mono && eof ? ts - c->interval : ts;
 		/* QBUF writes the struct back (sequence, stamp cleared): keep them first */
 		uint32_t sequence = b.sequence;
-		if (exposed < not_before) {
+		if (!why[0] && exposed < not_before) {
 			c->stats.dropped_stale++;
 			LC_TRY(requeue(c, &b, diag));
 			continue;
 		}
-		convert(c, (const uint8_t *)c->bufs[b.index].start);
+		if (!why[0]) {
+			const v4l2_buffer_map *m = &c->bufs[b.index];
+			size_t used = b.bytesused < m->length ? b.bytesused : m->length;
+			convert(c, (const uint8_t *)m->start, used, why, sizeof why);
+		}
+		if (why[0]) {
+			c->stats.dropped_corrupt++;
+			LC_LOG(LC_LOG_WARN, "%s: frame %u: %s; dropped", c->name, sequence, why);
+			LC_TRY(requeue(c, &b, diag));
+			if (++errors > max_errors)
+				return lc_fail(diag, LC_EIO, "%s: %u corrupt frames in a row (the last: %s)", c->name,
+					       errors, why);
+			continue;
+		}
 		LC_TRY(requeue(c, &b, diag));
 		c->stats.captured++;
 		frame->image = c->img;

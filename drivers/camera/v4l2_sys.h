@@ -34,7 +34,7 @@ int lc_v4l2_open_with(const lc_driver_env *env, const lc_v4l2_sys *sys, void **s
 typedef struct lc_v4l2_stats {
 	uint64_t captured;       /* frames delivered by capture() */
 	uint64_t dropped_stale;  /* exposed before not_before */
-	uint64_t dropped_corrupt;/* V4L2_BUF_FLAG_ERROR, short bytesused, DQBUF EIO */
+	uint64_t dropped_corrupt;/* V4L2_BUF_FLAG_ERROR, short bytesused, DQBUF EIO, bad JPEG */
 } lc_v4l2_stats;
 
 void lc_v4l2_get_stats(void *state, lc_v4l2_stats *st);

@@ -8,7 +8,9 @@
  * ENODEV mid-stream -> LC_ELINK, poll POLLERR / POLLHUP without a frame ->
  * LC_EIO / LC_ELINK (no spinning), poll timeout -> LC_ETIMEOUT, frames exposed
  * before not_before dropped, bad options with file:line, a regular file and a
- * missing path named; a real /dev/video* capture device if there is one. */
+ * missing path named; MJPEG frames (JPEGs encoded in the test) decoded with
+ * the stripe where it was rendered, truncated / garbage / wrong-size JPEGs
+ * dropped as corrupt frames; a real /dev/video* capture device if there is one. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -28,10 +30,14 @@
 
 #include <linux/videodev2.h>
 
+#include "../../drivers/camera/v4l2_mjpeg.h"
 #include "../../drivers/camera/v4l2_sys.h"
 #include "lasercal/config.h"
 #include "lasercal/driver.h"
 #include "lasercal/log.h"
+#include "lasercal/render.h"
+#include "lasercal/stripe.h"
+#include "test_util.h"
 
 extern const lc_camera_ops lc_camera_v4l2_ops;
 
@@ -55,6 +61,12 @@ typedef struct fake_ctrl {
 	int64_t min, max, value;
 	uint32_t flags;
 } fake_ctrl;
+
+/* Bytes a compressed (JPEG) frame carries. */
+typedef struct fake_blob {
+	const uint8_t *p;
+	size_t n;
+} fake_blob;
 
 /* One DQBUF: an errno, or a frame with these flags, bytes missing and age
  * (its timestamp is now - age). */
@@ -84,10 +96,15 @@ static struct fake {
 	uint32_t tsflags;
 	uint32_t seq;
 	fake_event ev[64];
+	const fake_blob *blob[64]; /* what the JPEG frame of event i carries (NULL: jpeg) */
 	int n_ev, next_ev;
 	double fps;
 	int fixed_rate;           /* no V4L2_CAP_TIMEPERFRAME */
 	unsigned max_bufs;        /* REQBUFS grants at most this many (0: 32) */
+	int no_ext_ctrl;          /* an old driver: VIDIOC_QUERYCTRL only */
+	int qbuf_enodev;          /* QBUF while streaming fails with ENODEV (unplugged) */
+	fake_blob jpeg;           /* the frame of JPEG formats when the event names none */
+	uint32_t jpeg_pad;        /* zero bytes a JPEG frame's bytesused includes after it */
 } F;
 
 static void fake_reset(void)
@@ -105,16 +122,24 @@ static void fake_reset(void)
 		{ V4L2_CID_EXPOSURE_AUTO, "Auto Exposure", V4L2_CTRL_TYPE_MENU, 0, 3, 3, 0 },
 		{ V4L2_CID_EXPOSURE_ABSOLUTE, "Exposure Time, Absolute", V4L2_CTRL_TYPE_INTEGER, 1, 50, 10, 0 },
 		{ V4L2_CID_GAIN, "Gain", V4L2_CTRL_TYPE_INTEGER, 0, 100, 20, 0 },
+		{ V4L2_CID_AUTO_WHITE_BALANCE, "White Balance, Automatic", V4L2_CTRL_TYPE_BOOLEAN, 0, 1, 1, 0 },
+		{ V4L2_CID_WHITE_BALANCE_TEMPERATURE, "White Balance Temperature", V4L2_CTRL_TYPE_INTEGER, 2800, 6500, 4600, 0 },
 	};
 	memcpy(F.ctrl, c, sizeof c);
-	F.n_ctrl = 3;
+	F.n_ctrl = 5;
 }
 
 static void fake_script(const fake_event *ev, int n)
 {
 	memcpy(F.ev, ev, (size_t)n * sizeof *ev);
+	memset(F.blob, 0, sizeof F.blob);
 	F.n_ev = n;
 	F.next_ev = 0;
+}
+
+static int is_jpeg(uint32_t f)
+{
+	return f == V4L2_PIX_FMT_MJPEG || f == V4L2_PIX_FMT_JPEG;
 }
 
 static int bpp(uint32_t f)
@@ -122,9 +147,16 @@ static int bpp(uint32_t f)
 	return f == V4L2_PIX_FMT_GREY ? 1 : 2;
 }
 
+/* 0 for JPEG, like a real driver */
 static uint32_t bytesperline(void)
 {
-	return (uint32_t)(F.w * bpp(F.fourcc)) + F.pad;
+	return is_jpeg(F.fourcc) ? 0 : (uint32_t)(F.w * bpp(F.fourcc)) + F.pad;
+}
+
+/* Buffer size: a JPEG frame gets room for twice the raw 8-bit frame. */
+static size_t frame_bytes(void)
+{
+	return is_jpeg(F.fourcc) ? 2 * (size_t)F.w * (size_t)F.h + 4096 : bytesperline() * (size_t)F.h;
 }
 
 /* The true luma of pixel (x, y) of frame seq. */
@@ -200,7 +232,7 @@ static void fill_pix(struct v4l2_pix_format *p)
 	p->pixelformat = F.fourcc;
 	p->field = V4L2_FIELD_NONE;
 	p->bytesperline = bytesperline();
-	p->sizeimage = p->bytesperline * (uint32_t)F.h;
+	p->sizeimage = (uint32_t)frame_bytes();
 }
 
 static int fake_ctrl_index(uint32_t id)
@@ -210,6 +242,34 @@ static int fake_ctrl_index(uint32_t id)
 			return i;
 	return -1;
 }
+
+/* The control a QUERYCTRL / QUERY_EXT_CTRL for id means: that id, or with
+ * V4L2_CTRL_FLAG_NEXT_CTRL the next one after it; -1 if none. */
+static int fake_ctrl_query(uint32_t id)
+{
+	if (!(id & V4L2_CTRL_FLAG_NEXT_CTRL))
+		return fake_ctrl_index(id);
+	uint32_t after = id & ~(V4L2_CTRL_FLAG_NEXT_CTRL | V4L2_CTRL_FLAG_NEXT_COMPOUND);
+	int i = -1;
+	for (int k = 0; k < F.n_ctrl; k++)
+		if (F.ctrl[k].id > after && (i < 0 || F.ctrl[k].id < F.ctrl[i].id))
+			i = k;
+	return i;
+}
+
+/* Fill the answer q (v4l2_queryctrl or v4l2_query_ext_ctrl, whose range
+ * fields are of type T) with control i. */
+#define DESCRIBE_CTRL(q, i, T)                                                   \
+	do {                                                                     \
+		memset((q), 0, sizeof *(q));                                     \
+		(q)->id = F.ctrl[i].id;                                          \
+		(q)->type = F.ctrl[i].type;                                      \
+		snprintf((char *)(q)->name, sizeof (q)->name, "%s", F.ctrl[i].name); \
+		(q)->minimum = (T)F.ctrl[i].min;                                 \
+		(q)->maximum = (T)F.ctrl[i].max;                                 \
+		(q)->flags = F.ctrl[i].flags;                                    \
+		(q)->step = 1;                                                   \
+	} while (0)
 
 static int fake_ioctl(int fd, unsigned long req, void *arg)
 {
@@ -257,27 +317,22 @@ static int fake_ioctl(int fd, unsigned long req, void *arg)
 		p->parm.capture.timeperframe.denominator = (uint32_t)(F.fps * 1000 + 0.5);
 		return 0;
 	}
-	case VIDIOC_QUERY_EXT_CTRL: {
-		struct v4l2_query_ext_ctrl *q = arg;
-		int i = -1;
-		if (q->id & V4L2_CTRL_FLAG_NEXT_CTRL) {
-			uint32_t after = q->id & ~(V4L2_CTRL_FLAG_NEXT_CTRL | V4L2_CTRL_FLAG_NEXT_COMPOUND);
-			for (int k = 0; k < F.n_ctrl; k++)
-				if (F.ctrl[k].id > after && (i < 0 || F.ctrl[k].id < F.ctrl[i].id))
-					i = k;
-		} else {
-			i = fake_ctrl_index(q->id);
-		}
+	case VIDIOC_QUERYCTRL: {
+		struct v4l2_queryctrl *q = arg;
+		int i = fake_ctrl_query(q->id);
 		if (i < 0)
 			return fail_errno(EINVAL);
-		memset(q, 0, sizeof *q);
-		q->id = F.ctrl[i].id;
-		q->type = F.ctrl[i].type;
-		snprintf(q->name, sizeof q->name, "%s", F.ctrl[i].name);
-		q->minimum = F.ctrl[i].min;
-		q->maximum = F.ctrl[i].max;
-		q->flags = F.ctrl[i].flags;
-		q->step = 1;
+		DESCRIBE_CTRL(q, i, int32_t);
+		return 0;
+	}
+	case VIDIOC_QUERY_EXT_CTRL: {
+		struct v4l2_query_ext_ctrl *q = arg;
+		if (F.no_ext_ctrl)
+			return fail_errno(ENOTTY);
+		int i = fake_ctrl_query(q->id);
+		if (i < 0)
+			return fail_errno(EINVAL);
+		DESCRIBE_CTRL(q, i, int64_t);
 		return 0;
 	}
 	case VIDIOC_S_CTRL:
@@ -287,6 +342,10 @@ static int fake_ioctl(int fd, unsigned long req, void *arg)
 		if (i < 0)
 			return fail_errno(EINVAL);
 		if (req == VIDIOC_S_CTRL) {
+			/* like drivers that take no manual white balance while the automatic one runs */
+			int awb = fake_ctrl_index(V4L2_CID_AUTO_WHITE_BALANCE);
+			if (c->id == V4L2_CID_WHITE_BALANCE_TEMPERATURE && awb >= 0 && F.ctrl[awb].value)
+				return fail_errno(EBUSY);
 			int64_t v = c->value;
 			F.ctrl[i].value = v < F.ctrl[i].min ? F.ctrl[i].min : v > F.ctrl[i].max ? F.ctrl[i].max : v;
 		}
@@ -306,7 +365,7 @@ static int fake_ioctl(int fd, unsigned long req, void *arg)
 			F.queued[i] = 0;
 		}
 		F.n_bufs = r->count;
-		F.buf_len = bytesperline() * (size_t)F.h;
+		F.buf_len = frame_bytes();
 		for (unsigned i = 0; i < F.n_bufs; i++)
 			assert_non_null(F.mem[i] = malloc(F.buf_len));
 		F.qhead = F.qcount = 0;
@@ -325,6 +384,8 @@ static int fake_ioctl(int fd, unsigned long req, void *arg)
 		struct v4l2_buffer *b = arg;
 		if (b->index >= F.n_bufs || F.queued[b->index])
 			return fail_errno(EINVAL);
+		if (F.streaming && F.qbuf_enodev)
+			return fail_errno(ENODEV);
 		F.queued[b->index] = 1;
 		F.qorder[(F.qhead + F.qcount++) % FAKE_MAX_BUFS] = b->index;
 		/* like vb2: the struct comes back describing a queued, empty buffer */
@@ -347,9 +408,17 @@ static int fake_ioctl(int fd, unsigned long req, void *arg)
 		F.qhead = (F.qhead + 1) % FAKE_MAX_BUFS;
 		F.qcount--;
 		F.queued[i] = 0;
-		fill(F.mem[i], F.seq);
 		b->index = i;
-		b->bytesused = (uint32_t)F.buf_len - e->short_by;
+		if (is_jpeg(F.fourcc)) {
+			const fake_blob *bl = F.blob[F.next_ev - 1] ? F.blob[F.next_ev - 1] : &F.jpeg;
+			assert_true(bl->n + F.jpeg_pad <= F.buf_len);
+			memset(F.mem[i], 0, F.buf_len);
+			memcpy(F.mem[i], bl->p, bl->n);
+			b->bytesused = (uint32_t)(bl->n + F.jpeg_pad) - e->short_by;
+		} else {
+			fill(F.mem[i], F.seq);
+			b->bytesused = (uint32_t)F.buf_len - e->short_by;
+		}
 		b->flags = F.tsflags | e->flags;
 		b->sequence = F.seq++;
 		double t = now_s() - e->age;
@@ -619,13 +688,15 @@ static const struct open_case {
 	  { FAKE_PATH ": format refused", "asked 640x480 GREY", "gave 640x480 YUYV" } },
 	{ "not a capture device", setup_output_only, DEV, LC_EINVAL, { FAKE_PATH, "not a single-planar video capture device", "Fake Camera" } },
 	{ "no streaming I/O", setup_read_only_io, DEV, LC_EINVAL, { FAKE_PATH, "does not support streaming" } },
-	{ "control missing", NULL, DEV "    controls:\n      gain: 3\n      white_balance_temperature: 5000\n",
-	  LC_EINVAL, { FAKE_PATH ": no control 'white_balance_temperature'", "test.yaml:7: key 'camera.options.controls.white_balance_temperature'" } },
+	{ "control missing", NULL, DEV "    controls:\n      gain: 3\n      focus_absolute: 50\n",
+	  LC_EINVAL, { FAKE_PATH ": no control 'focus_absolute'", "test.yaml:7: key 'camera.options.controls.focus_absolute'" } },
+	{ "manual white balance before the automatic one is off", NULL, DEV "    controls:\n      white_balance_temperature: 5000\n      white_balance_automatic: 0\n",
+	  LC_EINVAL, { FAKE_PATH ": control 'white_balance_temperature' = 5000 refused (range 2800..6500)", "busy" } },
 	{ "no device key", NULL, "    buffers: 4\n", LC_EINVAL, { "test.yaml:4", "missing key 'camera.options.device'" } },
 	{ "unknown key", NULL, DEV "    exposure: 3\n", LC_EINVAL, { "test.yaml:5", "unknown key 'camera.options.exposure'" } },
 	{ "one buffer", NULL, DEV "    buffers: 1\n", LC_EINVAL, { "test.yaml:5", "camera.options.buffers", "out of range [2, 32]" } },
 	{ "33 buffers", NULL, DEV "    buffers: 33\n", LC_EINVAL, { "test.yaml:5", "camera.options.buffers" } },
-	{ "MJPEG not supported", NULL, DEV "    pixel_format: MJPG\n", LC_EINVAL, { "test.yaml:5", "pixel_format", "'MJPG' is not supported" } },
+	{ "H264 not supported", NULL, DEV "    pixel_format: H264\n", LC_EINVAL, { "test.yaml:5", "pixel_format", "'H264' is not supported" } },
 	{ "bad size", NULL, DEV "    size: [640]\n", LC_EINVAL, { "test.yaml:5", "camera.options.size" } },
 	{ "control not an integer", NULL, DEV "    controls:\n      gain: high\n", LC_EINVAL, { "test.yaml:6", "camera.options.controls.gain" } },
 	{ "fps on a fixed-rate device", setup_fixed_rate, DEV "    fps: 30\n", LC_EINVAL, { FAKE_PATH ": the device cannot set its frame interval" } },
@@ -723,7 +794,28 @@ static void test_controls(void **state)
 	assert_int_equal(v, 1);
 	assert_int_equal(lc_v4l2_control_value(st, "brightness", &v), LC_EINVAL);
 	close_and_check(st);
+
+	/* white balance: the automatic one off first, then the temperature */
+	fake_reset();
+	st = open_ok(DEV "    controls: {white_balance_automatic: 0, white_balance_temperature: 5000}\n");
+	assert_int_equal(F.ctrl[3].value, 0);
+	assert_int_equal(F.ctrl[4].value, 5000);
+	assert_int_equal(lc_v4l2_control_value(st, "white_balance_temperature", &v), 0);
+	assert_int_equal(v, 5000);
+	close_and_check(st);
+
+	/* a driver without VIDIOC_QUERY_EXT_CTRL: found through VIDIOC_QUERYCTRL */
+	fake_reset();
+	F.no_ext_ctrl = 1;
+	st = open_ok(DEV "    controls: {auto_exposure: 1, exposure_time_absolute: 80, gain: 9}\n");
+	assert_int_equal(F.ctrl[0].value, 1);
+	assert_int_equal(F.ctrl[1].value, 50);
+	assert_int_equal(F.ctrl[2].value, 9);
+	assert_int_equal(lc_v4l2_control_value(st, "exposure_time_absolute", &v), 0);
+	assert_int_equal(v, 50);
+	close_and_check(st);
 }
+
 
 /* ------------------------------------------------------------ capture --- */
 
@@ -803,6 +895,323 @@ static void test_eof_timestamps(void **state)
 	assert_int_equal(fr.sequence, 1);
 	assert_true(fr.timestamp >= not_before);
 	close_and_check(st);
+}
+
+/* Unplugged between DQBUF and QBUF: a lost device, not an I/O error. */
+static void test_enodev_on_requeue(void **state)
+{
+	(void)state;
+	fake_reset();
+	void *st = open_ok(DEV "    timeout: 0.2\n");
+	const fake_event ev[] = { STALE(3), FRESH };
+	fake_script(ev, 2);
+	F.qbuf_enodev = 1;
+	lc_frame fr;
+	lc_diag diag = { { 0 } };
+	assert_int_equal(lc_camera_v4l2_ops.capture(st, now_s() - 1, &fr, &diag), LC_ELINK);
+	expect_msg(&diag, FAKE_PATH ": device lost (VIDIOC_QBUF");
+	F.qbuf_enodev = 0;
+	lc_camera_v4l2_ops.close(st);
+	assert_int_equal(F.mapped, 0);
+	assert_int_equal(F.fds, 0);
+}
+
+/* -------------------------------------------------------------- MJPEG --- */
+
+#define JW 160
+#define JH 120
+#define MJPEG_OPTS DEV "    size: [160, 120]\n    pixel_format: MJPEG\n    buffers: 2\n    timeout: 0.2\n"
+
+/* A laser stripe along *pl (the line through (cx, JH/2) at angle_deg) over
+ * a flat background, with noise: an 8-bit w x h frame. */
+static void render_stripe(lc_image *img, lc_polyline *pl, int w, int h, double cx, double angle_deg,
+			  uint64_t seed)
+{
+	lc_canvas cv;
+	assert_int_equal(lc_canvas_init(&cv, w, h, NULL), 0);
+	lc_canvas_background(&cv, 20, 0, 0);
+	memset(pl, 0, sizeof *pl);
+	assert_int_equal(lc_render_line(pl, w, h, cx, h / 2.0, angle_deg), 0);
+	lc_canvas_stripe(&cv, pl, 2.0, 150);
+	lc_render_opts ro = { .noise = 2, .seed = seed };
+	assert_int_equal(lc_image_alloc(img, w, h, 8, 0, NULL), 0);
+	assert_int_equal(lc_render_finish(&cv, &ro, img, NULL), 0);
+	lc_canvas_free(&cv);
+}
+
+static fake_blob encode_jpeg(const lc_image *img, int quality)
+{
+	uint8_t *p;
+	size_t n;
+	assert_int_equal(lc_v4l2_jpeg_encode(img->data, img->stride, img->width, img->height, quality, &p, &n), 0);
+	assert_true(n > 4 && p[0] == 0xff && p[1] == 0xd8);
+	return (fake_blob){ p, n };
+}
+
+/* max and mean |got - want| over the frame */
+static void frame_diff(const lc_image *got, const lc_image *want, int *max_d, double *mean_d)
+{
+	assert_int_equal(got->width, want->width);
+	assert_int_equal(got->height, want->height);
+	double sum = 0;
+	*max_d = 0;
+	for (int y = 0; y < want->height; y++)
+		for (int x = 0; x < want->width; x++) {
+			int d = abs(lc_image_get(got, x, y) - lc_image_get(want, x, y));
+			*max_d = d > *max_d ? d : *max_d;
+			sum += d;
+		}
+	*mean_d = sum / ((double)want->width * want->height);
+}
+
+/* RMS and max distance of the detected centres to the rendered line. */
+static size_t stripe_error(const lc_image *img, const lc_polyline *pl, double *rms, double *max_e)
+{
+	lc_stripe_result res = { 0 };
+	assert_int_equal(lc_stripe_detect_once(img, NULL, &res, NULL), 0);
+	double sq = 0;
+	*max_e = 0;
+	for (size_t i = 0; i < res.n; i++) {
+		double e = lc_polyline_distance(pl, res.pts[i].u, res.pts[i].v, NULL);
+		sq += e * e;
+		*max_e = e > *max_e ? e : *max_e;
+	}
+	*rms = res.n ? sqrt(sq / (double)res.n) : INFINITY;
+	size_t n = res.n;
+	lc_stripe_result_free(&res);
+	return n;
+}
+
+/* The seed of a test's random frames ($LC_SEED, else the clock), printed. */
+static uint64_t random_seed(lc_render_rng *rng)
+{
+	uint64_t seed = seed_from_env(clock_seed());
+	print_message("seed %llu (set LC_SEED to replay)\n", (unsigned long long)seed);
+	lc_render_rng_seed(rng, seed);
+	return seed;
+}
+
+/* Good frames through the driver (zero padding after EOI, as UVC drivers
+ * send): decoded to 8-bit grey close to what was encoded, and the stripe
+ * found where it was rendered, over many random stripes. */
+static void test_mjpeg_frames(void **state)
+{
+	(void)state;
+	lc_render_rng rng;
+	uint64_t seed = random_seed(&rng);
+	fake_reset();
+	F.fourcc = V4L2_PIX_FMT_MJPEG;
+	F.jpeg_pad = 300;
+	void *st = open_ok(MJPEG_OPTS);
+	uint32_t fourcc;
+	double iv;
+	lc_v4l2_format(st, &fourcc, &iv);
+	assert_int_equal(fourcc, V4L2_PIX_FMT_MJPEG);
+	enum { TRIALS = 20 };
+	double rms_raw[TRIALS], rms_jpg[TRIALS], worst = 0, worst_mean = 0;
+	int worst_px = 0;
+	for (int t = 0; t < TRIALS; t++) {
+		double cx = 40 + 80 * lc_render_rng_uniform(&rng);
+		double ang = 60 + 60 * lc_render_rng_uniform(&rng);
+		lc_image src;
+		lc_polyline pl;
+		render_stripe(&src, &pl, JW, JH, cx, ang, seed + (uint64_t)t);
+		F.jpeg = encode_jpeg(&src, 90);
+		const fake_event ev[] = { FRESH };
+		fake_script(ev, 1);
+		lc_frame fr;
+		lc_diag diag = { { 0 } };
+		int rc = lc_camera_v4l2_ops.capture(st, now_s() - 1, &fr, &diag);
+		if (rc)
+			print_error("%s\n", diag.msg);
+		assert_int_equal(rc, 0);
+		assert_int_equal(fr.image.bits, 8);
+		assert_int_equal(fr.image.maxval, 255);
+		int max_d;
+		double mean_d;
+		frame_diff(&fr.image, &src, &max_d, &mean_d);
+		worst_px = max_d > worst_px ? max_d : worst_px;
+		worst_mean = fmax(worst_mean, mean_d);
+		/* quality 90 on a smooth stripe: a few DN at most */
+		assert_true(max_d <= 24);
+		assert_true(mean_d <= 2.0);
+		double max_raw, max_jpg;
+		size_t n_raw = stripe_error(&src, &pl, &rms_raw[t], &max_raw);
+		size_t n_jpg = stripe_error(&fr.image, &pl, &rms_jpg[t], &max_jpg);
+		if (n_jpg < n_raw * 9 / 10 || rms_jpg[t] > 0.15 || max_jpg > 0.6)
+			print_error("trial %d (cx %.2f, %.1f deg): %zu points, RMS %.3f max %.3f px (raw frame: %zu, %.3f, %.3f)\n",
+				    t, cx, ang, n_jpg, rms_jpg[t], max_jpg, n_raw, rms_raw[t], max_raw);
+		assert_true(n_jpg >= 80 && n_jpg >= n_raw * 9 / 10);
+		assert_true(rms_jpg[t] <= 0.15);
+		assert_true(max_jpg <= 0.6);
+		worst = fmax(worst, max_jpg);
+		free((void *)F.jpeg.p);
+		lc_image_free(&src);
+		lc_polyline_free(&pl);
+	}
+	double m_raw = 0, m_jpg = 0, s_jpg = 0;
+	for (int t = 0; t < TRIALS; t++) {
+		m_raw += rms_raw[t] / TRIALS;
+		m_jpg += rms_jpg[t] / TRIALS;
+	}
+	for (int t = 0; t < TRIALS; t++)
+		s_jpg += (rms_jpg[t] - m_jpg) * (rms_jpg[t] - m_jpg) / (TRIALS - 1);
+	print_message("%d stripes: centre RMS %.3f +- %.3f px after JPEG q90 (raw frame %.3f), worst point %.3f px; pixels off by <= %d DN, mean <= %.2f DN\n",
+		      TRIALS, m_jpg, sqrt(s_jpg), m_raw, worst, worst_px, worst_mean);
+	lc_v4l2_stats s;
+	lc_v4l2_get_stats(st, &s);
+	assert_int_equal(s.captured, TRIALS);
+	assert_int_equal(s.dropped_corrupt, 0);
+	close_and_check(st);
+
+	/* the JPEG fourcc too, and a frame with no padding */
+	fake_reset();
+	F.fourcc = V4L2_PIX_FMT_JPEG;
+	lc_image src;
+	lc_polyline pl;
+	render_stripe(&src, &pl, JW, JH, 80, 90, seed);
+	F.jpeg = encode_jpeg(&src, 75);
+	st = open_ok(DEV "    size: [160, 120]\n    pixel_format: JPEG\n");
+	lc_v4l2_format(st, &fourcc, &iv);
+	assert_int_equal(fourcc, V4L2_PIX_FMT_JPEG);
+	const fake_event ev[] = { FRESH };
+	fake_script(ev, 1);
+	lc_frame fr;
+	lc_diag diag = { { 0 } };
+	assert_int_equal(lc_camera_v4l2_ops.capture(st, now_s() - 1, &fr, &diag), 0);
+	int max_d;
+	double mean_d;
+	frame_diff(&fr.image, &src, &max_d, &mean_d);
+	assert_true(mean_d <= 3.0);
+	close_and_check(st);
+	free((void *)F.jpeg.p);
+	lc_image_free(&src);
+	lc_polyline_free(&pl);
+}
+
+/* Bad JPEG frames are corrupt frames: one is dropped and counted and the
+ * next good frame delivered; a stream of nothing else ends in LC_EIO naming
+ * the device and the reason. */
+static void test_mjpeg_corrupt(void **state)
+{
+	(void)state;
+	lc_render_rng rng;
+	uint64_t seed = random_seed(&rng);
+	lc_image src, small;
+	lc_polyline pl, pl2;
+	render_stripe(&src, &pl, JW, JH, 70, 80, seed);
+	render_stripe(&small, &pl2, JW / 2, JH / 2, 40, 80, seed + 1);
+	fake_blob good = encode_jpeg(&src, 90);
+	fake_blob wrong_size = encode_jpeg(&small, 90);
+	fake_blob truncated = { good.p, good.n / 2 };
+	uint8_t garbage[3000], marked[1200];
+	for (size_t i = 0; i < sizeof garbage; i++)
+		garbage[i] = (uint8_t)(lc_render_rng_uniform(&rng) * 256);
+	garbage[0] = 0x47; /* anything but the SOI's 0xff */
+	/* SOI ... EOI around bytes that are no JPEG segment */
+	memset(marked, 0x55, sizeof marked);
+	marked[0] = 0xff, marked[1] = 0xd8;
+	marked[sizeof marked - 2] = 0xff, marked[sizeof marked - 1] = 0xd9;
+	const struct {
+		const char *desc;
+		fake_blob blob;
+		const char *why;
+	} cases[] = {
+		{ "truncated JPEG", truncated, "truncated JPEG (no EOI marker)" },
+		{ "random bytes", { garbage, sizeof garbage }, "not a JPEG (no SOI marker)" },
+		{ "SOI and EOI around garbage", { marked, sizeof marked }, "undecodable JPEG" },
+		{ "JPEG of another size", wrong_size, "the JPEG is 80x60, the negotiated size 160x120" },
+		{ "empty frame", { good.p, 0 }, "0 bytes, 1 expected" },
+	};
+	for (size_t k = 0; k < sizeof cases / sizeof cases[0]; k++) {
+		print_message("case: %s\n", cases[k].desc);
+		fake_reset();
+		F.fourcc = V4L2_PIX_FMT_MJPEG;
+		F.jpeg = good;
+		void *st = open_ok(MJPEG_OPTS);
+		fake_event ev[64];
+		memset(ev, 0, sizeof ev);
+		fake_script(ev, 2); /* bad, then good */
+		F.blob[0] = &cases[k].blob;
+		lc_frame fr;
+		lc_diag diag = { { 0 } };
+		int rc = lc_camera_v4l2_ops.capture(st, now_s() - 1, &fr, &diag);
+		if (rc)
+			print_error("%s\n", diag.msg);
+		assert_int_equal(rc, 0);
+		assert_int_equal(fr.sequence, 1);
+		int max_d;
+		double mean_d;
+		frame_diff(&fr.image, &src, &max_d, &mean_d);
+		assert_true(mean_d <= 2.0);
+		lc_v4l2_stats s;
+		lc_v4l2_get_stats(st, &s);
+		assert_int_equal(s.dropped_corrupt, 1);
+		assert_int_equal(s.dropped_stale, 0);
+
+		/* only bad frames: 4 * buffers + 8 tolerated, then an error */
+		const int n_bad = 4 * 2 + 8 + 1;
+		fake_script(ev, n_bad + 1);
+		for (int i = 0; i < n_bad; i++)
+			F.blob[i] = &cases[k].blob;
+		rc = lc_camera_v4l2_ops.capture(st, now_s() - 1, &fr, &diag);
+		assert_int_equal(rc, LC_EIO);
+		expect_msg(&diag, FAKE_PATH ": 17 corrupt frames in a row");
+		expect_msg(&diag, cases[k].why);
+		assert_int_equal(F.qcount, 2); /* every buffer requeued */
+		close_and_check(st);
+	}
+	free((void *)good.p);
+	free((void *)wrong_size.p);
+	lc_image_free(&src);
+	lc_image_free(&small);
+	lc_polyline_free(&pl);
+	lc_polyline_free(&pl2);
+}
+
+/* The decoder alone: its answers without a device. */
+static void test_mjpeg_decode(void **state)
+{
+	(void)state;
+	lc_image src;
+	lc_polyline pl;
+	render_stripe(&src, &pl, JW, JH, 90, 100, 7);
+	fake_blob b = encode_jpeg(&src, 95);
+	/* into a padded destination: rows land at the stride, padding untouched */
+	size_t stride = JW + 24;
+	uint8_t *out = malloc(stride * JH);
+	assert_non_null(out);
+	memset(out, 0xab, stride * JH);
+	char why[128];
+	assert_int_equal(lc_v4l2_mjpeg_decode(b.p, b.n, out, stride, JW, JH, why, sizeof why), 0);
+	assert_string_equal(why, "");
+	lc_image got;
+	assert_int_equal(lc_image_wrap(&got, out, JW, JH, stride, 8, 255, NULL), 0);
+	int max_d;
+	double mean_d;
+	frame_diff(&got, &src, &max_d, &mean_d);
+	assert_true(mean_d <= 1.5);
+	for (int y = 0; y < JH; y++)
+		for (size_t x = JW; x < stride; x++)
+			assert_int_equal(out[(size_t)y * stride + x], 0xab);
+	/* the negotiated size is checked in both directions */
+	assert_int_equal(lc_v4l2_mjpeg_decode(b.p, b.n, out, stride, JW - 1, JH, why, sizeof why), LC_EDATA);
+	assert_non_null(strstr(why, "the JPEG is 160x120, the negotiated size 159x120"));
+	assert_int_equal(lc_v4l2_mjpeg_decode(b.p, b.n, out, stride, JW, JH + 8, why, sizeof why), LC_EDATA);
+	assert_non_null(strstr(why, "the negotiated size 160x128"));
+	/* every cut short of the EOI is truncated */
+	for (size_t n = 4; n < b.n; n += 97) {
+		assert_int_equal(lc_v4l2_mjpeg_decode(b.p, n, out, stride, JW, JH, why, sizeof why), LC_EDATA);
+		if (!strstr(why, "truncated") && !strstr(why, "undecodable"))
+			print_error("cut at %zu of %zu: \"%s\"\n", n, b.n, why);
+		assert_true(strstr(why, "truncated") || strstr(why, "undecodable"));
+	}
+	assert_int_equal(lc_v4l2_mjpeg_decode(b.p, 3, out, stride, JW, JH, why, sizeof why), LC_EDATA);
+	assert_non_null(strstr(why, "not a JPEG"));
+	free(out);
+	free((void *)b.p);
+	lc_image_free(&src);
+	lc_polyline_free(&pl);
 }
 
 /* ----------------------------------------------- real files and devices --- */
@@ -912,8 +1321,12 @@ int main(void)
 		cmocka_unit_test(test_check_options),
 		cmocka_unit_test(test_example_config),
 		cmocka_unit_test_teardown(test_controls, teardown),
+		cmocka_unit_test_teardown(test_enodev_on_requeue, teardown),
 		cmocka_unit_test_teardown(test_capture_cases, teardown),
 		cmocka_unit_test_teardown(test_eof_timestamps, teardown),
+		cmocka_unit_test(test_mjpeg_decode),
+		cmocka_unit_test_teardown(test_mjpeg_frames, teardown),
+		cmocka_unit_test_teardown(test_mjpeg_corrupt, teardown),
 		cmocka_unit_test(test_not_a_device),
 		cmocka_unit_test(test_hardware),
 	};
