@@ -16,15 +16,34 @@
 
 static void solve_usage(FILE *f)
 {
-	fputs("usage: lasercald --solve DIR [-o RESULT] [--redetect] [--paper-start] [--no-report] [--threads N] [-q]\n"
+	fputs("usage: lasercald --solve DIR [-o RESULT] [--redetect] [--paper-start] [--no-report] [--threads N]\n"
+	      "                 [--hand-sigma MM,DEG] [--pixel-sigma PX] [--robust] [-q]\n"
 	      "  DIR            dataset directory (DIR/dataset.yaml, lasercal_dataset: 1)\n"
 	      "  -o RESULT      result file (default " DEFAULT_RESULT "; the previous one is kept as RESULT.prev)\n"
 	      "  --redetect     detect the stripes in the images even where points are recorded\n"
 	      "  --no-report    do not write the report files next to the result\n"
 	      "  --paper-start  only the paper's closed form as the start (no robust starts)\n"
 	      "  --threads N    solver threads (default 1)\n"
+	      "  --hand-sigma MM,DEG  the robot's hand-pose accuracy (1 sigma per axis): errors-in-variables\n"
+	      "                 refinement with a correction of every hand pose; 0,0 (default) = the paper's eq. 26\n"
+	      "  --pixel-sigma PX  stripe-point noise for the weighting (default: estimated from the data)\n"
+	      "  --robust       Cauchy loss on the stripe points (outliers), scale from the point noise\n"
 	      "  -q             no summary\n",
 	      f);
+}
+
+/* "MM,DEG": two finite numbers, 0 <= MM <= 100, 0 <= DEG <= 10. */
+static int parse_hand_sigma(const char *arg, double *mm, double *deg)
+{
+	char *end;
+	*mm = strtod(arg, &end);
+	if (end == arg || *end != ',')
+		return -1;
+	const char *p = end + 1;
+	*deg = strtod(p, &end);
+	if (end == p || *end)
+		return -1;
+	return *mm >= 0 && *mm <= 100 && *deg >= 0 && *deg <= 10 ? 0 : -1;
 }
 
 int lc_cmd_solve(int argc, char **argv)
@@ -35,12 +54,17 @@ int lc_cmd_solve(int argc, char **argv)
 		{ "threads", required_argument, NULL, 'j' },
 		{ "redetect", no_argument, NULL, 'R' },
 		{ "no-report", no_argument, NULL, 'N' },
+		{ "hand-sigma", required_argument, NULL, 'H' },
+		{ "pixel-sigma", required_argument, NULL, 'X' },
+		{ "robust", no_argument, NULL, 'B' },
 		{ "quiet", no_argument, NULL, 'q' },
 		{ "help", no_argument, NULL, 'h' },
 		{ NULL, 0, NULL, 0 },
 	};
 	const char *out_path = DEFAULT_RESULT;
-	int paper_start = 0, threads = 1, quiet = 0, redetect = 0, no_report = 0, c;
+	int paper_start = 0, threads = 1, quiet = 0, redetect = 0, no_report = 0, robust = 0, c;
+	double hand_mm = 0, hand_deg = 0, pixel_sigma = 0;
+	char *end;
 	optind = 1;
 	while ((c = getopt_long(argc, argv, "o:qhj:", longopts, NULL)) != -1) {
 		switch (c) {
@@ -50,6 +74,22 @@ int lc_cmd_solve(int argc, char **argv)
 		case 'N': no_report = 1; break;
 		case 'j': threads = atoi(optarg); break;
 		case 'q': quiet = 1; break;
+		case 'B': robust = 1; break;
+		case 'H':
+			if (parse_hand_sigma(optarg, &hand_mm, &hand_deg) < 0) {
+				LC_LOG(LC_LOG_ERR, "--hand-sigma '%s': expected MM,DEG, two numbers with "
+				       "0 <= MM <= 100 and 0 <= DEG <= 10 (e.g. 0.05,0.01)", optarg);
+				return LC_EXIT_USAGE;
+			}
+			break;
+		case 'X':
+			pixel_sigma = strtod(optarg, &end);
+			if (end == optarg || *end || !(pixel_sigma > 0 && pixel_sigma <= 100)) {
+				LC_LOG(LC_LOG_ERR, "--pixel-sigma '%s': expected a number of pixels, 0 < PX <= 100",
+				       optarg);
+				return LC_EXIT_USAGE;
+			}
+			break;
 		case 'h': solve_usage(stdout); return LC_EXIT_OK;
 		default: solve_usage(stderr); return LC_EXIT_USAGE;
 		}
@@ -72,6 +112,10 @@ int lc_cmd_solve(int argc, char **argv)
 	lc_solver_options_default(&opt);
 	opt.full_closed_form_only = paper_start;
 	opt.threads = threads;
+	opt.hand_sigma_mm = hand_mm;
+	opt.hand_sigma_deg = hand_deg;
+	opt.pixel_sigma = pixel_sigma;
+	opt.robust_loss = robust;
 	lc_solution sol;
 	int exit_code = LC_EXIT_OK;
 	rc = lc_solve_dataset(&ds, &opt, redetect, &sol, &diag);

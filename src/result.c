@@ -122,6 +122,20 @@ static void put_result(FILE *f, const lc_solution *sol)
 	fprintf(f, "\n  starts_tried: %d\n  iterations: %d\n", sol->starts_tried, sol->iterations);
 	put_num(f, 2, "cost", sol->cost);
 	put_num(f, 2, "seconds", sol->seconds);
+	/* extensions (README): which estimator produced the result */
+	if (sol->estimator[0]) {
+		char est[sizeof sol->estimator + 1];
+		snprintf(est, sizeof est, "%.*s", (int)sizeof sol->estimator, sol->estimator);
+		fputs("  estimator: ", f);
+		lc_yaml_put_string(f, est);
+		fputc('\n', f);
+		const double hs[2] = { sol->hand_sigma_mm, sol->hand_sigma_deg };
+		put_vec(f, 2, "hand_sigma", hs, 2);
+		put_num(f, 2, "pixel_sigma", sol->pixel_sigma);
+		if (!isnan(sol->pixel_sigma))
+			fprintf(f, "  pixel_sigma_source: %s\n", sol->pixel_sigma_estimated ? "data" : "given");
+		fprintf(f, "  robust_loss: %s\n", sol->robust_loss ? "cauchy" : "none");
+	}
 	fputs("closed_form:\n", f);
 	put_cell(f, 2, &sol->closed_form);
 }
@@ -388,6 +402,29 @@ static int read_fit(reader *r, yaml_node_t *m, lc_solution *sol)
 		LC_TRY(get_num(r, m, "fit", "cost", LC_YAML_ALLOW_NAN, &sol->cost));
 	if (lc_yaml_map_get(&r->doc, m, "seconds"))
 		LC_TRY(get_num(r, m, "fit", "seconds", LC_YAML_ALLOW_NAN, &sol->seconds));
+	sol->pixel_sigma = NAN;
+	if ((n = lc_yaml_map_get(&r->doc, m, "estimator"))) {
+		const char *st;
+		LC_TRY(lc_yaml_get_string(&r->doc, n, "key 'fit.estimator'", &st, r->diag));
+		snprintf(sol->estimator, sizeof sol->estimator, "%s", st);
+	}
+	if (lc_yaml_map_get(&r->doc, m, "hand_sigma")) {
+		double hs[2];
+		LC_TRY(get_vec(r, m, "fit", "hand_sigma", LC_YAML_FINITE, hs, 2));
+		sol->hand_sigma_mm = hs[0], sol->hand_sigma_deg = hs[1];
+	}
+	if (lc_yaml_map_get(&r->doc, m, "pixel_sigma"))
+		LC_TRY(get_num(r, m, "fit", "pixel_sigma", LC_YAML_ALLOW_NAN, &sol->pixel_sigma));
+	if ((n = lc_yaml_map_get(&r->doc, m, "pixel_sigma_source"))) {
+		const char *st;
+		LC_TRY(lc_yaml_get_string(&r->doc, n, "key 'fit.pixel_sigma_source'", &st, r->diag));
+		sol->pixel_sigma_estimated = strcmp(st, "data") == 0;
+	}
+	if ((n = lc_yaml_map_get(&r->doc, m, "robust_loss"))) {
+		const char *st;
+		LC_TRY(lc_yaml_get_string(&r->doc, n, "key 'fit.robust_loss'", &st, r->diag));
+		sol->robust_loss = strcmp(st, "none") != 0;
+	}
 	return 0;
 }
 
@@ -497,6 +534,11 @@ void lc_result_print_summary(FILE *out, const lc_solution *sol, const lc_cell *t
 		fprintf(out, " (%d starts tried, %d iterations, cost %.4g, %.2f s)", sol->starts_tried,
 			sol->iterations, sol->cost, sol->seconds);
 	fputc('\n', out);
+	if (strncmp(sol->estimator, "eiv", sizeof sol->estimator) == 0 || sol->robust_loss)
+		fprintf(out, "estimator: %.*s, hand sigma %g mm %g deg, pixel sigma %.3g px (%s)%s\n",
+			(int)sizeof sol->estimator, sol->estimator, sol->hand_sigma_mm, sol->hand_sigma_deg,
+			sol->pixel_sigma, sol->pixel_sigma_estimated ? "from the data" : "given",
+			sol->robust_loss ? ", Cauchy loss" : "");
 
 	fprintf(out, "  %-22s%14s%14s%14s", "parameter", "closed form", "refined", "sigma");
 	if (truth)

@@ -32,8 +32,17 @@ typedef struct lc_solution {
 	char start[32];        /* which start won: "full", "constrained", ... */
 	int starts_tried;
 	int iterations;
-	double cost;           /* final cost (sum of squared px residuals / 2) */
+	double cost;           /* final cost (sum of squared px residuals / 2; for the
+				* weighted estimators the objective in noise units) */
 	double seconds;        /* wall time of lc_solver_solve */
+	/* The estimator that produced `refined` and `sigma` (result fit.estimator):
+	 * "paper" = eq. (26); "eiv" = errors-in-variables with hand_sigma_*. */
+	char estimator[16];
+	double hand_sigma_mm, hand_sigma_deg;
+	double pixel_sigma;    /* point noise used to weight the points, px (given
+				* or estimated); NaN when the points are not weighted */
+	int pixel_sigma_estimated; /* 1 when pixel_sigma came from the data */
+	int robust_loss;       /* 1 = Cauchy loss on the points */
 } lc_solution;
 
 typedef struct lc_solver_options {
@@ -48,8 +57,9 @@ typedef struct lc_solver_options {
 	/* Errors-in-variables refinement: one standard deviation of the robot's
 	 * hand-pose error (per axis). Both 0 = the paper's estimator (eq. 26). */
 	double hand_sigma_mm, hand_sigma_deg;
-	double pixel_sigma;            /* stripe-point noise, px; 0 = from the detector / the fit */
-	int robust_loss;               /* 1 = robust loss on stripe points, scale from pixel noise */
+	double pixel_sigma;            /* stripe-point noise, px; 0 = estimated from the
+					* scatter of each stripe about its own curve */
+	int robust_loss;               /* 1 = Cauchy loss on stripe points, scale 2.385 x pixel noise */
 } lc_solver_options;
 
 /* One image: the hand pose read back from the robot and its stripe centres. */

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <string>
 #include <vector>
 
@@ -52,7 +53,21 @@ struct RefineOptions {
 	// Levenberg-Marquardt's first trust region: small for a rough start, large
 	// (nearly Gauss-Newton) when the start is already close.
 	double initial_trust_region_radius = 1e4;
+	// Errors-in-variables refinement (refine.cpp, sample_cost.cpp): one
+	// correction of each sample's hand pose (3 rotations in the flange frame,
+	// 3 translations in the base) with a Gaussian prior of these sigmas, and
+	// the points weighted by 1 / pixel_sigma. Both 0 = eq. (26), no pose blocks.
+	double hand_sigma_mm = 0, hand_sigma_deg = 0;
+	double pixel_sigma = 0;  // px; must be > 0 when the points are weighted
+	bool robust = false;     // Cauchy loss on each point, scale from pixel_sigma
 };
+
+// One standard deviation of the stripe points across the stripe (px),
+// from the scatter of each stripe's points about its own smooth curve (a
+// polynomial fit), which hand-pose errors do not change; robust to outliers
+// (median absolute deviation). src/solver/pixel_noise.cpp. NaN when no
+// stripe has enough points.
+double estimate_pixel_sigma(const Problem &pb);
 
 struct RefineResult {
 	lc_cell cell{};
@@ -63,6 +78,7 @@ struct RefineResult {
 	double rms_px = 0;
 	int iterations = 0;
 	size_t points = 0;
+	std::vector<std::array<double, 6>> pose_corrections;  // per sample, EIV only (rad, mm)
 };
 
 int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, RefineResult *out,

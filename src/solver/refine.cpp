@@ -16,12 +16,15 @@
 #include "lasercal/log.h"
 #include "solver/problem.hpp"
 #include "solver/residuals.hpp"
+#include "solver/sample_cost.hpp"
 #include "solver/solve_internal.h"
 
 namespace lc {
 namespace {
 
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
+// Cauchy loss scale in units of the point noise: 95 % efficiency on Gaussian noise.
+const double kCauchyScale = 2.3849;
 
 // The parameter blocks. Planes are a unit normal (on a sphere manifold) plus
 // an offset, which stays regular for planes through the origin.
@@ -86,135 +89,6 @@ struct Params {
 			for (int i = 0; i < 3; i++)
 				c->plane_a[p][i] = planes[p][3] * planes[p][i];
 	}
-};
-
-// Hand pose of one sample, row-major, plus the points used from it.
-struct SampleData {
-	double R[9], t[3];
-	int plane;
-	std::vector<Eigen::Vector2d> uv;
-};
-
-// Blocks of the per-sample cost after the intrinsics: w, t, nE, s, n_p, d_p.
-// The stripe line l depends on these 14 numbers.
-constexpr int kExtSizes[6] = { 3, 3, 3, 1, 3, 1 };
-constexpr int kExtOffsets[6] = { 0, 3, 6, 9, 10, 13 };
-constexpr int kExt = 14;
-
-// All points of one sample. l and dl/d(extrinsic, laser, plane) are computed
-// once per sample (14-wide Jet); each point needs only its gradient over
-// (intrinsics, l), in closed form.
-//
-// Ceres does not see the m point residuals but an exact compression of them:
-// every point's Jacobian row is [g_k, g_l D] with D = dl/d(ext) the same for
-// the whole sample, so with M = [g_k g_l] (m x 12) = Q R the sample's part of
-// the Levenberg-Marquardt model is
-//     |r + J dx|^2 = |Q^T r + R T dx|^2 + |r - Q Q^T r|^2,   T = diag(I_9, D),
-// i.e. 12 rows (Q^T r, R T) plus one row |r - Q Q^T r| with zero Jacobian. Cost,
-// gradient, J^T J and hence every step are those of the full problem, while
-// Ceres handles 13 rows per sample instead of hundreds. (Without Jacobians the
-// residual is (|r|, 0, ...): only its norm is used then.) Samples with fewer
-// points than that are passed as they are.
-constexpr int kRowsCompressed = kIntrinsics + 3 + 1;
-
-class SampleCost final : public ceres::CostFunction {
-public:
-	SampleCost(const double *R0, const SampleData *smp) : R0_(R0), smp_(smp)
-	{
-		const int m = (int)smp->uv.size();
-		compressed_ = m > kRowsCompressed;
-		set_num_residuals(compressed_ ? kRowsCompressed : m);
-		*mutable_parameter_block_sizes() = { kIntrinsics, 3, 3, 3, 1, 3, 1 };
-	}
-
-	bool Evaluate(double const *const *p, double *res, double **jac) const override
-	{
-		const double *k = p[0];
-		const size_t m = smp_->uv.size();
-		double l[3], dl[3][kExt];
-		if (jac) {
-			using JE = ceres::Jet<double, kExt>;
-			JE w[3], t[3], nE[3], np[3], s(p[4][0], 9), dp(p[6][0], 13), L[3];
-			for (int i = 0; i < 3; i++) {
-				w[i] = JE(p[1][i], i);
-				t[i] = JE(p[2][i], 3 + i);
-				nE[i] = JE(p[3][i], 6 + i);
-				np[i] = JE(p[5][i], 10 + i);
-			}
-			stripe_image_line(R0_, smp_->R, smp_->t, w, t, nE, s, np, dp, L);
-			for (int c = 0; c < 3; c++) {
-				l[c] = L[c].a;
-				for (int j = 0; j < kExt; j++)
-					dl[c][j] = L[c].v[j];
-			}
-		} else {
-			stripe_image_line(R0_, smp_->R, smp_->t, p[1], p[2], p[3], p[4][0], p[5], p[6][0], l);
-		}
-
-		if (!jac) {
-			double ss = 0;
-			for (size_t i = 0; i < m; i++) {
-				const double r = point_residual_px(k, l, smp_->uv[i].x(), smp_->uv[i].y());
-				if (!compressed_)
-					res[i] = r;
-				ss += r * r;
-			}
-			if (compressed_) {
-				res[0] = std::sqrt(ss);
-				std::fill(res + 1, res + kRowsCompressed, 0.0);
-			}
-			return std::isfinite(ss);
-		}
-
-		// point residuals r and M = d r / d(k, l)
-		Eigen::Matrix<double, Eigen::Dynamic, kIntrinsics + 3> M(m, kIntrinsics + 3);
-		Eigen::VectorXd r(m);
-		for (size_t i = 0; i < m; i++) {
-			double g[kIntrinsics + 3];
-			r[i] = point_residual_px_grad(k, l, smp_->uv[i].x(), smp_->uv[i].y(), g);
-			for (int j = 0; j < kIntrinsics + 3; j++)
-				M(i, j) = g[j];
-		}
-		if (!r.allFinite() || !M.allFinite())
-			return false;
-		const int rows = num_residuals();
-		Eigen::Matrix<double, Eigen::Dynamic, kIntrinsics + 3> B;  // rows x 12: d res / d(k, l)
-		if (compressed_) {
-			Eigen::HouseholderQR<Eigen::Matrix<double, Eigen::Dynamic, kIntrinsics + 3>> qr(M);
-			const Eigen::VectorXd qtr = qr.householderQ().adjoint() * r;
-			const Eigen::VectorXd y = qtr.head(kIntrinsics + 3);
-			for (int i = 0; i < kIntrinsics + 3; i++)
-				res[i] = y[i];
-			res[kIntrinsics + 3] = std::sqrt(std::max(0.0, r.squaredNorm() - y.squaredNorm()));
-			B.setZero(rows, kIntrinsics + 3);
-			B.topRows(kIntrinsics + 3) =
-				qr.matrixQR().topRows(kIntrinsics + 3).template triangularView<Eigen::Upper>();
-		} else {
-			for (size_t i = 0; i < m; i++)
-				res[i] = r[i];
-			B = M;
-		}
-		if (jac[0])
-			for (int i = 0; i < rows; i++)
-				for (int j = 0; j < kIntrinsics; j++)
-					jac[0][i * kIntrinsics + j] = B(i, j);
-		for (int b = 0; b < 6; b++) {
-			if (!jac[b + 1])
-				continue;
-			const int n = kExtSizes[b], o = kExtOffsets[b];
-			for (int i = 0; i < rows; i++) {
-				const double g0 = B(i, kIntrinsics), g1 = B(i, kIntrinsics + 1), g2 = B(i, kIntrinsics + 2);
-				for (int j = 0; j < n; j++)
-					jac[b + 1][i * n + j] = g0 * dl[0][o + j] + g1 * dl[1][o + j] + g2 * dl[2][o + j];
-			}
-		}
-		return true;
-	}
-
-private:
-	const double *R0_;
-	const SampleData *smp_;
-	bool compressed_;
 };
 
 std::vector<SampleData> select_points(const Problem &pb, size_t max_per_sample)
@@ -326,8 +200,8 @@ Eigen::VectorXd contract_values(const Eigen::VectorXd &x, const double R0[9], in
 // Covariance of the packed parameters via ceres::Covariance, scaled by the
 // residual variance, propagated to the contract's sigmas. false when the
 // Jacobian is rank deficient (sigmas stay NaN).
-bool covariance(ceres::Problem &problem, Params &P, const std::vector<char> &used, double cost,
-		size_t m, int tangent_dim, int threads, lc_cell_sigma *sig)
+bool covariance(ceres::Problem &problem, Params &P, const std::vector<char> &used, double var_factor,
+		bool sparse, int threads, lc_cell_sigma *sig)
 {
 	// The problem's Jacobian is the compressed one of SampleCost: the same
 	// J^T J as the m point rows, so the same covariance, at a fraction of the
@@ -339,8 +213,12 @@ bool covariance(ceres::Problem &problem, Params &P, const std::vector<char> &use
 			blocks.push_back(P.planes[p].data());
 			blocks.push_back(&P.planes[p][3]);
 		}
+	// With pose corrections the problem has 6 more parameters per sample;
+	// the cell blocks' covariance is still the corresponding part of the
+	// inverse of the whole J^T J, i.e. the inverse of the Schur complement
+	// (the marginal over the corrections). Sparse QR keeps it fast.
 	ceres::Covariance::Options co;
-	co.algorithm_type = ceres::DENSE_SVD;
+	co.algorithm_type = sparse ? ceres::SPARSE_QR : ceres::DENSE_SVD;
 	co.num_threads = threads;
 	ceres::Covariance cov(co);
 	if (!cov.Compute(blocks, &problem))
@@ -372,8 +250,7 @@ bool covariance(ceres::Problem &problem, Params &P, const std::vector<char> &use
 			C.block(offs[a], offs[b], sizes[a], sizes[b]) = B;
 			C.block(offs[b], offs[a], sizes[b], sizes[a]) = B.transpose();
 		}
-	const double dof = (double)m - tangent_dim;
-	C *= dof > 0 ? 2 * cost / dof : kNaN;
+	C *= var_factor;
 
 	// central differences; angles wrap at +-180 deg
 	const Eigen::VectorXd y0 = contract_values(x, P.R0, np);
@@ -404,6 +281,25 @@ bool covariance(ceres::Problem &problem, Params &P, const std::vector<char> &use
 	return true;
 }
 
+// The Gaussian prior of every pose correction; a part whose sigma is 0 is
+// held at zero (no correction).
+void add_pose_priors(ceres::Problem *pr, std::vector<std::array<double, 6>> *pose, double sigma_mm,
+		     double sigma_deg)
+{
+	std::vector<int> fixed;
+	for (int i = 0; i < 3; i++) {
+		if (!(sigma_deg > 0))
+			fixed.push_back(i);
+		if (!(sigma_mm > 0))
+			fixed.push_back(3 + i);
+	}
+	for (auto &d : *pose) {
+		pr->AddResidualBlock(new_pose_prior(sigma_mm, sigma_deg), nullptr, d.data());
+		if (!fixed.empty())
+			pr->SetManifold(d.data(), new ceres::SubsetManifold(kPoseBlock, fixed));
+	}
+}
+
 void fill_nan(lc_cell_sigma *s)
 {
 	double *d = reinterpret_cast<double *>(s);
@@ -422,7 +318,7 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 	Params P;
 	if (!P.from_cell(start, pb.n_planes, err))
 		return LC_EINVAL;
-	const std::vector<SampleData> data = select_points(pb, opt.max_points_per_sample);
+	std::vector<SampleData> data = select_points(pb, opt.max_points_per_sample);
 	if (data.empty()) {
 		*err = "refine: no stripe points";
 		return LC_EINVAL;
@@ -438,24 +334,56 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 		used[d.plane] = 1;
 		m += d.uv.size();
 	}
+	// The errors-in-variables estimator: a pose correction per sample, and
+	// the points (and the robust loss) in units of their noise.
+	const bool eiv = opt.hand_sigma_mm > 0 || opt.hand_sigma_deg > 0;
+	const bool weighted = eiv || opt.robust;
+	if (weighted && !(opt.pixel_sigma > 0 && std::isfinite(opt.pixel_sigma))) {
+		*err = "refine: weighted refinement without a pixel sigma";
+		return LC_EINVAL;
+	}
+	if (weighted)
+		for (SampleData &d : data) {
+			d.sigma_px = opt.pixel_sigma;
+			d.cauchy_c = opt.robust ? kCauchyScale : 0;
+		}
+	std::vector<std::array<double, 6>> pose(eiv ? data.size() : 0, std::array<double, 6>{});
+
 	ceres::Problem problem;
 	add_parameter_blocks(&problem, &P, used, opt.estimate_distortion);
-	for (const SampleData &d : data) {
+	std::vector<std::pair<SampleCostBase *, std::vector<double *>>> costs;
+	for (size_t i = 0; i < data.size(); i++) {
+		const SampleData &d = data[i];
 		std::array<double, 4> &pl = P.planes[d.plane];
-		problem.AddResidualBlock(new SampleCost(P.R0, &d), nullptr,
-					 { P.k, P.w, P.t, P.nE, &P.s, pl.data(), &pl[3] });
+		std::vector<double *> blocks = { P.k, P.w, P.t, P.nE, &P.s, pl.data(), &pl[3] };
+		if (eiv)
+			blocks.push_back(pose[i].data());
+		SampleCostBase *c = new_sample_cost(P.R0, &d, eiv);
+		problem.AddResidualBlock(c, nullptr, blocks);
+		costs.emplace_back(c, blocks);
 	}
+	if (eiv)
+		add_pose_priors(&problem, &pose, opt.hand_sigma_mm, opt.hand_sigma_deg);
 	int n_used = 0;
 	for (char u : used)
 		n_used += u;
 	const int tangent_dim = (opt.estimate_distortion ? 9 : 5) + 3 + 3 + 2 + 1 + 3 * n_used;
 	out->points = m;
+	// rms in pixels over the points alone (the cost itself is weighted)
+	auto rms_px = [&](double cost) {
+		if (!weighted)
+			return std::sqrt(2 * cost / (double)m);
+		double ss = 0;
+		for (const auto &c : costs)
+			ss += c.first->sum_sq_px(c.second.data());
+		return std::sqrt(ss / (double)m);
+	};
 
 	if (opt.max_iterations <= 0) {  // evaluate the start only
 		double cost = 0;
 		problem.Evaluate(ceres::Problem::EvaluateOptions(), &cost, nullptr, nullptr, nullptr);
 		out->cost = cost;
-		out->rms_px = std::sqrt(2 * cost / (double)m);
+		out->rms_px = rms_px(cost);
 		out->sane = std::isfinite(cost) && sane(P, data);
 		return 0;
 	}
@@ -463,6 +391,17 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 	ceres::Solver::Options so;
 	so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
 	so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+	if (eiv) {
+		// pose corrections eliminated first (Schur complement on the cell)
+		auto *ord = new ceres::ParameterBlockOrdering;
+		for (auto &d : pose)
+			ord->AddElementToGroup(d.data(), 0);
+		for (const auto &c : costs)
+			for (size_t j = 0; j + 1 < c.second.size(); j++)
+				ord->AddElementToGroup(c.second[j], 1);
+		so.linear_solver_ordering.reset(ord);
+		so.linear_solver_type = ceres::DENSE_SCHUR;
+	}
 	so.max_num_iterations = opt.max_iterations;
 	so.initial_trust_region_radius = opt.initial_trust_region_radius;
 	so.function_tolerance = 1e-12;
@@ -478,7 +417,8 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 
 	P.to_cell(&out->cell);
 	out->cost = sum.final_cost;
-	out->rms_px = std::sqrt(2 * sum.final_cost / (double)m);
+	out->rms_px = rms_px(sum.final_cost);
+	out->pose_corrections = pose;
 	out->iterations = sum.num_successful_steps + sum.num_unsuccessful_steps;
 	bool stalled = false;  // out of iterations but no longer moving
 	if (sum.termination_type == ceres::NO_CONVERGENCE && !sum.iterations.empty()) {
@@ -493,8 +433,12 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 	else if (!ok)
 		*err = "refine: " + sum.message;
 
+	// The paper's estimator scales by the residual variance; the weighted
+	// one has its noise model given (pixel sigma, hand sigmas).
+	const double dof = (double)m - tangent_dim;
+	const double var_factor = weighted ? 1 : dof > 0 ? 2 * sum.final_cost / dof : kNaN;
 	if (opt.compute_covariance && out->converged &&
-	    !covariance(problem, P, used, sum.final_cost, m, tangent_dim, opt.threads, &out->sigma)) {
+	    !covariance(problem, P, used, var_factor, eiv, opt.threads, &out->sigma)) {
 		fill_nan(&out->sigma);
 		LC_LOG(LC_LOG_WARN, "refine: covariance rank deficient; sigmas not available");
 	}
@@ -532,6 +476,10 @@ extern "C" int lc_refine_test_run(const lc_sample_in *samples, size_t n, int wid
 		ro.estimate_distortion = o->estimate_distortion;
 		ro.compute_covariance = o->compute_covariance;
 		ro.max_points_per_sample = o->max_points_per_sample;
+		ro.hand_sigma_mm = o->hand_sigma_mm;
+		ro.hand_sigma_deg = o->hand_sigma_deg;
+		ro.pixel_sigma = o->pixel_sigma;
+		ro.robust = o->robust_loss != 0;
 		lc::RefineResult rr;
 		std::string e;
 		int rc = lc::refine(pb, *start, ro, &rr, &e);

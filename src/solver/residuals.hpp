@@ -19,8 +19,10 @@ enum { kFu, kFv, kSkew, kU0, kV0, kK1, kK2, kP1, kP2, kIntrinsics };
 // images of all their common points.
 // The camera rotation is R_BC = R0 exp([w]x): a local perturbation of a
 // reference rotation, so there is no gimbal lock and w = 0 at the start.
-template <typename T>
-void stripe_image_line(const double R0[9], const double hand_R[9], const double hand_t[3],
+// The hand pose is double (as read back) or T (with an errors-in-variables
+// correction, hand_pose_corrected below).
+template <typename T, typename H>
+void stripe_image_line(const double R0[9], const H hand_R[9], const H hand_t[3],
 		       const T w[3], const T t[3], const T nE[3], const T &s, const T np[3],
 		       const T &dp, T l[3])
 {
@@ -43,6 +45,27 @@ void stripe_image_line(const double R0[9], const double hand_R[9], const double 
 	T d2c = dp - (np[0] * t[0] + np[1] * t[1] + np[2] * t[2]);
 	for (int i = 0; i < 3; i++)
 		l[i] = d2c * n1[i] - d1c * n2[i];
+}
+
+// The hand pose with an errors-in-variables correction d = (e1 e2 e3 in rad,
+// dt in mm): R' = R Rx(e1) Ry(e2) Rz(e3) (rotation error in the flange frame),
+// t' = t + dt (base frame), the error model of src/synth.c.
+template <typename T>
+void hand_pose_corrected(const double R[9], const double t[3], const T d[6], T Rc[9], T tc[3])
+{
+	using std::cos;
+	using std::sin;
+	const T c1 = cos(d[0]), s1 = sin(d[0]), c2 = cos(d[1]), s2 = sin(d[1]);
+	const T c3 = cos(d[2]), s3 = sin(d[2]);
+	// Rx Ry Rz, row-major
+	const T E[9] = { c2 * c3, -c2 * s3, s2,
+			 c1 * s3 + s1 * s2 * c3, c1 * c3 - s1 * s2 * s3, -s1 * c2,
+			 s1 * s3 - c1 * s2 * c3, s1 * c3 + c1 * s2 * s3, c1 * c2 };
+	for (int i = 0; i < 3; i++) {
+		for (int j = 0; j < 3; j++)
+			Rc[3 * i + j] = R[3 * i] * E[j] + R[3 * i + 1] * E[3 + j] + R[3 * i + 2] * E[6 + j];
+		tc[i] = t[i] + d[3 + i];
+	}
 }
 
 // Undistorted unit-z point of pixel (u, v), eqs. (2) then (1), and the 2x2

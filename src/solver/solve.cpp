@@ -29,6 +29,7 @@ double since(std::chrono::steady_clock::time_point t0)
 const size_t kStartGroups = 3;   // per plane, for the closed forms
 const size_t kStartPoints = 60;  // per sample, for the closed forms
 const size_t kQuickPoints = 40;  // per sample, for ranking the starts
+const double kMinPixelSigma = 0.01;  // px, floor of the estimated point noise
 
 struct Candidate {
 	const char *name;
@@ -102,6 +103,38 @@ int solve(lc_solver *s, lc_solution *out)
 		return LC_EINVAL;
 	}
 	const auto t0 = std::chrono::steady_clock::now();
+	// (0) the estimator: the paper's eq. (26), or errors-in-variables with
+	// the points weighted by their noise (given, or from the data)
+	if (!(opt.hand_sigma_mm >= 0 && opt.hand_sigma_deg >= 0 && std::isfinite(opt.hand_sigma_mm) &&
+	      std::isfinite(opt.hand_sigma_deg)) ||
+	    !(opt.pixel_sigma >= 0 && std::isfinite(opt.pixel_sigma))) {
+		s->err = "solver options: hand and pixel sigmas must be finite and >= 0";
+		return LC_EINVAL;
+	}
+	const bool eiv = opt.hand_sigma_mm > 0 || opt.hand_sigma_deg > 0;
+	const bool weighted = eiv || opt.robust_loss;
+	std::snprintf(out->estimator, sizeof out->estimator, "%s", eiv ? "eiv" : "paper");
+	out->hand_sigma_mm = opt.hand_sigma_mm;
+	out->hand_sigma_deg = opt.hand_sigma_deg;
+	out->robust_loss = opt.robust_loss != 0;
+	out->pixel_sigma = std::numeric_limits<double>::quiet_NaN();
+	if (weighted) {
+		out->pixel_sigma = opt.pixel_sigma;
+		if (!(opt.pixel_sigma > 0)) {
+			out->pixel_sigma = lc::estimate_pixel_sigma(pb);
+			out->pixel_sigma_estimated = 1;
+			if (!std::isfinite(out->pixel_sigma)) {
+				s->err = "the point noise cannot be estimated (no stripe with 15 points or more): "
+					 "give pixel_sigma";
+				return LC_EINVAL;
+			}
+			// no detector is better than this; keeps noise-free data finite
+			out->pixel_sigma = std::max(out->pixel_sigma, kMinPixelSigma);
+		}
+		LC_LOG(LC_LOG_INFO, "solve: %s estimator, pixel sigma %.3g px (%s), hand sigma %g mm %g deg%s",
+		       out->estimator, out->pixel_sigma, out->pixel_sigma_estimated ? "from the data" : "given",
+		       opt.hand_sigma_mm, opt.hand_sigma_deg, opt.robust_loss ? ", Cauchy loss" : "");
+	}
 	const lc::Problem start_pb = thinned(pb, kStartGroups, kStartPoints);
 	const bool start_is_subset = start_pb.samples.size() < pb.samples.size();
 
@@ -147,6 +180,8 @@ int solve(lc_solver *s, lc_solution *out)
 	quick.compute_covariance = false;
 	quick.threads = opt.threads;
 	quick.max_points_per_sample = kQuickPoints;
+	quick.robust = opt.robust_loss != 0;  // outliers would mislead the ranking too
+	quick.pixel_sigma = out->pixel_sigma;
 
 	std::string first_err;
 	std::vector<Candidate *> ranked;
@@ -228,6 +263,10 @@ int solve(lc_solver *s, lc_solution *out)
 	full.threads = opt.threads;
 	full.verbose = opt.verbose;
 	full.initial_trust_region_radius = 1e8;  // the quick refinement is already close
+	full.hand_sigma_mm = opt.hand_sigma_mm;
+	full.hand_sigma_deg = opt.hand_sigma_deg;
+	full.pixel_sigma = out->pixel_sigma;
+	full.robust = opt.robust_loss != 0;
 	bool have = false;
 	lc::RefineResult best;
 	for (size_t i = 0; i < ranked.size() && i < 2; i++) {

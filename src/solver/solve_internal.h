@@ -18,6 +18,10 @@ typedef struct lc_refine_test_options {
 	int estimate_distortion;      /* 0 = keep k1 k2 p1 p2 of the start */
 	int compute_covariance;
 	size_t max_points_per_sample; /* 0 = all */
+	/* errors-in-variables and weighting (RefineOptions); 0 = eq. (26) */
+	double hand_sigma_mm, hand_sigma_deg;
+	double pixel_sigma;           /* needed (> 0) with hand sigmas or robust_loss */
+	int robust_loss;
 } lc_refine_test_options;
 
 /* Refine `start` on the given samples (plane indices < LC_MAX_PLANES). Fills

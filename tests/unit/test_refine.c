@@ -19,6 +19,7 @@
 #include "lasercal/synth.h"
 #include "solver/solve_internal.h"
 
+#include "test_cell_params.h"
 #include "test_util.h"
 
 static uint64_t test_seed;
@@ -275,35 +276,6 @@ static void test_residual_is_pixel_distance(void **state)
 
 /* ------------------------------------------- sigmas vs trial spread --- */
 
-#define N_SIGMA 27 /* 9 intrinsics, 3 angles, 3 t, 3 laser a, 3 x 3 plane a */
-
-static void cell_values(const lc_cell *c, double v[N_SIGMA])
-{
-	const lc_camera *k = &c->camera;
-	double in[9] = { k->fu, k->fv, k->skew, k->u0, k->v0, k->k1, k->k2, k->p1, k->p2 };
-	memcpy(v, in, sizeof in);
-	lc_rot_to_zyx_deg(c->camera_in_base.R, v + 9);
-	memcpy(v + 12, c->camera_in_base.t, 3 * sizeof(double));
-	memcpy(v + 15, c->laser_a, 3 * sizeof(double));
-	memcpy(v + 18, c->plane_a, 9 * sizeof(double));
-}
-
-static void sigma_values(const lc_cell_sigma *s, double v[N_SIGMA])
-{
-	double in[9] = { s->fu, s->fv, s->skew, s->u0, s->v0, s->k1, s->k2, s->p1, s->p2 };
-	memcpy(v, in, sizeof in);
-	memcpy(v + 9, s->camera_zyx_deg, 3 * sizeof(double));
-	memcpy(v + 12, s->camera_t, 3 * sizeof(double));
-	memcpy(v + 15, s->laser_a, 3 * sizeof(double));
-	memcpy(v + 18, s->plane_a, 9 * sizeof(double));
-}
-
-static const char *const sigma_names[N_SIGMA] = {
-	"fu", "fv", "skew", "u0", "v0", "k1", "k2", "p1", "p2", "theta", "phi", "varphi", "tx", "ty", "tz",
-	"laser ax", "laser ay", "laser az", "plane1 ax", "plane1 ay", "plane1 az", "plane2 ax", "plane2 ay",
-	"plane2 az", "plane3 ax", "plane3 ay", "plane3 az",
-};
-
 /* Image noise only: the reported sigmas (mean over trials) must match the
  * standard deviation of the estimates over independent trials within 30 %.
  * 150 trials: the spread itself is then known to ~6 %, so a 30 % miss on any
@@ -315,22 +287,22 @@ static void test_sigma_matches_spread(void **state)
 	lc_cell tr;
 	cell_named("paper-sim", &tr);
 	lc_synth_noise noise = { 0.5, 0, 0 };
-	double sum[N_SIGMA] = { 0 }, sum2[N_SIGMA] = { 0 }, sig[N_SIGMA] = { 0 }, truth[N_SIGMA];
+	double sum[N_PAR] = { 0 }, sum2[N_PAR] = { 0 }, sig[N_PAR] = { 0 }, truth[N_PAR];
 	cell_values(&tr, truth);
 	for (int t = 0; t < trials; t++) {
 		dataset d;
 		dataset_make(&tr, 3, 20, 30, &noise, test_seed + (uint64_t)t, &d);
-		lc_refine_test_options o = { 100, 1, 1, 0 };
+		lc_refine_test_options o = { .max_iterations = 100, .estimate_distortion = 1, .compute_covariance = 1 };
 		lc_solution sol;
 		char err[256] = "";
 		assert_int_equal(lc_refine_test_run(d.in, d.n, 640, 480, &tr, &o, &sol, err, sizeof err), 0);
 		if (!sol.converged)
 			fail_msg("trial %d (seed %llu) did not converge: %s", t,
 				 (unsigned long long)(test_seed + (uint64_t)t), err);
-		double v[N_SIGMA], s[N_SIGMA];
+		double v[N_PAR], s[N_PAR];
 		cell_values(&sol.refined, v);
 		sigma_values(&sol.sigma, s);
-		for (int i = 0; i < N_SIGMA; i++) {
+		for (int i = 0; i < N_PAR; i++) {
 			double e = v[i] - truth[i];
 			if (i >= 9 && i < 12)
 				e = remainder(e, 360.0);
@@ -343,18 +315,18 @@ static void test_sigma_matches_spread(void **state)
 	double worst = 0;
 	int worst_i = 0;
 	printf("  %-10s %12s %12s %7s\n", "parameter", "spread", "sigma", "ratio");
-	for (int i = 0; i < N_SIGMA; i++) {
+	for (int i = 0; i < N_PAR; i++) {
 		double mean = sum[i] / trials;
 		double spread = sqrt((sum2[i] - trials * mean * mean) / (trials - 1));
 		double ratio = (sig[i] / trials) / spread;
-		printf("  %-10s %12.4g %12.4g %7.3f\n", sigma_names[i], spread, sig[i] / trials, ratio);
+		printf("  %-10s %12.4g %12.4g %7.3f\n", par_names[i], spread, sig[i] / trials, ratio);
 		if (fabs(ratio - 1) > worst || isnan(ratio)) {
 			worst = isnan(ratio) ? INFINITY : fabs(ratio - 1);
 			worst_i = i;
 		}
 	}
 	printf("  %d trials, 0.5 px image noise: worst |sigma/spread - 1| = %.3f (%s)\n", trials, worst,
-	       sigma_names[worst_i]);
+	       par_names[worst_i]);
 	assert_true(worst < 0.3);
 }
 
@@ -408,7 +380,7 @@ static void test_refine_timing(void **state)
 						  .hand_t = d.s[k].hand_t, .uv = d.s[k].uv,
 						  .n_points = d.s[k].n_points };
 		perturb(&tr, &start);
-		lc_refine_test_options o = { 100, 1, 1, 0 };
+		lc_refine_test_options o = { .max_iterations = 100, .estimate_distortion = 1, .compute_covariance = 1 };
 		lc_solution sol;
 		char err[256] = "";
 		assert_int_equal(lc_refine_test_run(d.in, d.n, 640, 480, &start, &o, &sol, err, sizeof err), 0);
@@ -537,7 +509,7 @@ static void test_rank_deficient_covariance(void **state)
 	for (size_t i = 0; i < d.n; i++)
 		if (d.in[i].plane == 0 && d.in[i].group == 0)
 			d.in[n++] = d.in[i];
-	lc_refine_test_options o = { 100, 1, 1, 0 };
+	lc_refine_test_options o = { .max_iterations = 100, .estimate_distortion = 1, .compute_covariance = 1 };
 	lc_solution sol;
 	char err[256] = "";
 	int rc = lc_refine_test_run(d.in, n, 640, 480, &tr, &o, &sol, err, sizeof err);

@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# lasercald --solve with the errors-in-variables estimator: --hand-sigma
+# MM,DEG solves and records the estimator in the result (fit.estimator,
+# fit.hand_sigma, fit.pixel_sigma); --robust and --pixel-sigma are accepted;
+# bad values are refused with exit 2 and a message naming the option.
+set -u
+ROOT=$(cd "$(dirname "$0")/../.." && pwd)
+BUILD=${BUILD:-build}
+case $BUILD in /*) ;; *) BUILD=$ROOT/$BUILD ;; esac
+LASERCALD=$BUILD/lasercald
+SYNTH=$BUILD/lasercal-synth
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+fails=0
+check() { # description, condition...
+	local what=$1; shift
+	if "$@"; then echo "ok   - $what"; else echo "FAIL - $what"; fails=$((fails + 1)); fi
+}
+expect_exit() { # want, log, cmd...
+	local want=$1 log=$2; shift 2
+	"$@" >"$log" 2>&1
+	local rc=$?
+	[ "$rc" -eq "$want" ] || { echo "     exit $rc, wanted $want; output:"; sed 's/^/     | /' "$log" | tail -20; return 1; }
+}
+
+seed=${LC_SEED:-11}
+echo "seed $seed (LC_SEED)"
+"$SYNTH" --cell paper-sim --out "$tmp/d" --seed "$seed" --noise 0.5,0.5,0.02 >"$tmp/synth.log" 2>&1 ||
+	{ echo "FAIL - lasercal-synth"; cat "$tmp/synth.log"; exit 1; }
+
+check "--hand-sigma 0.5,0.02: converges (exit 0)" expect_exit 0 "$tmp/eiv.log" "$LASERCALD" --solve "$tmp/d" -o "$tmp/eiv.yaml" --hand-sigma 0.5,0.02 --no-report
+check "result: fit.estimator eiv" grep -Eq '^  estimator: "?eiv"?$' "$tmp/eiv.yaml"
+check "result: fit.hand_sigma [0.5, 0.02]" grep -Eq '^  hand_sigma: \[0.5, 0.02\]$' "$tmp/eiv.yaml"
+check "result: fit.pixel_sigma from the data" grep -q '^  pixel_sigma_source: data$' "$tmp/eiv.yaml"
+check "result: the contract's sigma block" grep -q '^sigma:' "$tmp/eiv.yaml"
+check "summary names the estimator" grep -q 'estimator: eiv' "$tmp/eiv.log"
+
+check "default: the paper's estimator" expect_exit 0 "$tmp/paper.log" "$LASERCALD" --solve "$tmp/d" -o "$tmp/paper.yaml" --no-report
+check "result: fit.estimator paper" grep -Eq '^  estimator: "?paper"?$' "$tmp/paper.yaml"
+check "--hand-sigma 0,0: the paper's estimator" expect_exit 0 "$tmp/zero.log" "$LASERCALD" --solve "$tmp/d" -o "$tmp/zero.yaml" --hand-sigma 0,0 --no-report
+check "--hand-sigma 0,0: same refined cell as the default" bash -c "diff <(sed -n '/^camera:/,/^sigma:/p' '$tmp/paper.yaml') <(sed -n '/^camera:/,/^sigma:/p' '$tmp/zero.yaml')"
+
+check "--robust --pixel-sigma 0.5: converges" expect_exit 0 "$tmp/rob.log" "$LASERCALD" --solve "$tmp/d" -o "$tmp/rob.yaml" --robust --pixel-sigma 0.5 --no-report
+check "result: robust_loss cauchy, pixel sigma given" bash -c "grep -q '^  robust_loss: cauchy$' '$tmp/rob.yaml' && grep -q '^  pixel_sigma_source: given$' '$tmp/rob.yaml'"
+
+for bad in "1" "1,2,3" "-1,0.05" "1,-0.05" "abc,1" "1,x" "nan,1" "1e9,0" ","; do
+	check "--hand-sigma '$bad': exit 2" expect_exit 2 "$tmp/bad.log" "$LASERCALD" --solve "$tmp/d" -o "$tmp/bad.yaml" --hand-sigma "$bad"
+	check "--hand-sigma '$bad': message names the option" grep -q -- "--hand-sigma" "$tmp/bad.log"
+done
+check "bad --hand-sigma: no result written" test ! -e "$tmp/bad.yaml"
+check "--pixel-sigma 0: exit 2" expect_exit 2 "$tmp/badp.log" "$LASERCALD" --solve "$tmp/d" --pixel-sigma 0
+check "--pixel-sigma 0: message names the option" grep -q -- "--pixel-sigma" "$tmp/badp.log"
+
+[ $fails -eq 0 ] && echo "all checks passed" || { echo "$fails check(s) failed"; exit 1; }
