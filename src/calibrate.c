@@ -113,8 +113,7 @@ int lc_solve_dataset(lc_dataset *ds, const lc_solver_options *opt_in, int redete
 	return rc;
 }
 
-/* Pixel -> point on plane p of cell c (base frame); -1 when the ray misses. */
-static int backproject(const lc_cell *c, int p, double u, double v, double X[3])
+int lc_cell_backproject(const lc_cell *c, int p, double u, double v, double X[3])
 {
 	double xu[2], ray_c[3], ray[3], n[3], d;
 	lc_camera_undistort(&c->camera, u, v, xu);
@@ -149,7 +148,7 @@ int lc_positioning_error(const lc_cell *est, const lc_cell *truth, int plane, do
 			double u = (truth->camera.width - 1) * (0.05 + 0.9 * i / (GRID - 1));
 			double v = (truth->camera.height - 1) * (0.05 + 0.9 * j / (GRID - 1));
 			double a[3], b[3];
-			if (backproject(truth, plane, u, v, b) < 0 || backproject(est, plane, u, v, a) < 0)
+			if (lc_cell_backproject(truth, plane, u, v, b) < 0 || lc_cell_backproject(est, plane, u, v, a) < 0)
 				continue;
 			double e = sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
 					(a[2] - b[2]) * (a[2] - b[2]));

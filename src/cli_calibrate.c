@@ -10,6 +10,7 @@
 
 #include "lasercal/cli.h"
 #include "lasercal/config.h"
+#include "lasercal/fisher.h"
 #include "lasercal/log.h"
 #include "lasercal/plan.h"
 #include "lasercal/result.h"
@@ -188,13 +189,19 @@ int lc_cmd_calibrate(int argc, char **argv)
 
 int lc_cmd_plan(int argc, char **argv)
 {
+	static const struct option longopts[] = {
+		{ "optimise", no_argument, NULL, 'O' },
+		{ "help", no_argument, NULL, 'h' },
+		{ NULL, 0, NULL, 0 },
+	};
 	const char *cfg_path = NULL;
-	int c;
+	int c, optimise = 0;
 	optind = 1;
-	while ((c = getopt(argc, argv, "c:h")) != -1) {
+	while ((c = getopt_long(argc, argv, "c:h", longopts, NULL)) != -1) {
 		switch (c) {
 		case 'c': cfg_path = optarg; break;
-		case 'h': puts("usage: lasercald --plan [-c FILE]"); return LC_EXIT_OK;
+		case 'O': optimise = 1; break;
+		case 'h': puts("usage: lasercald --plan [-c FILE] [--optimise]"); return LC_EXIT_OK;
 		default: return LC_EXIT_USAGE;
 		}
 	}
@@ -205,15 +212,21 @@ int lc_cmd_plan(int argc, char **argv)
 	lc_config cfg;
 	if (load_config(cfg_path, &cfg) < 0)
 		return LC_EXIT_USAGE;
+	if (optimise)
+		cfg.plan.optimise = 1;
 	lc_plan plan;
+	lc_prediction pred;
 	lc_diag diag = { "" };
-	int rc = lc_plan_build(&cfg, &plan, &diag);
+	int rc = lc_plan_build_predicted(&cfg, &plan, &pred, &diag);
 	if (rc < 0) {
 		LC_LOG(LC_LOG_ERR, "%s: plan refused: %s", cfg.path, diag.msg);
 		lc_config_free(&cfg);
 		return LC_EXIT_USAGE;
 	}
 	lc_plan_print(stdout, &plan);
+	printf("# noise assumed: %.3g px per stripe point, hand %.3g mm, %.3g deg per axis%s\n", cfg.plan.pixel_sigma,
+	       cfg.plan.hand_sigma_mm, cfg.plan.hand_sigma_deg, cfg.plan.optimise ? "; shape optimised" : "");
+	lc_prediction_print(stdout, &pred);
 	printf("# every pose is inside the safety envelope; nothing was moved\n");
 	lc_plan_free(&plan);
 	lc_config_free(&cfg);

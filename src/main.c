@@ -10,6 +10,7 @@ static const char usage[] =
 	"       lasercald --solve DIR [-o RESULT]             solve from a recorded dataset directory\n"
 	"       lasercald --detect IMAGE                      print the stripe centres found in one image\n"
 	"       lasercald --plan [-c FILE]                    print the motion plan; move nothing\n"
+	"       lasercald --verify [-c FILE] [--result FILE]  check a calibration on the cell (exit 1: drift)\n"
 	"       lasercald [-n] [-c FILE]                      run as a service\n"
 	"       lasercald --check-config [-c FILE] | --version | --help\n";
 
@@ -24,6 +25,7 @@ static const struct command commands[] = {
 	{ "--check-config", lc_cmd_check_config },
 	{ "--calibrate", lc_cmd_calibrate },
 	{ "--plan", lc_cmd_plan },
+	{ "--verify", lc_cmd_verify },
 	{ "-n", lc_cmd_service },
 	{ NULL, NULL },
 };

@@ -52,17 +52,29 @@ int lc_plan_check_safety(const lc_safety_config *s, const lc_plan *plan, const l
 	return 0;
 }
 
+void lc_plan_shape_default(const lc_config *cfg, double step_mm, lc_synth_plan_options *po)
+{
+	lc_synth_plan_options_default(po);
+	po->groups = cfg->plan.groups;
+	po->directions = cfg->plan.directions;
+	po->steps = cfg->plan.steps;
+	po->step_mm = step_mm;
+}
+
 static int plan_at_step(const lc_config *cfg, double step_mm, lc_plan *plan, lc_diag *diag)
 {
 	lc_synth_plan_options po;
-	lc_synth_plan_options_default(&po);
-	po.groups = cfg->plan.groups;
-	po.directions = cfg->plan.directions;
-	po.steps = cfg->plan.steps;
-	po.step_mm = step_mm;
+	lc_plan_shape_default(cfg, step_mm, &po);
+	return lc_plan_from_shape(cfg, &po, plan, diag);
+}
+
+int lc_plan_from_shape(const lc_config *cfg, const lc_synth_plan_options *po, lc_plan *plan,
+		       lc_diag *diag)
+{
+	const double step_mm = po->step_mm;
 	lc_synth_sample *smp = NULL;
 	size_t n = 0;
-	int rc = lc_synth_plan(&cfg->nominal, &po, &smp, &n, diag);
+	int rc = lc_synth_plan(&cfg->nominal, po, &smp, &n, diag);
 	if (rc < 0)
 		return rc;
 	lc_plan_pose *poses = calloc(n, sizeof *poses);
@@ -98,7 +110,7 @@ static int feasible(const lc_config *cfg, double step_mm, lc_plan *plan, lc_diag
 	return lc_plan_check_safety(&cfg->safety, plan, NULL, diag);
 }
 
-int lc_plan_build(const lc_config *cfg, lc_plan *plan, lc_diag *diag)
+int lc_plan_build_default(const lc_config *cfg, lc_plan *plan, lc_diag *diag)
 {
 	memset(plan, 0, sizeof *plan);
 	if (cfg->plan.step_mm > 0) {

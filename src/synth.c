@@ -279,6 +279,7 @@ int lc_synth_visible_segment(const lc_cell *cell, int plane, const double hand_R
 
 void lc_synth_plan_options_default(lc_synth_plan_options *opt)
 {
+	memset(opt, 0, sizeof *opt);
 	opt->groups = 3;
 	opt->directions = 3;
 	opt->steps = 3;
@@ -380,7 +381,12 @@ int lc_synth_plan(const lc_cell *truth, const lc_synth_plan_options *opt_in,
 	if (!s)
 		return lc_fail(diag, LC_ENOMEM, "out of memory for %zu samples", n);
 	size_t idx = 0;
-	double tilt = PLAN_TILT_DEG * DEG;
+	double tilt = (opt.tilt_deg != 0 ? opt.tilt_deg : PLAN_TILT_DEG) * DEG;
+	if (!isfinite(tilt) || fabs(tilt) >= 80 * DEG || !isfinite(opt.azimuth_deg)) {
+		free(s);
+		return lc_fail(diag, LC_EINVAL, "tilt %g deg / azimuth %g deg: tilt must be under 80 deg",
+			       opt.tilt_deg, opt.azimuth_deg);
+	}
 
 	for (int p = 0; p < truth->n_planes; p++) {
 		double n_p[3], d_p;
@@ -415,7 +421,7 @@ int lc_synth_plan(const lc_cell *truth, const lc_synth_plan_options *opt_in,
 		cross3(n_p, e0, e0p);
 
 		for (int m = 0; m < opt.groups; m++) {
-			double th = (m + 0.5) * M_PI / opt.groups;
+			double th = (m + 0.5) * M_PI / opt.groups + opt.azimuth_deg * DEG;
 			double e[3], u[3], nL[3], w[3], R[9], t0[3];
 			for (int i = 0; i < 3; i++) {
 				e[i] = cos(th) * e0[i] + sin(th) * e0p[i];
@@ -434,10 +440,12 @@ int lc_synth_plan(const lc_cell *truth, const lc_synth_plan_options *opt_in,
 				t0[i] = P[i] + PLAN_HEIGHT_MM * sn[i] + beta * nL[i];
 
 			double dirs[3][3];
-			for (int i = 0; i < 3; i++) {
-				dirs[0][i] = (u[i] + e[i]) / sqrt(2.0);
-				dirs[1][i] = (u[i] - e[i]) / sqrt(2.0);
-				dirs[2][i] = (sn[i] - e[i]) / sqrt(2.0);
+			static const double default_dirs[3][2] = { { 45, 0 }, { -45, 0 }, { -90, 45 } };
+			for (int j = 0; j < 3; j++) {
+				const double *ae = opt.custom_directions ? opt.dir_deg[j] : default_dirs[j];
+				double az = ae[0] * DEG, el = ae[1] * DEG;
+				for (int i = 0; i < 3; i++)
+					dirs[j][i] = cos(el) * (cos(az) * u[i] + sin(az) * e[i]) + sin(el) * sn[i];
 			}
 			for (int j = -1; j < opt.directions; j++) {
 				for (int kstep = (j < 0 ? 0 : 1); kstep <= (j < 0 ? 0 : opt.steps); kstep++) {

@@ -212,6 +212,25 @@ static double jnum(const char *obj, const char *key)
 }
 
 /* ---- readable output ---- */
+/* A verify reply or status' last_verify: the verdict and the figures. */
+static void print_verify(const char *label, const char *j)
+{
+	char outcome[32], verdict[600], ds[1200], res[1200];
+	jstr(j, "outcome", outcome, sizeof outcome);
+	jstr(j, "verdict", verdict, sizeof verdict);
+	jstr(j, "dataset", ds, sizeof ds);
+	jstr(j, "result", res, sizeof res);
+	printf("%s%s (%s)\n", label, outcome, verdict);
+	if (isfinite(jnum(j, "rms_px")))
+		printf("  residuals of %.0f stripe centres (%.0f of %.0f poses): RMS %.3f px, max %.3f px; "
+		       "in the plane RMS %.3f mm, max %.3f mm\n", jnum(j, "points"), jnum(j, "recorded"),
+		       jnum(j, "poses"), jnum(j, "rms_px"), jnum(j, "max_px"), jnum(j, "rms_mm"), jnum(j, "max_mm"));
+	printf("  limits: %.3f px, %.3f mm (0: off); calibration %s\n", jnum(j, "drift_px"), jnum(j, "drift_mm"),
+	       res[0] ? res : "?");
+	if (ds[0])
+		printf("  dataset: %s\n", ds);
+}
+
 static void print_status(const char *j)
 {
 	char state[32], phase[32], last[1200], run[4096];
@@ -245,6 +264,13 @@ static void print_status(const char *j)
 		printf("\n");
 		if (ds[0])
 			printf("last dataset: %s\n", ds);
+	}
+	jget(j, "last_verify", run, sizeof run);
+	if (run[0] == '{') {
+		char when[40];
+		jstr(run, "time", when, sizeof when);
+		printf("last verify (%s): ", when);
+		print_verify("", run);
 	}
 }
 
@@ -295,6 +321,8 @@ static void print_ok(const char *cmd, const char *j)
 		printf("continuing with the working plane in pose %.0f\n", jnum(j, "plane"));
 	} else if (!strcmp(cmd, "result")) {
 		print_result(j);
+	} else if (!strcmp(cmd, "verify")) {
+		print_verify("verify: ", j);
 	} else {
 		printf("%s\n", j);
 	}
@@ -378,7 +406,7 @@ int main(int argc, char **argv)
 	}
 	/* abort is answered once the run has stopped: the robot may be mid-move. */
 	if (timeout_s < 0)
-		timeout_s = cmd && !strcmp(cmd, "abort") ? 120 : 10;
+		timeout_s = cmd && !strcmp(cmd, "abort") ? 120 : cmd && !strcmp(cmd, "verify") ? 900 : 10;
 	int fd = connect_to(sock);
 	if (fd < 0)
 		return EXIT_UNREACHABLE;
@@ -401,7 +429,10 @@ int main(int argc, char **argv)
 			printf("%s\n", reply + 3);
 		else
 			print_ok(cmd, reply + 3);
-		return EXIT_OK;
+		/* a verify that flagged drift answers OK, but the check failed */
+		char outcome[16];
+		jstr(reply + 3, "outcome", outcome, sizeof outcome);
+		return !strcmp(cmd, "verify") && strcmp(outcome, "pass") ? EXIT_CMD : EXIT_OK;
 	}
 	const char *why = !strncmp(reply, "ER ", 3) ? reply + 3 : reply;
 	if (json) {

@@ -25,6 +25,11 @@ int lc_solve_dataset(lc_dataset *ds, const lc_solver_options *opt, int redetect,
 int lc_positioning_error(const lc_cell *est, const lc_cell *truth, int plane, double *mean_mm,
 			 double *max_mm);
 
+/* Pixel (u, v) back-projected through the camera of cell c onto its working
+ * plane p: the base-frame point X. -1 when the ray misses the plane (parallel,
+ * or the plane behind the camera). */
+int lc_cell_backproject(const lc_cell *c, int p, double u, double v, double X[3]);
+
 #ifdef __cplusplus
 }
 #endif

@@ -12,6 +12,7 @@ int lc_cmd_detect(int argc, char **argv);  /* src/cli_detect.c */
 int lc_cmd_check_config(int argc, char **argv); /* src/cli_check_config.c */
 int lc_cmd_calibrate(int argc, char **argv); /* src/cli_calibrate.c */
 int lc_cmd_plan(int argc, char **argv);      /* src/cli_calibrate.c */
+int lc_cmd_verify(int argc, char **argv);    /* src/cli_verify.c: --verify [-c FILE] [--result FILE] */
 int lc_cmd_service(int argc, char **argv);   /* src/service.c: -n [-c FILE] [--socket PATH] [--state-dir DIR] */
 
 #ifdef __cplusplus

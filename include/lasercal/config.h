@@ -36,6 +36,10 @@ typedef struct lc_plan_config {
 	double settle_timeout_s;
 	int laser_off_frame;   /* also capture a laser-off frame per pose */
 	int capture_retries;   /* a frame without a stripe is retried this often, then skipped */
+	int optimise;          /* choose the motion shape that minimises the predicted error */
+	/* The noise the predicted uncertainty (lasercal/fisher.h) assumes: stripe
+	 * points (px) and the robot's hand-pose accuracy (mm, deg per axis). */
+	double pixel_sigma, hand_sigma_mm, hand_sigma_deg;
 } lc_plan_config;
 
 typedef struct lc_safety_config {

@@ -27,6 +27,7 @@
 #include "lasercal/model.h"
 #include "lasercal/plan.h"
 #include "lasercal/solver.h"
+#include "lasercal/synth.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -76,6 +77,48 @@ int lc_predict_samples(const lc_cell *truth, const lc_sample_in *samples, size_t
  * pixel of visible stripe length). Same return values as above. */
 int lc_predict_plan(const lc_config *cfg, const lc_plan *plan, const lc_noise_model *noise,
 		    int points_per_stripe, lc_prediction *out, lc_diag *diag);
+
+/* Plan optimisation: the motion shape (laser tilt, the groups' stripe
+ * azimuth, the translation step and each translation direction, see
+ * lc_synth_plan_options) that minimises the predicted positioning error (RMS
+ * over the planes) for cfg's numbers of orientations, directions and steps.
+ * Coordinate descent from the default shape and from random starts; every
+ * candidate must keep each stripe in view (also with the step 1 / 0.8 times
+ * longer, the margin lc_plan_build leaves for the nominal cell's errors) and
+ * every pose inside the safety envelope, and must not be degenerate. */
+typedef struct lc_plan_optimise_options {
+	int max_evaluations;   /* predictions in all; default 300 */
+	int restarts;          /* random starts besides the default shape; default 3 */
+	unsigned long long seed; /* of the random starts; default 1 */
+	int points_per_stripe; /* during the search (the final prediction uses the
+				* detector's density); default 40 */
+} lc_plan_optimise_options;
+
+typedef struct lc_plan_optimise_report {
+	struct lc_synth_plan_options shape; /* the best shape */
+	double start_mm, best_mm;  /* objective of the default shape and of the best */
+	int evaluations, infeasible;
+} lc_plan_optimise_report;
+
+void lc_plan_optimise_options_default(lc_plan_optimise_options *opt);
+/* plan: the optimised plan (free with lc_plan_free), pred its prediction at
+ * the detector's density; rep (may be NULL) the search. opt NULL = defaults.
+ * Errors as lc_plan_build (no feasible shape) and lc_predict_plan. */
+int lc_plan_optimise(const lc_config *cfg, const lc_noise_model *noise, const lc_plan_optimise_options *opt,
+		     lc_plan *plan, lc_prediction *pred, lc_plan_optimise_report *rep, lc_diag *diag);
+
+/* The noise model of cfg's plan section (pixel_sigma, hand_sigma_mm, hand_sigma_deg). */
+void lc_noise_model_from_config(const lc_config *cfg, lc_noise_model *nm);
+/* lc_plan_build with the plan's prediction (at the detector's density, with
+ * cfg's noise model): the default shape, or the optimised one with
+ * cfg->plan.optimise. LC_EDEGENERATE (nothing built) when the plan cannot
+ * determine the cell, diag naming the combination. */
+int lc_plan_build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *pred, lc_diag *diag);
+
+/* The mean squared distance (mm^2) between the points est and truth place at
+ * the pixels of lc_positioning_error's grid on plane p: the measured
+ * counterpart of lc_prediction.positioning_mm (squared). NaN if none. */
+double lc_positioning_ms(const lc_cell *est, const lc_cell *truth, int p);
 
 /* The prediction as text, one line per parameter ("# " prefixed), for
  * lasercald --plan and the benchmarks. */

@@ -35,6 +35,19 @@ typedef struct lc_plan {
  * the envelope, less a margin for the nominal cell's errors. Checks the whole
  * plan against the envelope (lc_plan_check_safety). */
 int lc_plan_build(const lc_config *cfg, lc_plan *plan, lc_diag *diag);
+/* lc_plan_build (src/plan_predict.c) is this, or with cfg->plan.optimise the
+ * optimised shape (lasercal/fisher.h), followed by the Cramer-Rao check: a
+ * plan whose information matrix is singular or badly conditioned is refused
+ * (LC_EDEGENERATE naming the combination it cannot determine). This is the
+ * default shape alone, with the step and envelope rules above. */
+int lc_plan_build_default(const lc_config *cfg, lc_plan *plan, lc_diag *diag);
+struct lc_synth_plan_options; /* lasercal/synth.h */
+/* The plan of a given motion shape (lc_synth_plan's options, e.g. from the
+ * plan optimiser) on the nominal cell; the envelope is not checked here. */
+int lc_plan_from_shape(const lc_config *cfg, const struct lc_synth_plan_options *shape, lc_plan *plan,
+		       lc_diag *diag);
+/* The default shape of cfg's plan (groups, directions, steps) at step_mm. */
+void lc_plan_shape_default(const lc_config *cfg, double step_mm, struct lc_synth_plan_options *shape);
 /* Every pose inside the box and the reach, the speed within the limit, and
  * (when `from` is not NULL) the first move starting inside too. Box and reach
  * sphere are convex, so checking the ends of each straight move checks the

@@ -31,6 +31,16 @@ typedef struct lc_synth_plan_options {
 	int steps;              /* K, default 3 */
 	double step_mm;         /* default 20 */
 	int points_per_stripe;  /* L, default 60 */
+	/* The shape of the motion; 0 everywhere = the paper-like default shape
+	 * described at lc_synth_plan in src/synth.c (plan optimisation varies it). */
+	double tilt_deg;        /* laser plane tilt away from the working-plane normal; 0 = 18 */
+	double azimuth_deg;     /* added to every group's stripe angle in the working plane */
+	int custom_directions;  /* 1: translation direction j is dir_deg[j] = {azimuth,
+				 * elevation} in degrees: cos(el) (cos(az) u + sin(az) e) +
+				 * sin(el) s n, with u the start stripe's direction, e the
+				 * laser normal's in-plane part, s n the working-plane normal
+				 * towards the camera (the default is {45, 0}, {-45, 0}, {-90, 45}) */
+	double dir_deg[3][2];
 } lc_synth_plan_options;
 
 typedef struct lc_synth_noise {
