@@ -651,6 +651,29 @@ static int parse_safety(lc_yaml_doc *d, yaml_node_t *map, lc_safety_config *s, l
 	return 0;
 }
 
+/* -------------------------------------------------------------- verify --- */
+
+static const char *const verify_keys[] = { "poses", "plane", "drift_px", "drift_mm", NULL };
+
+static int parse_verify(lc_yaml_doc *d, yaml_node_t *map, lc_config *cfg, lc_diag *diag)
+{
+	lc_verify_config *v = &cfg->verify;
+	v->poses = 6;
+	v->plane = -1;
+	v->drift_px = 1.0;
+	v->drift_mm = 0.5;
+	if (is_absent(map))
+		return 0;
+	if (map->type != YAML_MAPPING_NODE)
+		return cfail(d, map, diag, "key 'verify': expected a mapping, got %s", lc_yaml_kind(map));
+	LC_TRY(lc_config_check_keys(d, map, "verify", verify_keys, diag));
+	LC_TRY(lc_config_opt_int(d, map, "verify", "poses", 1, 1000, &v->poses, diag));
+	LC_TRY(lc_config_opt_int(d, map, "verify", "plane", -1, cfg->nominal.n_planes - 1, &v->plane, diag));
+	LC_TRY(lc_config_opt_double(d, map, "verify", "drift_px", 0.01, 1000, &v->drift_px, diag));
+	LC_TRY(lc_config_opt_double(d, map, "verify", "drift_mm", 0, 1000, &v->drift_mm, diag));
+	return 0;
+}
+
 /* -------------------------------------------------------------- output --- */
 
 static const char *const output_keys[] = { "dataset_dir", "result", NULL };
@@ -681,7 +704,7 @@ static int parse_output(lc_yaml_doc *d, yaml_node_t *map, lc_config *cfg, lc_dia
 /* ---------------------------------------------------------------- load --- */
 
 static const char *const top_keys[] = { "lasercal_config", "cell", "camera", "robot",
-					"plan", "safety", "output", NULL };
+					"plan", "safety", "output", "verify", NULL };
 
 static int parse_root(lc_config *cfg, lc_diag *diag)
 {
@@ -710,6 +733,7 @@ static int parse_root(lc_config *cfg, lc_diag *diag)
 	LC_TRY(require(d, root, "", "safety", &n, diag));
 	LC_TRY(parse_safety(d, n, &cfg->safety, diag));
 	LC_TRY(parse_output(d, lc_yaml_map_get(d, root, "output"), cfg, diag));
+	LC_TRY(parse_verify(d, lc_yaml_map_get(d, root, "verify"), cfg, diag));
 
 	/* cross-checks */
 	lc_plan_config *p = &cfg->plan;

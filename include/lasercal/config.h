@@ -49,6 +49,14 @@ typedef struct lc_safety_config {
 	double max_speed_mm_s;
 } lc_safety_config;
 
+/* verify: a short check of the current calibration (src/verify.c). */
+typedef struct lc_verify_config {
+	int poses;             /* poses taken evenly from the calibration plan */
+	int plane;             /* -1: every plane with plane_change: stations, else the last one */
+	double drift_px;       /* RMS stripe residual (px) above which drift is flagged */
+	double drift_mm;       /* RMS equivalent positioning error (mm) above which drift is flagged; 0: off */
+} lc_verify_config;
+
 typedef struct lc_config {
 	char *path;                /* file name, or LC_CONFIG_BUILTIN_NAME */
 	lc_yaml_doc doc;           /* kept: driver option nodes point into it */
@@ -57,6 +65,7 @@ typedef struct lc_config {
 	lc_driver_config camera, robot;
 	lc_plan_config plan;
 	lc_safety_config safety;
+	lc_verify_config verify;
 	char dataset_dir[1024];
 	char result_path[1024];
 } lc_config;

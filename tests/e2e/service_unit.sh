@@ -20,6 +20,29 @@ check "the unit's ExecStart was rewritten for the test" grep -q "^ExecStart=$BUI
 check "systemd-analyze verify accepts the unit" systemd-analyze verify --man=no "$tmp/lasercald.service"
 check "Type=notify, DevicePolicy=closed, ProtectSystem=strict" \
 	bash -c "grep -q '^Type=notify' config/lasercald.service && grep -q '^DevicePolicy=closed' config/lasercald.service && grep -q '^ProtectSystem=strict' config/lasercald.service"
+# the daily verify example: the timer and the oneshot it starts (lasercalctl
+# verify against the service's socket); systemd-analyze checks both and that
+# the timer's Unit= exists
+sed "s#^ExecStart=/usr/bin/lasercalctl #ExecStart=$BUILD/lasercalctl #" config/lasercald-verify.service \
+	>"$tmp/lasercald-verify.service"
+cp config/lasercald-verify.timer "$tmp/lasercald-verify.timer"
+check "the verify service's ExecStart was rewritten for the test" \
+	grep -q "^ExecStart=$BUILD/lasercalctl --socket /run/lasercal/control .*verify$" "$tmp/lasercald-verify.service"
+check "systemd-analyze verify accepts the verify timer and service" \
+	systemd-analyze verify --man=no "$tmp/lasercald-verify.timer" "$tmp/lasercald-verify.service"
+check "the timer: daily, Persistent=true, starts lasercald-verify.service" bash -c "
+	grep -q '^OnCalendar=daily' config/lasercald-verify.timer && grep -q '^Persistent=true' config/lasercald-verify.timer &&
+	grep -q '^Unit=lasercald-verify.service' config/lasercald-verify.timer"
+check "the verify service: oneshot, as user lasercal, needs the daemon running" bash -c "
+	grep -q '^Type=oneshot' config/lasercald-verify.service && grep -q '^User=lasercal' config/lasercald-verify.service &&
+	grep -q '^Requisite=lasercald.service' config/lasercald-verify.service"
+check "OnCalendar=daily is a valid calendar spec" bash -c "systemd-analyze calendar daily >/dev/null"
+check "the unit: user and group lasercal, state dir writable, runtime dir" bash -c "
+	grep -q '^User=lasercal' config/lasercald.service && grep -q '^Group=lasercal' config/lasercald.service &&
+	grep -q '^ReadWritePaths=/var/lib/lasercal' config/lasercald.service && grep -q '^RuntimeDirectory=lasercal' config/lasercald.service"
+check "the unit allows only video and tty devices" bash -c "
+	grep '^DeviceAllow=' config/lasercald.service | grep -qv -e '=char-video4linux ' -e '=char-tty[A-Za-z]* ' && exit 1
+	grep -q '^DeviceAllow=char-video4linux' config/lasercald.service"
 if command -v groff >/dev/null 2>&1; then
 	for m in man/lasercalctl.1 man/lasercald.8; do
 		check "$m formats without warnings" bash -c "groff -man -Tutf8 -ww -z $m 2>&1 | (! grep -q .)"
