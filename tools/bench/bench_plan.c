@@ -1,0 +1,182 @@
+/* Plan benchmark (issue 8, part 3): the optimised plan against the default
+ * plan of the same size on the built-in simulated cell (its nominal cell as
+ * the truth): predicted (Cramer-Rao) and measured positioning error per plane
+ * over trials of synthetic data, and their ratio. The measurement solves with
+ * lc_solver_solve, the hand-pose sigmas passed as solver options (the
+ * errors-in-variables estimator when it uses them); with hand noise 0 the
+ * paper's estimator is efficient. Environment: LC_SEED, LC_TRIALS (default
+ * 40), LC_POINTS (stripe points per image, default 100), LC_PX (pixel noise,
+ * default 0.3), LC_HAND ("MM,DEG", default 0,0). */
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "lasercal/config.h"
+#include "lasercal/fisher.h"
+#include "lasercal/log.h"
+#include "lasercal/plan.h"
+#include "lasercal/solver.h"
+#include "lasercal/synth.h"
+
+static double now_s(void)
+{
+	struct timespec ts;
+	clock_gettime(CLOCK_MONOTONIC, &ts);
+	return ts.tv_sec + ts.tv_nsec * 1e-9;
+}
+
+typedef struct measured {
+	double pos_ms[LC_MAX_PLANES]; /* mean squared positioning error, mm^2 */
+	double fu_ss;
+	int trials, failed;
+} measured;
+
+/* Trials of the plan's poses on `truth`: synthetic stripes with noise, solve. */
+static int measure(const lc_cell *truth, const lc_plan *plan, int points, const lc_noise_model *nm, int trials,
+		   uint64_t seed, measured *m)
+{
+	memset(m, 0, sizeof *m);
+	lc_synth_sample *smp = calloc(plan->n, sizeof *smp);
+	if (!smp)
+		return LC_ENOMEM;
+	for (size_t i = 0; i < plan->n; i++) {
+		smp[i].plane = plan->poses[i].plane;
+		smp[i].group = plan->poses[i].group;
+		smp[i].direction = plan->poses[i].direction;
+		smp[i].step = plan->poses[i].step;
+		memcpy(smp[i].hand_R, plan->poses[i].flange.R, sizeof smp[i].hand_R);
+		memcpy(smp[i].hand_t, plan->poses[i].flange.t, sizeof smp[i].hand_t);
+	}
+	const lc_synth_noise noise = { nm->pixel_sigma, nm->hand_sigma_mm, nm->hand_sigma_deg };
+	int rc = 0;
+	for (int t = 0; t < trials && rc == 0; t++) {
+		lc_diag diag = { "" };
+		if ((rc = lc_synth_observe(truth, smp, plan->n, points, &noise, seed + (uint64_t)t, &diag)) < 0) {
+			fprintf(stderr, "bench_plan: trial %d: %s\n", t, diag.msg);
+			break;
+		}
+		lc_solver_options opt;
+		lc_solver_options_default(&opt);
+		opt.image_width = truth->camera.width;
+		opt.image_height = truth->camera.height;
+		opt.compute_covariance = 0;
+		opt.hand_sigma_mm = nm->hand_sigma_mm;
+		opt.hand_sigma_deg = nm->hand_sigma_deg;
+		opt.pixel_sigma = nm->pixel_sigma;
+		lc_solver *s = lc_solver_create(&opt);
+		if (!s) {
+			rc = LC_ENOMEM;
+			break;
+		}
+		for (size_t i = 0; i < plan->n; i++) {
+			lc_sample_in in;
+			lc_synth_sample_input(&smp[i], &in);
+			lc_solver_add_sample(s, &in);
+		}
+		lc_solution sol;
+		if (lc_solver_solve(s, &sol) < 0 || !sol.converged) {
+			m->failed++;
+		} else {
+			m->trials++;
+			m->fu_ss += pow(sol.refined.camera.fu - truth->camera.fu, 2);
+			for (int p = 0; p < truth->n_planes; p++)
+				m->pos_ms[p] += lc_positioning_ms(&sol.refined, truth, p);
+		}
+		lc_solver_free(s);
+	}
+	for (int p = 0; p < truth->n_planes && m->trials; p++)
+		m->pos_ms[p] /= m->trials;
+	if (m->trials)
+		m->fu_ss /= m->trials;
+	lc_synth_free(smp, plan->n);
+	return rc;
+}
+
+static void report(const char *name, const lc_cell *truth, const lc_plan *plan, const lc_prediction *pr,
+		   const measured *m, double *pred_rms, double *meas_rms)
+{
+	double sp = 0, sm = 0;
+	printf("%-9s %5zu poses, step %.1f mm: fu sigma predicted %.3g px, measured %.3g px (%d trials, %d failed)\n",
+	       name, plan->n, plan->step_mm, pr->sigma.fu, sqrt(m->fu_ss), m->trials, m->failed);
+	for (int p = 0; p < truth->n_planes; p++) {
+		const double meas = sqrt(m->pos_ms[p]);
+		printf("  plane %d positioning RMS: predicted %.4f mm, measured %.4f mm, predicted/measured %.3f\n", p,
+		       pr->positioning_mm[p], meas, pr->positioning_mm[p] / meas);
+		sp += pr->positioning_mm[p] * pr->positioning_mm[p];
+		sm += m->pos_ms[p];
+	}
+	*pred_rms = sqrt(sp / truth->n_planes);
+	*meas_rms = sqrt(sm / truth->n_planes);
+	printf("  all planes: predicted %.4f mm, measured %.4f mm, predicted/measured %.3f\n", *pred_rms, *meas_rms,
+	       *pred_rms / *meas_rms);
+}
+
+int main(void)
+{
+	lc_log_level = LC_LOG_WARN;
+	const char *e;
+	const uint64_t seed = (e = getenv("LC_SEED")) && *e ? strtoull(e, NULL, 0) : 8;
+	const int trials = (e = getenv("LC_TRIALS")) && *e ? atoi(e) : 40;
+	const int points = (e = getenv("LC_POINTS")) && *e ? atoi(e) : 100;
+	lc_noise_model nm = { 0.3, 0, 0 };
+	if ((e = getenv("LC_PX")) && *e)
+		nm.pixel_sigma = atof(e);
+	if ((e = getenv("LC_HAND")) && *e && sscanf(e, "%lf,%lf", &nm.hand_sigma_mm, &nm.hand_sigma_deg) != 2) {
+		fprintf(stderr, "bench_plan: LC_HAND must be MM,DEG\n");
+		return 2;
+	}
+	lc_config cfg;
+	lc_diag diag = { "" };
+	if (lc_config_load_builtin(&cfg, &diag) < 0) {
+		fprintf(stderr, "bench_plan: %s\n", diag.msg);
+		return 1;
+	}
+	cfg.plan.pixel_sigma = nm.pixel_sigma;
+	cfg.plan.hand_sigma_mm = nm.hand_sigma_mm;
+	cfg.plan.hand_sigma_deg = nm.hand_sigma_deg;
+	const lc_cell *truth = &cfg.nominal;
+	printf("bench_plan: built-in simulated cell (%dx%d, %d planes), plan %d x %d x %d, noise %.3g px, hand %.3g mm "
+	       "%.3g deg, %d stripe points per image, %d trials, seed %llu (LC_SEED)\n",
+	       truth->camera.width, truth->camera.height, truth->n_planes, cfg.plan.groups, cfg.plan.directions,
+	       cfg.plan.steps, nm.pixel_sigma, nm.hand_sigma_mm, nm.hand_sigma_deg, points, trials,
+	       (unsigned long long)seed);
+
+	lc_plan def, opt;
+	lc_prediction pd, po;
+	if (lc_plan_build_default(&cfg, &def, &diag) < 0 ||
+	    lc_predict_plan(&cfg, &def, &nm, points, &pd, &diag) < 0) {
+		fprintf(stderr, "bench_plan: default plan: %s\n", diag.msg);
+		return 1;
+	}
+	double t0 = now_s();
+	lc_plan_optimise_report rep;
+	lc_prediction po_det;
+	if (lc_plan_optimise(&cfg, &nm, NULL, &opt, &po_det, &rep, &diag) < 0 ||
+	    lc_predict_plan(&cfg, &opt, &nm, points, &po, &diag) < 0) {
+		fprintf(stderr, "bench_plan: optimisation: %s\n", diag.msg);
+		return 1;
+	}
+	const double t_opt = now_s() - t0;
+	printf("optimisation: %d predictions (%d infeasible) in %.1f s; shape: tilt %.1f deg, azimuth %.1f deg, "
+	       "step %.1f mm, directions",
+	       rep.evaluations, rep.infeasible, t_opt, rep.shape.tilt_deg, rep.shape.azimuth_deg, rep.shape.step_mm);
+	for (int j = 0; j < rep.shape.directions; j++)
+		printf(" (%.0f, %.0f)", rep.shape.dir_deg[j][0], rep.shape.dir_deg[j][1]);
+	printf(" deg\n");
+
+	measured md, mo;
+	if (measure(truth, &def, points, &nm, trials, seed, &md) < 0 ||
+	    measure(truth, &opt, points, &nm, trials, seed + 100000, &mo) < 0)
+		return 1;
+	double pd_rms, md_rms, po_rms, mo_rms;
+	report("default", truth, &def, &pd, &md, &pd_rms, &md_rms);
+	report("optimised", truth, &opt, &po, &mo, &po_rms, &mo_rms);
+	printf("optimised / default positioning RMS: predicted %.3f, measured %.3f\n", po_rms / pd_rms, mo_rms / md_rms);
+	lc_plan_free(&def);
+	lc_plan_free(&opt);
+	lc_config_free(&cfg);
+	return md.failed || mo.failed ? 1 : 0;
+}
