@@ -2,8 +2,8 @@
 # /etc/lasercal/lasercald.yaml, edit, then check it without moving anything:
 #     lasercald --check-config -c /etc/lasercal/lasercald.yaml
 #
-# The format (every key, its unit, range and default) is documented at the top
-# of config/sim.yaml. In short: lengths mm, angles deg, times s; unknown keys
+# The format (every key, its unit, range and default) is documented in
+# lasercald.yaml(5) and at the top of config/sim.yaml. In short: lengths mm, angles deg, times s; unknown keys
 # are errors; every error names FILE:LINE and the dotted key.
 #
 # This cell: a Staubli TX60 on a CS8C controller running the lasercal VAL3
@@ -37,7 +37,7 @@ camera:
   options:
     device: /dev/v4l/by-id/usb-The_Imaging_Source_Europe_GmbH_DMK_33UX174_12345678-video-index0
     size: [1280, 1024]                # the device must accept exactly this (S_FMT is checked)
-    pixel_format: Y16                 # 16-bit grey; GREY for 8-bit; also Y10, Y12, YUYV, UYVY (luma)
+    pixel_format: Y16                 # 16-bit grey; GREY for 8-bit; also Y10, Y12, YUYV, UYVY (luma), MJPG (decoded)
     fps: 15                           # frame interval (S_PARM); omit to keep the device's
     controls:                         # set at open in this order, read back, logged; a missing one is an error
       auto_exposure: 1                # "Auto Exposure" 1 = manual (V4L2_EXPOSURE_MANUAL): before the time
@@ -87,3 +87,13 @@ safety:
 output:
   dataset_dir: /var/lib/lasercal/dataset
   result: /var/lib/lasercal/lasercal-result.yaml
+
+# The estimator (every key optional; see config/sim.yaml). With the arm's
+# absolute accuracy over the calibration volume the refinement corrects every
+# hand pose (errors-in-variables) instead of taking the controller's readback
+# as exact; 0, 0 is the paper's estimator.
+solver:
+  hand_sigma_mm: 0.0      # 1 sigma per axis, mm
+  hand_sigma_deg: 0.0     # 1 sigma per axis, deg
+  pixel_sigma: 0          # stripe-point noise, px; 0 = estimated from the data
+  robust_loss: false      # Cauchy loss on the stripe points (reflections, spatter)
