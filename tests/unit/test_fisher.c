@@ -212,10 +212,10 @@ static const char *const value_names[N_VALS] = {
 };
 
 /* Predicted standard deviations against the spread of lc_solver_solve over
- * trials, pixel noise only (where the paper's estimator is efficient). */
-static void test_prediction_matches_spread(void **state)
+ * trials of noise nm, the solver told the hand sigmas (0, 0: the paper's
+ * estimator, efficient with pixel noise only; else errors-in-variables). */
+static void prediction_matches_spread(const lc_noise_model nm)
 {
-	(void)state;
 	const uint64_t seed = seed_from_env(20261213);
 	const char *tr = getenv("LC_FISHER_TRIALS");
 	const int trials = tr && *tr ? atoi(tr) : 100;
@@ -227,14 +227,14 @@ static void test_prediction_matches_spread(void **state)
 	lc_synth_sample *smp;
 	size_t n;
 	make_samples("paper-sim", &po, &truth, &smp, &n);
-	const lc_noise_model nm = { 1.0, 0, 0 };
+	print_message("noise %.3g px, hand %.3g mm, %.3g deg\n", nm.pixel_sigma, nm.hand_sigma_mm, nm.hand_sigma_deg);
 	lc_prediction pr;
 	lc_diag diag = { "" };
 	assert_int_equal(predict(&truth, smp, n, &nm, &pr, &diag), 0);
 	double want[N_VALS], tv[N_VALS], sum[N_VALS] = { 0 }, sum2[N_VALS] = { 0 }, pos[3] = { 0 };
 	sigma_values(&pr.sigma, want);
 	cell_values(&truth, tv);
-	const lc_synth_noise noise = { nm.pixel_sigma, 0, 0 };
+	const lc_synth_noise noise = { nm.pixel_sigma, nm.hand_sigma_mm, nm.hand_sigma_deg };
 	int converged = 0;
 	for (int t = 0; t < trials; t++) {
 		if (lc_synth_observe(&truth, smp, n, po.points_per_stripe, &noise, seed + (uint64_t)t, &diag) < 0)
@@ -244,6 +244,9 @@ static void test_prediction_matches_spread(void **state)
 		opt.image_width = truth.camera.width;
 		opt.image_height = truth.camera.height;
 		opt.compute_covariance = 0;
+		opt.hand_sigma_mm = nm.hand_sigma_mm;
+		opt.hand_sigma_deg = nm.hand_sigma_deg;
+		opt.pixel_sigma = nm.pixel_sigma;
 		lc_solver *s = lc_solver_create(&opt);
 		assert_non_null(s);
 		for (size_t i = 0; i < n; i++) {
@@ -293,6 +296,20 @@ static void test_prediction_matches_spread(void **state)
 	lc_synth_free(smp, n);
 }
 
+static void test_prediction_matches_spread_pixel_noise(void **state)
+{
+	(void)state;
+	prediction_matches_spread((lc_noise_model){ 1.0, 0, 0 });
+}
+
+/* The paper's noise: the hand-pose errors dominate; the errors-in-variables
+ * estimator should reach the bound. */
+static void test_prediction_matches_spread_paper_noise(void **state)
+{
+	(void)state;
+	prediction_matches_spread((lc_noise_model){ 1.0, 1.0, 0.05 });
+}
+
 int main(void)
 {
 	lc_log_level = LC_LOG_ERR;
@@ -302,7 +319,8 @@ int main(void)
 		cmocka_unit_test(test_parallel_stripes_refused),
 		cmocka_unit_test(test_one_direction_refused),
 		cmocka_unit_test(test_single_plane_refused),
-		cmocka_unit_test(test_prediction_matches_spread),
+		cmocka_unit_test(test_prediction_matches_spread_pixel_noise),
+		cmocka_unit_test(test_prediction_matches_spread_paper_noise),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
