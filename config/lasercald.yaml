@@ -87,3 +87,13 @@ safety:
 output:
   dataset_dir: /var/lib/lasercal/dataset
   result: /var/lib/lasercal/lasercal-result.yaml
+
+# The estimator (every key optional; see config/sim.yaml). With the arm's
+# absolute accuracy over the calibration volume the refinement corrects every
+# hand pose (errors-in-variables) instead of taking the controller's readback
+# as exact; 0, 0 is the paper's estimator.
+solver:
+  hand_sigma_mm: 0.0      # 1 sigma per axis, mm
+  hand_sigma_deg: 0.0     # 1 sigma per axis, deg
+  pixel_sigma: 0          # stripe-point noise, px; 0 = estimated from the data
+  robust_loss: false      # Cauchy loss on the stripe points (reflections, spatter)

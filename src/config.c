@@ -674,6 +674,26 @@ static int parse_verify(lc_yaml_doc *d, yaml_node_t *map, lc_config *cfg, lc_dia
 	return 0;
 }
 
+/* -------------------------------------------------------------- solver --- */
+
+static const char *const solver_keys[] = { "hand_sigma_mm", "hand_sigma_deg", "pixel_sigma", "robust_loss",
+					   NULL };
+
+static int parse_solver(lc_yaml_doc *d, yaml_node_t *map, lc_solver_config *s, lc_diag *diag)
+{
+	memset(s, 0, sizeof *s);
+	if (is_absent(map))
+		return 0;
+	if (map->type != YAML_MAPPING_NODE)
+		return cfail(d, map, diag, "key 'solver': expected a mapping, got %s", lc_yaml_kind(map));
+	LC_TRY(lc_config_check_keys(d, map, "solver", solver_keys, diag));
+	LC_TRY(lc_config_opt_double(d, map, "solver", "hand_sigma_mm", 0, 100, &s->hand_sigma_mm, diag));
+	LC_TRY(lc_config_opt_double(d, map, "solver", "hand_sigma_deg", 0, 10, &s->hand_sigma_deg, diag));
+	LC_TRY(lc_config_opt_double(d, map, "solver", "pixel_sigma", 0, 100, &s->pixel_sigma, diag));
+	LC_TRY(lc_config_opt_bool(d, map, "solver", "robust_loss", &s->robust_loss, diag));
+	return 0;
+}
+
 /* -------------------------------------------------------------- output --- */
 
 static const char *const output_keys[] = { "dataset_dir", "result", NULL };
@@ -704,7 +724,7 @@ static int parse_output(lc_yaml_doc *d, yaml_node_t *map, lc_config *cfg, lc_dia
 /* ---------------------------------------------------------------- load --- */
 
 static const char *const top_keys[] = { "lasercal_config", "cell", "camera", "robot",
-					"plan", "safety", "output", "verify", NULL };
+					"plan", "safety", "output", "verify", "solver", NULL };
 
 static int parse_root(lc_config *cfg, lc_diag *diag)
 {
@@ -734,6 +754,7 @@ static int parse_root(lc_config *cfg, lc_diag *diag)
 	LC_TRY(parse_safety(d, n, &cfg->safety, diag));
 	LC_TRY(parse_output(d, lc_yaml_map_get(d, root, "output"), cfg, diag));
 	LC_TRY(parse_verify(d, lc_yaml_map_get(d, root, "verify"), cfg, diag));
+	LC_TRY(parse_solver(d, lc_yaml_map_get(d, root, "solver"), &cfg->solver, diag));
 
 	/* cross-checks */
 	lc_plan_config *p = &cfg->plan;

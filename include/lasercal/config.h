@@ -57,6 +57,15 @@ typedef struct lc_verify_config {
 	double drift_mm;       /* RMS equivalent positioning error (mm) above which drift is flagged; 0: off */
 } lc_verify_config;
 
+/* solver: the estimator --calibrate and the service use (include/lasercal/solver.h). */
+typedef struct lc_solver_config {
+	/* the robot's hand-pose accuracy, 1 sigma per axis: > 0 selects the
+	 * errors-in-variables refinement; both 0 = the paper's estimator (eq. 26) */
+	double hand_sigma_mm, hand_sigma_deg;
+	double pixel_sigma;    /* stripe-point noise, px; 0 = estimated from the data */
+	int robust_loss;       /* Cauchy loss on the stripe points */
+} lc_solver_config;
+
 typedef struct lc_config {
 	char *path;                /* file name, or LC_CONFIG_BUILTIN_NAME */
 	lc_yaml_doc doc;           /* kept: driver option nodes point into it */
@@ -66,6 +75,7 @@ typedef struct lc_config {
 	lc_plan_config plan;
 	lc_safety_config safety;
 	lc_verify_config verify;
+	lc_solver_config solver;
 	char dataset_dir[1024];
 	char result_path[1024];
 } lc_config;

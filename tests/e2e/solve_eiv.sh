@@ -2,7 +2,8 @@
 # lasercald --solve with the errors-in-variables estimator: --hand-sigma
 # MM,DEG solves and records the estimator in the result (fit.estimator,
 # fit.hand_sigma, fit.pixel_sigma); --robust and --pixel-sigma are accepted;
-# bad values are refused with exit 2 and a message naming the option.
+# bad values are refused with exit 2 and a message naming the option; the
+# config's solver: section does the same for --calibrate.
 set -u
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 BUILD=${BUILD:-build}
@@ -50,5 +51,18 @@ done
 check "bad --hand-sigma: no result written" test ! -e "$tmp/bad.yaml"
 check "--pixel-sigma 0: exit 2" expect_exit 2 "$tmp/badp.log" "$LASERCALD" --solve "$tmp/d" --pixel-sigma 0
 check "--pixel-sigma 0: message names the option" grep -q -- "--pixel-sigma" "$tmp/badp.log"
+
+# The config's solver: section selects the estimator of --calibrate.
+cp "$ROOT/config/sim.yaml" "$tmp/eiv.yaml.cfg"
+printf 'solver:\n  hand_sigma_mm: 0.05\n  hand_sigma_deg: 0.01\n  robust_loss: true\n' >>"$tmp/eiv.yaml.cfg"
+check "config solver: accepted by --check-config" expect_exit 0 "$tmp/cc.log" "$LASERCALD" --check-config -c "$tmp/eiv.yaml.cfg"
+check "config solver: --calibrate converges" expect_exit 0 "$tmp/cal.log" "$LASERCALD" --calibrate -c "$tmp/eiv.yaml.cfg" -o "$tmp/cal.yaml" --dataset "$tmp/cal-ds" --no-report
+check "config solver: the result says eiv, [0.05, 0.01], cauchy" bash -c "grep -Eq '^  estimator: \"?eiv\"?$' '$tmp/cal.yaml' && grep -q '^  hand_sigma: \[0.05, 0.01\]$' '$tmp/cal.yaml' && grep -q '^  robust_loss: cauchy$' '$tmp/cal.yaml'"
+for bad in "hand_sigma_mm: -1" "hand_sigma_deg: 11" "pixel_sigma: .nan" "robust_loss: 3" "hand_sigma: 1"; do
+	cp "$ROOT/config/sim.yaml" "$tmp/bad.cfg"
+	printf 'solver:\n  %s\n' "$bad" >>"$tmp/bad.cfg"
+	check "config solver: '$bad' refused, exit 2" expect_exit 2 "$tmp/badc.log" "$LASERCALD" --check-config -c "$tmp/bad.cfg"
+	check "config solver: '$bad' message names the key" grep -q "solver" "$tmp/badc.log"
+done
 
 [ $fails -eq 0 ] && echo "all checks passed" || { echo "$fails check(s) failed"; exit 1; }
