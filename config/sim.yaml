@@ -48,6 +48,13 @@
 # output:                                 optional
 #   dataset_dir: lasercal-dataset         where the run records its dataset
 #   result: lasercal-result.yaml          the result file (the previous one kept as .prev)
+# solver:                                 optional, the estimator of --calibrate and the service
+#   hand_sigma_mm: 0                      0..100: the robot's hand position accuracy, 1 sigma per
+#   hand_sigma_deg: 0                     axis; 0..10 deg its orientation accuracy. Either > 0:
+#                                         errors-in-variables refinement (a correction of every
+#                                         hand pose); both 0 = the paper's estimator (eq. 26)
+#   pixel_sigma: 0                        0..100 px stripe-point noise; 0 = estimated from the data
+#   robust_loss: false                    Cauchy loss on the stripe points (outliers)
 #
 # Camera driver "sim" options (all optional): renders the TRUE scene.
 #   cell: paper-sim                       a named synthetic cell (paper-sim | paper-real) as the

@@ -347,6 +347,10 @@ static int solve_and_write(run *r, const lc_run_options *opt, lc_diag *diag)
 	report_progress(r, r->plan.n, -1, "solving");
 	lc_solver_options so;
 	lc_solver_options_default(&so);
+	so.hand_sigma_mm = r->cfg->solver.hand_sigma_mm;  /* the estimator (config solver:) */
+	so.hand_sigma_deg = r->cfg->solver.hand_sigma_deg;
+	so.pixel_sigma = r->cfg->solver.pixel_sigma;
+	so.robust_loss = r->cfg->solver.robust_loss;
 	double t0 = now_s();
 	rc = lc_solve_dataset(&ds, &so, 0, &r->out->sol, diag);
 	r->out->solve_s = now_s() - t0;
