@@ -29,9 +29,9 @@ check() {
 	local what=$1; shift
 	if "$@"; then echo "ok   - $what"; else echo "FAIL - $what"; fails=$((fails + 1)); fi
 }
-# A member of a flat JSON object on stdin (numbers, null, true/false, strings).
-jfield() { sed -n "s/.*\"$1\":\(\"[^\"]*\"\|[^,}]*\).*/\1/p" | head -n 1 | tr -d '"'; }
-samples() { grep -c '^  - plane:' "$1/dataset.yaml" 2>/dev/null || echo 0; }
+SOCK=$tmp/ctl
+STATE=$tmp/state
+. "$ROOT/tests/e2e/service_common.bash"
 
 # The built-in simulated cell as a file, with a verify section; the shifted
 # copy moves the true camera 2 mm along x after the calibration.
@@ -83,27 +83,8 @@ check "the moved camera's residual is several times the fresh one" awk -v a="$rm
 check "the moved camera's plane error is a fair part of the 2 mm" awk -v m="$rmm2" 'BEGIN { exit !(m > 0.3 && m < 3) }'
 
 # ---- 2. the service and lasercalctl ----
-SOCK=$tmp/ctl
-STATE=$tmp/state
-ctl() { "$CTL_BIN" --socket "$SOCK" "$@"; }
-state_is() { [ "$(ctl --json status | jfield state)" = "$1" ]; }
-wait_state() { # state, max tenths of a second
-	local i
-	for ((i = 0; i < $2; i++)); do
-		state_is "$1" && return 0
-		sleep 0.1
-	done
-	echo "     still not $1 after $2 tenths: $(ctl --json status)"
-	return 1
-}
 cp cell.yaml svc.yaml
-"$LASERCALD" -n -c svc.yaml --socket "$SOCK" --state-dir "$STATE" >svc.log 2>&1 &
-svc_pid=$!
-for ((i = 0; i < 100; i++)); do
-	[ -S "$SOCK" ] && ctl status >/dev/null 2>&1 && break
-	sleep 0.05
-done
-check "service up" ctl status >/dev/null
+check "service up" start_service svc.log -c svc.yaml
 ctl verify >nocal.out 2>&1
 check "verify before any calibration: exit 1, 'no calibration'" bash -c "[ $? -eq 1 ] && grep -q 'no calibration to verify' nocal.out"
 check "calibrate starts" ctl calibrate >/dev/null
@@ -152,9 +133,7 @@ check "camera back in place: lasercalctl verify passes again (exit 0)" bash -c "
 check "every verify's dataset is kept" test "$(ls -d "$STATE"/verify/*/ | wc -l)" -eq 3
 check "the log names the verdict" grep -q 'verify of .*: drift' svc.log
 
-kill -TERM "$svc_pid"
-for ((i = 0; i < 100; i++)); do kill -0 "$svc_pid" 2>/dev/null || break; sleep 0.1; done
-wait "$svc_pid" 2>/dev/null
-svc_pid=
+stop_service
+check "SIGTERM: the service exits 0" test "$exit_rc" = 0
 [ $fails -eq 0 ] && echo "all checks passed" || echo "$fails check(s) failed"
 [ $fails -eq 0 ]

@@ -1,0 +1,107 @@
+#!/usr/bin/env bash
+# The service with the real robot driver: `lasercald -n` on the simulated cell
+# with the staubli driver over loopback TCP to build/staubli-emu. A
+# calibration is aborted mid-run with `lasercalctl abort`: the emulator sees
+# STOP after the last accepted move and the laser switched off (DOUT 0 = 0),
+# the dataset recorded so far is on disk, the service is idle and reports the
+# abort, and a second calibration on the same link runs to a converged result.
+set -u
+BUILD=${BUILD:-build}
+ROOT=$(pwd)
+case $BUILD in /*) ;; *) BUILD=$ROOT/$BUILD ;; esac
+LASERCALD=$BUILD/lasercald
+CTL_BIN=$BUILD/lasercalctl
+EMU=$BUILD/staubli-emu
+for b in "$LASERCALD" "$CTL_BIN" "$EMU"; do
+	[ -x "$b" ] || { echo "missing $b"; exit 77; }
+done
+tmp=$(mktemp -d)
+svc_pid= emu_pid=
+cleanup() {
+	[ -n "$svc_pid" ] && kill -KILL "$svc_pid" 2>/dev/null
+	[ -n "$emu_pid" ] && kill "$emu_pid" 2>/dev/null
+	[ -n "${KEEP:-}" ] || rm -rf "$tmp"
+}
+trap cleanup EXIT
+[ -n "${KEEP:-}" ] && echo "keeping $tmp"
+cd "$tmp" || exit 1
+fails=0
+check() {
+	local what=$1; shift
+	if "$@"; then echo "ok   - $what"; else echo "FAIL - $what"; fails=$((fails + 1)); fi
+}
+SOCK=$tmp/ctl
+STATE=$tmp/state
+. "$ROOT/tests/e2e/service_common.bash"
+last_laser() { grep 'DOUT 0 =' "$1" | tail -n 1 | sed 's/.*= //;s/ .*//'; }
+
+# The emulator: a TX60L-like reach, moves at 20x the commanded speed.
+"$EMU" --tcp 127.0.0.1:0 --reach 920 --settle 0.02 --time-scale 20 --log emu.log >emu.out 2>&1 &
+emu_pid=$!
+for ((i = 0; i < 200; i++)); do
+	grep -q '^listening ' emu.out && break
+	sleep 0.05
+done
+port=$(sed -n 's/^listening .*:\([0-9]*\)$/\1/p' emu.out)
+check "emulator listening" test -n "$port"
+# config/sim.yaml with the staubli driver in place of the sim robot; the sim
+# camera keeps the arm's positioning noise the sim robot would have given it.
+sed -e '/^robot:/,/^$/c\
+robot:\
+  driver: staubli\
+  options:\
+    transport: tcp\
+    host: 127.0.0.1\
+    port: '"$port"'\
+' -e 's/^    seed: 1$/&\n    hand_noise_mm: 0.02\n    hand_noise_deg: 0.005/' "$ROOT/config/sim.yaml" >cell.yaml
+check "the config names the staubli driver on the emulator's port" \
+	bash -c "grep -A5 '^robot:' cell.yaml | grep -q 'driver: staubli' && grep -q 'port: $port' cell.yaml"
+check "the config is valid" bash -c "'$LASERCALD' --check-config -c cell.yaml >/dev/null"
+
+check "service starts" start_service svc.log -c cell.yaml
+check "calibrate starts" bash -c "'$CTL_BIN' --socket '$SOCK' calibrate >/dev/null"
+for ((i = 0; i < 600; i++)); do
+	grep -q 'move 20 accepted' emu.log 2>/dev/null && break
+	sleep 0.05
+done
+check "the run is under way on the emulator (move 20 accepted)" grep -q 'move 20 accepted' emu.log
+ctl --json status >running.json
+check "status: running, progress over the link" \
+	test "$(jfield state <running.json)" = running -a "$(jfield poses <running.json)" = 90
+moves_before=$(grep -c 'move [0-9]* accepted' emu.log)
+ctl --json abort >abort.json
+rc=$?
+sed 's/^/     | /' abort.json
+check "abort: exit 0, outcome aborted" test $rc -eq 0 -a "$(jfield outcome <abort.json)" = aborted
+last_move=$(grep -n 'move [0-9]* accepted' emu.log | tail -n 1 | cut -d: -f1)
+stop_at=$(grep -n 'STOP received' emu.log | tail -n 1 | cut -d: -f1)
+check "abort: the emulator saw STOP after the last accepted move" test -n "$stop_at" -a "${stop_at:-0}" -gt "${last_move:-0}"
+check "abort: the laser is off (last DOUT 0 = 0)" test "$(last_laser emu.log)" = 0
+check "abort: the arm stopped at once (at most one move accepted after the abort)" \
+	test "$(grep -c 'move [0-9]* accepted' emu.log)" -le $((moves_before + 1))
+ds=$(jfield dataset <abort.json)
+n=$(samples "$ds")
+echo "     $n samples recorded before the abort in $ds"
+check "abort: the dataset is on disk (the poses recorded so far, readable)" \
+	bash -c "[ $n -ge 15 ] && [ $n -lt 90 ] && case '$ds' in '$STATE'/datasets/*) ;; *) exit 1 ;; esac"
+check "abort: every sample's frame is on disk" \
+	test "$(sed -n 's/^    image: "\{0,1\}\([^"]*\)"\{0,1\}$/\1/p' "$ds/dataset.yaml" | while read -r f; do [ -s "$ds/$f" ] && echo ok; done | wc -l)" -eq "$n"
+ctl --json status >idle.json
+check "abort: the service is idle, last run aborted" \
+	test "$(jfield state <idle.json)" = idle -a "$(sed -n 's/.*"last_run":{"outcome":"\([a-z]*\)".*/\1/p' idle.json)" = aborted
+check "abort: no current result" test "$(jfield last_result <idle.json)" = null
+
+# ... and it can calibrate again over the same link
+check "calibrate again starts" bash -c "'$CTL_BIN' --socket '$SOCK' calibrate >/dev/null"
+wait_state idle 1200
+ctl --json status >again.json
+res=$(jfield last_result <again.json)
+check "the second calibration converges over the emulator" \
+	bash -c "[ -s '$res' ] && grep -q '\"last_run\":{\"outcome\":\"converged\"' again.json"
+check "... recording all 90 poses" test "$(sed -n 's/.*"samples":\([0-9]*\).*/\1/p' again.json)" = 90
+check "... and the laser off at the end" test "$(last_laser emu.log)" = 0
+
+stop_service
+check "SIGTERM: the service exits 0" test "$exit_rc" = 0
+[ $fails -eq 0 ] && echo "all checks passed" || echo "$fails check(s) failed"
+[ $fails -eq 0 ]
