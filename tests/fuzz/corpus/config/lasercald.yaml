@@ -1,0 +1,89 @@
+# lasercal: example configuration of a real cell. Copy to
+# /etc/lasercal/lasercald.yaml, edit, then check it without moving anything:
+#     lasercald --check-config -c /etc/lasercal/lasercald.yaml
+#
+# The format (every key, its unit, range and default) is documented at the top
+# of config/sim.yaml. In short: lengths mm, angles deg, times s; unknown keys
+# are errors; every error names FILE:LINE and the dotted key.
+#
+# This cell: a Staubli TX60 on a CS8C controller running the lasercal VAL3
+# server, reached over Ethernet; a 1280x1024 monochrome USB3 camera on a
+# tripod looking at the table; a line laser module bolted to the flange; the
+# calibration plate is put down by hand in three poses (operator plane change).
+lasercal_config: 1
+
+# The NOMINAL cell: rough numbers from the drawings and a tape measure. The
+# plan is made from them, so they only need to put the stripes in view
+# (camera position within a few cm, angles within a few degrees).
+cell:
+  camera:
+    image_size: [1280, 1024]
+    fu: 1270.0          # focal length / pixel pitch: 8.5 mm lens, 6.7 um pixels
+    fv: 1270.0
+    u0: 640.0           # the image centre until calibrated
+    v0: 512.0
+    zyx_deg: [152.0, -21.0, -153.0]   # R_BC = Rz Ry Rx: camera axes in the base frame
+    t: [840.0, 135.0, -10.0]          # camera centre in the base frame, mm
+  laser_in_hand:
+    a: [-3.0, 14.0, 42.0]             # laser plane in the flange frame: a = d n, mm
+  working_planes:                     # the plate poses, in the order the run asks for them
+    - a: [0.0, -4.0, -180.0]
+    - a: [10.0, -45.0, -230.0]
+    - a: [47.0, 32.0, -325.0]
+  plane_change: operator              # the run pauses and prompts before each new plate pose
+
+camera:
+  driver: v4l2
+  options:
+    device: /dev/v4l/by-id/usb-The_Imaging_Source_Europe_GmbH_DMK_33UX174_12345678-video-index0
+    size: [1280, 1024]                # the device must accept exactly this (S_FMT is checked)
+    pixel_format: Y16                 # 16-bit grey; GREY for 8-bit; also Y10, Y12, YUYV, UYVY (luma)
+    fps: 15                           # frame interval (S_PARM); omit to keep the device's
+    controls:                         # set at open in this order, read back, logged; a missing one is an error
+      auto_exposure: 1                # "Auto Exposure" 1 = manual (V4L2_EXPOSURE_MANUAL): before the time
+      exposure_time_absolute: 80      # in 100 us units: 8 ms, the laser dominates the ambient light
+      gain: 0
+    buffers: 4                        # 2..32 mmap buffers; frames exposed before the robot settled are dropped
+    timeout: 2.0                      # s to wait for a fresh frame, then a camera error
+
+robot:
+  driver: staubli
+  options:
+    transport: tcp
+    host: 192.168.10.254              # the CS8C's J205 Ethernet port
+    port: 5653                        # the socket the VAL3 server listens on (its socket config)
+    keepalive: true
+    laser_output: 1                   # the digital output powering the laser (DOUT 1)
+    max_speed: 250                    # mm/s: the controller-side limit, checked before MOVL
+    timeouts:
+      reply: 1.0                      # protocol v1: 1 s per reply
+      retries: 3                      # then the link is declared down
+      reconnect: 10                   # s allowed to reconnect (only to STOP and switch the laser off)
+      connect: 3
+
+plan:
+  groups: 3                           # M hand orientations per plane
+  directions: 3                       # N translation directions
+  steps: 3                            # K steps per direction
+  step_mm: auto                       # as long as the field of view and the envelope allow
+  speed_mm_s: 50                      # slow: people are around the cell during commissioning
+  settle_timeout_s: 10
+  laser_off_frame: true               # a background frame per pose, subtracted before detection
+  capture_retries: 2
+
+# The envelope every planned pose is checked against before the robot moves.
+# TX60: shoulder 375 mm above the base, 670 mm flange reach. The box keeps the
+# flange above the plate (the lowest plate pose is ~180 mm below the base
+# origin) and away from the camera tripod (x > 700).
+safety:
+  box:
+    min: [150.0, -400.0, -120.0]
+    max: [650.0, 400.0, 500.0]
+  reach:
+    centre: [0.0, 0.0, 375.0]
+    radius_mm: 670.0
+  max_speed_mm_s: 250
+
+output:
+  dataset_dir: /var/lib/lasercal/dataset
+  result: /var/lib/lasercal/lasercal-result.yaml
