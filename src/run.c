@@ -184,7 +184,9 @@ static int capture_and_detect(run *r, const lc_plan_pose *p, const lc_rigid *act
 	if (r->cam_ops->scene)
 		r->cam_ops->scene(r->cam, &scene);
 	double t0 = now_s();
-	rc = r->cam_ops->capture(r->cam, t_settled, &frame, &why);
+	/* a frame exposed after the arm settled but before the laser came on has
+	 * no stripe: the exposure must start after both (found in the VM test) */
+	rc = r->cam_ops->capture(r->cam, t0 > t_settled ? t0 : t_settled, &frame, &why);
 	r->out->capture_s += now_s() - t0;
 	if (rc < 0)
 		return lc_fail(diag, rc == LC_ETIMEOUT ? LC_ETIMEOUT : LC_ELINK, "camera: %s", why.msg);
