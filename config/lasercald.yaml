@@ -88,6 +88,14 @@ output:
   dataset_dir: /var/lib/lasercal/dataset
   result: /var/lib/lasercal/lasercal-result.yaml
 
+# lasercald --verify / lasercalctl verify (the daily timer): a few poses of the
+# plan compared with the calibration, no solve. Which plane: with plane_change:
+# operator the last plane of the plan, where the calibration leaves the cell.
+verify:
+  poses: 6
+  drift_px: 1.0           # RMS stripe residual that flags drift, px
+  drift_mm: 0.5           # RMS positioning error across the stripe, mm (0: off)
+
 # The estimator (every key optional; see config/sim.yaml). With the arm's
 # absolute accuracy over the calibration volume the refinement corrects every
 # hand pose (errors-in-variables) instead of taking the controller's readback
