@@ -48,6 +48,13 @@
 # output:                                 optional
 #   dataset_dir: lasercal-dataset         where the run records its dataset
 #   result: lasercal-result.yaml          the result file (the previous one kept as .prev)
+# verify:                                 optional: lasercald --verify, lasercalctl verify
+#   poses: 6                              1..1000 poses spread evenly over the calibration plan
+#   plane: N                              the plane checked; default every plane with
+#                                         plane_change: stations, else the plan's last one
+#   drift_px: 1.0                         RMS stripe residual (px) that flags drift, >= 0.01
+#   drift_mm: 0.5                         RMS error in the working plane (mm) that flags
+#                                         drift; 0 = px limit only
 # solver:                                 optional, the estimator of --calibrate and the service
 #   hand_sigma_mm: 0                      0..100: the robot's hand position accuracy, 1 sigma per
 #   hand_sigma_deg: 0                     axis; 0..10 deg its orientation accuracy. Either > 0:
