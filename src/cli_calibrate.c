@@ -224,8 +224,10 @@ int lc_cmd_plan(int argc, char **argv)
 		return LC_EXIT_USAGE;
 	}
 	lc_plan_print(stdout, &plan);
-	printf("# noise assumed: %.3g px per stripe point, hand %.3g mm, %.3g deg per axis%s\n", cfg.plan.pixel_sigma,
-	       cfg.plan.hand_sigma_mm, cfg.plan.hand_sigma_deg, cfg.plan.optimise ? "; shape optimised" : "");
+	lc_noise_model nm;
+	lc_noise_model_from_config(&cfg, &nm);
+	printf("# noise assumed: %.3g px per stripe point, hand %.3g mm, %.3g deg per axis%s\n", nm.pixel_sigma,
+	       nm.hand_sigma_mm, nm.hand_sigma_deg, cfg.plan.optimise ? "; shape optimised" : "");
 	lc_prediction_print(stdout, &pred);
 	printf("# every pose is inside the safety envelope; nothing was moved\n");
 	lc_plan_free(&plan);

@@ -541,8 +541,7 @@ int lc_config_check_drivers(lc_config *cfg, int *unchecked, lc_diag *diag)
 
 static const char *const plan_keys[] = { "groups", "directions", "steps", "step_mm",
 					 "speed_mm_s", "settle_timeout_s", "laser_off_frame",
-					 "capture_retries", "optimise", "pixel_sigma", "hand_sigma_mm",
-					 "hand_sigma_deg", NULL };
+					 "capture_retries", "optimise", "pixel_sigma", NULL };
 
 static int parse_plan(lc_yaml_doc *d, yaml_node_t *map, lc_plan_config *p, lc_diag *diag)
 {
@@ -556,8 +555,6 @@ static int parse_plan(lc_yaml_doc *d, yaml_node_t *map, lc_plan_config *p, lc_di
 	p->capture_retries = 2;
 	p->optimise = 0;
 	p->pixel_sigma = 0.1;
-	p->hand_sigma_mm = 0.02;
-	p->hand_sigma_deg = 0.005;
 	if (is_absent(map))
 		return 0;
 	if (map->type != YAML_MAPPING_NODE)
@@ -594,11 +591,9 @@ static int parse_plan(lc_yaml_doc *d, yaml_node_t *map, lc_plan_config *p, lc_di
 	}
 	LC_TRY(lc_config_opt_bool(d, map, "plan", "laser_off_frame", &p->laser_off_frame, diag));
 	LC_TRY(lc_config_opt_int(d, map, "plan", "capture_retries", 0, 100, &p->capture_retries, diag));
-	/* the noise the predicted uncertainty assumes (include/lasercal/fisher.h) */
 	LC_TRY(lc_config_opt_bool(d, map, "plan", "optimise", &p->optimise, diag));
+	/* the point noise the predicted uncertainty assumes (lasercal/fisher.h) */
 	LC_TRY(lc_config_opt_double(d, map, "plan", "pixel_sigma", 1e-4, 100, &p->pixel_sigma, diag));
-	LC_TRY(lc_config_opt_double(d, map, "plan", "hand_sigma_mm", 0, 100, &p->hand_sigma_mm, diag));
-	LC_TRY(lc_config_opt_double(d, map, "plan", "hand_sigma_deg", 0, 10, &p->hand_sigma_deg, diag));
 	return 0;
 }
 

@@ -217,9 +217,9 @@ int lc_plan_optimise(const lc_config *cfg, const lc_noise_model *noise, const lc
 
 void lc_noise_model_from_config(const lc_config *cfg, lc_noise_model *nm)
 {
-	nm->pixel_sigma = cfg->plan.pixel_sigma;
-	nm->hand_sigma_mm = cfg->plan.hand_sigma_mm;
-	nm->hand_sigma_deg = cfg->plan.hand_sigma_deg;
+	nm->pixel_sigma = cfg->solver.pixel_sigma > 0 ? cfg->solver.pixel_sigma : cfg->plan.pixel_sigma;
+	nm->hand_sigma_mm = cfg->solver.hand_sigma_mm;
+	nm->hand_sigma_deg = cfg->solver.hand_sigma_deg;
 }
 
 int lc_plan_build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *pred, lc_diag *diag)

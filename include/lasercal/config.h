@@ -37,9 +37,10 @@ typedef struct lc_plan_config {
 	int laser_off_frame;   /* also capture a laser-off frame per pose */
 	int capture_retries;   /* a frame without a stripe is retried this often, then skipped */
 	int optimise;          /* choose the motion shape that minimises the predicted error */
-	/* The noise the predicted uncertainty (lasercal/fisher.h) assumes: stripe
-	 * points (px) and the robot's hand-pose accuracy (mm, deg per axis). */
-	double pixel_sigma, hand_sigma_mm, hand_sigma_deg;
+	/* The stripe-point noise (px) the predicted uncertainty (lasercal/fisher.h)
+	 * assumes when solver.pixel_sigma is 0 (estimated from the data); the
+	 * robot's accuracy is solver.hand_sigma_mm/deg. */
+	double pixel_sigma;
 } lc_plan_config;
 
 typedef struct lc_safety_config {

@@ -107,7 +107,8 @@ void lc_plan_optimise_options_default(lc_plan_optimise_options *opt);
 int lc_plan_optimise(const lc_config *cfg, const lc_noise_model *noise, const lc_plan_optimise_options *opt,
 		     lc_plan *plan, lc_prediction *pred, lc_plan_optimise_report *rep, lc_diag *diag);
 
-/* The noise model of cfg's plan section (pixel_sigma, hand_sigma_mm, hand_sigma_deg). */
+/* The noise model of cfg: the robot's accuracy solver.hand_sigma_mm/deg, the
+ * point noise solver.pixel_sigma, or plan.pixel_sigma when that is 0. */
 void lc_noise_model_from_config(const lc_config *cfg, lc_noise_model *nm);
 /* lc_plan_build with the plan's prediction (at the detector's density, with
  * cfg's noise model): the default shape, or the optimised one with

@@ -134,9 +134,9 @@ int main(void)
 		fprintf(stderr, "bench_plan: %s\n", diag.msg);
 		return 1;
 	}
-	cfg.plan.pixel_sigma = nm.pixel_sigma;
-	cfg.plan.hand_sigma_mm = nm.hand_sigma_mm;
-	cfg.plan.hand_sigma_deg = nm.hand_sigma_deg;
+	cfg.solver.pixel_sigma = nm.pixel_sigma;
+	cfg.solver.hand_sigma_mm = nm.hand_sigma_mm;
+	cfg.solver.hand_sigma_deg = nm.hand_sigma_deg;
 	const lc_cell *truth = &cfg.nominal;
 	printf("bench_plan: built-in simulated cell (%dx%d, %d planes), plan %d x %d x %d, noise %.3g px, hand %.3g mm "
 	       "%.3g deg, %d stripe points per image, %d trials, seed %llu (LC_SEED)\n",
