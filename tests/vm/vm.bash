@@ -135,6 +135,8 @@ vm_boot() {
 	done
 	wait $qpid
 	qrc=$?
+	# the serial console ends lines with \r\n
+	sed -i 's/\r$//' "$log"
 	if [ $((qrc % 2)) -eq 1 ]; then
 		VM_RC=$(((qrc - 1) / 2))
 	else
