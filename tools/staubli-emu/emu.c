@@ -2,7 +2,15 @@
  * link protocol v1 on TCP or a serial line/pty, with fault injection. Time
  * runs on CLOCK_MONOTONIC; moves take distance / speed plus a settle time.
  * Everything it does goes to the log, one line per event, so tests can
- * assert on it ("move 2 accepted", "STOP received", "answered from cache"). */
+ * assert on it ("move 2 accepted", "STOP received", "answered from cache").
+ *
+ * --monitor-pty LINK: a second, read-only port for the test world (the VM
+ * test's camera feeder renders what a camera would see of the arm): each
+ * line "S" is answered with "S <t> <x> <y> <z> <rx> <ry> <rz> <dout0>
+ * <moving>" (emulator seconds, the arm's pose now at full precision, laser
+ * output, 1 while moving or settling). It never changes the arm.
+ * --dout-delay S: the reply to a DOUT that changes an output comes S late,
+ * as from a controller program that waits for the laser's ready signal. */
 #include "lasercal/link.h"
 
 #include <ctype.h>
@@ -80,6 +88,11 @@ typedef struct emu {
 	int nlater;
 	/* io */
 	int listen_fd, fd, is_tcp, pty_slave;
+	int mon_fd, mon_slave;      /* --monitor-pty: the read-only port */
+	double dout_delay;          /* --dout-delay: a change of an output is confirmed this late */
+	int dout_changed;
+	char mon_buf[64];
+	size_t mon_len;
 	double silent_until;
 	lc_link_rx rx;
 	FILE *log;
@@ -264,6 +277,8 @@ static void later(emu *e, double due, const char *b, size_t n)
 static void reply(emu *e, int seq, int cmd, const char *body)
 {
 	char line[LC_LINK_LINE_MAX + 1];
+	int dout_change = e->dout_changed;
+	e->dout_changed = 0;
 	int n = lc_link_frame(line, seq, body);
 	if (n < 0) {
 		logf_(e, "internal: reply '%s' cannot be framed", body);
@@ -309,6 +324,12 @@ static void reply(emu *e, int seq, int cmd, const char *body)
 		c[at] ^= 0x04;
 		logf_(e, "fault: corrupted byte %zu of '%.*s'", at, n - 1, line);
 		send_raw(e, c, (size_t)n);
+		return;
+	}
+	if (seq > 0 && dout_change && e->dout_delay > 0 && !strcmp(body, "OK")) {
+		/* a VAL3 program that waits for the laser head's ready signal */
+		logf_(e, "output change confirmed after %.3f s", e->dout_delay);
+		later(e, now_s() + e->dout_delay, line, (size_t)n);
 		return;
 	}
 	if (seq > 0 && (f = fault_for(e, F_DELAY, cmd))) {
@@ -488,6 +509,7 @@ static void do_request(emu *e, int seq, const lc_link_tokens *t, double tnow)
 		if (t->n != 3 || !lc_link_parse_uint(t->s[1], t->len[1], 63, &n) ||
 		    !lc_link_parse_uint(t->s[2], t->len[2], 1, &val))
 			return reply_er(e, seq, cmd, LC_LINK_BADARG);
+		e->dout_changed = e->dout[n] != val;
 		e->dout[n] = val;
 		logf_(e, "DOUT %d = %d (laser %s)", n, val, val ? "on" : "off");
 		return reply(e, seq, cmd, "OK");
@@ -599,7 +621,8 @@ static void make_raw(int fd, int baud)
 	tcsetattr(fd, TCSANOW, &tio);
 }
 
-static int open_pty(emu *e, const char *link_path)
+/* A pty master; `label` "pty" or "monitor pty" starts the line naming it. */
+static int make_pty(const char *link_path, int *slave, const char *label)
 {
 	int m = posix_openpt(O_RDWR | O_NOCTTY | O_CLOEXEC);
 	if (m < 0 || grantpt(m) < 0 || unlockpt(m) < 0) {
@@ -609,17 +632,48 @@ static int open_pty(emu *e, const char *link_path)
 	const char *name = ptsname(m);
 	/* keep a slave open: the master reads EIO whenever no one holds it, and
 	 * its termios start cooked (echo would bounce replies back as requests) */
-	e->pty_slave = open(name, O_RDWR | O_NOCTTY | O_CLOEXEC);
-	make_raw(e->pty_slave, 115200);
+	*slave = open(name, O_RDWR | O_NOCTTY | O_CLOEXEC);
+	make_raw(*slave, 115200);
 	if (link_path) {
 		unlink(link_path);
 		if (symlink(name, link_path) < 0)
 			perror("staubli-emu: symlink");
 	}
-	printf("pty %s\n", name);
+	printf("%s %s\n", label, name);
 	fflush(stdout);
-	e->fd = m;
-	return 0;
+	return m;
+}
+
+static int open_pty(emu *e, const char *link_path)
+{
+	e->fd = make_pty(link_path, &e->pty_slave, "pty");
+	return e->fd < 0 ? -1 : 0;
+}
+
+/* The read-only monitor port: answer each "S" line with the arm's state. */
+static void on_monitor(emu *e, double t)
+{
+	char buf[64];
+	ssize_t n = read(e->mon_fd, buf, sizeof buf);
+	for (ssize_t i = 0; i < n; i++) {
+		if (buf[i] != '\n' && buf[i] != '\r') {
+			if (e->mon_len < sizeof e->mon_buf - 1)
+				e->mon_buf[e->mon_len++] = buf[i];
+			continue;
+		}
+		int ask = e->mon_len == 1 && e->mon_buf[0] == 'S';
+		e->mon_len = 0;
+		if (!ask)
+			continue;
+		double p[6];
+		interp(e, t, p);
+		char out[160];
+		int len = snprintf(out, sizeof out, "S %.4f %.6f %.6f %.6f %.6f %.6f %.6f %d %d\n",
+				   t - e->t_start, p[0], p[1], p[2], p[3], p[4], p[5], e->dout[0],
+				   !settled(e, t));
+		if (write(e->mon_fd, out, (size_t)len) != len)
+			logf_(e, "monitor: reply not written whole");
+	}
 }
 
 static int open_serial(emu *e, const char *path, int baud)
@@ -673,7 +727,7 @@ static int parse_fault(emu *e, int kind, const char *spec)
 static void usage(void)
 {
 	fputs("usage: staubli-emu (--tcp HOST:PORT | --serial PATH | --pty [--pty-link PATH])\n"
-	      "  [--log FILE] [--reach MM] [--settle S] [--speed-limit MM_S] [--time-scale K]\n"
+	      "  [--monitor-pty PATH] [--dout-delay S] [--log FILE] [--reach MM] [--settle S] [--speed-limit MM_S] [--time-scale K]\n"
 	      "  [--box XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX] [--home X,Y,Z,RX,RY,RZ] [--baud N]\n"
 	      "  [--nopower] [--local] [--estop-now] [--proto N]\n"
 	      "faults, SPEC = [CMD:]N[:ARG], N counting new requests (of CMD) from 1:\n"
@@ -696,11 +750,11 @@ int main(int argc, char **argv)
 	e->proto_reply = 1;
 	e->seg_t1 = -1;
 	e->estop_at = -1;
-	e->fd = e->listen_fd = e->pty_slave = -1;
+	e->fd = e->listen_fd = e->pty_slave = e->mon_fd = e->mon_slave = -1;
 	e->log = stderr;
 	e->t_start = now_s();
 	double home[6] = { 400, 0, 400, 180, 0, 0 };
-	const char *tcp = NULL, *serial = NULL, *pty_link = NULL;
+	const char *tcp = NULL, *serial = NULL, *pty_link = NULL, *monitor_link = NULL;
 	int pty = 0, baud = 115200;
 	lc_link_rx_init(&e->rx);
 	for (int i = 1; i < argc; i++) {
@@ -719,6 +773,8 @@ int main(int argc, char **argv)
 		else if (!strcmp(a, "--serial") && v) serial = v, i++;
 		else if (!strcmp(a, "--pty")) pty = 1;
 		else if (!strcmp(a, "--pty-link") && v) pty_link = v, i++;
+		else if (!strcmp(a, "--monitor-pty") && v) monitor_link = v, i++;
+		else if (!strcmp(a, "--dout-delay") && v) e->dout_delay = atof(v), i++;
 		else if (!strcmp(a, "--baud") && v) baud = atoi(v), i++;
 		else if (!strcmp(a, "--log") && v) {
 			if (!(e->log = fopen(v, "a"))) {
@@ -765,6 +821,8 @@ int main(int argc, char **argv)
 	if ((tcp && open_tcp(e, tcp) < 0) || (pty && open_pty(e, pty_link) < 0) ||
 	    (serial && open_serial(e, serial, baud) < 0))
 		return 3;
+	if (monitor_link && (e->mon_fd = make_pty(monitor_link, &e->mon_slave, "monitor pty")) < 0)
+		return 3;
 	logf_(e, "staubli-emu %s ready: reach %.0f mm, settle %.3f s, speed limit %.0f mm/s%s", LC_VERSION,
 	      e->reach, e->settle_s, e->speed_limit, e->have_box ? ", workspace box" : "");
 
@@ -793,9 +851,14 @@ int main(int argc, char **argv)
 		for (int i = 0; i < e->nlater; i++)
 			next = fmin(next, e->later[i].due);
 		int timeout = (int)ceil(fmax(0, next - t) * 1000.0);
-		struct pollfd p = { .fd = e->fd >= 0 ? e->fd : e->listen_fd, .events = POLLIN };
-		int r = poll(&p, 1, timeout);
+		struct pollfd pf[2] = { { .fd = e->fd >= 0 ? e->fd : e->listen_fd, .events = POLLIN },
+					{ .fd = e->mon_fd, .events = POLLIN } };
+		int r = poll(pf, e->mon_fd >= 0 ? 2 : 1, timeout);
 		if (r <= 0)
+			continue;
+		if (e->mon_fd >= 0 && (pf[1].revents & POLLIN))
+			on_monitor(e, now_s());
+		if (!(pf[0].revents & (POLLIN | POLLHUP | POLLERR)))
 			continue;
 		if (e->fd < 0) {
 			int c = accept4(e->listen_fd, NULL, NULL, SOCK_CLOEXEC);
