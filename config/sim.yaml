@@ -83,6 +83,8 @@
 #   seed: 1                               0..2^64-1
 #   no_stripe_poses: [i, ...]             poses (0-based count of hand poses seen) whose stripe
 #                                         is hidden, as if occluded (for tests of the retry path)
+#   fail_after_frames: 0                  fault injection: after N frames every capture fails as
+#                                         a vanished device does (exit 3); 0 = never
 # Camera driver "files" options: replays recorded frames (PGM/PNG) in name order.
 #   dir: PATH                             required
 #   loop: false                           start again after the last frame (else an error)

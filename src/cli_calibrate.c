@@ -1,5 +1,6 @@
-/* lasercald --calibrate [-c FILE] [-o RESULT]: one calibration run on the
- * configured cell, and lasercald --plan: the plan, moving nothing. */
+/* lasercald --calibrate [-c FILE] [-o RESULT] [--resume [DIR]]: one
+ * calibration run on the configured cell (or the rest of an interrupted
+ * one), and lasercald --plan: the plan, moving nothing. */
 #include <getopt.h>
 #include <math.h>
 #include <signal.h>
@@ -14,6 +15,7 @@
 #include "lasercal/log.h"
 #include "lasercal/plan.h"
 #include "lasercal/result.h"
+#include "lasercal/resume.h"
 #include "lasercal/run.h"
 
 static volatile sig_atomic_t stop_requested;
@@ -91,8 +93,11 @@ static int load_config(const char *path, lc_config *cfg)
 
 static void print_outcome(const lc_run_outcome *o)
 {
-	printf("\nrun: %zu of %zu poses recorded, %zu skipped, %.1f s; dataset %s\n", o->poses_recorded,
+	printf("\nrun: %zu of %zu poses recorded, %zu skipped, %.1f s; dataset %s\n", o->poses_recorded + o->poses_resumed,
 	       o->poses_planned, o->poses_skipped, o->seconds, o->dataset_dir);
+	if (o->poses_resumed)
+		printf("resumed: %zu poses were recorded before the interruption, %zu recorded now\n",
+		       o->poses_resumed, o->poses_recorded);
 	if (!o->solved)
 		return;
 	lc_result_print_summary(stdout, &o->sol, o->have_truth ? &o->truth : NULL);
@@ -123,6 +128,7 @@ int lc_cmd_calibrate(int argc, char **argv)
 		{ "output", required_argument, NULL, 'o' },
 		{ "dataset", required_argument, NULL, 'd' },
 		{ "no-report", no_argument, NULL, 'N' },
+		{ "resume", no_argument, NULL, 'R' },
 		{ "quiet", no_argument, NULL, 'q' },
 		{ "help", no_argument, NULL, 'h' },
 		{ NULL, 0, NULL, 0 },
@@ -131,7 +137,7 @@ int lc_cmd_calibrate(int argc, char **argv)
 	lc_run_options opt;
 	lc_run_options_default(&opt);
 	cli_ctx ctx = { .tty = isatty(2) };
-	int c;
+	int c, resume = 0;
 	optind = 1;
 	while ((c = getopt_long(argc, argv, "c:o:d:qh", longopts, NULL)) != -1) {
 		switch (c) {
@@ -139,20 +145,38 @@ int lc_cmd_calibrate(int argc, char **argv)
 		case 'o': opt.result_path = optarg; break;
 		case 'd': opt.dataset_root = optarg; break;
 		case 'N': opt.write_report = 0; break;
+		case 'R': resume = 1; break;
 		case 'q': ctx.quiet = 1; break;
 		case 'h':
-			puts("usage: lasercald --calibrate [-c FILE] [-o RESULT] [--dataset ROOT] [--no-report] [-q]");
+			puts("usage: lasercald --calibrate [-c FILE] [-o RESULT] [--dataset ROOT] [--no-report] [-q]\n"
+			     "       [--resume [DIR]]   finish the interrupted run recorded in DIR (default: the\n"
+			     "                          newest run under the dataset root), same config and plan");
 			return LC_EXIT_OK;
 		default: return LC_EXIT_USAGE;
 		}
 	}
-	if (optind != argc) {
+	if (optind != argc && !(resume && optind + 1 == argc)) {
 		fprintf(stderr, "lasercald --calibrate: unexpected argument '%s'\n", argv[optind]);
 		return LC_EXIT_USAGE;
 	}
 	lc_config cfg;
 	if (load_config(cfg_path, &cfg) < 0)
 		return LC_EXIT_USAGE;
+	char resume_dir[1100];
+	if (resume) {
+		lc_diag why = { "" };
+		if (optind < argc)
+			snprintf(resume_dir, sizeof resume_dir, "%s", argv[optind]);
+		else if (lc_resume_latest(opt.dataset_root ? opt.dataset_root : cfg.dataset_dir, resume_dir,
+					  sizeof resume_dir, &why) < 0) {
+			LC_LOG(LC_LOG_ERR, "--resume: %s", why.msg);
+			lc_config_free(&cfg);
+			return LC_EXIT_USAGE;
+		}
+		opt.resume_dir = resume_dir;
+		printf("lasercald: resuming the run recorded in %s\n", resume_dir);
+		fflush(stdout);
+	}
 
 	struct sigaction sa = { .sa_handler = on_signal };
 	sigemptyset(&sa.sa_mask);

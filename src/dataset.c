@@ -19,11 +19,15 @@
 
 /* ---------------------------------------------------------------- writer */
 
+/* Each item is formatted in memory and appended with one write(), then
+ * fsync'ed: a crash between appends leaves whole items only; a failed or
+ * short write (disk full) is cut back to the last whole item. */
 struct lc_dataset_writer {
-	FILE *f;
+	int fd;
 	char *path;     /* DIR/dataset.yaml, for messages */
 	size_t n;       /* samples appended */
-	int failed;     /* a write failed: the file may end in a partial item */
+	off_t size;     /* bytes of whole items: the file is valid up to here */
+	int failed;     /* a write failed and could not be cut back */
 };
 
 static char *path_join(const char *dir, const char *name)
@@ -83,15 +87,51 @@ static void fsync_dir(const char *dir)
 		close(fd);
 }
 
-/* fflush + fsync: what has been appended survives a crash of the run. */
-static int writer_sync(lc_dataset_writer *w, lc_diag *diag)
+/* Append buf[0..len) (one item) with one write() and fsync it; on failure
+ * truncate back to the last whole item so the file stays loadable. */
+static int writer_put(lc_dataset_writer *w, const char *buf, size_t len, lc_diag *diag)
 {
-	if (ferror(w->f) || fflush(w->f) != 0 || fsync(fileno(w->f)) != 0) {
-		w->failed = 1;
-		return lc_fail(diag, LC_EIO, "%s: write failed: %s", w->path,
-			       strerror(errno ? errno : EIO));
+	size_t done = 0;
+	while (done < len) {
+		ssize_t k = write(w->fd, buf + done, len - done);
+		if (k < 0 && errno == EINTR)
+			continue;
+		if (k <= 0) {
+			if (k == 0)
+				errno = ENOSPC;
+			break;
+		}
+		done += (size_t)k;
 	}
+	if (done == len && fsync(w->fd) == 0) {
+		w->size += (off_t)len;
+		return 0;
+	}
+	int e = errno ? errno : EIO;
+	if (ftruncate(w->fd, w->size) != 0 || lseek(w->fd, w->size, SEEK_SET) < 0 || fsync(w->fd) != 0)
+		w->failed = 1;
+	return lc_fail(diag, LC_EIO, "%s: write failed: %s%s", w->path, strerror(e),
+		       w->failed ? "" : " (cut back to the last whole sample)");
+}
+
+static int writer_new(const char *dir, lc_dataset_writer **out, lc_diag *diag)
+{
+	lc_dataset_writer *w = calloc(1, sizeof *w);
+	if (!w || !(w->path = path_join(dir, DATASET_FILE))) {
+		free(w);
+		return lc_fail(diag, LC_ENOMEM, "out of memory");
+	}
+	w->fd = -1;
+	*out = w;
 	return 0;
+}
+
+static void writer_free(lc_dataset_writer *w)
+{
+	if (w->fd >= 0)
+		close(w->fd);
+	free(w->path);
+	free(w);
 }
 
 int lc_dataset_writer_open(const char *dir, int image_width, int image_height,
@@ -112,34 +152,99 @@ int lc_dataset_writer_open(const char *dir, int image_width, int image_height,
 	if (rc < 0)
 		return rc;
 
-	lc_dataset_writer *w = calloc(1, sizeof *w);
-	if (!w || !(w->path = path_join(dir, DATASET_FILE))) {
-		free(w);
-		return lc_fail(diag, LC_ENOMEM, "out of memory");
-	}
+	lc_dataset_writer *w;
+	LC_TRY(writer_new(dir, &w, diag));
 	/* An existing dataset.yaml in DIR is replaced: the run records afresh. */
-	w->f = fopen(w->path, "we");
-	if (!w->f) {
+	w->fd = open(w->path, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+	if (w->fd < 0) {
 		rc = lc_fail(diag, LC_EIO, "%s: cannot create: %s", w->path, strerror(errno));
-		free(w->path);
-		free(w);
+		writer_free(w);
 		return rc;
 	}
 	/* the new directory entries must survive a crash as much as the data */
 	fsync_dir(dir);
 	/* `samples:` last so that items can be appended as a block sequence and
 	 * the file is valid YAML after every append. */
-	fprintf(w->f, "lasercal_dataset: 1\nlaser: line\nimage_size: [%d, %d]\nsamples:\n",
-		image_width, image_height);
-	rc = writer_sync(w, diag);
-	if (rc < 0) {
-		fclose(w->f);
-		free(w->path);
-		free(w);
+	char head[128];
+	int hl = snprintf(head, sizeof head, "lasercal_dataset: 1\nlaser: line\nimage_size: [%d, %d]\nsamples:\n",
+			  image_width, image_height);
+	if ((rc = writer_put(w, head, (size_t)hl, diag)) < 0) {
+		writer_free(w);
 		return rc;
 	}
 	*out = w;
 	return 0;
+}
+
+/* Start of the last item ("  - " at the start of a line, or a part of it
+ * at the very end) in buf[0..len), or len when there is none. */
+static size_t last_item(const char *buf, size_t len)
+{
+	for (size_t i = len; i-- > 0;)
+		if ((i == 0 || buf[i - 1] == '\n') && memcmp(buf + i, "  - ", len - i < 4 ? len - i : 4) == 0)
+			return i;
+	return len;
+}
+
+int lc_dataset_writer_reopen(const char *dir, lc_dataset_writer **out, size_t *n_samples, lc_diag *diag)
+{
+	*out = NULL;
+	*n_samples = 0;
+	lc_dataset_writer *w;
+	LC_TRY(writer_new(dir, &w, diag));
+	int rc;
+	unsigned char *buf = NULL;
+	size_t len = 0;
+	if ((rc = lc_yaml_read_file(w->path, &buf, &len, diag)) < 0)
+		goto fail;
+	/* A crash inside the write() of an item (a kill, a power cut) can leave
+	 * it torn: a file that does not end in a newline, or that does not load
+	 * because of its last item, loses that item (and only that one). */
+	w->fd = open(w->path, O_RDWR | O_CLOEXEC);
+	if (w->fd < 0) {
+		rc = lc_fail(diag, LC_EIO, "%s: cannot open for appending: %s", w->path, strerror(errno));
+		goto fail;
+	}
+	size_t keep = len && buf[len - 1] != '\n' ? last_item((const char *)buf, len) : len;
+	for (int attempt = 0;; attempt++) {
+		if (keep != len) {
+			if (ftruncate(w->fd, (off_t)keep) != 0) {
+				rc = lc_fail(diag, LC_EIO, "%s: cannot cut the torn last sample: %s", w->path,
+					     strerror(errno));
+				goto fail;
+			}
+			LC_LOG(LC_LOG_WARN, "%s: the last sample was torn by the crash (%zu bytes); cut", w->path,
+			       len - keep);
+			len = keep;
+		}
+		if (last_item((const char *)buf, len) == len)
+			break; /* the header only: nothing recorded yet */
+		lc_dataset ds;
+		lc_diag why = { "" };
+		if (lc_dataset_load(dir, &ds, &why) == 0) {
+			*n_samples = ds.n_samples;
+			lc_dataset_free(&ds);
+			break;
+		}
+		if (attempt > 0) {
+			rc = lc_fail(diag, LC_EDATA, "%s", why.msg);
+			goto fail;
+		}
+		keep = last_item((const char *)buf, len);
+	}
+	w->size = (off_t)len;
+	w->n = *n_samples;
+	if (lseek(w->fd, w->size, SEEK_SET) < 0 || fsync(w->fd) != 0) {
+		rc = lc_fail(diag, LC_EIO, "%s: %s", w->path, strerror(errno));
+		goto fail;
+	}
+	free(buf);
+	*out = w;
+	return 0;
+fail:
+	free(buf);
+	writer_free(w);
+	return rc;
 }
 
 static int all_finite(const double *v, size_t n)
@@ -173,7 +278,11 @@ int lc_dataset_writer_append(lc_dataset_writer *w, const lc_dataset_sample *s, l
 		return lc_fail(diag, LC_EINVAL, "%s: sample %zu: has neither points nor an image",
 			       w->path, w->n);
 
-	FILE *f = w->f;
+	char *buf = NULL;
+	size_t len = 0;
+	FILE *f = open_memstream(&buf, &len);
+	if (!f)
+		return lc_fail(diag, LC_ENOMEM, "out of memory");
 	fprintf(f, "  - plane: %d\n    group: %d\n    direction: %d\n    step: %d\n", s->plane,
 		s->group, s->direction, s->step);
 	fputs("    hand_R: ", f);
@@ -199,7 +308,15 @@ int lc_dataset_writer_append(lc_dataset_writer *w, const lc_dataset_sample *s, l
 				lc_yaml_fmt_double(v, s->points[2 * i + 1]));
 		fputs("]\n", f);
 	}
-	LC_TRY(writer_sync(w, diag));
+	int bad = ferror(f);
+	if (fclose(f) != 0 || bad) {
+		free(buf);
+		return lc_fail(diag, LC_ENOMEM, "out of memory");
+	}
+	int rc = writer_put(w, buf, len, diag);
+	free(buf);
+	if (rc < 0)
+		return rc;
 	w->n++;
 	return 0;
 }
@@ -209,12 +326,13 @@ int lc_dataset_writer_close(lc_dataset_writer *w)
 	if (!w)
 		return 0;
 	int rc = 0;
-	if (fclose(w->f) != 0 || w->failed) {
-		LC_LOG(LC_LOG_ERR, "%s: closing the dataset failed: %s", w->path, strerror(errno));
+	if (close(w->fd) != 0 || w->failed) {
+		LC_LOG(LC_LOG_ERR, "%s: closing the dataset failed%s", w->path,
+		       w->failed ? ": it may end in a partial sample" : "");
 		rc = LC_EIO;
 	}
-	free(w->path);
-	free(w);
+	w->fd = -1;
+	writer_free(w);
 	return rc;
 }
 

@@ -18,6 +18,7 @@
 #include "lasercal/log.h"
 #include "lasercal/plan.h"
 #include "lasercal/result.h"
+#include "lasercal/resume.h"
 #include "lasercal/sim.h"
 #include "lasercal/stripe.h"
 
@@ -45,6 +46,7 @@ typedef struct run {
 	lc_dataset_writer *writer;
 	lc_stripe_detector *det;
 	lc_plan plan;
+	unsigned char *done; /* --resume: poses already in the dataset */
 	double t0;
 } run;
 
@@ -117,6 +119,7 @@ static void run_close(run *r)
 		r->rob_ops->close(r->rob);
 	}
 	lc_plan_free(&r->plan);
+	free(r->done);
 }
 
 /* mkdir -p */
@@ -293,8 +296,19 @@ static int run_poses(run *r, lc_diag *diag)
 	lc_stripe_result res = { 0 };
 	int plane = r->plan.n ? r->plan.poses[0].plane : 0, rc = 0;
 	size_t done = 0;
+	int jumped = 0;
 	for (size_t i = 0; i < r->plan.n && rc == 0; i++) {
 		const lc_plan_pose *p = &r->plan.poses[i];
+		if (r->done && r->done[i]) { /* recorded before the run was interrupted */
+			r->out->poses_resumed++;
+			done++;
+			jumped = 1;
+			continue;
+		}
+		/* the simulated arm's error at a pose is keyed on its index in the plan */
+		if (jumped && !strcmp(r->cfg->camera.name, "sim"))
+			lc_sim_camera_seek(r->cam, i);
+		jumped = 0;
 		if (aborted(r)) {
 			rc = lc_fail(diag, LC_RUN_ABORTED, "aborted at pose %zu of %zu", i + 1, r->plan.n);
 			break;
@@ -377,6 +391,32 @@ static int solve_and_write(run *r, const lc_run_options *opt, lc_diag *diag)
 	return rc;
 }
 
+/* --resume DIR: append to DIR's dataset (a torn last sample cut), after
+ * checking that it was recorded for this plan; r->done marks its poses. */
+static int resume_open(run *r, const char *dir, lc_diag *diag)
+{
+	snprintf(r->out->dataset_dir, sizeof r->out->dataset_dir, "%s", dir);
+	size_t n = 0, n_done = 0;
+	lc_dataset ds;
+	int rc = lc_dataset_writer_reopen(dir, &r->writer, &n, diag);
+	if (rc < 0)
+		return rc;
+	if (!(r->done = calloc(r->plan.n ? r->plan.n : 1, 1)))
+		return lc_fail(diag, LC_ENOMEM, "out of memory");
+	if (n > 0) {
+		if ((rc = lc_dataset_load(dir, &ds, diag)) < 0)
+			return rc;
+		rc = lc_resume_check(dir, &r->plan, &ds, r->done, &n_done, diag);
+		lc_dataset_free(&ds);
+	} else {
+		rc = lc_resume_check(dir, &r->plan, &(lc_dataset){ 0 }, r->done, &n_done, diag);
+	}
+	if (rc == 0)
+		LC_LOG(LC_LOG_INFO, "resuming %s: %zu of %zu poses recorded already; recording the other %zu", dir,
+		       n_done, r->plan.n, r->plan.n - n_done);
+	return rc;
+}
+
 /* VmHWM of this process, kB (0 when /proc is not there). */
 static long peak_rss_kb(void)
 {
@@ -427,13 +467,19 @@ int lc_run_calibration(lc_config *cfg, const lc_run_options *opt_in, const lc_ru
 		rc = lc_fail(diag, LC_ENOMEM, "out of memory");
 		goto done;
 	}
-	if ((rc = make_dataset_dir(opt.dataset_root ? opt.dataset_root : cfg->dataset_dir, out->dataset_dir,
-				   sizeof out->dataset_dir, diag)) < 0)
-		goto done;
-	if ((rc = lc_dataset_writer_open(out->dataset_dir, cfg->nominal.camera.width, cfg->nominal.camera.height,
-					 &r.writer, diag)) < 0) {
-		rc = LC_EIO;
-		goto done;
+	if (opt.resume_dir) {
+		if ((rc = resume_open(&r, opt.resume_dir, diag)) < 0)
+			goto done;
+	} else {
+		if ((rc = make_dataset_dir(opt.dataset_root ? opt.dataset_root : cfg->dataset_dir, out->dataset_dir,
+					   sizeof out->dataset_dir, diag)) < 0)
+			goto done;
+		if ((rc = lc_dataset_writer_open(out->dataset_dir, cfg->nominal.camera.width,
+						 cfg->nominal.camera.height, &r.writer, diag)) < 0 ||
+		    (rc = lc_run_manifest_write(out->dataset_dir, cfg, &r.plan, diag)) < 0) {
+			rc = LC_EIO;
+			goto done;
+		}
 	}
 	LC_LOG(LC_LOG_INFO, "recording %zu poses into %s", r.plan.n, out->dataset_dir);
 

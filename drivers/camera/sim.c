@@ -29,6 +29,7 @@ typedef struct sim_camera_opts {
 	int bits;
 	double hand_noise_mm, hand_noise_deg;
 	uint64_t seed;
+	uint64_t fail_after_frames; /* 0: never; else capture fails like a vanished device */
 	uint64_t no_stripe[MAX_NO_STRIPE];
 	size_t n_no_stripe;
 } sim_camera_opts;
@@ -49,7 +50,7 @@ typedef struct sim_camera {
 static const char *const camera_keys[] = {
 	"cell",  "camera",	"laser_in_hand", "working_planes", "exposure",
 	"stripe_sigma", "background", "noise", "speckle", "blur", "bits",
-	"hand_noise_mm", "hand_noise_deg", "seed", "no_stripe_poses", NULL,
+	"hand_noise_mm", "hand_noise_deg", "seed", "no_stripe_poses", "fail_after_frames", NULL,
 };
 
 static int parse_opts(const lc_driver_env *env, sim_camera_opts *o, lc_diag *diag)
@@ -120,6 +121,7 @@ static int parse_opts(const lc_driver_env *env, sim_camera_opts *o, lc_diag *dia
 					     &o->hand_noise_deg, NULL);
 	}
 	LC_TRY(lc_config_opt_u64(d, m, OPT_PATH, "seed", &o->seed, diag));
+	LC_TRY(lc_config_opt_u64(d, m, OPT_PATH, "fail_after_frames", &o->fail_after_frames, diag));
 
 	yaml_node_t *ns = lc_yaml_map_get(d, m, "no_stripe_poses");
 	if (ns) {
@@ -259,6 +261,11 @@ static int stripe_hidden(const sim_camera *c)
 static int sim_capture(void *state, double not_before, lc_frame *frame, lc_diag *diag)
 {
 	sim_camera *c = state;
+	/* Fault injection: the camera is gone after N frames (the error a V4L2
+	 * device that vanished mid-run gives). */
+	if (c->o.fail_after_frames && c->frames >= c->o.fail_after_frames)
+		return lc_fail(diag, LC_ELINK, "sim camera: device lost (ENODEV after %llu frames: fail_after_frames)",
+			       (unsigned long long)c->frames);
 	/* A fresh exposure: never one that started before not_before. */
 	sleep_until(not_before);
 	double ts = now_s();
@@ -326,6 +333,16 @@ int lc_sim_camera_counts(void *state, uint64_t *poses, uint64_t *frames)
 		return LC_EINVAL;
 	*poses = c->poses;
 	*frames = c->frames;
+	return 0;
+}
+
+int lc_sim_camera_seek(void *state, uint64_t pose)
+{
+	sim_camera *c = checked(state);
+	if (!c)
+		return LC_EINVAL;
+	c->poses = pose;
+	c->have_scene = 0; /* the next scene is a new pose, pose number `pose` */
 	return 0;
 }
 

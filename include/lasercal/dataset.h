@@ -45,8 +45,9 @@ void lc_dataset_free(lc_dataset *ds);
 
 /* Writing, for the run loop and the synthetic generator: create DIR (with
  * its parents) and DIR/frames, write the header (an existing DIR/dataset.yaml is replaced);
- * append samples one at a time, each flushed and fsync'ed so that a run that
- * dies keeps what it recorded; the file is valid YAML after every append.
+ * append samples one at a time, each with one write() and fsync'ed so that a
+ * run that dies keeps what it recorded; the file is valid YAML after every
+ * append, and a failed write (disk full) is cut back to the last whole sample.
  * Numbers are written so that they read back bit-identical. append refuses
  * (LC_EINVAL, nothing written) a sample the reader would reject on its own:
  * non-finite numbers, broken index conventions, hand_R not a rotation,
@@ -59,6 +60,11 @@ int lc_dataset_writer_open(const char *dir, int image_width, int image_height,
 			   lc_dataset_writer **out, lc_diag *diag);
 int lc_dataset_writer_append(lc_dataset_writer *w, const lc_dataset_sample *s, lc_diag *diag);
 int lc_dataset_writer_close(lc_dataset_writer *w);
+/* Append to the dataset already in DIR (lasercald --calibrate --resume): a
+ * last sample torn by a crash inside its write is cut (logged); the rest
+ * must load (else LC_EDATA with the reader's message). *n_samples: the
+ * samples kept. Appends then go after them. */
+int lc_dataset_writer_reopen(const char *dir, lc_dataset_writer **out, size_t *n_samples, lc_diag *diag);
 
 #ifdef __cplusplus
 }

@@ -38,6 +38,9 @@ typedef struct lc_run_options {
 	const char *dataset_root; /* NULL: cfg->dataset_dir; the run records into ROOT/<UTC time> */
 	const char *result_path;  /* NULL: cfg->result_path */
 	int write_report;         /* default 1 (lc_run_options_default) */
+	/* Finish the interrupted run recorded in this directory (DIR/run.yaml
+	 * must name the same plan): its poses are skipped, new ones appended. */
+	const char *resume_dir;
 	/* NULL: the plan is lc_plan_build(cfg). Else these poses are run (copied;
 	 * checked against the envelope like a built plan). */
 	const struct lc_plan *plan;
@@ -48,6 +51,7 @@ typedef struct lc_run_outcome {
 	char dataset_dir[1100];   /* where this run recorded (kept whatever happens) */
 	char result_path[1024];
 	size_t poses_planned, poses_recorded, poses_skipped;
+	size_t poses_resumed;     /* with resume_dir: poses found recorded (not in poses_recorded) */
 	int solved;               /* sol is valid */
 	lc_solution sol;
 	int have_truth;           /* simulated camera: the true cell and errors */

@@ -21,6 +21,10 @@ int lc_sim_camera_truth(void *state, lc_cell *truth);
 int lc_sim_camera_true_hand(void *state, lc_rigid *hand);
 /* Hand poses seen so far (scene updates with a new pose) and frames captured. */
 int lc_sim_camera_counts(void *state, uint64_t *poses, uint64_t *frames);
+/* The next new hand pose is pose number `pose` (its positioning error and
+ * no_stripe_poses are keyed on it): a resumed run that skips the poses
+ * recorded before sees the same arm errors as an uninterrupted one. */
+int lc_sim_camera_seek(void *state, uint64_t pose);
 
 /* The sim robot's configured positioning error (applied by the sim camera). */
 int lc_sim_robot_hand_noise(void *state, double *mm, double *deg);

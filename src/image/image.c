@@ -343,6 +343,7 @@ int lc_image_write_pgm(const char *path, const lc_image *img, lc_diag *diag)
 	FILE *f = fopen(path, "wb");
 	if (!f)
 		return lc_fail(diag, LC_EIO, "%s: cannot create: %s", path, strerror(errno));
+	errno = 0;
 	fprintf(f, "P5\n%d %d\n%d\n", img->width, img->height, img->maxval);
 	int ok = 1;
 	if (img->bits == 8) {
@@ -366,7 +367,8 @@ int lc_image_write_pgm(const char *path, const lc_image *img, lc_diag *diag)
 	}
 	if (fclose(f) != 0)
 		ok = 0;
-	return ok ? 0 : lc_fail(diag, LC_EIO, "%s: write error", path);
+	/* errno: the failed write's or fclose's (ENOSPC on a full disk) */
+	return ok ? 0 : lc_fail(diag, LC_EIO, "%s: write error: %s", path, strerror(errno ? errno : EIO));
 }
 
 struct png_dst {
