@@ -5,6 +5,8 @@
 # STOP after the last accepted move and the laser switched off (DOUT 0 = 0),
 # the dataset recorded so far is on disk, the service is idle and reports the
 # abort, and a second calibration on the same link runs to a converged result.
+# Then a verify through the driver (6 moves, pass) and one aborted after its
+# first move (STOP, laser off, the verify's client told, the result kept).
 set -u
 BUILD=${BUILD:-build}
 ROOT=$(pwd)
@@ -100,6 +102,36 @@ check "the second calibration converges over the emulator" \
 	bash -c "[ -s '$res' ] && grep -q '\"last_run\":{\"outcome\":\"converged\"' again.json"
 check "... recording all 90 poses" test "$(sed -n 's/.*"samples":\([0-9]*\).*/\1/p' again.json)" = 90
 check "... and the laser off at the end" test "$(last_laser emu.log)" = 0
+
+# a verify over the same link: the 6 poses go through the driver and pass
+moves0=$(grep -c 'move [0-9]* accepted' emu.log)
+ctl --json verify >verify.json
+rc=$?
+check "verify over the emulator passes (exit 0)" test $rc -eq 0 -a "$(jfield outcome <verify.json)" = pass ||
+	sed 's/^/     | /' verify.json
+check "... moving the arm to its 6 poses" test $(($(grep -c 'move [0-9]* accepted' emu.log) - moves0)) -eq 6
+# and a verify aborted mid-way: STOP and laser off reach the arm, the
+# verify's client gets the abort, the service is idle
+moves0=$(grep -c 'move [0-9]* accepted' emu.log)
+ctl --json verify >verify2.json 2>&1 &
+vpid=$!
+for ((i = 0; i < 400; i++)); do
+	[ $(($(grep -c 'move [0-9]* accepted' emu.log) - moves0)) -ge 1 ] && break
+	sleep 0.02
+done
+ctl --json abort >vabort.json
+echo "     verify aborted after $(($(grep -c 'move [0-9]* accepted' emu.log) - moves0)) of 6 moves"
+wait $vpid
+rc=$?
+check "abort during a verify: the verify's client gets exit 1, 'verify aborted'" \
+	bash -c "[ $rc -eq 1 ] && grep -q 'verify aborted' verify2.json" || sed 's/^/     | /' verify2.json vabort.json
+check "... STOP after the last move and the laser off" bash -c "
+	[ \$(grep -n 'STOP received' emu.log | tail -n 1 | cut -d: -f1) -gt \$(grep -n 'move [0-9]* accepted' emu.log | tail -n 1 | cut -d: -f1) ] &&
+	[ \"\$(grep 'DOUT 0 =' emu.log | tail -n 1 | sed 's/.*= //;s/ .*//')\" = 0 ]"
+ctl --json status >vidle.json
+check "... the service is idle, last_verify aborted, the result still current" \
+	bash -c "[ \"\$(sed -n 's/.*\"last_verify\":{\"outcome\":\"\([a-z]*\)\".*/\1/p' vidle.json)\" = aborted ] &&
+	grep -q '\"state\":\"idle\"' vidle.json && grep -q '\"last_result\":\"$res\"' vidle.json"
 
 stop_service
 check "SIGTERM: the service exits 0" test "$exit_rc" = 0
