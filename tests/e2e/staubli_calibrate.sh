@@ -6,7 +6,10 @@
 # 0.0001 deg). Then faults in the middle of a run: a lost reply (the run
 # still converges), an E-stop and a lost link during motion (the run stops
 # with exit 3, STOP and laser off reach the arm, the dataset is kept), and
-# SIGTERM to lasercald (exit 1, STOP and laser off, dataset kept).
+# SIGTERM to lasercald (exit 1, STOP and laser off, dataset kept). Over TCP,
+# the runs cut by the lost link and by SIGKILL are finished with
+# `--calibrate --resume` on a fresh emulator: only the poses not recorded are
+# moved to, and the result matches the uninterrupted run.
 set -u
 BUILD=${BUILD:-build}
 ROOT=$(pwd)
@@ -25,20 +28,9 @@ fi
 tmp=$(mktemp -d)
 emu_pid=
 trap '[ -n "$emu_pid" ] && kill $emu_pid 2>/dev/null; [ -n "${KEEP:-}" ] || rm -rf "$tmp"' EXIT
-fails=0
-check() {
-	local what=$1; shift
-	if "$@"; then echo "ok   - $what"; else echo "FAIL - $what"; fails=$((fails + 1)); fi
-}
+source "$ROOT/tests/e2e/calibrate_common.bash"
 [ -n "${KEEP:-}" ] && echo "keeping $tmp"
 cd "$tmp" || exit 1
-
-# positioning error lines "  plane N: mean X mm, max Y mm" -> "N X"
-pos_errs() { awk '/^  plane [0-9]+: mean/ { sub(":", "", $2); print $2, $4 }' "$1"; }
-same_errors() { # log_a log_b: every plane within 0.01 mm
-	paste <(pos_errs "$1") <(pos_errs "$2") |
-		awk 'NF == 4 { n++; d = $2 - $4; if (d < 0) d = -d; if (d > 0.01) bad++ } END { exit !(n == 3 && !bad) }'
-}
 below() { pos_errs "$1" | awk -v lim="$2" '{ n++; if ($2 >= lim) bad++ } END { exit !(n == 3 && !bad) }'; }
 samples() { grep -c '^  - plane:' "$1"/*/dataset.yaml 2>/dev/null || echo 0; }
 
@@ -88,6 +80,27 @@ run() { # transport name
 	rc=$?
 }
 last_laser() { grep 'DOUT 0 =' "$1" | tail -n 1 | sed 's/.*= //;s/ .*//'; }
+# the move targets (x y z rx ry rz) an emulator accepted, in order, each once
+targets() { sed -n 's/.*move [0-9]* accepted: \([^ ]* [^ ]* [^ ]* [^ ]* [^ ]* [^ ]*\) at .*/\1/p' "$1" | awk '!seen[$0]++'; }
+# resume_ok NAME: finish NAME's interrupted run (dataset NAME-ds, emulator
+# log NAME.emu.log) on a fresh emulator
+resume_ok() {
+	local name=$1 ds n
+	ds=$(ls -d "$name"-ds/*/ | head -n 1)
+	n=$(samples "$name-ds")
+	start_emu tcp "$name-resume"
+	"$LASERCALD" --calibrate --resume "$ds" -c "$name-resume.yaml" -o "$name-resume.result.yaml" \
+		>"$name-resume.log" 2>&1 </dev/null
+	rc=$?
+	check "$name: --resume finishes the run (exit 0)" test $rc -eq 0 ||
+		tail -n 5 "$name-resume.log" | sed 's/^/     | /'
+	check "$name: --resume moved only to the $((90 - n)) poses not recorded" \
+		test "$(targets "$name-resume.emu.log" | wc -l)" -eq $((90 - n))
+	check "$name: --resume moved to none of the $n recorded poses" \
+		test -z "$(comm -12 <(targets "$name.emu.log" | head -n "$n" | sort) <(targets "$name-resume.emu.log" | sort))"
+	check "$name: dataset complete (90 samples)" test "$(samples "$name-ds")" -eq 90
+	check "$name: same positioning errors as the uninterrupted run (0.01 mm)" same_errors "$name-resume.log" tcp-ok.log
+}
 
 for tr in tcp pty; do
 	start_emu $tr $tr-ok
@@ -141,6 +154,21 @@ for tr in tcp pty; do
 		"sed -n '/fault: /,\$p' $tr-disc.emu.log | grep -q 'STOP received' && [ \"\$(grep 'DOUT 0 =' $tr-disc.emu.log | tail -n 1 | sed 's/.*= //;s/ .*//')\" = 0 ]"
 	check "$tr: link lost: dataset kept" test "$(samples $tr-disc-ds)" -ge 20
 	grep -m1 -E 'lost during motion' $tr-disc.log | sed 's/^/     /'
+	[ $tr = tcp ] || continue
+	resume_ok tcp-disc
+
+	start_emu tcp tcp-kill
+	"$LASERCALD" --calibrate -c tcp-kill.yaml -o tcp-kill.result.yaml --dataset tcp-kill-ds >tcp-kill.log 2>&1 </dev/null &
+	lpid=$!
+	for ((i = 0; i < 400; i++)); do
+		grep -q 'move 40 accepted' tcp-kill.emu.log 2>/dev/null && break
+		sleep 0.05
+	done
+	kill -KILL $lpid
+	wait $lpid
+	check "tcp: SIGKILL mid-run: killed (exit 137)" test $? -eq 137
+	check "tcp: SIGKILL: no result file" test ! -e tcp-kill.result.yaml
+	resume_ok tcp-kill
 done
 
 echo
