@@ -191,6 +191,13 @@ static const bad_case bad_cases[] = {
 	{ "unknown key in output", "  result: r.yaml", "  result: r.yaml\n  log: x #<", 0, 0, { "unknown key 'output.log'", "dataset_dir, result" }, 0 },
 	{ "dataset_dir a list", "  dataset_dir: ds", "  dataset_dir: [a] #<", 0, 0, { "key 'output.dataset_dir'", "expected a string" }, 0 },
 	{ "result empty", "  result: r.yaml", "  result: \"\" #<", 0, 0, { "key 'output.result'", "empty string" }, 0 },
+	/* ---- verify ---- */
+	{ "verify a list", "output:", "verify: [6] #<\noutput:", 0, 0, { "key 'verify'", "expected a mapping" }, 0 },
+	{ "verify poses 0", "output:", "verify: {poses: 0} #<\noutput:", 0, 0, { "key 'verify.poses'" }, 0 },
+	{ "verify plane beyond the cell's", "output:", "verify: {plane: 2} #<\noutput:", 0, 0, { "key 'verify.plane'" }, 0 },
+	{ "verify drift_px negative", "output:", "verify: {drift_px: -1} #<\noutput:", 0, 0, { "key 'verify.drift_px'" }, 0 },
+	{ "verify drift_mm a string", "output:", "verify: {drift_mm: big} #<\noutput:", 0, 0, { "key 'verify.drift_mm'" }, 0 },
+	{ "unknown key in verify", "output:", "verify: {poses: 3, tolerance: 1} #<\noutput:", 0, 0, { "unknown key 'verify.tolerance'" }, 0 },
 };
 
 static void test_bad_cases(void **state)
@@ -281,12 +288,24 @@ static void test_good_and_defaults(void **state)
 	assert_null(cfg.robot.options);
 	assert_string_equal(cfg.dataset_dir, "lasercal-dataset");
 	assert_string_equal(cfg.result_path, "lasercal-result.yaml");
+	assert_int_equal(cfg.verify.poses, 6);
+	assert_int_equal(cfg.verify.plane, -1);
+	assert_true(cfg.verify.drift_px == 1.0 && cfg.verify.drift_mm == 0.5);
 	assert_int_equal(lc_config_check_drivers(&cfg, NULL, &diag), 0);
 	lc_config_free(&cfg);
 	free(t);
 	free(t2);
 	free(t3);
 	free(t4);
+
+	/* a verify section */
+	t = replace(GOOD, "output:", "verify:\n  poses: 3\n  plane: 1\n  drift_px: 0.4\n  drift_mm: 0\noutput:");
+	assert_int_equal(lc_config_load_buffer(NAME, t, strlen(t), &cfg, &diag), 0);
+	assert_int_equal(cfg.verify.poses, 3);
+	assert_int_equal(cfg.verify.plane, 1);
+	assert_true(cfg.verify.drift_px == 0.4 && cfg.verify.drift_mm == 0);
+	lc_config_free(&cfg);
+	free(t);
 }
 
 static const char *srcdir(void)
