@@ -71,7 +71,7 @@ static char *replace(const char *text, const char *find, const char *repl)
 {
 	const char *at = strstr(text, find);
 	if (!at) {
-		print_error("test bug: '%s' not in the config\n", find);
+		print_error("test bug: '%s' not in the config\n", find ? find : "(null)");
 		fail();
 	}
 	size_t a = (size_t)(at - text), f = strlen(find), r = strlen(repl), t = strlen(text);
