@@ -33,32 +33,8 @@ check() {
 }
 SOCK=$tmp/ctl
 STATE=$tmp/state
-ctl() { "$CTL_BIN" --socket "$SOCK" "$@"; }
-# A member of a flat JSON object on stdin (numbers, null, true/false, strings).
-jfield() { sed -n "s/.*\"$1\":\(\"[^\"]*\"\|[^,}]*\).*/\1/p" | head -n 1 | tr -d '"'; }
-state_is() { [ "$(ctl --json status | jfield state)" = "$1" ]; }
-wait_state() { # state, max tenths of a second
-	local i
-	for ((i = 0; i < $2; i++)); do
-		state_is "$1" && return 0
-		sleep 0.1
-	done
-	echo "     still not $1 after $2 tenths: $(ctl --json status)"
-	return 1
-}
-start_service() { # log, lasercald args...
-	local log=$1; shift
-	"$LASERCALD" -n --socket "$SOCK" --state-dir "$STATE" "$@" >"$log" 2>&1 &
-	svc_pid=$!
-	local i
-	for ((i = 0; i < 100; i++)); do
-		[ -S "$SOCK" ] && ctl status >/dev/null 2>&1 && return 0
-		kill -0 "$svc_pid" 2>/dev/null || break
-		sleep 0.05
-	done
-	echo "     service did not come up:"; sed 's/^/     | /' "$log"
-	return 1
-}
+# ctl, jfield, state_is, wait_state, start_service, samples
+. "$ROOT/tests/e2e/service_common.bash"
 wait_exit() { # pid, max tenths; sets exit_rc
 	local i
 	exit_rc=
@@ -71,7 +47,6 @@ wait_exit() { # pid, max tenths; sets exit_rc
 	done
 	return 1
 }
-samples() { grep -c '^  - plane:' "$1/dataset.yaml" 2>/dev/null || echo 0; }
 
 # ---- 1. the built-in simulated cell (no -c) ----
 check "service starts on the built-in cell" start_service svc1.log
@@ -85,7 +60,8 @@ check "lasercalctl with no service: exit 3" bash -c "'$CTL_BIN' --socket '$tmp/n
 check "lasercalctl unknown command: exit 2" bash -c "'$CTL_BIN' --socket '$SOCK' frobnicate 2>/dev/null; test \$? -eq 2"
 check "continue when not paused: exit 1" bash -c "'$CTL_BIN' --socket '$SOCK' continue 2>/dev/null; test \$? -eq 1"
 check "abort when idle: exit 1" bash -c "'$CTL_BIN' --socket '$SOCK' abort 2>/dev/null; test \$? -eq 1"
-check "verify: not implemented yet (exit 1)" bash -c "'$CTL_BIN' --socket '$SOCK' verify 2>&1 | grep -q 'not implemented'"
+check "verify before any calibration: exit 1, no calibration to verify" \
+	bash -c "'$CTL_BIN' --socket '$SOCK' verify >verify0.out 2>&1; [ \$? -eq 1 ] && grep -q 'no calibration to verify' verify0.out"
 check "result before any run: exit 1" bash -c "'$CTL_BIN' --socket '$SOCK' result 2>/dev/null; test \$? -eq 1"
 
 # ---- 2. a full calibration, progress polled; other clients meanwhile ----
