@@ -70,6 +70,8 @@ plan:
   settle_timeout_s: 10
   laser_off_frame: true               # a background frame per pose, subtracted before detection
   capture_retries: 2
+  optimise: false                     # true: the shape with the smallest predicted positioning error
+  pixel_sigma: 0.1                    # px, the point noise --plan's predicted uncertainty assumes
 
 # The envelope every planned pose is checked against before the robot moves.
 # TX60: shoulder 375 mm above the base, 670 mm flange reach. The box keeps the

@@ -40,6 +40,11 @@
 #   settle_timeout_s: 10                  > 0
 #   laser_off_frame: true                 also capture a laser-off frame per pose
 #   capture_retries: 2                    0..100: a frame without a stripe is retried, then skipped
+#   optimise: false                       the motion shape (laser tilt, stripe azimuth, step, directions)
+#                                         with the smallest predicted positioning error (lasercald --plan)
+#   pixel_sigma: 0.1                      px: the stripe-point noise the predicted uncertainty assumes
+#                                         while solver.pixel_sigma is 0; a plan the bound cannot
+#                                         determine is refused before anything moves
 # safety:                                 required, no defaults: every pose is checked before
 #   box: {min: [x, y, z], max: [x, y, z]} the robot moves. Flange positions, base frame, mm;
 #   reach: {centre: [x, y, z],            min < max per axis; |flange - centre| <= radius_mm

@@ -9,7 +9,8 @@ static const char usage[] =
 	"usage: lasercald --calibrate [-c FILE] [-o RESULT]   run one calibration on the configured cell\n"
 	"       lasercald --solve DIR [-o RESULT]             solve from a recorded dataset directory\n"
 	"       lasercald --detect IMAGE                      print the stripe centres found in one image\n"
-	"       lasercald --plan [-c FILE]                    print the motion plan; move nothing\n"
+	"       lasercald --plan [-c FILE] [--optimise]       print the motion plan and its predicted\n"
+	"                                                     uncertainty; move nothing\n"
 	"       lasercald --verify [-c FILE] [--result FILE]  check a calibration on the cell (exit 1: drift)\n"
 	"       lasercald [-n] [-c FILE]                      run as a service\n"
 	"       lasercald --check-config [-c FILE] | --version | --help\n";

@@ -11,9 +11,7 @@
 //
 // Per sample the stripe line l depends on 18 local numbers: w t (6), laser
 // normal (2), s, plane normal (2), plane offset, and the hand-pose error
-// e (3, deg) and dt (3, mm). The hand error enters as an equivalent laser
-// plane: nB = R dR(e) nE and dB = nB . (t + dt) + s, i.e. stripe_image_line
-// with nE' = dR(e) nE and s' = s + nB . dt (dR(e) = I + [e]x to first order).
+// e (3, deg) and dt (3, mm) of hand_pose_corrected (residuals.hpp).
 // Each point contributes g g^T / sigma_px^2 with g its gradient over (k, l);
 // per sample, F = T^T (sum g g^T) T / sigma_px^2 with T = diag(I_9, dl/dlocal).
 // The hand error parameters get prior information 1/sigma^2 and are
@@ -147,33 +145,28 @@ void param_scales(const lc_cell &c, const Layout &L, std::vector<double> *s)
 		}
 }
 
-// Stripe line of one sample with derivatives over the 18 local parameters.
+// Stripe line of one sample with derivatives over the 18 local parameters;
+// the hand-pose error enters through hand_pose_corrected, the model of the
+// errors-in-variables refinement (and of src/synth.c).
 void sample_line(const lc_rigid &cam, const double *hand_R, const double *hand_t, const UnitFrame &laser,
 		 const UnitFrame &plane, Jet l[3])
 {
-	Jet w[3], t[3], nE[3], e[3], dt[3], np[3];
+	Jet w[3], t[3], nE[3], np[3], d[6];
 	for (int i = 0; i < 3; i++) {
 		w[i] = Jet(0.0, lW + i);
 		t[i] = Jet(cam.t[i], lT + i);
-		e[i] = Jet(0.0, lE + i) * kDeg;
-		dt[i] = Jet(0.0, lDT + i);
+		d[i] = Jet(0.0, lE + i) * kDeg;
+		d[3 + i] = Jet(0.0, lDT + i);
 	}
 	const Jet a1(0.0, lNE), a2(0.0, lNE + 1), c1(0.0, lNP), c2(0.0, lNP + 1);
-	Jet nE0[3];
 	for (int i = 0; i < 3; i++) {
-		nE0[i] = laser.n[i] + a1 * laser.b1[i] + a2 * laser.b2[i];
+		nE[i] = laser.n[i] + a1 * laser.b1[i] + a2 * laser.b2[i];
 		np[i] = plane.n[i] + c1 * plane.b1[i] + c2 * plane.b2[i];
 	}
-	// nE' = nE + e x nE (first order of Rx Ry Rz)
-	nE[0] = nE0[0] + e[1] * nE0[2] - e[2] * nE0[1];
-	nE[1] = nE0[1] + e[2] * nE0[0] - e[0] * nE0[2];
-	nE[2] = nE0[2] + e[0] * nE0[1] - e[1] * nE0[0];
-	Jet nb[3];
-	for (int i = 0; i < 3; i++)
-		nb[i] = hand_R[3 * i] * nE[0] + hand_R[3 * i + 1] * nE[1] + hand_R[3 * i + 2] * nE[2];
-	const Jet s = Jet(laser.d, lS) + nb[0] * dt[0] + nb[1] * dt[1] + nb[2] * dt[2];
-	const Jet dp(plane.d, lDP);
-	stripe_image_line(cam.R, hand_R, hand_t, w, t, nE, s, np, dp, l);
+	Jet Rc[9], tc[3];
+	hand_pose_corrected(hand_R, hand_t, d, Rc, tc);
+	const Jet s(laser.d, lS), dp(plane.d, lDP);
+	stripe_image_line(cam.R, Rc, tc, w, t, nE, s, np, dp, l);
 }
 
 // Back-projection of pixel (u, v) onto plane p: X = o + z R [xu 1].
