@@ -118,6 +118,14 @@ for k in 12 47; do
 	resume_ok kill$k "$ds"
 done
 
+# -- --resume with a configuration that plans otherwise: refused before anything moves
+sed 's/^  groups: 3$/  groups: 2/' "$CONFIG" >otherplan.yaml
+calibrate otherplan.log --resume "$(the_ds kill12-ds)" -c otherplan.yaml -o otherplan.result.yaml
+check "--resume with another plan: refused (exit 2)" test $rc -eq 2
+check "--resume with another plan: says so" grep -q 'cannot resume: the dataset was recorded for another plan' otherplan.log
+check "--resume with another plan: dataset untouched (90 samples)" test "$(samples "$(the_ds kill12-ds)")" -eq 90
+row "--resume with another plan" $rc "refused: recorded for another plan (both fingerprints shown)"
+
 # -- SIGKILL inside the write of a sample: a recorded run whose dataset.yaml
 #    ends 200 bytes into sample 40, as a crash inside that write() leaves it.
 cp -r "$(the_ds ref-ds)" torn-ds
