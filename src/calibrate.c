@@ -10,6 +10,20 @@
 #include "lasercal/log.h"
 #include "lasercal/stripe.h"
 
+double lc_stripe_point_sigma(const lc_stripe_result *res)
+{
+	double ss = 0;
+	size_t n = 0;
+	for (size_t k = 0; k < res->n; k++) {
+		const lc_stripe_point *p = &res->pts[k];
+		if (!(p->strength > 0 && p->width > 0))
+			continue;
+		ss += res->noise * res->noise * 2 * p->width / sqrt(M_PI) / (p->strength * p->strength);
+		n++;
+	}
+	return n ? sqrt(ss / (double)n) : 0;
+}
+
 /* Detect the stripe of sample i from its image (and laser-off frame). */
 static int detect_sample(lc_dataset *ds, size_t i, lc_stripe_detector *det, lc_diag *diag)
 {
@@ -47,6 +61,7 @@ static int detect_sample(lc_dataset *ds, size_t i, lc_stripe_detector *det, lc_d
 			s->points = pts;
 			s->n_points = res.n;
 			s->has_points = 1;
+			s->point_sigma = lc_stripe_point_sigma(&res);
 			if (res.n == 0)
 				LC_LOG(LC_LOG_WARN, "%s/dataset.yaml: sample %zu: no stripe found in %s; sample skipped",
 				       ds->dir, i, s->image);
@@ -82,6 +97,7 @@ static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, lc_diag 
 		lc_sample_in in = {
 			.plane = s->plane, .group = s->group, .direction = s->direction, .step = s->step,
 			.hand_R = s->hand_R, .hand_t = s->hand_t, .uv = s->points, .n_points = s->n_points,
+			.point_sigma = s->point_sigma,
 		};
 		if (lc_solver_add_sample(solver, &in) < 0)
 			rc = lc_fail(diag, LC_EDATA, "%s/dataset.yaml: sample %zu: %s", ds->dir, i,

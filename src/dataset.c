@@ -308,6 +308,10 @@ int lc_dataset_writer_append(lc_dataset_writer *w, const lc_dataset_sample *s, l
 				lc_yaml_fmt_double(v, s->points[2 * i + 1]));
 		fputs("]\n", f);
 	}
+	if (s->point_sigma > 0) {
+		char b[LC_YAML_NUM_MAX];
+		fprintf(f, "    point_sigma: %s\n", lc_yaml_fmt_double(b, s->point_sigma));
+	}
 	int bad = ferror(f);
 	if (fclose(f) != 0 || bad) {
 		free(buf);
@@ -709,6 +713,12 @@ static int load_sample(loader *L, yaml_node_t *map, size_t i, lc_dataset_sample 
 	LC_TRY(load_file_key(L, map, i, "background", &s->background));
 	if ((n = lc_yaml_map_get(&L->doc, map, "points")))
 		LC_TRY(load_points(L, n, i, s));
+	if ((n = lc_yaml_map_get(&L->doc, map, "point_sigma"))) {  /* extension (README) */
+		key_ctx(ctx, sizeof ctx, i, "point_sigma");
+		LC_TRY(lc_yaml_get_double(&L->doc, n, ctx, LC_YAML_FINITE, &s->point_sigma, L->diag));
+		if (!(s->point_sigma > 0))
+			return lc_yaml_fail(&L->doc, n, ctx, L->diag, "%g px, must be > 0", s->point_sigma);
+	}
 	if (!s->has_points && !s->image)
 		return lc_yaml_fail(&L->doc, map, NULL, L->diag,
 				    "sample %zu: needs 'points' or 'image' (has neither)", i);

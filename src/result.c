@@ -133,7 +133,8 @@ static void put_result(FILE *f, const lc_solution *sol)
 		put_vec(f, 2, "hand_sigma", hs, 2);
 		put_num(f, 2, "pixel_sigma", sol->pixel_sigma);
 		if (!isnan(sol->pixel_sigma))
-			fprintf(f, "  pixel_sigma_source: %s\n", sol->pixel_sigma_estimated ? "data" : "given");
+			fprintf(f, "  pixel_sigma_source: %s\n",
+				sol->pixel_sigma_estimated == 2 ? "detector" : sol->pixel_sigma_estimated ? "data" : "given");
 		fprintf(f, "  robust_loss: %s\n", sol->robust_loss ? "cauchy" : "none");
 	}
 	fputs("closed_form:\n", f);
@@ -418,7 +419,7 @@ static int read_fit(reader *r, yaml_node_t *m, lc_solution *sol)
 	if ((n = lc_yaml_map_get(&r->doc, m, "pixel_sigma_source"))) {
 		const char *st;
 		LC_TRY(lc_yaml_get_string(&r->doc, n, "key 'fit.pixel_sigma_source'", &st, r->diag));
-		sol->pixel_sigma_estimated = strcmp(st, "data") == 0;
+		sol->pixel_sigma_estimated = !strcmp(st, "detector") ? 2 : !strcmp(st, "data");
 	}
 	if ((n = lc_yaml_map_get(&r->doc, m, "robust_loss"))) {
 		const char *st;
@@ -537,7 +538,9 @@ void lc_result_print_summary(FILE *out, const lc_solution *sol, const lc_cell *t
 	if (strncmp(sol->estimator, "eiv", sizeof sol->estimator) == 0 || sol->robust_loss)
 		fprintf(out, "estimator: %.*s, hand sigma %g mm %g deg, pixel sigma %.3g px (%s)%s\n",
 			(int)sizeof sol->estimator, sol->estimator, sol->hand_sigma_mm, sol->hand_sigma_deg,
-			sol->pixel_sigma, sol->pixel_sigma_estimated ? "from the data" : "given",
+			sol->pixel_sigma,
+			sol->pixel_sigma_estimated == 2 ? "median of the detector's" :
+			sol->pixel_sigma_estimated ? "from the data" : "given",
 			sol->robust_loss ? ", Cauchy loss" : "");
 
 	fprintf(out, "  %-22s%14s%14s%14s", "parameter", "closed form", "refined", "sigma");

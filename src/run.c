@@ -248,7 +248,8 @@ static int record_sample(run *r, size_t i, const lc_plan_pose *p, const lc_rigid
 	}
 	lc_dataset_sample s = { .plane = p->plane, .group = p->group, .direction = p->direction, .step = p->step,
 				.image = rel, .background = r->cfg->plan.laser_off_frame ? rel_bg : NULL,
-				.points = pts, .n_points = res->n, .has_points = 1 };
+				.points = pts, .n_points = res->n, .has_points = 1,
+				.point_sigma = lc_stripe_point_sigma(res) };
 	memcpy(s.hand_R, actual->R, sizeof s.hand_R);
 	memcpy(s.hand_t, actual->t, sizeof s.hand_t);
 	rc = lc_dataset_writer_append(r->writer, &s, diag);

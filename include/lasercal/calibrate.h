@@ -5,6 +5,7 @@
 #include "lasercal/common.h"
 #include "lasercal/dataset.h"
 #include "lasercal/solver.h"
+#include "lasercal/stripe.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -15,6 +16,12 @@ extern "C" {
  * a converged calibration; LC_EDATA (diag names the file, sample and problem),
  * LC_EDEGENERATE (diag names the condition that failed), LC_ENOCONV (sol holds
  * the best attempt), or another error. */
+/* The noise of a sample's stripe centres across the stripe, px: the RMS over
+ * the points of the Cramer-Rao bound of a Gaussian profile's centre,
+ * noise sqrt(2 width / sqrt(pi)) / strength (the detector reaches it within a
+ * few %, see README). 0 when there are no points. */
+double lc_stripe_point_sigma(const lc_stripe_result *res);
+
 int lc_solve_dataset(lc_dataset *ds, const lc_solver_options *opt, int redetect, lc_solution *sol,
 		     lc_diag *diag);
 

@@ -19,6 +19,8 @@ typedef struct lc_dataset_sample {
 	double *points;     /* 2 * n_points; NULL if the key is absent */
 	size_t n_points;
 	int has_points;     /* the key was present (possibly empty) */
+	double point_sigma; /* extension: the points' noise across the stripe from the
+			     * detector, px (lc_stripe_point_sigma); 0 = absent */
 } lc_dataset_sample;
 
 typedef struct lc_dataset {

@@ -41,7 +41,9 @@ typedef struct lc_solution {
 	double hand_sigma_mm, hand_sigma_deg;
 	double pixel_sigma;    /* point noise used to weight the points, px (given
 				* or estimated); NaN when the points are not weighted */
-	int pixel_sigma_estimated; /* 1 when pixel_sigma came from the data */
+	int pixel_sigma_estimated; /* 1: pixel_sigma from the data; 2: from the
+				* detector (each sample weighted by its own point_sigma,
+				* pixel_sigma their median) */
 	int robust_loss;       /* 1 = Cauchy loss on the points */
 } lc_solution;
 
@@ -72,6 +74,8 @@ typedef struct lc_sample_in {
 	const double *hand_t; /* 3, mm */
 	const double *uv;   /* 2 * n_points pixel coordinates (distorted image) */
 	size_t n_points;
+	double point_sigma; /* optional: the points' noise across the stripe from the
+			     * detector, px; 0 = unknown (then estimated from the data) */
 } lc_sample_in;
 
 typedef struct lc_solver lc_solver;

@@ -16,6 +16,7 @@ struct Sample {
 	Eigen::Matrix3d R;  // flange rotation in the base
 	Eigen::Vector3d t;  // flange position in the base, mm
 	std::vector<Eigen::Vector2d> uv;  // stripe centres, distorted pixels
+	double point_sigma = 0;  // their noise from the detector, px; 0 = unknown
 };
 
 struct Problem {
@@ -60,6 +61,7 @@ struct RefineOptions {
 	double hand_sigma_mm = 0, hand_sigma_deg = 0;
 	double pixel_sigma = 0;  // px; must be > 0 when the points are weighted
 	bool robust = false;     // Cauchy loss on each point, scale from pixel_sigma
+	bool use_point_sigma = false;  // weight each sample by its own point_sigma (detector)
 };
 
 // One standard deviation of the stripe points across the stripe (px),

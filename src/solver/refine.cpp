@@ -103,6 +103,7 @@ std::vector<SampleData> select_points(const Problem &pb, size_t max_per_sample)
 				d.R[3 * i + j] = s.R(i, j);
 		}
 		d.plane = s.plane;
+		d.point_sigma = s.point_sigma;
 		const size_t n = s.uv.size();
 		if (max_per_sample == 0 || n <= max_per_sample) {
 			d.uv = s.uv;
@@ -344,7 +345,7 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 	}
 	if (weighted)
 		for (SampleData &d : data) {
-			d.sigma_px = opt.pixel_sigma;
+			d.sigma_px = opt.use_point_sigma && d.point_sigma > 0 ? d.point_sigma : opt.pixel_sigma;
 			d.cauchy_c = opt.robust ? kCauchyScale : 0;
 		}
 	std::vector<std::array<double, 6>> pose(eiv ? data.size() : 0, std::array<double, 6>{});
@@ -463,6 +464,7 @@ extern "C" int lc_refine_test_run(const lc_sample_in *samples, size_t n, int wid
 			s.direction = samples[i].direction, s.step = samples[i].step;
 			for (int r = 0; r < 3; r++) {
 				s.t[r] = samples[i].hand_t[r];
+			s.point_sigma = samples[i].point_sigma;
 				for (int c = 0; c < 3; c++)
 					s.R(r, c) = samples[i].hand_R[3 * r + c];
 			}

@@ -25,6 +25,7 @@ struct SampleData {
 	// rho(z^2) = c^2 log(1 + z^2 / c^2). 1 and 0 = the paper's estimator.
 	double sigma_px = 1;
 	double cauchy_c = 0;
+	double point_sigma = 0;  // the sample's noise from the detector, px; 0 = unknown
 };
 
 // Blocks of the per-sample cost after the intrinsics: w, t, nE, s, n_p, d_p

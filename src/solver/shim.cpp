@@ -57,6 +57,8 @@ std::string sample_problem(const lc_sample_in &in)
 	}
 	if (!all_finite(in.uv, 2 * in.n_points))
 		return "a stripe point is not finite";
+	if (!(in.point_sigma >= 0 && std::isfinite(in.point_sigma)))
+		return "point_sigma must be finite and >= 0";
 	return "";
 }
 
@@ -67,6 +69,7 @@ lc::Sample to_sample(const lc_sample_in &in)
 	s.group = in.group;
 	s.direction = in.direction;
 	s.step = in.step;
+	s.point_sigma = in.point_sigma;
 	for (int i = 0; i < 3; i++) {
 		for (int j = 0; j < 3; j++)
 			s.R(i, j) = in.hand_R[3 * i + j];

@@ -120,7 +120,15 @@ int solve(lc_solver *s, lc_solution *out)
 	out->pixel_sigma = std::numeric_limits<double>::quiet_NaN();
 	if (weighted) {
 		out->pixel_sigma = opt.pixel_sigma;
-		if (!(opt.pixel_sigma > 0)) {
+		std::vector<double> det;  // the detector's noise of each sample, when all have one
+		for (const lc::Sample &smp : pb.samples)
+			if (smp.point_sigma > 0)
+				det.push_back(smp.point_sigma);
+		if (!(opt.pixel_sigma > 0) && det.size() == pb.samples.size()) {
+			std::nth_element(det.begin(), det.begin() + det.size() / 2, det.end());
+			out->pixel_sigma = det[det.size() / 2];  // reported; each sample has its own
+			out->pixel_sigma_estimated = 2;
+		} else if (!(opt.pixel_sigma > 0)) {
 			out->pixel_sigma = lc::estimate_pixel_sigma(pb);
 			out->pixel_sigma_estimated = 1;
 			if (!std::isfinite(out->pixel_sigma)) {
@@ -131,8 +139,9 @@ int solve(lc_solver *s, lc_solution *out)
 			// no detector is better than this; keeps noise-free data finite
 			out->pixel_sigma = std::max(out->pixel_sigma, kMinPixelSigma);
 		}
+		static const char *const src[] = { "given", "from the data", "median of the detector's" };
 		LC_LOG(LC_LOG_INFO, "solve: %s estimator, pixel sigma %.3g px (%s), hand sigma %g mm %g deg%s",
-		       out->estimator, out->pixel_sigma, out->pixel_sigma_estimated ? "from the data" : "given",
+		       out->estimator, out->pixel_sigma, src[out->pixel_sigma_estimated],
 		       opt.hand_sigma_mm, opt.hand_sigma_deg, opt.robust_loss ? ", Cauchy loss" : "");
 	}
 	const lc::Problem start_pb = thinned(pb, kStartGroups, kStartPoints);
@@ -182,6 +191,7 @@ int solve(lc_solver *s, lc_solution *out)
 	quick.max_points_per_sample = kQuickPoints;
 	quick.robust = opt.robust_loss != 0;  // outliers would mislead the ranking too
 	quick.pixel_sigma = out->pixel_sigma;
+	quick.use_point_sigma = out->pixel_sigma_estimated == 2;
 
 	std::string first_err;
 	std::vector<Candidate *> ranked;
@@ -267,6 +277,7 @@ int solve(lc_solver *s, lc_solution *out)
 	full.hand_sigma_deg = opt.hand_sigma_deg;
 	full.pixel_sigma = out->pixel_sigma;
 	full.robust = opt.robust_loss != 0;
+	full.use_point_sigma = out->pixel_sigma_estimated == 2;
 	bool have = false;
 	lc::RefineResult best;
 	for (size_t i = 0; i < ranked.size() && i < 2; i++) {

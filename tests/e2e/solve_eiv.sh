@@ -58,6 +58,24 @@ printf 'solver:\n  hand_sigma_mm: 0.05\n  hand_sigma_deg: 0.01\n  robust_loss: t
 check "config solver: accepted by --check-config" expect_exit 0 "$tmp/cc.log" "$LASERCALD" --check-config -c "$tmp/eiv.yaml.cfg"
 check "config solver: --calibrate converges" expect_exit 0 "$tmp/cal.log" "$LASERCALD" --calibrate -c "$tmp/eiv.yaml.cfg" -o "$tmp/cal.yaml" --dataset "$tmp/cal-ds" --no-report
 check "config solver: the result says eiv, [0.05, 0.01], cauchy" bash -c "grep -Eq '^  estimator: \"?eiv\"?$' '$tmp/cal.yaml' && grep -q '^  hand_sigma: \[0.05, 0.01\]$' '$tmp/cal.yaml' && grep -q '^  robust_loss: cauchy$' '$tmp/cal.yaml'"
+# Points detected by the run carry the detector's noise (dataset point_sigma);
+# the weighted solve uses it, and it agrees with the scatter the data show.
+check "dataset: every sample has the detector's point_sigma" bash -c "[ \$(grep -c '^    point_sigma: ' '$tmp'/cal-ds/*/dataset.yaml) -eq \$(grep -c '^  - plane:' '$tmp'/cal-ds/*/dataset.yaml) ]"
+check "config solver: pixel sigma from the detector" grep -q '^  pixel_sigma_source: detector$' "$tmp/cal.yaml"
+ds=$(dirname "$(ls "$tmp"/cal-ds/*/dataset.yaml)")
+mkdir -p "$tmp/nodet"
+ln -s "$ds/frames" "$tmp/nodet/frames"
+grep -v '^    point_sigma: ' "$ds/dataset.yaml" >"$tmp/nodet/dataset.yaml"
+check "without point_sigma: pixel sigma from the data" expect_exit 0 "$tmp/nodet.log" "$LASERCALD" --solve "$tmp/nodet" -o "$tmp/nodet.yaml" --hand-sigma 0.05,0.01 --no-report
+psd=$(sed -n 's/^  pixel_sigma: //p' "$tmp/cal.yaml"); psx=$(sed -n 's/^  pixel_sigma: //p' "$tmp/nodet.yaml")
+echo "     pixel sigma: detector (median) $psd px, data $psx px"
+check "detector and data pixel sigmas agree within 1.5x" awk -v a="$psd" -v b="$psx" 'BEGIN { r = a / b; exit !(r > 0.667 && r < 1.5) }'
+mkdir -p "$tmp/negps"
+sed '0,/^    point_sigma: .*/s//    point_sigma: -1/' "$ds/dataset.yaml" >"$tmp/negps/dataset.yaml"
+ln -s "$ds/frames" "$tmp/negps/frames"
+check "point_sigma -1: exit 4" expect_exit 4 "$tmp/negps.log" "$LASERCALD" --solve "$tmp/negps" -o "$tmp/negps.yaml"
+check "point_sigma -1: message names sample 0 and the key" grep -q "sample 0.*point_sigma" "$tmp/negps.log"
+
 for bad in "hand_sigma_mm: -1" "hand_sigma_deg: 11" "pixel_sigma: .nan" "robust_loss: 3" "hand_sigma: 1"; do
 	cp "$ROOT/config/sim.yaml" "$tmp/bad.cfg"
 	printf 'solver:\n  %s\n' "$bad" >>"$tmp/bad.cfg"
