@@ -83,7 +83,7 @@ fi
 if [[ $ONLY == *B* ]]; then
 t=$(date +%s.%N)
 "$BUILD/staubli-emu" --pty --pty-link "$tmp/robot.pty" --monitor-pty "$tmp/monitor.pty" --reach 920 \
-	--settle 2.0 --time-scale 10 --dout-delay 2.0 --log "$tmp/b.emu.log" >"$tmp/b.emu.out" 2>&1 &
+	--settle 0.2 --time-scale 10 --monitor-gate --log "$tmp/b.emu.log" >"$tmp/b.emu.out" 2>&1 &
 emu_pid=$!
 for ((i = 0; i < 100; i++)); do
 	grep -q '^monitor pty ' "$tmp/b.emu.out" && break
@@ -97,7 +97,7 @@ wait "$emu_pid" 2>/dev/null
 emu_pid=
 grep -E '^(guest:|  plane|camera:|run:)' "$tmp/b.log" | sed 's/^/  B: /'
 check "B: lasercald --calibrate in the guest exits 0 (guest exit $VM_RC, $(secs "$t") s)" test "$VM_RC" -eq 0 ||
-	show "$tmp/b.log" 60
+	{ grep -aE 'warning|error' "$tmp/b.log" | head -n 20 | sed 's/^/     | /'; show "$tmp/b.log" 30; }
 check "B: a converged result file" grep -q '^guest: result converged: true' "$tmp/b.log"
 pos_ok() {
 	awk '/^  plane [0-9]+: mean/ { n++; if ($4 + 0 >= lim) bad++ } END { exit !(n == 3 && !bad) }' lim="$1" "$tmp/b.log"

@@ -53,6 +53,8 @@ typedef struct feeder {
 	pthread_mutex_t lock;
 	uint8_t *luma;
 	int have_luma;
+	uint64_t gen, shown_gen;   /* frames published / the newest one the output has shown */
+	uint64_t buf_gen[MAX_OUT_BUFS];
 	/* --pattern */
 	uint64_t seed;
 	feed_scene scenes[FEED_SCENES];
@@ -163,6 +165,7 @@ static void fill(feeder *fd, out_dev *o, unsigned idx, uint32_t id, int stamp)
 	} else {
 		pthread_mutex_lock(&fd->lock);
 		src = fd->have_luma ? fd->luma : NULL;
+		fd->buf_gen[idx] = fd->gen;
 	}
 	for (int y = 0; y < fd->h; y++) {
 		uint8_t *d = dst + (size_t)y * o->bpl;
@@ -209,7 +212,7 @@ static int tty_open(const char *path)
 }
 
 /* Ask the monitor port; 0 with the reply parsed, -1 on timeout or garbage. */
-static int monitor_ask(int tty, double xyz[6], int *laser, int *moving)
+static int monitor_ask(int tty, double *t, double xyz[6], int *laser, int *moving)
 {
 	if (write(tty, "S\n", 2) != 2)
 		return -1;
@@ -229,8 +232,7 @@ static int monitor_ask(int tty, double xyz[6], int *laser, int *moving)
 		n += (size_t)r;
 	}
 	line[n] = 0;
-	double t;
-	if (sscanf(line, "S %lf %lf %lf %lf %lf %lf %lf %d %d", &t, &xyz[0], &xyz[1], &xyz[2], &xyz[3], &xyz[4],
+	if (sscanf(line, "S %lf %lf %lf %lf %lf %lf %lf %d %d", t, &xyz[0], &xyz[1], &xyz[2], &xyz[3], &xyz[4],
 		   &xyz[5], laser, moving) != 9)
 		return -1;
 	return 0;
@@ -254,53 +256,100 @@ static int plane_at(const lc_plan *plan, const lc_rigid *T)
 	return plane;
 }
 
+/* Render the scene at hand pose p with the laser on or off into slot. */
+static int world_render(feeder *fd, const double p[6], int laser, uint8_t *slot)
+{
+	world *wd = fd->wd;
+	lc_scene_state sc = { .laser_on = laser };
+	lc_staubli_to_rigid(p, &sc.hand);
+	sc.plane = plane_at(&wd->plan, &sc.hand);
+	wd->ops->scene(wd->cam, &sc);
+	lc_frame fr;
+	lc_diag diag = { "" };
+	double t0 = feed_now();
+	if (wd->ops->capture(wd->cam, 0, &fr, &diag) < 0) {
+		fprintf(stderr, "lasercal-v4l2feed: render: %s\n", diag.msg);
+		return -1;
+	}
+	for (int y = 0; y < fd->h; y++)
+		memcpy(slot + (size_t)y * (size_t)fd->w, lc_image_row8(&fr.image, y), (size_t)fd->w);
+	double dt = feed_now() - t0;
+	wd->renders++;
+	wd->render_sum_s += dt;
+	wd->render_max_s = fmax(wd->render_max_s, dt);
+	return 0;
+}
+
+/* The arm is rendered at rest only (a render takes longer under TCG than a
+ * poll; frames taken in motion are never used, and the emulator's settle
+ * time leaves the render time to finish), with the laser in its state first,
+ * then in the other, so that a laser switch shows at once. */
 static void *world_thread(void *arg)
 {
 	feeder *fd = arg;
 	world *wd = fd->wd;
-	double last[6] = { NAN }, prev[6] = { NAN };
-	int last_laser = -1, warned = 0;
+	size_t npx = (size_t)fd->w * (size_t)fd->h;
+	uint8_t *slot[2] = { malloc(npx), malloc(npx) };
+	if (!slot[0] || !slot[1]) {
+		fprintf(stderr, "lasercal-v4l2feed: out of memory\n");
+		quit = 1;
+		return NULL;
+	}
+	double rest[6] = { NAN }, prev[6] = { NAN };
+	int valid[2] = { 0, 0 }, shown = -1, warned = 0;
 	while (!quit) {
-		double p[6];
+		double p[6], t_s;
 		int laser, moving;
-		if (monitor_ask(wd->tty, p, &laser, &moving) < 0) {
+		if (monitor_ask(wd->tty, &t_s, p, &laser, &moving) < 0) {
 			if (!warned++)
 				fprintf(stderr, "lasercal-v4l2feed: no answer from the arm's monitor port\n");
 			continue;
 		}
-		/* render the arm at rest only (a render takes longer under TCG than
-		 * a poll): frames taken in motion are never used, and the settle
-		 * time of the emulator leaves the render time to finish */
+		laser = !!laser;
 		int in_motion = memcmp(p, prev, sizeof p) != 0;
 		memcpy(prev, p, sizeof p);
-		if (in_motion || (!memcmp(p, last, sizeof p) && laser == last_laser)) {
+		if (!in_motion && memcmp(p, rest, sizeof p)) {
+			memcpy(rest, p, sizeof p);
+			valid[0] = valid[1] = 0;
+			shown = -1;
+		}
+		int todo = in_motion ? -1 : !valid[laser] ? laser : shown != laser ? -2 : !valid[!laser] ? !laser : -1;
+		if (todo >= 0) {
+			if (world_render(fd, p, todo, slot[todo]) == 0)
+				valid[todo] = 1;
+			if (todo == laser)
+				todo = -2;
+		}
+		if (todo == -2 && valid[laser]) {
+			pthread_mutex_lock(&fd->lock);
+			memcpy(fd->luma, slot[laser], npx);
+			fd->have_luma = 1;
+			uint64_t g = ++fd->gen;
+			pthread_mutex_unlock(&fd->lock);
+			shown = laser;
+			/* tell the world's arm once the output has shown the frame (the
+			 * emulator's --monitor-gate): its buffer came back dequeued */
+			for (double end = feed_now() + 2.0; !quit && feed_now() < end;) {
+				pthread_mutex_lock(&fd->lock);
+				int done = fd->shown_gen >= g;
+				pthread_mutex_unlock(&fd->lock);
+				if (done) {
+					char ack[48];
+					int len = snprintf(ack, sizeof ack, "R %.4f\n", t_s);
+					if (write(wd->tty, ack, (size_t)len) != len)
+						fprintf(stderr, "lasercal-v4l2feed: monitor port: short write\n");
+					break;
+				}
+				struct timespec ts = { 0, 2 * 1000 * 1000 };
+				nanosleep(&ts, NULL);
+			}
+		} else if (todo == -1) {
 			struct timespec ts = { 0, 10 * 1000 * 1000 };
 			nanosleep(&ts, NULL);
-			continue;
 		}
-		memcpy(last, p, sizeof p);
-		last_laser = laser;
-		lc_scene_state sc = { .laser_on = laser };
-		lc_staubli_to_rigid(p, &sc.hand);
-		sc.plane = plane_at(&wd->plan, &sc.hand);
-		wd->ops->scene(wd->cam, &sc);
-		lc_frame fr;
-		lc_diag diag = { "" };
-		double t0 = feed_now();
-		if (wd->ops->capture(wd->cam, 0, &fr, &diag) < 0) {
-			fprintf(stderr, "lasercal-v4l2feed: render: %s\n", diag.msg);
-			continue;
-		}
-		pthread_mutex_lock(&fd->lock);
-		for (int y = 0; y < fd->h; y++)
-			memcpy(fd->luma + (size_t)y * (size_t)fd->w, lc_image_row8(&fr.image, y), (size_t)fd->w);
-		fd->have_luma = 1;
-		pthread_mutex_unlock(&fd->lock);
-		wd->renders++;
-		double dt = feed_now() - t0;
-		wd->render_sum_s += dt;
-		wd->render_max_s = fmax(wd->render_max_s, dt);
 	}
+	free(slot[0]);
+	free(slot[1]);
 	return NULL;
 }
 
@@ -420,6 +469,12 @@ int feed_main(int argc, char **argv)
 				continue;
 			rc = fail(out, "VIDIOC_DQBUF (output)");
 			break;
+		}
+		if (!fd.pattern) {
+			pthread_mutex_lock(&fd.lock);
+			if (fd.buf_gen[b.index] > fd.shown_gen)
+				fd.shown_gen = fd.buf_gen[b.index];
+			pthread_mutex_unlock(&fd.lock);
 		}
 		fill(&fd, &o, b.index, id++, fd.pattern);
 		if (queue(&o, b.index) < 0) {

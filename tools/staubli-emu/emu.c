@@ -10,7 +10,12 @@
  * <moving>" (emulator seconds, the arm's pose now at full precision, laser
  * output, 1 while moving or settling). It never changes the arm.
  * --dout-delay S: the reply to a DOUT that changes an output comes S late,
- * as from a controller program that waits for the laser's ready signal. */
+ * as from a controller program that waits for the laser's ready signal.
+ * --monitor-gate: the monitor's client is the camera of the test world and
+ * reports "R <t>" once its frames show the state of the "S" reply of time
+ * t; the arm counts as settled, and a changed output as confirmed (at most
+ * 0.9 s late), only when the world shows the state after it: a world that
+ * renders slowly (QEMU TCG) then never shows lasercald a stale scene. */
 #include "lasercal/link.h"
 
 #include <ctype.h>
@@ -91,6 +96,11 @@ typedef struct emu {
 	int mon_fd, mon_slave;      /* --monitor-pty: the read-only port */
 	double dout_delay;          /* --dout-delay: a change of an output is confirmed this late */
 	int dout_changed;
+	int gate;                   /* --monitor-gate */
+	double world_t;             /* the state the world shows was sampled then (absolute) */
+	char gated[LC_LINK_LINE_MAX + 1]; /* a DOUT reply held until the world shows the output */
+	size_t gated_len;
+	double gated_t;
 	char mon_buf[64];
 	size_t mon_len;
 	double silent_until;
@@ -206,7 +216,7 @@ static void advance(emu *e, double t)
 
 static int settled(const emu *e, double t)
 {
-	return e->qlen == 0 && t >= e->settle_end;
+	return e->qlen == 0 && t >= e->settle_end && (!e->gate || e->world_t >= e->settle_end - e->settle_s);
 }
 
 /* ---- faults ---- */
@@ -324,6 +334,13 @@ static void reply(emu *e, int seq, int cmd, const char *body)
 		c[at] ^= 0x04;
 		logf_(e, "fault: corrupted byte %zu of '%.*s'", at, n - 1, line);
 		send_raw(e, c, (size_t)n);
+		return;
+	}
+	if (seq > 0 && dout_change && e->gate && !strcmp(body, "OK")) {
+		memcpy(e->gated, line, (size_t)n);
+		e->gated_len = (size_t)n;
+		e->gated_t = now_s();
+		logf_(e, "output change: confirmed once the world shows it");
 		return;
 	}
 	if (seq > 0 && dout_change && e->dout_delay > 0 && !strcmp(body, "OK")) {
@@ -662,6 +679,12 @@ static void on_monitor(emu *e, double t)
 			continue;
 		}
 		int ask = e->mon_len == 1 && e->mon_buf[0] == 'S';
+		double seen;
+		if (e->mon_len > 2 && e->mon_buf[0] == 'R' && e->mon_buf[1] == ' ') {
+			e->mon_buf[e->mon_len] = 0;
+			if (sscanf(e->mon_buf + 2, "%lf", &seen) == 1 && seen + e->t_start > e->world_t)
+				e->world_t = seen + e->t_start;
+		}
 		e->mon_len = 0;
 		if (!ask)
 			continue;
@@ -727,7 +750,7 @@ static int parse_fault(emu *e, int kind, const char *spec)
 static void usage(void)
 {
 	fputs("usage: staubli-emu (--tcp HOST:PORT | --serial PATH | --pty [--pty-link PATH])\n"
-	      "  [--monitor-pty PATH] [--dout-delay S] [--log FILE] [--reach MM] [--settle S] [--speed-limit MM_S] [--time-scale K]\n"
+	      "  [--monitor-pty PATH] [--monitor-gate] [--dout-delay S] [--log FILE] [--reach MM] [--settle S] [--speed-limit MM_S] [--time-scale K]\n"
 	      "  [--box XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX] [--home X,Y,Z,RX,RY,RZ] [--baud N]\n"
 	      "  [--nopower] [--local] [--estop-now] [--proto N]\n"
 	      "faults, SPEC = [CMD:]N[:ARG], N counting new requests (of CMD) from 1:\n"
@@ -753,6 +776,7 @@ int main(int argc, char **argv)
 	e->fd = e->listen_fd = e->pty_slave = e->mon_fd = e->mon_slave = -1;
 	e->log = stderr;
 	e->t_start = now_s();
+	e->world_t = -1e9;
 	double home[6] = { 400, 0, 400, 180, 0, 0 };
 	const char *tcp = NULL, *serial = NULL, *pty_link = NULL, *monitor_link = NULL;
 	int pty = 0, baud = 115200;
@@ -775,6 +799,7 @@ int main(int argc, char **argv)
 		else if (!strcmp(a, "--pty-link") && v) pty_link = v, i++;
 		else if (!strcmp(a, "--monitor-pty") && v) monitor_link = v, i++;
 		else if (!strcmp(a, "--dout-delay") && v) e->dout_delay = atof(v), i++;
+		else if (!strcmp(a, "--monitor-gate")) e->gate = 1;
 		else if (!strcmp(a, "--baud") && v) baud = atoi(v), i++;
 		else if (!strcmp(a, "--log") && v) {
 			if (!(e->log = fopen(v, "a"))) {
@@ -823,12 +848,23 @@ int main(int argc, char **argv)
 		return 3;
 	if (monitor_link && (e->mon_fd = make_pty(monitor_link, &e->mon_slave, "monitor pty")) < 0)
 		return 3;
+	if (e->gate && !monitor_link) {
+		usage();
+		return 2;
+	}
 	logf_(e, "staubli-emu %s ready: reach %.0f mm, settle %.3f s, speed limit %.0f mm/s%s", LC_VERSION,
 	      e->reach, e->settle_s, e->speed_limit, e->have_box ? ", workspace box" : "");
 
 	while (!quit) {
 		double t = now_s();
 		advance(e, t);
+		if (e->gated_len && (e->world_t >= e->gated_t || t >= e->gated_t + 0.9)) {
+			logf_(e, "output change confirmed after %.3f s%s", t - e->gated_t,
+			      e->world_t >= e->gated_t ? "" : " (the world did not show it in time)");
+			logf_(e, "tx %.*s", (int)e->gated_len - 1, e->gated);
+			send_raw(e, e->gated, e->gated_len);
+			e->gated_len = 0;
+		}
 		if (e->wait_seq)
 			finish_wait(e, t);
 		for (int i = 0; i < e->nlater;) {
@@ -847,7 +883,9 @@ int main(int argc, char **argv)
 		if (e->estop_at >= 0)
 			next = fmin(next, e->estop_at);
 		if (e->wait_seq)
-			next = fmin(next, fmin(e->wait_deadline, fmax(e->settle_end, t)));
+			next = fmin(next, fmin(e->wait_deadline, fmax(e->settle_end, e->gate ? t + 0.01 : t)));
+		if (e->gated_len)
+			next = fmin(next, e->gated_t + 0.9);
 		for (int i = 0; i < e->nlater; i++)
 			next = fmin(next, e->later[i].due);
 		int timeout = (int)ceil(fmax(0, next - t) * 1000.0);
