@@ -317,6 +317,10 @@ static void *world_thread(void *arg)
 		if (todo >= 0) {
 			if (world_render(fd, p, todo, slot[todo]) == 0)
 				valid[todo] = 1;
+			/* the other laser state too before the arm counts as at rest,
+			 * so that a laser switch shows at once */
+			if (todo == laser && !valid[!laser] && world_render(fd, p, !laser, slot[!laser]) == 0)
+				valid[!laser] = 1;
 			if (todo == laser)
 				todo = -2;
 		}
