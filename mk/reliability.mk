@@ -2,7 +2,8 @@
 # valgrind memcheck of a simulated calibration and of a solve.
 #
 #   make check-san       builds into $(SAN_BUILD) with SAN=address,undefined and
-#                        runs the whole suite there (unit tests and e2e scripts)
+#                        runs the whole suite there (unit tests and e2e scripts;
+#                        the VM test aside: `make test` ran it already)
 #   make check-valgrind  memcheck (--leak-check=full, --error-exitcode) of
 #                        `lasercald --calibrate` on the simulated cell
 #                        (config/sim.yaml with a shorter plan: 3 planes x 2
@@ -36,7 +37,7 @@ CHECK_TARGETS += check-san check-valgrind
 
 check-san:
 	@start=$$(date +%s); \
-	$(MAKE) --no-print-directory BUILD=$(SAN_BUILD) SAN=address,undefined test; rc=$$?; \
+	LASERCAL_VM=skip $(MAKE) --no-print-directory BUILD=$(SAN_BUILD) SAN=address,undefined test; rc=$$?; \
 	echo "check-san: build and suite in $$(( $$(date +%s) - start )) s (BUILD=$(SAN_BUILD))"; exit $$rc
 
 # One memcheck run: name, then the command. Prints the error and leak

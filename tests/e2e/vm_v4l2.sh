@@ -17,7 +17,9 @@
 #      positioning error on every plane, the emulator's log shows the moves.
 # Skips (77) only when QEMU, busybox-static, kmod or cpio are missing or the
 # kernel package cannot be fetched; LASERCAL_VM=require (make check-vm) makes
-# those failures. LC_SEED replays test A's random choices.
+# those failures; LASERCAL_VM=skip (the sanitizer run: the guest would get the
+# instrumented binaries, and the host run already covered the VM) skips it.
+# LC_SEED replays test A's random choices.
 set -u
 BUILD=${BUILD:-build}
 ROOT=$(pwd)
@@ -28,6 +30,7 @@ skip() {
 	echo "$1"
 	exit 77
 }
+[ "${LASERCAL_VM:-}" = skip ] && { echo "VM test skipped (LASERCAL_VM=skip)"; exit 77; }
 why=$(vm_need_tools) || skip "$why"
 for b in lasercald staubli-emu lasercal-v4l2feed; do
 	[ -x "$BUILD/$b" ] || skip "missing $BUILD/$b (make BUILD=$BUILD)"
