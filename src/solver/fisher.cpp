@@ -90,7 +90,9 @@ struct Layout {
 std::vector<std::string> param_names(const Layout &L)
 {
 	std::vector<std::string> v(L.dim);
-	static const char *const k[9] = { "fu", "fv", "skew", "u0", "v0", "k1", "k2", "p1", "p2" };
+	static const char *const k[9] = { "focal length fu", "focal length fv", "skew", "principal point u0",
+					  "principal point v0", "radial distortion k1", "radial distortion k2",
+					  "tangential distortion p1", "tangential distortion p2" };
 	for (int i = 0; i < 9; i++)
 		v[L.k0 + i] = k[i];
 	for (int i = 0; i < 3; i++) {
@@ -491,17 +493,24 @@ int predict(const lc_cell &c, const lc_sample_in *samples, size_t n, const lc_no
 		std::sort(idx.begin(), idx.end(), [&](int a, int b) { return std::fabs(v[a]) > std::fabs(v[b]); });
 		// sign convention: largest component positive
 		const double sg = v[idx[0]] < 0 ? -1 : 1;
-		std::string w;
+		// in words first ("A versus B"), then the direction itself with signs
+		std::string w, words;
 		double covered = 0;
+		int terms = 0;
 		for (int q = 0; q < nf && q < 5; q++) {
 			const double x = sg * v[idx[q]];
 			if (q > 0 && (std::fabs(x) < 0.2 || covered > 0.9))
 				break;
 			char buf[96];
-			std::snprintf(buf, sizeof buf, "%s%s %+.2f", q ? ", " : "", names[freep[idx[q]]].c_str(), x);
+			const std::string &nm = names[freep[idx[q]]];
+			std::snprintf(buf, sizeof buf, "%s%s %+.2f", q ? ", " : "", nm.c_str(), x);
 			w += buf;
+			words += (q ? " versus " : "") + nm;
 			covered += x * x;
+			terms++;
 		}
+		if (terms > 1)
+			w = words + " (" + w + ")";
 		if (nullity <= 1)
 			std::snprintf(out->weak, sizeof out->weak, "%s", w.c_str());
 	}
