@@ -374,8 +374,15 @@ static void test_bad_case(void **state)
 	/* the last occurrence for sigma/closed_form cases would be ambiguous:
 	 * edit_from strings are chosen to match the intended place first */
 	size_t pre = (size_t)(at - text);
-	char *edited = malloc(strlen(text) + strlen(c->edit_to) + 1);
-	sprintf(edited, "%.*s%s%s", (int)pre, text, c->edit_to, at + strlen(c->edit_from));
+	const char *rest = at + strlen(c->edit_from);
+	const size_t n_to = strlen(c->edit_to), n_rest = strlen(rest);
+	/* memcpy, not sprintf: GCC's -fsanitize=undefined -O2 flags a sprintf
+	 * into a malloc'd buffer as a possible null destination */
+	char *edited = calloc(1, pre + n_to + n_rest + 1);
+	assert_non_null(edited);
+	memcpy(edited, text, pre);
+	memcpy(edited + pre, c->edit_to, n_to);
+	memcpy(edited + pre + n_to, rest, n_rest);
 	write_text(path, edited);
 
 	lc_solution r;
