@@ -13,7 +13,11 @@ static const char usage[] =
 	"                                                     uncertainty; move nothing\n"
 	"       lasercald --verify [-c FILE] [--result FILE]  check a calibration on the cell (exit 1: drift)\n"
 	"       lasercald [-n] [-c FILE]                      run as a service\n"
-	"       lasercald --check-config [-c FILE] | --version | --help\n";
+	"       lasercald --check-config [-c FILE] | --version | --help\n"
+	"more options:  --calibrate --resume [DIR] [--dataset ROOT]   finish an interrupted run\n"
+	"               --solve ... [--redetect] [--paper-start] [--hand-sigma MM,DEG] [--pixel-sigma PX]\n"
+	"               [--robust]                    (--hand-sigma 0,0: the paper's estimator)\n"
+	"               -n ... [--socket PATH] [--state-dir DIR]; see lasercald(8), lasercald.yaml(5)\n";
 
 struct command {
 	const char *name;
