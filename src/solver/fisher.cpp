@@ -505,7 +505,8 @@ int predict(const lc_cell &c, const lc_sample_in *samples, size_t n, const lc_no
 			const std::string &nm = names[freep[idx[q]]];
 			std::snprintf(buf, sizeof buf, "%s%s %+.2f", q ? ", " : "", nm.c_str(), x);
 			w += buf;
-			words += (q ? " versus " : "") + nm;
+			if (q < 3)  // words for the leading three, the signed list has them all
+				words += (q ? " versus " : "") + nm;
 			covered += x * x;
 			terms++;
 		}
