@@ -84,8 +84,8 @@ $(BUILD)/obj/%.o: %.cpp
 	@mkdir -p $(dir $@)
 	$(CXX) $(CPPFLAGS) $(CXXFLAGS) -c $< -o $@
 
-# src/config_builtin.c embeds config/sim.yaml with .incbin.
-$(BUILD)/obj/src/config_builtin.o: config/sim.yaml
+# src/formats/config_builtin.c embeds config/sim.yaml with .incbin.
+$(BUILD)/obj/src/formats/config_builtin.o: config/sim.yaml
 
 $(LIB): $(LIB_OBJ)
 	@mkdir -p $(dir $@)

@@ -45,7 +45,7 @@ $(FUZZ_DIR)/obj/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(FUZZ_CC) $(CPPFLAGS) $(FUZZ_CFLAGS) -c $< -o $@
 
-$(FUZZ_DIR)/obj/src/config_builtin.o: config/sim.yaml
+$(FUZZ_DIR)/obj/src/formats/config_builtin.o: config/sim.yaml
 
 $(FUZZ_DIR)/liblasercal.a: $(FUZZ_LIB_OBJ) $(FUZZ_CXX_OBJ)
 	rm -f $@ && ar rcs $@ $^

@@ -7,13 +7,13 @@ extern "C" {
 #endif
 
 /* argv[0] is the subcommand's own name ("--solve"), the rest its arguments. */
-int lc_cmd_solve(int argc, char **argv);   /* src/cli_solve.c */
-int lc_cmd_detect(int argc, char **argv);  /* src/cli_detect.c */
-int lc_cmd_check_config(int argc, char **argv); /* src/cli_check_config.c */
-int lc_cmd_calibrate(int argc, char **argv); /* src/cli_calibrate.c */
-int lc_cmd_plan(int argc, char **argv);      /* src/cli_calibrate.c */
-int lc_cmd_verify(int argc, char **argv);    /* src/cli_verify.c: --verify [-c FILE] [--result FILE] */
-int lc_cmd_service(int argc, char **argv);   /* src/service.c: -n [-c FILE] [--socket PATH] [--state-dir DIR] */
+int lc_cmd_solve(int argc, char **argv);   /* src/cli/solve.c */
+int lc_cmd_detect(int argc, char **argv);  /* src/cli/detect.c */
+int lc_cmd_check_config(int argc, char **argv); /* src/cli/check_config.c */
+int lc_cmd_calibrate(int argc, char **argv); /* src/cli/calibrate.c */
+int lc_cmd_plan(int argc, char **argv);      /* src/cli/calibrate.c */
+int lc_cmd_verify(int argc, char **argv);    /* src/cli/verify.c: --verify [-c FILE] [--result FILE] */
+int lc_cmd_service(int argc, char **argv);   /* src/service/service.c: -n [-c FILE] [--socket PATH] [--state-dir DIR] */
 
 #ifdef __cplusplus
 }

@@ -50,7 +50,7 @@ typedef struct lc_safety_config {
 	double max_speed_mm_s;
 } lc_safety_config;
 
-/* verify: a short check of the current calibration (src/verify.c). */
+/* verify: a short check of the current calibration (src/run/verify.c). */
 typedef struct lc_verify_config {
 	int poses;             /* poses taken evenly from the calibration plan */
 	int plane;             /* -1: every plane with plane_change: stations, else the last one */
@@ -94,7 +94,7 @@ void lc_config_free(lc_config *cfg);
 /* Load and validate YAML text (len bytes); `name` is the file named in messages. */
 int lc_config_load_buffer(const char *name, const char *text, size_t len, lc_config *cfg,
 			  lc_diag *diag);
-/* config/sim.yaml as compiled in (src/config_builtin.c), NUL-terminated. */
+/* config/sim.yaml as compiled in (src/formats/config_builtin.c), NUL-terminated. */
 extern const char lc_config_builtin_yaml[];
 
 /* The environment a driver of cfg is opened with (dc = &cfg->camera or &cfg->robot). */
@@ -136,7 +136,7 @@ int lc_config_cell_overrides(lc_yaml_doc *d, yaml_node_t *map, const char *path,
  * a shared setting of its partner (the sim camera the sim robot's hand noise). */
 yaml_node_t *lc_config_section_options(lc_yaml_doc *d, const char *section, const char **driver);
 
-/* lasercald --check-config [-c FILE] (src/cli_check_config.c): exit code. */
+/* lasercald --check-config [-c FILE] (src/cli/check_config.c): exit code. */
 int lc_cmd_check_config(int argc, char **argv);
 
 #ifdef __cplusplus

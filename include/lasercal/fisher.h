@@ -9,7 +9,7 @@
  * k1 k2 p1 p2 (k1..p2 only with estimate_distortion), camera rotation (3) and
  * translation (3), laser plane (unit normal: 2 tangent dof, offset) and every
  * used working plane (2 + 1). Each point has noise pixel_sigma across the
- * stripe. Each sample's hand pose has the error of src/synth.c: true_t =
+ * stripe. Each sample's hand pose has the error of src/sim/synth.c: true_t =
  * t + N(0, hand_sigma_mm) per base axis, true_R = R Rx(e1) Ry(e2) Rz(e3) with
  * e_i ~ N(0, hand_sigma_deg); these six numbers per sample are nuisance
  * parameters with prior information 1/sigma^2, eliminated by the Schur

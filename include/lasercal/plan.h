@@ -35,7 +35,7 @@ typedef struct lc_plan {
  * the envelope, less a margin for the nominal cell's errors. Checks the whole
  * plan against the envelope (lc_plan_check_safety). */
 int lc_plan_build(const lc_config *cfg, lc_plan *plan, lc_diag *diag);
-/* lc_plan_build (src/plan_predict.c) is this, or with cfg->plan.optimise the
+/* lc_plan_build (src/plan/predict.c) is this, or with cfg->plan.optimise the
  * optimised shape (lasercal/fisher.h), followed by the Cramer-Rao check: a
  * plan whose information matrix is singular or badly conditioned is refused
  * (LC_EDEGENERATE naming the combination it cannot determine). This is the

@@ -1,5 +1,5 @@
 /* Service mode (lasercald -n) and its control socket; shared with lasercalctl.
- * The socket protocol is described at the top of src/service.c. */
+ * The socket protocol is described at the top of src/service/service.c. */
 #ifndef LASERCAL_SERVICE_H
 #define LASERCAL_SERVICE_H
 

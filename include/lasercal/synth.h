@@ -32,7 +32,7 @@ typedef struct lc_synth_plan_options {
 	double step_mm;         /* default 20 */
 	int points_per_stripe;  /* L, default 60 */
 	/* The shape of the motion; 0 everywhere = the paper-like default shape
-	 * described at lc_synth_plan in src/synth.c (plan optimisation varies it). */
+	 * described at lc_synth_plan in src/sim/synth.c (plan optimisation varies it). */
 	double tilt_deg;        /* laser plane tilt away from the working-plane normal; 0 = 18 */
 	double azimuth_deg;     /* added to every group's stripe angle in the working plane */
 	int custom_directions;  /* 1: translation direction j is dir_deg[j] = {azimuth,

@@ -149,7 +149,7 @@ void param_scales(const lc_cell &c, const Layout &L, std::vector<double> *s)
 
 // Stripe line of one sample with derivatives over the 18 local parameters;
 // the hand-pose error enters through hand_pose_corrected, the model of the
-// errors-in-variables refinement (and of src/synth.c).
+// errors-in-variables refinement (and of src/sim/synth.c).
 void sample_line(const lc_rigid &cam, const double *hand_R, const double *hand_t, const UnitFrame &laser,
 		 const UnitFrame &plane, Jet l[3])
 {

@@ -49,7 +49,7 @@ void stripe_image_line(const double R0[9], const H hand_R[9], const H hand_t[3],
 
 // The hand pose with an errors-in-variables correction d = (e1 e2 e3 in rad,
 // dt in mm): R' = R Rx(e1) Ry(e2) Rz(e3) (rotation error in the flange frame),
-// t' = t + dt (base frame), the error model of src/synth.c.
+// t' = t + dt (base frame), the error model of src/sim/synth.c.
 template <typename T>
 void hand_pose_corrected(const double R[9], const double t[3], const T d[6], T Rc[9], T tc[3])
 {

@@ -6,14 +6,14 @@
 # calls, and the strcmp(key, "...") chains (staubli). A key is documented
 # when its section of the page has a tagged paragraph for it (.TP then
 # .B KEY); a driver's keys must be in its own section (.SS "camera: driver
-# v4l2", "robot: driver staubli", ...), src/config.c's anywhere. The checker
+# v4l2", "robot: driver staubli", ...), src/formats/config.c's anywhere. The checker
 # is also shown to fail: on a page with a key removed and on a source with
 # an undocumented key. The page must format without groff warnings.
 set -u
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$ROOT"
 PAGE=man/lasercald.yaml.5
-SOURCES=(src/config.c drivers/*/*.c)
+SOURCES=(src/formats/config.c drivers/*/*.c)
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 fails=0
@@ -69,7 +69,7 @@ for src in "${SOURCES[@]}"; do
 	n_total=$((n_total + n))
 	echo "     $src: $n keys"
 	# the parser and every driver that checks its options have keys to find
-	if [ "$src" = src/config.c ] || grep -q '\.check_options *=' "$src"; then
+	if [ "$src" = src/formats/config.c ] || grep -q '\.check_options *=' "$src"; then
 		check "keys found in $src" test "$n" -ge 2
 	fi
 	title=$(section "$src")

@@ -1,4 +1,4 @@
-/* libFuzzer target: the daemon configuration (src/config.c) from a buffer,
+/* libFuzzer target: the daemon configuration (src/formats/config.c) from a buffer,
  * then the drivers' own option checks (what --check-config does). */
 #include "fuzz.h"
 

@@ -1,4 +1,4 @@
-/* libFuzzer target: the dataset reader (src/dataset.c). The input is
+/* libFuzzer target: the dataset reader (src/formats/dataset.c). The input is
  * DIR/dataset.yaml of a scratch directory that also holds the image files
  * the seed corpus names (frames/img.pgm, frames/bg.pgm), so that samples
  * with images get past the existence check. */

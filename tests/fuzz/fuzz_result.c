@@ -1,4 +1,4 @@
-/* libFuzzer target: the result-file reader (src/result.c). Accepted files are
+/* libFuzzer target: the result-file reader (src/formats/result.c). Accepted files are
  * written back with lc_result_write and must read back to the same values. */
 #include "fuzz.h"
 

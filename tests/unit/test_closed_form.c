@@ -1,6 +1,6 @@
 /* Unit tests of the closed form (src/solver/closed_form.cpp), the plumb line
  * (src/solver/plumb_line.cpp) and the C API around them (src/solver/shim.cpp),
- * on synthetic data from src/synth.c, through include/lasercal/solver.h only.
+ * on synthetic data from src/sim/synth.c, through include/lasercal/solver.h only.
  * Noisy cases use fixed seeds derived from one base seed, printed; LC_SEED=N
  * replays with another. */
 #include <setjmp.h>

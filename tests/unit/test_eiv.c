@@ -1,6 +1,6 @@
 /* Unit tests of the errors-in-variables refinement, the point weighting and
  * the robust loss (src/solver/refine.cpp, sample_cost.cpp, pixel_noise.cpp),
- * through lc_solver_solve on synthetic data from src/synth.c. The random
+ * through lc_solver_solve on synthetic data from src/sim/synth.c. The random
  * cases use a fixed default seed, printed; LC_SEED=N replays another. */
 #include <setjmp.h>
 #include <stdarg.h>

@@ -1,4 +1,4 @@
-/* Unit tests of the cell model (src/model.c): rotations, the inverse Brown
+/* Unit tests of the cell model (src/cell/model.c): rotations, the inverse Brown
  * distortion, projection, laser and stripe geometry. Random cases print their
  * seed; LC_SEED=N replays one. */
 #include <setjmp.h>

@@ -1,5 +1,5 @@
 /* Unit tests of the refinement (src/solver/refine.cpp) and the robust solve
- * (src/solver/solve.cpp), on synthetic data from src/synth.c. Random cases
+ * (src/solver/solve.cpp), on synthetic data from src/sim/synth.c. Random cases
  * print their seed; LC_SEED=N replays them. */
 #include <setjmp.h>
 #include <stdarg.h>

@@ -1,4 +1,4 @@
-/* Unit tests of the synthetic generator (src/synth.c): the rng, the known
+/* Unit tests of the synthetic generator (src/sim/synth.c): the rng, the known
  * cells, the motion plan and the stripe observations. Random cases print
  * their seed; LC_SEED=N replays one. */
 #include <setjmp.h>

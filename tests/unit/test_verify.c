@@ -1,4 +1,4 @@
-/* Verify (src/verify.c): the choice of poses, the residuals of recorded
+/* Verify (src/run/verify.c): the choice of poses, the residuals of recorded
  * stripes against a calibration, and the verdict. */
 #include <setjmp.h>
 #include <stdarg.h>

@@ -1,5 +1,5 @@
 /* Synthetic cells, motion plans and stripe observations with exact ground
- * truth (paper Section IV-A). Everything goes through src/model.c so that the
+ * truth (paper Section IV-A). Everything goes through src/cell/model.c so that the
  * generator and the solver share one definition of the cell. */
 #include "lasercal/synth.h"
 
