@@ -12,6 +12,7 @@ static const char usage[] =
 	"       lasercald --plan [-c FILE] [--optimise]       print the motion plan and its predicted\n"
 	"                                                     uncertainty; move nothing\n"
 	"       lasercald --verify [-c FILE] [--result FILE]  check a calibration on the cell (exit 1: drift)\n"
+	"       lasercald --capture [-c FILE] [-o IMAGE] [--detect]  one frame through the camera, as PNG\n"
 	"       lasercald [-n] [-c FILE]                      run as a service\n"
 	"       lasercald --check-config [-c FILE] | --version | --help\n"
 	"more options:  --calibrate --resume [DIR] [--dataset ROOT]   finish an interrupted run\n"
@@ -31,6 +32,7 @@ static const struct command commands[] = {
 	{ "--calibrate", lc_cmd_calibrate },
 	{ "--plan", lc_cmd_plan },
 	{ "--verify", lc_cmd_verify },
+	{ "--capture", lc_cmd_capture },
 	{ "-n", lc_cmd_service },
 	{ NULL, NULL },
 };

@@ -10,12 +10,18 @@
 extern const lc_camera_ops lc_camera_sim_ops;
 extern const lc_camera_ops lc_camera_files_ops;
 extern const lc_camera_ops lc_camera_v4l2_ops;
+#ifdef LC_HAVE_ARAVIS /* mk/aravis.mk: libaravis was found at build time */
+extern const lc_camera_ops lc_camera_aravis_ops;
+#endif
 extern const lc_robot_ops lc_robot_sim_ops;
 
 static const lc_camera_ops *const camera_drivers[] = {
 	&lc_camera_sim_ops,
 	&lc_camera_files_ops,
 	&lc_camera_v4l2_ops,
+#ifdef LC_HAVE_ARAVIS
+	&lc_camera_aravis_ops,
+#endif
 	NULL,
 };
 
@@ -44,7 +50,11 @@ const lc_robot_ops *lc_robot_driver(const char *name)
 /* Fixed lists: the names are known at compile time, no buffer to manage. */
 const char *lc_camera_driver_names(void)
 {
-	return "sim, files, v4l2";
+#ifdef LC_HAVE_ARAVIS
+	return "sim, files, v4l2, aravis";
+#else
+	return "sim, files, v4l2 (aravis: not built, libaravis-dev was missing; make deps)";
+#endif
 }
 
 const char *lc_robot_driver_names(void)

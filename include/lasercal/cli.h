@@ -2,9 +2,13 @@
 #ifndef LASERCAL_CLI_H
 #define LASERCAL_CLI_H
 
+#include <stdio.h>
+
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+struct lc_stripe_result;
 
 /* argv[0] is the subcommand's own name ("--solve"), the rest its arguments. */
 int lc_cmd_solve(int argc, char **argv);   /* src/cli/solve.c */
@@ -14,6 +18,11 @@ int lc_cmd_calibrate(int argc, char **argv); /* src/cli/calibrate.c */
 int lc_cmd_plan(int argc, char **argv);      /* src/cli/calibrate.c */
 int lc_cmd_verify(int argc, char **argv);    /* src/cli/verify.c: --verify [-c FILE] [--result FILE] */
 int lc_cmd_service(int argc, char **argv);   /* src/service/service.c: -n [-c FILE] [--socket PATH] [--state-dir DIR] */
+int lc_cmd_capture(int argc, char **argv);   /* src/cli/capture.c: --capture [-c FILE] [-o IMAGE] [--detect] */
+
+/* The stripe centres as --detect prints them ('#' header lines, then
+ * "u v width strength" per centre); src/cli/detect.c. */
+void lc_cli_print_stripes(FILE *out, const struct lc_stripe_result *res);
 
 #ifdef __cplusplus
 }

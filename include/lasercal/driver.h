@@ -54,6 +54,9 @@ typedef struct lc_camera_ops {
 	/* Optional: parse and check the options without opening anything
 	 * (--check-config); LC_EINVAL with "FILE:LINE: key '...'" in diag. */
 	int (*check_options)(const lc_driver_env *env, lc_diag *diag);
+	/* Optional (after open): one line on what the camera delivers, in its
+	 * own terms (pixel format, trigger, which device), for --capture. */
+	void (*describe)(void *state, char *buf, size_t len);
 } lc_camera_ops;
 
 typedef struct lc_robot_status {

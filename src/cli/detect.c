@@ -16,6 +16,21 @@ static const char detect_usage[] =
 	"  --saturation DN: samples at or above DN are clipped (default: the image's maxval)\n"
 	"  prints one line per stripe centre: u v width strength\n";
 
+/* Also --capture --detect's: the same lines for a captured frame. */
+void lc_cli_print_stripes(FILE *out, const lc_stripe_result *res)
+{
+	if (res->n == 0) {
+		fprintf(out, "# no stripe found\n");
+		return;
+	}
+	fprintf(out, "# %zu centres, scanned %s, noise %.2f DN\n", res->n, res->vertical ? "rows" : "columns",
+		res->noise);
+	fprintf(out, "# u v width strength\n");
+	for (size_t i = 0; i < res->n; i++)
+		fprintf(out, "%.4f %.4f %.3f %.1f\n", res->pts[i].u, res->pts[i].v, res->pts[i].width,
+			res->pts[i].strength);
+}
+
 int lc_cmd_detect(int argc, char **argv)
 {
 	const char *path = NULL, *bgpath = NULL;
@@ -95,16 +110,7 @@ int lc_cmd_detect(int argc, char **argv)
 	}
 	printf("# lasercald --detect %s: %dx%d %d-bit%s%s\n", path, img.width, img.height, img.bits,
 	       bgpath ? ", background " : "", bgpath ? bgpath : "");
-	if (res.n == 0) {
-		printf("# no stripe found\n");
-	} else {
-		printf("# %zu centres, scanned %s, noise %.2f DN\n", res.n,
-		       res.vertical ? "rows" : "columns", res.noise);
-		printf("# u v width strength\n");
-		for (size_t i = 0; i < res.n; i++)
-			printf("%.4f %.4f %.3f %.1f\n", res.pts[i].u, res.pts[i].v, res.pts[i].width,
-			       res.pts[i].strength);
-	}
+	lc_cli_print_stripes(stdout, &res);
 	int out_err = fflush(stdout) != 0 || ferror(stdout);
 	lc_stripe_result_free(&res);
 	lc_image_free(&img);

@@ -29,6 +29,7 @@
 #include "lasercal/sim.h"
 #include "lasercal/stripe.h"
 #include "lasercal/synth.h"
+#include "lasercal/world_feed.h"
 
 static int fails;
 static void check(int ok, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
@@ -278,38 +279,5 @@ int score_main(int argc, char **argv)
 		fputs("usage: lasercal-v4l2feed score RESULT WORLD_CONFIG\n", stderr);
 		return LC_EXIT_USAGE;
 	}
-	lc_diag diag = { "" };
-	lc_solution sol;
-	lc_config cfg;
-	if (lc_result_read(argv[1], &sol, &diag) < 0 || lc_config_load(argv[2], &cfg, &diag) < 0) {
-		fprintf(stderr, "lasercal-v4l2feed: %s\n", diag.msg);
-		return LC_EXIT_DATA;
-	}
-	const lc_camera_ops *ops = lc_camera_driver(cfg.camera.name);
-	lc_driver_env env;
-	lc_config_driver_env(&cfg, &cfg.camera, &env);
-	void *st = NULL;
-	lc_cell truth;
-	if (!ops || ops->open(&env, &st, &diag) < 0 || lc_sim_camera_truth(st, &truth) < 0) {
-		fprintf(stderr, "lasercal-v4l2feed: %s: no true cell (camera driver sim needed) %s\n", argv[2],
-			diag.msg);
-		return LC_EXIT_USAGE;
-	}
-	printf("positioning error of back-projected points (estimated vs true cell):\n");
-	for (int p = 0; p < truth.n_planes; p++) {
-		double mean, max;
-		if (lc_positioning_error(&sol.refined, &truth, p, &mean, &max) < 0) {
-			printf("  plane %d: no error (the planes do not match)\n", p);
-			continue;
-		}
-		printf("  plane %d: mean %.4f mm, max %.4f mm\n", p, mean, max);
-	}
-	printf("camera: fu %.2f (true %.2f), u0 %.2f (%.2f), v0 %.2f (%.2f), t_BC %.2f %.2f %.2f (%.2f %.2f %.2f)\n",
-	       sol.refined.camera.fu, truth.camera.fu, sol.refined.camera.u0, truth.camera.u0, sol.refined.camera.v0,
-	       truth.camera.v0, sol.refined.camera_in_base.t[0], sol.refined.camera_in_base.t[1],
-	       sol.refined.camera_in_base.t[2], truth.camera_in_base.t[0], truth.camera_in_base.t[1],
-	       truth.camera_in_base.t[2]);
-	ops->close(st);
-	lc_config_free(&cfg);
-	return 0;
+	return lc_world_feed_score(argv[1], argv[2], stdout, "lasercal-v4l2feed");
 }
