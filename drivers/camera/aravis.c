@@ -103,6 +103,7 @@ typedef struct arv_camera {
 	double set_val[6];           /* read back: exposure, gain, black level, frame rate, packet size, delay */
 	int has_val[6];
 	int unanswered;              /* a software trigger whose frame never came */
+	int gone;                    /* the camera stopped answering */
 	lc_image img;
 	lc_aravis_stats stats;
 } arv_camera;
@@ -323,8 +324,10 @@ static int arv_fail(arv_camera *c, lc_diag *diag, int status, const lc_arv_error
 		 : status == LC_ARV_ENOTFOUND || status == LC_ARV_EREFUSED ? LC_EINVAL
 									    : LC_EIO;
 	const char *cause = err && err->msg[0] ? err->msg : "failed";
-	if (status == LC_ARV_ELINK)
+	if (status == LC_ARV_ELINK) {
+		c->gone = 1;
 		return lc_fail(diag, code, "aravis camera %s: no answer: %s (%s)", c->name, what, cause);
+	}
 	return lc_fail(diag, code, "aravis camera %s: %s (%s)", c->name, what, cause);
 }
 
@@ -688,7 +691,7 @@ static void aravis_close(void *state)
 	if (!c)
 		return;
 	if (c->cam)
-		c->sys->close(c->cam);
+		c->sys->close(c->cam, !c->gone);
 	lc_image_free(&c->img);
 	free(c);
 }
@@ -773,6 +776,7 @@ static void sleep_until(double t)
 /* The camera no longer answers: the error a run stops on. */
 static int gone(arv_camera *c, lc_diag *diag, const char *what, const lc_arv_error *err)
 {
+	c->gone = 1;
 	return lc_fail(diag, LC_ELINK, "aravis camera %s: the camera is gone: %s%s%s%s", c->name, what,
 		       err && err->msg[0] ? " (" : "", err && err->msg[0] ? err->msg : "", err && err->msg[0] ? ")" : "");
 }
@@ -834,24 +838,33 @@ static void check_frame(arv_camera *c, const lc_arv_buffer_info *bi, char *why, 
 		snprintf(why, len, "%zu bytes, %zu expected", bi->size, row * (size_t)c->height);
 }
 
+/* Software trigger: every trigger of one capture comes after not_before, so
+ * any frame they bring is fresh; only a trigger of an earlier capture that
+ * was never answered could bring an older one (drain() waits it out), and a
+ * complete frame that arrived before this capture's first trigger is one.
+ * An incomplete frame is the answer to the last trigger whatever its stamp:
+ * it is only set when the frame's leader packet came. Otherwise the frame's
+ * exposure began no later than its arrival less the exposure and latency. */
 static int aravis_capture(void *state, double not_before, lc_frame *frame, lc_diag *diag)
 {
 	arv_camera *c = state;
 	if (c->sys->control_lost(c->cam))
 		return gone(c, diag, "Aravis reports the control of the device lost", NULL);
 	int software = c->o.trigger == TRIG_SOFTWARE;
-	if (software)
+	if (software) {
 		sleep_until(not_before); /* the exposure must not begin earlier */
-	drain(c);
+		drain(c);
+	}
 	double start = mono_now();
 	double deadline = (not_before > start ? not_before : start) + c->o.timeout;
-	double t_trigger = 0;
+	double t_first = 0, t_trigger = 0;
 	int need_trigger = software, failed = 0;
-	char last_why[160] = "";
 	for (;;) {
 		lc_arv_error err = { "" };
 		if (need_trigger) {
 			t_trigger = mono_now();
+			if (!t_first)
+				t_first = t_trigger;
 			int rc = c->sys->software_trigger(c->cam, &err);
 			if (rc == LC_ARV_ELINK)
 				return gone(c, diag, "no answer to TriggerSoftware", &err);
@@ -868,10 +881,9 @@ static int aravis_capture(void *state, double not_before, lc_frame *frame, lc_di
 		lc_arv_buffer_info bi;
 		c->sys->buffer_info(buf, &bi);
 		double arrived = mono_of_realtime_ns(bi.system_ns);
-		/* software: the trigger's frame comes after it; otherwise the
-		 * exposure began no later than the arrival less exposure and latency */
-		double exposed = software ? t_trigger : arrived - c->exposure_s - c->latency_s;
-		if (software ? arrived < t_trigger : exposed < not_before) {
+		double exposed = software ? t_first : arrived - c->exposure_s - c->latency_s;
+		int ok = bi.status == LC_ARV_BUF_OK;
+		if (software ? ok && arrived < t_first : exposed < not_before && bi.system_ns > 0) {
 			c->stats.stale++;
 			c->sys->push(c->cam, buf);
 			continue;
@@ -886,13 +898,12 @@ static int aravis_capture(void *state, double not_before, lc_frame *frame, lc_di
 			else
 				c->stats.bad++;
 			c->sys->push(c->cam, buf);
-			snprintf(last_why, sizeof last_why, "%s", why);
 			if (++failed > c->o.retries) {
 				lc_arv_stream_stats ss;
 				c->sys->stream_stats(c->cam, &ss);
 				return lc_fail(diag, LC_EIO,
 					       "aravis camera %s: %d unusable frames in a row (the last: frame %llu %s); %llu packets missing, %llu resent so far%s",
-					       c->name, failed, (unsigned long long)bi.frame_id, last_why,
+					       c->name, failed, (unsigned long long)bi.frame_id, why,
 					       (unsigned long long)ss.missing_packets, (unsigned long long)ss.resent_packets,
 					       bi.status == LC_ARV_BUF_INCOMPLETE
 						       ? " (packet_resend, a smaller packet_size or a packet_delay_ns may help)"

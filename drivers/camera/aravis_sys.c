@@ -107,18 +107,22 @@ static int sys_open(const char *id, void **cam, lc_arv_error *err)
 		return fail(e, err, "arv_camera_new");
 	}
 	h->device = arv_camera_get_device(h->camera);
+	/* a value out of a feature's range, or a write to a read-only one, is an
+	 * error here, not something the camera may or may not catch */
+	arv_camera_set_range_check_policy(h->camera, ARV_RANGE_CHECK_POLICY_ENABLE);
+	arv_camera_set_access_check_policy(h->camera, ARV_ACCESS_CHECK_POLICY_ENABLE);
 	h->lost_handler = g_signal_connect(h->device, "control-lost", G_CALLBACK(on_control_lost), h);
 	*cam = h;
 	return LC_ARV_OK;
 }
 
-static void sys_close(void *cam)
+static void sys_close(void *cam, int stop)
 {
 	arv_handle *h = cam;
 	if (!h)
 		return;
 	if (h->stream) {
-		if (!g_atomic_int_get(&h->lost))
+		if (stop && !g_atomic_int_get(&h->lost))
 			arv_camera_stop_acquisition(h->camera, NULL);
 		/* stops the receiver thread, frees the queued buffers */
 		g_object_unref(h->stream);

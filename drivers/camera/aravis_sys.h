@@ -92,8 +92,10 @@ typedef struct lc_aravis_sys {
 	int (*list)(lc_arv_device_info *out, int max, int *n, lc_arv_error *err);
 	/* By device ID as listed, or an IP address (opened directly). */
 	int (*open)(const char *id, void **cam, lc_arv_error *err);
-	/* Stops acquisition and frees the stream, its buffers and the device. */
-	void (*close)(void *cam);
+	/* Stops acquisition (unless stop is 0: a camera that no longer answers
+	 * would make each command wait out its retries) and frees the stream,
+	 * its buffers and the device. */
+	void (*close)(void *cam, int stop);
 	int (*info)(void *cam, lc_arv_device_info *info, lc_arv_error *err);
 	int (*is_gv)(void *cam);
 	/* 1 once Aravis has reported the control of the device lost. */
