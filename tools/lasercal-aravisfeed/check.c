@@ -17,6 +17,7 @@
  *   stats / rate           the driver's counters, frames/s and CPU time per
  *                          frame (this process: the driver and Aravis's
  *                          receiver thread).
+ * --try CONFIG...: only open each (an open error per line, see try_open).
  * Exit 0 when every check passed, 1 when one failed, else the exit code of
  * the driver's error (3: the camera is gone or timed out). */
 #include <math.h>
@@ -78,11 +79,43 @@ static long ramp_errors(const lc_image *im, uint64_t id)
 	return bad;
 }
 
+/* --try CONFIG...: open each, print "try CONFIG: exit N: MESSAGE" (the exit
+ * code lasercald --capture gives for it), close: the open errors of many
+ * configurations in one process. */
+static int try_open(int n, char **configs)
+{
+	for (int i = 0; i < n; i++) {
+		lc_config cfg;
+		lc_diag diag = { "" };
+		void *st = NULL;
+		int rc = lc_config_load(configs[i], &cfg, &diag), loaded = rc == 0;
+		const lc_camera_ops *ops = loaded ? lc_camera_driver(cfg.camera.name) : NULL;
+		if (loaded && !ops)
+			rc = lc_fail(&diag, LC_EINVAL, "camera driver '%s' is not compiled in", cfg.camera.name);
+		if (ops) {
+			lc_driver_env env;
+			lc_config_driver_env(&cfg, &cfg.camera, &env);
+			rc = ops->open(&env, &st, &diag);
+			if (rc == 0)
+				ops->close(st);
+		}
+		printf("try %s: exit %d: %s\n", configs[i], rc == 0 ? 0 : rc == LC_EINVAL ? LC_EXIT_USAGE : LC_EXIT_HW,
+		       rc == 0 ? "opened" : diag.msg);
+		if (loaded)
+			lc_config_free(&cfg);
+	}
+	return 0;
+}
+
 int check_main(int argc, char **argv)
 {
 	const char *config = NULL, *show[MAX_SHOW];
 	int frames = 10, ramp = 0, n_show = 0;
 	double idle = 0;
+	if (argc >= 2 && !strcmp(argv[1], "--try")) {
+		lc_log_level = LC_LOG_ERR;
+		return try_open(argc - 2, argv + 2);
+	}
 	for (int i = 1; i < argc; i++) {
 		const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
 		if (!strcmp(a, "--ramp")) {
@@ -207,6 +240,8 @@ int check_main(int argc, char **argv)
 	lc_config_free(&cfg);
 	return fails ? 1 : 0;
 usage:
-	fputs("usage: lasercal-aravisfeed check -c CONFIG [--frames N] [--ramp] [--idle S] [--show FEATURE]...\n", stderr);
+	fputs("usage: lasercal-aravisfeed check -c CONFIG [--frames N] [--ramp] [--idle S] [--show FEATURE]...\n"
+	      "       lasercal-aravisfeed check --try CONFIG...\n",
+	      stderr);
 	return LC_EXIT_USAGE;
 }

@@ -16,7 +16,8 @@ int main(int argc, char **argv)
 		return lc_world_feed_score(argv[2], argv[3], stdout, "lasercal-aravisfeed");
 	fputs("usage: lasercal-aravisfeed serve --world CONFIG --monitor TTY [--serial S] [--interface ADDR]\n"
 	      "                           [--loss PER_MILLE] [--trigger-rate HZ] [--ready FILE]\n"
-	      "       lasercal-aravisfeed check -c CONFIG [--frames N] [--ramp] [--idle S] [--cpu]\n"
+	      "       lasercal-aravisfeed check -c CONFIG [--frames N] [--ramp] [--idle S] [--show FEATURE]...\n"
+	      "       lasercal-aravisfeed check --try CONFIG...\n"
 	      "       lasercal-aravisfeed score RESULT WORLD_CONFIG\n",
 	      stderr);
 	return LC_EXIT_USAGE;
