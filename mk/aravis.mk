@@ -20,6 +20,7 @@ ifneq ($(ARAVIS_LIBS),)
 # fuzz build; the registry compiles the driver in.
 $(BUILD)/obj/drivers/camera/aravis_sys.o $(BUILD)/fuzz/obj/drivers/camera/aravis_sys.o: CPPFLAGS += $(ARAVIS_CFLAGS)
 $(BUILD)/obj/drivers/registry/registry.o $(BUILD)/fuzz/obj/drivers/registry/registry.o: CPPFLAGS += -DLC_HAVE_ARAVIS
+$(BUILD)/obj/tools/bench/bench_capture.o: CPPFLAGS += -DLC_HAVE_ARAVIS
 $(BUILD)/obj/tools/lasercal-aravisfeed/%.o: CPPFLAGS += $(ARAVIS_CFLAGS)
 LDLIBS += $(ARAVIS_LIBS)
 else

@@ -13,10 +13,27 @@
  * fresh-frame guarantee as a run uses it (the arm moves for 0.1 s, then a
  * capture with not_before = now): the latency in frame intervals and the
  * stale frames dropped per capture.
+ * Then the aravis driver over loopback GigE Vision (when libaravis was
+ * there at build time and arv-fake-gv-camera-0.8 is installed): Aravis's
+ * fake camera in a process of its own (in a network namespace of its own
+ * where allowed), free running at its fastest, Mono8 at 640x480 and
+ * 1280x1024, with no packet loss and with 0.5 % and 2 % of the GVSP packets
+ * lost (the driver drops and counts the incomplete frames): whole frames/s
+ * delivered, MB/s, CPU per frame of this process (the driver and Aravis's
+ * receiver thread) and of the camera process, against a memcpy of the frame.
  * Environment: LC_SEED (render noise), LC_FRAMES (frames per measurement,
  * default 200), LC_REPS (measurements, best kept, default 3). */
 #include <errno.h>
+#include <fcntl.h>
 #include <math.h>
+#include <net/if.h>
+#include <sched.h>
+#include <signal.h>
+#include <sys/ioctl.h>
+#include <sys/resource.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -27,6 +44,7 @@
 #include <linux/videodev2.h>
 
 #include "../../drivers/camera/v4l2_mjpeg.h"
+#include "../../drivers/camera/aravis_sys.h"
 #include "../../drivers/camera/v4l2_sys.h"
 #include "lasercal/config.h"
 #include "lasercal/log.h"
@@ -412,6 +430,186 @@ static int sensor_run(const char *format, double fps, double seconds, int poses,
 	return rc;
 }
 
+/* ------------------------------------------- aravis over loopback --- */
+
+#ifdef LC_HAVE_ARAVIS
+static double cpu_self_s(void)
+{
+	struct rusage ru;
+	getrusage(RUSAGE_SELF, &ru);
+	return ru.ru_utime.tv_sec + ru.ru_stime.tv_sec + (ru.ru_utime.tv_usec + ru.ru_stime.tv_usec) * 1e-6;
+}
+
+/* utime + stime of another process (/proc/PID/stat), s. */
+static double cpu_of(pid_t pid)
+{
+	char path[64], buf[1024];
+	snprintf(path, sizeof path, "/proc/%d/stat", (int)pid);
+	FILE *f = fopen(path, "r");
+	if (!f)
+		return 0;
+	size_t n = fread(buf, 1, sizeof buf - 1, f);
+	fclose(f);
+	buf[n] = 0;
+	const char *p = strrchr(buf, ')');
+	unsigned long ut = 0, st = 0;
+	/* after "pid (comm)": state and 10 fields, then utime and stime */
+	if (!p || sscanf(p + 2, "%*c %*d %*d %*d %*d %*d %*u %*u %*u %*u %*u %lu %lu", &ut, &st) != 2)
+		return 0;
+	return (double)(ut + st) / (double)sysconf(_SC_CLK_TCK);
+}
+
+/* A network namespace of our own with its loopback up (the fake camera
+ * holds UDP 3956 of its namespace); 0, or -1 (then the host's is used). */
+static int own_netns(void)
+{
+	if (unshare(CLONE_NEWNET) < 0)
+		return -1;
+	int fd = socket(AF_INET, SOCK_DGRAM, 0);
+	struct ifreq ifr;
+	memset(&ifr, 0, sizeof ifr);
+	snprintf(ifr.ifr_name, sizeof ifr.ifr_name, "lo");
+	int rc = fd >= 0 && ioctl(fd, SIOCGIFFLAGS, &ifr) == 0 ? 0 : -1;
+	ifr.ifr_flags |= IFF_UP;
+	if (rc == 0 && ioctl(fd, SIOCSIFFLAGS, &ifr) < 0)
+		rc = -1;
+	if (fd >= 0)
+		close(fd);
+	return rc;
+}
+
+static pid_t start_fake_camera(int permille)
+{
+	pid_t pid = fork();
+	if (pid == 0) {
+		char r[16];
+		snprintf(r, sizeof r, "%d", permille);
+		int null = open("/dev/null", O_WRONLY);
+		if (null >= 0) {
+			dup2(null, 1);
+			dup2(null, 2);
+		}
+		execlp("arv-fake-gv-camera-0.8", "arv-fake-gv-camera-0.8", "-i", "127.0.0.1", "-s", "BENCH", "-r", r,
+		       (char *)NULL);
+		_exit(127);
+	}
+	return pid;
+}
+
+static void stop_fake_camera(pid_t pid)
+{
+	if (pid > 0) {
+		kill(pid, SIGTERM);
+		waitpid(pid, NULL, 0);
+	}
+}
+
+typedef struct arv_result {
+	double fps, mbps, cpu_ms, cam_cpu_ms, memcpy_ms;
+	uint64_t frames, incomplete;
+} arv_result;
+
+/* The driver on the fake camera, free running at 1000 frames/s asked; the
+ * first open retried while the camera starts. */
+static int arv_measure(int w, int h, pid_t cam, int frames, arv_result *r)
+{
+	char text[512];
+	snprintf(text, sizeof text,
+		 "camera:\n  driver: aravis\n  options: {device: Aravis-Fake-BENCH, size: [%d, %d], pixel_format: Mono8,"
+		 " trigger: free_running, frame_rate: 1000, exposure_us: 10, packet_size: 8192, buffers: 8,"
+		 " frame_retention_ms: 20, retries: 1000, timeout: 5}\n",
+		 w, h);
+	lc_yaml_doc doc;
+	lc_diag diag = { "" };
+	if (lc_yaml_load_buffer(&doc, "bench.yaml", (const unsigned char *)text, strlen(text), &diag) < 0)
+		return fprintf(stderr, "%s\n", diag.msg), -1;
+	lc_driver_env env = { .doc = &doc, .config_path = "bench.yaml" };
+	env.options = lc_config_section_options(&doc, "camera", NULL);
+	const lc_camera_ops *ops = lc_camera_driver("aravis");
+	void *st = NULL;
+	int rc = -1;
+	for (int k = 0; k < 20 && rc < 0; k++) {
+		if ((rc = ops->open(&env, &st, &diag)) < 0)
+			sleep_s(0.25);
+	}
+	lc_yaml_doc_free(&doc);
+	if (rc < 0)
+		return fprintf(stderr, "aravis: %s\n", diag.msg), -1;
+	lc_frame fr;
+	for (int i = 0; i < 5 && rc == 0; i++) /* the stream running */
+		rc = ops->capture(st, 0, &fr, &diag);
+	lc_aravis_stats s0, s1;
+	lc_aravis_get_stats(st, &s0);
+	double t0 = now_s(), c0 = cpu_self_s(), k0 = cpu_of(cam);
+	for (int i = 0; i < frames && rc == 0; i++)
+		rc = ops->capture(st, 0, &fr, &diag);
+	double dt = now_s() - t0, dc = cpu_self_s() - c0, dk = cpu_of(cam) - k0;
+	lc_aravis_get_stats(st, &s1);
+	if (rc < 0)
+		fprintf(stderr, "aravis: %s\n", diag.msg);
+	ops->close(st);
+	if (rc < 0)
+		return -1;
+	size_t px = (size_t)w * (size_t)h;
+	uint8_t *grey = malloc(px);
+	memset(grey, 77, px);
+	memcpy_rate(grey, px, 20); /* pages touched */
+	double mfps = memcpy_rate(grey, px, 200);
+	free(grey);
+	r->frames = (uint64_t)frames;
+	r->fps = frames / dt;
+	r->mbps = r->fps * (double)px / 1e6;
+	r->cpu_ms = 1e3 * dc / frames;
+	r->cam_cpu_ms = 1e3 * dk / frames;
+	r->memcpy_ms = 1e3 / mfps;
+	r->incomplete = s1.incomplete - s0.incomplete;
+	return 0;
+}
+
+static int aravis_bench(int frames)
+{
+	printf("\naravis driver over loopback GigE Vision: Aravis's fake camera (arv-fake-gv-camera-0.8) in another\n"
+	       "process, free running as fast as it sends, Mono8, 8192-byte packets, 8 buffers; best of 1 x %d frames\n",
+	       frames);
+	if (!lc_camera_driver("aravis")) {
+		printf("aravis: skipped (the driver was not built: libaravis-dev missing; make deps)\n");
+		return 0;
+	}
+	if (system("command -v arv-fake-gv-camera-0.8 >/dev/null 2>&1") != 0) {
+		printf("aravis: skipped (arv-fake-gv-camera-0.8 not installed: package aravis-tools; make deps)\n");
+		return 0;
+	}
+	if (own_netns() < 0)
+		printf("(no network namespace of its own: on the host's loopback; another fake camera there would clash)\n");
+	printf("%-10s %6s %10s %8s %12s %13s %10s %11s\n", "size", "loss", "frames/s", "MB/s", "CPU ms/frame",
+	       "camera ms/fr", "x memcpy", "incomplete");
+	static const int sizes[][2] = { { 640, 480 }, { 1280, 1024 } };
+	static const int losses[] = { 0, 5, 20 };
+	int failed = 0;
+	for (size_t s = 0; s < 2; s++)
+		for (size_t l = 0; l < 3; l++) {
+			pid_t cam = start_fake_camera(losses[l]);
+			arv_result r = { 0 };
+			int n = losses[l] ? frames / 4 : frames; /* lossy runs are slower */
+			if (arv_measure(sizes[s][0], sizes[s][1], cam, n, &r) < 0) {
+				failed = 1;
+			} else {
+				char size[16];
+				snprintf(size, sizeof size, "%dx%d", sizes[s][0], sizes[s][1]);
+				printf("%-10s %5.1f%% %10.1f %8.1f %12.3f %13.3f %10.1f %5llu of %llu\n", size, losses[l] / 10.0,
+				       r.fps, r.mbps, r.cpu_ms, r.cam_cpu_ms, r.cpu_ms / r.memcpy_ms,
+				       (unsigned long long)r.incomplete, (unsigned long long)(r.incomplete + r.frames));
+			}
+			stop_fake_camera(cam);
+		}
+	printf("frames/s: whole frames delivered by capture(0); CPU ms/frame: this process (driver + Aravis's receiver\n"
+	       "thread); camera ms/frame: the fake camera process making and sending it; x memcpy: this process's CPU per\n"
+	       "frame in copies of the frame; incomplete: frames that lost packets, dropped and counted (the 0.8.26\n"
+	       "simulator ignores resend requests)\n");
+	return failed;
+}
+#endif
+
 int main(void)
 {
 	lc_log_level = LC_LOG_WARN;
@@ -515,5 +713,8 @@ int main(void)
 	printf("lost: frames the sensor made with no buffer queued (the driver too slow); dropped: by the driver while\n"
 	       "streaming; latency: from not_before to the frame (the first exposed after it ends 1-2 intervals later,\n"
 	       "1.5 on average); stale/cap: frames exposed before not_before dropped per capture\n");
+#ifdef LC_HAVE_ARAVIS
+	failed |= aravis_bench(frames);
+#endif
 	return failed;
 }
