@@ -15,7 +15,7 @@
 #     fu, fv: 1000.0                      required, px
 #     skew: 0.0                           optional (K[0][1] = skew * fu), |skew| <= 1
 #     u0, v0: 320.0                       required, px, inside the image
-#     k1, k2, p1, p2: 0.0                 optional, the paper's inverse model (DESIGN.md);
+#     k1, k2, p1, p2: 0.0                 optional, the paper's inverse model (doc/architecture.md);
 #                                         must not fold the image
 #     zyx_deg: [theta, phi, varphi]       required, R_BC = Rz Ry Rx
 #     t: [x, y, z]                        required, t_BC, mm (p_B = R_BC p_C + t_BC)

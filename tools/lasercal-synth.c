@@ -4,7 +4,7 @@
  *                  [--noise PX,MM,DEG] [--groups M --directions N --steps K
  *                  --step-mm S --points L]
  *
- * DIR/dataset.yaml  the dataset (DESIGN.md "Dataset directory, version 1"),
+ * DIR/dataset.yaml  the dataset (doc/formats.md "Dataset directory, version 1"),
  *                   hand poses as commanded, stripe points from the true poses
  * DIR/truth.yaml    the true cell in the result-file format
  * DIR/synth.yaml    how it was made (cell, seed, noise, plan) and every

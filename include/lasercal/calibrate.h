@@ -19,7 +19,7 @@ extern "C" {
 /* The noise of a sample's stripe centres across the stripe, px: the RMS over
  * the points of the Cramer-Rao bound of a Gaussian profile's centre,
  * noise sqrt(2 width / sqrt(pi)) / strength (the detector reaches it within a
- * few %, see README). 0 when there are no points. */
+ * few %, see doc/accuracy.md). 0 when there are no points. */
 double lc_stripe_point_sigma(const lc_stripe_result *res);
 
 int lc_solve_dataset(lc_dataset *ds, const lc_solver_options *opt, int redetect, lc_solution *sol,

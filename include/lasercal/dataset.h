@@ -1,4 +1,4 @@
-/* Dataset directory, version 1 (shared/DESIGN.md contract): DIR/dataset.yaml plus images. */
+/* Dataset directory, version 1 (contract: doc/formats.md): DIR/dataset.yaml plus images. */
 #ifndef LASERCAL_DATASET_H
 #define LASERCAL_DATASET_H
 

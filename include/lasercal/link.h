@@ -1,4 +1,4 @@
-/* Robot link protocol, version 1 (shared/DESIGN.md): the codec both ends use
+/* Robot link protocol, version 1 (doc/protocol.md): the codec both ends use
  * (Fletcher-16 framing, line assembly with resync on '$', strict numbers),
  * the Staubli pose convention, and the daemon-side request/reply engine
  * (sequence numbers, per-request timeouts, retries with the same sequence

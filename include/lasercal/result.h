@@ -1,4 +1,4 @@
-/* Result file, version 1 (shared/DESIGN.md contract). */
+/* Result file, version 1 (contract: doc/formats.md). */
 #ifndef LASERCAL_RESULT_H
 #define LASERCAL_RESULT_H
 

@@ -1,4 +1,4 @@
-/* Dataset directory, version 1: DIR/dataset.yaml plus images (DESIGN.md contract). */
+/* Dataset directory, version 1: DIR/dataset.yaml plus images (contract: doc/formats.md). */
 #include "lasercal/dataset.h"
 
 #include <errno.h>
@@ -713,7 +713,7 @@ static int load_sample(loader *L, yaml_node_t *map, size_t i, lc_dataset_sample 
 	LC_TRY(load_file_key(L, map, i, "background", &s->background));
 	if ((n = lc_yaml_map_get(&L->doc, map, "points")))
 		LC_TRY(load_points(L, n, i, s));
-	if ((n = lc_yaml_map_get(&L->doc, map, "point_sigma"))) {  /* extension (README) */
+	if ((n = lc_yaml_map_get(&L->doc, map, "point_sigma"))) {  /* extension (doc/formats.md) */
 		key_ctx(ctx, sizeof ctx, i, "point_sigma");
 		LC_TRY(lc_yaml_get_double(&L->doc, n, ctx, LC_YAML_FINITE, &s->point_sigma, L->diag));
 		if (!(s->point_sigma > 0))

@@ -1,4 +1,4 @@
-/* Result file, version 1 (DESIGN.md contract): atomic writer, reader, summary. */
+/* Result file, version 1 (contract: doc/formats.md): atomic writer, reader, summary. */
 #include "lasercal/result.h"
 
 #include <errno.h>
@@ -114,7 +114,7 @@ static void put_result(FILE *f, const lc_solution *sol)
 	fprintf(f, "fit:\n  converged: %s\n", sol->converged ? "true" : "false");
 	put_num(f, 2, "rms_px", sol->rms_px);
 	fprintf(f, "  samples: %zu\n  points: %zu\n", sol->samples, sol->points);
-	/* extensions (README): how the fit was reached */
+	/* extensions (doc/formats.md): how the fit was reached */
 	char start[sizeof sol->start + 1];
 	snprintf(start, sizeof start, "%.*s", (int)sizeof sol->start, sol->start);
 	fputs("  start: ", f);
@@ -122,7 +122,7 @@ static void put_result(FILE *f, const lc_solution *sol)
 	fprintf(f, "\n  starts_tried: %d\n  iterations: %d\n", sol->starts_tried, sol->iterations);
 	put_num(f, 2, "cost", sol->cost);
 	put_num(f, 2, "seconds", sol->seconds);
-	/* extensions (README): which estimator produced the result */
+	/* extensions (doc/formats.md): which estimator produced the result */
 	if (sol->estimator[0]) {
 		char est[sizeof sol->estimator + 1];
 		snprintf(est, sizeof est, "%.*s", (int)sizeof sol->estimator, sol->estimator);
