@@ -4,7 +4,7 @@
  *   lasercalctl [--socket PATH] --raw      stdin to the socket as is, replies to stdout
  *
  * One command, one reply line ("OK {json}" or "ER reason"; protocol in
- * src/service/service.c). Readable output by default, the reply's JSON with --json.
+ * doc/service.md). Readable output by default, the reply's JSON with --json.
  * Exit: 0 ok, 1 the service refused or the command failed, 2 usage, 3 the
  * service cannot be reached (or hung up / timed out before replying). */
 #include <errno.h>

@@ -13,7 +13,7 @@ int lc_cmd_check_config(int argc, char **argv); /* src/cli/check_config.c */
 int lc_cmd_calibrate(int argc, char **argv); /* src/cli/calibrate.c */
 int lc_cmd_plan(int argc, char **argv);      /* src/cli/calibrate.c */
 int lc_cmd_verify(int argc, char **argv);    /* src/cli/verify.c: --verify [-c FILE] [--result FILE] */
-int lc_cmd_service(int argc, char **argv);   /* src/service/service.c: -n [-c FILE] [--socket PATH] [--state-dir DIR] */
+int lc_cmd_service(int argc, char **argv);   /* src/cli/service.c: -n [-c FILE] [--socket PATH] [--state-dir DIR] */
 
 #ifdef __cplusplus
 }

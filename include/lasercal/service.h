@@ -1,5 +1,6 @@
 /* Service mode (lasercald -n) and its control socket; shared with lasercalctl.
- * The socket protocol is described at the top of src/service/service.c. */
+ * The socket protocol is described in doc/service.md; the parts in
+ * src/service/service_internal.h. */
 #ifndef LASERCAL_SERVICE_H
 #define LASERCAL_SERVICE_H
 

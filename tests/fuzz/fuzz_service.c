@@ -1,4 +1,4 @@
-/* libFuzzer target: the control-socket command parser (src/service/service.c,
+/* libFuzzer target: the control-socket command parser (src/service/protocol.c,
  * lc_service_parse_command). The input is cut into lines at '\n' the way the
  * service does (lines longer than LC_SERVICE_LINE_MAX are refused before
  * parsing and skipped here); each line is parsed on its own. */
