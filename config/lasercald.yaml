@@ -46,6 +46,29 @@ camera:
     buffers: 4                        # 2..32 mmap buffers; frames exposed before the robot settled are dropped
     timeout: 2.0                      # s to wait for a fresh frame, then a camera error
 
+# A GigE Vision (or USB3 Vision) camera instead: this section, uncommented, in
+# place of the one above (lasercald.yaml(5), "camera: driver aravis"; take one
+# frame to check it: lasercald --capture -c FILE -o first.png --detect).
+#camera:
+#  driver: aravis                     # through libaravis 0.8
+#  options:
+#    device: Basler-23456789          # as arv-tool-0.8 lists it; or its serial number, or its IP address
+#    size: [1280, 1024]               # Width, Height: the camera must set exactly this
+#    pixel_format: Mono12             # 16-bit images, largest value 4095; Mono8/10/16, Bayer*, RGB8 (as luma)
+#    exposure_us: 8000                # ExposureTime: the laser dominates the ambient light
+#    gain: 0                          # Gain, in the camera's units (dB)
+#    black_level: 0
+#    frame_rate: 15                   # AcquisitionFrameRate
+#    trigger: software                # triggered after the arm settled: fresh by construction
+#    packet_size: 8192                # jumbo frames on the camera's own port (or: auto, negotiated)
+#    packet_delay_ns: 0               # GevSCPD: raise it if a switch or the host drops packets
+#    packet_resend: true              # ask the camera again for lost packets
+#    timeout: 2.0                     # s per frame; then a timeout, or "the camera is gone"
+#    retries: 3                       # incomplete frames triggered again before a capture fails
+#    features:                        # any GenICam feature, in this order, read back and logged
+#      ExposureAuto: "Off"
+#      GainAuto: "Off"
+
 robot:
   driver: staubli
   options:

@@ -2,8 +2,9 @@
 # The aravis camera driver against Aravis's GigE Vision camera simulator,
 # arv-fake-gv-camera-0.8 on 127.0.0.1, in a network namespace of its own
 # (tests/e2e/aravis_common.bash): real GVCP and GVSP between two processes.
-#   - --check-config checks every option without a camera; a bad one is
-#     exit 2 naming FILE:LINE;
+#   - --check-config checks every option without a camera, and the example
+#     GigE Vision camera of config/lasercald.yaml; a bad option is exit 2
+#     naming FILE:LINE;
 #   - the camera found by serial number (lasercald --capture: PNG, size,
 #     format, timing), device ID and IP address (lasercal-aravisfeed check);
 #     an unknown one is exit 3 listing the cameras that answered;
@@ -88,6 +89,13 @@ camera_yaml all.yaml "device: $ID" "size: [640, 480]" "offset: [0, 0]" "pixel_fo
 	"  TriggerActivation: RisingEdge" "  ReverseX: false"
 "$LASERCALD" --check-config -c all.yaml >cc.out 2>&1
 check "--check-config: every option accepted with no camera there" has "all.yaml: ok" cc.out
+# config/lasercald.yaml's commented GigE Vision camera, in place of its v4l2 one
+awk '/^#camera:$/ { on = 1 } on && /^$/ { on = 0 } on { sub(/^#/, ""); print }' "$ROOT/config/lasercald.yaml" >gige-cam.yaml
+awk -v cam=gige-cam.yaml '/^camera:/ { while ((getline l < cam) > 0) print l; print ""; skip = 1; next }
+	skip && /^[a-z#]/ { skip = 0 } !skip { print }' "$ROOT/config/lasercald.yaml" >gige.yaml
+"$LASERCALD" --check-config -c gige.yaml >gige.out 2>&1
+check "config/lasercald.yaml's GigE Vision camera (commented) passes --check-config" bash -c \
+	"grep -q '^  driver: aravis' gige.yaml && grep -q '^camera: aravis' gige.out && grep -q 'gige.yaml: ok' gige.out"
 camera_yaml bad.yaml "device: $ID" "trigger_source: Line1"
 "$LASERCALD" --check-config -c bad.yaml >bad.out 2>&1
 check "--check-config: trigger_source without trigger: hardware is exit 2 naming the line" \
