@@ -51,6 +51,10 @@ void lc_world_feed_close(lc_world_feed *w, FILE *report);
  * ("  plane N: mean X mm, max Y mm"), with the camera's main values: an exit code. */
 int lc_world_feed_score(const char *result, const char *world_config, FILE *out, const char *prog);
 
+/* The feeders' check lines: "ok   - ..." or "FAIL - ..." on stdout (flushed),
+ * *fails counted up on a failure. */
+void lc_feed_check(int *fails, int ok, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
+
 #ifdef __cplusplus
 }
 #endif

@@ -7,6 +7,7 @@
 #include <math.h>
 #include <poll.h>
 #include <pthread.h>
+#include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
 #include <termios.h>
@@ -371,4 +372,16 @@ int lc_world_feed_score(const char *result, const char *world_config, FILE *out,
 	ops->close(st);
 	lc_config_free(&cfg);
 	return LC_EXIT_OK;
+}
+
+void lc_feed_check(int *fails, int ok, const char *fmt, ...)
+{
+	va_list ap;
+	va_start(ap, fmt);
+	printf("%s - ", ok ? "ok  " : "FAIL");
+	vprintf(fmt, ap);
+	putchar('\n');
+	va_end(ap);
+	fflush(stdout);
+	*fails += !ok;
 }

@@ -21,7 +21,6 @@
  * Exit 0 when every check passed, 1 when one failed, else the exit code of
  * the driver's error (3: the camera is gone or timed out). */
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -33,22 +32,12 @@
 #include "lasercal/config.h"
 #include "lasercal/driver.h"
 #include "lasercal/log.h"
+#include "lasercal/world_feed.h"
 
 #define MAX_SHOW 16
 
 static int fails;
-static void check(int ok, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
-static void check(int ok, const char *fmt, ...)
-{
-	va_list ap;
-	va_start(ap, fmt);
-	printf("%s - ", ok ? "ok  " : "FAIL");
-	vprintf(fmt, ap);
-	putchar('\n');
-	va_end(ap);
-	fflush(stdout);
-	fails += !ok;
-}
+#define check(...) lc_feed_check(&fails, __VA_ARGS__)
 
 static double now_s(void)
 {

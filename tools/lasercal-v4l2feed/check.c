@@ -14,7 +14,6 @@
  *             idling returns an old one: the fresh-frame logic is what
  *             makes the difference. Idle times are random (--seed). */
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -32,18 +31,7 @@
 #include "lasercal/world_feed.h"
 
 static int fails;
-static void check(int ok, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
-static void check(int ok, const char *fmt, ...)
-{
-	va_list ap;
-	va_start(ap, fmt);
-	printf("%s - ", ok ? "ok  " : "FAIL");
-	vprintf(fmt, ap);
-	putchar('\n');
-	va_end(ap);
-	fflush(stdout);
-	fails += !ok;
-}
+#define check(...) lc_feed_check(&fails, __VA_ARGS__)
 
 static void sleep_s(double s)
 {
