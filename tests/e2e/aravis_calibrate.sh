@@ -12,7 +12,8 @@
 # run of the same plan (the arm's error is keyed on the plan pose in both;
 # only the image noise differs: within 0.005 mm); the emulator's log shows
 # the moves and the laser off at the end; every frame was taken after a
-# software trigger and came whole.
+# software trigger and came whole. Then one frame each in the feeder's Mono10
+# and Mono12 (lasercald --capture): 16-bit images, largest value 1023, 4095.
 source "$(dirname "$0")/aravis_common.bash"
 aravis_need lasercald lasercal-aravisfeed staubli-emu
 aravis_isolate "$0" "$@"
@@ -103,6 +104,14 @@ moves=$(grep -c 'move [0-9]* accepted' emu.log)
 check "the emulator's log shows the moves ($moves accepted)" test "$moves" -ge 36
 check "the laser was off at the end" test "$(grep 'DOUT 0 =' emu.log | tail -n 1 | sed 's/.*= //;s/ .*//')" = 0
 check "no frame came incomplete or late over the loopback" bash -c "! grep -Eq 'incomplete|unusable|exposed .* before the arm settled' run.log"
+# the feeder's Mono10 and Mono12 (formats Aravis's simulator lacks): 16-bit frames over GVSP
+for pf in Mono10 Mono12; do
+	sed "s/^    pixel_format: Mono8$/    pixel_format: $pf/" run.yaml >$pf.yaml
+	"$LASERCALD" --capture -c $pf.yaml -o $pf.png >$pf.out 2>&1
+	max=$([ $pf = Mono10 ] && echo 1023 || echo 4095)
+	check "--capture in $pf from the feeder: a 16-bit frame, largest value $max" bash -c \
+		"[ $? -eq 0 ] && grep -q '^camera: aravis: $pf, software trigger' $pf.out && grep -q '^frame: 640x480, 16-bit, largest value $max' $pf.out"
+done
 stop
 sed -n 's/^lasercal-aravisfeed: \([0-9]* frames served.*\)/     feeder: \1/p' feed.log
 echo "     whole test $(secs "$t0") s (lasercald --calibrate $run_s s)"
