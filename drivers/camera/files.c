@@ -10,8 +10,10 @@
 #include <string.h>
 #include <time.h>
 
+#include "lasercal/clock.h"
 #include "lasercal/config.h"
 #include "lasercal/driver.h"
+#include "lasercal/fs.h"
 #include "lasercal/image.h"
 
 #define OPT_PATH "camera.options"
@@ -82,11 +84,9 @@ static void files_close(void *state)
 
 static int read_frame(files_camera *c, size_t i, lc_image *img, lc_diag *diag)
 {
-	size_t len = strlen(c->dir) + strlen(c->names[i]) + 2;
-	char *path = malloc(len);
+	char *path = lc_path_join(c->dir, c->names[i]);
 	if (!path)
 		return lc_fail(diag, LC_ENOMEM, "files camera: out of memory");
-	snprintf(path, len, "%s/%s", c->dir, c->names[i]);
 	int rc = lc_image_read(path, img, diag);
 	if (rc == 0 && c->width &&
 	    (img->width != c->width || img->height != c->height || img->bits != c->bits)) {
@@ -166,22 +166,10 @@ static void files_frame_size(void *state, int *width, int *height)
 	*height = c->height;
 }
 
-static double now_s(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_MONOTONIC, &ts);
-	return ts.tv_sec + ts.tv_nsec * 1e-9;
-}
-
 static int files_capture(void *state, double not_before, lc_frame *frame, lc_diag *diag)
 {
 	files_camera *c = state;
-	for (double left = not_before - now_s(); left > 0; left = not_before - now_s()) {
-		struct timespec ts = { (time_t)left, (long)((left - floor(left)) * 1e9) + 1 };
-		if (ts.tv_nsec >= 1000000000L)
-			ts.tv_nsec = 999999999L;
-		nanosleep(&ts, NULL);
-	}
+	lc_sleep_until(not_before);
 	if (c->next >= c->n) {
 		if (!c->loop)
 			return lc_fail(diag, LC_ELINK, "%s: all %zu recorded frames replayed", c->dir, c->n);
@@ -194,7 +182,7 @@ static int files_capture(void *state, double not_before, lc_frame *frame, lc_dia
 	c->next++;
 	frame->image = c->img;
 	frame->image.owned = 0;
-	frame->timestamp = now_s();
+	frame->timestamp = lc_monotonic_s();
 	frame->sequence = c->frames++;
 	return 0;
 }

@@ -31,6 +31,7 @@
 
 #include <linux/videodev2.h>
 
+#include "lasercal/clock.h"
 #include "lasercal/config.h"
 #include "lasercal/driver.h"
 #include "lasercal/log.h"
@@ -603,13 +604,6 @@ static void v4l2_frame_size(void *state, int *width, int *height)
 
 /* ------------------------------------------------------------ capture --- */
 
-static double now_s(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_MONOTONIC, &ts);
-	return ts.tv_sec + ts.tv_nsec * 1e-9;
-}
-
 /* Device bytes -> the lc_image (luma only for the packed YUV formats, JPEG
  * decoded). 0, or LC_EDATA with the reason in why (a corrupt frame). */
 static int convert(v4l2_camera *c, const uint8_t *src, size_t bytesused, char *why, size_t why_len)
@@ -660,13 +654,13 @@ static int requeue(v4l2_camera *c, struct v4l2_buffer *b, lc_diag *diag)
 static int v4l2_capture(void *state, double not_before, lc_frame *frame, lc_diag *diag)
 {
 	v4l2_camera *c = state;
-	double start = now_s();
+	double start = lc_monotonic_s();
 	/* every stale frame needs time to pass: allow the wait to not_before too */
 	double deadline = (not_before > start ? not_before : start) + c->o.timeout;
 	/* a device that only ever returns errors must not keep us here forever */
 	unsigned errors = 0, max_errors = 4 * c->n_bufs + 8;
 	for (;;) {
-		double left = deadline - now_s();
+		double left = deadline - lc_monotonic_s();
 		if (left <= 0)
 			return lc_fail(diag, LC_ETIMEOUT, "%s: no fresh frame within %.3g s (timeout)", c->name,
 				       deadline - start);
@@ -679,7 +673,7 @@ static int v4l2_capture(void *state, double not_before, lc_frame *frame, lc_diag
 		}
 		if (n == 0)
 			return lc_fail(diag, LC_ETIMEOUT, "%s: no frame within %.3g s (timeout)", c->name,
-				       now_s() - start);
+				       lc_monotonic_s() - start);
 		struct v4l2_buffer b;
 		memset(&b, 0, sizeof b);
 		b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
@@ -708,7 +702,7 @@ static int v4l2_capture(void *state, double not_before, lc_frame *frame, lc_diag
 			return lc_fail(diag, LC_EIO, "%s: VIDIOC_DQBUF: %s%s", c->name, strerror(e),
 				       e == EIO ? " (repeatedly)" : "");
 		}
-		double t_deq = now_s();
+		double t_deq = lc_monotonic_s();
 		if (b.index >= c->n_bufs)
 			return lc_fail(diag, LC_EIO, "%s: VIDIOC_DQBUF returned buffer %u of %u", c->name, b.index,
 				       c->n_bufs);

@@ -11,6 +11,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "lasercal/fs.h"
 #include "lasercal/log.h"
 #include "lasercal/model.h"
 #include "lasercal/yaml_util.h"
@@ -30,52 +31,10 @@ struct lc_dataset_writer {
 	int failed;     /* a write failed and could not be cut back */
 };
 
-static char *path_join(const char *dir, const char *name)
-{
-	size_t a = strlen(dir), b = strlen(name);
-	char *p = malloc(a + b + 2);
-	if (!p)
-		return NULL;
-	memcpy(p, dir, a);
-	if (a == 0 || dir[a - 1] != '/')
-		p[a++] = '/';
-	memcpy(p + a, name, b + 1);
-	return p;
-}
-
 static double det3(const double R[9])
 {
 	return R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6]) +
 	       R[2] * (R[3] * R[7] - R[4] * R[6]);
-}
-
-static int mkdir_one(const char *path, lc_diag *diag)
-{
-	if (mkdir(path, 0755) == 0)
-		return 0;
-	struct stat st;
-	if (errno == EEXIST && stat(path, &st) == 0 && S_ISDIR(st.st_mode))
-		return 0;
-	return lc_fail(diag, LC_EIO, "%s: cannot create directory: %s", path, strerror(errno));
-}
-
-/* mkdir -p: a run may record into a new tree (runs/2026-12-13/run-3). */
-static int mkdir_parents(const char *path, lc_diag *diag)
-{
-	char *p = strdup(path);
-	if (!p)
-		return lc_fail(diag, LC_ENOMEM, "out of memory");
-	int rc = 0;
-	for (char *q = p + 1; *q && rc == 0; q++) {
-		if (*q != '/')
-			continue;
-		*q = 0;
-		if (mkdir(p, 0755) != 0 && errno != EEXIST)
-			rc = lc_fail(diag, LC_EIO, "%s: cannot create directory: %s", p, strerror(errno));
-		*q = '/';
-	}
-	free(p);
-	return rc < 0 ? rc : mkdir_one(path, diag);
 }
 
 static void fsync_dir(const char *dir)
@@ -117,7 +76,7 @@ static int writer_put(lc_dataset_writer *w, const char *buf, size_t len, lc_diag
 static int writer_new(const char *dir, lc_dataset_writer **out, lc_diag *diag)
 {
 	lc_dataset_writer *w = calloc(1, sizeof *w);
-	if (!w || !(w->path = path_join(dir, DATASET_FILE))) {
+	if (!w || !(w->path = lc_path_join(dir, DATASET_FILE))) {
 		free(w);
 		return lc_fail(diag, LC_ENOMEM, "out of memory");
 	}
@@ -143,11 +102,12 @@ int lc_dataset_writer_open(const char *dir, int image_width, int image_height,
 	if (image_width <= 0 || image_height <= 0)
 		return lc_fail(diag, LC_EINVAL, "dataset writer: image size %dx%d is not positive",
 			       image_width, image_height);
-	LC_TRY(mkdir_parents(dir, diag));
-	char *frames = path_join(dir, "frames");
+	/* mkdir -p: a run may record into a new tree (runs/2026-12-13/run-3) */
+	LC_TRY(lc_mkdir_p(dir, 0755, diag));
+	char *frames = lc_path_join(dir, "frames");
 	if (!frames)
 		return lc_fail(diag, LC_ENOMEM, "out of memory");
-	int rc = mkdir_one(frames, diag);
+	int rc = lc_mkdir_p(frames, 0755, diag);
 	free(frames);
 	if (rc < 0)
 		return rc;
@@ -604,7 +564,7 @@ static int load_file_key(loader *L, yaml_node_t *map, size_t i, const char *key,
 	const char *name;
 	key_ctx(ctx, sizeof ctx, i, key);
 	LC_TRY(lc_yaml_get_string(&L->doc, n, ctx, &name, L->diag));
-	char *full = name[0] == '/' ? strdup(name) : path_join(L->dir, name);
+	char *full = name[0] == '/' ? strdup(name) : lc_path_join(L->dir, name);
 	if (!full)
 		return lc_fail(L->diag, LC_ENOMEM, "out of memory");
 	struct stat st;
@@ -850,7 +810,7 @@ int lc_dataset_load(const char *dir, lc_dataset *ds, lc_diag *diag)
 			       dir);
 
 	loader L = { .dir = dir, .diag = diag };
-	char *path = path_join(dir, DATASET_FILE), *text = NULL;
+	char *path = lc_path_join(dir, DATASET_FILE), *text = NULL;
 	const char *raw = NULL;
 	size_t len = 0;
 	int rc, mapped = 0;

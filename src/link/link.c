@@ -3,6 +3,8 @@
  * sequence number (the controller answers repeats from its cache without
  * acting again), then the link is declared down; reconnect with back-off. */
 #include "lasercal/link.h"
+
+#include "lasercal/clock.h"
 #include "lasercal/log.h"
 
 #include <errno.h>
@@ -37,22 +39,6 @@ void lc_link_config_default(lc_link_config *cfg)
 	cfg->backoff_max_s = 2.0;
 }
 
-static double now_s(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_MONOTONIC, &ts);
-	return (double)ts.tv_sec + ts.tv_nsec * 1e-9;
-}
-
-static void sleep_s(double s)
-{
-	if (s <= 0)
-		return;
-	struct timespec ts = { .tv_sec = (time_t)s, .tv_nsec = (long)((s - (double)(time_t)s) * 1e9) };
-	while (nanosleep(&ts, &ts) < 0 && errno == EINTR)
-		;
-}
-
 static int take_seq(lc_link *l)
 {
 	int s = l->next_seq;
@@ -83,7 +69,7 @@ static int next_event(lc_link *l, double deadline, int *event, lc_diag *diag)
 			if (*event != LC_RX_NONE)
 				return 0;
 		}
-		double left = deadline - now_s();
+		double left = deadline - lc_monotonic_s();
 		if (left <= 0)
 			return LC_ETIMEOUT;
 		int n = l->ops->read(l->tr, l->in, sizeof l->in, (int)ceil(left * 1000.0), diag);
@@ -127,7 +113,7 @@ static int exchange(lc_link *l, const char *body, double extra_s, lc_link_reply 
 			return LC_ELINK;
 		}
 		l->stats.bytes_out += (unsigned long)flen;
-		double deadline = now_s() + timeout;
+		double deadline = lc_monotonic_s() + timeout;
 		for (;;) {
 			int ev;
 			rc = next_event(l, deadline, &ev, diag);
@@ -251,7 +237,7 @@ int lc_link_is_up(const lc_link *l)
 
 int lc_link_reconnect(lc_link *l, lc_diag *diag)
 {
-	double t0 = now_s(), wait = l->cfg.backoff_min_s;
+	double t0 = lc_monotonic_s(), wait = l->cfg.backoff_min_s;
 	int rc = LC_ELINK;
 	if (l->cfg.reconnect_s <= 0)
 		return lc_fail(diag, LC_ELINK, "link %s: down (reconnect disabled)", l->peer);
@@ -262,16 +248,16 @@ int lc_link_reconnect(lc_link *l, lc_diag *diag)
 		if (rc == 0) {
 			l->stats.reconnects++;
 			LC_LOG(LC_LOG_WARN, "link %s: reconnected (attempt %d, %.1f s)", l->peer, attempt,
-			       now_s() - t0);
+			       lc_monotonic_s() - t0);
 			break;
 		}
 		LC_LOG(LC_LOG_INFO, "link %s: reconnect attempt %d: %s", l->peer, attempt, d.msg);
-		if (now_s() - t0 + wait > l->cfg.reconnect_s) {
+		if (lc_monotonic_s() - t0 + wait > l->cfg.reconnect_s) {
 			rc = lc_fail(diag, LC_ELINK, "link %s: down; no reconnect within %.1f s (%s)",
 				     l->peer, l->cfg.reconnect_s, d.msg);
 			break;
 		}
-		sleep_s(wait);
+		lc_sleep_s(wait);
 		wait = fmin(wait * 2, l->cfg.backoff_max_s);
 	}
 	l->in_reconnect = 0;

@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include "lasercal/dataset.h"
+#include "lasercal/fs.h"
 #include "lasercal/yaml_util.h"
 
 static uint64_t fnv(uint64_t h, const void *p, size_t n)
@@ -40,18 +41,9 @@ uint64_t lc_plan_fingerprint(const lc_plan *plan)
 	return h;
 }
 
-static char *join(const char *dir, const char *name)
-{
-	size_t n = strlen(dir) + strlen(name) + 2;
-	char *p = malloc(n);
-	if (p)
-		snprintf(p, n, "%s/%s", dir, name);
-	return p;
-}
-
 int lc_run_manifest_write(const char *dir, const lc_config *cfg, const lc_plan *plan, lc_diag *diag)
 {
-	char *path = join(dir, LC_RUN_MANIFEST), *tmp = join(dir, LC_RUN_MANIFEST ".tmp");
+	char *path = lc_path_join(dir, LC_RUN_MANIFEST), *tmp = lc_path_join(dir, LC_RUN_MANIFEST ".tmp");
 	int rc = 0;
 	if (!path || !tmp) {
 		rc = lc_fail(diag, LC_ENOMEM, "out of memory");
@@ -87,7 +79,7 @@ int lc_resume_check(const char *dir, const lc_plan *plan, const lc_dataset *ds, 
 {
 	*n_done = 0;
 	memset(done, 0, plan->n);
-	char *path = join(dir, LC_RUN_MANIFEST);
+	char *path = lc_path_join(dir, LC_RUN_MANIFEST);
 	if (!path)
 		return lc_fail(diag, LC_ENOMEM, "out of memory");
 	lc_yaml_doc d = { 0 };
@@ -160,7 +152,7 @@ int lc_resume_latest(const char *root, char *dir, size_t len, lc_diag *diag)
 	while ((e = readdir(d))) {
 		if (e->d_name[0] == '.' || strlen(e->d_name) >= sizeof best || strcmp(e->d_name, best) <= 0)
 			continue;
-		char *m = join(root, e->d_name), *mf = m ? join(m, LC_RUN_MANIFEST) : NULL;
+		char *m = lc_path_join(root, e->d_name), *mf = m ? lc_path_join(m, LC_RUN_MANIFEST) : NULL;
 		struct stat st;
 		if (mf && stat(mf, &st) == 0 && S_ISREG(st.st_mode))
 			snprintf(best, sizeof best, "%s", e->d_name);

@@ -8,6 +8,7 @@
 
 #include "lasercal/image.h"
 #include "lasercal/log.h"
+#include "lasercal/positioning.h"
 #include "lasercal/stripe.h"
 
 double lc_stripe_point_sigma(const lc_stripe_result *res)
@@ -154,25 +155,22 @@ int lc_cell_backproject(const lc_cell *c, int p, double u, double v, double X[3]
 int lc_positioning_error(const lc_cell *est, const lc_cell *truth, int plane, double *mean_mm,
 			 double *max_mm)
 {
-	enum { GRID = 21 };
 	double sum = 0, worst = 0;
 	int n = 0;
 	if (plane < 0 || plane >= truth->n_planes || plane >= est->n_planes)
 		return LC_EINVAL;
-	for (int i = 0; i < GRID; i++)
-		for (int j = 0; j < GRID; j++) {
-			double u = (truth->camera.width - 1) * (0.05 + 0.9 * i / (GRID - 1));
-			double v = (truth->camera.height - 1) * (0.05 + 0.9 * j / (GRID - 1));
-			double a[3], b[3];
-			if (lc_cell_backproject(truth, plane, u, v, b) < 0 || lc_cell_backproject(est, plane, u, v, a) < 0)
-				continue;
-			double e = sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
-					(a[2] - b[2]) * (a[2] - b[2]));
-			sum += e;
-			if (e > worst)
-				worst = e;
-			n++;
-		}
+	for (int k = 0; k < LC_POSITIONING_PIXELS; k++) {
+		double u, v, a[3], b[3];
+		lc_positioning_pixel(truth->camera.width, truth->camera.height, k, &u, &v);
+		if (lc_cell_backproject(truth, plane, u, v, b) < 0 || lc_cell_backproject(est, plane, u, v, a) < 0)
+			continue;
+		double e = sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
+				(a[2] - b[2]) * (a[2] - b[2]));
+		sum += e;
+		if (e > worst)
+			worst = e;
+		n++;
+	}
 	if (n == 0)
 		return LC_EDEGENERATE;
 	*mean_mm = sum / n;

@@ -32,6 +32,7 @@
 #include <vector>
 
 #include "lasercal/fisher.h"
+#include "lasercal/positioning.h"
 #include "lasercal/synth.h"
 #include "solver/residuals.hpp"
 
@@ -222,22 +223,20 @@ double positioning_rms(const lc_cell &c, const UnitFrame &pl, const Layout &L, i
 	for (int a = 0; a < 18; a++)
 		for (int b = 0; b < 18; b++)
 			Cs(a, b) = C(gi[a], gi[b]);
-	enum { GRID = 21 };  // as lc_positioning_error
 	double sum = 0;
 	int cnt = 0;
-	for (int i = 0; i < GRID; i++)
-		for (int j = 0; j < GRID; j++) {
-			const double u = (c.camera.width - 1) * (0.05 + 0.9 * i / (GRID - 1));
-			const double v = (c.camera.height - 1) * (0.05 + 0.9 * j / (GRID - 1));
-			J18 X[3];
-			if (!backproject(k, c.camera_in_base.R, w, o, n, d, u, v, X))
-				continue;
-			Eigen::Matrix<double, 3, 18> G;
-			for (int r = 0; r < 3; r++)
-				G.row(r) = X[r].v.transpose();
-			sum += (G * Cs * G.transpose()).trace();
-			cnt++;
-		}
+	for (int px = 0; px < LC_POSITIONING_PIXELS; px++) {
+		double u, v;
+		lc_positioning_pixel(c.camera.width, c.camera.height, px, &u, &v);
+		J18 X[3];
+		if (!backproject(k, c.camera_in_base.R, w, o, n, d, u, v, X))
+			continue;
+		Eigen::Matrix<double, 3, 18> G;
+		for (int r = 0; r < 3; r++)
+			G.row(r) = X[r].v.transpose();
+		sum += (G * Cs * G.transpose()).trace();
+		cnt++;
+	}
 	return cnt ? std::sqrt(sum / cnt) : kNaN;
 }
 
@@ -659,19 +658,17 @@ extern "C" double lc_positioning_ms(const lc_cell *est, const lc_cell *truth, in
 			return false;
 		return lc::backproject(k, c.camera_in_base.R, w, c.camera_in_base.t, n, d, u, v, X);
 	};
-	enum { GRID = 21 };  // as lc_positioning_error
 	double sum = 0;
 	int cnt = 0;
-	for (int i = 0; i < GRID; i++)
-		for (int j = 0; j < GRID; j++) {
-			const double u = (truth->camera.width - 1) * (0.05 + 0.9 * i / (GRID - 1));
-			const double v = (truth->camera.height - 1) * (0.05 + 0.9 * j / (GRID - 1));
-			double a[3], b[3];
-			if (!point(*truth, u, v, b) || !point(*est, u, v, a))
-				continue;
-			sum += (a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2]);
-			cnt++;
-		}
+	for (int px = 0; px < LC_POSITIONING_PIXELS; px++) {
+		double u, v;
+		lc_positioning_pixel(truth->camera.width, truth->camera.height, px, &u, &v);
+		double a[3], b[3];
+		if (!point(*truth, u, v, b) || !point(*est, u, v, a))
+			continue;
+		sum += (a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2]);
+		cnt++;
+	}
 	return cnt ? sum / cnt : lc::kNaN;
 }
 
