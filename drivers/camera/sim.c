@@ -1,32 +1,32 @@
-/* Simulated camera: renders frames of the TRUE scene with the stripe renderer
- * (src/render): the stripe where the laser plane at the true hand pose meets
- * the working plane in place, seen through the true camera with its
- * distortion, over a flat background, with sensor noise. The run loop tells it
- * the scene (hand pose as read back, laser, plane) after each move; the true
- * hand pose is that pose perturbed by the arm's positioning error, drawn once
- * per new pose (a retried capture at the same pose sees the same hand), so
- * the calibration meets the error a real arm has. Options: config/sim.yaml. */
-#include <errno.h>
+/* Simulated camera: renders frames of the TRUE scene of the simulated cell
+ * (src/sim/world.c) with the stripe renderer (src/render): the stripe where
+ * the laser plane at the true hand pose meets the working plane in place,
+ * seen through the true camera with its distortion, over a flat background,
+ * with sensor noise. It brings the true cell to the world (its options) and
+ * renders the world's state: the hand where the arm really is (the pose
+ * perturbed by the arm's positioning error, once per pose: a retried capture
+ * at the same pose sees the same hand), the laser, the plane in place.
+ * Options: config/sim.yaml. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
+#include "lasercal/clock.h"
 #include "lasercal/config.h"
 #include "lasercal/driver.h"
 #include "lasercal/log.h"
 #include "lasercal/render.h"
-#include "lasercal/sim.h"
+#include "lasercal/sim_world.h"
 #include "lasercal/synth.h"
 
 #define OPT_PATH "camera.options"
-#define SIM_CAMERA_MAGIC 0x5343414du /* "SCAM": guards the accessors in sim.h */
-#define MAX_NO_STRIPE 64
+#define MAX_NO_STRIPE LC_SIM_WORLD_MAX_HIDDEN
 
 typedef struct sim_camera_opts {
 	lc_cell truth;
 	double exposure, stripe_sigma, background, noise, speckle, blur;
 	int bits;
+	int has_hand_noise_mm, has_hand_noise_deg; /* the arm's error: own keys, else the sim robot's */
 	double hand_noise_mm, hand_noise_deg;
 	uint64_t seed;
 	uint64_t fail_after_frames; /* 0: never; else capture fails like a vanished device */
@@ -35,15 +35,11 @@ typedef struct sim_camera_opts {
 } sim_camera_opts;
 
 typedef struct sim_camera {
-	uint32_t magic;
 	sim_camera_opts o;
+	lc_sim_world *world;
 	lc_canvas cv;
 	lc_image img;
 	lc_polyline pl;
-	lc_scene_state scene;
-	int have_scene;
-	lc_rigid true_hand;
-	uint64_t poses;   /* distinct hand poses seen; the current one is poses - 1 */
 	uint64_t frames;
 } sim_camera;
 
@@ -104,22 +100,14 @@ static int parse_opts(const lc_driver_env *env, sim_camera_opts *o, lc_diag *dia
 			       d->file, lc_yaml_line(lc_yaml_map_get(d, m, "exposure")), o->exposure,
 			       o->background, o->bits, maxval);
 
-	/* The arm's error: own keys, else the sim robot's of the same file. */
+	/* The arm's error: own keys (an arm that is not the sim robot), else the
+	 * sim robot brings its own to the world. */
 	int has_mm = lc_config_opt_double(d, m, OPT_PATH, "hand_noise_mm", 0, 10, &o->hand_noise_mm, diag);
 	LC_TRY(has_mm);
 	int has_deg = lc_config_opt_double(d, m, OPT_PATH, "hand_noise_deg", 0, 5, &o->hand_noise_deg, diag);
 	LC_TRY(has_deg);
-	const char *robot = NULL;
-	yaml_node_t *ro = lc_config_section_options(d, "robot", &robot);
-	if (robot && !strcmp(robot, "sim") && ro) {
-		/* errors there are the robot's to report */
-		if (!has_mm)
-			lc_config_opt_double(d, ro, "robot.options", "hand_noise_mm", 0, 10,
-					     &o->hand_noise_mm, NULL);
-		if (!has_deg)
-			lc_config_opt_double(d, ro, "robot.options", "hand_noise_deg", 0, 5,
-					     &o->hand_noise_deg, NULL);
-	}
+	o->has_hand_noise_mm = has_mm;
+	o->has_hand_noise_deg = has_deg;
 	LC_TRY(lc_config_opt_u64(d, m, OPT_PATH, "seed", &o->seed, diag));
 	LC_TRY(lc_config_opt_u64(d, m, OPT_PATH, "fail_after_frames", &o->fail_after_frames, diag));
 
@@ -133,9 +121,7 @@ static int parse_opts(const lc_driver_env *env, sim_camera_opts *o, lc_diag *dia
 			char ctx[64];
 			int v;
 			snprintf(ctx, sizeof ctx, "key '" OPT_PATH ".no_stripe_poses'[%zu]", i);
-			int rc = lc_yaml_get_int(d, lc_yaml_seq_at(d, ns, i), ctx, &v, diag);
-			if (rc < 0)
-				return LC_EINVAL;
+			LC_TRY(lc_yaml_get_int(d, lc_yaml_seq_at(d, ns, i), ctx, &v, diag));
 			if (v < 0)
 				return lc_fail(diag, LC_EINVAL, "%s:%d: %s: %d is negative", d->file,
 					       lc_yaml_line(ns), ctx, v);
@@ -159,7 +145,7 @@ static void sim_close(void *state)
 	lc_canvas_free(&c->cv);
 	lc_image_free(&c->img);
 	lc_polyline_free(&c->pl);
-	c->magic = 0;
+	lc_sim_world_release(c->world);
 	free(c);
 }
 
@@ -169,8 +155,9 @@ static int sim_open(const lc_driver_env *env, void **state, lc_diag *diag)
 	sim_camera *c = calloc(1, sizeof *c);
 	if (!c)
 		return lc_fail(diag, LC_ENOMEM, "sim camera: out of memory");
-	c->magic = SIM_CAMERA_MAGIC;
 	int rc = parse_opts(env, &c->o, diag);
+	if (rc == 0)
+		rc = lc_sim_world_attach(env, &c->world, diag);
 	if (rc == 0)
 		rc = lc_canvas_init(&c->cv, c->o.truth.camera.width, c->o.truth.camera.height, diag);
 	if (rc == 0)
@@ -180,6 +167,11 @@ static int sim_open(const lc_driver_env *env, void **state, lc_diag *diag)
 		sim_close(c);
 		return rc;
 	}
+	lc_sim_world_set_truth(c->world, &c->o.truth);
+	lc_sim_world_set_seed(c->world, c->o.seed);
+	lc_sim_world_set_camera_noise(c->world, c->o.has_hand_noise_mm, c->o.hand_noise_mm,
+				      c->o.has_hand_noise_deg, c->o.hand_noise_deg);
+	lc_sim_world_set_hidden(c->world, c->o.no_stripe, c->o.n_no_stripe);
 	*state = c;
 	return 0;
 }
@@ -191,73 +183,6 @@ static void sim_frame_size(void *state, int *width, int *height)
 	*height = c->o.truth.camera.height;
 }
 
-/* splitmix64 step: independent seeds for pose k and frame k from one seed. */
-static uint64_t mix(uint64_t seed, uint64_t k, uint64_t salt)
-{
-	uint64_t z = seed + (k + 1) * 0x9e3779b97f4a7c15ULL + salt;
-	z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-	z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-	return z ^ (z >> 31);
-}
-
-/* The same error model as lc_synth_observe: t + N(0, mm) per axis,
- * R Rx(e1) Ry(e2) Rz(e3) with e_i ~ N(0, deg). */
-static void perturb_hand(const sim_camera *c, uint64_t pose, const lc_rigid *in, lc_rigid *out)
-{
-	lc_rng rng;
-	lc_rng_seed(&rng, mix(c->o.seed, pose, 0x68616e64u));
-	double e[6];
-	for (int i = 0; i < 6; i++)
-		e[i] = lc_rng_gauss(&rng);
-	static const double ax[3][3] = { { 1, 0, 0 }, { 0, 1, 0 }, { 0, 0, 1 } };
-	double dR[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
-	for (int i = 0; i < 3; i++) {
-		double Ri[9];
-		lc_rot_axis_angle_deg(ax[i], e[3 + i] * c->o.hand_noise_deg, Ri);
-		lc_mat3_mul(dR, Ri, dR);
-	}
-	lc_mat3_mul(in->R, dR, out->R);
-	for (int i = 0; i < 3; i++)
-		out->t[i] = in->t[i] + e[i] * c->o.hand_noise_mm;
-}
-
-static void sim_scene(void *state, const lc_scene_state *s)
-{
-	sim_camera *c = state;
-	int moved = !c->have_scene || memcmp(&s->hand, &c->scene.hand, sizeof s->hand) != 0;
-	c->scene = *s;
-	c->have_scene = 1;
-	if (moved) {
-		perturb_hand(c, c->poses, &s->hand, &c->true_hand);
-		c->poses++;
-	}
-}
-
-static double now_s(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_MONOTONIC, &ts);
-	return ts.tv_sec + ts.tv_nsec * 1e-9;
-}
-
-static void sleep_until(double t)
-{
-	for (double left = t - now_s(); left > 0; left = t - now_s()) {
-		struct timespec ts = { (time_t)left, (long)((left - floor(left)) * 1e9) + 1 };
-		if (ts.tv_nsec >= 1000000000L)
-			ts.tv_nsec = 999999999L;
-		nanosleep(&ts, NULL);
-	}
-}
-
-static int stripe_hidden(const sim_camera *c)
-{
-	for (size_t i = 0; i < c->o.n_no_stripe; i++)
-		if (c->o.no_stripe[i] + 1 == c->poses)
-			return 1;
-	return 0;
-}
-
 static int sim_capture(void *state, double not_before, lc_frame *frame, lc_diag *diag)
 {
 	sim_camera *c = state;
@@ -267,17 +192,19 @@ static int sim_capture(void *state, double not_before, lc_frame *frame, lc_diag 
 		return lc_fail(diag, LC_ELINK, "sim camera: device lost (ENODEV after %llu frames: fail_after_frames)",
 			       (unsigned long long)c->frames);
 	/* A fresh exposure: never one that started before not_before. */
-	sleep_until(not_before);
-	double ts = now_s();
+	lc_sleep_until(not_before);
+	double ts = lc_monotonic_s();
 	lc_canvas_clear(&c->cv);
 	lc_canvas_background(&c->cv, c->o.background, 0, 0);
 	const lc_cell *truth = &c->o.truth;
-	if (c->have_scene && c->scene.laser_on && !stripe_hidden(c)) {
-		if (c->scene.plane < 0 || c->scene.plane >= truth->n_planes)
+	lc_sim_scene sc;
+	lc_sim_world_scene(c->world, &sc);
+	if (sc.have_arm && sc.laser_on && !sc.hidden) {
+		if (sc.plane < 0 || sc.plane >= truth->n_planes)
 			return lc_fail(diag, LC_EINVAL, "sim camera: plane %d not in the true cell (%d planes)",
-				       c->scene.plane, truth->n_planes);
+				       sc.plane, truth->n_planes);
 		double p0[3], dir[3];
-		int rc = lc_stripe_line_base(truth, c->scene.plane, c->true_hand.R, c->true_hand.t, p0, dir);
+		int rc = lc_stripe_line_base(truth, sc.plane, sc.true_hand.R, sc.true_hand.t, p0, dir);
 		if (rc == 0)
 			rc = lc_render_base_line(&c->pl, truth, p0, dir, 1.0, 8 * c->o.stripe_sigma);
 		if (rc == LC_ENOMEM)
@@ -286,13 +213,13 @@ static int sim_capture(void *state, double not_before, lc_frame *frame, lc_diag 
 			lc_canvas_stripe(&c->cv, &c->pl, c->o.stripe_sigma, c->o.exposure);
 		else
 			LC_LOG(LC_LOG_DEBUG, "sim camera: pose %llu: the stripe is not in view",
-			       (unsigned long long)(c->poses - 1));
+			       (unsigned long long)sc.pose);
 	}
 	lc_render_opts ro = {
 		.noise = c->o.noise,
 		.blur = c->o.blur,
 		.speckle = c->o.speckle,
-		.seed = mix(c->o.seed, c->frames, 0x6672616du),
+		.seed = lc_sim_seed_mix(c->o.seed, c->frames, 0x6672616du),
 	};
 	LC_TRY(lc_render_finish(&c->cv, &ro, &c->img, diag));
 	frame->image = c->img;
@@ -302,55 +229,10 @@ static int sim_capture(void *state, double not_before, lc_frame *frame, lc_diag 
 	return 0;
 }
 
-static sim_camera *checked(void *state)
-{
-	sim_camera *c = state;
-	return c && c->magic == SIM_CAMERA_MAGIC ? c : NULL;
-}
-
-int lc_sim_camera_truth(void *state, lc_cell *truth)
-{
-	sim_camera *c = checked(state);
-	if (!c)
-		return LC_EINVAL;
-	*truth = c->o.truth;
-	return 0;
-}
-
-int lc_sim_camera_true_hand(void *state, lc_rigid *hand)
-{
-	sim_camera *c = checked(state);
-	if (!c || !c->have_scene)
-		return LC_EINVAL;
-	*hand = c->true_hand;
-	return 0;
-}
-
-int lc_sim_camera_counts(void *state, uint64_t *poses, uint64_t *frames)
-{
-	sim_camera *c = checked(state);
-	if (!c)
-		return LC_EINVAL;
-	*poses = c->poses;
-	*frames = c->frames;
-	return 0;
-}
-
-int lc_sim_camera_seek(void *state, uint64_t pose)
-{
-	sim_camera *c = checked(state);
-	if (!c)
-		return LC_EINVAL;
-	c->poses = pose;
-	c->have_scene = 0; /* the next scene is a new pose, pose number `pose` */
-	return 0;
-}
-
 const lc_camera_ops lc_camera_sim_ops = {
 	.name = "sim",
 	.open = sim_open,
 	.frame_size = sim_frame_size,
-	.scene = sim_scene,
 	.capture = sim_capture,
 	.close = sim_close,
 	.check_options = sim_check_options,

@@ -41,6 +41,20 @@ const lc_robot_ops *lc_robot_driver(const char *name)
 	return NULL;
 }
 
+int lc_driver_error(int rc)
+{
+	switch (rc) {
+	case 0:
+	case LC_EINVAL:
+	case LC_ETIMEOUT:
+	case LC_ENOMEM:
+	case LC_EABORTED:
+		return rc;
+	default:
+		return rc < 0 ? LC_ELINK : rc;
+	}
+}
+
 /* Fixed lists: the names are known at compile time, no buffer to manage. */
 const char *lc_camera_driver_names(void)
 {

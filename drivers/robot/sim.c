@@ -1,20 +1,20 @@
-/* Simulated robot: reports exactly the poses it was commanded (what a real
- * controller believes), optionally taking the time a linear move at the
- * commanded speed would take. The arm's positioning error (hand_noise_*) is
- * accepted here, where an integrator would write it, but applied by the
- * simulated camera, which renders the pose the hand really has.
+/* Simulated robot: the arm of the simulated cell (src/sim/world.c). It
+ * reports exactly the poses it was commanded (what a real controller
+ * believes), optionally taking the time a linear move at the commanded speed
+ * would take; its moves and laser switches set the arm's state in the world,
+ * with its positioning error (hand_noise_*), which the world applies: the sim
+ * camera renders the pose the hand really has.
  * Reach and workspace are the run loop's checks; only non-finite or
  * non-rotation poses and bad speeds are refused here. */
-#include <errno.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
+#include "lasercal/clock.h"
 #include "lasercal/config.h"
 #include "lasercal/driver.h"
 #include "lasercal/log.h"
-#include "lasercal/sim.h"
+#include "lasercal/sim_world.h"
 #include "lasercal/synth.h"
 
 #define OPT_PATH "robot.options"
@@ -26,15 +26,12 @@ typedef struct sim_robot_opts {
 	uint64_t seed;
 } sim_robot_opts;
 
-#define SIM_ROBOT_MAGIC 0x5349524fu /* "SIRO": guards the accessors in sim.h */
-
 typedef struct sim_robot {
-	uint32_t magic;
 	sim_robot_opts o;
+	lc_sim_world *world;
 	lc_rigid from, to;   /* the current move: from -> to */
 	double t_start, t_end; /* CLOCK_MONOTONIC; t_end includes the settling */
 	double move_s;       /* the motion part of the move */
-	int laser_on;
 	int stopped;
 	lc_rng rng;
 	uint64_t moves;
@@ -60,22 +57,6 @@ static int parse_opts(const lc_driver_env *env, sim_robot_opts *o, lc_diag *diag
 	return 0;
 }
 
-static double now_s(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_MONOTONIC, &ts);
-	return ts.tv_sec + ts.tv_nsec * 1e-9;
-}
-
-static void sleep_s(double s)
-{
-	if (!(s > 0))
-		return;
-	struct timespec ts = { (time_t)s, (long)((s - floor(s)) * 1e9) };
-	while (nanosleep(&ts, &ts) != 0 && errno == EINTR)
-		;
-}
-
 static int sim_check_options(const lc_driver_env *env, lc_diag *diag)
 {
 	sim_robot_opts o;
@@ -89,15 +70,17 @@ static int sim_open(const lc_driver_env *env, void **state, lc_diag *diag)
 	if (!r)
 		return lc_fail(diag, LC_ENOMEM, "sim robot: out of memory");
 	int rc = parse_opts(env, &r->o, diag);
+	if (rc == 0)
+		rc = lc_sim_world_attach(env, &r->world, diag);
 	if (rc < 0) {
 		free(r);
 		return rc;
 	}
+	lc_sim_world_robot_arm(r->world, r->o.hand_noise_mm, r->o.hand_noise_deg);
 	/* home: flange pointing down, above the middle of the workspace */
 	static const lc_rigid home = { { 1, 0, 0, 0, -1, 0, 0, 0, -1 }, { 400, 0, 600 } };
-	r->magic = SIM_ROBOT_MAGIC;
 	r->from = r->to = home;
-	r->t_start = r->t_end = now_s();
+	r->t_start = r->t_end = lc_monotonic_s();
 	lc_rng_seed(&r->rng, r->o.seed);
 	*state = r;
 	return 0;
@@ -137,12 +120,13 @@ static int sim_move(void *state, const lc_rigid *pose, double speed_mm_s, lc_dia
 		return lc_fail(diag, LC_EINVAL, "sim robot: refused a move to a non-finite or non-rotation pose");
 	if (!(speed_mm_s > 0) || !isfinite(speed_mm_s))
 		return lc_fail(diag, LC_EINVAL, "sim robot: refused a move at speed %g mm/s", speed_mm_s);
-	double t = now_s();
+	double t = lc_monotonic_s();
 	pose_at(r, t, &r->from);
 	r->to = *pose;
 	r->t_start = t;
 	r->stopped = 0;
 	r->moves++;
+	lc_sim_world_arm_move(r->world, pose);
 	double dist = 0;
 	for (int i = 0; i < 3; i++)
 		dist += (r->to.t[i] - r->from.t[i]) * (r->to.t[i] - r->from.t[i]);
@@ -164,34 +148,34 @@ static int sim_move(void *state, const lc_rigid *pose, double speed_mm_s, lc_dia
 static int sim_wait_settled(void *state, double timeout_s, lc_diag *diag)
 {
 	sim_robot *r = state;
-	double left = r->t_end - now_s();
+	double left = r->t_end - lc_monotonic_s();
 	if (left <= 0)
 		return 0;
 	if (left > timeout_s) {
-		sleep_s(timeout_s);
+		lc_sleep_s(timeout_s);
 		return lc_fail(diag, LC_ETIMEOUT, "sim robot: not settled after %g s", timeout_s);
 	}
-	sleep_s(left);
+	lc_sleep_s(left);
 	return 0;
 }
 
 static int sim_read_pose(void *state, lc_rigid *pose, lc_diag *diag)
 {
 	sim_robot *r = state;
-	pose_at(r, now_s(), pose);
+	pose_at(r, lc_monotonic_s(), pose);
 	return 0;
 }
 
 static int sim_laser(void *state, int on, lc_diag *diag)
 {
-	((sim_robot *)state)->laser_on = on != 0;
+	lc_sim_world_arm_laser(((sim_robot *)state)->world, on);
 	return 0;
 }
 
 static int sim_stop(void *state)
 {
 	sim_robot *r = state;
-	double t = now_s();
+	double t = lc_monotonic_s();
 	if (t < r->t_end) {
 		lc_rigid here;
 		pose_at(r, t, &here);
@@ -199,32 +183,17 @@ static int sim_stop(void *state)
 		r->t_start = r->t_end = t;
 		r->move_s = 0;
 	}
-	r->laser_on = 0;
+	lc_sim_world_arm_laser(r->world, 0);
 	r->stopped = 1;
 	return 0;
 }
 
 static void sim_close(void *state)
 {
-	if (state)
-		((sim_robot *)state)->magic = 0;
-	free(state);
-}
-
-int lc_sim_robot_hand_noise(void *state, double *mm, double *deg)
-{
-	const sim_robot *r = state;
-	if (!r || r->magic != SIM_ROBOT_MAGIC)
-		return LC_EINVAL;
-	*mm = r->o.hand_noise_mm;
-	*deg = r->o.hand_noise_deg;
-	return 0;
-}
-
-int lc_sim_robot_laser(void *state)
-{
-	const sim_robot *r = state;
-	return r && r->magic == SIM_ROBOT_MAGIC ? r->laser_on : LC_EINVAL;
+	sim_robot *r = state;
+	if (r)
+		lc_sim_world_release(r->world);
+	free(r);
 }
 
 const lc_robot_ops lc_robot_sim_ops = {

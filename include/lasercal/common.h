@@ -10,7 +10,9 @@ extern "C" {
 
 #define LC_VERSION "0.1.0"
 
-/* Functions return 0 or one of these (negative). */
+/* Functions return 0 or one of these (negative), and pass a callee's code up
+ * unchanged (LC_TRY), adding what they know to the callee's message in an
+ * lc_diag; lc_exit_code maps a code to the exit code, once, at the top. */
 enum lc_err {
 	LC_OK = 0,
 	LC_ENOMEM = -1,      /* out of memory */
@@ -22,6 +24,7 @@ enum lc_err {
 	LC_ELINK = -7,       /* robot link or camera failure */
 	LC_ETIMEOUT = -8,    /* an operation timed out */
 	LC_EINTERNAL = -9,   /* a bug or an unexpected library failure */
+	LC_EABORTED = -10,   /* stopped on request (signal, control socket, operator) */
 };
 
 /* Process exit codes (command-line contract). */

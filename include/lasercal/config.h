@@ -97,7 +97,8 @@ int lc_config_load_buffer(const char *name, const char *text, size_t len, lc_con
 /* config/sim.yaml as compiled in (src/formats/config_builtin.c), NUL-terminated. */
 extern const char lc_config_builtin_yaml[];
 
-/* The environment a driver of cfg is opened with (dc = &cfg->camera or &cfg->robot). */
+/* The environment a driver of cfg is opened with (dc = &cfg->camera or &cfg->robot);
+ * hub NULL: the caller sets it for a run. */
 void lc_config_driver_env(lc_config *cfg, const lc_driver_config *dc, lc_driver_env *env);
 /* Both drivers are compiled in and accept their options (their check_options
  * ops; nothing is opened). LC_EINVAL naming FILE:LINE and the key. A driver

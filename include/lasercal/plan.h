@@ -38,7 +38,7 @@ int lc_plan_build(const lc_config *cfg, lc_plan *plan, lc_diag *diag);
 /* lc_plan_build (src/plan/predict.c) is this, or with cfg->plan.optimise the
  * optimised shape (lasercal/fisher.h), followed by the Cramer-Rao check: a
  * plan whose information matrix is singular or badly conditioned is refused
- * (LC_EDEGENERATE naming the combination it cannot determine). This is the
+ * (LC_EINVAL, a configuration refused, naming the combination it cannot determine). This is the
  * default shape alone, with the step and envelope rules above. */
 int lc_plan_build_default(const lc_config *cfg, lc_plan *plan, lc_diag *diag);
 struct lc_synth_plan_options; /* lasercal/synth.h */

@@ -24,6 +24,8 @@ typedef struct lc_run_progress {
 	const char *phase; /* "moving", "capturing", "solving", "paused" */
 } lc_run_progress;
 
+struct lc_run_outcome;
+
 typedef struct lc_run_hooks {
 	void *ctx;
 	/* plane_change: operator: the plane must be moved to pose `plane`. Return
@@ -32,6 +34,10 @@ typedef struct lc_run_hooks {
 	void (*progress)(void *ctx, const lc_run_progress *p);
 	/* Polled between steps: nonzero aborts (signal, control socket). */
 	int (*should_abort)(void *ctx);
+	/* Optional: recording has ended (every pose recorded or skipped, or the
+	 * run stopped), before the solve; the outcome so far. Where a bench
+	 * reads its resource figures (peak memory while recording). */
+	void (*recorded)(void *ctx, const struct lc_run_outcome *out);
 } lc_run_hooks;
 
 typedef struct lc_run_options {
@@ -54,9 +60,10 @@ typedef struct lc_run_outcome {
 	size_t poses_resumed;     /* with resume_dir: poses found recorded (not in poses_recorded) */
 	int solved;               /* sol is valid */
 	lc_solution sol;
-	int have_truth;           /* simulated camera: the true cell and errors */
-	lc_cell truth;
-	double pos_err_mean_mm[LC_MAX_PLANES], pos_err_max_mm[LC_MAX_PLANES];
+	/* A reference cell a driver knows to be the true one (the simulated
+	 * cell's; lc_driver_hub_reference): the caller may compare sol with it. */
+	int have_reference;
+	lc_cell reference;
 	int have_report;
 	lc_report_files report;
 	double seconds;           /* the whole run */
@@ -64,17 +71,17 @@ typedef struct lc_run_outcome {
 	double capture_s;         /* in the camera's capture calls (exposure, rendering) */
 	double solve_s;           /* solving from the recorded dataset */
 	double report_s;          /* writing the result and the report */
-	long peak_rss_recording_kb; /* peak resident memory when recording ended (before the solve) */
 } lc_run_outcome;
 
 void lc_run_options_default(lc_run_options *opt);
 /* 0 on a converged calibration with the result written (with record_only:
- * 0 once every pose is recorded or skipped). Errors (diag says
- * what happened; the dataset recorded so far is always kept): LC_EINVAL (plan
- * or envelope refused before any motion, unknown driver), LC_ELINK /
- * LC_ETIMEOUT (robot or camera), LC_EIO (disk), LC_EDEGENERATE / LC_ENOCONV
- * (solve). An abort (hook or operator) returns LC_RUN_ABORTED (positive). */
-#define LC_RUN_ABORTED 1
+ * 0 once every pose is recorded or skipped). Errors (diag says what happened;
+ * the dataset recorded so far is always kept), as the layer below reported
+ * them: LC_EINVAL (plan or envelope refused before any motion, unknown
+ * driver), LC_ELINK / LC_ETIMEOUT (robot or camera, lc_driver_error), LC_EIO
+ * (disk), LC_ENOMEM, LC_EDEGENERATE / LC_ENOCONV (solve), LC_EABORTED (the
+ * hook or the operator aborted). */
+#define LC_RUN_ABORTED LC_EABORTED /* the old name */
 int lc_run_calibration(lc_config *cfg, const lc_run_options *opt, const lc_run_hooks *hooks,
 		       lc_run_outcome *out, lc_diag *diag);
 

@@ -69,7 +69,7 @@ int lc_verify_judge(const lc_verify_stats *st, const lc_verify_config *limits, s
  * record the verify poses into DATASET_ROOT/<UTC time> (NULL root:
  * cfg->dataset_dir), compute the residuals, judge, and write
  * DATASET/verify.yaml. Returns 0 with out->drift set either way; errors as
- * lc_run_calibration (LC_RUN_ABORTED on abort), LC_EDATA for an unreadable
+ * lc_run_calibration (LC_EABORTED on abort), LC_EDATA for an unreadable
  * result or one that does not fit the cell (image size, planes). */
 int lc_verify_run(lc_config *cfg, const char *result_path, const char *dataset_root, const lc_run_hooks *hooks,
 		  lc_verify_outcome *out, lc_diag *diag);

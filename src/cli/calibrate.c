@@ -9,6 +9,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "lasercal/calibrate.h"
 #include "lasercal/cli.h"
 #include "lasercal/config.h"
 #include "lasercal/fisher.h"
@@ -100,11 +101,17 @@ static void print_outcome(const lc_run_outcome *o)
 		       o->poses_resumed, o->poses_recorded);
 	if (!o->solved)
 		return;
-	lc_result_print_summary(stdout, &o->sol, o->have_truth ? &o->truth : NULL);
-	if (o->have_truth) {
+	/* a driver that knows the true cell (the simulated one) gave it as the
+	 * reference: true values, errors and the positioning error against it */
+	lc_result_print_summary(stdout, &o->sol, o->have_reference ? &o->reference : NULL);
+	if (o->have_reference) {
 		printf("positioning error of back-projected points (estimated vs true cell):\n");
-		for (int p = 0; p < o->truth.n_planes; p++)
-			printf("  plane %d: mean %.4f mm, max %.4f mm\n", p, o->pos_err_mean_mm[p], o->pos_err_max_mm[p]);
+		for (int p = 0; p < o->reference.n_planes; p++) {
+			double mean = 0, max = 0;
+			if (p < o->sol.refined.n_planes)
+				lc_positioning_error(&o->sol.refined, &o->reference, p, &mean, &max);
+			printf("  plane %d: mean %.4f mm, max %.4f mm\n", p, mean, max);
+		}
 	}
 	if (o->have_report) {
 		printf("report: %s, %s, %s, %s", o->report.opencv, o->report.camera_info, o->report.pose,
@@ -113,12 +120,6 @@ static void print_outcome(const lc_run_outcome *o)
 			printf(", %s", o->report.overlay[i]);
 		printf(" (plumb_bob fit max error %.3f px)\n", o->report.plumb_bob_max_err_px);
 	}
-}
-
-/* An aborted run failed; everything else maps as everywhere (lc_exit_code). */
-static int run_exit_code(int rc)
-{
-	return rc == LC_RUN_ABORTED ? LC_EXIT_FAILED : lc_exit_code(rc);
 }
 
 int lc_cmd_calibrate(int argc, char **argv)
@@ -205,7 +206,7 @@ int lc_cmd_calibrate(int argc, char **argv)
 			LC_LOG(LC_LOG_ERR, "the dataset recorded so far is kept in %s (lasercald --solve %s)",
 			       out->dataset_dir, out->dataset_dir);
 	}
-	int code = run_exit_code(rc);
+	int code = lc_exit_code(rc);
 	free(out);
 	lc_config_free(&cfg);
 	return code;
@@ -245,7 +246,7 @@ int lc_cmd_plan(int argc, char **argv)
 	if (rc < 0) {
 		LC_LOG(LC_LOG_ERR, "%s: plan refused: %s", cfg.path, diag.msg);
 		lc_config_free(&cfg);
-		return LC_EXIT_USAGE;
+		return lc_exit_code(rc);
 	}
 	lc_plan_print(stdout, &plan);
 	lc_noise_model nm;

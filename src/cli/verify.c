@@ -100,7 +100,7 @@ int lc_cmd_verify(int argc, char **argv)
 		LC_LOG(LC_LOG_ERR, "verify: %s", diag.msg);
 		if (out->run.dataset_dir[0])
 			LC_LOG(LC_LOG_ERR, "the poses recorded so far are kept in %s", out->run.dataset_dir);
-		code = rc == LC_RUN_ABORTED ? LC_EXIT_FAILED : lc_exit_code(rc);
+		code = lc_exit_code(rc);
 	}
 	free(out);
 	lc_config_free(&cfg);

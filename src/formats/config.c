@@ -499,10 +499,8 @@ yaml_node_t *lc_config_section_options(lc_yaml_doc *d, const char *section, cons
 
 void lc_config_driver_env(lc_config *cfg, const lc_driver_config *dc, lc_driver_env *env)
 {
-	env->doc = &cfg->doc;
-	env->options = dc->options;
-	env->nominal = &cfg->nominal;
-	env->config_path = cfg->path;
+	*env = (lc_driver_env){ .doc = &cfg->doc, .options = dc->options, .nominal = &cfg->nominal,
+				.config_path = cfg->path };
 }
 
 int lc_config_check_drivers(lc_config *cfg, int *unchecked, lc_diag *diag)

@@ -226,16 +226,22 @@ int lc_plan_build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *
 {
 	lc_noise_model nm;
 	lc_noise_model_from_config(cfg, &nm);
-	if (cfg->plan.optimise)
-		return lc_plan_optimise(cfg, &nm, NULL, plan, pred, NULL, diag);
-	LC_TRY(lc_plan_build_default(cfg, plan, diag));
-	lc_diag why = { "" };
-	int rc = lc_predict_plan(cfg, plan, &nm, 0, pred, &why);
-	if (rc < 0) {
-		lc_plan_free(plan);
-		return lc_fail(diag, rc, "%s", why.msg);
+	int rc;
+	if (cfg->plan.optimise) {
+		rc = lc_plan_optimise(cfg, &nm, NULL, plan, pred, NULL, diag);
+	} else {
+		LC_TRY(lc_plan_build_default(cfg, plan, diag));
+		lc_diag why = { "" };
+		if ((rc = lc_predict_plan(cfg, plan, &nm, 0, pred, &why)) < 0) {
+			lc_plan_free(plan);
+			lc_fail(diag, rc, "%s", why.msg);
+		}
 	}
-	return 0;
+	/* A plan that cannot determine the cell is the configuration's plan
+	 * refused before anything moves: a configuration error. */
+	if (rc == LC_EDEGENERATE)
+		return LC_EINVAL;
+	return rc;
 }
 
 int lc_plan_build(const lc_config *cfg, lc_plan *plan, lc_diag *diag)

@@ -8,31 +8,23 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
-#include <time.h>
-#include <unistd.h>
 
 #include "lasercal/calibrate.h"
+#include "lasercal/clock.h"
 #include "lasercal/dataset.h"
 #include "lasercal/driver.h"
+#include "lasercal/fs.h"
 #include "lasercal/image.h"
 #include "lasercal/log.h"
 #include "lasercal/plan.h"
 #include "lasercal/result.h"
 #include "lasercal/resume.h"
-#include "lasercal/sim.h"
 #include "lasercal/stripe.h"
 
 void lc_run_options_default(lc_run_options *opt)
 {
 	memset(opt, 0, sizeof *opt);
 	opt->write_report = 1;
-}
-
-static double now_s(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_MONOTONIC, &ts);
-	return ts.tv_sec + ts.tv_nsec * 1e-9;
 }
 
 /* Everything a run holds, torn down in reverse by run_close. */
@@ -43,6 +35,8 @@ typedef struct run {
 	const lc_camera_ops *cam_ops;
 	const lc_robot_ops *rob_ops;
 	void *cam, *rob;
+	lc_driver_hub *hub;  /* where the drivers meet; told the run's position */
+	lc_run_position pos;
 	lc_dataset_writer *writer;
 	lc_stripe_detector *det;
 	lc_plan plan;
@@ -60,9 +54,25 @@ static void report_progress(const run *r, size_t done, int plane, const char *ph
 	if (!r->hooks || !r->hooks->progress)
 		return;
 	lc_run_progress p = { .pose = done, .poses = r->plan.n, .plane = plane, .phase = phase };
-	p.elapsed_s = now_s() - r->t0;
+	p.elapsed_s = lc_monotonic_s() - r->t0;
 	p.eta_s = done ? p.elapsed_s / done * (r->plan.n - done) : NAN;
 	r->hooks->progress(r->hooks->ctx, &p);
+}
+
+/* The run's position, for the drivers that follow it (lasercal/driver.h). */
+static void tell(run *r)
+{
+	lc_driver_hub_tell(r->hub, &r->pos);
+}
+
+static int laser(run *r, int on, lc_diag *why)
+{
+	int rc = r->rob_ops->laser(r->rob, on, why);
+	if (rc == 0) {
+		r->pos.laser_on = on;
+		tell(r);
+	}
+	return rc;
 }
 
 /* Stop the arm and switch the laser off; best effort, the link may be gone. */
@@ -70,6 +80,8 @@ static void make_safe(run *r)
 {
 	if (r->rob) {
 		r->rob_ops->stop(r->rob);
+		r->pos.laser_on = 0;
+		tell(r);
 	}
 }
 
@@ -84,19 +96,23 @@ static int open_drivers(run *r, lc_diag *diag)
 	if (!r->rob_ops)
 		return lc_fail(diag, LC_EINVAL, "%s: robot driver '%s' is not compiled in (have: %s)", cfg->path,
 			       cfg->robot.name, lc_robot_driver_names());
+	if (!(r->hub = lc_driver_hub_new()))
+		return lc_fail(diag, LC_ENOMEM, "out of memory");
 	lc_driver_env env;
 	lc_diag why = { "" };
 	lc_config_driver_env(cfg, &cfg->robot, &env);
+	env.hub = r->hub;
 	int rc = r->rob_ops->open(&env, &r->rob, &why);
 	if (rc < 0) {
 		r->rob = NULL;
-		return lc_fail(diag, rc == LC_EINVAL ? LC_EINVAL : LC_ELINK, "robot '%s': %s", cfg->robot.name, why.msg);
+		return lc_fail(diag, lc_driver_error(rc), "robot '%s': %s", cfg->robot.name, why.msg);
 	}
 	lc_config_driver_env(cfg, &cfg->camera, &env);
+	env.hub = r->hub;
 	rc = r->cam_ops->open(&env, &r->cam, &why);
 	if (rc < 0) {
 		r->cam = NULL;
-		return lc_fail(diag, rc == LC_EINVAL ? LC_EINVAL : LC_ELINK, "camera '%s': %s", cfg->camera.name, why.msg);
+		return lc_fail(diag, lc_driver_error(rc), "camera '%s': %s", cfg->camera.name, why.msg);
 	}
 	int w, h;
 	r->cam_ops->frame_size(r->cam, &w, &h);
@@ -115,36 +131,18 @@ static void run_close(run *r)
 		r->cam_ops->close(r->cam);
 	if (r->rob) {
 		lc_diag ignore;
-		r->rob_ops->laser(r->rob, 0, &ignore);
+		laser(r, 0, &ignore);
 		r->rob_ops->close(r->rob);
 	}
+	lc_driver_hub_free(r->hub);
 	lc_plan_free(&r->plan);
 	free(r->done);
-}
-
-/* mkdir -p */
-static int make_dirs(const char *path)
-{
-	char buf[1024];
-	if (snprintf(buf, sizeof buf, "%s", path) >= (int)sizeof buf) {
-		errno = ENAMETOOLONG;
-		return -1;
-	}
-	for (char *p = buf + 1; *p; p++)
-		if (*p == '/') {
-			*p = 0;
-			if (mkdir(buf, 0755) < 0 && errno != EEXIST)
-				return -1;
-			*p = '/';
-		}
-	return mkdir(buf, 0755) < 0 && errno != EEXIST ? -1 : 0;
 }
 
 /* ROOT/<UTC time>, made unique with a suffix when two runs start in one second. */
 static int make_dataset_dir(const char *root, char *dir, size_t len, lc_diag *diag)
 {
-	if (make_dirs(root) < 0)
-		return lc_fail(diag, LC_EIO, "%s: cannot create the dataset directory: %s", root, strerror(errno));
+	LC_TRY(lc_mkdir_p(root, 0755, diag));
 	char stamp[32];
 	lc_utc_stamp(stamp, sizeof stamp);
 	for (int k = 0; k < 100; k++) {
@@ -175,24 +173,21 @@ static int copy_frame(lc_image *dst, const lc_image *src, lc_diag *diag)
 }
 
 /* Capture a frame taken after t_settled and detect the stripe in it. */
-static int capture_and_detect(run *r, const lc_plan_pose *p, const lc_rigid *actual, double t_settled,
-			      lc_image *img, lc_image *bg, lc_stripe_result *res, lc_diag *diag)
+static int capture_and_detect(run *r, double t_settled, lc_image *img, lc_image *bg, lc_stripe_result *res,
+			      lc_diag *diag)
 {
 	lc_frame frame;
 	lc_diag why = { "" };
-	lc_scene_state scene = { .hand = *actual, .laser_on = 1, .plane = p->plane };
-	int rc = r->rob_ops->laser(r->rob, 1, &why);
+	int rc = laser(r, 1, &why);
 	if (rc < 0)
-		return lc_fail(diag, LC_ELINK, "robot: laser on: %s", why.msg);
-	if (r->cam_ops->scene)
-		r->cam_ops->scene(r->cam, &scene);
-	double t0 = now_s();
+		return lc_fail(diag, lc_driver_error(rc), "robot: laser on: %s", why.msg);
+	double t0 = lc_monotonic_s();
 	/* a frame exposed after the arm settled but before the laser came on has
 	 * no stripe: the exposure must start after both (found in the VM test) */
 	rc = r->cam_ops->capture(r->cam, t0 > t_settled ? t0 : t_settled, &frame, &why);
-	r->out->capture_s += now_s() - t0;
+	r->out->capture_s += lc_monotonic_s() - t0;
 	if (rc < 0)
-		return lc_fail(diag, rc == LC_ETIMEOUT ? LC_ETIMEOUT : LC_ELINK, "camera: %s", why.msg);
+		return lc_fail(diag, lc_driver_error(rc), "camera: %s", why.msg);
 	if (frame.timestamp < t_settled)
 		return lc_fail(diag, LC_ELINK, "camera: frame %llu was exposed %.3f s before the arm settled",
 			       (unsigned long long)frame.sequence, t_settled - frame.timestamp);
@@ -201,16 +196,13 @@ static int capture_and_detect(run *r, const lc_plan_pose *p, const lc_rigid *act
 
 	int have_bg = 0;
 	if (r->cfg->plan.laser_off_frame) {
-		if ((rc = r->rob_ops->laser(r->rob, 0, &why)) < 0)
-			return lc_fail(diag, LC_ELINK, "robot: laser off: %s", why.msg);
-		scene.laser_on = 0;
-		if (r->cam_ops->scene)
-			r->cam_ops->scene(r->cam, &scene);
-		t0 = now_s();
+		if ((rc = laser(r, 0, &why)) < 0)
+			return lc_fail(diag, lc_driver_error(rc), "robot: laser off: %s", why.msg);
+		t0 = lc_monotonic_s();
 		rc = r->cam_ops->capture(r->cam, t0, &frame, &why);
-		r->out->capture_s += now_s() - t0;
+		r->out->capture_s += lc_monotonic_s() - t0;
 		if (rc < 0)
-			return lc_fail(diag, LC_ELINK, "camera: laser-off frame: %s", why.msg);
+			return lc_fail(diag, lc_driver_error(rc), "camera: laser-off frame: %s", why.msg);
 		if ((rc = copy_frame(bg, &frame.image, diag)) < 0)
 			return rc;
 		have_bg = 1;
@@ -219,7 +211,7 @@ static int capture_and_detect(run *r, const lc_plan_pose *p, const lc_rigid *act
 	lc_stripe_opts_default(&opts);
 	opts.background = have_bg ? bg : NULL;
 	if ((rc = lc_stripe_detect(r->det, img, &opts, res, &why)) < 0)
-		return lc_fail(diag, LC_EDATA, "detector: %s", why.msg);
+		return lc_fail(diag, rc, "detector: %s", why.msg);
 	return 0;
 }
 
@@ -230,14 +222,11 @@ static int record_sample(run *r, size_t i, const lc_plan_pose *p, const lc_rigid
 	char rel[64], rel_bg[64], path[1300];
 	snprintf(rel, sizeof rel, "frames/%06zu.pgm", i);
 	snprintf(path, sizeof path, "%s/%s", r->out->dataset_dir, rel);
-	int rc = lc_image_write_pgm(path, img, diag);
-	if (rc < 0)
-		return LC_EIO;
+	LC_TRY(lc_image_write_pgm(path, img, diag));
 	if (r->cfg->plan.laser_off_frame) {
 		snprintf(rel_bg, sizeof rel_bg, "frames/%06zu_off.pgm", i);
 		snprintf(path, sizeof path, "%s/%s", r->out->dataset_dir, rel_bg);
-		if (lc_image_write_pgm(path, bg, diag) < 0)
-			return LC_EIO;
+		LC_TRY(lc_image_write_pgm(path, bg, diag));
 	}
 	double *pts = malloc(2 * res->n * sizeof *pts);
 	if (!pts)
@@ -252,9 +241,9 @@ static int record_sample(run *r, size_t i, const lc_plan_pose *p, const lc_rigid
 				.point_sigma = lc_stripe_point_sigma(res) };
 	memcpy(s.hand_R, actual->R, sizeof s.hand_R);
 	memcpy(s.hand_t, actual->t, sizeof s.hand_t);
-	rc = lc_dataset_writer_append(r->writer, &s, diag);
+	int rc = lc_dataset_writer_append(r->writer, &s, diag);
 	free(pts);
-	return rc < 0 ? LC_EIO : 0;
+	return rc;
 }
 
 static int plane_change(run *r, int plane, lc_diag *diag)
@@ -262,32 +251,39 @@ static int plane_change(run *r, int plane, lc_diag *diag)
 	if (r->cfg->plane_change == LC_PLANE_CHANGE_STATIONS)
 		return 0;
 	lc_diag ignore;
-	r->rob_ops->laser(r->rob, 0, &ignore);
+	laser(r, 0, &ignore);
 	report_progress(r, 0, plane, "paused");
 	LC_LOG(LC_LOG_INFO, "plane change: waiting for the operator to put the working plane in pose %d", plane);
 	if (!r->hooks || !r->hooks->confirm_plane ||
-	    r->hooks->confirm_plane(r->hooks->ctx, plane, r->plan.n_planes) < 0) {
-		lc_fail(diag, LC_RUN_ABORTED, "aborted at the change to plane pose %d", plane);
-		return LC_RUN_ABORTED;
-	}
+	    r->hooks->confirm_plane(r->hooks->ctx, plane, r->plan.n_planes) < 0)
+		return lc_fail(diag, LC_EABORTED, "aborted at the change to plane pose %d", plane);
 	return 0;
 }
 
-static int move_and_settle(run *r, const lc_plan_pose *p, lc_rigid *actual, double *t_settled, lc_diag *diag)
+/* Pose i of the plan: move there, wait until settled, read the pose back. */
+static int move_and_settle(run *r, size_t i, lc_rigid *actual, double *t_settled, lc_diag *diag)
 {
+	const lc_plan_pose *p = &r->plan.poses[i];
 	lc_diag why = { "" };
-	double t0 = now_s();
+	r->pos.pose = (long)i;
+	r->pos.plane = p->plane;
+	r->pos.settled = 0;
+	tell(r);
+	double t0 = lc_monotonic_s();
 	int rc = r->rob_ops->move(r->rob, &p->flange, r->plan.speed_mm_s, &why);
 	if (rc < 0)
-		return lc_fail(diag, rc == LC_EINVAL ? LC_EINVAL : LC_ELINK, "robot: move: %s", why.msg);
+		return lc_fail(diag, lc_driver_error(rc), "robot: move: %s", why.msg);
 	rc = r->rob_ops->wait_settled(r->rob, r->cfg->plan.settle_timeout_s, &why);
 	if (rc < 0)
-		return lc_fail(diag, rc == LC_ETIMEOUT ? LC_ETIMEOUT : LC_ELINK, "robot: waiting to settle: %s", why.msg);
-	*t_settled = now_s();
+		return lc_fail(diag, lc_driver_error(rc), "robot: waiting to settle: %s", why.msg);
+	*t_settled = lc_monotonic_s();
 	r->out->motion_s += *t_settled - t0;
 	rc = r->rob_ops->read_pose(r->rob, actual, &why);
 	if (rc < 0)
-		return lc_fail(diag, LC_ELINK, "robot: reading the pose back: %s", why.msg);
+		return lc_fail(diag, lc_driver_error(rc), "robot: reading the pose back: %s", why.msg);
+	r->pos.settled = 1;
+	r->pos.flange = *actual;
+	tell(r);
 	return 0;
 }
 
@@ -297,21 +293,15 @@ static int run_poses(run *r, lc_diag *diag)
 	lc_stripe_result res = { 0 };
 	int plane = r->plan.n ? r->plan.poses[0].plane : 0, rc = 0;
 	size_t done = 0;
-	int jumped = 0;
 	for (size_t i = 0; i < r->plan.n && rc == 0; i++) {
 		const lc_plan_pose *p = &r->plan.poses[i];
 		if (r->done && r->done[i]) { /* recorded before the run was interrupted */
 			r->out->poses_resumed++;
 			done++;
-			jumped = 1;
 			continue;
 		}
-		/* the simulated arm's error at a pose is keyed on its index in the plan */
-		if (jumped && !strcmp(r->cfg->camera.name, "sim"))
-			lc_sim_camera_seek(r->cam, i);
-		jumped = 0;
 		if (aborted(r)) {
-			rc = lc_fail(diag, LC_RUN_ABORTED, "aborted at pose %zu of %zu", i + 1, r->plan.n);
+			rc = lc_fail(diag, LC_EABORTED, "aborted at pose %zu of %zu", i + 1, r->plan.n);
 			break;
 		}
 		if (p->plane != plane) {
@@ -322,18 +312,18 @@ static int run_poses(run *r, lc_diag *diag)
 		report_progress(r, done, plane, "moving");
 		lc_rigid actual;
 		double t_settled = 0;
-		if ((rc = move_and_settle(r, p, &actual, &t_settled, diag)) < 0)
+		if ((rc = move_and_settle(r, i, &actual, &t_settled, diag)) < 0)
 			break;
 		report_progress(r, done, plane, "capturing");
 		int tries = 0;
 		for (;;) {
-			if ((rc = capture_and_detect(r, p, &actual, t_settled, &img, &bg, &res, diag)) < 0)
+			if ((rc = capture_and_detect(r, t_settled, &img, &bg, &res, diag)) < 0)
 				break;
 			if (res.n >= 2 || tries++ >= r->cfg->plan.capture_retries)
 				break;
 			LC_LOG(LC_LOG_WARN, "pose %zu: no stripe in the frame; capturing again (%d of %d)", i, tries,
 			       r->cfg->plan.capture_retries);
-			t_settled = now_s();
+			t_settled = lc_monotonic_s();
 		}
 		if (rc < 0)
 			break;
@@ -368,15 +358,11 @@ static int solve_and_write(run *r, const lc_run_options *opt, lc_diag *diag)
 	so.hand_sigma_deg = r->cfg->solver.hand_sigma_deg;
 	so.pixel_sigma = r->cfg->solver.pixel_sigma;
 	so.robust_loss = r->cfg->solver.robust_loss;
-	double t0 = now_s();
+	double t0 = lc_monotonic_s();
 	rc = lc_solve_dataset(&ds, &so, 0, &r->out->sol, diag);
-	r->out->solve_s = now_s() - t0;
-	t0 = now_s();
+	r->out->solve_s = lc_monotonic_s() - t0;
+	t0 = lc_monotonic_s();
 	r->out->solved = (rc == 0 || rc == LC_ENOCONV);
-	if (r->out->have_truth && r->out->solved)
-		for (int p = 0; p < r->out->truth.n_planes && p < r->out->sol.refined.n_planes; p++)
-			lc_positioning_error(&r->out->sol.refined, &r->out->truth, p, &r->out->pos_err_mean_mm[p],
-					     &r->out->pos_err_max_mm[p]);
 	if (rc == 0) {
 		rc = lc_result_write(r->out->result_path, &r->out->sol, 1, diag);
 		if (rc == 0 && opt->write_report) {
@@ -387,7 +373,7 @@ static int solve_and_write(run *r, const lc_run_options *opt, lc_diag *diag)
 				LC_LOG(LC_LOG_WARN, "report: %s", why.msg);
 		}
 	}
-	r->out->report_s = now_s() - t0;
+	r->out->report_s = lc_monotonic_s() - t0;
 	lc_dataset_free(&ds);
 	return rc;
 }
@@ -418,21 +404,6 @@ static int resume_open(run *r, const char *dir, lc_diag *diag)
 	return rc;
 }
 
-/* VmHWM of this process, kB (0 when /proc is not there). */
-static long peak_rss_kb(void)
-{
-	FILE *f = fopen("/proc/self/status", "r");
-	char line[256];
-	long kb = 0;
-	if (!f)
-		return 0;
-	while (fgets(line, sizeof line, f))
-		if (sscanf(line, "VmHWM: %ld", &kb) == 1)
-			break;
-	fclose(f);
-	return kb;
-}
-
 int lc_run_calibration(lc_config *cfg, const lc_run_options *opt_in, const lc_run_hooks *hooks,
 		       lc_run_outcome *out, lc_diag *diag)
 {
@@ -442,24 +413,25 @@ int lc_run_calibration(lc_config *cfg, const lc_run_options *opt_in, const lc_ru
 	else
 		lc_run_options_default(&opt);
 	memset(out, 0, sizeof *out);
-	run r = { .cfg = cfg, .hooks = hooks, .out = out, .t0 = now_s() };
+	run r = { .cfg = cfg, .hooks = hooks, .out = out, .t0 = lc_monotonic_s(), .pos = { .pose = -1 } };
 	snprintf(out->result_path, sizeof out->result_path, "%s", opt.result_path ? opt.result_path : cfg->result_path);
 
 	/* Everything is checked before the robot moves. */
 	int rc = opt.plan ? lc_plan_copy(opt.plan, &r.plan, diag) : lc_plan_build(cfg, &r.plan, diag);
-	if (rc < 0) {
-		rc = LC_EINVAL;
+	if (rc < 0)
 		goto done;
-	}
 	out->poses_planned = r.plan.n;
 	if ((rc = open_drivers(&r, diag)) < 0)
 		goto done;
-	if (!strcmp(cfg->camera.name, "sim") && lc_sim_camera_truth(r.cam, &out->truth) == 0)
-		out->have_truth = 1;
+	const lc_cell *reference = lc_driver_hub_reference(r.hub);
+	if (reference) {
+		out->have_reference = 1;
+		out->reference = *reference;
+	}
 	lc_rigid here;
 	lc_diag why = { "" };
 	if ((rc = r.rob_ops->read_pose(r.rob, &here, &why)) < 0) {
-		rc = lc_fail(diag, LC_ELINK, "robot: reading the current pose: %s", why.msg);
+		rc = lc_fail(diag, lc_driver_error(rc), "robot: reading the current pose: %s", why.msg);
 		goto done;
 	}
 	if ((rc = lc_plan_check_safety(&cfg->safety, &r.plan, &here, diag)) < 0)
@@ -477,27 +449,26 @@ int lc_run_calibration(lc_config *cfg, const lc_run_options *opt_in, const lc_ru
 			goto done;
 		if ((rc = lc_dataset_writer_open(out->dataset_dir, cfg->nominal.camera.width,
 						 cfg->nominal.camera.height, &r.writer, diag)) < 0 ||
-		    (rc = lc_run_manifest_write(out->dataset_dir, cfg, &r.plan, diag)) < 0) {
-			rc = LC_EIO;
+		    (rc = lc_run_manifest_write(out->dataset_dir, cfg, &r.plan, diag)) < 0)
 			goto done;
-		}
 	}
 	LC_LOG(LC_LOG_INFO, "recording %zu poses into %s", r.plan.n, out->dataset_dir);
 
 	rc = run_poses(&r, diag);
-	out->peak_rss_recording_kb = peak_rss_kb();
+	if (hooks && hooks->recorded)
+		hooks->recorded(hooks->ctx, out);
 	if (rc != 0) {
 		make_safe(&r);
 		goto done;
 	}
 	lc_diag ignore;
-	r.rob_ops->laser(r.rob, 0, &ignore);
+	laser(&r, 0, &ignore);
 	lc_dataset_writer_close(r.writer);
 	r.writer = NULL;
 	if (!opt.record_only)
 		rc = solve_and_write(&r, &opt, diag);
 done:
 	run_close(&r);
-	out->seconds = now_s() - r.t0;
+	out->seconds = lc_monotonic_s() - r.t0;
 	return rc;
 }

@@ -212,8 +212,8 @@ int lc_verify_run(lc_config *cfg, const char *result_path, const char *dataset_r
 	int rc = lc_result_read(out->result_path, cal, diag);
 	if (rc < 0) {
 		if (access(out->result_path, F_OK) < 0)
-			lc_fail(diag, LC_EDATA, "%s: no calibration to verify: %s", out->result_path, strerror(errno));
-		rc = LC_EDATA;
+			rc = lc_fail(diag, LC_EDATA, "%s: no calibration to verify: %s", out->result_path,
+				     strerror(errno));
 		goto done;
 	}
 	const lc_camera *cc = &cal->refined.camera, *nc = &cfg->nominal.camera;
@@ -223,10 +223,8 @@ int lc_verify_run(lc_config *cfg, const char *result_path, const char *dataset_r
 		goto done;
 	}
 	if ((rc = lc_plan_build(cfg, &full, diag)) < 0 ||
-	    (rc = lc_verify_plan(&full, &cfg->verify, cfg->plane_change, &plan, diag)) < 0) {
-		rc = LC_EINVAL;
+	    (rc = lc_verify_plan(&full, &cfg->verify, cfg->plane_change, &plan, diag)) < 0)
 		goto done;
-	}
 	for (size_t i = 0; i < plan.n; i++)
 		if (plan.poses[i].plane >= cal->refined.n_planes) {
 			rc = lc_fail(diag, LC_EDATA, "%s: the calibration has %d working planes, the check needs plane %d",

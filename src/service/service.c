@@ -61,8 +61,10 @@
 #include <unistd.h>
 
 #include "lasercal/cli.h"
+#include "lasercal/clock.h"
 #include "lasercal/common.h"
 #include "lasercal/config.h"
+#include "lasercal/fs.h"
 #include "lasercal/log.h"
 #include "lasercal/model.h"
 #include "lasercal/result.h"
@@ -221,13 +223,6 @@ static void verify_json(svc *s, sbuf *b);
 static int sig_pipe_wr = -1;
 static volatile sig_atomic_t got_term, got_hup;
 
-static double now_mono(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_MONOTONIC, &ts);
-	return ts.tv_sec + ts.tv_nsec * 1e-9;
-}
-
 static void on_signal(int sig)
 {
 	int saved = errno;
@@ -280,7 +275,7 @@ static void notify_init(svc *s)
 		double usec = strtod(wd, NULL);
 		if (usec > 0) {
 			s->watchdog_s = usec * 1e-6 / 2; /* systemd's advice: ping at half the timeout */
-			s->next_watchdog = now_mono();
+			s->next_watchdog = lc_monotonic_s();
 		}
 	}
 }
@@ -733,7 +728,7 @@ static int record_verify(svc *s, int rc)
 	lc_utc_stamp(s->last_verify_time, sizeof s->last_verify_time);
 	snprintf(s->last_verify_report, sizeof s->last_verify_report, "%s", v->report_path);
 	s->last_rms = v->stats.points ? v->stats.rms_px : NAN;
-	const char *outcome = rc == 0 ? (v->drift ? "drift" : "pass") : rc == LC_RUN_ABORTED ? "aborted" : "failed";
+	const char *outcome = rc == 0 ? (v->drift ? "drift" : "pass") : rc == LC_EABORTED ? "aborted" : "failed";
 	snprintf(s->last_verify_outcome, sizeof s->last_verify_outcome, "%s", outcome);
 	snprintf(s->last_outcome, sizeof s->last_outcome, "%s", outcome);
 	if (rc == 0) {
@@ -744,8 +739,8 @@ static int record_verify(svc *s, int rc)
 	}
 	snprintf(s->last_msg, sizeof s->last_msg, "%s", s->run_diag.msg);
 	snprintf(s->last_verify.verdict, sizeof s->last_verify.verdict, "%s: %.240s", outcome, s->run_diag.msg);
-	LC_LOG(rc == LC_RUN_ABORTED ? LC_LOG_INFO : LC_LOG_ERR, "verify %s: %s", outcome, s->run_diag.msg);
-	return rc == LC_RUN_ABORTED ? ST_IDLE : ST_ERROR;
+	LC_LOG(rc == LC_EABORTED ? LC_LOG_INFO : LC_LOG_ERR, "verify %s: %s", outcome, s->run_diag.msg);
+	return rc == LC_EABORTED ? ST_IDLE : ST_ERROR;
 }
 
 static void verify_reply(svc *s, client *c)
@@ -965,24 +960,6 @@ static void reload_config(svc *s)
 	notify(s, "READY=1");
 }
 
-static int mkdir_p(const char *path, mode_t mode)
-{
-	char buf[1024];
-	if (snprintf(buf, sizeof buf, "%s", path) >= (int)sizeof buf) {
-		errno = ENAMETOOLONG;
-		return -1;
-	}
-	for (char *p = buf + 1; *p; p++) {
-		if (*p != '/')
-			continue;
-		*p = 0;
-		if (mkdir(buf, mode) < 0 && errno != EEXIST)
-			return -1;
-		*p = '/';
-	}
-	return mkdir(buf, mode) < 0 && errno != EEXIST ? -1 : 0;
-}
-
 /* One instance per state dir: flock, released by the kernel when we die. */
 static int take_lock(svc *s)
 {
@@ -1015,7 +992,7 @@ static int setup_state_dir(svc *s)
 	snprintf(s->results_dir, sizeof s->results_dir, "%s/results", s->state_dir);
 	const char *dirs[] = { s->state_dir, s->datasets_dir, s->results_dir };
 	for (int i = 0; i < 3; i++)
-		if (mkdir_p(dirs[i], 0750) < 0) {
+		if (lc_mkdir_p(dirs[i], 0750, NULL) < 0) {
 			LC_LOG(LC_LOG_ERR, "state directory %s: %s", dirs[i], strerror(errno));
 			return LC_EIO;
 		}
@@ -1062,7 +1039,7 @@ static int setup_socket(svc *s)
 	char *slash = strrchr(dir, '/');
 	if (slash && slash != dir) {
 		*slash = 0;
-		if (mkdir_p(dir, 0755) < 0) {
+		if (lc_mkdir_p(dir, 0755, NULL) < 0) {
 			LC_LOG(LC_LOG_ERR, "socket directory %s: %s", dir, strerror(errno));
 			return LC_EIO;
 		}
@@ -1135,7 +1112,7 @@ static void finish_run(svc *s)
 		st = ST_IDLE;
 		LC_LOG(LC_LOG_INFO, "calibration converged: rms %.3f px, %zu poses; result %s (current), dataset %s",
 		       s->last_rms, o->poses_recorded, o->result_path, o->dataset_dir);
-	} else if (rc == LC_RUN_ABORTED) {
+	} else if (rc == LC_EABORTED) {
 		snprintf(s->last_outcome, sizeof s->last_outcome, "aborted");
 		snprintf(s->last_msg, sizeof s->last_msg, "%s", s->run_diag.msg);
 		st = ST_IDLE;
@@ -1229,7 +1206,7 @@ static void main_loop(svc *s)
 		}
 		int timeout = 1000;
 		if (s->watchdog_s > 0) {
-			double left = s->next_watchdog - now_mono();
+			double left = s->next_watchdog - lc_monotonic_s();
 			int ms = left > 0 ? (int)(left * 1000) + 1 : 0;
 			if (ms < timeout)
 				timeout = ms;
@@ -1264,9 +1241,9 @@ static void main_loop(svc *s)
 			if (s->clients[i] && s->clients[i]->out.len && client_flush(s->clients[i]) < 0)
 				client_close(s, i);
 		notify_status(s);
-		if (s->watchdog_s > 0 && now_mono() >= s->next_watchdog) {
+		if (s->watchdog_s > 0 && lc_monotonic_s() >= s->next_watchdog) {
 			notify(s, "WATCHDOG=1");
-			s->next_watchdog = now_mono() + s->watchdog_s;
+			s->next_watchdog = lc_monotonic_s() + s->watchdog_s;
 		}
 	}
 }

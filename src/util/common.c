@@ -17,6 +17,7 @@ const char *lc_strerror(int err)
 	case LC_ELINK: return "link or device failure";
 	case LC_ETIMEOUT: return "timed out";
 	case LC_EINTERNAL: return "internal error";
+	case LC_EABORTED: return "aborted";
 	default: return "unknown error";
 	}
 }
@@ -30,6 +31,7 @@ int lc_exit_code(int err)
 	case LC_ETIMEOUT: return LC_EXIT_HW;
 	case LC_EDATA:
 	case LC_EIO: return LC_EXIT_DATA;
+	case LC_EABORTED: /* a run stopped on request did not calibrate */
 	default: return LC_EXIT_FAILED;
 	}
 }

@@ -16,7 +16,6 @@
 
 #include "lasercal/config.h"
 #include "lasercal/driver.h"
-#include "lasercal/sim.h"
 #include "lasercal/synth.h"
 #include "test_util.h"
 
@@ -406,14 +405,17 @@ static void test_builtin_envelope(void **state)
 	assert_int_equal(lc_config_load_builtin(&cfg, &diag), 0);
 	lc_driver_env env;
 	lc_config_driver_env(&cfg, &cfg.camera, &env);
+	env.hub = lc_driver_hub_new();
 	void *cam;
 	const lc_camera_ops *ops = lc_camera_driver("sim");
 	assert_non_null(ops);
 	assert_int_equal(ops->open(&env, &cam, &diag), 0);
-	lc_cell truth;
-	assert_int_equal(lc_sim_camera_truth(cam, &truth), 0);
+	const lc_cell *ref = lc_driver_hub_reference(env.hub); /* the sim camera's true cell */
+	assert_non_null(ref);
+	lc_cell truth = *ref;
 	assert_true(truth.camera.k1 == -0.15 && truth.camera.k2 == 0.05);
 	ops->close(cam);
+	lc_driver_hub_free(env.hub);
 
 	const lc_cell *cells[2] = { &truth, &cfg.nominal };
 	double steps[2] = { 20, 25 };

@@ -2,8 +2,11 @@
  * takes the time a move takes when asked, refuses bad poses; the sim camera
  * renders the stripe where the model puts it (the detector agrees with the
  * projected true line to sub-pixel), nothing with the laser off, respects
- * not_before, applies the hand-pose error once per pose; two cameras at once
- * are independent; the files camera replays frames in name order. */
+ * not_before, applies the hand-pose error once per pose; the robot and the
+ * camera of one run share one simulated cell (src/sim/world.c), two runs at
+ * once have two; the files camera replays frames in name order. The scene is
+ * set as the run loop sets it: through the run's hub (lc_driver_hub_tell), or
+ * by the sim robot's moves. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -23,17 +26,13 @@
 #include "lasercal/driver.h"
 #include "lasercal/image.h"
 #include "lasercal/render.h"
-#include "lasercal/sim.h"
+#include "lasercal/sim_world.h"
 #include "lasercal/stripe.h"
 #include "lasercal/synth.h"
 #include "test_util.h"
 
-static double now_s(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_MONOTONIC, &ts);
-	return ts.tv_sec + ts.tv_nsec * 1e-9;
-}
+#include "lasercal/clock.h"
+#define now_s lc_monotonic_s
 
 /* A config-like document; env->options = the section's options. */
 static void make_env(lc_yaml_doc *doc, const char *text, const char *section, lc_driver_env *env)
@@ -49,11 +48,13 @@ static void make_env(lc_yaml_doc *doc, const char *text, const char *section, lc
 	env->config_path = "test.yaml";
 }
 
-static void *open_camera(const char *text, lc_diag *diag_out)
+/* A sim camera joining the run of hub (NULL: on its own). */
+static void *open_camera_in(lc_driver_hub *hub, const char *text, lc_diag *diag_out)
 {
 	lc_yaml_doc doc;
 	lc_driver_env env;
 	make_env(&doc, text, "camera", &env);
+	env.hub = hub;
 	void *st = NULL;
 	lc_diag diag = { { 0 } };
 	int rc = lc_camera_driver("sim")->open(&env, &st, &diag);
@@ -66,6 +67,39 @@ static void *open_camera(const char *text, lc_diag *diag_out)
 		return NULL;
 	}
 	return st;
+}
+
+static void *open_camera(const char *text, lc_diag *diag_out)
+{
+	return open_camera_in(NULL, text, diag_out);
+}
+
+/* The run's scene as the run loop says it: plane in place, the pose read
+ * back (not a plan pose: the world counts new poses), the laser. */
+static void tell_scene(lc_driver_hub *hub, int plane, const double R[9], const double t[3], int laser)
+{
+	lc_run_position pos = { .pose = -1, .plane = plane, .settled = 1, .laser_on = laser };
+	memcpy(pos.flange.R, R, sizeof pos.flange.R);
+	memcpy(pos.flange.t, t, sizeof pos.flange.t);
+	lc_driver_hub_tell(hub, &pos);
+}
+
+/* The true cell the run's sim camera brought (the hub's reference cell). */
+static lc_cell hub_truth(const lc_driver_hub *hub)
+{
+	const lc_cell *ref = lc_driver_hub_reference(hub);
+	assert_non_null(ref);
+	return *ref;
+}
+
+/* The simulated cell's scene now (the true hand, the laser). */
+static lc_sim_scene world_scene(const lc_driver_hub *hub)
+{
+	lc_sim_world *w = lc_sim_world_find(hub);
+	assert_non_null(w);
+	lc_sim_scene sc;
+	lc_sim_world_scene(w, &sc);
+	return sc;
 }
 
 #define CAM_SIM(extra)                 \
@@ -87,6 +121,9 @@ static void test_robot_moves_and_reads_back(void **state)
 	lc_driver_env env;
 	make_env(&doc, "robot:\n  driver: sim\n  options:\n    hand_noise_mm: 0.02\n    hand_noise_deg: 0.005\n",
 		 "robot", &env);
+	lc_driver_hub *hub = lc_driver_hub_new();
+	assert_non_null(hub);
+	env.hub = hub;
 	void *r;
 	lc_diag diag = { { 0 } };
 	assert_int_equal(ops->open(&env, &r, &diag), 0);
@@ -99,9 +136,9 @@ static void test_robot_moves_and_reads_back(void **state)
 	assert_memory_equal(&p, &back, sizeof p); /* exactly what was commanded */
 
 	assert_int_equal(ops->laser(r, 1, &diag), 0);
-	assert_int_equal(lc_sim_robot_laser(r), 1);
+	assert_int_equal(world_scene(hub).laser_on, 1);
 	double mm, deg;
-	assert_int_equal(lc_sim_robot_hand_noise(r, &mm, &deg), 0);
+	lc_sim_world_arm_noise(lc_sim_world_find(hub), &mm, &deg);
 	assert_true(mm == 0.02 && deg == 0.005);
 
 	/* refused: NaN, not a rotation, bad speed; the pose stays */
@@ -120,8 +157,9 @@ static void test_robot_moves_and_reads_back(void **state)
 	assert_memory_equal(&p, &back, sizeof p);
 
 	assert_int_equal(ops->stop(r), 0);
-	assert_int_equal(lc_sim_robot_laser(r), 0);
+	assert_int_equal(world_scene(hub).laser_on, 0);
 	ops->close(r);
+	lc_driver_hub_free(hub);
 }
 
 static void test_robot_motion_time(void **state)
@@ -210,11 +248,11 @@ static void stripe_errors(const lc_cell *truth, int plane, const lc_rigid *hand,
 static void test_camera_stripe_where_the_model_says(void **state)
 {
 	(void)state;
-	void *cam = open_camera(CAM_SIM("    noise: 0.5\n    seed: 7\n"), NULL);
+	lc_driver_hub *hub = lc_driver_hub_new();
+	void *cam = open_camera_in(hub, CAM_SIM("    noise: 0.5\n    seed: 7\n"), NULL);
 	assert_non_null(cam);
 	const lc_camera_ops *ops = lc_camera_driver("sim");
-	lc_cell truth;
-	assert_int_equal(lc_sim_camera_truth(cam, &truth), 0);
+	lc_cell truth = hub_truth(hub);
 	assert_true(truth.camera.k1 == -0.15 && truth.camera.k2 == 0.05 && truth.camera.fu == 1000);
 	int w, h;
 	ops->frame_size(cam, &w, &h);
@@ -232,13 +270,13 @@ static void test_camera_stripe_where_the_model_says(void **state)
 	double worst_mean = 0, worst_max = 0;
 	/* every 7th pose: all planes, groups and directions appear */
 	for (size_t i = 0; i < n; i += 7) {
-		lc_scene_state sc = { .laser_on = 1, .plane = smp[i].plane };
-		memcpy(sc.hand.R, smp[i].hand_R, sizeof sc.hand.R);
-		memcpy(sc.hand.t, smp[i].hand_t, sizeof sc.hand.t);
-		ops->scene(cam, &sc);
-		lc_rigid th;
-		assert_int_equal(lc_sim_camera_true_hand(cam, &th), 0);
-		assert_memory_equal(&th, &sc.hand, sizeof th); /* no hand noise configured */
+		tell_scene(hub, smp[i].plane, smp[i].hand_R, smp[i].hand_t, 1);
+		lc_sim_scene sc = world_scene(hub);
+		assert_true(sc.have_arm);
+		lc_rigid th = sc.true_hand, hand;
+		memcpy(hand.R, smp[i].hand_R, sizeof hand.R);
+		memcpy(hand.t, smp[i].hand_t, sizeof hand.t);
+		assert_memory_equal(&th, &hand, sizeof th); /* no hand noise configured */
 		lc_frame fr;
 		assert_int_equal(ops->capture(cam, 0, &fr, &diag), 0);
 		assert_int_equal(fr.image.width, 640);
@@ -246,7 +284,7 @@ static void test_camera_stripe_where_the_model_says(void **state)
 		lc_stripe_result res = { 0 };
 		assert_int_equal(lc_stripe_detect(det, &fr.image, &so, &res, &diag), 0);
 		double mean, max;
-		stripe_errors(&truth, sc.plane, &th, &res, &mean, &max);
+		stripe_errors(&truth, smp[i].plane, &th, &res, &mean, &max);
 		if (res.n < 250 || mean > 0.02 || max > 0.1)
 			print_error("pose %zu: %zu centres, mean %.4f px, max %.4f px\n", i, res.n, mean, max);
 		assert_true(res.n >= 250);
@@ -260,10 +298,7 @@ static void test_camera_stripe_where_the_model_says(void **state)
 	assert_true(worst_max < 0.1);
 
 	/* laser off: background only, no stripe */
-	lc_scene_state off = { .laser_on = 0, .plane = smp[0].plane };
-	memcpy(off.hand.R, smp[0].hand_R, sizeof off.hand.R);
-	memcpy(off.hand.t, smp[0].hand_t, sizeof off.hand.t);
-	ops->scene(cam, &off);
+	tell_scene(hub, smp[0].plane, smp[0].hand_R, smp[0].hand_t, 0);
 	lc_frame fr;
 	assert_int_equal(ops->capture(cam, 0, &fr, &diag), 0);
 	lc_stripe_result res = { 0 };
@@ -279,6 +314,7 @@ static void test_camera_stripe_where_the_model_says(void **state)
 	lc_stripe_detector_free(det);
 	lc_synth_free(smp, n);
 	ops->close(cam);
+	lc_driver_hub_free(hub);
 }
 
 static void test_camera_not_before(void **state)
@@ -302,12 +338,9 @@ static void test_camera_not_before(void **state)
 	ops->close(cam);
 }
 
-static void scene_at(const lc_camera_ops *ops, void *cam, const lc_synth_sample *s, int laser)
+static void scene_at(lc_driver_hub *hub, const lc_synth_sample *s, int laser)
 {
-	lc_scene_state sc = { .laser_on = laser, .plane = s->plane };
-	memcpy(sc.hand.R, s->hand_R, sizeof sc.hand.R);
-	memcpy(sc.hand.t, s->hand_t, sizeof sc.hand.t);
-	ops->scene(cam, &sc);
+	tell_scene(hub, s->plane, s->hand_R, s->hand_t, laser);
 }
 
 static void test_two_cameras_independent(void **state)
@@ -316,13 +349,13 @@ static void test_two_cameras_independent(void **state)
 	const lc_camera_ops *ops = lc_camera_driver("sim");
 	const char *ta = CAM_SIM("    seed: 11\n    hand_noise_mm: 0.3\n");
 	const char *tb = "camera:\n  driver: sim\n  options:\n    cell: paper-real\n    seed: 12\n    bits: 16\n    exposure: 3000\n    background: 200\n    noise: 8\n";
-	void *a = open_camera(ta, NULL), *b = open_camera(tb, NULL), *a2 = open_camera(ta, NULL);
+	/* three runs: three hubs, three simulated cells */
+	lc_driver_hub *ha = lc_driver_hub_new(), *hb = lc_driver_hub_new(), *ha2 = lc_driver_hub_new();
+	void *a = open_camera_in(ha, ta, NULL), *b = open_camera_in(hb, tb, NULL), *a2 = open_camera_in(ha2, ta, NULL);
 	assert_non_null(a);
 	assert_non_null(b);
 	assert_non_null(a2);
-	lc_cell ca, cb;
-	assert_int_equal(lc_sim_camera_truth(a, &ca), 0);
-	assert_int_equal(lc_sim_camera_truth(b, &cb), 0);
+	lc_cell ca = hub_truth(ha), cb = hub_truth(hb);
 	int w, h;
 	ops->frame_size(b, &w, &h);
 	assert_int_equal(w, 1280);
@@ -337,12 +370,14 @@ static void test_two_cameras_independent(void **state)
 	size_t npix = 640 * 480;
 	unsigned char *fa = malloc(3 * npix);
 	assert_non_null(fa);
+	uint64_t frames = 0;
 	for (int k = 0; k < 3; k++) {
-		scene_at(ops, a, &sa[10 * k], 1);
-		scene_at(ops, b, &sb[10 * k + 1], 1);
+		scene_at(ha, &sa[10 * k], 1);
+		scene_at(hb, &sb[10 * k + 1], 1);
 		lc_frame f1, f2;
 		assert_int_equal(ops->capture(a, 0, &f1, &diag), 0);
 		assert_int_equal(ops->capture(b, 0, &f2, &diag), 0);
+		frames = f1.sequence + 1;
 		assert_int_equal(f2.image.bits, 16);
 		memcpy(fa + k * npix, f1.image.data, npix);
 		/* b's 16-bit stripe is found too */
@@ -350,45 +385,52 @@ static void test_two_cameras_independent(void **state)
 		assert_int_equal(lc_stripe_detect_once(&f2.image, NULL, &res, &diag), 0);
 		assert_true(res.n > 300);
 		double mean, max;
-		lc_rigid hb;
-		assert_int_equal(lc_sim_camera_true_hand(b, &hb), 0);
-		stripe_errors(&cb, sb[10 * k + 1].plane, &hb, &res, &mean, &max);
+		lc_rigid hand_b = world_scene(hb).true_hand;
+		stripe_errors(&cb, sb[10 * k + 1].plane, &hand_b, &res, &mean, &max);
 		assert_true(mean < 0.1);
 		lc_stripe_result_free(&res);
 	}
 	for (int k = 0; k < 3; k++) {
-		scene_at(ops, a2, &sa[10 * k], 1);
+		scene_at(ha2, &sa[10 * k], 1);
 		lc_frame f;
 		assert_int_equal(ops->capture(a2, 0, &f, &diag), 0);
 		assert_memory_equal(fa + k * npix, f.image.data, npix);
 	}
-	uint64_t poses, frames;
-	assert_int_equal(lc_sim_camera_counts(a, &poses, &frames), 0);
+	uint64_t poses = lc_sim_world_poses(lc_sim_world_find(ha));
 	assert_int_equal(poses, 3);
 	assert_int_equal(frames, 3);
-	/* the accessors refuse what is not a sim camera state */
-	int bogus[64] = { 0 };
-	assert_int_equal(lc_sim_camera_truth(bogus, &ca), LC_EINVAL);
-	assert_int_equal(lc_sim_robot_laser(bogus), LC_EINVAL);
 	free(fa);
 	lc_synth_free(sa, na);
 	lc_synth_free(sb, nb);
 	ops->close(a);
 	ops->close(b);
 	ops->close(a2);
+	lc_driver_hub_free(ha);
+	lc_driver_hub_free(hb);
+	lc_driver_hub_free(ha2);
 }
 
 static void test_camera_hand_noise(void **state)
 {
 	(void)state;
 	const lc_camera_ops *ops = lc_camera_driver("sim");
-	/* no noise key of its own: the sim robot's of the same file */
+	/* no noise key of its own: the sim robot of the same run is the arm,
+	 * with its own error */
 	const char *text = CAM_SIM("    seed: 3\n")
 		"robot:\n  driver: sim\n  options:\n    hand_noise_mm: 0.5\n    hand_noise_deg: 0.1\n";
-	void *cam = open_camera(text, NULL);
+	lc_driver_hub *hub = lc_driver_hub_new();
+	const lc_robot_ops *rops = lc_robot_driver("sim");
+	lc_yaml_doc doc;
+	lc_driver_env env;
+	make_env(&doc, text, "robot", &env);
+	env.hub = hub;
+	void *rob;
+	lc_diag rdiag = { { 0 } };
+	assert_int_equal(rops->open(&env, &rob, &rdiag), 0);
+	lc_yaml_doc_free(&doc);
+	void *cam = open_camera_in(hub, text, NULL);
 	assert_non_null(cam);
-	lc_cell truth;
-	assert_int_equal(lc_sim_camera_truth(cam, &truth), 0);
+	lc_cell truth = hub_truth(hub);
 	lc_synth_sample *s;
 	size_t n;
 	lc_diag diag = { { 0 } };
@@ -396,12 +438,16 @@ static void test_camera_hand_noise(void **state)
 	double sum2 = 0, ang2 = 0;
 	int count = 0;
 	for (size_t i = 0; i < n; i++) {
-		scene_at(ops, cam, &s[i], 1);
-		lc_rigid th, again;
-		assert_int_equal(lc_sim_camera_true_hand(cam, &th), 0);
+		lc_rigid pose, th, again;
+		memcpy(pose.R, s[i].hand_R, sizeof pose.R);
+		memcpy(pose.t, s[i].hand_t, sizeof pose.t);
+		assert_int_equal(rops->move(rob, &pose, 100, &rdiag), 0);
+		assert_int_equal(rops->laser(rob, 1, &rdiag), 0);
+		th = world_scene(hub).true_hand;
 		/* the same pose again (laser off, a retry): the same true hand */
-		scene_at(ops, cam, &s[i], 0);
-		assert_int_equal(lc_sim_camera_true_hand(cam, &again), 0);
+		assert_int_equal(rops->move(rob, &pose, 100, &rdiag), 0);
+		assert_int_equal(rops->laser(rob, 0, &rdiag), 0);
+		again = world_scene(hub).true_hand;
 		assert_memory_equal(&th, &again, sizeof th);
 		for (int k = 0; k < 3; k++)
 			sum2 += pow(th.t[k] - s[i].hand_t[k], 2);
@@ -419,27 +465,28 @@ static void test_camera_hand_noise(void **state)
 		      rms_mm, rms_deg);
 	assert_true(rms_mm > 0.35 && rms_mm < 0.65);
 	assert_true(rms_deg > 0.07 && rms_deg < 0.13);
-	uint64_t poses, frames;
-	assert_int_equal(lc_sim_camera_counts(cam, &poses, &frames), 0);
+	uint64_t poses = lc_sim_world_poses(lc_sim_world_find(hub));
 	assert_int_equal(poses, n);
 	lc_synth_free(s, n);
 	ops->close(cam);
+	rops->close(rob);
+	lc_driver_hub_free(hub);
 }
 
 static void test_camera_no_stripe_poses(void **state)
 {
 	(void)state;
 	const lc_camera_ops *ops = lc_camera_driver("sim");
-	void *cam = open_camera(CAM_SIM("    no_stripe_poses: [1]\n"), NULL);
+	lc_driver_hub *hub = lc_driver_hub_new();
+	void *cam = open_camera_in(hub, CAM_SIM("    no_stripe_poses: [1]\n"), NULL);
 	assert_non_null(cam);
-	lc_cell truth;
-	assert_int_equal(lc_sim_camera_truth(cam, &truth), 0);
+	lc_cell truth = hub_truth(hub);
 	lc_synth_sample *s;
 	size_t n;
 	lc_diag diag = { { 0 } };
 	assert_int_equal(lc_synth_plan(&truth, NULL, &s, &n, &diag), 0);
 	for (int i = 0; i < 3; i++) {
-		scene_at(ops, cam, &s[i], 1);
+		scene_at(hub, &s[i], 1);
 		for (int retry = 0; retry < 2; retry++) {
 			lc_frame f;
 			assert_int_equal(ops->capture(cam, 0, &f, &diag), 0);
@@ -454,6 +501,100 @@ static void test_camera_no_stripe_poses(void **state)
 	}
 	lc_synth_free(s, n);
 	ops->close(cam);
+	lc_driver_hub_free(hub);
+}
+
+static void *open_robot_in(lc_driver_hub *hub, const char *text)
+{
+	lc_yaml_doc doc;
+	lc_driver_env env;
+	make_env(&doc, text, "robot", &env);
+	env.hub = hub;
+	void *r = NULL;
+	lc_diag diag = { { 0 } };
+	int rc = lc_robot_driver("sim")->open(&env, &r, &diag);
+	lc_yaml_doc_free(&doc);
+	if (rc)
+		print_error("robot open: %s\n", diag.msg);
+	assert_int_equal(rc, 0);
+	return r;
+}
+
+/* The run loop's steps at plan pose k: say the pose, move there, laser on. */
+static void run_to(lc_driver_hub *hub, void *rob, const lc_synth_sample *s, long k)
+{
+	const lc_robot_ops *rops = lc_robot_driver("sim");
+	lc_run_position pos = { .pose = k, .plane = s->plane };
+	lc_driver_hub_tell(hub, &pos);
+	lc_rigid p;
+	memcpy(p.R, s->hand_R, sizeof p.R);
+	memcpy(p.t, s->hand_t, sizeof p.t);
+	lc_diag diag = { { 0 } };
+	assert_int_equal(rops->move(rob, &p, 100, &diag), 0);
+	assert_int_equal(rops->laser(rob, 1, &diag), 0);
+}
+
+static size_t stripe_points(void *cam)
+{
+	lc_frame f;
+	lc_diag diag = { { 0 } };
+	assert_int_equal(lc_camera_driver("sim")->capture(cam, 0, &f, &diag), 0);
+	lc_stripe_result res = { 0 };
+	assert_int_equal(lc_stripe_detect_once(&f.image, NULL, &res, &diag), 0);
+	size_t n = res.n;
+	lc_stripe_result_free(&res);
+	return n;
+}
+
+/* The robot and the camera of one run meet in one simulated cell: the
+ * robot's moves and laser show in that run's frames and not in another
+ * run's; with the run saying its plan pose, the arm's error at pose k is the
+ * same whether the run came from pose 0 or was resumed at k. */
+static void test_world_of_one_run(void **state)
+{
+	(void)state;
+	const char *text = CAM_SIM("    seed: 5\n") "robot:\n  driver: sim\n  options:\n    hand_noise_mm: 0.3\n";
+	lc_driver_hub *h1 = lc_driver_hub_new(), *h2 = lc_driver_hub_new(), *h3 = lc_driver_hub_new();
+	void *r1 = open_robot_in(h1, text), *c1 = open_camera_in(h1, text, NULL);
+	void *c2 = open_camera_in(h2, text, NULL);
+	assert_non_null(c1);
+	assert_non_null(c2);
+	assert_ptr_equal(lc_sim_world_find(h1), lc_sim_world_find(h1));
+	assert_true(lc_sim_world_find(h1) != lc_sim_world_find(h2));
+	lc_cell truth = hub_truth(h1);
+	lc_synth_sample *smp;
+	size_t n;
+	lc_diag diag = { { 0 } };
+	assert_int_equal(lc_synth_plan(&truth, NULL, &smp, &n, &diag), 0);
+	for (long k = 0; k < 5; k++) {
+		run_to(h1, r1, &smp[k], k);
+		assert_true(stripe_points(c1) > 200);
+		assert_int_equal(stripe_points(c2), 0); /* the other run's arm has not moved */
+	}
+	lc_rigid at4 = world_scene(h1).true_hand, commanded;
+	memcpy(commanded.R, smp[4].hand_R, sizeof commanded.R);
+	memcpy(commanded.t, smp[4].hand_t, sizeof commanded.t);
+	assert_true(memcmp(&at4, &commanded, sizeof at4) != 0); /* the arm's error applies */
+
+	/* a run resumed at pose 4 */
+	void *r3 = open_robot_in(h3, text), *c3 = open_camera_in(h3, text, NULL);
+	assert_non_null(c3);
+	run_to(h3, r3, &smp[4], 4);
+	lc_rigid again = world_scene(h3).true_hand;
+	assert_memory_equal(&at4, &again, sizeof at4);
+
+	lc_synth_free(smp, n);
+	const lc_camera_ops *ops = lc_camera_driver("sim");
+	const lc_robot_ops *rops = lc_robot_driver("sim");
+	ops->close(c1);
+	ops->close(c2);
+	ops->close(c3);
+	/* the hub may go before the robot: the world lives until both are gone */
+	lc_driver_hub_free(h1);
+	rops->close(r1);
+	rops->close(r3);
+	lc_driver_hub_free(h2);
+	lc_driver_hub_free(h3);
 }
 
 static void test_camera_bad_options(void **state)
@@ -603,6 +744,7 @@ int main(void)
 		cmocka_unit_test(test_two_cameras_independent),
 		cmocka_unit_test(test_camera_hand_noise),
 		cmocka_unit_test(test_camera_no_stripe_poses),
+		cmocka_unit_test(test_world_of_one_run),
 		cmocka_unit_test(test_camera_bad_options),
 		cmocka_unit_test(test_files_camera),
 	};

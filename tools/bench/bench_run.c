@@ -31,6 +31,28 @@ static const char config_fmt[] =
 	"         reach: {centre: [0, 0, 0], radius_mm: 5000}, max_speed_mm_s: 250}\n"
 	"output: {dataset_dir: %s/ds, result: %s/result.yaml}\n";
 
+/* VmHWM of this process, kB (0 when /proc is not there). */
+static long peak_rss_kb(void)
+{
+	FILE *f = fopen("/proc/self/status", "r");
+	char line[256];
+	long kb = 0;
+	if (!f)
+		return 0;
+	while (fgets(line, sizeof line, f))
+		if (sscanf(line, "VmHWM: %ld", &kb) == 1)
+			break;
+	fclose(f);
+	return kb;
+}
+
+/* The run's hook once recording has ended, before the solve. */
+static void on_recorded(void *ctx, const lc_run_outcome *out)
+{
+	(void)out;
+	*(long *)ctx = peak_rss_kb();
+}
+
 struct sample {
 	int rc;
 	size_t poses, recorded;
@@ -50,7 +72,8 @@ static void child(int groups, const char *dir, int fd)
 		lc_run_outcome *out = calloc(1, sizeof *out);
 		lc_run_options opt;
 		lc_run_options_default(&opt);
-		s.rc = lc_run_calibration(&cfg, &opt, NULL, out, &diag);
+		lc_run_hooks hooks = { .ctx = &s.recording_kb, .recorded = on_recorded };
+		s.rc = lc_run_calibration(&cfg, &opt, &hooks, out, &diag);
 		s.poses = out->poses_planned;
 		s.recorded = out->poses_recorded;
 		s.total = out->seconds;
@@ -58,7 +81,6 @@ static void child(int groups, const char *dir, int fd)
 		s.motion = out->motion_s;
 		s.solve = out->solve_s;
 		s.report = out->report_s;
-		s.recording_kb = out->peak_rss_recording_kb;
 		s.rms = out->sol.rms_px;
 		free(out);
 		lc_config_free(&cfg);

@@ -26,7 +26,6 @@
 #include "lasercal/config.h"
 #include "lasercal/driver.h"
 #include "lasercal/result.h"
-#include "lasercal/sim.h"
 #include "lasercal/stripe.h"
 #include "lasercal/synth.h"
 
@@ -288,13 +287,16 @@ int score_main(int argc, char **argv)
 	const lc_camera_ops *ops = lc_camera_driver(cfg.camera.name);
 	lc_driver_env env;
 	lc_config_driver_env(&cfg, &cfg.camera, &env);
+	env.hub = lc_driver_hub_new();
 	void *st = NULL;
-	lc_cell truth;
-	if (!ops || ops->open(&env, &st, &diag) < 0 || lc_sim_camera_truth(st, &truth) < 0) {
+	const lc_cell *ref = NULL;
+	/* a camera that knows the true cell (sim) leaves it in the hub */
+	if (!env.hub || !ops || ops->open(&env, &st, &diag) < 0 || !(ref = lc_driver_hub_reference(env.hub))) {
 		fprintf(stderr, "lasercal-v4l2feed: %s: no true cell (camera driver sim needed) %s\n", argv[2],
 			diag.msg);
 		return LC_EXIT_USAGE;
 	}
+	lc_cell truth = *ref;
 	printf("positioning error of back-projected points (estimated vs true cell):\n");
 	for (int p = 0; p < truth.n_planes; p++) {
 		double mean, max;
@@ -310,6 +312,7 @@ int score_main(int argc, char **argv)
 	       sol.refined.camera_in_base.t[2], truth.camera_in_base.t[0], truth.camera_in_base.t[1],
 	       truth.camera_in_base.t[2]);
 	ops->close(st);
+	lc_driver_hub_free(env.hub);
 	lc_config_free(&cfg);
 	return 0;
 }

@@ -6,10 +6,11 @@
  *
  * --pattern SEED: frame id k shows test-A scene k mod FEED_SCENES, stamped.
  * --world CONFIG --monitor TTY: a render thread asks the emulated arm's
- * monitor port ("S") for its pose and laser state, renders the true scene of
- * the cell (the sim camera driver of CONFIG: true cell, arm positioning
- * error) at that pose with the working plane of the nearest plan pose in
- * place, and swaps it in as the current frame. The feeder never talks to
+ * monitor port ("S") for its pose and laser state, tells them to the sim
+ * camera driver of CONFIG as a run would (its hub: the simulated cell with
+ * the true cell and the arm's positioning error), with the working plane of
+ * the nearest plan pose in place, renders, and swaps the frame in as the
+ * current one. The feeder never talks to
  * lasercald: only to the arm's read-only port and to the video device. */
 #include <errno.h>
 #include <fcntl.h>
@@ -39,6 +40,7 @@
 typedef struct world {
 	lc_config cfg;
 	const lc_camera_ops *ops;
+	lc_driver_hub *hub;   /* the sim camera's run: where the arm's state is told */
 	void *cam;
 	lc_plan plan;
 	int tty;
@@ -260,10 +262,11 @@ static int plane_at(const lc_plan *plan, const lc_rigid *T)
 static int world_render(feeder *fd, const double p[6], int laser, uint8_t *slot)
 {
 	world *wd = fd->wd;
-	lc_scene_state sc = { .laser_on = laser };
-	lc_staubli_to_rigid(p, &sc.hand);
-	sc.plane = plane_at(&wd->plan, &sc.hand);
-	wd->ops->scene(wd->cam, &sc);
+	/* not a plan pose (-1): the arm's error is drawn per new pose seen */
+	lc_run_position pos = { .pose = -1, .settled = 1, .laser_on = laser };
+	lc_staubli_to_rigid(p, &pos.flange);
+	pos.plane = plane_at(&wd->plan, &pos.flange);
+	lc_driver_hub_tell(wd->hub, &pos);
 	lc_frame fr;
 	lc_diag diag = { "" };
 	double t0 = feed_now();
@@ -365,13 +368,18 @@ static int world_open(world *wd, const char *config, const char *tty, int *w, in
 		return -1;
 	}
 	wd->ops = lc_camera_driver(wd->cfg.camera.name);
-	if (!wd->ops || !wd->ops->scene) {
+	if (!wd->ops || strcmp(wd->ops->name, "sim")) {
 		fprintf(stderr, "lasercal-v4l2feed: %s: the world needs a rendering camera (driver sim), not '%s'\n",
 			config, wd->cfg.camera.name);
 		return -1;
 	}
+	if (!(wd->hub = lc_driver_hub_new())) {
+		fprintf(stderr, "lasercal-v4l2feed: out of memory\n");
+		return -1;
+	}
 	lc_driver_env env;
 	lc_config_driver_env(&wd->cfg, &wd->cfg.camera, &env);
+	env.hub = wd->hub;
 	if (wd->ops->open(&env, &wd->cam, &diag) < 0 || lc_plan_build(&wd->cfg, &wd->plan, &diag) < 0) {
 		fprintf(stderr, "lasercal-v4l2feed: %s\n", diag.msg);
 		return -1;
