@@ -180,9 +180,7 @@ static int parse_opts(const lc_driver_env *env, v4l2_opts *o, lc_diag *diag)
 	yaml_node_t *sz = lc_yaml_map_get(d, m, "size");
 	if (sz) {
 		double wh[2];
-		/* a config error, whatever the reader's code */
-		if (lc_yaml_get_doubles(d, sz, "key '" OPT_PATH ".size'", LC_YAML_FINITE, wh, 2, diag) < 0)
-			return LC_EINVAL;
+		LC_TRY(lc_yaml_get_doubles(d, sz, "key '" OPT_PATH ".size'", LC_YAML_FINITE, wh, 2, diag));
 		if (wh[0] < 1 || wh[1] < 1 || wh[0] > LC_IMAGE_MAX_SIDE || wh[1] > LC_IMAGE_MAX_SIDE ||
 		    wh[0] != floor(wh[0]) || wh[1] != floor(wh[1]))
 			return lc_fail(diag, LC_EINVAL,
@@ -215,8 +213,7 @@ static int parse_opts(const lc_driver_env *env, v4l2_opts *o, lc_diag *diag)
 			return lc_fail(diag, LC_EINVAL,
 				       "%s:%d: key '" OPT_PATH ".controls': expected a mapping of control names to integers, got %s",
 				       d->file, lc_yaml_line(cm), lc_yaml_kind(cm));
-		if (lc_yaml_check_map(d, cm, "key '" OPT_PATH ".controls'", diag) < 0)
-			return LC_EINVAL;
+		LC_TRY(lc_yaml_check_map(d, cm, "key '" OPT_PATH ".controls'", diag));
 		for (yaml_node_pair_t *p = cm->data.mapping.pairs.start; p < cm->data.mapping.pairs.top; p++) {
 			yaml_node_t *k = yaml_document_get_node(&d->doc, p->key);
 			yaml_node_t *v = yaml_document_get_node(&d->doc, p->value);
@@ -230,8 +227,7 @@ static int parse_opts(const lc_driver_env *env, v4l2_opts *o, lc_diag *diag)
 			char ctx[128];
 			snprintf(ctx, sizeof ctx, "key '" OPT_PATH ".controls.%s'", key);
 			int val;
-			if (lc_yaml_get_int(d, v, ctx, &val, diag) < 0)
-				return LC_EINVAL;
+			LC_TRY(lc_yaml_get_int(d, v, ctx, &val, diag));
 			v4l2_control_cfg *c = &o->ctrl[o->n_ctrl++];
 			snprintf(c->name, sizeof c->name, "%s", key);
 			c->value = val;

@@ -36,16 +36,27 @@ typedef struct lc_yaml_doc {
 	yaml_document_t doc;
 	char *file;  /* shown in messages */
 	int loaded;
+	int bad_input; /* the code of a malformed value in it (0: LC_EDATA), as loaded */
 } lc_yaml_doc;
+
+/* What is wrong with a malformed document is reported with the code its kind
+ * calls for, from the lowest layer up: LC_EDATA for a data file (a dataset,
+ * a result: exit 4; the plain loaders), LC_EINVAL for a configuration (exit
+ * 2; the _as loaders with LC_EINVAL). The getters and lc_yaml_fail use the
+ * document's. LC_ENOMEM is LC_ENOMEM either way. */
 
 /* Parse the first document of buf (len bytes). `file` names it in messages.
  * Not YAML / empty -> LC_EDATA with file and line. */
 int lc_yaml_load_buffer(lc_yaml_doc *d, const char *file, const unsigned char *buf, size_t len,
 			lc_diag *diag);
+int lc_yaml_load_buffer_as(lc_yaml_doc *d, int bad_input, const char *file, const unsigned char *buf, size_t len,
+			   lc_diag *diag);
 /* Read the whole file into a malloc'ed, NUL-terminated buffer. LC_EDATA when
  * it cannot be opened or read (the message names the file and errno text). */
 int lc_yaml_read_file(const char *path, unsigned char **buf, size_t *len, lc_diag *diag);
+int lc_yaml_read_file_as(const char *path, int bad_input, unsigned char **buf, size_t *len, lc_diag *diag);
 int lc_yaml_load_file(lc_yaml_doc *d, const char *path, lc_diag *diag);
+int lc_yaml_load_file_as(lc_yaml_doc *d, int bad_input, const char *path, lc_diag *diag);
 void lc_yaml_doc_free(lc_yaml_doc *d);
 
 yaml_node_t *lc_yaml_root(lc_yaml_doc *d);

@@ -21,13 +21,6 @@
 /* Dotted key paths in messages are cut at PATH_MAX_KEY on purpose. */
 #pragma GCC diagnostic ignored "-Wformat-truncation"
 
-/* lc_yaml_* report LC_EDATA (data files); a configuration error is LC_EINVAL
- * so that it maps to exit code 2. */
-static int einval(int rc)
-{
-	return rc == LC_EDATA ? LC_EINVAL : rc;
-}
-
 static void join_key(char *buf, size_t n, const char *path, const char *key)
 {
 	if (path && *path && key)
@@ -52,7 +45,7 @@ static int cfail(lc_yaml_doc *d, const yaml_node_t *n, lc_diag *diag, const char
 	va_start(ap, fmt);
 	vsnprintf(what, sizeof what, fmt, ap);
 	va_end(ap);
-	return einval(lc_yaml_fail(d, n, NULL, diag, "%s", what));
+	return lc_yaml_fail(d, n, NULL, diag, "%s", what);
 }
 
 static int is_absent(const yaml_node_t *n)
@@ -71,9 +64,7 @@ int lc_config_check_keys(lc_yaml_doc *d, yaml_node_t *map, const char *path,
 	snprintf(ctx, sizeof ctx, "key '%s'", path && *path ? path : "(top level)");
 	if (!path || !*path)
 		snprintf(ctx, sizeof ctx, "top level");
-	int rc = lc_yaml_check_map(d, map, ctx, diag);
-	if (rc < 0)
-		return einval(rc);
+	LC_TRY(lc_yaml_check_map(d, map, ctx, diag));
 	for (yaml_node_pair_t *p = map->data.mapping.pairs.start; p < map->data.mapping.pairs.top; p++) {
 		yaml_node_t *k = yaml_document_get_node(&d->doc, p->key);
 		if (!k || k->type != YAML_SCALAR_NODE)
@@ -103,9 +94,7 @@ static int get_double_in(lc_yaml_doc *d, yaml_node_t *n, const char *ctx, double
 			 double *out, lc_diag *diag)
 {
 	double v;
-	int rc = lc_yaml_get_double(d, n, ctx, LC_YAML_FINITE, &v, diag);
-	if (rc < 0)
-		return einval(rc);
+	LC_TRY(lc_yaml_get_double(d, n, ctx, LC_YAML_FINITE, &v, diag));
 	if (v < lo || v > hi) {
 		if (hi == INFINITY)
 			return cfail(d, n, diag, "%s: %g is out of range (must be >= %g)", ctx, v, lo);
@@ -133,9 +122,7 @@ static int get_int_in(lc_yaml_doc *d, yaml_node_t *n, const char *ctx, int lo, i
 		      lc_diag *diag)
 {
 	int v;
-	int rc = lc_yaml_get_int(d, n, ctx, &v, diag);
-	if (rc < 0)
-		return einval(rc);
+	LC_TRY(lc_yaml_get_int(d, n, ctx, &v, diag));
 	if (v < lo || v > hi)
 		return cfail(d, n, diag, "%s: %d is out of range [%d, %d]", ctx, v, lo, hi);
 	*out = v;
@@ -187,9 +174,7 @@ int lc_config_opt_string(lc_yaml_doc *d, yaml_node_t *map, const char *path, con
 	key_ctx(ctx, sizeof ctx, path, key);
 	if (n->type != YAML_SCALAR_NODE || lc_yaml_is_null(n))
 		return cfail(d, n, diag, "%s: expected a string, got %s", ctx, lc_yaml_kind(n));
-	int rc = lc_yaml_get_string(d, n, ctx, out, diag);
-	if (rc < 0)
-		return einval(rc);
+	LC_TRY(lc_yaml_get_string(d, n, ctx, out, diag));
 	if (!**out)
 		return cfail(d, n, diag, "%s: empty string", ctx);
 	return 1;
@@ -253,7 +238,7 @@ static int vec(lc_yaml_doc *d, yaml_node_t *map, const char *path, const char *k
 		return required ? require(d, map, path, key, &n, diag) : 0;
 	char ctx[PATH_MAX_KEY + 8];
 	key_ctx(ctx, sizeof ctx, path, key);
-	return einval(lc_yaml_get_doubles(d, n, ctx, LC_YAML_FINITE, out, count, diag));
+	return lc_yaml_get_doubles(d, n, ctx, LC_YAML_FINITE, out, count, diag);
 }
 
 /* ---------------------------------------------------------------- cell --- */
@@ -528,9 +513,7 @@ int lc_config_check_drivers(lc_config *cfg, int *unchecked, lc_diag *diag)
 		}
 		lc_driver_env env;
 		lc_config_driver_env(cfg, dc, &env);
-		int rc = check(&env, diag);
-		if (rc < 0)
-			return einval(rc);
+		LC_TRY(check(&env, diag));
 	}
 	return 0;
 }
@@ -772,12 +755,12 @@ int lc_config_load_buffer(const char *name, const char *text, size_t len, lc_con
 	cfg->path = strdup(name ? name : "(config)");
 	if (!cfg->path)
 		return lc_fail(diag, LC_ENOMEM, "out of memory");
-	int rc = lc_yaml_load_buffer(&cfg->doc, cfg->path, (const unsigned char *)text, len, diag);
+	int rc = lc_yaml_load_buffer_as(&cfg->doc, LC_EINVAL, cfg->path, (const unsigned char *)text, len, diag);
 	if (rc == 0)
 		rc = parse_root(cfg, diag);
 	if (rc < 0) {
 		lc_config_free(cfg);
-		return einval(rc);
+		return rc;
 	}
 	return 0;
 }
@@ -787,10 +770,8 @@ int lc_config_load(const char *path, lc_config *cfg, lc_diag *diag)
 	memset(cfg, 0, sizeof *cfg);
 	unsigned char *buf;
 	size_t len;
-	int rc = lc_yaml_read_file(path, &buf, &len, diag);
-	if (rc < 0)
-		return einval(rc);
-	rc = lc_config_load_buffer(path, (const char *)buf, len, cfg, diag);
+	LC_TRY(lc_yaml_read_file_as(path, LC_EINVAL, &buf, &len, diag));
+	int rc = lc_config_load_buffer(path, (const char *)buf, len, cfg, diag);
 	free(buf);
 	return rc;
 }

@@ -66,8 +66,9 @@ void lc_yaml_put_string(FILE *f, const char *s)
 int lc_yaml_fail(lc_yaml_doc *d, const yaml_node_t *n, const char *ctx, lc_diag *diag,
 		 const char *fmt, ...)
 {
+	int err = d && d->bad_input ? d->bad_input : LC_EDATA;
 	if (!diag)
-		return LC_EDATA;
+		return err;
 	char what[384];
 	va_list ap;
 	va_start(ap, fmt);
@@ -75,26 +76,31 @@ int lc_yaml_fail(lc_yaml_doc *d, const yaml_node_t *n, const char *ctx, lc_diag 
 	va_end(ap);
 	const char *file = d && d->file ? d->file : "(yaml)";
 	if (n && ctx)
-		return lc_fail(diag, LC_EDATA, "%s:%d: %s: %s", file, lc_yaml_line(n), ctx, what);
+		return lc_fail(diag, err, "%s:%d: %s: %s", file, lc_yaml_line(n), ctx, what);
 	if (n)
-		return lc_fail(diag, LC_EDATA, "%s:%d: %s", file, lc_yaml_line(n), what);
+		return lc_fail(diag, err, "%s:%d: %s", file, lc_yaml_line(n), what);
 	if (ctx)
-		return lc_fail(diag, LC_EDATA, "%s: %s: %s", file, ctx, what);
-	return lc_fail(diag, LC_EDATA, "%s: %s", file, what);
+		return lc_fail(diag, err, "%s: %s: %s", file, ctx, what);
+	return lc_fail(diag, err, "%s: %s", file, what);
 }
 
 int lc_yaml_read_file(const char *path, unsigned char **buf, size_t *len, lc_diag *diag)
+{
+	return lc_yaml_read_file_as(path, LC_EDATA, buf, len, diag);
+}
+
+int lc_yaml_read_file_as(const char *path, int bad_input, unsigned char **buf, size_t *len, lc_diag *diag)
 {
 	*buf = NULL;
 	*len = 0;
 	int fd = open(path, O_RDONLY | O_CLOEXEC);
 	if (fd < 0)
-		return lc_fail(diag, LC_EDATA, "%s: cannot open: %s", path, strerror(errno));
+		return lc_fail(diag, bad_input, "%s: cannot open: %s", path, strerror(errno));
 	struct stat st;
 	if (fstat(fd, &st) != 0 || S_ISDIR(st.st_mode)) {
 		int e = S_ISDIR(st.st_mode) ? EISDIR : errno;
 		close(fd);
-		return lc_fail(diag, LC_EDATA, "%s: cannot read: %s", path, strerror(e));
+		return lc_fail(diag, bad_input, "%s: cannot read: %s", path, strerror(e));
 	}
 	/* One allocation of the right size for regular files; grow for pipes. */
 	size_t cap = S_ISREG(st.st_mode) && st.st_size > 0 ? (size_t)st.st_size + 1 : 1 << 16;
@@ -119,7 +125,7 @@ int lc_yaml_read_file(const char *path, unsigned char **buf, size_t *len, lc_dia
 		if (got < 0 && errno == EINTR)
 			continue;
 		if (got < 0) {
-			rc = lc_fail(diag, LC_EDATA, "%s: cannot read: %s", path, strerror(errno));
+			rc = lc_fail(diag, bad_input, "%s: cannot read: %s", path, strerror(errno));
 			goto out;
 		}
 		if (got == 0)
@@ -141,7 +147,7 @@ out:
  * skips comments and quoted scalars is enough: real files nest a few levels. */
 #define MAX_DEPTH 64
 
-static int check_nesting(const unsigned char *buf, size_t len, const char *file, lc_diag *diag)
+static int check_nesting(const unsigned char *buf, size_t len, const char *file, int bad_input, lc_diag *diag)
 {
 	size_t line = 1, flow = 0, dashes = 0;
 	int bol = 1; /* only blanks and "- " since the start of the line */
@@ -179,7 +185,7 @@ static int check_nesting(const unsigned char *buf, size_t len, const char *file,
 		else if (c != ' ' && c != '\t')
 			bol = 0;
 		if (flow > MAX_DEPTH || dashes > MAX_DEPTH)
-			return lc_fail(diag, LC_EDATA, "%s:%zu: not accepted: collections nested deeper than %d",
+			return lc_fail(diag, bad_input, "%s:%zu: not accepted: collections nested deeper than %d",
 				       file, line, MAX_DEPTH);
 		prev = c;
 	}
@@ -189,8 +195,14 @@ static int check_nesting(const unsigned char *buf, size_t len, const char *file,
 int lc_yaml_load_buffer(lc_yaml_doc *d, const char *file, const unsigned char *buf, size_t len,
 			lc_diag *diag)
 {
+	return lc_yaml_load_buffer_as(d, LC_EDATA, file, buf, len, diag);
+}
+
+int lc_yaml_load_buffer_as(lc_yaml_doc *d, int bad_input, const char *file, const unsigned char *buf, size_t len,
+			   lc_diag *diag)
+{
 	memset(d, 0, sizeof *d);
-	LC_TRY(check_nesting(buf, len, file ? file : "(yaml)", diag));
+	LC_TRY(check_nesting(buf, len, file ? file : "(yaml)", bad_input, diag));
 	d->file = strdup(file ? file : "(yaml)");
 	if (!d->file)
 		return lc_fail(diag, LC_ENOMEM, "out of memory");
@@ -206,11 +218,11 @@ int lc_yaml_load_buffer(lc_yaml_doc *d, const char *file, const unsigned char *b
 		if (p.error == YAML_MEMORY_ERROR)
 			rc = lc_fail(diag, LC_ENOMEM, "%s: out of memory while parsing", d->file);
 		else if (p.context)
-			rc = lc_fail(diag, LC_EDATA, "%s:%zu: not valid YAML: %s (%s at line %zu)",
+			rc = lc_fail(diag, bad_input, "%s:%zu: not valid YAML: %s (%s at line %zu)",
 				     d->file, p.problem_mark.line + 1, p.problem ? p.problem : "error",
 				     p.context, p.context_mark.line + 1);
 		else
-			rc = lc_fail(diag, LC_EDATA, "%s:%zu: not valid YAML: %s", d->file,
+			rc = lc_fail(diag, bad_input, "%s:%zu: not valid YAML: %s", d->file,
 				     p.problem_mark.line + 1, p.problem ? p.problem : "error");
 		yaml_parser_delete(&p);
 		free(d->file);
@@ -219,8 +231,9 @@ int lc_yaml_load_buffer(lc_yaml_doc *d, const char *file, const unsigned char *b
 	}
 	yaml_parser_delete(&p);
 	d->loaded = 1;
+	d->bad_input = bad_input;
 	if (!yaml_document_get_root_node(&d->doc)) {
-		int rc = lc_fail(diag, LC_EDATA, "%s:1: empty document", d->file);
+		int rc = lc_fail(diag, bad_input, "%s:1: empty document", d->file);
 		lc_yaml_doc_free(d);
 		return rc;
 	}
@@ -229,11 +242,16 @@ int lc_yaml_load_buffer(lc_yaml_doc *d, const char *file, const unsigned char *b
 
 int lc_yaml_load_file(lc_yaml_doc *d, const char *path, lc_diag *diag)
 {
+	return lc_yaml_load_file_as(d, LC_EDATA, path, diag);
+}
+
+int lc_yaml_load_file_as(lc_yaml_doc *d, int bad_input, const char *path, lc_diag *diag)
+{
 	unsigned char *buf;
 	size_t len;
 	memset(d, 0, sizeof *d);
-	LC_TRY(lc_yaml_read_file(path, &buf, &len, diag));
-	int rc = lc_yaml_load_buffer(d, path, buf, len, diag);
+	LC_TRY(lc_yaml_read_file_as(path, bad_input, &buf, &len, diag));
+	int rc = lc_yaml_load_buffer_as(d, bad_input, path, buf, len, diag);
 	free(buf);
 	return rc;
 }

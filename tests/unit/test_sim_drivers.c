@@ -34,11 +34,11 @@
 #include "lasercal/clock.h"
 #define now_s lc_monotonic_s
 
-/* A config-like document; env->options = the section's options. */
+/* A configuration document (its errors are LC_EINVAL); env->options = the section's options. */
 static void make_env(lc_yaml_doc *doc, const char *text, const char *section, lc_driver_env *env)
 {
 	lc_diag diag = { { 0 } };
-	int rc = lc_yaml_load_buffer(doc, "test.yaml", (const unsigned char *)text, strlen(text), &diag);
+	int rc = lc_yaml_load_buffer_as(doc, LC_EINVAL, "test.yaml", (const unsigned char *)text, strlen(text), &diag);
 	if (rc)
 		print_error("%s\n", diag.msg);
 	assert_int_equal(rc, 0);

@@ -485,7 +485,7 @@ static const lc_v4l2_sys fake_sys = {
 static void make_env(lc_yaml_doc *doc, const char *text, lc_driver_env *env)
 {
 	lc_diag diag = { { 0 } };
-	int rc = lc_yaml_load_buffer(doc, "test.yaml", (const unsigned char *)text, strlen(text), &diag);
+	int rc = lc_yaml_load_buffer_as(doc, LC_EINVAL, "test.yaml", (const unsigned char *)text, strlen(text), &diag);
 	if (rc)
 		print_error("%s\n", diag.msg);
 	assert_int_equal(rc, 0);
@@ -758,7 +758,7 @@ static void test_example_config(void **state)
 	(void)state;
 	lc_yaml_doc doc;
 	lc_diag diag = { { 0 } };
-	if (lc_yaml_load_file(&doc, "config/lasercald.yaml", &diag) < 0) {
+	if (lc_yaml_load_file_as(&doc, LC_EINVAL, "config/lasercald.yaml", &diag) < 0) {
 		print_message("config/lasercald.yaml not found from here: skipped\n");
 		skip();
 	}

@@ -297,7 +297,7 @@ static void *open_dev(const char *format)
 		 D.w, D.h, format);
 	lc_yaml_doc doc;
 	lc_diag diag = { "" };
-	if (lc_yaml_load_buffer(&doc, "bench.yaml", (const unsigned char *)text, strlen(text), &diag) < 0) {
+	if (lc_yaml_load_buffer_as(&doc, LC_EINVAL, "bench.yaml", (const unsigned char *)text, strlen(text), &diag) < 0) {
 		fprintf(stderr, "%s\n", diag.msg);
 		return NULL;
 	}
