@@ -81,13 +81,13 @@
 #   blur: 0.0                             optical blur sigma, px
 #   bits: 8                               8 | 16
 #   hand_noise_mm: 0.02, hand_noise_deg: 0.005
-#                                         the true hand pose = the pose read back perturbed by
-#                                         this (per axis sigma; deterministic in seed and pose
-#                                         count). Default: the robot's sim options of the same
-#                                         file, else 0.
+#                                         the true hand pose = the arm's pose perturbed by this
+#                                         (per axis sigma; deterministic in seed and pose index),
+#                                         for an arm that is not the sim robot. Default: the sim
+#                                         robot's own keys when it is the arm, else 0.
 #   seed: 1                               0..2^64-1
-#   no_stripe_poses: [i, ...]             poses (0-based count of hand poses seen) whose stripe
-#                                         is hidden, as if occluded (for tests of the retry path)
+#   no_stripe_poses: [i, ...]             poses (their index in the run's plan, 0-based) whose
+#                                         stripe is hidden, as if occluded (tests of the retry path)
 #   fail_after_frames: 0                  fault injection: after N frames every capture fails as
 #                                         a vanished device does (exit 3); 0 = never
 # Camera driver "files" options: replays recorded frames (PGM/PNG) in name order.
@@ -95,9 +95,9 @@
 #   loop: false                           start again after the last frame (else an error)
 # Robot driver "sim" options (all optional): reports the commanded poses exactly.
 #   hand_noise_mm: 0.02, hand_noise_deg: 0.005
-#                                         the arm's positioning error; not applied by the robot
-#                                         (the read-back pose is what the controller believes):
-#                                         the sim camera renders the perturbed pose
+#                                         the arm's positioning error; not in the pose read back
+#                                         (what the controller believes): the simulated cell
+#                                         applies it to the pose the sim camera renders
 #   motion_time: false                    simulate the move duration at the commanded speed
 #   settle_s: 0.0                         extra settling time after each move (with motion_time)
 #   seed: 1                               jitter of the settling time

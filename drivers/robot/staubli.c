@@ -167,8 +167,11 @@ static int stop_and_laser_off(staubli *s, int reconnect, lc_diag *diag)
 {
 	lc_link_reply r;
 	char body[32];
-	if (!lc_link_is_up(s->link) && (!reconnect || lc_link_reconnect(s->link, diag) < 0))
-		return LC_ELINK;
+	if (!lc_link_is_up(s->link)) {
+		if (!reconnect)
+			return LC_ELINK; /* the link is down: nothing to send on */
+		LC_TRY(lc_link_reconnect(s->link, diag));
+	}
 	int rc = request(s, "STOP", 0, 0, &r, diag);
 	snprintf(body, sizeof body, "DOUT %d 0", s->laser_output);
 	int rc2 = request(s, body, 0, 0, &r, diag);

@@ -991,11 +991,14 @@ static int setup_state_dir(svc *s)
 	snprintf(s->datasets_dir, sizeof s->datasets_dir, "%s/datasets", s->state_dir);
 	snprintf(s->results_dir, sizeof s->results_dir, "%s/results", s->state_dir);
 	const char *dirs[] = { s->state_dir, s->datasets_dir, s->results_dir };
-	for (int i = 0; i < 3; i++)
-		if (lc_mkdir_p(dirs[i], 0750, NULL) < 0) {
-			LC_LOG(LC_LOG_ERR, "state directory %s: %s", dirs[i], strerror(errno));
-			return LC_EIO;
+	for (int i = 0; i < 3; i++) {
+		lc_diag why = { "" };
+		int rc = lc_mkdir_p(dirs[i], 0750, &why);
+		if (rc < 0) {
+			LC_LOG(LC_LOG_ERR, "state directory %s: %s", dirs[i], why.msg);
+			return rc;
 		}
+	}
 	/* The current result survives restarts through the symlink. */
 	char link[1100], target[512];
 	snprintf(link, sizeof link, "%s/current.yaml", s->results_dir);
@@ -1039,9 +1042,11 @@ static int setup_socket(svc *s)
 	char *slash = strrchr(dir, '/');
 	if (slash && slash != dir) {
 		*slash = 0;
-		if (lc_mkdir_p(dir, 0755, NULL) < 0) {
-			LC_LOG(LC_LOG_ERR, "socket directory %s: %s", dir, strerror(errno));
-			return LC_EIO;
+		lc_diag why = { "" };
+		int rc = lc_mkdir_p(dir, 0755, &why);
+		if (rc < 0) {
+			LC_LOG(LC_LOG_ERR, "socket directory %s: %s", dir, why.msg);
+			return rc;
 		}
 	}
 	s->listen_fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
