@@ -196,10 +196,10 @@ static int sim_capture(void *state, double not_before, lc_frame *frame, lc_diag 
 	double ts = lc_monotonic_s();
 	lc_canvas_clear(&c->cv);
 	lc_canvas_background(&c->cv, c->o.background, 0, 0);
-	const lc_cell *truth = &c->o.truth;
 	lc_sim_scene sc;
 	lc_sim_world_scene(c->world, &sc);
-	if (sc.have_arm && sc.laser_on && !sc.hidden) {
+	const lc_cell *truth = sc.truth;
+	if (truth && sc.have_arm && sc.laser_on && !sc.hidden) {
 		if (sc.plane < 0 || sc.plane >= truth->n_planes)
 			return lc_fail(diag, LC_EINVAL, "sim camera: plane %d not in the true cell (%d planes)",
 				       sc.plane, truth->n_planes);

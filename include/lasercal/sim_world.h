@@ -46,7 +46,6 @@ lc_sim_world *lc_sim_world_find(const lc_driver_hub *hub);
 /* ---- what the sim camera brings ---- */
 /* The true cell (also left in the hub as the run's reference cell). */
 void lc_sim_world_set_truth(lc_sim_world *w, const lc_cell *truth);
-int lc_sim_world_truth(const lc_sim_world *w, lc_cell *truth); /* LC_EINVAL: no truth yet */
 /* The seed the arm's error is drawn from (per pose index). */
 void lc_sim_world_set_seed(lc_sim_world *w, uint64_t seed);
 /* The camera's own hand_noise_* (has_*: the key is there; it wins over the robot's). */
@@ -63,6 +62,7 @@ void lc_sim_world_arm_laser(lc_sim_world *w, int on);
 
 /* ---- what the sim camera renders ---- */
 typedef struct lc_sim_scene {
+	const lc_cell *truth; /* the true cell; NULL before the camera brought it */
 	int have_arm;       /* 0 before the arm has been anywhere */
 	lc_rigid true_hand; /* the flange where it really is: the pose perturbed by the arm's error */
 	int laser_on;

@@ -97,14 +97,6 @@ void lc_sim_world_set_truth(lc_sim_world *w, const lc_cell *truth)
 	lc_driver_hub_set_reference(w->hub, truth);
 }
 
-int lc_sim_world_truth(const lc_sim_world *w, lc_cell *truth)
-{
-	if (!w->have_truth)
-		return LC_EINVAL;
-	*truth = w->truth;
-	return 0;
-}
-
 void lc_sim_world_set_seed(lc_sim_world *w, uint64_t seed)
 {
 	w->seed = seed;
@@ -211,6 +203,7 @@ void lc_sim_world_scene(lc_sim_world *w, lc_sim_scene *s)
 {
 	follow_run(w);
 	memset(s, 0, sizeof *s);
+	s->truth = w->have_truth ? &w->truth : NULL;
 	s->have_arm = w->have_arm;
 	s->laser_on = w->laser_on;
 	s->plane = w->plane;

@@ -74,6 +74,22 @@ static void *open_camera(const char *text, lc_diag *diag_out)
 	return open_camera_in(NULL, text, diag_out);
 }
 
+static void *open_robot_in(lc_driver_hub *hub, const char *text)
+{
+	lc_yaml_doc doc;
+	lc_driver_env env;
+	make_env(&doc, text, "robot", &env);
+	env.hub = hub;
+	void *r = NULL;
+	lc_diag diag = { { 0 } };
+	int rc = lc_robot_driver("sim")->open(&env, &r, &diag);
+	lc_yaml_doc_free(&doc);
+	if (rc)
+		print_error("robot open: %s\n", diag.msg);
+	assert_int_equal(rc, 0);
+	return r;
+}
+
 /* The run's scene as the run loop says it: plane in place, the pose read
  * back (not a plan pose: the world counts new poses), the laser. */
 static void tell_scene(lc_driver_hub *hub, int plane, const double R[9], const double t[3], int laser)
@@ -420,14 +436,8 @@ static void test_camera_hand_noise(void **state)
 		"robot:\n  driver: sim\n  options:\n    hand_noise_mm: 0.5\n    hand_noise_deg: 0.1\n";
 	lc_driver_hub *hub = lc_driver_hub_new();
 	const lc_robot_ops *rops = lc_robot_driver("sim");
-	lc_yaml_doc doc;
-	lc_driver_env env;
-	make_env(&doc, text, "robot", &env);
-	env.hub = hub;
-	void *rob;
+	void *rob = open_robot_in(hub, text);
 	lc_diag rdiag = { { 0 } };
-	assert_int_equal(rops->open(&env, &rob, &rdiag), 0);
-	lc_yaml_doc_free(&doc);
 	void *cam = open_camera_in(hub, text, NULL);
 	assert_non_null(cam);
 	lc_cell truth = hub_truth(hub);
@@ -502,22 +512,6 @@ static void test_camera_no_stripe_poses(void **state)
 	lc_synth_free(s, n);
 	ops->close(cam);
 	lc_driver_hub_free(hub);
-}
-
-static void *open_robot_in(lc_driver_hub *hub, const char *text)
-{
-	lc_yaml_doc doc;
-	lc_driver_env env;
-	make_env(&doc, text, "robot", &env);
-	env.hub = hub;
-	void *r = NULL;
-	lc_diag diag = { { 0 } };
-	int rc = lc_robot_driver("sim")->open(&env, &r, &diag);
-	lc_yaml_doc_free(&doc);
-	if (rc)
-		print_error("robot open: %s\n", diag.msg);
-	assert_int_equal(rc, 0);
-	return r;
 }
 
 /* The run loop's steps at plan pose k: say the pose, move there, laser on. */
