@@ -22,6 +22,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "lasercal/clock.h"
 #include "lasercal/config.h"
 #include "lasercal/driver.h"
 #include "lasercal/image.h"
@@ -30,9 +31,6 @@
 #include "lasercal/stripe.h"
 #include "lasercal/synth.h"
 #include "test_util.h"
-
-#include "lasercal/clock.h"
-#define now_s lc_monotonic_s
 
 /* A configuration document (its errors are LC_EINVAL); env->options = the section's options. */
 static void make_env(lc_yaml_doc *doc, const char *text, const char *section, lc_driver_env *env)
@@ -194,7 +192,7 @@ static void test_robot_motion_time(void **state)
 	assert_int_equal(ops->read_pose(r, &a, &diag), 0);
 	b = a;
 	b.t[0] += 40; /* 40 mm at 400 mm/s: 0.1 s + 0.02..0.024 s settling */
-	double t0 = now_s();
+	double t0 = lc_monotonic_s();
 	assert_int_equal(ops->move(r, &b, 400, &diag), 0);
 	struct timespec ts = { 0, 50 * 1000 * 1000 };
 	nanosleep(&ts, NULL);
@@ -204,7 +202,7 @@ static void test_robot_motion_time(void **state)
 	assert_int_equal(ops->wait_settled(r, 0.01, &diag), LC_ETIMEOUT);
 	assert_non_null(strstr(diag.msg, "not settled"));
 	assert_int_equal(ops->wait_settled(r, 5, &diag), 0);
-	double dt = now_s() - t0;
+	double dt = lc_monotonic_s() - t0;
 	assert_true(dt >= 0.119 && dt < 0.5);
 	assert_int_equal(ops->read_pose(r, &mid, &diag), 0);
 	assert_memory_equal(&mid, &b, sizeof b);
@@ -341,10 +339,10 @@ static void test_camera_not_before(void **state)
 	const lc_camera_ops *ops = lc_camera_driver("sim");
 	lc_diag diag = { { 0 } };
 	lc_frame fr;
-	double t0 = now_s(), nb = t0 + 0.08;
+	double t0 = lc_monotonic_s(), nb = t0 + 0.08;
 	assert_int_equal(ops->capture(cam, nb, &fr, &diag), 0);
 	assert_true(fr.timestamp >= nb);
-	assert_true(now_s() - t0 >= 0.08);
+	assert_true(lc_monotonic_s() - t0 >= 0.08);
 	uint64_t seq = fr.sequence;
 	/* a not_before in the past: at once, later timestamp, next sequence */
 	double last = fr.timestamp;
@@ -674,7 +672,7 @@ static void test_files_camera(void **state)
 			assert_int_equal(fr.sequence, (uint64_t)k);
 		}
 		lc_frame fr;
-		double nb = now_s() + 0.03;
+		double nb = lc_monotonic_s() + 0.03;
 		if (loop) {
 			assert_int_equal(ops->capture(cam, nb, &fr, &diag), 0);
 			assert_int_equal(lc_image_get(&fr.image, 0, 0), 20);
