@@ -132,18 +132,20 @@ PREFIX     ?= /usr/local
 SYSCONFDIR ?= /etc
 UNITDIR    ?= $(if $(filter /usr,$(PREFIX)),/usr/lib/systemd/system,$(PREFIX)/lib/systemd/system)
 MANDIR     ?= $(PREFIX)/share/man
-install: $(BUILD)/lasercald $(BUILD)/lasercalctl
+# The user-facing tools that go to PREFIX/bin, each with a page in man/NAME.1.
+INSTALL_TOOLS := lasercalctl staubli-emu lasercal-robotctl lasercal-synth
+install: $(BUILD)/lasercald $(INSTALL_TOOLS:%=$(BUILD)/%)
 	install -d $(DESTDIR)$(PREFIX)/sbin $(DESTDIR)$(PREFIX)/bin $(DESTDIR)$(SYSCONFDIR)/lasercal \
 	  $(DESTDIR)$(UNITDIR) $(DESTDIR)$(MANDIR)/man1 $(DESTDIR)$(MANDIR)/man5 $(DESTDIR)$(MANDIR)/man8
 	install -m 0755 $(BUILD)/lasercald $(DESTDIR)$(PREFIX)/sbin/lasercald
-	install -m 0755 $(BUILD)/lasercalctl $(DESTDIR)$(PREFIX)/bin/lasercalctl
+	install -m 0755 $(INSTALL_TOOLS:%=$(BUILD)/%) $(DESTDIR)$(PREFIX)/bin/
 	@if [ -e $(DESTDIR)$(SYSCONFDIR)/lasercal/lasercald.yaml ]; then \
 	  echo "keeping $(DESTDIR)$(SYSCONFDIR)/lasercal/lasercald.yaml"; \
 	else install -m 0644 config/lasercald.yaml $(DESTDIR)$(SYSCONFDIR)/lasercal/lasercald.yaml; fi
 	sed -e 's#/usr/sbin/lasercald#$(PREFIX)/sbin/lasercald#' -e 's#/etc/lasercal/#$(SYSCONFDIR)/lasercal/#' \
 	  config/lasercald.service >$(DESTDIR)$(UNITDIR)/lasercald.service
 	chmod 0644 $(DESTDIR)$(UNITDIR)/lasercald.service
-	install -m 0644 man/lasercalctl.1 $(DESTDIR)$(MANDIR)/man1/lasercalctl.1
+	install -m 0644 $(INSTALL_TOOLS:%=man/%.1) $(DESTDIR)$(MANDIR)/man1/
 	install -m 0644 man/lasercald.8 $(DESTDIR)$(MANDIR)/man8/lasercald.8
 	install -m 0644 man/lasercald.yaml.5 $(DESTDIR)$(MANDIR)/man5/lasercald.yaml.5
 
