@@ -59,8 +59,11 @@ int svc_setup_socket(svc *s)
 	s->sock_bound = 1;
 	if (chmod(s->sock_path, 0660) < 0)
 		LC_LOG(LC_LOG_WARN, "%s: chmod 0660: %s", s->sock_path, strerror(errno));
+	/* Under the unit the socket is born in group lasercal already (the
+	 * service's own group), and its system call filter refuses chown: only
+	 * change the group when it differs. */
 	struct group *g = getgrnam(LC_SERVICE_GROUP);
-	if (g && chown(s->sock_path, (uid_t)-1, g->gr_gid) < 0)
+	if (g && (stat(s->sock_path, &st) < 0 || st.st_gid != g->gr_gid) && chown(s->sock_path, (uid_t)-1, g->gr_gid) < 0)
 		LC_LOG(LC_LOG_WARN, "%s: chgrp %s: %s (only the owner can use the socket)", s->sock_path,
 		       LC_SERVICE_GROUP, strerror(errno));
 	if (listen(s->listen_fd, 16) < 0) {

@@ -155,6 +155,7 @@ robot:\
 		check "systemctl stop: inactive, not failed" \
 			bash -c "[ \"\$(nsenter -t $sd_pid -m -p -r -w systemctl is-active lasercald.service)\" = inactive ]"
 		sd journalctl -u lasercald.service --no-pager >"$tmp/journal.txt" 2>&1
+		check "the service logged no warning under the hardened unit" bash -c "! grep -q 'lasercald: warning' '$tmp/journal.txt'"
 		if [ "$fails" -gt 0 ]; then sed 's/^/     journal | /' "$tmp/journal.txt" | tail -n 30; fi
 	fi
 	[ -n "$sd_pid" ] && kill -KILL "$sd_pid" 2>/dev/null

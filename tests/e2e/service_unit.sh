@@ -40,9 +40,15 @@ check "OnCalendar=daily is a valid calendar spec" bash -c "systemd-analyze calen
 check "the unit: user and group lasercal, state dir writable, runtime dir" bash -c "
 	grep -q '^User=lasercal' config/lasercald.service && grep -q '^Group=lasercal' config/lasercald.service &&
 	grep -q '^ReadWritePaths=/var/lib/lasercal' config/lasercald.service && grep -q '^RuntimeDirectory=lasercal' config/lasercald.service"
-check "the unit allows only video and tty devices" bash -c "
-	grep '^DeviceAllow=' config/lasercald.service | grep -qv -e '=char-video4linux ' -e '=char-tty[A-Za-z]* ' && exit 1
+check "the unit allows only video, tty and USB (USB3 Vision cameras) devices" bash -c "
+	grep '^DeviceAllow=' config/lasercald.service | grep -qv -e '=char-video4linux ' -e '=char-tty[A-Za-z]* ' -e '=char-usb_device ' && exit 1
 	grep -q '^DeviceAllow=char-video4linux' config/lasercald.service"
+# the hardening, as systemd rates it (0 best, 10 worst; issue 18 asks for 2.0
+# or lower, systemd's "OK"); doc/packaging.md says why each remaining exposure stays
+systemd-analyze security --offline=true "$tmp/lasercald.service" >"$tmp/security.txt" 2>&1
+score=$(sed -n 's/.*Overall exposure level for lasercald.service: \([0-9.]*\).*/\1/p' "$tmp/security.txt")
+echo "# systemd-analyze security --offline=true: ${score:-?}"
+check "the unit's exposure is 2.0 or lower (systemd-analyze security)" awk -v s="${score:-99}" 'BEGIN { exit !(s <= 2.0) }'
 if command -v groff >/dev/null 2>&1; then
 	for m in man/lasercalctl.1 man/lasercald.8; do
 		check "$m formats without warnings" bash -c "groff -man -Tutf8 -ww -z $m 2>&1 | (! grep -q .)"
