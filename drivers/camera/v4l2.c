@@ -31,6 +31,7 @@
 
 #include <linux/videodev2.h>
 
+#include "lasercal/clock.h"
 #include "lasercal/config.h"
 #include "lasercal/driver.h"
 #include "lasercal/log.h"
@@ -179,9 +180,7 @@ static int parse_opts(const lc_driver_env *env, v4l2_opts *o, lc_diag *diag)
 	yaml_node_t *sz = lc_yaml_map_get(d, m, "size");
 	if (sz) {
 		double wh[2];
-		/* a config error, whatever the reader's code */
-		if (lc_yaml_get_doubles(d, sz, "key '" OPT_PATH ".size'", LC_YAML_FINITE, wh, 2, diag) < 0)
-			return LC_EINVAL;
+		LC_TRY(lc_yaml_get_doubles(d, sz, "key '" OPT_PATH ".size'", LC_YAML_FINITE, wh, 2, diag));
 		if (wh[0] < 1 || wh[1] < 1 || wh[0] > LC_IMAGE_MAX_SIDE || wh[1] > LC_IMAGE_MAX_SIDE ||
 		    wh[0] != floor(wh[0]) || wh[1] != floor(wh[1]))
 			return lc_fail(diag, LC_EINVAL,
@@ -214,8 +213,7 @@ static int parse_opts(const lc_driver_env *env, v4l2_opts *o, lc_diag *diag)
 			return lc_fail(diag, LC_EINVAL,
 				       "%s:%d: key '" OPT_PATH ".controls': expected a mapping of control names to integers, got %s",
 				       d->file, lc_yaml_line(cm), lc_yaml_kind(cm));
-		if (lc_yaml_check_map(d, cm, "key '" OPT_PATH ".controls'", diag) < 0)
-			return LC_EINVAL;
+		LC_TRY(lc_yaml_check_map(d, cm, "key '" OPT_PATH ".controls'", diag));
 		for (yaml_node_pair_t *p = cm->data.mapping.pairs.start; p < cm->data.mapping.pairs.top; p++) {
 			yaml_node_t *k = yaml_document_get_node(&d->doc, p->key);
 			yaml_node_t *v = yaml_document_get_node(&d->doc, p->value);
@@ -229,8 +227,7 @@ static int parse_opts(const lc_driver_env *env, v4l2_opts *o, lc_diag *diag)
 			char ctx[128];
 			snprintf(ctx, sizeof ctx, "key '" OPT_PATH ".controls.%s'", key);
 			int val;
-			if (lc_yaml_get_int(d, v, ctx, &val, diag) < 0)
-				return LC_EINVAL;
+			LC_TRY(lc_yaml_get_int(d, v, ctx, &val, diag));
 			v4l2_control_cfg *c = &o->ctrl[o->n_ctrl++];
 			snprintf(c->name, sizeof c->name, "%s", key);
 			c->value = val;
@@ -603,13 +600,6 @@ static void v4l2_frame_size(void *state, int *width, int *height)
 
 /* ------------------------------------------------------------ capture --- */
 
-static double now_s(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_MONOTONIC, &ts);
-	return ts.tv_sec + ts.tv_nsec * 1e-9;
-}
-
 /* Device bytes -> the lc_image (luma only for the packed YUV formats, JPEG
  * decoded). 0, or LC_EDATA with the reason in why (a corrupt frame). */
 static int convert(v4l2_camera *c, const uint8_t *src, size_t bytesused, char *why, size_t why_len)
@@ -660,13 +650,13 @@ static int requeue(v4l2_camera *c, struct v4l2_buffer *b, lc_diag *diag)
 static int v4l2_capture(void *state, double not_before, lc_frame *frame, lc_diag *diag)
 {
 	v4l2_camera *c = state;
-	double start = now_s();
+	double start = lc_monotonic_s();
 	/* every stale frame needs time to pass: allow the wait to not_before too */
 	double deadline = (not_before > start ? not_before : start) + c->o.timeout;
 	/* a device that only ever returns errors must not keep us here forever */
 	unsigned errors = 0, max_errors = 4 * c->n_bufs + 8;
 	for (;;) {
-		double left = deadline - now_s();
+		double left = deadline - lc_monotonic_s();
 		if (left <= 0)
 			return lc_fail(diag, LC_ETIMEOUT, "%s: no fresh frame within %.3g s (timeout)", c->name,
 				       deadline - start);
@@ -679,7 +669,7 @@ static int v4l2_capture(void *state, double not_before, lc_frame *frame, lc_diag
 		}
 		if (n == 0)
 			return lc_fail(diag, LC_ETIMEOUT, "%s: no frame within %.3g s (timeout)", c->name,
-				       now_s() - start);
+				       lc_monotonic_s() - start);
 		struct v4l2_buffer b;
 		memset(&b, 0, sizeof b);
 		b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
@@ -708,7 +698,7 @@ static int v4l2_capture(void *state, double not_before, lc_frame *frame, lc_diag
 			return lc_fail(diag, LC_EIO, "%s: VIDIOC_DQBUF: %s%s", c->name, strerror(e),
 				       e == EIO ? " (repeatedly)" : "");
 		}
-		double t_deq = now_s();
+		double t_deq = lc_monotonic_s();
 		if (b.index >= c->n_bufs)
 			return lc_fail(diag, LC_EIO, "%s: VIDIOC_DQBUF returned buffer %u of %u", c->name, b.index,
 				       c->n_bufs);
