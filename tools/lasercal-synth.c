@@ -134,8 +134,8 @@ static int write_truth(const char *dir, const lc_cell *cell, size_t n_samples, s
 }
 
 static int write_meta(const char *dir, const char *cell_name, uint64_t seed,
-		      const lc_synth_noise *noise, const lc_synth_plan_options *opt,
-		      const lc_synth_sample *s, size_t n, lc_diag *diag)
+		      const lc_synth_noise *noise, const lc_plan_shape *opt, int points_per_stripe,
+		      const lc_synth_set *set, lc_diag *diag)
 {
 	char *path = join(dir, "synth.yaml");
 	if (!path)
@@ -156,13 +156,13 @@ static int write_meta(const char *dir, const char *cell_name, uint64_t seed,
 	fprintf(f, "plan:\n  groups: %d\n  directions: %d\n  steps: %d\n  step_mm: %s\n"
 		   "  points_per_stripe: %d\n",
 		opt->groups, opt->directions, opt->steps, lc_yaml_fmt_double(b, opt->step_mm),
-		opt->points_per_stripe);
+		points_per_stripe);
 	fputs("true_poses:   # per sample of dataset.yaml, in order: the pose the hand really had\n", f);
-	for (size_t i = 0; i < n; i++) {
+	for (size_t i = 0; i < set->n; i++) {
 		fputs("  - R: ", f);
-		lc_yaml_put_doubles(f, s[i].true_R, 9);
+		lc_yaml_put_doubles(f, set->truth[i].R, 9);
 		fputs("\n    t: ", f);
-		lc_yaml_put_doubles(f, s[i].true_t, 3);
+		lc_yaml_put_doubles(f, set->truth[i].t, 3);
 		fputc('\n', f);
 	}
 	int bad = ferror(f);
@@ -195,8 +195,9 @@ int main(int argc, char **argv)
 	uint64_t seed = 0;
 	int have_seed = 0;
 	lc_synth_noise noise = { 0, 0, 0 };
-	lc_synth_plan_options opt;
-	lc_synth_plan_options_default(&opt);
+	lc_plan_shape opt;
+	lc_plan_shape_default(&opt);
+	int points_per_stripe = LC_SYNTH_POINTS_PER_STRIPE;
 
 	int c;
 	opterr = 0;
@@ -237,7 +238,7 @@ int main(int argc, char **argv)
 				return usage_error("--step-mm '%s': not a number", optarg);
 			break;
 		case O_POINTS:
-			if (parse_int(optarg, &opt.points_per_stripe) < 0)
+			if (parse_int(optarg, &points_per_stripe) < 0)
 				return usage_error("--points '%s': not an integer", optarg);
 			break;
 		case 'h': usage(stdout); return LC_EXIT_OK;
@@ -257,9 +258,9 @@ int main(int argc, char **argv)
 		return usage_error("%s", "--cell is required (paper-sim or paper-real)");
 	if (!out || !*out)
 		return usage_error("%s", "--out DIR is required");
-	if (opt.points_per_stripe < 1 || opt.points_per_stripe > 100000) {
+	if (points_per_stripe < 1 || points_per_stripe > 100000) {
 		char b[16];
-		snprintf(b, sizeof b, "%d", opt.points_per_stripe);
+		snprintf(b, sizeof b, "%d", points_per_stripe);
 		return usage_error("--points %s: must be 1..100000", b);
 	}
 
@@ -277,29 +278,29 @@ int main(int argc, char **argv)
 	fflush(stdout); /* the seed comes first, whatever fails later */
 
 	lc_diag diag = { "" };
-	lc_synth_sample *s = NULL;
-	size_t n = 0;
-	int rc = lc_synth_plan(&cell, &opt, &s, &n, &diag);
+	lc_synth_set set;
+	int rc = lc_synth_plan(&cell, &opt, &set, &diag);
 	if (rc < 0) {
 		/* the plan fails on the options (or a cell out of view): a usage error */
 		fprintf(stderr, "%s: cannot plan: %s\n", prog, diag.msg);
 		return rc == LC_EINVAL || rc == LC_EDEGENERATE ? LC_EXIT_USAGE : lc_exit_code(rc);
 	}
-	rc = lc_synth_observe(&cell, s, n, opt.points_per_stripe, &noise, seed, &diag);
+	rc = lc_synth_observe(&cell, &set, points_per_stripe, &noise, seed, &diag);
 	if (rc < 0) {
 		fprintf(stderr, "%s: cannot observe: %s\n", prog, diag.msg);
-		lc_synth_free(s, n);
+		lc_synth_free(&set);
 		return lc_exit_code(rc);
 	}
+	const size_t n = set.n;
 	size_t points = 0;
 	for (size_t i = 0; i < n; i++)
-		points += s[i].n_points;
-	rc = lc_synth_write_dataset(out, &cell, s, n, &diag);
+		points += set.samples[i].n_points;
+	rc = lc_synth_write_dataset(out, &cell, set.samples, n, &diag);
 	if (rc == 0)
 		rc = write_truth(out, &cell, n, points, &diag);
 	if (rc == 0)
-		rc = write_meta(out, cell_name, seed, &noise, &opt, s, n, &diag);
-	lc_synth_free(s, n);
+		rc = write_meta(out, cell_name, seed, &noise, &opt, points_per_stripe, &set, &diag);
+	lc_synth_free(&set);
 	if (rc < 0) {
 		fprintf(stderr, "%s: %s\n", prog, diag.msg);
 		return lc_exit_code(rc);

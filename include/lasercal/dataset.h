@@ -5,29 +5,17 @@
 #include <stddef.h>
 
 #include "lasercal/common.h"
+#include "lasercal/sample.h"
 
 #ifdef __cplusplus
 extern "C" {
 #endif
 
-typedef struct lc_dataset_sample {
-	int plane, group, direction, step;
-	double hand_R[9];
-	double hand_t[3];
-	char *image;        /* relative to the dataset dir; NULL if absent */
-	char *background;   /* NULL if absent */
-	double *points;     /* 2 * n_points; NULL if the key is absent */
-	size_t n_points;
-	int has_points;     /* the key was present (possibly empty) */
-	double point_sigma; /* extension: the points' noise across the stripe from the
-			     * detector, px (lc_stripe_point_sigma); 0 = absent */
-} lc_dataset_sample;
-
 typedef struct lc_dataset {
 	char *dir;
 	int image_width, image_height;
 	char laser[16];     /* "line" */
-	lc_dataset_sample *samples;
+	lc_sample *samples; /* their points and file names belong to the dataset */
 	size_t n_samples;
 } lc_dataset;
 
@@ -60,7 +48,7 @@ void lc_dataset_free(lc_dataset *ds);
 typedef struct lc_dataset_writer lc_dataset_writer;
 int lc_dataset_writer_open(const char *dir, int image_width, int image_height,
 			   lc_dataset_writer **out, lc_diag *diag);
-int lc_dataset_writer_append(lc_dataset_writer *w, const lc_dataset_sample *s, lc_diag *diag);
+int lc_dataset_writer_append(lc_dataset_writer *w, const lc_sample *s, lc_diag *diag);
 int lc_dataset_writer_close(lc_dataset_writer *w);
 /* Append to the dataset already in DIR (lasercald --calibrate --resume): a
  * last sample torn by a crash inside its write is cut (logged); the rest

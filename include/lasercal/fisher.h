@@ -9,8 +9,8 @@
  * k1 k2 p1 p2 (k1..p2 only with estimate_distortion), camera rotation (3) and
  * translation (3), laser plane (unit normal: 2 tangent dof, offset) and every
  * used working plane (2 + 1). Each point has noise pixel_sigma across the
- * stripe. Each sample's hand pose has the error of src/sim/synth.c: true_t =
- * t + N(0, hand_sigma_mm) per base axis, true_R = R Rx(e1) Ry(e2) Rz(e3) with
+ * stripe. Each sample's hand pose has the error of src/sim/synth.c: true t =
+ * t + N(0, hand_sigma_mm) per base axis, true R = R Rx(e1) Ry(e2) Rz(e3) with
  * e_i ~ N(0, hand_sigma_deg); these six numbers per sample are nuisance
  * parameters with prior information 1/sigma^2, eliminated by the Schur
  * complement. The bound is the inverse of the reduced information matrix; it
@@ -26,8 +26,8 @@
 #include "lasercal/config.h"
 #include "lasercal/model.h"
 #include "lasercal/plan.h"
+#include "lasercal/sample.h"
 #include "lasercal/solver.h"
-#include "lasercal/synth.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -67,20 +67,20 @@ typedef struct lc_prediction {
  * LC_EDEGENERATE when the information matrix is singular or its rcond is
  * below LC_FISHER_MIN_RCOND (out->weak names the combination, diag says so
  * too); LC_EINVAL for bad input. */
-int lc_predict_samples(const lc_cell *truth, const lc_sample_in *samples, size_t n,
+int lc_predict_samples(const lc_cell *truth, const lc_sample *samples, size_t n,
 		       const lc_noise_model *noise, const lc_solver_options *opt,
 		       lc_prediction *out, lc_diag *diag);
 
-/* Prediction for a motion plan on the config's nominal cell: the stripes of
- * every pose are made with the synthetic observation code (noise-free), with
- * points_per_stripe points each; 0 = the detector's density (one point per
- * pixel of visible stripe length). Same return values as above. */
-int lc_predict_plan(const lc_config *cfg, const lc_plan *plan, const lc_noise_model *noise,
+/* Prediction for a motion plan on the nominal cell: the stripe of every pose
+ * is its noise-free image (lc_stripe_image_points), with points_per_stripe
+ * points each; 0 = the detector's density (one point per pixel of visible
+ * stripe length). Same return values as above. */
+int lc_predict_plan(const lc_cell *nominal, const lc_plan *plan, const lc_noise_model *noise,
 		    int points_per_stripe, lc_prediction *out, lc_diag *diag);
 
 /* Plan optimisation: the motion shape (laser tilt, the groups' stripe
  * azimuth, the translation step and each translation direction, see
- * lc_synth_plan_options) that minimises the predicted positioning error (RMS
+ * lc_plan_shape) that minimises the predicted positioning error (RMS
  * over the planes) for cfg's numbers of orientations, directions and steps.
  * Coordinate descent from the default shape and from random starts; every
  * candidate must keep each stripe in view (also with the step 1 / 0.8 times
@@ -95,7 +95,7 @@ typedef struct lc_plan_optimise_options {
 } lc_plan_optimise_options;
 
 typedef struct lc_plan_optimise_report {
-	struct lc_synth_plan_options shape; /* the best shape */
+	lc_plan_shape shape;       /* the best shape */
 	double start_mm, best_mm;  /* objective of the default shape and of the best */
 	int evaluations, infeasible;
 } lc_plan_optimise_report;

@@ -45,6 +45,14 @@ void lc_mat3_apply_t(const double A[9], const double x[3], double y[3]);
 /* max |R R^T - I| entry: 0 for a rotation. */
 double lc_rot_orthonormality_error(const double R[9]);
 
+/* --- vectors --- */
+double lc_vec3_dot(const double a[3], const double b[3]);
+/* c = a x b (c may be a or b) */
+void lc_vec3_cross(const double a[3], const double b[3], double c[3]);
+double lc_vec3_norm(const double a[3]);
+/* a / |a| in place; -1 (a unchanged) when |a| <= 1e-12. */
+int lc_vec3_normalize(double a[3]);
+
 /* --- planes --- */
 /* a = d n with |n| = 1, d = |a| > 0; returns -1 if |a| is 0. */
 int lc_plane_from_a(const double a[3], double n[3], double *d);
@@ -68,6 +76,27 @@ void lc_laser_plane_base(const lc_cell *cell, const double hand_R[9], const doub
  * -1 when the planes are parallel. */
 int lc_stripe_line_base(const lc_cell *cell, int plane, const double hand_R[9],
 			const double hand_t[3], double point[3], double dir[3]);
+
+/* --- the stripe in view (src/cell/view.c) --- */
+/* How far inside the image border a stripe counts as in view, px: the
+ * planner's criterion and where the simulation's stripe points end. */
+#define LC_VIEW_MARGIN_PX 3.0
+/* The part of the stripe of hand pose (R, t) on plane `plane` that projects
+ * inside the image, margin_px from the border: x = point + s dir for s in
+ * s_range (point, dir as lc_stripe_line_base); chord_px (may be NULL) is the
+ * image distance between its ends. The longest visible piece when the curve
+ * leaves and re-enters the view. LC_EINVAL for a plane not in the cell,
+ * LC_EDEGENERATE when no part is visible. */
+int lc_stripe_visible_segment(const lc_cell *cell, int plane, const double hand_R[9],
+			      const double hand_t[3], double margin_px, double point[3],
+			      double dir[3], double s_range[2], double *chord_px);
+/* The noise-free image of that visible stripe: n points (uv, 2 n distorted
+ * pixels) evenly spaced in image arc length from one end of the visible
+ * segment to the other; n = 1 is its middle. LC_EDEGENERATE when the stripe
+ * is not in view, LC_EINTERNAL when a point inside the view does not
+ * project (n >= 1). */
+int lc_stripe_image_points(const lc_cell *cell, int plane, const double hand_R[9],
+			   const double hand_t[3], double margin_px, int n, double *uv);
 
 #ifdef __cplusplus
 }

@@ -1,8 +1,8 @@
 /* The motion plan of a calibration run (paper Section IV-B): per plane pose,
  * M hand orientations; per orientation a start pose and N translation
  * directions of K steps, designed from the config's nominal cell so that the
- * stripes stay in view, and checked against the safety envelope before the
- * robot moves. */
+ * stripes stay in view (src/plan/design.c), and checked against the safety
+ * envelope before the robot moves (src/plan/plan.c). */
 #ifndef LASERCAL_PLAN_H
 #define LASERCAL_PLAN_H
 
@@ -12,23 +12,58 @@
 #include "lasercal/common.h"
 #include "lasercal/config.h"
 #include "lasercal/model.h"
+#include "lasercal/sample.h"
 
 #ifdef __cplusplus
 extern "C" {
 #endif
 
-typedef struct lc_plan_pose {
-	int plane, group, direction, step; /* as in the dataset contract */
-	lc_rigid flange;                   /* commanded flange pose in the base */
-} lc_plan_pose;
+/* The paper's motion shape (Section III-A, Fig. 3): per plane pose, `groups`
+ * hand orientations; per orientation a start pose and `directions`
+ * translation directions of `steps` steps of `step_mm` each. The rest
+ * describes the shape of the motion (plan optimisation varies it); 0
+ * everywhere is the paper-like default laid out at lc_plan_design in
+ * src/plan/design.c. */
+typedef struct lc_plan_shape {
+	int groups;             /* M, default 3 */
+	int directions;         /* N, default 3 */
+	int steps;              /* K, default 3 */
+	double step_mm;         /* default 20 */
+	double tilt_deg;        /* laser plane tilt away from the working-plane normal; 0 = 18 */
+	double azimuth_deg;     /* added to every group's stripe angle in the working plane */
+	int custom_directions;  /* 1: translation direction j is dir_deg[j] = {azimuth,
+				 * elevation} in degrees: cos(el) (cos(az) u + sin(az) e) +
+				 * sin(el) s n, with u the start stripe's direction, e the
+				 * laser normal's in-plane part, s n the working-plane normal
+				 * towards the camera (the default is {45, 0}, {-45, 0}, {-90, 45}) */
+	double dir_deg[3][2];
+} lc_plan_shape;
 
+/* A plan's poses are samples without observations (lasercal/sample.h):
+ * indices as in the dataset contract, hand = the commanded flange pose. */
 typedef struct lc_plan {
-	lc_plan_pose *poses;
+	lc_sample *poses;
 	size_t n;
 	int n_planes;
 	double step_mm;      /* the translation step used (chosen when step_mm: auto) */
 	double speed_mm_s;
 } lc_plan;
+
+/* The defaults above: 3 x 3 x 3 x 20 mm, the default shape. */
+void lc_plan_shape_default(lc_plan_shape *shape);
+/* The default shape with cfg's plan (groups, directions, steps) at step_mm. */
+void lc_plan_shape_of_config(const lc_config *cfg, double step_mm, lc_plan_shape *shape);
+/* The poses of `shape` on cell `nominal` (groups * (1 + directions * steps)
+ * per plane) that put every stripe in view. Order: plane, group (numbered
+ * p * groups + m), then the start pose (direction -1, step 0) and direction
+ * 0..N-1 with steps 1..K (position = start + k * step_mm * direction).
+ * shape NULL = lc_plan_shape_default. On success plan's poses are replaced
+ * (the old ones freed), n_planes and step_mm set, speed_mm_s kept; on error
+ * plan is unchanged: LC_EINVAL for a bad shape (directions must be 1..3),
+ * LC_EDEGENERATE when the cell cannot be planned (a plane out of view, or a
+ * stripe whose visible part spans under 40 % of the image diagonal: use
+ * shorter or fewer steps). The envelope is not checked here. */
+int lc_plan_design(const lc_cell *nominal, const lc_plan_shape *shape, lc_plan *plan, lc_diag *diag);
 
 /* Design the plan from cfg->nominal and cfg->plan. With step_mm: auto the
  * longest step that keeps every nominal stripe in view and every pose inside
@@ -41,13 +76,9 @@ int lc_plan_build(const lc_config *cfg, lc_plan *plan, lc_diag *diag);
  * (LC_EDEGENERATE naming the combination it cannot determine). This is the
  * default shape alone, with the step and envelope rules above. */
 int lc_plan_build_default(const lc_config *cfg, lc_plan *plan, lc_diag *diag);
-struct lc_synth_plan_options; /* lasercal/synth.h */
-/* The plan of a given motion shape (lc_synth_plan's options, e.g. from the
- * plan optimiser) on the nominal cell; the envelope is not checked here. */
-int lc_plan_from_shape(const lc_config *cfg, const struct lc_synth_plan_options *shape, lc_plan *plan,
-		       lc_diag *diag);
-/* The default shape of cfg's plan (groups, directions, steps) at step_mm. */
-void lc_plan_shape_default(const lc_config *cfg, double step_mm, struct lc_synth_plan_options *shape);
+/* lc_plan_design on cfg's nominal cell at cfg's speed; plan must be empty
+ * (zero) or a plan to replace. The envelope is not checked here. */
+int lc_plan_from_shape(const lc_config *cfg, const lc_plan_shape *shape, lc_plan *plan, lc_diag *diag);
 /* Every pose inside the box and the reach, the speed within the limit, and
  * (when `from` is not NULL) the first move starting inside too. Box and reach
  * sphere are convex, so checking the ends of each straight move checks the

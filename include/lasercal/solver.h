@@ -8,6 +8,7 @@
 
 #include "lasercal/common.h"
 #include "lasercal/model.h"
+#include "lasercal/sample.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -64,27 +65,16 @@ typedef struct lc_solver_options {
 	int robust_loss;               /* 1 = Cauchy loss on stripe points, scale 2.385 x pixel noise */
 } lc_solver_options;
 
-/* One image: the hand pose read back from the robot and its stripe centres. */
-typedef struct lc_sample_in {
-	int plane;          /* working-plane pose index, 0-based */
-	int group;          /* hand-orientation group */
-	int direction;      /* translation direction within the group; -1 = start pose */
-	int step;           /* index along the direction; 0 for the start pose */
-	const double *hand_R; /* 9, row-major, flange in base */
-	const double *hand_t; /* 3, mm */
-	const double *uv;   /* 2 * n_points pixel coordinates (distorted image) */
-	size_t n_points;
-	double point_sigma; /* optional: the points' noise across the stripe from the
-			     * detector, px; 0 = unknown (then estimated from the data) */
-} lc_sample_in;
-
 typedef struct lc_solver lc_solver;
 
 void lc_solver_options_default(lc_solver_options *opt);
 /* NULL only when out of memory. */
 lc_solver *lc_solver_create(const lc_solver_options *opt);
-/* Copies the sample. 0 or LC_EINVAL (message in lc_solver_error). */
-int lc_solver_add_sample(lc_solver *s, const lc_sample_in *sample);
+/* One image (lasercal/sample.h): the hand pose read back from the robot and
+ * its stripe centres (at least 2), the indices, and point_sigma (0 = unknown:
+ * then estimated from the data). Copies what it needs (not the file names).
+ * 0 or LC_EINVAL (message in lc_solver_error). */
+int lc_solver_add_sample(lc_solver *s, const lc_sample *sample);
 /* 0 on a converged calibration; LC_EDEGENERATE when the data cannot determine
  * the solution (the message names the condition that failed), LC_ENOCONV when
  * no start converged (out still holds the best attempt). */

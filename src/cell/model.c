@@ -95,6 +95,32 @@ double lc_rot_orthonormality_error(const double R[9])
 	return worst;
 }
 
+double lc_vec3_dot(const double a[3], const double b[3])
+{
+	return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+void lc_vec3_cross(const double a[3], const double b[3], double c[3])
+{
+	double r[3] = { a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0] };
+	memcpy(c, r, sizeof r);
+}
+
+double lc_vec3_norm(const double a[3])
+{
+	return sqrt(lc_vec3_dot(a, a));
+}
+
+int lc_vec3_normalize(double a[3])
+{
+	double n = lc_vec3_norm(a);
+	if (!(n > 1e-12))
+		return -1;
+	for (int i = 0; i < 3; i++)
+		a[i] /= n;
+	return 0;
+}
+
 int lc_plane_from_a(const double a[3], double n[3], double *d)
 {
 	double len = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);

@@ -560,7 +560,7 @@ static int parse_plan(lc_yaml_doc *d, yaml_node_t *map, lc_plan_config *p, lc_di
 	if (map->type != YAML_MAPPING_NODE)
 		return cfail(d, map, diag, "key 'plan': expected a mapping, got %s", lc_yaml_kind(map));
 	LC_TRY(lc_config_check_keys(d, map, "plan", plan_keys, diag));
-	/* the limits of the paper's plan shape (lc_synth_plan): N <= 3
+	/* the limits of the paper's plan shape (lc_plan_design): N <= 3
 	 * independent translation directions */
 	LC_TRY(lc_config_opt_int(d, map, "plan", "groups", 1, 64, &p->groups, diag));
 	LC_TRY(lc_config_opt_int(d, map, "plan", "directions", 1, 3, &p->directions, diag));

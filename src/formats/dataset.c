@@ -255,14 +255,14 @@ static int all_finite(const double *v, size_t n)
 	return 1;
 }
 
-int lc_dataset_writer_append(lc_dataset_writer *w, const lc_dataset_sample *s, lc_diag *diag)
+int lc_dataset_writer_append(lc_dataset_writer *w, const lc_sample *s, lc_diag *diag)
 {
 	if (!w || !s)
 		return lc_fail(diag, LC_EINVAL, "dataset writer: no writer or sample");
 	if (w->failed)
 		return lc_fail(diag, LC_EIO, "%s: an earlier write failed", w->path);
 	/* Refuse what the reader would reject, so a recorded dataset always loads. */
-	if (!all_finite(s->hand_R, 9) || !all_finite(s->hand_t, 3) ||
+	if (!all_finite(s->hand.R, 9) || !all_finite(s->hand.t, 3) ||
 	    (s->n_points && (!s->points || !all_finite(s->points, 2 * s->n_points))))
 		return lc_fail(diag, LC_EINVAL, "%s: sample %zu: non-finite pose or points", w->path,
 			       w->n);
@@ -271,7 +271,7 @@ int lc_dataset_writer_append(lc_dataset_writer *w, const lc_dataset_sample *s, l
 		return lc_fail(diag, LC_EINVAL,
 			       "%s: sample %zu: plane %d, group %d, direction %d, step %d break the conventions",
 			       w->path, w->n, s->plane, s->group, s->direction, s->step);
-	if (lc_rot_orthonormality_error(s->hand_R) > 1e-6 || det3(s->hand_R) < 0)
+	if (lc_rot_orthonormality_error(s->hand.R) > 1e-6 || det3(s->hand.R) < 0)
 		return lc_fail(diag, LC_EINVAL, "%s: sample %zu: hand_R is not a rotation", w->path,
 			       w->n);
 	if (!s->has_points && !s->n_points && !s->image)
@@ -286,9 +286,9 @@ int lc_dataset_writer_append(lc_dataset_writer *w, const lc_dataset_sample *s, l
 	fprintf(f, "  - plane: %d\n    group: %d\n    direction: %d\n    step: %d\n", s->plane,
 		s->group, s->direction, s->step);
 	fputs("    hand_R: ", f);
-	lc_yaml_put_doubles(f, s->hand_R, 9);
+	lc_yaml_put_doubles(f, s->hand.R, 9);
 	fputs("\n    hand_t: ", f);
-	lc_yaml_put_doubles(f, s->hand_t, 3);
+	lc_yaml_put_doubles(f, s->hand.t, 3);
 	fputc('\n', f);
 	if (s->image) {
 		fputs("    image: ", f);
@@ -623,7 +623,7 @@ static int load_file_key(loader *L, yaml_node_t *map, size_t i, const char *key,
 	return 0;
 }
 
-static int load_points(loader *L, yaml_node_t *n, size_t i, lc_dataset_sample *s)
+static int load_points(loader *L, yaml_node_t *n, size_t i, lc_sample *s)
 {
 	char ctx[96];
 	key_ctx(ctx, sizeof ctx, i, "points");
@@ -660,7 +660,7 @@ static int load_points(loader *L, yaml_node_t *n, size_t i, lc_dataset_sample *s
 	return 0;
 }
 
-static int load_sample(loader *L, yaml_node_t *map, size_t i, lc_dataset_sample *s)
+static int load_sample(loader *L, yaml_node_t *map, size_t i, lc_sample *s)
 {
 	char ctx[96];
 	yaml_node_t *n;
@@ -696,18 +696,18 @@ static int load_sample(loader *L, yaml_node_t *map, size_t i, lc_dataset_sample 
 
 	LC_TRY(req_key(L, map, i, "hand_R", &n));
 	key_ctx(ctx, sizeof ctx, i, "hand_R");
-	LC_TRY(lc_yaml_get_doubles(&L->doc, n, ctx, LC_YAML_FINITE, s->hand_R, 9, L->diag));
-	double orth = lc_rot_orthonormality_error(s->hand_R);
+	LC_TRY(lc_yaml_get_doubles(&L->doc, n, ctx, LC_YAML_FINITE, s->hand.R, 9, L->diag));
+	double orth = lc_rot_orthonormality_error(s->hand.R);
 	if (orth > 1e-6)
 		return lc_yaml_fail(&L->doc, n, ctx, L->diag,
 				    "not a rotation: |R R^T - I| = %.3g (tolerance 1e-6)", orth);
-	if (det3(s->hand_R) < 0)
+	if (det3(s->hand.R) < 0)
 		return lc_yaml_fail(&L->doc, n, ctx, L->diag,
-				    "not a rotation: det = %.6f (a reflection)", det3(s->hand_R));
+				    "not a rotation: det = %.6f (a reflection)", det3(s->hand.R));
 
 	LC_TRY(req_key(L, map, i, "hand_t", &n));
 	key_ctx(ctx, sizeof ctx, i, "hand_t");
-	LC_TRY(lc_yaml_get_doubles(&L->doc, n, ctx, LC_YAML_FINITE, s->hand_t, 3, L->diag));
+	LC_TRY(lc_yaml_get_doubles(&L->doc, n, ctx, LC_YAML_FINITE, s->hand.t, 3, L->diag));
 
 	LC_TRY(load_file_key(L, map, i, "image", &s->image));
 	LC_TRY(load_file_key(L, map, i, "background", &s->background));
@@ -750,11 +750,11 @@ static int check_groups(loader *L, const lc_dataset *ds, yaml_node_t *samples)
 	qsort(g, n, sizeof *g, cmp_group_ref);
 	int rc = 0;
 	for (size_t a = 0, b; a < n && rc == 0; a = b) {
-		const lc_dataset_sample *first = &ds->samples[g[a].index];
+		const lc_sample *first = &ds->samples[g[a].index];
 		yaml_node_t *fnode = lc_yaml_seq_at(&L->doc, samples, g[a].index);
 		for (b = a + 1; b < n && g[b].group == g[a].group; b++) {
 			size_t i = g[b].index;
-			const lc_dataset_sample *s = &ds->samples[i];
+			const lc_sample *s = &ds->samples[i];
 			yaml_node_t *map = lc_yaml_seq_at(&L->doc, samples, i);
 			if (s->plane != first->plane) {
 				rc = lc_yaml_fail(&L->doc, lc_yaml_map_get(&L->doc, map, "group"), NULL,
@@ -764,7 +764,7 @@ static int check_groups(loader *L, const lc_dataset *ds, yaml_node_t *samples)
 						  lc_yaml_line(fnode));
 				break;
 			}
-			double ang = rot_angle_deg(first->hand_R, s->hand_R);
+			double ang = rot_angle_deg(first->hand.R, s->hand.R);
 			if (ang > 0.5) {
 				rc = lc_yaml_fail(&L->doc, lc_yaml_map_get(&L->doc, map, "hand_R"), NULL,
 						  L->diag,

@@ -1,5 +1,5 @@
-/* Motion plan: poses from the nominal cell (the synthetic planner designs
- * poses that put each stripe in view), step length, safety envelope. */
+/* Motion plan: the step length (step_mm: auto), the safety envelope, the
+ * plan as a table. The poses themselves are designed in src/plan/design.c. */
 #include "lasercal/plan.h"
 
 #include <math.h>
@@ -7,7 +7,6 @@
 #include <string.h>
 
 #include "lasercal/link.h"
-#include "lasercal/synth.h"
 
 /* Margin on the longest feasible step: the nominal cell is only roughly right. */
 #define AUTO_STEP_MARGIN 0.8
@@ -43,8 +42,8 @@ int lc_plan_check_safety(const lc_safety_config *s, const lc_plan *plan, const l
 	if (from && lc_safety_check_position(s, from->t, &why) < 0)
 		return lc_fail(diag, LC_EINVAL, "the robot's current pose: %s", why.msg);
 	for (size_t i = 0; i < plan->n; i++) {
-		const lc_plan_pose *p = &plan->poses[i];
-		if (lc_safety_check_position(s, p->flange.t, &why) < 0)
+		const lc_sample *p = &plan->poses[i];
+		if (lc_safety_check_position(s, p->hand.t, &why) < 0)
 			return lc_fail(diag, LC_EINVAL,
 				       "pose %zu (plane %d, group %d, direction %d, step %d): %s", i,
 				       p->plane, p->group, p->direction, p->step, why.msg);
@@ -52,50 +51,25 @@ int lc_plan_check_safety(const lc_safety_config *s, const lc_plan *plan, const l
 	return 0;
 }
 
-void lc_plan_shape_default(const lc_config *cfg, double step_mm, lc_synth_plan_options *po)
+void lc_plan_shape_of_config(const lc_config *cfg, double step_mm, lc_plan_shape *shape)
 {
-	lc_synth_plan_options_default(po);
-	po->groups = cfg->plan.groups;
-	po->directions = cfg->plan.directions;
-	po->steps = cfg->plan.steps;
-	po->step_mm = step_mm;
+	lc_plan_shape_default(shape);
+	shape->groups = cfg->plan.groups;
+	shape->directions = cfg->plan.directions;
+	shape->steps = cfg->plan.steps;
+	shape->step_mm = step_mm;
 }
 
 static int plan_at_step(const lc_config *cfg, double step_mm, lc_plan *plan, lc_diag *diag)
 {
-	lc_synth_plan_options po;
-	lc_plan_shape_default(cfg, step_mm, &po);
-	return lc_plan_from_shape(cfg, &po, plan, diag);
+	lc_plan_shape shape;
+	lc_plan_shape_of_config(cfg, step_mm, &shape);
+	return lc_plan_from_shape(cfg, &shape, plan, diag);
 }
 
-int lc_plan_from_shape(const lc_config *cfg, const lc_synth_plan_options *po, lc_plan *plan,
-		       lc_diag *diag)
+int lc_plan_from_shape(const lc_config *cfg, const lc_plan_shape *shape, lc_plan *plan, lc_diag *diag)
 {
-	const double step_mm = po->step_mm;
-	lc_synth_sample *smp = NULL;
-	size_t n = 0;
-	int rc = lc_synth_plan(&cfg->nominal, po, &smp, &n, diag);
-	if (rc < 0)
-		return rc;
-	lc_plan_pose *poses = calloc(n, sizeof *poses);
-	if (!poses) {
-		lc_synth_free(smp, n);
-		return lc_fail(diag, LC_ENOMEM, "out of memory for a plan of %zu poses", n);
-	}
-	for (size_t i = 0; i < n; i++) {
-		poses[i].plane = smp[i].plane;
-		poses[i].group = smp[i].group;
-		poses[i].direction = smp[i].direction;
-		poses[i].step = smp[i].step;
-		memcpy(poses[i].flange.R, smp[i].hand_R, sizeof poses[i].flange.R);
-		memcpy(poses[i].flange.t, smp[i].hand_t, sizeof poses[i].flange.t);
-	}
-	lc_synth_free(smp, n);
-	lc_plan_free(plan);
-	plan->poses = poses;
-	plan->n = n;
-	plan->n_planes = cfg->nominal.n_planes;
-	plan->step_mm = step_mm;
+	LC_TRY(lc_plan_design(&cfg->nominal, shape, plan, diag));
 	plan->speed_mm_s = cfg->plan.speed_mm_s;
 	return 0;
 }
@@ -154,9 +128,9 @@ void lc_plan_print(FILE *out, const lc_plan *plan)
 	fprintf(out, "# %5s %5s %5s %4s %4s %9s %9s %9s %9s %9s %9s\n", "pose", "plane", "group", "dir", "step",
 		"x", "y", "z", "rx", "ry", "rz");
 	for (size_t i = 0; i < plan->n; i++) {
-		const lc_plan_pose *p = &plan->poses[i];
+		const lc_sample *p = &plan->poses[i];
 		double x[6];
-		lc_staubli_from_rigid(&p->flange, x);
+		lc_staubli_from_rigid(&p->hand, x);
 		fprintf(out, "  %5zu %5d %5d %4d %4d %9.3f %9.3f %9.3f %9.4f %9.4f %9.4f\n", i, p->plane, p->group,
 			p->direction, p->step, x[0], x[1], x[2], x[3], x[4], x[5]);
 	}

@@ -10,7 +10,7 @@
 #include "lasercal/fisher.h"
 #include "lasercal/log.h"
 #include "lasercal/plan.h"
-#include "lasercal/synth.h"
+#include "lasercal/rng.h"
 
 /* Same margin as lc_plan_build's automatic step: the nominal cell is rough. */
 #define STEP_MARGIN 0.8
@@ -36,9 +36,9 @@ void lc_plan_optimise_options_default(lc_plan_optimise_options *opt)
 	opt->points_per_stripe = 40;
 }
 
-static void shape_of(const search *s, const double *x, lc_synth_plan_options *po)
+static void shape_of(const search *s, const double *x, lc_plan_shape *po)
 {
-	lc_plan_shape_default(s->cfg, x[X_STEP], po);
+	lc_plan_shape_of_config(s->cfg, x[X_STEP], po);
 	po->tilt_deg = x[X_TILT];
 	po->azimuth_deg = x[X_AZIMUTH];
 	po->custom_directions = 1;
@@ -50,9 +50,9 @@ static void shape_of(const search *s, const double *x, lc_synth_plan_options *po
 
 /* Every stripe in view and every pose inside the envelope, at the step and at
  * step / STEP_MARGIN. */
-static int feasible(search *s, const lc_synth_plan_options *po, lc_diag *diag)
+static int feasible(search *s, const lc_plan_shape *po, lc_diag *diag)
 {
-	lc_synth_plan_options longer = *po;
+	lc_plan_shape longer = *po;
 	longer.step_mm = po->step_mm / STEP_MARGIN;
 	LC_TRY(lc_plan_from_shape(s->cfg, &longer, &s->plan, diag));
 	LC_TRY(lc_plan_check_safety(&s->cfg->safety, &s->plan, NULL, diag));
@@ -76,12 +76,12 @@ static double evaluate(search *s, const double *x)
 		if (!(x[i] >= s->lo[i] && x[i] <= s->hi[i]))
 			return INFINITY;
 	s->evaluations++;
-	lc_synth_plan_options po;
+	lc_plan_shape po;
 	shape_of(s, x, &po);
 	lc_diag why = { "" };
 	lc_prediction pr;
 	if (feasible(s, &po, &why) < 0 ||
-	    lc_predict_plan(s->cfg, &s->plan, s->noise, s->opt->points_per_stripe, &pr, &why) < 0) {
+	    lc_predict_plan(&s->cfg->nominal, &s->plan, s->noise, s->opt->points_per_stripe, &pr, &why) < 0) {
 		s->infeasible++;
 		return INFINITY;
 	}
@@ -193,12 +193,12 @@ int lc_plan_optimise(const lc_config *cfg, const lc_noise_model *noise, const lc
 	if (!isfinite(fbest))
 		return lc_fail(diag, LC_EDEGENERATE, "plan optimisation: no feasible, determined plan found");
 
-	lc_synth_plan_options po;
+	lc_plan_shape po;
 	shape_of(&s, best, &po);
 	LC_TRY(lc_plan_from_shape(cfg, &po, plan, diag));
 	int rc = lc_plan_check_safety(&cfg->safety, plan, NULL, diag);
 	if (rc == 0)
-		rc = lc_predict_plan(cfg, plan, noise, 0, pred, diag);
+		rc = lc_predict_plan(&cfg->nominal, plan, noise, 0, pred, diag);
 	if (rc < 0) {
 		lc_plan_free(plan);
 		return rc;
@@ -230,7 +230,7 @@ int lc_plan_build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *
 		return lc_plan_optimise(cfg, &nm, NULL, plan, pred, NULL, diag);
 	LC_TRY(lc_plan_build_default(cfg, plan, diag));
 	lc_diag why = { "" };
-	int rc = lc_predict_plan(cfg, plan, &nm, 0, pred, &why);
+	int rc = lc_predict_plan(&cfg->nominal, plan, &nm, 0, pred, &why);
 	if (rc < 0) {
 		lc_plan_free(plan);
 		return lc_fail(diag, rc, "%s", why.msg);

@@ -117,7 +117,7 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 		const double kMarkGap = 9;
 		size_t drawn = 0, shown_pts = 0;
 		for (size_t i = 0; i < ds->n_samples; i++) {
-			const lc_dataset_sample *s = &ds->samples[i];
+			const lc_sample *s = &ds->samples[i];
 			if (s->plane != plane)
 				continue;
 			const cv::Scalar &col = i == shown ? shown_col : centre_col;
@@ -138,7 +138,7 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 		}
 		size_t missing = 0;
 		for (size_t i = 0; i < ds->n_samples; i++) {
-			const lc_dataset_sample *s = &ds->samples[i];
+			const lc_sample *s = &ds->samples[i];
 			if (s->plane != plane)
 				continue;
 			lc_polyline pl = {};

@@ -23,12 +23,12 @@
 
 /* ------------------------------------------------------------ residuals */
 
-int lc_report_sample_curve(const lc_cell *cell, const lc_dataset_sample *s, double margin_px,
+int lc_report_sample_curve(const lc_cell *cell, const lc_sample *s, double margin_px,
 			   lc_polyline *pl)
 {
 	double p0[3], dir[3];
 	if (s->plane < 0 || s->plane >= cell->n_planes ||
-	    lc_stripe_line_base(cell, s->plane, s->hand_R, s->hand_t, p0, dir) < 0)
+	    lc_stripe_line_base(cell, s->plane, s->hand.R, s->hand.t, p0, dir) < 0)
 		return LC_EDEGENERATE;
 	return lc_render_base_line(pl, cell, p0, dir, 1.0, margin_px);
 }
@@ -58,7 +58,7 @@ int lc_report_residuals_compute(const lc_cell *cell, const lc_dataset *ds, lc_re
 	}
 	double sum2 = 0, plane_sum2[LC_MAX_PLANES] = { 0 };
 	for (size_t i = 0; i < ds->n_samples; i++) {
-		const lc_dataset_sample *s = &ds->samples[i];
+		const lc_sample *s = &ds->samples[i];
 		if (!s->n_points)
 			continue;
 		lc_polyline pl = { 0 };

@@ -86,7 +86,7 @@ typedef struct lc_report_residuals {
 /* Fitted stripe curve of one sample (lc_render_base_line of
  * lc_stripe_line_base with cell), 1 px steps, margin_px outside the image. */
 struct lc_polyline;
-int lc_report_sample_curve(const lc_cell *cell, const lc_dataset_sample *s, double margin_px,
+int lc_report_sample_curve(const lc_cell *cell, const lc_sample *s, double margin_px,
 			   struct lc_polyline *pl);
 int lc_report_residuals_compute(const lc_cell *cell, const lc_dataset *ds, lc_report_residuals *r,
 				lc_diag *diag);

@@ -31,11 +31,11 @@ uint64_t lc_plan_fingerprint(const lc_plan *plan)
 	h = fnv(h, &n, sizeof n);
 	h = fnv(h, &plan->speed_mm_s, sizeof plan->speed_mm_s);
 	for (size_t i = 0; i < plan->n; i++) {
-		const lc_plan_pose *p = &plan->poses[i];
+		const lc_sample *p = &plan->poses[i];
 		int idx[4] = { p->plane, p->group, p->direction, p->step };
 		h = fnv(h, idx, sizeof idx);
-		h = fnv(h, p->flange.R, sizeof p->flange.R);
-		h = fnv(h, p->flange.t, sizeof p->flange.t);
+		h = fnv(h, p->hand.R, sizeof p->hand.R);
+		h = fnv(h, p->hand.t, sizeof p->hand.t);
 	}
 	return h;
 }
@@ -123,10 +123,10 @@ int lc_resume_check(const char *dir, const lc_plan *plan, const lc_dataset *ds, 
 		goto out;
 	}
 	for (size_t s = 0; s < ds->n_samples; s++) {
-		const lc_dataset_sample *x = &ds->samples[s];
+		const lc_sample *x = &ds->samples[s];
 		size_t i;
 		for (i = 0; i < plan->n; i++) {
-			const lc_plan_pose *p = &plan->poses[i];
+			const lc_sample *p = &plan->poses[i];
 			if (p->plane == x->plane && p->group == x->group && p->direction == x->direction &&
 			    p->step == x->step)
 				break;

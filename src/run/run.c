@@ -175,7 +175,7 @@ static int copy_frame(lc_image *dst, const lc_image *src, lc_diag *diag)
 }
 
 /* Capture a frame taken after t_settled and detect the stripe in it. */
-static int capture_and_detect(run *r, const lc_plan_pose *p, const lc_rigid *actual, double t_settled,
+static int capture_and_detect(run *r, const lc_sample *p, const lc_rigid *actual, double t_settled,
 			      lc_image *img, lc_image *bg, lc_stripe_result *res, lc_diag *diag)
 {
 	lc_frame frame;
@@ -224,7 +224,7 @@ static int capture_and_detect(run *r, const lc_plan_pose *p, const lc_rigid *act
 }
 
 /* Record pose i: frames to DIR/frames, the sample appended (fsync) at once. */
-static int record_sample(run *r, size_t i, const lc_plan_pose *p, const lc_rigid *actual,
+static int record_sample(run *r, size_t i, const lc_sample *p, const lc_rigid *actual,
 			 const lc_image *img, const lc_image *bg, const lc_stripe_result *res, lc_diag *diag)
 {
 	char rel[64], rel_bg[64], path[1300];
@@ -246,12 +246,15 @@ static int record_sample(run *r, size_t i, const lc_plan_pose *p, const lc_rigid
 		pts[2 * k] = res->pts[k].u;
 		pts[2 * k + 1] = res->pts[k].v;
 	}
-	lc_dataset_sample s = { .plane = p->plane, .group = p->group, .direction = p->direction, .step = p->step,
-				.image = rel, .background = r->cfg->plan.laser_off_frame ? rel_bg : NULL,
-				.points = pts, .n_points = res->n, .has_points = 1,
-				.point_sigma = lc_stripe_point_sigma(res) };
-	memcpy(s.hand_R, actual->R, sizeof s.hand_R);
-	memcpy(s.hand_t, actual->t, sizeof s.hand_t);
+	/* the planned sample, as the robot really placed it, with what the camera saw */
+	lc_sample s = *p;
+	s.hand = *actual;
+	s.points = pts;
+	s.n_points = res->n;
+	s.has_points = 1;
+	s.point_sigma = lc_stripe_point_sigma(res);
+	s.image = rel;
+	s.background = r->cfg->plan.laser_off_frame ? rel_bg : NULL;
 	rc = lc_dataset_writer_append(r->writer, &s, diag);
 	free(pts);
 	return rc < 0 ? LC_EIO : 0;
@@ -273,11 +276,11 @@ static int plane_change(run *r, int plane, lc_diag *diag)
 	return 0;
 }
 
-static int move_and_settle(run *r, const lc_plan_pose *p, lc_rigid *actual, double *t_settled, lc_diag *diag)
+static int move_and_settle(run *r, const lc_sample *p, lc_rigid *actual, double *t_settled, lc_diag *diag)
 {
 	lc_diag why = { "" };
 	double t0 = now_s();
-	int rc = r->rob_ops->move(r->rob, &p->flange, r->plan.speed_mm_s, &why);
+	int rc = r->rob_ops->move(r->rob, &p->hand, r->plan.speed_mm_s, &why);
 	if (rc < 0)
 		return lc_fail(diag, rc == LC_EINVAL ? LC_EINVAL : LC_ELINK, "robot: move: %s", why.msg);
 	rc = r->rob_ops->wait_settled(r->rob, r->cfg->plan.settle_timeout_s, &why);
@@ -299,7 +302,7 @@ static int run_poses(run *r, lc_diag *diag)
 	size_t done = 0;
 	int jumped = 0;
 	for (size_t i = 0; i < r->plan.n && rc == 0; i++) {
-		const lc_plan_pose *p = &r->plan.poses[i];
+		const lc_sample *p = &r->plan.poses[i];
 		if (r->done && r->done[i]) { /* recorded before the run was interrupted */
 			r->out->poses_resumed++;
 			done++;

@@ -27,7 +27,7 @@ double lc_stripe_point_sigma(const lc_stripe_result *res)
 /* Detect the stripe of sample i from its image (and laser-off frame). */
 static int detect_sample(lc_dataset *ds, size_t i, lc_stripe_detector *det, lc_diag *diag)
 {
-	lc_dataset_sample *s = &ds->samples[i];
+	lc_sample *s = &ds->samples[i];
 	char path[4096];
 	lc_image img = { 0 }, bg = { 0 };
 	lc_stripe_result res = { 0 };
@@ -78,7 +78,7 @@ static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, lc_diag 
 	lc_stripe_detector *det = NULL;
 	int rc = 0;
 	for (size_t i = 0; i < ds->n_samples && rc == 0; i++) {
-		lc_dataset_sample *s = &ds->samples[i];
+		lc_sample *s = &ds->samples[i];
 		if (s->image && (redetect || !s->has_points)) {
 			if (!det && !(det = lc_stripe_detector_create())) {
 				rc = lc_fail(diag, LC_ENOMEM, "out of memory");
@@ -94,12 +94,7 @@ static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, lc_diag 
 		}
 		if (s->n_points < 2)
 			continue; /* no stripe: nothing to fit */
-		lc_sample_in in = {
-			.plane = s->plane, .group = s->group, .direction = s->direction, .step = s->step,
-			.hand_R = s->hand_R, .hand_t = s->hand_t, .uv = s->points, .n_points = s->n_points,
-			.point_sigma = s->point_sigma,
-		};
-		if (lc_solver_add_sample(solver, &in) < 0)
+		if (lc_solver_add_sample(solver, s) < 0)
 			rc = lc_fail(diag, LC_EDATA, "%s/dataset.yaml: sample %zu: %s", ds->dir, i,
 				     lc_solver_error(solver));
 	}

@@ -49,11 +49,11 @@ int lc_verify_plan(const lc_plan *full, const lc_verify_config *limits, lc_plane
 
 /* Distance in the working plane between centre (u, v) back-projected through
  * cal and the stripe cal predicts for sample s; NaN when the ray misses. */
-static double plane_distance_mm(const lc_cell *cal, const lc_dataset_sample *s, double u, double v)
+static double plane_distance_mm(const lc_cell *cal, const lc_sample *s, double u, double v)
 {
 	double X[3], p0[3], dir[3];
 	if (lc_cell_backproject(cal, s->plane, u, v, X) < 0 ||
-	    lc_stripe_line_base(cal, s->plane, s->hand_R, s->hand_t, p0, dir) < 0)
+	    lc_stripe_line_base(cal, s->plane, s->hand.R, s->hand.t, p0, dir) < 0)
 		return NAN;
 	double w[3] = { X[0] - p0[0], X[1] - p0[1], X[2] - p0[2] };
 	double c[3] = { w[1] * dir[2] - w[2] * dir[1], w[2] * dir[0] - w[0] * dir[2], w[0] * dir[1] - w[1] * dir[0] };
@@ -78,7 +78,7 @@ int lc_verify_stats_compute(const lc_cell *cal, const lc_dataset *ds, lc_verify_
 			st->max_px = a;
 	}
 	for (size_t i = 0; i < ds->n_samples; i++) {
-		const lc_dataset_sample *s = &ds->samples[i];
+		const lc_sample *s = &ds->samples[i];
 		if (s->n_points)
 			st->samples++;
 		for (size_t k = 0; k < s->n_points; k++) {

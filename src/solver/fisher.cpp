@@ -32,7 +32,6 @@
 #include <vector>
 
 #include "lasercal/fisher.h"
-#include "lasercal/synth.h"
 #include "solver/residuals.hpp"
 
 namespace lc {
@@ -288,7 +287,7 @@ void fill_nan(lc_cell_sigma *s)
 		d[i] = kNaN;
 }
 
-int predict(const lc_cell &c, const lc_sample_in *samples, size_t n, const lc_noise_model &noise,
+int predict(const lc_cell &c, const lc_sample *samples, size_t n, const lc_noise_model &noise,
 	    const lc_solver_options &opt, lc_prediction *out, std::string *err)
 {
 	std::memset(out, 0, sizeof *out);
@@ -356,17 +355,16 @@ int predict(const lc_cell &c, const lc_sample_in *samples, size_t n, const lc_no
 	Eigen::MatrixXd F = Eigen::MatrixXd::Zero(L.dim, L.dim);
 	size_t points = 0;
 	for (size_t i = 0; i < n; i++) {
-		const lc_sample_in &s = samples[i];
+		const lc_sample &s = samples[i];
 		if (s.n_points == 0)
 			continue;
 		Jet l[3];
-		sample_line(c.camera_in_base, s.hand_R, s.hand_t, laser, planes[s.plane], l);
+		sample_line(c.camera_in_base, s.hand.R, s.hand.t, laser, planes[s.plane], l);
 		const double lv[3] = { l[0].a, l[1].a, l[2].a };
 		Eigen::Matrix<double, 12, 12> H = Eigen::Matrix<double, 12, 12>::Zero();
 		for (size_t j = 0; j < s.n_points; j++) {
 			double g[12];
-			point_residual_px_grad(kk, lv, s.uv[2 * j],
-					       s.uv[2 * j + 1], g);
+			point_residual_px_grad(kk, lv, s.points[2 * j], s.points[2 * j + 1], g);
 			Eigen::Map<const Eigen::Matrix<double, 12, 1>> gv(g);
 			H.noalias() += gv * gv.transpose();
 		}
@@ -575,7 +573,7 @@ int predict(const lc_cell &c, const lc_sample_in *samples, size_t n, const lc_no
 }  // namespace
 }  // namespace lc
 
-extern "C" int lc_predict_samples(const lc_cell *truth, const lc_sample_in *samples, size_t n,
+extern "C" int lc_predict_samples(const lc_cell *truth, const lc_sample *samples, size_t n,
 				  const lc_noise_model *noise, const lc_solver_options *opt,
 				  lc_prediction *out, lc_diag *diag)
 {
@@ -595,55 +593,46 @@ extern "C" int lc_predict_samples(const lc_cell *truth, const lc_sample_in *samp
 	}
 }
 
-extern "C" int lc_predict_plan(const lc_config *cfg, const lc_plan *plan, const lc_noise_model *noise,
+extern "C" int lc_predict_plan(const lc_cell *cell, const lc_plan *plan, const lc_noise_model *noise,
 			       int points_per_stripe, lc_prediction *out, lc_diag *diag)
 {
-	const lc_cell *cell = &cfg->nominal;
-	std::vector<lc_synth_sample> smp(plan->n);
-	std::vector<lc_sample_in> in(plan->n);
-	int rc = 0;
-	for (size_t i = 0; i < plan->n && rc == 0; i++) {
-		lc_synth_sample &s = smp[i];
-		std::memset(&s, 0, sizeof s);
-		const lc_plan_pose &p = plan->poses[i];
-		s.plane = p.plane, s.group = p.group, s.direction = p.direction, s.step = p.step;
-		std::memcpy(s.hand_R, p.flange.R, sizeof s.hand_R);
-		std::memcpy(s.hand_t, p.flange.t, sizeof s.hand_t);
-		int L = points_per_stripe;
-		if (L <= 0) {
-			// the detector: about one point per image column or row
-			double pt[3], dir[3], sr[2], uv0[2], uv1[2], x0[3], x1[3];
-			rc = lc_synth_visible_segment(cell, p.plane, s.hand_R, s.hand_t, LC_SYNTH_MARGIN_PX, pt, dir,
-						      sr, nullptr);
-			if (rc < 0) {
-				rc = lc_fail(diag, LC_EDEGENERATE, "pose %zu (plane %d): the stripe is not in view", i,
-					     p.plane);
-				break;
+	try {
+		std::vector<lc_sample> smp(plan->poses, plan->poses + plan->n);
+		std::vector<std::vector<double>> uv(plan->n);
+		for (size_t i = 0; i < plan->n; i++) {
+			lc_sample &s = smp[i];
+			if (s.plane < 0 || s.plane >= cell->n_planes)
+				return lc_fail(diag, LC_EINVAL, "pose %zu: plane %d is not in the cell", i, s.plane);
+			int L = points_per_stripe;
+			if (L <= 0) {
+				// the detector: about one point per image column or row
+				double pt[3], dir[3], sr[2], uv0[2], uv1[2], x0[3], x1[3];
+				if (lc_stripe_visible_segment(cell, s.plane, s.hand.R, s.hand.t, LC_VIEW_MARGIN_PX, pt, dir,
+							      sr, nullptr) < 0)
+					return lc_fail(diag, LC_EDEGENERATE, "pose %zu (plane %d): the stripe is not in view", i,
+						       s.plane);
+				for (int j = 0; j < 3; j++)
+					x0[j] = pt[j] + sr[0] * dir[j], x1[j] = pt[j] + sr[1] * dir[j];
+				if (lc_project_base_point(cell, x0, uv0) < 0 || lc_project_base_point(cell, x1, uv1) < 0)
+					return lc_fail(diag, LC_EINTERNAL, "pose %zu: projection failed", i);
+				L = std::max(2, (int)std::lround(std::max(std::fabs(uv1[0] - uv0[0]), std::fabs(uv1[1] - uv0[1]))));
 			}
-			for (int j = 0; j < 3; j++)
-				x0[j] = pt[j] + sr[0] * dir[j], x1[j] = pt[j] + sr[1] * dir[j];
-			if (lc_project_base_point(cell, x0, uv0) < 0 || lc_project_base_point(cell, x1, uv1) < 0) {
-				rc = lc_fail(diag, LC_EINTERNAL, "pose %zu: projection failed", i);
-				break;
-			}
-			L = std::max(2, (int)std::lround(std::max(std::fabs(uv1[0] - uv0[0]), std::fabs(uv1[1] - uv0[1]))));
+			uv[i].resize(2 * (size_t)L);
+			int rc = lc_stripe_image_points(cell, s.plane, s.hand.R, s.hand.t, LC_VIEW_MARGIN_PX, L, uv[i].data());
+			if (rc < 0)
+				return lc_fail(diag, rc, "pose %zu (plane %d): %s", i, s.plane,
+					       rc == LC_EDEGENERATE ? "the stripe is not in view" : "projection failed inside the view");
+			s.points = uv[i].data();
+			s.n_points = (size_t)L;
+			s.has_points = 1;
 		}
-		lc_diag why = { "" };
-		rc = lc_synth_observe(cell, &s, 1, L, nullptr, 0, &why);
-		if (rc < 0)
-			rc = lc_fail(diag, rc, "pose %zu (plane %d): %s", i, p.plane, why.msg);
-		else
-			lc_synth_sample_input(&s, &in[i]);
-	}
-	if (rc == 0) {
 		lc_solver_options o;
 		lc_solver_options_default(&o);
 		o.image_width = cell->camera.width, o.image_height = cell->camera.height;
-		rc = lc_predict_samples(cell, in.data(), in.size(), noise, &o, out, diag);
+		return lc_predict_samples(cell, smp.data(), smp.size(), noise, &o, out, diag);
+	} catch (const std::exception &ex) {
+		return lc_fail(diag, LC_EINTERNAL, "prediction: exception: %s", ex.what());
 	}
-	for (lc_synth_sample &s : smp)
-		free(s.uv);
-	return rc;
 }
 
 extern "C" double lc_positioning_ms(const lc_cell *est, const lc_cell *truth, int p)

@@ -7,16 +7,23 @@
 #include <vector>
 
 #include "lasercal/model.h"
+#include "lasercal/sample.h"
 #include "lasercal/solver.h"
 
 namespace lc {
 
-struct Sample {
-	int plane = 0, group = 0, direction = -1, step = 0;
-	Eigen::Matrix3d R;  // flange rotation in the base
-	Eigen::Vector3d t;  // flange position in the base, mm
+// One sample as the solver holds it: the C sample it was added as
+// (lasercal/sample.h), whose fields it inherits (plane, group, direction,
+// step, point_sigma, ...), with the hand pose and the points in Eigen form.
+// Made once, at the C boundary, by from_c (shim.cpp). The C sample's pointers
+// are not kept: points is NULL (uv holds them), and so are the file names.
+struct Sample : lc_sample {
+	Eigen::Matrix3d R;  // flange rotation in the base (= hand.R)
+	Eigen::Vector3d t;  // flange position in the base, mm (= hand.t)
 	std::vector<Eigen::Vector2d> uv;  // stripe centres, distorted pixels
-	double point_sigma = 0;  // their noise from the detector, px; 0 = unknown
+
+	Sample() : lc_sample{}, R(Eigen::Matrix3d::Identity()), t(Eigen::Vector3d::Zero()) { direction = -1; }
+	static Sample from_c(const lc_sample &in);
 };
 
 struct Problem {

@@ -450,7 +450,7 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 
 // --- test entry points (solve_internal.h) ---
 
-extern "C" int lc_refine_test_run(const lc_sample_in *samples, size_t n, int width, int height,
+extern "C" int lc_refine_test_run(const lc_sample *samples, size_t n, int width, int height,
 				  const lc_cell *start, const lc_refine_test_options *o, lc_solution *out,
 				  char *err, size_t err_len)
 {
@@ -459,19 +459,8 @@ extern "C" int lc_refine_test_run(const lc_sample_in *samples, size_t n, int wid
 		lc::Problem pb;
 		pb.width = width, pb.height = height;
 		for (size_t i = 0; i < n; i++) {
-			lc::Sample s;
-			s.plane = samples[i].plane, s.group = samples[i].group;
-			s.direction = samples[i].direction, s.step = samples[i].step;
-			for (int r = 0; r < 3; r++) {
-				s.t[r] = samples[i].hand_t[r];
-			s.point_sigma = samples[i].point_sigma;
-				for (int c = 0; c < 3; c++)
-					s.R(r, c) = samples[i].hand_R[3 * r + c];
-			}
-			for (size_t j = 0; j < samples[i].n_points; j++)
-				s.uv.emplace_back(samples[i].uv[2 * j], samples[i].uv[2 * j + 1]);
-			pb.n_planes = std::max(pb.n_planes, s.plane + 1);
-			pb.samples.push_back(std::move(s));
+			pb.samples.push_back(lc::Sample::from_c(samples[i]));
+			pb.n_planes = std::max(pb.n_planes, samples[i].plane + 1);
 		}
 		lc::RefineOptions ro;
 		ro.max_iterations = o->max_iterations;

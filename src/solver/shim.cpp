@@ -30,7 +30,7 @@ double det3(const double R[9])
 }
 
 // Why the sample cannot be used, or "" when it can.
-std::string sample_problem(const lc_sample_in &in)
+std::string sample_problem(const lc_sample &in)
 {
 	char buf[160];
 	if (in.plane < 0 || in.plane >= LC_MAX_PLANES) {
@@ -42,43 +42,24 @@ std::string sample_problem(const lc_sample_in &in)
 			      in.direction);
 		return buf;
 	}
-	if (!in.hand_R || !in.hand_t || !in.uv)
-		return "hand_R, hand_t and uv must not be NULL";
-	if (!all_finite(in.hand_R, 9) || !all_finite(in.hand_t, 3))
+	if (!all_finite(in.hand.R, 9) || !all_finite(in.hand.t, 3))
 		return "hand pose has a non-finite number";
-	if (lc_rot_orthonormality_error(in.hand_R) > kMaxOrthoError || det3(in.hand_R) < 0) {
+	if (lc_rot_orthonormality_error(in.hand.R) > kMaxOrthoError || det3(in.hand.R) < 0) {
 		std::snprintf(buf, sizeof buf, "hand_R is not a rotation (orthonormality error %.2g)",
-			      lc_rot_orthonormality_error(in.hand_R));
+			      lc_rot_orthonormality_error(in.hand.R));
 		return buf;
 	}
 	if (in.n_points < 2) {
 		std::snprintf(buf, sizeof buf, "%zu stripe points (at least 2 are needed)", in.n_points);
 		return buf;
 	}
-	if (!all_finite(in.uv, 2 * in.n_points))
+	if (!in.points)
+		return "points must not be NULL";
+	if (!all_finite(in.points, 2 * in.n_points))
 		return "a stripe point is not finite";
 	if (!(in.point_sigma >= 0 && std::isfinite(in.point_sigma)))
 		return "point_sigma must be finite and >= 0";
 	return "";
-}
-
-lc::Sample to_sample(const lc_sample_in &in)
-{
-	lc::Sample s;
-	s.plane = in.plane;
-	s.group = in.group;
-	s.direction = in.direction;
-	s.step = in.step;
-	s.point_sigma = in.point_sigma;
-	for (int i = 0; i < 3; i++) {
-		for (int j = 0; j < 3; j++)
-			s.R(i, j) = in.hand_R[3 * i + j];
-		s.t(i) = in.hand_t[i];
-	}
-	s.uv.reserve(in.n_points);
-	for (size_t k = 0; k < in.n_points; k++)
-		s.uv.emplace_back(in.uv[2 * k], in.uv[2 * k + 1]);
-	return s;
 }
 
 int fail_with_exception(lc_solver *s, const char *where)
@@ -100,6 +81,24 @@ int fail_with_exception(lc_solver *s, const char *where)
 }
 
 }  // namespace
+
+// The one conversion of a sample at the C/C++ boundary.
+lc::Sample lc::Sample::from_c(const lc_sample &in)
+{
+	Sample s;
+	static_cast<lc_sample &>(s) = in;
+	s.points = nullptr;
+	s.image = s.background = nullptr;
+	for (int i = 0; i < 3; i++) {
+		for (int j = 0; j < 3; j++)
+			s.R(i, j) = in.hand.R[3 * i + j];
+		s.t(i) = in.hand.t[i];
+	}
+	s.uv.reserve(in.n_points);
+	for (size_t k = 0; k < in.n_points; k++)
+		s.uv.emplace_back(in.points[2 * k], in.points[2 * k + 1]);
+	return s;
+}
 
 extern "C" void lc_solver_options_default(lc_solver_options *opt)
 {
@@ -128,7 +127,7 @@ extern "C" lc_solver *lc_solver_create(const lc_solver_options *opt)
 	}
 }
 
-extern "C" int lc_solver_add_sample(lc_solver *s, const lc_sample_in *sample)
+extern "C" int lc_solver_add_sample(lc_solver *s, const lc_sample *sample)
 {
 	if (!s)
 		return LC_EINVAL;
@@ -142,7 +141,7 @@ extern "C" int lc_solver_add_sample(lc_solver *s, const lc_sample_in *sample)
 			s->err = "sample " + std::to_string(s->pb.samples.size()) + ": " + why;
 			return LC_EINVAL;
 		}
-		s->pb.samples.push_back(to_sample(*sample));
+		s->pb.samples.push_back(lc::Sample::from_c(*sample));
 		s->pb.n_planes = std::max(s->pb.n_planes, sample->plane + 1);
 		return 0;
 	} catch (...) {

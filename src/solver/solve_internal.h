@@ -27,7 +27,7 @@ typedef struct lc_refine_test_options {
 /* Refine `start` on the given samples (plane indices < LC_MAX_PLANES). Fills
  * refined, sigma, converged, rms_px, points, samples, iterations, cost and
  * seconds of `out`. 0, or a negative code with a message in err. */
-int lc_refine_test_run(const lc_sample_in *samples, size_t n, int width, int height,
+int lc_refine_test_run(const lc_sample *samples, size_t n, int width, int height,
 		       const lc_cell *start, const lc_refine_test_options *opt, lc_solution *out,
 		       char *err, size_t err_len);
 

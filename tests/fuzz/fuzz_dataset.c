@@ -30,11 +30,11 @@ static int fuzz_dataset(const uint8_t *data, size_t size, lc_diag *diag)
 	}
 	FUZZ_ASSERT(ds.n_samples > 0 && !strcmp(ds.laser, "line"));
 	for (size_t i = 0; i < ds.n_samples; i++) {
-		const lc_dataset_sample *s = &ds.samples[i];
+		const lc_sample *s = &ds.samples[i];
 		FUZZ_ASSERT(s->plane >= 0 && s->group >= 0 && s->direction >= -1);
 		FUZZ_ASSERT(s->image || s->has_points);
 		for (int k = 0; k < 9; k++)
-			FUZZ_ASSERT(isfinite(s->hand_R[k]));
+			FUZZ_ASSERT(isfinite(s->hand.R[k]));
 		for (size_t k = 0; k < 2 * s->n_points; k++)
 			FUZZ_ASSERT(isfinite(s->points[k]));
 	}

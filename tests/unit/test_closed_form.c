@@ -25,12 +25,11 @@ static uint64_t base_seed = 20261213;
 /* ------------------------------------------------------------ data --- */
 
 /* Changes the plan before the stripes are observed (may drop samples). */
-typedef void (*plan_edit)(lc_synth_sample *s, size_t *n);
+typedef void (*plan_edit)(lc_sample *s, size_t *n);
 
 typedef struct dataset {
 	lc_cell truth;
-	lc_synth_sample *s;
-	size_t n;
+	lc_synth_set set;
 } dataset;
 
 static void dataset_make(const char *cell, int keep_distortion, double step_mm,
@@ -41,16 +40,16 @@ static void dataset_make(const char *cell, int keep_distortion, double step_mm,
 		lc_camera *k = &d->truth.camera;
 		k->k1 = k->k2 = k->p1 = k->p2 = 0;
 	}
-	lc_synth_plan_options po;
-	lc_synth_plan_options_default(&po);
+	lc_plan_shape po;
+	lc_plan_shape_default(&po);
 	po.step_mm = step_mm;
 	lc_diag diag = { "" };
-	if (lc_synth_plan(&d->truth, &po, &d->s, &d->n, &diag) < 0)
+	if (lc_synth_plan(&d->truth, &po, &d->set, &diag) < 0)
 		fail_msg("lc_synth_plan: %s", diag.msg);
 	if (edit)
-		edit(d->s, &d->n);
+		edit(d->set.samples, &d->set.n);
 	lc_synth_noise none = { 0, 0, 0 };
-	if (lc_synth_observe(&d->truth, d->s, d->n, po.points_per_stripe, noise ? noise : &none, seed,
+	if (lc_synth_observe(&d->truth, &d->set, LC_SYNTH_POINTS_PER_STRIPE, noise ? noise : &none, seed,
 			     &diag) < 0)
 		fail_msg("lc_synth_observe: %s", diag.msg);
 }
@@ -64,11 +63,8 @@ static lc_solver *solver_for(const dataset *d, int estimate_distortion)
 	opt.estimate_distortion = estimate_distortion;
 	lc_solver *s = lc_solver_create(&opt);
 	assert_non_null(s);
-	for (size_t i = 0; i < d->n; i++) {
-		const lc_synth_sample *x = &d->s[i];
-		lc_sample_in in;
-		lc_synth_sample_input(x, &in);
-		int rc = lc_solver_add_sample(s, &in);
+	for (size_t i = 0; i < d->set.n; i++) {
+		int rc = lc_solver_add_sample(s, &d->set.samples[i]);
 		if (rc < 0)
 			fail_msg("add_sample %zu: %s", i, lc_solver_error(s));
 	}
@@ -192,7 +188,7 @@ static void test_accuracy(void **state)
 		assert_true(fabs(est.camera.k1 - d.truth.camera.k1) <= c->k1_tol);
 	assert_true(est.camera.p1 == 0 && est.camera.p2 == 0);
 	lc_solver_free(s);
-	lc_synth_free(d.s, d.n);
+	lc_synth_free(&d.set);
 }
 
 #define EXACT { 1e-6, 1e-6, 1e-6, 0, 1e-6, 0, 1e-6, 1e-6, 1e-6, 0 }
@@ -244,7 +240,7 @@ static const accuracy_case acc_paper_noise_constrained = {
 
 /* ------------------------------------------------------ refusals --- */
 
-static void drop_where(lc_synth_sample *s, size_t *n, int (*drop)(const lc_synth_sample *))
+static void drop_where(lc_sample *s, size_t *n, int (*drop)(const lc_sample *))
 {
 	size_t k = 0;
 	for (size_t i = 0; i < *n; i++)
@@ -253,34 +249,34 @@ static void drop_where(lc_synth_sample *s, size_t *n, int (*drop)(const lc_synth
 	*n = k;
 }
 
-static int not_plane0(const lc_synth_sample *x) { return x->plane != 0; }
-static int group0_direction2(const lc_synth_sample *x) { return x->group == 0 && x->direction == 2; }
-static int group4_start(const lc_synth_sample *x) { return x->group == 4 && x->direction < 0; }
+static int not_plane0(const lc_sample *x) { return x->plane != 0; }
+static int group0_direction2(const lc_sample *x) { return x->group == 0 && x->direction == 2; }
+static int group4_start(const lc_sample *x) { return x->group == 4 && x->direction < 0; }
 
-static int plane2(const lc_synth_sample *x) { return x->plane == 2; }
-static int plane1_not_group3(const lc_synth_sample *x) { return x->plane == 1 && x->group != 3; }
+static int plane2(const lc_sample *x) { return x->plane == 2; }
+static int plane1_not_group3(const lc_sample *x) { return x->plane == 1 && x->group != 3; }
 
-static void one_plane(lc_synth_sample *s, size_t *n) { drop_where(s, n, not_plane0); }
-static void two_planes(lc_synth_sample *s, size_t *n) { drop_where(s, n, plane2); }
-static void one_group_on_plane1(lc_synth_sample *s, size_t *n) { drop_where(s, n, plane1_not_group3); }
+static void one_plane(lc_sample *s, size_t *n) { drop_where(s, n, not_plane0); }
+static void two_planes(lc_sample *s, size_t *n) { drop_where(s, n, plane2); }
+static void one_group_on_plane1(lc_sample *s, size_t *n) { drop_where(s, n, plane1_not_group3); }
 
 /* Group 5 (plane 1) is also used on plane 2 (by renumbering group 6). */
-static void group_on_two_planes(lc_synth_sample *s, size_t *n)
+static void group_on_two_planes(lc_sample *s, size_t *n)
 {
 	for (size_t i = 0; i < *n; i++)
 		if (s[i].group == 6)
 			s[i].group = 5;
 }
-static void two_directions(lc_synth_sample *s, size_t *n) { drop_where(s, n, group0_direction2); }
-static void no_start(lc_synth_sample *s, size_t *n) { drop_where(s, n, group4_start); }
+static void two_directions(lc_sample *s, size_t *n) { drop_where(s, n, group0_direction2); }
+static void no_start(lc_sample *s, size_t *n) { drop_where(s, n, group4_start); }
 
 /* Every group of a plane repeats the poses of the plane's first group (same
  * rotation), shifted by 5 mm per group along that group's first direction:
  * all stripes on the plane are parallel in 3D. */
-static void one_rotation_per_plane(lc_synth_sample *s, size_t *n)
+static void one_rotation_per_plane(lc_sample *s, size_t *n)
 {
 	for (size_t i = 0; i < *n; i++) {
-		const lc_synth_sample *first = NULL, *twin = NULL, *step1 = NULL;
+		const lc_sample *first = NULL, *twin = NULL, *step1 = NULL;
 		for (size_t j = 0; j < *n && !first; j++)
 			if (s[j].plane == s[i].plane)
 				first = &s[j];
@@ -299,29 +295,26 @@ static void one_rotation_per_plane(lc_synth_sample *s, size_t *n)
 		assert_non_null(step1);
 		double k[3], len = 0;
 		for (int a = 0; a < 3; a++) {
-			k[a] = step1->hand_t[a] - first->hand_t[a];
+			k[a] = step1->hand.t[a] - first->hand.t[a];
 			len += k[a] * k[a];
 		}
-		memcpy(s[i].hand_R, twin->hand_R, sizeof s[i].hand_R);
-		memcpy(s[i].true_R, twin->hand_R, sizeof s[i].true_R);
+		memcpy(s[i].hand.R, twin->hand.R, sizeof s[i].hand.R);
 		for (int a = 0; a < 3; a++)
-			s[i].hand_t[a] = s[i].true_t[a] = twin->hand_t[a] + 5.0 * m * k[a] / sqrt(len);
+			s[i].hand.t[a] = twin->hand.t[a] + 5.0 * m * k[a] / sqrt(len);
 	}
 }
 
 /* Group 7's first step along direction 1 does not move. */
-static void zero_step(lc_synth_sample *s, size_t *n)
+static void zero_step(lc_sample *s, size_t *n)
 {
-	const lc_synth_sample *start = NULL;
+	const lc_sample *start = NULL;
 	for (size_t i = 0; i < *n; i++)
 		if (s[i].group == 7 && s[i].direction < 0)
 			start = &s[i];
 	assert_non_null(start);
 	for (size_t i = 0; i < *n; i++)
-		if (s[i].group == 7 && s[i].direction == 1 && s[i].step == 1) {
-			memcpy(s[i].hand_t, start->hand_t, sizeof s[i].hand_t);
-			memcpy(s[i].true_t, start->hand_t, sizeof s[i].true_t);
-		}
+		if (s[i].group == 7 && s[i].direction == 1 && s[i].step == 1)
+			memcpy(s[i].hand.t, start->hand.t, sizeof s[i].hand.t);
 }
 
 typedef struct refusal_case {
@@ -366,7 +359,7 @@ static void test_refusal(void **state)
 					fail_msg("message lacks \"%s\"", c->says[i]);
 		}
 		lc_solver_free(s);
-		lc_synth_free(d.s, d.n);
+		lc_synth_free(&d.set);
 	}
 }
 
@@ -394,7 +387,7 @@ static void test_two_planes(void **state)
 	assert_int_equal(est.n_planes, 2);
 	assert_true(e.fu < 1e-6 && e.t < 1e-6 && e.R < 1e-6 && e.laser < 1e-6 && e.plane < 1e-6);
 	lc_solver_free(s);
-	lc_synth_free(d.s, d.n);
+	lc_synth_free(&d.set);
 }
 
 /* --------------------------------------------------- the C API --- */
@@ -405,8 +398,9 @@ static void test_add_sample_validation(void **state)
 	lc_solver *s = lc_solver_create(NULL);
 	assert_non_null(s);
 	double R[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 }, t[3] = { 1, 2, 3 }, uv[6] = { 1, 2, 3, 4, 5, 6 };
-	lc_sample_in good = { .plane = 0, .group = 0, .direction = -1, .step = 0, .hand_R = R,
-			      .hand_t = t, .uv = uv, .n_points = 3 };
+	lc_sample good = { .plane = 0, .group = 0, .direction = -1, .step = 0, .points = uv, .n_points = 3 };
+	memcpy(good.hand.R, R, sizeof R);
+	memcpy(good.hand.t, t, sizeof t);
 	assert_int_equal(lc_solver_add_sample(s, &good), 0);
 
 	static const struct {
@@ -415,26 +409,22 @@ static void test_add_sample_validation(void **state)
 		{ "NaN in hand_t", "non-finite" },     { "infinite stripe point", "not finite" },
 		{ "non-orthonormal hand_R", "rotation" }, { "reflection as hand_R", "rotation" },
 		{ "plane 16", "plane 16" },            { "negative plane", "plane -1" },
-		{ "one point", "at least 2" },         { "NULL uv", "NULL" },
+		{ "one point", "at least 2" },         { "NULL points", "NULL" },
 	};
 	for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
-		lc_sample_in x = good;
-		double R2[9], t2[3], uv2[6];
-		memcpy(R2, R, sizeof R);
-		memcpy(t2, t, sizeof t);
+		lc_sample x = good;
+		double uv2[6];
 		memcpy(uv2, uv, sizeof uv);
-		x.hand_R = R2;
-		x.hand_t = t2;
-		x.uv = uv2;
+		x.points = uv2;
 		switch (i) {
-		case 0: t2[1] = NAN; break;
+		case 0: x.hand.t[1] = NAN; break;
 		case 1: uv2[3] = INFINITY; break;
-		case 2: R2[1] = 1e-3; break;
-		case 3: R2[8] = -1; break;
+		case 2: x.hand.R[1] = 1e-3; break;
+		case 3: x.hand.R[8] = -1; break;
 		case 4: x.plane = LC_MAX_PLANES; break;
 		case 5: x.plane = -1; break;
 		case 6: x.n_points = 1; break;
-		case 7: x.uv = NULL; break;
+		case 7: x.points = NULL; break;
 		}
 		int rc = lc_solver_add_sample(s, &x);
 		printf("    %s: %d \"%s\"\n", cases[i].desc, rc, lc_solver_error(s));

@@ -426,27 +426,23 @@ static void test_builtin_envelope(void **state)
 	shrunk.reach_mm -= 40;
 	for (int c = 0; c < 2; c++)
 		for (int s = 0; s < 2; s++) {
-			lc_synth_plan_options o;
-			lc_synth_plan_options_default(&o);
-			o.groups = cfg.plan.groups;
-			o.directions = cfg.plan.directions;
-			o.steps = cfg.plan.steps;
-			o.step_mm = steps[s];
-			lc_synth_sample *smp;
-			size_t n;
-			int rc = lc_synth_plan(cells[c], &o, &smp, &n, &diag);
+			lc_plan_shape o;
+			lc_plan_shape_of_config(&cfg, steps[s], &o);
+			lc_plan plan = { 0 };
+			int rc = lc_plan_design(cells[c], &o, &plan, &diag);
 			if (rc)
 				print_error("%s cell, step %g: %s\n", c ? "nominal" : "true", steps[s], diag.msg);
 			assert_int_equal(rc, 0);
-			assert_int_equal(n, 90);
-			for (size_t i = 0; i < n; i++) {
-				if (!inside(&shrunk, smp[i].hand_t))
+			assert_int_equal(plan.n, 90);
+			const lc_sample *smp = plan.poses;
+			for (size_t i = 0; i < plan.n; i++) {
+				if (!inside(&shrunk, smp[i].hand.t))
 					print_error("%s cell, step %g: pose %zu at [%.0f %.0f %.0f] outside\n",
-						    c ? "nominal" : "true", steps[s], i, smp[i].hand_t[0],
-						    smp[i].hand_t[1], smp[i].hand_t[2]);
-				assert_true(inside(&shrunk, smp[i].hand_t));
+						    c ? "nominal" : "true", steps[s], i, smp[i].hand.t[0],
+						    smp[i].hand.t[1], smp[i].hand.t[2]);
+				assert_true(inside(&shrunk, smp[i].hand.t));
 			}
-			lc_synth_free(smp, n);
+			lc_plan_free(&plan);
 		}
 	lc_config_free(&cfg);
 }

@@ -271,7 +271,7 @@ static void test_good_with_extras(void **state)
 	assert_int_equal(ds.image_height, 1024);
 	assert_string_equal(ds.laser, "line");
 	assert_string_equal(ds.dir, dir);
-	const lc_dataset_sample *s = ds.samples;
+	const lc_sample *s = ds.samples;
 	assert_int_equal(s[0].direction, -1);
 	assert_int_equal(s[0].n_points, 2);
 	assert_true(s[0].has_points);
@@ -279,7 +279,7 @@ static void test_good_with_extras(void **state)
 	assert_null(s[0].image);
 	assert_int_equal(s[1].direction, 2);
 	assert_int_equal(s[1].step, 3);
-	assert_true(s[1].hand_t[0] == -150 && s[1].hand_t[1] == 0.25 && s[1].hand_t[2] == 1e-3);
+	assert_true(s[1].hand.t[0] == -150 && s[1].hand.t[1] == 0.25 && s[1].hand.t[2] == 1e-3);
 	assert_string_equal(s[1].image, "frames/000000.pgm");
 	assert_string_equal(s[1].background, "frames/000000_off.pgm");
 	assert_int_equal(s[1].n_points, 2);
@@ -287,7 +287,7 @@ static void test_good_with_extras(void **state)
 	assert_false(s[2].has_points);
 	assert_null(s[2].points);
 	assert_int_equal(s[2].group, 4);
-	assert_true(s[2].hand_R[1] == -1 && s[2].hand_R[3] == 1);
+	assert_true(s[2].hand.R[1] == -1 && s[2].hand.R[3] == 1);
 	assert_true(s[3].has_points);
 	assert_int_equal(s[3].n_points, 0);
 	assert_int_equal(s[4].n_points, 2);
@@ -317,9 +317,9 @@ static void random_rotation(double R[9])
 }
 
 /* n samples in groups of (1 start + 2 directions x 2 steps). */
-static lc_dataset_sample *make_samples(size_t n, size_t n_points, int with_images)
+static lc_sample *make_samples(size_t n, size_t n_points, int with_images)
 {
-	lc_dataset_sample *s = calloc(n, sizeof *s);
+	lc_sample *s = calloc(n, sizeof *s);
 	assert_non_null(s);
 	double R[9];
 	for (size_t i = 0; i < n; i++) {
@@ -330,9 +330,9 @@ static lc_dataset_sample *make_samples(size_t n, size_t n_points, int with_image
 		s[i].plane = (int)(i / 15) % 3;
 		s[i].direction = k == 0 ? -1 : (k - 1) / 2;
 		s[i].step = k == 0 ? 0 : 1 + (k - 1) % 2;
-		memcpy(s[i].hand_R, R, sizeof R);
+		memcpy(s[i].hand.R, R, sizeof R);
 		for (int j = 0; j < 3; j++)
-			s[i].hand_t[j] = 1000 * rnd() - 500;
+			s[i].hand.t[j] = 1000 * rnd() - 500;
 		s[i].n_points = n_points;
 		s[i].has_points = 1;
 		s[i].points = malloc(2 * n_points * sizeof(double) + 1);
@@ -346,7 +346,7 @@ static lc_dataset_sample *make_samples(size_t n, size_t n_points, int with_image
 	return s;
 }
 
-static void free_samples(lc_dataset_sample *s, size_t n)
+static void free_samples(lc_sample *s, size_t n)
 {
 	for (size_t i = 0; i < n; i++) {
 		free(s[i].points);
@@ -356,12 +356,12 @@ static void free_samples(lc_dataset_sample *s, size_t n)
 	free(s);
 }
 
-static void assert_same_sample(const lc_dataset_sample *a, const lc_dataset_sample *b, size_t i)
+static void assert_same_sample(const lc_sample *a, const lc_sample *b, size_t i)
 {
 	if (a->plane != b->plane || a->group != b->group || a->direction != b->direction ||
 	    a->step != b->step)
 		fail_msg("sample %zu: indices differ", i);
-	if (memcmp(a->hand_R, b->hand_R, sizeof a->hand_R) || memcmp(a->hand_t, b->hand_t, sizeof a->hand_t))
+	if (memcmp(a->hand.R, b->hand.R, sizeof a->hand.R) || memcmp(a->hand.t, b->hand.t, sizeof a->hand.t))
 		fail_msg("sample %zu: pose differs", i);
 	assert_int_equal(a->n_points, b->n_points);
 	assert_int_equal(!!a->has_points, !!b->has_points);
@@ -381,15 +381,15 @@ static void test_writer_round_trip(void **state)
 	char *dir = make_tmpdir("dataset"), sub[1024];
 	snprintf(sub, sizeof sub, "%s/runs/1/", dir); /* the writer creates DIR (-p) and DIR/frames */
 	const size_t n = 20;
-	lc_dataset_sample *s = make_samples(n, 7, 1);
+	lc_sample *s = make_samples(n, 7, 1);
 	s[3].n_points = 0; /* an empty points list stays an empty list */
 	/* values that need care: -0, tiny, huge, 17 digits */
 	s[1].points[0] = -0.0;
 	s[1].points[1] = 5e-324;
 	s[1].points[2] = 1.7976931348623157e308;
 	s[1].points[3] = 0.1 + 0.2;
-	s[1].hand_t[0] = 1e22;
-	s[1].hand_t[1] = 123456789012345678.0;
+	s[1].hand.t[0] = 1e22;
+	s[1].hand.t[1] = 123456789012345678.0;
 
 	lc_dataset_writer *w;
 	lc_diag diag = { "" };
@@ -460,22 +460,22 @@ static void test_writer_errors(void **state)
 	assert_int_equal(lc_dataset_writer_open(dir, 0, 480, &w, &diag), LC_EINVAL);
 
 	assert_int_equal(lc_dataset_writer_open(dir, 64, 48, &w, &diag), 0);
-	lc_dataset_sample s = { .direction = -1, .hand_R = { 1, 0, 0, 0, 1, 0, 0, 0, 1 } };
-	s.hand_t[1] = NAN;
+	lc_sample s = { .direction = -1, .hand.R = { 1, 0, 0, 0, 1, 0, 0, 0, 1 } };
+	s.hand.t[1] = NAN;
 	assert_int_equal(lc_dataset_writer_append(w, &s, &diag), LC_EINVAL);
 	assert_non_null(strstr(diag.msg, "sample 0"));
 	/* what the reader would refuse is refused at once */
-	s.hand_t[1] = 0;
+	s.hand.t[1] = 0;
 	s.step = 1; /* a start pose has step 0 */
 	assert_int_equal(lc_dataset_writer_append(w, &s, &diag), LC_EINVAL);
 	s.step = 0;
 	s.plane = LC_MAX_PLANES;
 	assert_int_equal(lc_dataset_writer_append(w, &s, &diag), LC_EINVAL);
 	s.plane = 0;
-	s.hand_R[8] = -1; /* a reflection */
+	s.hand.R[8] = -1; /* a reflection */
 	assert_int_equal(lc_dataset_writer_append(w, &s, &diag), LC_EINVAL);
 	assert_non_null(strstr(diag.msg, "hand_R"));
-	s.hand_R[8] = 1;
+	s.hand.R[8] = 1;
 	assert_int_equal(lc_dataset_writer_append(w, &s, &diag), LC_EINVAL); /* no points, no image */
 	s.image = "frames/000000.pgm";
 	assert_int_equal(lc_dataset_writer_append(w, &s, &diag), 0);
@@ -644,7 +644,7 @@ static void test_large_dataset_is_fast(void **state)
 	(void)state;
 	rng_state = lasercal_test_seed() ^ 0x1234;
 	const size_t n = 210, np = 600;
-	lc_dataset_sample *s = make_samples(n, np, 0);
+	lc_sample *s = make_samples(n, np, 0);
 	char *dir = make_tmpdir("dataset");
 	lc_dataset_writer *w;
 	lc_diag diag = { "" };

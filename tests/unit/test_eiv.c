@@ -27,20 +27,19 @@ static uint64_t test_seed;
 /* ------------------------------------------------------------ data --- */
 
 typedef struct dataset {
-	lc_synth_sample *s;
-	size_t n;
+	lc_synth_set set;
 } dataset;
 
 /* The paper's simulation (paper-sim cell, default plan: 3 planes x 3
  * orientations x (1 + 3 x 3) poses, 60 points per stripe) with noise. */
 static void dataset_make(const lc_cell *truth, const lc_synth_noise *noise, uint64_t seed, dataset *d)
 {
-	lc_synth_plan_options po;
-	lc_synth_plan_options_default(&po);
+	lc_plan_shape po;
+	lc_plan_shape_default(&po);
 	lc_diag diag = { "" };
-	if (lc_synth_plan(truth, &po, &d->s, &d->n, &diag) < 0)
+	if (lc_synth_plan(truth, &po, &d->set, &diag) < 0)
 		fail_msg("lc_synth_plan: %s", diag.msg);
-	if (lc_synth_observe(truth, d->s, d->n, po.points_per_stripe, noise, seed, &diag) < 0)
+	if (lc_synth_observe(truth, &d->set, LC_SYNTH_POINTS_PER_STRIPE, noise, seed, &diag) < 0)
 		fail_msg("lc_synth_observe: %s", diag.msg);
 }
 
@@ -49,18 +48,20 @@ static void add_outliers(dataset *d, double fraction, double px, uint64_t seed)
 {
 	lc_rng rng;
 	lc_rng_seed(&rng, seed);
-	for (size_t i = 0; i < d->n; i++)
-		for (size_t j = 0; j < d->s[i].n_points; j++)
+	for (size_t i = 0; i < d->set.n; i++) {
+		lc_sample *s = &d->set.samples[i];
+		for (size_t j = 0; j < s->n_points; j++)
 			if (lc_rng_uniform(&rng) < fraction) {
 				double a = 2 * M_PI * lc_rng_uniform(&rng);
-				d->s[i].uv[2 * j] += px * cos(a);
-				d->s[i].uv[2 * j + 1] += px * sin(a);
+				s->points[2 * j] += px * cos(a);
+				s->points[2 * j + 1] += px * sin(a);
 			}
+	}
 }
 
 static void dataset_free(dataset *d)
 {
-	lc_synth_free(d->s, d->n);
+	lc_synth_free(&d->set);
 }
 
 static void options(lc_solver_options *o, double hand_mm, double hand_deg, int robust)
@@ -78,12 +79,9 @@ static int solve(const dataset *d, const lc_solver_options *o, lc_solution *sol)
 {
 	lc_solver *s = lc_solver_create(o);
 	assert_non_null(s);
-	for (size_t i = 0; i < d->n; i++) {
-		lc_sample_in in;
-		lc_synth_sample_input(&d->s[i], &in);
-		if (lc_solver_add_sample(s, &in) < 0)
+	for (size_t i = 0; i < d->set.n; i++)
+		if (lc_solver_add_sample(s, &d->set.samples[i]) < 0)
 			fail_msg("sample %zu: %s", i, lc_solver_error(s));
-	}
 	int rc = lc_solver_solve(s, sol);
 	if (rc < 0)
 		print_message("solve: %s\n", lc_solver_error(s));

@@ -22,26 +22,19 @@
 #include "test_util.h"
 
 /* Noise-free samples of the paper's motion shape on a named cell. */
-static void make_samples(const char *cell, const lc_synth_plan_options *po, lc_cell *truth,
-			 lc_synth_sample **smp, size_t *n)
+static void make_samples(const char *cell, const lc_plan_shape *po, lc_cell *truth, lc_synth_set *d)
 {
 	lc_diag diag = { "" };
 	assert_int_equal(lc_synth_cell(cell, truth), 0);
-	if (lc_synth_plan(truth, po, smp, n, &diag) < 0 ||
-	    lc_synth_observe(truth, *smp, *n, po->points_per_stripe, NULL, 0, &diag) < 0)
+	if (lc_synth_plan(truth, po, d, &diag) < 0 ||
+	    lc_synth_observe(truth, d, LC_SYNTH_POINTS_PER_STRIPE, NULL, 0, &diag) < 0)
 		fail_msg("%s: synthetic data: %s", cell, diag.msg);
 }
 
-static int predict(const lc_cell *truth, const lc_synth_sample *smp, size_t n, const lc_noise_model *nm,
+static int predict(const lc_cell *truth, const lc_sample *smp, size_t n, const lc_noise_model *nm,
 		   lc_prediction *pr, lc_diag *diag)
 {
-	lc_sample_in *in = calloc(n, sizeof *in);
-	assert_non_null(in);
-	for (size_t i = 0; i < n; i++)
-		lc_synth_sample_input(&smp[i], &in[i]);
-	int rc = lc_predict_samples(truth, in, n, nm, NULL, pr, diag);
-	free(in);
-	return rc;
+	return lc_predict_samples(truth, smp, n, nm, NULL, pr, diag);
 }
 
 static const lc_noise_model paper_noise = { 1.0, 1.0, 0.05 };
@@ -49,12 +42,13 @@ static const lc_noise_model paper_noise = { 1.0, 1.0, 0.05 };
 static void test_default_plan_accepted(void **state)
 {
 	(void)state;
-	lc_synth_plan_options po;
-	lc_synth_plan_options_default(&po);
+	lc_plan_shape po;
+	lc_plan_shape_default(&po);
 	lc_cell truth;
-	lc_synth_sample *smp;
-	size_t n;
-	make_samples("paper-sim", &po, &truth, &smp, &n);
+	lc_synth_set d;
+	make_samples("paper-sim", &po, &truth, &d);
+	const lc_sample *smp = d.samples;
+	const size_t n = d.n;
 	lc_prediction pr;
 	lc_diag diag = { "" };
 	int rc = predict(&truth, smp, n, &paper_noise, &pr, &diag);
@@ -81,12 +75,12 @@ static void test_default_plan_accepted(void **state)
 	lc_prediction p2;
 	assert_int_equal(predict(&truth, smp, n, &px2, &p2, &diag), 0);
 	assert_float_equal(p2.sigma.fu / p0.sigma.fu, 2.0, 1e-6);
-	lc_synth_free(smp, n);
+	lc_synth_free(&d);
 }
 
 /* A degenerate plan is refused with LC_EDEGENERATE and a weakest combination
  * that mentions each of `expect` (NULL-terminated). */
-static void expect_refused(const char *what, const lc_cell *truth, const lc_synth_sample *smp, size_t n,
+static void expect_refused(const char *what, const lc_cell *truth, const lc_sample *smp, size_t n,
 			   const char *const *expect)
 {
 	lc_prediction pr;
@@ -108,14 +102,15 @@ enum { PLAIN, PARALLEL, SINGLE_PLANE };
  * every string of `want`. */
 static void refused_case(const char *what, int groups, int directions, int variant, const char *const *want)
 {
-	lc_synth_plan_options po;
-	lc_synth_plan_options_default(&po);
+	lc_plan_shape po;
+	lc_plan_shape_default(&po);
 	po.groups = groups;
 	po.directions = directions;
 	lc_cell truth;
-	lc_synth_sample *smp;
-	size_t n;
-	make_samples("paper-sim", &po, &truth, &smp, &n);
+	lc_synth_set d;
+	make_samples("paper-sim", &po, &truth, &d);
+	lc_sample *smp = d.samples;
+	const size_t n = d.n;
 	size_t kept = 0;
 	if (variant == PARALLEL) {
 		/* every pose of a plane keeps the hand orientation of the plane's
@@ -125,17 +120,19 @@ static void refused_case(const char *what, int groups, int directions, int varia
 			size_t first = i;
 			while (first > 0 && smp[first - 1].plane == smp[i].plane)
 				first--;
-			lc_synth_sample x = smp[i];
-			memcpy(x.hand_R, smp[first].hand_R, sizeof x.hand_R);
-			x.uv = NULL;
+			lc_sample x = smp[i];
+			lc_rigid x_truth;
+			memcpy(x.hand.R, smp[first].hand.R, sizeof x.hand.R);
+			x.points = NULL;
+			lc_synth_set one = { &x, &x_truth, 1 };
 			lc_diag diag = { "" };
-			const int in_view = lc_synth_observe(&truth, &x, 1, po.points_per_stripe, NULL, 0, &diag) == 0;
-			free(smp[i].uv);
-			smp[i].uv = NULL;
+			const int in_view = lc_synth_observe(&truth, &one, LC_SYNTH_POINTS_PER_STRIPE, NULL, 0, &diag) == 0;
+			free(smp[i].points);
+			smp[i].points = NULL;
 			if (in_view)
 				smp[kept++] = x;
 			else
-				free(x.uv);
+				free(x.points);
 		}
 		print_message("parallel stripes: %zu of %zu poses in view\n", kept, n);
 		assert_true(kept > n / 3);
@@ -143,12 +140,13 @@ static void refused_case(const char *what, int groups, int directions, int varia
 		while (kept < n && smp[kept].plane == 0)
 			kept++;
 		for (size_t i = kept; i < n; i++)
-			free(smp[i].uv);
+			free(smp[i].points);
 	} else {
 		kept = n;
 	}
 	expect_refused(what, &truth, smp, kept, want);
-	lc_synth_free(smp, kept);
+	d.n = kept;
+	lc_synth_free(&d);
 }
 
 static void test_one_orientation_refused(void **state)
@@ -221,12 +219,13 @@ static void prediction_matches_spread(const lc_noise_model nm)
 	const int trials = tr && *tr ? atoi(tr) : 100;
 	print_message("seed %llu, %d trials (LC_SEED, LC_FISHER_TRIALS to change)\n", (unsigned long long)seed,
 		      trials);
-	lc_synth_plan_options po;
-	lc_synth_plan_options_default(&po);
+	lc_plan_shape po;
+	lc_plan_shape_default(&po);
 	lc_cell truth;
-	lc_synth_sample *smp;
-	size_t n;
-	make_samples("paper-sim", &po, &truth, &smp, &n);
+	lc_synth_set d;
+	make_samples("paper-sim", &po, &truth, &d);
+	const lc_sample *smp = d.samples;
+	const size_t n = d.n;
 	print_message("noise %.3g px, hand %.3g mm, %.3g deg\n", nm.pixel_sigma, nm.hand_sigma_mm, nm.hand_sigma_deg);
 	lc_prediction pr;
 	lc_diag diag = { "" };
@@ -237,7 +236,7 @@ static void prediction_matches_spread(const lc_noise_model nm)
 	const lc_synth_noise noise = { nm.pixel_sigma, nm.hand_sigma_mm, nm.hand_sigma_deg };
 	int converged = 0;
 	for (int t = 0; t < trials; t++) {
-		if (lc_synth_observe(&truth, smp, n, po.points_per_stripe, &noise, seed + (uint64_t)t, &diag) < 0)
+		if (lc_synth_observe(&truth, &d, LC_SYNTH_POINTS_PER_STRIPE, &noise, seed + (uint64_t)t, &diag) < 0)
 			fail_msg("trial %d: %s", t, diag.msg);
 		lc_solver_options opt;
 		lc_solver_options_default(&opt);
@@ -249,11 +248,8 @@ static void prediction_matches_spread(const lc_noise_model nm)
 		opt.pixel_sigma = nm.pixel_sigma;
 		lc_solver *s = lc_solver_create(&opt);
 		assert_non_null(s);
-		for (size_t i = 0; i < n; i++) {
-			lc_sample_in in;
-			lc_synth_sample_input(&smp[i], &in);
-			assert_int_equal(lc_solver_add_sample(s, &in), 0);
-		}
+		for (size_t i = 0; i < n; i++)
+			assert_int_equal(lc_solver_add_sample(s, &smp[i]), 0);
 		lc_solution sol;
 		int rc = lc_solver_solve(s, &sol);
 		if (rc < 0 || !sol.converged)
@@ -293,7 +289,7 @@ static void prediction_matches_spread(const lc_noise_model nm)
 	}
 	print_message("%d of %d trials converged\n", converged, trials);
 	assert_int_equal(bad, 0);
-	lc_synth_free(smp, n);
+	lc_synth_free(&d);
 }
 
 static void test_prediction_matches_spread_pixel_noise(void **state)

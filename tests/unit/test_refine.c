@@ -27,37 +27,38 @@ static uint64_t test_seed;
 /* ------------------------------------------------------------ data --- */
 
 typedef struct dataset {
-	lc_synth_sample *s;
+	lc_synth_set set;
+	lc_sample *in; /* set.samples: the solver's input as they are */
 	size_t n;
-	lc_sample_in *in;
 } dataset;
+
+static void dataset_use(dataset *d)
+{
+	d->in = d->set.samples;
+	d->n = d->set.n;
+}
 
 static void dataset_make(const lc_cell *truth, int steps, double step_mm, int points,
 			 const lc_synth_noise *noise, uint64_t seed, dataset *d)
 {
-	lc_synth_plan_options po;
-	lc_synth_plan_options_default(&po);
+	lc_plan_shape po;
+	lc_plan_shape_default(&po);
 	po.steps = steps;
 	po.step_mm = step_mm;
-	po.points_per_stripe = points;
 	lc_diag diag = { "" };
-	int rc = lc_synth_plan(truth, &po, &d->s, &d->n, &diag);
+	int rc = lc_synth_plan(truth, &po, &d->set, &diag);
 	if (rc < 0)
 		fail_msg("lc_synth_plan: %s", diag.msg);
 	lc_synth_noise none = { 0, 0, 0 };
-	rc = lc_synth_observe(truth, d->s, d->n, points, noise ? noise : &none, seed, &diag);
+	rc = lc_synth_observe(truth, &d->set, points, noise ? noise : &none, seed, &diag);
 	if (rc < 0)
 		fail_msg("lc_synth_observe: %s", diag.msg);
-	d->in = calloc(d->n, sizeof *d->in);
-	assert_non_null(d->in);
-	for (size_t i = 0; i < d->n; i++)
-		lc_synth_sample_input(&d->s[i], &d->in[i]);
+	dataset_use(d);
 }
 
 static void dataset_free(dataset *d)
 {
-	lc_synth_free(d->s, d->n);
-	free(d->in);
+	lc_synth_free(&d->set);
 }
 
 static void cell_named(const char *name, lc_cell *c)
@@ -225,12 +226,13 @@ static void test_residual_is_pixel_distance(void **state)
 		double worst[3] = { 0, 0, 0 };
 		static const double deltas[3] = { 0.1, 1, 4 };
 		for (size_t i = 0; i < d.n; i += 5) {
-			const lc_synth_sample *s = &d.s[i];
+			const lc_sample *s = &d.in[i];
+			const lc_rigid *truth = &d.set.truth[i];
 			double p0[3], dir[3];
-			assert_int_equal(lc_stripe_line_base(&tr, s->plane, s->true_R, s->true_t, p0, dir), 0);
+			assert_int_equal(lc_stripe_line_base(&tr, s->plane, truth->R, truth->t, p0, dir), 0);
 			for (size_t j = 0; j < s->n_points; j++) {
 				/* the line parameter of this point: search where it projects onto it */
-				const double *uv = &s->uv[2 * j];
+				const double *uv = &s->points[2 * j];
 				double lo = -2000, hi = 2000;
 				for (int it = 0; it < 200; it++) {
 					double a = lo + (hi - lo) * 0.381966, b = hi - (hi - lo) * 0.381966;
@@ -256,7 +258,7 @@ static void test_residual_is_pixel_distance(void **state)
 							lo = a;
 					}
 					double exact = dist_at(&tr, p0, dir, 0.5 * (lo + hi), q);
-					double r = fabs(lc_refine_test_residual_px(&tr, s->true_R, s->true_t, s->plane,
+					double r = fabs(lc_refine_test_residual_px(&tr, truth->R, truth->t, s->plane,
 										  q[0], q[1]));
 					double rel = fabs(r - exact) / exact;
 					if (rel > worst[k] || isnan(rel))
@@ -366,19 +368,14 @@ static void test_refine_timing(void **state)
 	tr.camera.k1 = -0.2, tr.camera.k2 = 0.1;
 	lc_synth_noise noise = { 0.2, 0, 0 };
 	for (int i = 0; i < 2; i++) {
-		lc_synth_plan_options po;
-		lc_synth_plan_options_default(&po);
+		lc_plan_shape po;
+		lc_plan_shape_default(&po);
 		po.groups = cases[i].groups;
-		po.points_per_stripe = cases[i].points;
 		lc_diag diag = { "" };
-		dataset d = { NULL, 0, NULL };
-		assert_int_equal(lc_synth_plan(&tr, &po, &d.s, &d.n, &diag), 0);
-		assert_int_equal(lc_synth_observe(&tr, d.s, d.n, po.points_per_stripe, &noise, test_seed, &diag), 0);
-		d.in = calloc(d.n, sizeof *d.in);
-		for (size_t k = 0; k < d.n; k++)
-			d.in[k] = (lc_sample_in){ .plane = d.s[k].plane, .hand_R = d.s[k].hand_R,
-						  .hand_t = d.s[k].hand_t, .uv = d.s[k].uv,
-						  .n_points = d.s[k].n_points };
+		dataset d;
+		assert_int_equal(lc_synth_plan(&tr, &po, &d.set, &diag), 0);
+		assert_int_equal(lc_synth_observe(&tr, &d.set, cases[i].points, &noise, test_seed, &diag), 0);
+		dataset_use(&d);
 		perturb(&tr, &start);
 		lc_refine_test_options o = { .max_iterations = 100, .estimate_distortion = 1, .compute_covariance = 1 };
 		lc_solution sol;
@@ -407,28 +404,26 @@ static void test_solve_end_to_end(void **state)
 	const solve_case *sc = *state;
 	lc_cell tr;
 	cell_named(sc->cell, &tr);
-	lc_synth_plan_options po;
-	lc_synth_plan_options_default(&po);
+	lc_plan_shape po;
+	lc_plan_shape_default(&po);
 	po.groups = sc->groups;
 	po.steps = sc->steps;
 	po.step_mm = sc->step_mm;
 	lc_diag diag = { "" };
-	dataset d = { NULL, 0, NULL };
-	if (lc_synth_plan(&tr, &po, &d.s, &d.n, &diag) < 0)
+	dataset d;
+	if (lc_synth_plan(&tr, &po, &d.set, &diag) < 0)
 		fail_msg("lc_synth_plan: %s", diag.msg);
-	if (lc_synth_observe(&tr, d.s, d.n, po.points_per_stripe, &sc->noise, test_seed, &diag) < 0)
+	if (lc_synth_observe(&tr, &d.set, LC_SYNTH_POINTS_PER_STRIPE, &sc->noise, test_seed, &diag) < 0)
 		fail_msg("lc_synth_observe: %s", diag.msg);
+	dataset_use(&d);
 	lc_solver_options opt;
 	lc_solver_options_default(&opt);
 	opt.image_width = tr.camera.width;
 	opt.image_height = tr.camera.height;
 	lc_solver *s = lc_solver_create(&opt);
 	assert_non_null(s);
-	for (size_t i = 0; i < d.n; i++) {
-		lc_sample_in in;
-		lc_synth_sample_input(&d.s[i], &in);
-		assert_int_equal(lc_solver_add_sample(s, &in), 0);
-	}
+	for (size_t i = 0; i < d.n; i++)
+		assert_int_equal(lc_solver_add_sample(s, &d.in[i]), 0);
 	lc_solution sol;
 	int rc = lc_solver_solve(s, &sol);
 	cell_err ecf = compare(&sol.closed_form, &tr), erf = compare(&sol.refined, &tr);
@@ -466,25 +461,23 @@ static void test_solve_degenerate(void **state)
 	(void)state;
 	lc_cell tr;
 	cell_named("paper-sim", &tr);
-	lc_synth_plan_options po;
-	lc_synth_plan_options_default(&po);
+	lc_plan_shape po;
+	lc_plan_shape_default(&po);
 	po.groups = 1;
 	lc_diag diag = { "" };
-	dataset d = { NULL, 0, NULL };
-	assert_int_equal(lc_synth_plan(&tr, &po, &d.s, &d.n, &diag), 0);
+	dataset d;
+	assert_int_equal(lc_synth_plan(&tr, &po, &d.set, &diag), 0);
 	lc_synth_noise none = { 0, 0, 0 };
-	assert_int_equal(lc_synth_observe(&tr, d.s, d.n, po.points_per_stripe, &none, test_seed, &diag), 0);
+	assert_int_equal(lc_synth_observe(&tr, &d.set, LC_SYNTH_POINTS_PER_STRIPE, &none, test_seed, &diag), 0);
+	dataset_use(&d);
 	lc_solver_options opt;
 	lc_solver_options_default(&opt);
 	opt.image_width = tr.camera.width;
 	opt.image_height = tr.camera.height;
 	lc_solver *s = lc_solver_create(&opt);
 	assert_non_null(s);
-	for (size_t i = 0; i < d.n; i++) {
-		lc_sample_in in;
-		lc_synth_sample_input(&d.s[i], &in);
-		assert_int_equal(lc_solver_add_sample(s, &in), 0);
-	}
+	for (size_t i = 0; i < d.n; i++)
+		assert_int_equal(lc_solver_add_sample(s, &d.in[i]), 0);
 	lc_solution sol;
 	int rc = lc_solver_solve(s, &sol);
 	printf("  rc %d: %s\n", rc, lc_solver_error(s));
@@ -506,13 +499,16 @@ static void test_rank_deficient_covariance(void **state)
 	dataset d;
 	dataset_make(&tr, 3, 20, 60, NULL, test_seed, &d);
 	size_t n = 0;
+	lc_sample *sub = calloc(d.n, sizeof *sub);
+	assert_non_null(sub);
 	for (size_t i = 0; i < d.n; i++)
 		if (d.in[i].plane == 0 && d.in[i].group == 0)
-			d.in[n++] = d.in[i];
+			sub[n++] = d.in[i];
 	lc_refine_test_options o = { .max_iterations = 100, .estimate_distortion = 1, .compute_covariance = 1 };
 	lc_solution sol;
 	char err[256] = "";
-	int rc = lc_refine_test_run(d.in, n, 640, 480, &tr, &o, &sol, err, sizeof err);
+	int rc = lc_refine_test_run(sub, n, 640, 480, &tr, &o, &sol, err, sizeof err);
+	free(sub);
 	printf("  %zu samples: rc %d, converged %d, sigma fu %g %s\n", n, rc, sol.converged, sol.sigma.fu, err);
 	assert_int_equal(rc, 0);
 	assert_true(isnan(sol.sigma.fu) && isnan(sol.sigma.camera_t[0]) && isnan(sol.sigma.plane_a[0][2]));

@@ -150,7 +150,7 @@ static const unsigned char *pix(const rgb *im, int x, int y)
 
 typedef struct fixture {
 	lc_cell truth;
-	lc_synth_sample *ss;
+	lc_synth_set ss;
 	size_t n;
 	lc_dataset ds;
 	lc_solution sol;
@@ -164,10 +164,11 @@ static void fixture_make(fixture *f, const char *cell, double image_px, int with
 	memset(f, 0, sizeof *f);
 	lc_diag d;
 	assert_int_equal(lc_synth_cell(cell, &f->truth), 0);
-	if (lc_synth_plan(&f->truth, NULL, &f->ss, &f->n, &d) < 0)
+	if (lc_synth_plan(&f->truth, NULL, &f->ss, &d) < 0)
 		fail_msg("plan: %s", d.msg);
+	f->n = f->ss.n;
 	lc_synth_noise noise = { .image_px = image_px };
-	if (lc_synth_observe(&f->truth, f->ss, f->n, 60, &noise, 4242, &d) < 0)
+	if (lc_synth_observe(&f->truth, &f->ss, 60, &noise, 4242, &d) < 0)
 		fail_msg("observe: %s", d.msg);
 	f->dir = make_tmpdir("report");
 	f->ds.dir = f->dir;
@@ -178,16 +179,8 @@ static void fixture_make(fixture *f, const char *cell, double image_px, int with
 	f->ds.samples = calloc(f->n, sizeof *f->ds.samples);
 	int framed = 0;
 	for (size_t i = 0; i < f->n; i++) {
-		lc_dataset_sample *s = &f->ds.samples[i];
-		s->plane = f->ss[i].plane;
-		s->group = f->ss[i].group;
-		s->direction = f->ss[i].direction;
-		s->step = f->ss[i].step;
-		memcpy(s->hand_R, f->ss[i].hand_R, sizeof s->hand_R);
-		memcpy(s->hand_t, f->ss[i].hand_t, sizeof s->hand_t);
-		s->points = f->ss[i].uv;
-		s->n_points = f->ss[i].n_points;
-		s->has_points = 1;
+		lc_sample *s = &f->ds.samples[i];
+		*s = f->ss.samples[i]; /* the points stay the synthetic set's */
 		if (with_frames && s->plane == 0 && framed < 2) {
 			char rel[64], path[1024];
 			snprintf(rel, sizeof rel, "frame%zu.pgm", i);
@@ -223,7 +216,7 @@ static void fixture_free(fixture *f)
 	for (size_t i = 0; i < f->ds.n_samples; i++)
 		free(f->ds.samples[i].image);
 	free(f->ds.samples);
-	lc_synth_free(f->ss, f->n);
+	lc_synth_free(&f->ss);
 	/* LC_TEST_KEEP=1 keeps the files to look at. */
 	if (getenv("LC_TEST_KEEP")) {
 		printf("kept %s\n", f->dir);

@@ -24,15 +24,9 @@
 
 #define N_SAMPLES 6
 
-static void sample_of(const lc_plan_pose *p, double *pts, lc_dataset_sample *s)
+static void sample_of(const lc_sample *p, double *pts, lc_sample *s)
 {
-	memset(s, 0, sizeof *s);
-	s->plane = p->plane;
-	s->group = p->group;
-	s->direction = p->direction;
-	s->step = p->step;
-	memcpy(s->hand_R, p->flange.R, sizeof s->hand_R);
-	memcpy(s->hand_t, p->flange.t, sizeof s->hand_t);
+	*s = *p; /* the plan's pose, observed */
 	for (int k = 0; k < 40; k++) {
 		pts[2 * k] = 10.25 + 7.125 * k + p->step;
 		pts[2 * k + 1] = 200.5 + 0.3 * k + p->group;
@@ -88,7 +82,7 @@ static void record(fixture *fx, const char *tag)
 	fx->ends[0] = (size_t)st.st_size;
 	for (int i = 0; i < N_SAMPLES; i++) {
 		double pts[80];
-		lc_dataset_sample s;
+		lc_sample s;
 		sample_of(&fx->plan.poses[i], pts, &s);
 		assert_int_equal(lc_dataset_writer_append(w, &s, &diag), 0);
 		assert_int_equal(stat(fx->yaml, &st), 0);
@@ -146,7 +140,7 @@ static void test_every_cut(void **state)
 		torn_cases += !between;
 		for (size_t i = whole; i < N_SAMPLES; i++) {
 			double pts[80];
-			lc_dataset_sample s;
+			lc_sample s;
 			sample_of(&fx.plan.poses[i], pts, &s);
 			assert_int_equal(lc_dataset_writer_append(w, &s, &diag), 0);
 		}
@@ -188,7 +182,7 @@ static void test_disk_full(void **state)
 	size_t i;
 	for (i = 0; i < N_SAMPLES && rc == 0; i++) {
 		double pts[80];
-		lc_dataset_sample s;
+		lc_sample s;
 		sample_of(&fx.plan.poses[i], pts, &s);
 		rc = lc_dataset_writer_append(w, &s, &diag);
 	}
@@ -232,12 +226,12 @@ static void test_manifest(void **state)
 	assert_non_null(other.poses);
 	memcpy(other.poses, fx.plan.poses, fx.plan.n * sizeof *other.poses);
 	assert_true(lc_plan_fingerprint(&other) == lc_plan_fingerprint(&fx.plan));
-	other.poses[50].flange.t[2] += 1e-3;
+	other.poses[50].hand.t[2] += 1e-3;
 	assert_true(lc_plan_fingerprint(&other) != lc_plan_fingerprint(&fx.plan));
 	assert_int_equal(lc_resume_check(fx.dir, &other, &ds, done, &n_done, &diag), LC_EINVAL);
 	print_message("other plan: %s\n", diag.msg);
 	assert_non_null(strstr(diag.msg, "recorded for another plan"));
-	other.poses[50].flange.t[2] -= 1e-3;
+	other.poses[50].hand.t[2] -= 1e-3;
 	other.n--;
 	assert_int_equal(lc_resume_check(fx.dir, &other, &ds, done, &n_done, &diag), LC_EINVAL);
 	other.n++;

@@ -221,10 +221,11 @@ static void test_camera_stripe_where_the_model_says(void **state)
 	assert_int_equal(w, 640);
 	assert_int_equal(h, 480);
 
-	lc_synth_sample *smp;
-	size_t n;
+	lc_plan plan = { 0 };
 	lc_diag diag = { { 0 } };
-	assert_int_equal(lc_synth_plan(&truth, NULL, &smp, &n, &diag), 0);
+	assert_int_equal(lc_plan_design(&truth, NULL, &plan, &diag), 0);
+	const lc_sample *smp = plan.poses;
+	const size_t n = plan.n;
 	lc_stripe_detector *det = lc_stripe_detector_create();
 	assert_non_null(det);
 	lc_stripe_opts so;
@@ -233,8 +234,8 @@ static void test_camera_stripe_where_the_model_says(void **state)
 	/* every 7th pose: all planes, groups and directions appear */
 	for (size_t i = 0; i < n; i += 7) {
 		lc_scene_state sc = { .laser_on = 1, .plane = smp[i].plane };
-		memcpy(sc.hand.R, smp[i].hand_R, sizeof sc.hand.R);
-		memcpy(sc.hand.t, smp[i].hand_t, sizeof sc.hand.t);
+		memcpy(sc.hand.R, smp[i].hand.R, sizeof sc.hand.R);
+		memcpy(sc.hand.t, smp[i].hand.t, sizeof sc.hand.t);
 		ops->scene(cam, &sc);
 		lc_rigid th;
 		assert_int_equal(lc_sim_camera_true_hand(cam, &th), 0);
@@ -261,8 +262,8 @@ static void test_camera_stripe_where_the_model_says(void **state)
 
 	/* laser off: background only, no stripe */
 	lc_scene_state off = { .laser_on = 0, .plane = smp[0].plane };
-	memcpy(off.hand.R, smp[0].hand_R, sizeof off.hand.R);
-	memcpy(off.hand.t, smp[0].hand_t, sizeof off.hand.t);
+	memcpy(off.hand.R, smp[0].hand.R, sizeof off.hand.R);
+	memcpy(off.hand.t, smp[0].hand.t, sizeof off.hand.t);
 	ops->scene(cam, &off);
 	lc_frame fr;
 	assert_int_equal(ops->capture(cam, 0, &fr, &diag), 0);
@@ -277,7 +278,7 @@ static void test_camera_stripe_where_the_model_says(void **state)
 	lc_stripe_result_free(&res);
 
 	lc_stripe_detector_free(det);
-	lc_synth_free(smp, n);
+	lc_plan_free(&plan);
 	ops->close(cam);
 }
 
@@ -302,11 +303,11 @@ static void test_camera_not_before(void **state)
 	ops->close(cam);
 }
 
-static void scene_at(const lc_camera_ops *ops, void *cam, const lc_synth_sample *s, int laser)
+static void scene_at(const lc_camera_ops *ops, void *cam, const lc_sample *s, int laser)
 {
 	lc_scene_state sc = { .laser_on = laser, .plane = s->plane };
-	memcpy(sc.hand.R, s->hand_R, sizeof sc.hand.R);
-	memcpy(sc.hand.t, s->hand_t, sizeof sc.hand.t);
+	memcpy(sc.hand.R, s->hand.R, sizeof sc.hand.R);
+	memcpy(sc.hand.t, s->hand.t, sizeof sc.hand.t);
 	ops->scene(cam, &sc);
 }
 
@@ -327,11 +328,11 @@ static void test_two_cameras_independent(void **state)
 	ops->frame_size(b, &w, &h);
 	assert_int_equal(w, 1280);
 	assert_int_equal(h, 1024);
-	lc_synth_sample *sa, *sb;
-	size_t na, nb;
+	lc_plan plan_a = { 0 }, plan_b = { 0 };
 	lc_diag diag = { { 0 } };
-	assert_int_equal(lc_synth_plan(&ca, NULL, &sa, &na, &diag), 0);
-	assert_int_equal(lc_synth_plan(&cb, NULL, &sb, &nb, &diag), 0);
+	assert_int_equal(lc_plan_design(&ca, NULL, &plan_a, &diag), 0);
+	assert_int_equal(lc_plan_design(&cb, NULL, &plan_b, &diag), 0);
+	const lc_sample *sa = plan_a.poses, *sb = plan_b.poses;
 
 	/* a and b interleaved; a2 (same options as a) alone afterwards */
 	size_t npix = 640 * 480;
@@ -371,8 +372,8 @@ static void test_two_cameras_independent(void **state)
 	assert_int_equal(lc_sim_camera_truth(bogus, &ca), LC_EINVAL);
 	assert_int_equal(lc_sim_robot_laser(bogus), LC_EINVAL);
 	free(fa);
-	lc_synth_free(sa, na);
-	lc_synth_free(sb, nb);
+	lc_plan_free(&plan_a);
+	lc_plan_free(&plan_b);
 	ops->close(a);
 	ops->close(b);
 	ops->close(a2);
@@ -389,10 +390,11 @@ static void test_camera_hand_noise(void **state)
 	assert_non_null(cam);
 	lc_cell truth;
 	assert_int_equal(lc_sim_camera_truth(cam, &truth), 0);
-	lc_synth_sample *s;
-	size_t n;
+	lc_plan plan = { 0 };
 	lc_diag diag = { { 0 } };
-	assert_int_equal(lc_synth_plan(&truth, NULL, &s, &n, &diag), 0);
+	assert_int_equal(lc_plan_design(&truth, NULL, &plan, &diag), 0);
+	const lc_sample *s = plan.poses;
+	const size_t n = plan.n;
 	double sum2 = 0, ang2 = 0;
 	int count = 0;
 	for (size_t i = 0; i < n; i++) {
@@ -404,11 +406,11 @@ static void test_camera_hand_noise(void **state)
 		assert_int_equal(lc_sim_camera_true_hand(cam, &again), 0);
 		assert_memory_equal(&th, &again, sizeof th);
 		for (int k = 0; k < 3; k++)
-			sum2 += pow(th.t[k] - s[i].hand_t[k], 2);
+			sum2 += pow(th.t[k] - s[i].hand.t[k], 2);
 		double dR[9], Rt[9];
 		for (int r = 0; r < 3; r++)
 			for (int c = 0; c < 3; c++)
-				Rt[3 * r + c] = s[i].hand_R[3 * c + r];
+				Rt[3 * r + c] = s[i].hand.R[3 * c + r];
 		lc_mat3_mul(Rt, th.R, dR);
 		double ang = acos(fmin(1, (dR[0] + dR[4] + dR[8] - 1) / 2)) * 180 / M_PI;
 		ang2 += ang * ang;
@@ -422,7 +424,7 @@ static void test_camera_hand_noise(void **state)
 	uint64_t poses, frames;
 	assert_int_equal(lc_sim_camera_counts(cam, &poses, &frames), 0);
 	assert_int_equal(poses, n);
-	lc_synth_free(s, n);
+	lc_plan_free(&plan);
 	ops->close(cam);
 }
 
@@ -434,10 +436,10 @@ static void test_camera_no_stripe_poses(void **state)
 	assert_non_null(cam);
 	lc_cell truth;
 	assert_int_equal(lc_sim_camera_truth(cam, &truth), 0);
-	lc_synth_sample *s;
-	size_t n;
+	lc_plan plan = { 0 };
 	lc_diag diag = { { 0 } };
-	assert_int_equal(lc_synth_plan(&truth, NULL, &s, &n, &diag), 0);
+	assert_int_equal(lc_plan_design(&truth, NULL, &plan, &diag), 0);
+	const lc_sample *s = plan.poses;
 	for (int i = 0; i < 3; i++) {
 		scene_at(ops, cam, &s[i], 1);
 		for (int retry = 0; retry < 2; retry++) {
@@ -452,7 +454,7 @@ static void test_camera_no_stripe_poses(void **state)
 			lc_stripe_result_free(&res);
 		}
 	}
-	lc_synth_free(s, n);
+	lc_plan_free(&plan);
 	ops->close(cam);
 }
 

@@ -53,19 +53,18 @@ static void run_case(void **state)
 	const matrix_case *c = *state;
 	lc_cell truth;
 	assert_int_equal(lc_synth_cell(c->cell, &truth), 0);
-	lc_synth_plan_options po;
-	lc_synth_plan_options_default(&po);
+	lc_plan_shape po;
+	lc_plan_shape_default(&po);
 	po.steps = c->steps;
 	po.step_mm = c->step_mm;
 	lc_synth_noise noise = { c->px, c->mm, c->deg };
 	double worst_fu = 0, worst_t = 0, worst_pos = 0;
 	for (int trial = 0; trial < TRIALS; trial++) {
 		uint64_t seed = base_seed + 17 * trial;
-		lc_synth_sample *smp = NULL;
-		size_t n = 0;
+		lc_synth_set d;
 		lc_diag diag = { "" };
-		if (lc_synth_plan(&truth, &po, &smp, &n, &diag) < 0 ||
-		    lc_synth_observe(&truth, smp, n, po.points_per_stripe, &noise, seed, &diag) < 0)
+		if (lc_synth_plan(&truth, &po, &d, &diag) < 0 ||
+		    lc_synth_observe(&truth, &d, LC_SYNTH_POINTS_PER_STRIPE, &noise, seed, &diag) < 0)
 			fail_msg("%s: synthetic data: %s", c->desc, diag.msg);
 		lc_solver_options opt;
 		lc_solver_options_default(&opt);
@@ -74,11 +73,8 @@ static void run_case(void **state)
 		opt.compute_covariance = 0;
 		lc_solver *s = lc_solver_create(&opt);
 		assert_non_null(s);
-		for (size_t i = 0; i < n; i++) {
-			lc_sample_in in;
-			lc_synth_sample_input(&smp[i], &in);
-			assert_int_equal(lc_solver_add_sample(s, &in), 0);
-		}
+		for (size_t i = 0; i < d.n; i++)
+			assert_int_equal(lc_solver_add_sample(s, &d.samples[i]), 0);
 		lc_solution sol;
 		int rc = lc_solver_solve(s, &sol);
 		if (rc != 0 || !sol.converged)
@@ -102,7 +98,7 @@ static void run_case(void **state)
 		worst_t = fmax(worst_t, dt);
 		worst_pos = fmax(worst_pos, pos);
 		lc_solver_free(s);
-		lc_synth_free(smp, n);
+		lc_synth_free(&d);
 	}
 	if (worst_fu > c->max_fu_rel || worst_t > c->max_t_mm || worst_pos > c->max_pos_mm)
 		fail_msg("%s: worst fu %.4f (max %.4f), t %.3f mm (max %.3f), positioning %.3f mm (max %.3f)",

@@ -23,7 +23,7 @@ static void fake_plan(lc_plan *p)
 	for (size_t i = 0; i < p->n; i++) {
 		p->poses[i].plane = (int)(i / 10);
 		p->poses[i].group = (int)(i / 5);
-		p->poses[i].flange.t[0] = (double)i; /* identifies the pose */
+		p->poses[i].hand.t[0] = (double)i; /* identifies the pose */
 	}
 }
 
@@ -40,7 +40,7 @@ static void test_plan_choice(void **state)
 	assert_int_equal(v.n, 4);
 	const double want[4] = { 0, 10, 19, 29 };
 	for (int k = 0; k < 4; k++)
-		assert_true(v.poses[k].flange.t[0] == want[k]);
+		assert_true(v.poses[k].hand.t[0] == want[k]);
 	assert_true(v.speed_mm_s == 50);
 	lc_plan_free(&v);
 
@@ -49,7 +49,7 @@ static void test_plan_choice(void **state)
 	assert_int_equal(v.n, 4);
 	for (size_t k = 0; k < v.n; k++)
 		assert_int_equal(v.poses[k].plane, 2);
-	assert_true(v.poses[0].flange.t[0] == 20 && v.poses[3].flange.t[0] == 29);
+	assert_true(v.poses[0].hand.t[0] == 20 && v.poses[3].hand.t[0] == 29);
 	lc_plan_free(&v);
 
 	/* a chosen plane; more poses asked than it has: all of them, once */
@@ -58,7 +58,7 @@ static void test_plan_choice(void **state)
 	assert_int_equal(lc_verify_plan(&full, &lim, LC_PLANE_CHANGE_OPERATOR, &v, &diag), 0);
 	assert_int_equal(v.n, 10);
 	for (size_t k = 0; k < v.n; k++)
-		assert_true(v.poses[k].flange.t[0] == 10 + (double)k);
+		assert_true(v.poses[k].hand.t[0] == 10 + (double)k);
 	lc_plan_free(&v);
 
 	/* one pose */
@@ -84,19 +84,18 @@ typedef struct synth_ds {
 static void make_dataset(synth_ds *s, double sigma_px, uint64_t seed)
 {
 	assert_int_equal(lc_synth_cell("paper-sim", &s->truth), 0);
-	lc_synth_plan_options po;
-	lc_synth_plan_options_default(&po);
+	lc_plan_shape po;
+	lc_plan_shape_default(&po);
 	po.groups = 2;
 	po.steps = 2;
-	lc_synth_sample *smp;
-	size_t n;
+	lc_synth_set d;
 	lc_diag diag = { "" };
-	assert_int_equal(lc_synth_plan(&s->truth, &po, &smp, &n, &diag), 0);
+	assert_int_equal(lc_synth_plan(&s->truth, &po, &d, &diag), 0);
 	lc_synth_noise noise = { .image_px = sigma_px };
-	assert_int_equal(lc_synth_observe(&s->truth, smp, n, po.points_per_stripe, &noise, seed, &diag), 0);
+	assert_int_equal(lc_synth_observe(&s->truth, &d, LC_SYNTH_POINTS_PER_STRIPE, &noise, seed, &diag), 0);
 	s->dir = make_tmpdir("verify");
-	assert_int_equal(lc_synth_write_dataset(s->dir, &s->truth, smp, n, &diag), 0);
-	lc_synth_free(smp, n);
+	assert_int_equal(lc_synth_write_dataset(s->dir, &s->truth, d.samples, d.n, &diag), 0);
+	lc_synth_free(&d);
 	assert_int_equal(lc_dataset_load(s->dir, &s->ds, &diag), 0);
 }
 

@@ -85,7 +85,7 @@ typedef struct estimator_stats {
 	int converged;
 } estimator_stats;
 
-static int run_estimator(const lc_synth_sample *smp, size_t n, const lc_cell *truth, double hand_mm,
+static int run_estimator(const lc_sample *smp, size_t n, const lc_cell *truth, double hand_mm,
 			 double hand_deg, estimator_stats *st)
 {
 	lc_solver_options opt;
@@ -98,9 +98,7 @@ static int run_estimator(const lc_synth_sample *smp, size_t n, const lc_cell *tr
 	if (!s)
 		return -1;
 	for (size_t i = 0; i < n; i++) {
-		lc_sample_in in;
-		lc_synth_sample_input(&smp[i], &in);
-		if (lc_solver_add_sample(s, &in) < 0) {
+		if (lc_solver_add_sample(s, &smp[i]) < 0) {
 			fprintf(stderr, "bench_eiv: sample %zu: %s\n", i, lc_solver_error(s));
 			lc_solver_free(s);
 			return -1;
@@ -131,34 +129,30 @@ int main(void)
 	const lc_synth_noise noise = { 1.0, 1.0, 0.05 };
 	lc_cell truth;
 	lc_synth_cell("paper-sim", &truth);
-	lc_synth_plan_options po;
-	lc_synth_plan_options_default(&po);
-	lc_synth_sample *smp = NULL;
-	size_t n = 0;
+	lc_plan_shape po;
+	lc_plan_shape_default(&po);
+	int points = LC_SYNTH_POINTS_PER_STRIPE;
+	lc_synth_set set;
 	lc_diag diag = { "" };
-	if (lc_synth_plan(&truth, &po, &smp, &n, &diag) < 0) {
+	if (lc_synth_plan(&truth, &po, &set, &diag) < 0) {
 		fprintf(stderr, "bench_eiv: plan: %s\n", diag.msg);
 		return 1;
 	}
 	printf("bench_eiv: seed %llu (LC_SEED), %d trials (LC_TRIALS)\n", (unsigned long long)seed0, trials);
 	printf("paper-sim cell, %d planes x %d orientations x (1 + %d x %d) poses = %zu samples, %d points/stripe, "
 	       "noise %.2g px, %.2g mm, %.3g deg\n",
-	       truth.n_planes, po.groups, po.directions, po.steps, n, po.points_per_stripe, noise.image_px,
+	       truth.n_planes, po.groups, po.directions, po.steps, set.n, points, noise.image_px,
 	       noise.hand_mm, noise.hand_deg);
 
 	/* the bound: commanded poses, noise-free stripes */
-	if (lc_synth_observe(&truth, smp, n, po.points_per_stripe, NULL, seed0, &diag) < 0) {
+	if (lc_synth_observe(&truth, &set, points, NULL, seed0, &diag) < 0) {
 		fprintf(stderr, "bench_eiv: observe: %s\n", diag.msg);
 		return 1;
 	}
-	lc_sample_in *in = calloc(n, sizeof *in);
-	for (size_t i = 0; in && i < n; i++)
-		lc_synth_sample_input(&smp[i], &in[i]);
 	lc_noise_model nm = { noise.image_px, noise.hand_mm, noise.hand_deg };
 	lc_prediction pred;
 	double crb2[N_Q];
-	int have_crb = in && lc_predict_samples(&truth, in, n, &nm, NULL, &pred, &diag) == 0;
-	free(in);
+	int have_crb = lc_predict_samples(&truth, set.samples, set.n, &nm, NULL, &pred, &diag) == 0;
 	if (have_crb) {
 		sigma_sq(&pred.sigma, truth.n_planes, crb2);
 		crb2[Q_POS] = 0;
@@ -171,18 +165,18 @@ int main(void)
 	estimator_stats paper = { 0 }, eiv = { 0 };
 	for (int t = 0; t < trials; t++) {
 		uint64_t seed = seed0 + (uint64_t)t;
-		if (lc_synth_observe(&truth, smp, n, po.points_per_stripe, &noise, seed, &diag) < 0) {
+		if (lc_synth_observe(&truth, &set, points, &noise, seed, &diag) < 0) {
 			fprintf(stderr, "bench_eiv: trial %d: %s\n", t, diag.msg);
 			continue;
 		}
-		if (run_estimator(smp, n, &truth, 0, 0, &paper) < 0)
+		if (run_estimator(set.samples, set.n, &truth, 0, 0, &paper) < 0)
 			printf("  trial %d (seed %llu): paper estimator did not converge\n", t,
 			       (unsigned long long)seed);
-		if (run_estimator(smp, n, &truth, noise.hand_mm, noise.hand_deg, &eiv) < 0)
+		if (run_estimator(set.samples, set.n, &truth, noise.hand_mm, noise.hand_deg, &eiv) < 0)
 			printf("  trial %d (seed %llu): EIV estimator did not converge\n", t,
 			       (unsigned long long)seed);
 	}
-	lc_synth_free(smp, n);
+	lc_synth_free(&set);
 	if (!have_crb)
 		for (int q = 0; q < N_Q; q++)
 			crb2[q] = eiv.converged ? eiv.sig2[q] / eiv.converged : NAN;
@@ -211,18 +205,18 @@ int main(void)
 	static const struct { int groups, points; } sizes[] = { { 3, 60 }, { 7, 600 } };
 	for (size_t k = 0; k < sizeof sizes / sizeof sizes[0]; k++) {
 		po.groups = sizes[k].groups;
-		po.points_per_stripe = sizes[k].points;
-		if (lc_synth_plan(&truth, &po, &smp, &n, &diag) < 0 ||
-		    lc_synth_observe(&truth, smp, n, po.points_per_stripe, &noise, seed0, &diag) < 0) {
+		points = sizes[k].points;
+		if (lc_synth_plan(&truth, &po, &set, &diag) < 0 ||
+		    lc_synth_observe(&truth, &set, points, &noise, seed0, &diag) < 0) {
 			fprintf(stderr, "bench_eiv: %s\n", diag.msg);
 			return 1;
 		}
 		estimator_stats a = { 0 }, b = { 0 };
-		run_estimator(smp, n, &truth, 0, 0, &a);
-		run_estimator(smp, n, &truth, noise.hand_mm, noise.hand_deg, &b);
-		printf("%8zu %8d %10.3f %10.3f %7.2f%s\n", n, po.points_per_stripe, a.seconds, b.seconds,
+		run_estimator(set.samples, set.n, &truth, 0, 0, &a);
+		run_estimator(set.samples, set.n, &truth, noise.hand_mm, noise.hand_deg, &b);
+		printf("%8zu %8d %10.3f %10.3f %7.2f%s\n", set.n, points, a.seconds, b.seconds,
 		       b.seconds / a.seconds, a.converged && b.converged ? "" : "  (not converged)");
-		lc_synth_free(smp, n);
+		lc_synth_free(&set);
 	}
 	return 0;
 }

@@ -39,22 +39,15 @@ static int measure(const lc_cell *truth, const lc_plan *plan, int points, const 
 		   uint64_t seed, measured *m)
 {
 	memset(m, 0, sizeof *m);
-	lc_synth_sample *smp = calloc(plan->n, sizeof *smp);
-	if (!smp)
+	lc_synth_set set;
+	lc_diag why = { "" };
+	if (lc_synth_from_poses(plan->poses, plan->n, &set, &why) < 0)
 		return LC_ENOMEM;
-	for (size_t i = 0; i < plan->n; i++) {
-		smp[i].plane = plan->poses[i].plane;
-		smp[i].group = plan->poses[i].group;
-		smp[i].direction = plan->poses[i].direction;
-		smp[i].step = plan->poses[i].step;
-		memcpy(smp[i].hand_R, plan->poses[i].flange.R, sizeof smp[i].hand_R);
-		memcpy(smp[i].hand_t, plan->poses[i].flange.t, sizeof smp[i].hand_t);
-	}
 	const lc_synth_noise noise = { nm->pixel_sigma, nm->hand_sigma_mm, nm->hand_sigma_deg };
 	int rc = 0;
 	for (int t = 0; t < trials && rc == 0; t++) {
 		lc_diag diag = { "" };
-		if ((rc = lc_synth_observe(truth, smp, plan->n, points, &noise, seed + (uint64_t)t, &diag)) < 0) {
+		if ((rc = lc_synth_observe(truth, &set, points, &noise, seed + (uint64_t)t, &diag)) < 0) {
 			fprintf(stderr, "bench_plan: trial %d: %s\n", t, diag.msg);
 			break;
 		}
@@ -71,11 +64,8 @@ static int measure(const lc_cell *truth, const lc_plan *plan, int points, const 
 			rc = LC_ENOMEM;
 			break;
 		}
-		for (size_t i = 0; i < plan->n; i++) {
-			lc_sample_in in;
-			lc_synth_sample_input(&smp[i], &in);
-			lc_solver_add_sample(s, &in);
-		}
+		for (size_t i = 0; i < set.n; i++)
+			lc_solver_add_sample(s, &set.samples[i]);
 		lc_solution sol;
 		if (lc_solver_solve(s, &sol) < 0 || !sol.converged) {
 			m->failed++;
@@ -91,7 +81,7 @@ static int measure(const lc_cell *truth, const lc_plan *plan, int points, const 
 		m->pos_ms[p] /= m->trials;
 	if (m->trials)
 		m->fu_ss /= m->trials;
-	lc_synth_free(smp, plan->n);
+	lc_synth_free(&set);
 	return rc;
 }
 
@@ -147,7 +137,7 @@ int main(void)
 	lc_plan def, opt;
 	lc_prediction pd, po;
 	if (lc_plan_build_default(&cfg, &def, &diag) < 0 ||
-	    lc_predict_plan(&cfg, &def, &nm, points, &pd, &diag) < 0) {
+	    lc_predict_plan(&cfg.nominal, &def, &nm, points, &pd, &diag) < 0) {
 		fprintf(stderr, "bench_plan: default plan: %s\n", diag.msg);
 		return 1;
 	}
@@ -155,7 +145,7 @@ int main(void)
 	lc_plan_optimise_report rep;
 	lc_prediction po_det;
 	if (lc_plan_optimise(&cfg, &nm, NULL, &opt, &po_det, &rep, &diag) < 0 ||
-	    lc_predict_plan(&cfg, &opt, &nm, points, &po, &diag) < 0) {
+	    lc_predict_plan(&cfg.nominal, &opt, &nm, points, &po, &diag) < 0) {
 		fprintf(stderr, "bench_plan: optimisation: %s\n", diag.msg);
 		return 1;
 	}

@@ -65,16 +65,14 @@ static void acc(rel_errors *sum, rel_errors e)
 }
 
 /* Build a solver over a synthetic data set; NULL on failure. */
-static lc_solver *make_solver(const lc_cell *truth, const lc_synth_plan_options *po,
+static lc_solver *make_solver(const lc_cell *truth, const lc_plan_shape *po, int points,
 			      const lc_synth_noise *noise, uint64_t seed, int paper_start)
 {
-	lc_synth_sample *smp = NULL;
-	size_t n = 0;
+	lc_synth_set set;
 	lc_diag diag = { "" };
-	if (lc_synth_plan(truth, po, &smp, &n, &diag) < 0 ||
-	    lc_synth_observe(truth, smp, n, po->points_per_stripe, noise, seed, &diag) < 0) {
+	if (lc_synth_plan(truth, po, &set, &diag) < 0 || lc_synth_observe(truth, &set, points, noise, seed, &diag) < 0) {
 		fprintf(stderr, "bench_solve: synthetic data: %s\n", diag.msg);
-		lc_synth_free(smp, n);
+		lc_synth_free(&set);
 		return NULL;
 	}
 	lc_solver_options opt;
@@ -84,16 +82,14 @@ static lc_solver *make_solver(const lc_cell *truth, const lc_synth_plan_options 
 	opt.full_closed_form_only = paper_start;
 	opt.compute_covariance = 0;
 	lc_solver *s = lc_solver_create(&opt);
-	for (size_t i = 0; s && i < n; i++) {
-		lc_sample_in in;
-		lc_synth_sample_input(&smp[i], &in);
-		if (lc_solver_add_sample(s, &in) < 0) {
+	for (size_t i = 0; s && i < set.n; i++) {
+		if (lc_solver_add_sample(s, &set.samples[i]) < 0) {
 			fprintf(stderr, "bench_solve: sample %zu: %s\n", i, lc_solver_error(s));
 			lc_solver_free(s);
 			s = NULL;
 		}
 	}
-	lc_synth_free(smp, n);
+	lc_synth_free(&set);
 	return s;
 }
 
@@ -101,11 +97,12 @@ static void fig5_study(uint64_t seed0, int trials)
 {
 	lc_cell truth;
 	lc_synth_cell("paper-sim", &truth);
-	lc_synth_plan_options po;
-	lc_synth_plan_options_default(&po);
+	lc_plan_shape po;
+	lc_plan_shape_default(&po);
+	const int points = LC_SYNTH_POINTS_PER_STRIPE;
 	printf("\nFig. 5 study: paper-sim cell, %d planes x %d orientations x (1 + %d x %d) poses, %d points/stripe, "
 	       "step %.0f mm, %d trials per level, base seed %llu\n",
-	       truth.n_planes, po.groups, po.directions, po.steps, po.points_per_stripe, po.step_mm, trials,
+	       truth.n_planes, po.groups, po.directions, po.steps, points, po.step_mm, trials,
 	       (unsigned long long)seed0);
 	printf("noise = level x (1 px, 1 mm, 0.05 deg); mean relative errors in %%\n");
 	printf("%-5s | %-31s | %-31s | %-31s | %s\n", "", "paper closed form", "lasercal start (winning)",
@@ -119,7 +116,7 @@ static void fig5_study(uint64_t seed0, int trials)
 		int cf_fail = 0, fail = 0, n_ok = 0;
 		for (int t = 0; t < trials; t++) {
 			uint64_t seed = seed0 + 1000 * lv + t;
-			lc_solver *s = make_solver(&truth, &po, &noise, seed, 0);
+			lc_solver *s = make_solver(&truth, &po, points, &noise, seed, 0);
 			if (!s) {
 				fail++;
 				continue;
@@ -164,14 +161,13 @@ static void timing(uint64_t seed)
 	printf("\nSolve time (one thread, covariance off, best of 3), noise 0.2 px / 0.02 mm / 0.005 deg:\n");
 	printf("%8s %8s %9s %10s %10s %s\n", "samples", "pts/smp", "points", "seconds", "us/point", "start");
 	for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
-		lc_synth_plan_options po;
-		lc_synth_plan_options_default(&po);
+		lc_plan_shape po;
+		lc_plan_shape_default(&po);
 		po.groups = cases[i].groups;
-		po.points_per_stripe = cases[i].points;
 		double best = INFINITY;
 		lc_solution sol;
 		for (int rep = 0; rep < 3; rep++) {
-			lc_solver *s = make_solver(&truth, &po, &noise, seed, 0);
+			lc_solver *s = make_solver(&truth, &po, cases[i].points, &noise, seed, 0);
 			if (!s)
 				return;
 			memset(&sol, 0, sizeof sol);

@@ -244,7 +244,7 @@ static int plane_at(const lc_plan *plan, const lc_rigid *T)
 	double best = INFINITY;
 	int plane = 0;
 	for (size_t i = 0; i < plan->n; i++) {
-		const lc_rigid *P = &plan->poses[i].flange;
+		const lc_rigid *P = &plan->poses[i].hand;
 		double d = 0;
 		for (int k = 0; k < 3; k++)
 			d += (P->t[k] - T->t[k]) * (P->t[k] - T->t[k]);
