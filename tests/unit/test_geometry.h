@@ -38,4 +38,17 @@ static inline double axis_depth(const lc_cell *c, int p)
 	return (d - lc_vec3_dot(n, t)) / lc_vec3_dot(n, ax);
 }
 
+/* Working plane p moved 300 mm behind the camera, perpendicular to its axis:
+ * a plane no plan can see. */
+static inline void plane_behind_camera(lc_cell *c, int p)
+{
+	const double *R = c->camera_in_base.R, *t = c->camera_in_base.t;
+	double ax[3] = { R[2], R[5], R[8] }, Q[3];
+	for (int i = 0; i < 3; i++)
+		Q[i] = t[i] - 300 * ax[i];
+	double k = lc_vec3_dot(ax, Q);
+	for (int i = 0; i < 3; i++)
+		c->plane_a[p][i] = k * ax[i];
+}
+
 #endif

@@ -181,14 +181,7 @@ static void test_plan_plane_out_of_view(void **state)
 	assert_int_equal(lc_plan_design(&c, NULL, &plan, &diag), 0);
 	const lc_sample *before = plan.poses;
 	const size_t n = plan.n;
-	/* plane 1 moved behind the camera, perpendicular to its axis */
-	const double *R = c.camera_in_base.R, *t = c.camera_in_base.t;
-	double ax[3] = { R[2], R[5], R[8] }, Q[3];
-	for (int i = 0; i < 3; i++)
-		Q[i] = t[i] - 300 * ax[i];
-	double k = lc_vec3_dot(ax, Q);
-	for (int i = 0; i < 3; i++)
-		c.plane_a[1][i] = k * ax[i];
+	plane_behind_camera(&c, 1);
 	assert_int_equal(lc_plan_design(&c, NULL, &plan, &diag), LC_EDEGENERATE);
 	print_message("    %s\n", diag.msg);
 	assert_non_null(strstr(diag.msg, "plane 1"));

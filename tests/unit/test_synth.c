@@ -361,14 +361,7 @@ static void test_plan_refused(void **state)
 {
 	lc_cell c;
 	assert_int_equal(lc_synth_cell("paper-sim", &c), 0);
-	/* plane 1 behind the camera */
-	const double *R = c.camera_in_base.R, *t = c.camera_in_base.t;
-	double ax[3] = { R[2], R[5], R[8] }, Q[3];
-	for (int i = 0; i < 3; i++)
-		Q[i] = t[i] - 300 * ax[i];
-	double k = lc_vec3_dot(ax, Q);
-	for (int i = 0; i < 3; i++)
-		c.plane_a[1][i] = k * ax[i];
+	plane_behind_camera(&c, 1);
 	lc_sample junk;
 	lc_synth_set d = { &junk, NULL, 7 };
 	lc_diag diag = { "" };
