@@ -34,7 +34,8 @@ typedef struct lc_sample {
 	size_t n_points;
 	int has_points;     /* observed (the dataset's `points` key present, maybe empty) */
 	double point_sigma; /* the points' noise across the stripe from the detector, px;
-			     * 0 = unknown */
+			     * 0 = unknown (what else the detector says of a sample
+			     * belongs beside it) */
 	char *image;        /* frame, relative to the dataset directory; NULL = none */
 	char *background;   /* laser-off frame; NULL = none */
 } lc_sample;
