@@ -3,9 +3,10 @@
  * VM test: vivid's looped output) and lasercal-aravisfeed (a GigE Vision
  * fake camera on loopback). A render thread asks the emulated arm's
  * read-only monitor port (staubli-emu --monitor-pty) for its pose and laser
- * state, renders the true scene there with the sim camera driver of the
- * world's config (true cell, lens, arm positioning error keyed on the index
- * of the nearest plan pose, as in an in-process run) and publishes it as the
+ * state, tells them to the sim camera driver of the world's config through
+ * its hub as a run would (at a plan pose, that pose's index: the arm's
+ * positioning error is keyed on it as in an in-process run), renders the
+ * true scene (true cell, lens, the arm's error) and publishes it as the
  * current frame. The feeder copies the current frame into what it sends and
  * says when a frame has been shown; with --monitor-gate the emulator counts
  * the arm as settled (a laser switch as confirmed) only once told so

@@ -20,12 +20,12 @@
 #include "lasercal/link.h"
 #include "lasercal/plan.h"
 #include "lasercal/result.h"
-#include "lasercal/sim.h"
 
 struct lc_world_feed {
 	lc_config cfg;
 	const lc_camera_ops *ops;
 	void *cam;
+	lc_driver_hub *hub;      /* the sim camera's run: where the arm's state is told */
 	lc_plan plan;
 	int tty, w, h, ack_on_publish;
 	pthread_t thread;
@@ -103,7 +103,7 @@ static size_t nearest_pose(const lc_plan *plan, const lc_rigid *T, double *dist)
 	double best = INFINITY;
 	size_t at = 0;
 	for (size_t i = 0; i < plan->n; i++) {
-		const lc_rigid *P = &plan->poses[i].flange;
+		const lc_rigid *P = &plan->poses[i].hand;
 		double d = 0;
 		for (int k = 0; k < 3; k++)
 			d += (P->t[k] - T->t[k]) * (P->t[k] - T->t[k]);
@@ -116,19 +116,21 @@ static size_t nearest_pose(const lc_plan *plan, const lc_rigid *T, double *dist)
 	return at;
 }
 
-/* Render the scene at hand pose p with the laser on or off into slot. A new
- * rest pose at a plan pose is that pose's index for the arm's error. */
-static int render(lc_world_feed *w, const double p[6], int laser, int new_pose, uint8_t *slot)
+/* Render the scene at hand pose p with the laser on or off into slot, told
+ * to the sim camera's hub as a run tells it: at a plan pose (the link rounds
+ * poses to 0.001 mm: within 0.1 mm), that pose's index, which the arm's
+ * error is keyed on, as in an in-process run; elsewhere -1 (an error drawn
+ * per new pose seen). */
+static int render(lc_world_feed *w, const double p[6], int laser, uint8_t *slot)
 {
-	lc_scene_state sc = { .laser_on = laser };
-	lc_staubli_to_rigid(p, &sc.hand);
+	lc_run_position pos = { .pose = -1, .settled = 1, .laser_on = laser };
+	lc_staubli_to_rigid(p, &pos.flange);
 	double dist = INFINITY;
-	size_t at = w->plan.n ? nearest_pose(&w->plan, &sc.hand, &dist) : 0;
-	sc.plane = w->plan.n ? w->plan.poses[at].plane : 0;
-	/* the link rounds poses to 0.001 mm: "at" the plan pose within 0.1 mm */
-	if (new_pose && dist < 0.1)
-		lc_sim_camera_seek(w->cam, at);
-	w->ops->scene(w->cam, &sc);
+	size_t at = w->plan.n ? nearest_pose(&w->plan, &pos.flange, &dist) : 0;
+	pos.plane = w->plan.n ? w->plan.poses[at].plane : 0;
+	if (dist < 0.1)
+		pos.pose = (long)at;
+	lc_driver_hub_tell(w->hub, &pos);
 	lc_frame fr;
 	lc_diag diag = { "" };
 	double t0 = now_s();
@@ -170,7 +172,7 @@ static void *world_thread(void *arg)
 		return NULL;
 	}
 	double rest[6] = { NAN }, prev[6] = { NAN };
-	int valid[2] = { 0, 0 }, shown = -1, warned = 0, new_pose = 0;
+	int valid[2] = { 0, 0 }, shown = -1, warned = 0;
 	while (!w->stop) {
 		double p[6], t_s;
 		int laser, moving;
@@ -186,16 +188,14 @@ static void *world_thread(void *arg)
 			memcpy(rest, p, sizeof p);
 			valid[0] = valid[1] = 0;
 			shown = -1;
-			new_pose = 1;
 		}
 		int todo = in_motion ? -1 : !valid[laser] ? laser : shown != laser ? -2 : !valid[!laser] ? !laser : -1;
 		if (todo >= 0) {
-			if (render(w, p, todo, new_pose, slot[todo]) == 0)
+			if (render(w, p, todo, slot[todo]) == 0)
 				valid[todo] = 1;
-			new_pose = 0;
 			/* the other laser state too before the arm counts as at rest,
 			 * so that a laser switch shows at once */
-			if (todo == laser && !valid[!laser] && render(w, p, !laser, 0, slot[!laser]) == 0)
+			if (todo == laser && !valid[!laser] && render(w, p, !laser, slot[!laser]) == 0)
 				valid[!laser] = 1;
 			if (todo == laser)
 				todo = -2;
@@ -243,15 +243,25 @@ int lc_world_feed_open(const char *config, const char *tty, int ack_on_publish, 
 		return rc;
 	}
 	w->ops = lc_camera_driver(w->cfg.camera.name);
-	if (!w->ops || !w->ops->scene) {
-		rc = lc_fail(diag, LC_EINVAL, "%s: the world needs a rendering camera (driver sim), not '%s'", config,
-			     w->cfg.camera.name);
+	if (!w->ops) {
+		rc = lc_fail(diag, LC_EINVAL, "%s: camera driver '%s' is not compiled in", config, w->cfg.camera.name);
+		goto fail;
+	}
+	if (!(w->hub = lc_driver_hub_new())) {
+		rc = lc_fail(diag, LC_ENOMEM, "world feed: out of memory");
 		goto fail;
 	}
 	lc_driver_env env;
 	lc_config_driver_env(&w->cfg, &w->cfg.camera, &env);
+	env.hub = w->hub;
 	if ((rc = w->ops->open(&env, &w->cam, diag)) < 0 || (rc = lc_plan_build(&w->cfg, &w->plan, diag)) < 0)
 		goto fail;
+	/* a camera that renders the true cell leaves it in the hub */
+	if (!lc_driver_hub_reference(w->hub)) {
+		rc = lc_fail(diag, LC_EINVAL, "%s: the world needs a camera that renders the true cell (driver sim), not '%s'",
+			     config, w->cfg.camera.name);
+		goto fail;
+	}
 	w->ops->frame_size(w->cam, &w->w, &w->h);
 	if (!(w->luma = calloc((size_t)w->w * (size_t)w->h, 1))) {
 		rc = lc_fail(diag, LC_ENOMEM, "world feed: out of memory");
@@ -327,6 +337,7 @@ void lc_world_feed_close(lc_world_feed *w, FILE *report)
 		close(w->tty);
 	if (w->cam)
 		w->ops->close(w->cam);
+	lc_driver_hub_free(w->hub);
 	lc_plan_free(&w->plan);
 	lc_config_free(&w->cfg);
 	free(w->luma);
@@ -346,15 +357,19 @@ int lc_world_feed_score(const char *result, const char *world_config, FILE *out,
 	const lc_camera_ops *ops = lc_camera_driver(cfg.camera.name);
 	lc_driver_env env;
 	lc_config_driver_env(&cfg, &cfg.camera, &env);
+	env.hub = lc_driver_hub_new();
 	void *st = NULL;
-	lc_cell truth;
-	if (!ops || ops->open(&env, &st, &diag) < 0 || lc_sim_camera_truth(st, &truth) < 0) {
+	const lc_cell *ref = NULL;
+	/* a camera that knows the true cell (sim) leaves it in the hub */
+	if (!env.hub || !ops || ops->open(&env, &st, &diag) < 0 || !(ref = lc_driver_hub_reference(env.hub))) {
 		fprintf(stderr, "%s: %s: no true cell (camera driver sim needed) %s\n", prog, world_config, diag.msg);
 		if (st)
 			ops->close(st);
+		lc_driver_hub_free(env.hub);
 		lc_config_free(&cfg);
 		return LC_EXIT_USAGE;
 	}
+	lc_cell truth = *ref;
 	fprintf(out, "positioning error of back-projected points (estimated vs true cell):\n");
 	for (int p = 0; p < truth.n_planes; p++) {
 		double mean, max;
@@ -370,6 +385,7 @@ int lc_world_feed_score(const char *result, const char *world_config, FILE *out,
 		sol.refined.camera_in_base.t[2], truth.camera_in_base.t[0], truth.camera_in_base.t[1],
 		truth.camera_in_base.t[2]);
 	ops->close(st);
+	lc_driver_hub_free(env.hub);
 	lc_config_free(&cfg);
 	return LC_EXIT_OK;
 }

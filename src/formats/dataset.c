@@ -11,6 +11,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "lasercal/fs.h"
 #include "lasercal/log.h"
 #include "lasercal/model.h"
 #include "lasercal/yaml_util.h"
@@ -30,52 +31,10 @@ struct lc_dataset_writer {
 	int failed;     /* a write failed and could not be cut back */
 };
 
-static char *path_join(const char *dir, const char *name)
-{
-	size_t a = strlen(dir), b = strlen(name);
-	char *p = malloc(a + b + 2);
-	if (!p)
-		return NULL;
-	memcpy(p, dir, a);
-	if (a == 0 || dir[a - 1] != '/')
-		p[a++] = '/';
-	memcpy(p + a, name, b + 1);
-	return p;
-}
-
 static double det3(const double R[9])
 {
 	return R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6]) +
 	       R[2] * (R[3] * R[7] - R[4] * R[6]);
-}
-
-static int mkdir_one(const char *path, lc_diag *diag)
-{
-	if (mkdir(path, 0755) == 0)
-		return 0;
-	struct stat st;
-	if (errno == EEXIST && stat(path, &st) == 0 && S_ISDIR(st.st_mode))
-		return 0;
-	return lc_fail(diag, LC_EIO, "%s: cannot create directory: %s", path, strerror(errno));
-}
-
-/* mkdir -p: a run may record into a new tree (runs/2026-12-13/run-3). */
-static int mkdir_parents(const char *path, lc_diag *diag)
-{
-	char *p = strdup(path);
-	if (!p)
-		return lc_fail(diag, LC_ENOMEM, "out of memory");
-	int rc = 0;
-	for (char *q = p + 1; *q && rc == 0; q++) {
-		if (*q != '/')
-			continue;
-		*q = 0;
-		if (mkdir(p, 0755) != 0 && errno != EEXIST)
-			rc = lc_fail(diag, LC_EIO, "%s: cannot create directory: %s", p, strerror(errno));
-		*q = '/';
-	}
-	free(p);
-	return rc < 0 ? rc : mkdir_one(path, diag);
 }
 
 static void fsync_dir(const char *dir)
@@ -117,7 +76,7 @@ static int writer_put(lc_dataset_writer *w, const char *buf, size_t len, lc_diag
 static int writer_new(const char *dir, lc_dataset_writer **out, lc_diag *diag)
 {
 	lc_dataset_writer *w = calloc(1, sizeof *w);
-	if (!w || !(w->path = path_join(dir, DATASET_FILE))) {
+	if (!w || !(w->path = lc_path_join(dir, DATASET_FILE))) {
 		free(w);
 		return lc_fail(diag, LC_ENOMEM, "out of memory");
 	}
@@ -143,11 +102,12 @@ int lc_dataset_writer_open(const char *dir, int image_width, int image_height,
 	if (image_width <= 0 || image_height <= 0)
 		return lc_fail(diag, LC_EINVAL, "dataset writer: image size %dx%d is not positive",
 			       image_width, image_height);
-	LC_TRY(mkdir_parents(dir, diag));
-	char *frames = path_join(dir, "frames");
+	/* mkdir -p: a run may record into a new tree (runs/2026-12-13/run-3) */
+	LC_TRY(lc_mkdir_p(dir, 0755, diag));
+	char *frames = lc_path_join(dir, "frames");
 	if (!frames)
 		return lc_fail(diag, LC_ENOMEM, "out of memory");
-	int rc = mkdir_one(frames, diag);
+	int rc = lc_mkdir_p(frames, 0755, diag);
 	free(frames);
 	if (rc < 0)
 		return rc;
@@ -255,14 +215,14 @@ static int all_finite(const double *v, size_t n)
 	return 1;
 }
 
-int lc_dataset_writer_append(lc_dataset_writer *w, const lc_dataset_sample *s, lc_diag *diag)
+int lc_dataset_writer_append(lc_dataset_writer *w, const lc_sample *s, lc_diag *diag)
 {
 	if (!w || !s)
 		return lc_fail(diag, LC_EINVAL, "dataset writer: no writer or sample");
 	if (w->failed)
 		return lc_fail(diag, LC_EIO, "%s: an earlier write failed", w->path);
 	/* Refuse what the reader would reject, so a recorded dataset always loads. */
-	if (!all_finite(s->hand_R, 9) || !all_finite(s->hand_t, 3) ||
+	if (!all_finite(s->hand.R, 9) || !all_finite(s->hand.t, 3) ||
 	    (s->n_points && (!s->points || !all_finite(s->points, 2 * s->n_points))))
 		return lc_fail(diag, LC_EINVAL, "%s: sample %zu: non-finite pose or points", w->path,
 			       w->n);
@@ -271,7 +231,7 @@ int lc_dataset_writer_append(lc_dataset_writer *w, const lc_dataset_sample *s, l
 		return lc_fail(diag, LC_EINVAL,
 			       "%s: sample %zu: plane %d, group %d, direction %d, step %d break the conventions",
 			       w->path, w->n, s->plane, s->group, s->direction, s->step);
-	if (lc_rot_orthonormality_error(s->hand_R) > 1e-6 || det3(s->hand_R) < 0)
+	if (lc_rot_orthonormality_error(s->hand.R) > 1e-6 || det3(s->hand.R) < 0)
 		return lc_fail(diag, LC_EINVAL, "%s: sample %zu: hand_R is not a rotation", w->path,
 			       w->n);
 	if (!s->has_points && !s->n_points && !s->image)
@@ -286,9 +246,9 @@ int lc_dataset_writer_append(lc_dataset_writer *w, const lc_dataset_sample *s, l
 	fprintf(f, "  - plane: %d\n    group: %d\n    direction: %d\n    step: %d\n", s->plane,
 		s->group, s->direction, s->step);
 	fputs("    hand_R: ", f);
-	lc_yaml_put_doubles(f, s->hand_R, 9);
+	lc_yaml_put_doubles(f, s->hand.R, 9);
 	fputs("\n    hand_t: ", f);
-	lc_yaml_put_doubles(f, s->hand_t, 3);
+	lc_yaml_put_doubles(f, s->hand.t, 3);
 	fputc('\n', f);
 	if (s->image) {
 		fputs("    image: ", f);
@@ -604,7 +564,7 @@ static int load_file_key(loader *L, yaml_node_t *map, size_t i, const char *key,
 	const char *name;
 	key_ctx(ctx, sizeof ctx, i, key);
 	LC_TRY(lc_yaml_get_string(&L->doc, n, ctx, &name, L->diag));
-	char *full = name[0] == '/' ? strdup(name) : path_join(L->dir, name);
+	char *full = name[0] == '/' ? strdup(name) : lc_path_join(L->dir, name);
 	if (!full)
 		return lc_fail(L->diag, LC_ENOMEM, "out of memory");
 	struct stat st;
@@ -623,7 +583,7 @@ static int load_file_key(loader *L, yaml_node_t *map, size_t i, const char *key,
 	return 0;
 }
 
-static int load_points(loader *L, yaml_node_t *n, size_t i, lc_dataset_sample *s)
+static int load_points(loader *L, yaml_node_t *n, size_t i, lc_sample *s)
 {
 	char ctx[96];
 	key_ctx(ctx, sizeof ctx, i, "points");
@@ -660,7 +620,7 @@ static int load_points(loader *L, yaml_node_t *n, size_t i, lc_dataset_sample *s
 	return 0;
 }
 
-static int load_sample(loader *L, yaml_node_t *map, size_t i, lc_dataset_sample *s)
+static int load_sample(loader *L, yaml_node_t *map, size_t i, lc_sample *s)
 {
 	char ctx[96];
 	yaml_node_t *n;
@@ -696,18 +656,18 @@ static int load_sample(loader *L, yaml_node_t *map, size_t i, lc_dataset_sample 
 
 	LC_TRY(req_key(L, map, i, "hand_R", &n));
 	key_ctx(ctx, sizeof ctx, i, "hand_R");
-	LC_TRY(lc_yaml_get_doubles(&L->doc, n, ctx, LC_YAML_FINITE, s->hand_R, 9, L->diag));
-	double orth = lc_rot_orthonormality_error(s->hand_R);
+	LC_TRY(lc_yaml_get_doubles(&L->doc, n, ctx, LC_YAML_FINITE, s->hand.R, 9, L->diag));
+	double orth = lc_rot_orthonormality_error(s->hand.R);
 	if (orth > 1e-6)
 		return lc_yaml_fail(&L->doc, n, ctx, L->diag,
 				    "not a rotation: |R R^T - I| = %.3g (tolerance 1e-6)", orth);
-	if (det3(s->hand_R) < 0)
+	if (det3(s->hand.R) < 0)
 		return lc_yaml_fail(&L->doc, n, ctx, L->diag,
-				    "not a rotation: det = %.6f (a reflection)", det3(s->hand_R));
+				    "not a rotation: det = %.6f (a reflection)", det3(s->hand.R));
 
 	LC_TRY(req_key(L, map, i, "hand_t", &n));
 	key_ctx(ctx, sizeof ctx, i, "hand_t");
-	LC_TRY(lc_yaml_get_doubles(&L->doc, n, ctx, LC_YAML_FINITE, s->hand_t, 3, L->diag));
+	LC_TRY(lc_yaml_get_doubles(&L->doc, n, ctx, LC_YAML_FINITE, s->hand.t, 3, L->diag));
 
 	LC_TRY(load_file_key(L, map, i, "image", &s->image));
 	LC_TRY(load_file_key(L, map, i, "background", &s->background));
@@ -750,11 +710,11 @@ static int check_groups(loader *L, const lc_dataset *ds, yaml_node_t *samples)
 	qsort(g, n, sizeof *g, cmp_group_ref);
 	int rc = 0;
 	for (size_t a = 0, b; a < n && rc == 0; a = b) {
-		const lc_dataset_sample *first = &ds->samples[g[a].index];
+		const lc_sample *first = &ds->samples[g[a].index];
 		yaml_node_t *fnode = lc_yaml_seq_at(&L->doc, samples, g[a].index);
 		for (b = a + 1; b < n && g[b].group == g[a].group; b++) {
 			size_t i = g[b].index;
-			const lc_dataset_sample *s = &ds->samples[i];
+			const lc_sample *s = &ds->samples[i];
 			yaml_node_t *map = lc_yaml_seq_at(&L->doc, samples, i);
 			if (s->plane != first->plane) {
 				rc = lc_yaml_fail(&L->doc, lc_yaml_map_get(&L->doc, map, "group"), NULL,
@@ -764,7 +724,7 @@ static int check_groups(loader *L, const lc_dataset *ds, yaml_node_t *samples)
 						  lc_yaml_line(fnode));
 				break;
 			}
-			double ang = rot_angle_deg(first->hand_R, s->hand_R);
+			double ang = rot_angle_deg(first->hand.R, s->hand.R);
 			if (ang > 0.5) {
 				rc = lc_yaml_fail(&L->doc, lc_yaml_map_get(&L->doc, map, "hand_R"), NULL,
 						  L->diag,
@@ -850,7 +810,7 @@ int lc_dataset_load(const char *dir, lc_dataset *ds, lc_diag *diag)
 			       dir);
 
 	loader L = { .dir = dir, .diag = diag };
-	char *path = path_join(dir, DATASET_FILE), *text = NULL;
+	char *path = lc_path_join(dir, DATASET_FILE), *text = NULL;
 	const char *raw = NULL;
 	size_t len = 0;
 	int rc, mapped = 0;

@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include "lasercal/dataset.h"
+#include "lasercal/fs.h"
 #include "lasercal/yaml_util.h"
 
 static uint64_t fnv(uint64_t h, const void *p, size_t n)
@@ -31,27 +32,18 @@ uint64_t lc_plan_fingerprint(const lc_plan *plan)
 	h = fnv(h, &n, sizeof n);
 	h = fnv(h, &plan->speed_mm_s, sizeof plan->speed_mm_s);
 	for (size_t i = 0; i < plan->n; i++) {
-		const lc_plan_pose *p = &plan->poses[i];
+		const lc_sample *p = &plan->poses[i];
 		int idx[4] = { p->plane, p->group, p->direction, p->step };
 		h = fnv(h, idx, sizeof idx);
-		h = fnv(h, p->flange.R, sizeof p->flange.R);
-		h = fnv(h, p->flange.t, sizeof p->flange.t);
+		h = fnv(h, p->hand.R, sizeof p->hand.R);
+		h = fnv(h, p->hand.t, sizeof p->hand.t);
 	}
 	return h;
 }
 
-static char *join(const char *dir, const char *name)
-{
-	size_t n = strlen(dir) + strlen(name) + 2;
-	char *p = malloc(n);
-	if (p)
-		snprintf(p, n, "%s/%s", dir, name);
-	return p;
-}
-
 int lc_run_manifest_write(const char *dir, const lc_config *cfg, const lc_plan *plan, lc_diag *diag)
 {
-	char *path = join(dir, LC_RUN_MANIFEST), *tmp = join(dir, LC_RUN_MANIFEST ".tmp");
+	char *path = lc_path_join(dir, LC_RUN_MANIFEST), *tmp = lc_path_join(dir, LC_RUN_MANIFEST ".tmp");
 	int rc = 0;
 	if (!path || !tmp) {
 		rc = lc_fail(diag, LC_ENOMEM, "out of memory");
@@ -87,7 +79,7 @@ int lc_resume_check(const char *dir, const lc_plan *plan, const lc_dataset *ds, 
 {
 	*n_done = 0;
 	memset(done, 0, plan->n);
-	char *path = join(dir, LC_RUN_MANIFEST);
+	char *path = lc_path_join(dir, LC_RUN_MANIFEST);
 	if (!path)
 		return lc_fail(diag, LC_ENOMEM, "out of memory");
 	lc_yaml_doc d = { 0 };
@@ -123,10 +115,10 @@ int lc_resume_check(const char *dir, const lc_plan *plan, const lc_dataset *ds, 
 		goto out;
 	}
 	for (size_t s = 0; s < ds->n_samples; s++) {
-		const lc_dataset_sample *x = &ds->samples[s];
+		const lc_sample *x = &ds->samples[s];
 		size_t i;
 		for (i = 0; i < plan->n; i++) {
-			const lc_plan_pose *p = &plan->poses[i];
+			const lc_sample *p = &plan->poses[i];
 			if (p->plane == x->plane && p->group == x->group && p->direction == x->direction &&
 			    p->step == x->step)
 				break;
@@ -160,7 +152,7 @@ int lc_resume_latest(const char *root, char *dir, size_t len, lc_diag *diag)
 	while ((e = readdir(d))) {
 		if (e->d_name[0] == '.' || strlen(e->d_name) >= sizeof best || strcmp(e->d_name, best) <= 0)
 			continue;
-		char *m = join(root, e->d_name), *mf = m ? join(m, LC_RUN_MANIFEST) : NULL;
+		char *m = lc_path_join(root, e->d_name), *mf = m ? lc_path_join(m, LC_RUN_MANIFEST) : NULL;
 		struct stat st;
 		if (mf && stat(mf, &st) == 0 && S_ISREG(st.st_mode))
 			snprintf(best, sizeof best, "%s", e->d_name);

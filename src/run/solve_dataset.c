@@ -8,6 +8,7 @@
 
 #include "lasercal/image.h"
 #include "lasercal/log.h"
+#include "lasercal/positioning.h"
 #include "lasercal/stripe.h"
 
 double lc_stripe_point_sigma(const lc_stripe_result *res)
@@ -27,7 +28,7 @@ double lc_stripe_point_sigma(const lc_stripe_result *res)
 /* Detect the stripe of sample i from its image (and laser-off frame). */
 static int detect_sample(lc_dataset *ds, size_t i, lc_stripe_detector *det, lc_diag *diag)
 {
-	lc_dataset_sample *s = &ds->samples[i];
+	lc_sample *s = &ds->samples[i];
 	char path[4096];
 	lc_image img = { 0 }, bg = { 0 };
 	lc_stripe_result res = { 0 };
@@ -78,7 +79,7 @@ static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, lc_diag 
 	lc_stripe_detector *det = NULL;
 	int rc = 0;
 	for (size_t i = 0; i < ds->n_samples && rc == 0; i++) {
-		lc_dataset_sample *s = &ds->samples[i];
+		lc_sample *s = &ds->samples[i];
 		if (s->image && (redetect || !s->has_points)) {
 			if (!det && !(det = lc_stripe_detector_create())) {
 				rc = lc_fail(diag, LC_ENOMEM, "out of memory");
@@ -94,12 +95,7 @@ static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, lc_diag 
 		}
 		if (s->n_points < 2)
 			continue; /* no stripe: nothing to fit */
-		lc_sample_in in = {
-			.plane = s->plane, .group = s->group, .direction = s->direction, .step = s->step,
-			.hand_R = s->hand_R, .hand_t = s->hand_t, .uv = s->points, .n_points = s->n_points,
-			.point_sigma = s->point_sigma,
-		};
-		if (lc_solver_add_sample(solver, &in) < 0)
+		if (lc_solver_add_sample(solver, s) < 0)
 			rc = lc_fail(diag, LC_EDATA, "%s/dataset.yaml: sample %zu: %s", ds->dir, i,
 				     lc_solver_error(solver));
 	}
@@ -154,25 +150,22 @@ int lc_cell_backproject(const lc_cell *c, int p, double u, double v, double X[3]
 int lc_positioning_error(const lc_cell *est, const lc_cell *truth, int plane, double *mean_mm,
 			 double *max_mm)
 {
-	enum { GRID = 21 };
 	double sum = 0, worst = 0;
 	int n = 0;
 	if (plane < 0 || plane >= truth->n_planes || plane >= est->n_planes)
 		return LC_EINVAL;
-	for (int i = 0; i < GRID; i++)
-		for (int j = 0; j < GRID; j++) {
-			double u = (truth->camera.width - 1) * (0.05 + 0.9 * i / (GRID - 1));
-			double v = (truth->camera.height - 1) * (0.05 + 0.9 * j / (GRID - 1));
-			double a[3], b[3];
-			if (lc_cell_backproject(truth, plane, u, v, b) < 0 || lc_cell_backproject(est, plane, u, v, a) < 0)
-				continue;
-			double e = sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
-					(a[2] - b[2]) * (a[2] - b[2]));
-			sum += e;
-			if (e > worst)
-				worst = e;
-			n++;
-		}
+	for (int k = 0; k < LC_POSITIONING_PIXELS; k++) {
+		double u, v, a[3], b[3];
+		lc_positioning_pixel(truth->camera.width, truth->camera.height, k, &u, &v);
+		if (lc_cell_backproject(truth, plane, u, v, b) < 0 || lc_cell_backproject(est, plane, u, v, a) < 0)
+			continue;
+		double e = sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
+				(a[2] - b[2]) * (a[2] - b[2]));
+		sum += e;
+		if (e > worst)
+			worst = e;
+		n++;
+	}
 	if (n == 0)
 		return LC_EDEGENERATE;
 	*mean_mm = sum / n;

@@ -49,11 +49,11 @@ int lc_verify_plan(const lc_plan *full, const lc_verify_config *limits, lc_plane
 
 /* Distance in the working plane between centre (u, v) back-projected through
  * cal and the stripe cal predicts for sample s; NaN when the ray misses. */
-static double plane_distance_mm(const lc_cell *cal, const lc_dataset_sample *s, double u, double v)
+static double plane_distance_mm(const lc_cell *cal, const lc_sample *s, double u, double v)
 {
 	double X[3], p0[3], dir[3];
 	if (lc_cell_backproject(cal, s->plane, u, v, X) < 0 ||
-	    lc_stripe_line_base(cal, s->plane, s->hand_R, s->hand_t, p0, dir) < 0)
+	    lc_stripe_line_base(cal, s->plane, s->hand.R, s->hand.t, p0, dir) < 0)
 		return NAN;
 	double w[3] = { X[0] - p0[0], X[1] - p0[1], X[2] - p0[2] };
 	double c[3] = { w[1] * dir[2] - w[2] * dir[1], w[2] * dir[0] - w[0] * dir[2], w[0] * dir[1] - w[1] * dir[0] };
@@ -78,7 +78,7 @@ int lc_verify_stats_compute(const lc_cell *cal, const lc_dataset *ds, lc_verify_
 			st->max_px = a;
 	}
 	for (size_t i = 0; i < ds->n_samples; i++) {
-		const lc_dataset_sample *s = &ds->samples[i];
+		const lc_sample *s = &ds->samples[i];
 		if (s->n_points)
 			st->samples++;
 		for (size_t k = 0; k < s->n_points; k++) {
@@ -212,8 +212,8 @@ int lc_verify_run(lc_config *cfg, const char *result_path, const char *dataset_r
 	int rc = lc_result_read(out->result_path, cal, diag);
 	if (rc < 0) {
 		if (access(out->result_path, F_OK) < 0)
-			lc_fail(diag, LC_EDATA, "%s: no calibration to verify: %s", out->result_path, strerror(errno));
-		rc = LC_EDATA;
+			rc = lc_fail(diag, LC_EDATA, "%s: no calibration to verify: %s", out->result_path,
+				     strerror(errno));
 		goto done;
 	}
 	const lc_camera *cc = &cal->refined.camera, *nc = &cfg->nominal.camera;
@@ -223,10 +223,8 @@ int lc_verify_run(lc_config *cfg, const char *result_path, const char *dataset_r
 		goto done;
 	}
 	if ((rc = lc_plan_build(cfg, &full, diag)) < 0 ||
-	    (rc = lc_verify_plan(&full, &cfg->verify, cfg->plane_change, &plan, diag)) < 0) {
-		rc = LC_EINVAL;
+	    (rc = lc_verify_plan(&full, &cfg->verify, cfg->plane_change, &plan, diag)) < 0)
 		goto done;
-	}
 	for (size_t i = 0; i < plan.n; i++)
 		if (plan.poses[i].plane >= cal->refined.n_planes) {
 			rc = lc_fail(diag, LC_EDATA, "%s: the calibration has %d working planes, the check needs plane %d",

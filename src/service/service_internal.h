@@ -112,7 +112,6 @@ typedef struct svc {
 } svc;
 
 /* ---- service.c ---- */
-double svc_now_mono(void);
 void svc_wake(svc *s);            /* wake the main loop's poll() (any thread) */
 void svc_reload_config(svc *s);   /* SIGHUP, or deferred until the run has ended */
 
@@ -142,7 +141,6 @@ void svc_request_abort(svc *s);
 void svc_finish_run(svc *s);      /* the worker has ended: record it, answer the waiters */
 
 /* ---- state_dir.c ---- */
-int svc_mkdir_p(const char *path, mode_t mode);
 int svc_setup_state_dir(svc *s);  /* datasets/, results/, the current result */
 int svc_take_lock(svc *s);        /* 0, LC_EINVAL (another instance), LC_EIO */
 void svc_set_current(svc *s, const char *result);

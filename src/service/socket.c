@@ -8,6 +8,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "lasercal/fs.h"
 #include "lasercal/log.h"
 #include "service/service_internal.h"
 
@@ -20,9 +21,11 @@ int svc_setup_socket(svc *s)
 	char *slash = strrchr(dir, '/');
 	if (slash && slash != dir) {
 		*slash = 0;
-		if (svc_mkdir_p(dir, 0755) < 0) {
-			LC_LOG(LC_LOG_ERR, "socket directory %s: %s", dir, strerror(errno));
-			return LC_EIO;
+		lc_diag why = { "" };
+		int rc = lc_mkdir_p(dir, 0755, &why);
+		if (rc < 0) {
+			LC_LOG(LC_LOG_ERR, "socket directory %s: %s", dir, why.msg);
+			return rc;
 		}
 	}
 	s->listen_fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
@@ -59,8 +62,11 @@ int svc_setup_socket(svc *s)
 	s->sock_bound = 1;
 	if (chmod(s->sock_path, 0660) < 0)
 		LC_LOG(LC_LOG_WARN, "%s: chmod 0660: %s", s->sock_path, strerror(errno));
+	/* Under the unit the socket is born in group lasercal already (the
+	 * service's own group), and its system call filter refuses chown: only
+	 * change the group when it differs. */
 	struct group *g = getgrnam(LC_SERVICE_GROUP);
-	if (g && chown(s->sock_path, (uid_t)-1, g->gr_gid) < 0)
+	if (g && (stat(s->sock_path, &st) < 0 || st.st_gid != g->gr_gid) && chown(s->sock_path, (uid_t)-1, g->gr_gid) < 0)
 		LC_LOG(LC_LOG_WARN, "%s: chgrp %s: %s (only the owner can use the socket)", s->sock_path,
 		       LC_SERVICE_GROUP, strerror(errno));
 	if (listen(s->listen_fd, 16) < 0) {

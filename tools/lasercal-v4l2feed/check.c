@@ -25,7 +25,6 @@
 #include "lasercal/config.h"
 #include "lasercal/driver.h"
 #include "lasercal/result.h"
-#include "lasercal/sim.h"
 #include "lasercal/stripe.h"
 #include "lasercal/synth.h"
 #include "lasercal/world_feed.h"
