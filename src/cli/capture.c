@@ -100,7 +100,7 @@ int lc_cmd_capture(int argc, char **argv)
 	if (rc < 0) {
 		fprintf(stderr, "lasercald: camera '%s': %s\n", cfg.camera.name, diag.msg);
 		lc_config_free(&cfg);
-		return rc == LC_EINVAL ? LC_EXIT_USAGE : LC_EXIT_HW;
+		return lc_exit_code(lc_driver_error(rc));
 	}
 	char what[512] = "";
 	if (ops->describe)
@@ -114,7 +114,7 @@ int lc_cmd_capture(int argc, char **argv)
 	int code = LC_EXIT_OK;
 	if (rc < 0) {
 		fprintf(stderr, "lasercald: camera '%s': %s\n", cfg.camera.name, diag.msg);
-		code = LC_EXIT_HW;
+		code = lc_exit_code(lc_driver_error(rc));
 	} else {
 		const lc_image *im = &fr.image;
 		printf("frame: %dx%d, %d-bit, largest value %d, sequence %llu\n", im->width, im->height, im->bits,

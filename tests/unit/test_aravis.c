@@ -426,7 +426,7 @@ static int open_text(const char *text, void **st, lc_diag *diag)
 {
 	lc_yaml_doc doc;
 	lc_diag d = { { 0 } };
-	int rc = lc_yaml_load_buffer(&doc, "test.yaml", (const unsigned char *)text, strlen(text), &d);
+	int rc = lc_yaml_load_buffer_as(&doc, LC_EINVAL, "test.yaml", (const unsigned char *)text, strlen(text), &d);
 	if (rc)
 		print_error("%s\n", d.msg);
 	assert_int_equal(rc, 0);
@@ -442,7 +442,7 @@ static int open_text(const char *text, void **st, lc_diag *diag)
 static int check_text(const char *text, lc_diag *diag)
 {
 	lc_yaml_doc doc;
-	assert_int_equal(lc_yaml_load_buffer(&doc, "test.yaml", (const unsigned char *)text, strlen(text), NULL), 0);
+	assert_int_equal(lc_yaml_load_buffer_as(&doc, LC_EINVAL, "test.yaml", (const unsigned char *)text, strlen(text), NULL), 0);
 	lc_driver_env env = { .doc = &doc, .config_path = "test.yaml" };
 	env.options = lc_config_section_options(&doc, "camera", NULL);
 	memset(diag, 0, sizeof *diag);
@@ -509,7 +509,10 @@ static void test_options(void **state)
 	for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
 		char text[512];
 		snprintf(text, sizeof text, CAM("%s"), bad[i].opts);
-		assert_int_equal(check_text(text, &d), LC_EINVAL);
+		int rc = check_text(text, &d);
+		if (rc != LC_EINVAL)
+			print_error("%s: %d: %s\n", bad[i].opts, rc, d.msg);
+		assert_int_equal(rc, LC_EINVAL);
 		assert_msg(d, bad[i].msg);
 	}
 	assert_int_equal(check_text("camera:\n  driver: aravis\n  options:\n    size: [8, 8]\n", &d), LC_EINVAL);

@@ -521,7 +521,7 @@ static int arv_measure(int w, int h, pid_t cam, int frames, arv_result *r)
 		 w, h);
 	lc_yaml_doc doc;
 	lc_diag diag = { "" };
-	if (lc_yaml_load_buffer(&doc, "bench.yaml", (const unsigned char *)text, strlen(text), &diag) < 0)
+	if (lc_yaml_load_buffer_as(&doc, LC_EINVAL, "bench.yaml", (const unsigned char *)text, strlen(text), &diag) < 0)
 		return fprintf(stderr, "%s\n", diag.msg), -1;
 	lc_driver_env env = { .doc = &doc, .config_path = "bench.yaml" };
 	env.options = lc_config_section_options(&doc, "camera", NULL);

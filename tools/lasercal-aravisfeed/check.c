@@ -88,7 +88,7 @@ static int try_open(int n, char **configs)
 			if (rc == 0)
 				ops->close(st);
 		}
-		printf("try %s: exit %d: %s\n", configs[i], rc == 0 ? 0 : rc == LC_EINVAL ? LC_EXIT_USAGE : LC_EXIT_HW,
+		printf("try %s: exit %d: %s\n", configs[i], lc_exit_code(lc_driver_error(rc)),
 		       rc == 0 ? "opened" : diag.msg);
 		if (loaded)
 			lc_config_free(&cfg);
@@ -141,7 +141,7 @@ int check_main(int argc, char **argv)
 	int rc = ops->open(&env, &st, &diag);
 	if (rc < 0) {
 		printf("open: %s\n", diag.msg);
-		return lc_exit_code(rc);
+		return lc_exit_code(lc_driver_error(rc));
 	}
 	int w, h;
 	ops->frame_size(st, &w, &h);
@@ -197,7 +197,7 @@ int check_main(int argc, char **argv)
 		printf("capture: %s\n", diag.msg);
 		ops->close(st);
 		lc_config_free(&cfg);
-		return lc_exit_code(rc) == LC_EXIT_USAGE ? LC_EXIT_USAGE : LC_EXIT_HW;
+		return lc_exit_code(lc_driver_error(rc));
 	}
 	check(got == frames, "%d of %d captures delivered a frame", got, frames);
 	check(fresh, "every frame exposed at or after the capture was asked for");
@@ -216,7 +216,7 @@ int check_main(int argc, char **argv)
 		if ((rc = ops->capture(st, nb, &fr, &diag)) < 0) {
 			printf("capture: %s\n", diag.msg);
 			ops->close(st);
-			return LC_EXIT_HW;
+			return lc_exit_code(lc_driver_error(rc));
 		}
 		uint64_t ahead = fr.sequence >= prev ? fr.sequence - prev : fr.sequence + 65535 - prev;
 		printf("fresh: after idling %.2f s the frame delivered is %llu frames newer (%.0f frames/s), %.1f ms after the request\n",
