@@ -38,13 +38,40 @@ typedef struct lc_yaml_doc {
 	int loaded;
 } lc_yaml_doc;
 
-/* Parse the first document of buf (len bytes). `file` names it in messages.
- * Not YAML / empty -> LC_EDATA with file and line. */
+/* Bounds on one kind of YAML input, enforced while the file is read and
+ * while its events arrive from the parser (src/formats/yaml_load.c), so that
+ * no input can take more than about max_bytes + 200 bytes per node of memory
+ * nor nest deep enough to make the scanner slow. */
+typedef struct lc_yaml_limits {
+	const char *what;   /* "configuration", "dataset", ... in messages */
+	size_t max_bytes;   /* the file or buffer */
+	unsigned max_depth; /* lists and mappings nested inside each other */
+	size_t max_nodes;   /* scalars, lists and mappings */
+} lc_yaml_limits;
+extern const lc_yaml_limits lc_yaml_limits_config;   /* -c FILE, the built-in cell */
+extern const lc_yaml_limits lc_yaml_limits_dataset;  /* DIR/dataset.yaml */
+extern const lc_yaml_limits lc_yaml_limits_result;   /* result files, truth.yaml */
+extern const lc_yaml_limits lc_yaml_limits_manifest; /* DIR/run.yaml */
+extern const lc_yaml_limits lc_yaml_limits_any;      /* anything else (tools, tests) */
+
+/* Parse buf (len bytes), which must hold exactly one document: a second one,
+ * an alias (*name), or a limit exceeded is LC_EDATA naming FILE:LINE, as is
+ * anything that is not YAML or an empty document. `file` names it in
+ * messages. The _limited forms take the limits of the input's kind; the
+ * others use lc_yaml_limits_any. */
+int lc_yaml_load_buffer_limited(lc_yaml_doc *d, const char *file, const unsigned char *buf,
+				size_t len, const lc_yaml_limits *lim, lc_diag *diag);
 int lc_yaml_load_buffer(lc_yaml_doc *d, const char *file, const unsigned char *buf, size_t len,
 			lc_diag *diag);
-/* Read the whole file into a malloc'ed, NUL-terminated buffer. LC_EDATA when
- * it cannot be opened or read (the message names the file and errno text). */
+/* Read the whole file into a malloc'ed, NUL-terminated buffer: a regular file
+ * of at most lim->max_bytes, opened without blocking (lasercal/infile.h).
+ * LC_EDATA when it cannot be opened or read, is not a regular file or is too
+ * large (the message names the file). */
+int lc_yaml_read_file_limited(const char *path, const lc_yaml_limits *lim, unsigned char **buf,
+			      size_t *len, lc_diag *diag);
 int lc_yaml_read_file(const char *path, unsigned char **buf, size_t *len, lc_diag *diag);
+int lc_yaml_load_file_limited(lc_yaml_doc *d, const char *path, const lc_yaml_limits *lim,
+			      lc_diag *diag);
 int lc_yaml_load_file(lc_yaml_doc *d, const char *path, lc_diag *diag);
 void lc_yaml_doc_free(lc_yaml_doc *d);
 

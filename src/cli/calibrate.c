@@ -12,6 +12,7 @@
 #include "lasercal/cli.h"
 #include "lasercal/config.h"
 #include "lasercal/fisher.h"
+#include "lasercal/infile.h"
 #include "lasercal/log.h"
 #include "lasercal/plan.h"
 #include "lasercal/result.h"
@@ -162,6 +163,14 @@ int lc_cmd_calibrate(int argc, char **argv)
 	lc_config cfg;
 	if (load_config(cfg_path, &cfg) < 0)
 		return LC_EXIT_USAGE;
+	/* a result path that cannot take the result is refused before the robot moves */
+	lc_diag out_why = { "" };
+	if (lc_outfile_check(opt.result_path ? opt.result_path : cfg.result_path,
+			     opt.result_path ? "-o" : "output.result", &out_why) < 0) {
+		LC_LOG(LC_LOG_ERR, "%s", out_why.msg);
+		lc_config_free(&cfg);
+		return LC_EXIT_USAGE;
+	}
 	char resume_dir[1100];
 	if (resume) {
 		lc_diag why = { "" };

@@ -7,6 +7,7 @@
 #include "lasercal/calibrate.h"
 #include "lasercal/cli.h"
 #include "lasercal/dataset.h"
+#include "lasercal/infile.h"
 #include "lasercal/log.h"
 #include "lasercal/report.h"
 #include "lasercal/result.h"
@@ -102,7 +103,13 @@ int lc_cmd_solve(int argc, char **argv)
 
 	lc_dataset ds;
 	lc_diag diag = { "" };
-	int rc = lc_dataset_load(dir, &ds, &diag);
+	/* a result path that cannot take the result is refused before the solve */
+	int rc = lc_outfile_check(out_path, "-o", &diag);
+	if (rc < 0) {
+		LC_LOG(LC_LOG_ERR, "%s", diag.msg);
+		return LC_EXIT_USAGE;
+	}
+	rc = lc_dataset_load(dir, &ds, &diag);
 	if (rc < 0) {
 		LC_LOG(LC_LOG_ERR, "%s", diag.msg);
 		return LC_EXIT_DATA;
@@ -119,16 +126,18 @@ int lc_cmd_solve(int argc, char **argv)
 	lc_solution sol;
 	int exit_code = LC_EXIT_OK;
 	rc = lc_solve_dataset(&ds, &opt, redetect, &sol, &diag);
+	/* exit codes as everywhere (lc_exit_code): 4 for the data (also when they
+	 * cannot determine the cell) and the result file's I/O, 1 for no convergence */
 	switch (rc) {
 	case 0:
 		break;
 	case LC_EDATA:
 		LC_LOG(LC_LOG_ERR, "%s", diag.msg);
-		exit_code = LC_EXIT_DATA;
+		exit_code = lc_exit_code(rc);
 		goto out;
 	case LC_EDEGENERATE:
 		LC_LOG(LC_LOG_ERR, "%s: the data cannot determine the calibration: %s", dir, diag.msg);
-		exit_code = LC_EXIT_DATA;
+		exit_code = lc_exit_code(rc);
 		goto out;
 	case LC_ENOCONV:
 		if (!quiet)
@@ -136,11 +145,11 @@ int lc_cmd_solve(int argc, char **argv)
 		/* Keep the previous result valid: a failed calibration writes nothing. */
 		LC_LOG(LC_LOG_ERR, "%s: calibration did not converge (%s); %s left unchanged", dir, diag.msg,
 		       out_path);
-		exit_code = LC_EXIT_FAILED;
+		exit_code = lc_exit_code(rc);
 		goto out;
 	default:
 		LC_LOG(LC_LOG_ERR, "%s: solve failed: %s", dir, diag.msg);
-		exit_code = LC_EXIT_FAILED;
+		exit_code = lc_exit_code(rc);
 		goto out;
 	}
 	if (!quiet)
@@ -148,7 +157,7 @@ int lc_cmd_solve(int argc, char **argv)
 	rc = lc_result_write(out_path, &sol, 1, &diag);
 	if (rc < 0) {
 		LC_LOG(LC_LOG_ERR, "%s", diag.msg);
-		exit_code = LC_EXIT_FAILED;
+		exit_code = lc_exit_code(rc); /* 4: the result file, as with --calibrate */
 		goto out;
 	}
 	if (!quiet)

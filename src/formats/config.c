@@ -774,7 +774,8 @@ int lc_config_load_buffer(const char *name, const char *text, size_t len, lc_con
 	cfg->path = strdup(name ? name : "(config)");
 	if (!cfg->path)
 		return lc_fail(diag, LC_ENOMEM, "out of memory");
-	int rc = lc_yaml_load_buffer(&cfg->doc, cfg->path, (const unsigned char *)text, len, diag);
+	int rc = lc_yaml_load_buffer_limited(&cfg->doc, cfg->path, (const unsigned char *)text, len,
+					     &lc_yaml_limits_config, diag);
 	if (rc == 0)
 		rc = parse_root(cfg, diag);
 	if (rc < 0) {
@@ -789,7 +790,7 @@ int lc_config_load(const char *path, lc_config *cfg, lc_diag *diag)
 	memset(cfg, 0, sizeof *cfg);
 	unsigned char *buf;
 	size_t len;
-	int rc = lc_yaml_read_file(path, &buf, &len, diag);
+	int rc = lc_yaml_read_file_limited(path, &lc_yaml_limits_config, &buf, &len, diag);
 	if (rc < 0)
 		return einval(rc);
 	rc = lc_config_load_buffer(path, (const char *)buf, len, cfg, diag);

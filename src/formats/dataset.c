@@ -11,6 +11,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "lasercal/image.h"
+#include "lasercal/infile.h"
 #include "lasercal/log.h"
 #include "lasercal/model.h"
 #include "lasercal/yaml_util.h"
@@ -195,7 +197,7 @@ int lc_dataset_writer_reopen(const char *dir, lc_dataset_writer **out, size_t *n
 	int rc;
 	unsigned char *buf = NULL;
 	size_t len = 0;
-	if ((rc = lc_yaml_read_file(w->path, &buf, &len, diag)) < 0)
+	if ((rc = lc_yaml_read_file_limited(w->path, &lc_yaml_limits_dataset, &buf, &len, diag)) < 0)
 		goto fail;
 	/* A crash inside the write() of an item (a kill, a power cut) can leave
 	 * it torn: a file that does not end in a newline, or that does not load
@@ -512,26 +514,29 @@ static long fast_prepass(fast_table *t, const char *in, size_t len, char *out)
 
 /* Map the file read-only: reading 5 MB into fresh heap memory costs ~20 ms of
  * page faults here, mapping the page cache ~3 ms. Falls back to reading
- * (pipes, empty files). */
+ * (empty files). A regular file within the dataset limit only (infile.h). */
 static int map_file(const char *path, const char **buf, size_t *len, int *mapped, lc_diag *diag)
 {
 	*mapped = 0;
-	int fd = open(path, O_RDONLY | O_CLOEXEC);
-	struct stat st;
-	if (fd >= 0 && fstat(fd, &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0) {
-		void *p = mmap(NULL, (size_t)st.st_size, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
+	int fd;
+	size_t size;
+	int rc = lc_infile_open(path, lc_yaml_limits_dataset.what, lc_yaml_limits_dataset.max_bytes, &fd,
+				&size, diag);
+	if (rc < 0)
+		return rc == LC_EIO ? LC_EDATA : rc;
+	if (size > 0) {
+		void *p = mmap(NULL, size, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
 		if (p != MAP_FAILED) {
 			close(fd);
 			*buf = p;
-			*len = (size_t)st.st_size;
+			*len = size;
 			*mapped = 1;
 			return 0;
 		}
 	}
-	if (fd >= 0)
-		close(fd);
+	close(fd);
 	unsigned char *b;
-	LC_TRY(lc_yaml_read_file(path, &b, len, diag));
+	LC_TRY(lc_yaml_read_file_limited(path, &lc_yaml_limits_dataset, &b, len, diag));
 	*buf = (const char *)b;
 	return 0;
 }
@@ -594,7 +599,7 @@ static char *dup_str(const char *s)
 	return s ? strdup(s) : NULL;
 }
 
-/* Optional file-name key (image, background): must name a readable file in DIR. */
+/* Optional file-name key (image, background): must name a readable regular file, relative to DIR. */
 static int load_file_key(loader *L, yaml_node_t *map, size_t i, const char *key, char **out)
 {
 	yaml_node_t *n = lc_yaml_map_get(&L->doc, map, key);
@@ -604,7 +609,13 @@ static int load_file_key(loader *L, yaml_node_t *map, size_t i, const char *key,
 	const char *name;
 	key_ctx(ctx, sizeof ctx, i, key);
 	LC_TRY(lc_yaml_get_string(&L->doc, n, ctx, &name, L->diag));
-	char *full = name[0] == '/' ? strdup(name) : path_join(L->dir, name);
+	/* relative to DIR (doc/formats.md), so that a dataset moves as a whole and
+	 * every reader (--redetect, the report, --resume) finds the same file */
+	if (name[0] == '/')
+		return lc_yaml_fail(&L->doc, n, ctx, L->diag,
+				    "'%.200s' is an absolute path; image paths are relative to the dataset directory",
+				    name);
+	char *full = path_join(L->dir, name);
 	if (!full)
 		return lc_fail(L->diag, LC_ENOMEM, "out of memory");
 	struct stat st;
@@ -822,6 +833,11 @@ static int load_header(loader *L, yaml_node_t *root, lc_dataset *ds, yaml_node_t
 	if (ds->image_width <= 0 || ds->image_height <= 0)
 		return lc_yaml_fail(d, n, "key 'image_size'", L->diag, "%d x %d is not a positive size",
 				    ds->image_width, ds->image_height);
+	if (ds->image_width > LC_IMAGE_MAX_SIDE || ds->image_height > LC_IMAGE_MAX_SIDE ||
+	    (long)ds->image_width * ds->image_height > LC_IMAGE_MAX_PIXELS)
+		return lc_yaml_fail(d, n, "key 'image_size'", L->diag,
+				    "%d x %d is over the limit (%d per side, %ld pixels)", ds->image_width,
+				    ds->image_height, LC_IMAGE_MAX_SIDE, (long)LC_IMAGE_MAX_PIXELS);
 
 	if (!(n = lc_yaml_map_get(d, root, "samples")))
 		return lc_yaml_fail(d, root, NULL, L->diag, "missing key 'samples'");
@@ -870,7 +886,8 @@ int lc_dataset_load(const char *dir, lc_dataset *ds, lc_diag *diag)
 		rc = lc_fail(diag, LC_ENOMEM, "out of memory");
 		goto out;
 	}
-	rc = lc_yaml_load_buffer(&L.doc, path, (const unsigned char *)text, (size_t)flen, diag);
+	rc = lc_yaml_load_buffer_limited(&L.doc, path, (const unsigned char *)text, (size_t)flen,
+					 &lc_yaml_limits_dataset, diag);
 	free(text);
 	text = NULL;
 	if (rc < 0)

@@ -477,7 +477,7 @@ int lc_result_read(const char *path, lc_solution *sol, lc_diag *diag)
 {
 	memset(sol, 0, sizeof *sol);
 	reader r = { .diag = diag };
-	LC_TRY(lc_yaml_load_file(&r.doc, path, diag));
+	LC_TRY(lc_yaml_load_file_limited(&r.doc, path, &lc_yaml_limits_result, diag));
 	int rc = read_result(&r, sol);
 	lc_yaml_doc_free(&r.doc);
 	if (rc < 0)

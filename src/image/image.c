@@ -1,5 +1,6 @@
 /* Grey images and their files: binary PGM (P5) and greyscale PNG (libpng). */
 #include "lasercal/image.h"
+#include "lasercal/infile.h"
 
 #include <errno.h>
 #include <png.h>
@@ -8,7 +9,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define MAX_FILE_BYTES ((size_t)1 << 31)
+/* the largest image at 8 bytes a pixel (16-bit RGBA) and more: a file beyond it is not an image */
+#define MAX_FILE_BYTES ((size_t)LC_IMAGE_MAX_PIXELS * 8)
 
 static int check_size(int w, int h, const char *name, lc_diag *diag)
 {
@@ -304,35 +306,10 @@ int lc_image_read_mem(const void *buf, size_t len, const char *name, lc_image *i
 int lc_image_read(const char *path, lc_image *img, lc_diag *diag)
 {
 	memset(img, 0, sizeof *img);
-	FILE *f = fopen(path, "rb");
-	if (!f)
-		return lc_fail(diag, LC_EIO, "%s: cannot open: %s", path, strerror(errno));
-	if (fseek(f, 0, SEEK_END) != 0) {
-		fclose(f);
-		return lc_fail(diag, LC_EIO, "%s: cannot seek (not a regular file?)", path);
-	}
-	long size = ftell(f);
-	rewind(f);
-	if (size < 0) {
-		fclose(f);
-		return lc_fail(diag, LC_EIO, "%s: cannot tell the size: %s", path, strerror(errno));
-	}
-	if ((size_t)size > MAX_FILE_BYTES) {
-		fclose(f);
-		return lc_fail(diag, LC_EDATA, "%s: file of %ld bytes is absurdly large", path, size);
-	}
-	unsigned char *buf = malloc(size ? (size_t)size : 1);
-	if (!buf) {
-		fclose(f);
-		return lc_fail(diag, LC_ENOMEM, "%s: out of memory (%ld bytes)", path, size);
-	}
-	size_t got = fread(buf, 1, (size_t)size, f);
-	int err = ferror(f);
-	fclose(f);
-	if (err || got != (size_t)size) {
-		free(buf);
-		return lc_fail(diag, LC_EIO, "%s: read error", path);
-	}
+	/* a regular file only, opened without blocking, within the limit (infile.h) */
+	unsigned char *buf;
+	size_t got;
+	LC_TRY(lc_infile_read(path, "image", MAX_FILE_BYTES, &buf, &got, diag));
 	int rc = lc_image_read_mem(buf, got, path, img, diag);
 	free(buf);
 	return rc;

@@ -92,7 +92,7 @@ int lc_resume_check(const char *dir, const lc_plan *plan, const lc_dataset *ds, 
 		return lc_fail(diag, LC_ENOMEM, "out of memory");
 	lc_yaml_doc d = { 0 };
 	lc_diag why = { "" };
-	int rc = lc_yaml_load_file(&d, path, &why);
+	int rc = lc_yaml_load_file_limited(&d, path, &lc_yaml_limits_manifest, &why);
 	if (rc < 0) {
 		rc = lc_fail(diag, LC_EINVAL, "%s: cannot resume: no readable run manifest (%s)", dir, why.msg);
 		goto out;

@@ -223,6 +223,22 @@ static int capture_and_detect(run *r, const lc_plan_pose *p, const lc_rigid *act
 	return 0;
 }
 
+/* Remove the frames of a pose whose sample could not be appended: no sample
+ * names them, and the pose is recorded again by --resume. */
+static void drop_frames(run *r, const char *rel, const char *rel_bg)
+{
+	char path[1300];
+	for (int k = 0; k < 2; k++) {
+		const char *name = k ? rel_bg : rel;
+		if (!name)
+			continue;
+		snprintf(path, sizeof path, "%s/%s", r->out->dataset_dir, name);
+		if (unlink(path) != 0 && errno != ENOENT)
+			LC_LOG(LC_LOG_WARN, "%s: cannot remove the frame of the sample not recorded: %s", path,
+			       strerror(errno));
+	}
+}
+
 /* Record pose i: frames to DIR/frames, the sample appended (fsync) at once. */
 static int record_sample(run *r, size_t i, const lc_plan_pose *p, const lc_rigid *actual,
 			 const lc_image *img, const lc_image *bg, const lc_stripe_result *res, lc_diag *diag)
@@ -236,12 +252,17 @@ static int record_sample(run *r, size_t i, const lc_plan_pose *p, const lc_rigid
 	if (r->cfg->plan.laser_off_frame) {
 		snprintf(rel_bg, sizeof rel_bg, "frames/%06zu_off.pgm", i);
 		snprintf(path, sizeof path, "%s/%s", r->out->dataset_dir, rel_bg);
-		if (lc_image_write_pgm(path, bg, diag) < 0)
+		if (lc_image_write_pgm(path, bg, diag) < 0) {
+			drop_frames(r, rel, NULL);
 			return LC_EIO;
+		}
 	}
+	const char *bg_name = r->cfg->plan.laser_off_frame ? rel_bg : NULL;
 	double *pts = malloc(2 * res->n * sizeof *pts);
-	if (!pts)
+	if (!pts) {
+		drop_frames(r, rel, bg_name);
 		return lc_fail(diag, LC_ENOMEM, "out of memory");
+	}
 	for (size_t k = 0; k < res->n; k++) {
 		pts[2 * k] = res->pts[k].u;
 		pts[2 * k + 1] = res->pts[k].v;
@@ -254,6 +275,8 @@ static int record_sample(run *r, size_t i, const lc_plan_pose *p, const lc_rigid
 	memcpy(s.hand_t, actual->t, sizeof s.hand_t);
 	rc = lc_dataset_writer_append(r->writer, &s, diag);
 	free(pts);
+	if (rc < 0)
+		drop_frames(r, rel, bg_name);
 	return rc < 0 ? LC_EIO : 0;
 }
 

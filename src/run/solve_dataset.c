@@ -24,6 +24,16 @@ double lc_stripe_point_sigma(const lc_stripe_result *res)
 	return n ? sqrt(ss / (double)n) : 0;
 }
 
+/* A frame of another size than the dataset's image_size would put the
+ * stripes, the principal point and the report's grid in another image. */
+static int check_frame_size(const lc_dataset *ds, const lc_image *img, const char *path, lc_diag *why)
+{
+	if (img->width == ds->image_width && img->height == ds->image_height)
+		return 0;
+	return lc_fail(why, LC_EDATA, "%s is %d x %d, but the dataset's image_size is %d x %d", path,
+		       img->width, img->height, ds->image_width, ds->image_height);
+}
+
 /* Detect the stripe of sample i from its image (and laser-off frame). */
 static int detect_sample(lc_dataset *ds, size_t i, lc_stripe_detector *det, lc_diag *diag)
 {
@@ -36,9 +46,13 @@ static int detect_sample(lc_dataset *ds, size_t i, lc_stripe_detector *det, lc_d
 
 	snprintf(path, sizeof path, "%s/%s", ds->dir, s->image);
 	rc = lc_image_read(path, &img, &why);
+	if (rc == 0)
+		rc = check_frame_size(ds, &img, path, &why);
 	if (rc == 0 && s->background) {
 		snprintf(path, sizeof path, "%s/%s", ds->dir, s->background);
 		rc = lc_image_read(path, &bg, &why);
+		if (rc == 0)
+			rc = check_frame_size(ds, &bg, path, &why);
 	}
 	if (rc == 0) {
 		lc_stripe_opts opts;
@@ -73,6 +87,23 @@ static int detect_sample(lc_dataset *ds, size_t i, lc_stripe_detector *det, lc_d
 	return rc;
 }
 
+/* Stripe centres lie in the image the solver and the report assume (a
+ * pixel's centre at integer coordinates; up to a pixel beyond the border):
+ * a point outside means an image_size that does not match the frames. */
+static int check_points_inside(const lc_dataset *ds, size_t i, lc_diag *diag)
+{
+	const lc_dataset_sample *s = &ds->samples[i];
+	for (size_t k = 0; k < s->n_points; k++) {
+		double u = s->points[2 * k], v = s->points[2 * k + 1];
+		if (!(u >= -1 && u <= ds->image_width && v >= -1 && v <= ds->image_height))
+			return lc_fail(diag, LC_EDATA,
+				       "%s/dataset.yaml: sample %zu: point %zu (%g, %g) lies outside the image "
+				       "(image_size %d x %d): image_size does not match the frames",
+				       ds->dir, i, k, u, v, ds->image_width, ds->image_height);
+	}
+	return 0;
+}
+
 static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, lc_diag *diag)
 {
 	lc_stripe_detector *det = NULL;
@@ -94,6 +125,8 @@ static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, lc_diag 
 		}
 		if (s->n_points < 2)
 			continue; /* no stripe: nothing to fit */
+		if ((rc = check_points_inside(ds, i, diag)) < 0)
+			break;
 		lc_sample_in in = {
 			.plane = s->plane, .group = s->group, .direction = s->direction, .step = s->step,
 			.hand_R = s->hand_R, .hand_t = s->hand_t, .uv = s->points, .n_points = s->n_points,
@@ -107,6 +140,15 @@ static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, lc_diag 
 	return rc;
 }
 
+/* Samples with a stripe to fit (what the solver was given). */
+static size_t count_stripes(const lc_dataset *ds)
+{
+	size_t n = 0;
+	for (size_t i = 0; i < ds->n_samples; i++)
+		n += ds->samples[i].has_points && ds->samples[i].n_points >= 2;
+	return n;
+}
+
 int lc_solve_dataset(lc_dataset *ds, const lc_solver_options *opt_in, int redetect, lc_solution *sol,
 		     lc_diag *diag)
 {
@@ -118,6 +160,11 @@ int lc_solve_dataset(lc_dataset *ds, const lc_solver_options *opt_in, int redete
 	if (!solver)
 		return lc_fail(diag, LC_ENOMEM, "out of memory");
 	int rc = add_samples(solver, ds, redetect, diag);
+	if (rc == 0 && !count_stripes(ds))
+		rc = lc_fail(diag, LC_EDATA,
+			     "%s/dataset.yaml: none of the %zu samples has a stripe (no points, and none found in "
+			     "the images; a 'background' equal to its 'image' cancels the stripe)",
+			     ds->dir, ds->n_samples);
 	if (rc == 0) {
 		rc = lc_solver_solve(solver, sol);
 		if (rc < 0)

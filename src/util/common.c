@@ -29,7 +29,9 @@ int lc_exit_code(int err)
 	case LC_ELINK:
 	case LC_ETIMEOUT: return LC_EXIT_HW;
 	case LC_EDATA:
-	case LC_EIO: return LC_EXIT_DATA;
+	case LC_EIO:
+	case LC_EDEGENERATE: /* the data cannot determine the cell: the dataset's fault */
+		return LC_EXIT_DATA;
 	default: return LC_EXIT_FAILED;
 	}
 }
