@@ -183,6 +183,8 @@ extern "C" int lc_report_fit_opencv(const lc_camera *c, int n, double step_px, l
 			return lc_fail(diag, LC_EINVAL, "OpenCV distortion fit: camera has no valid K or image size");
 		if (!(step_px > 0))
 			step_px = 4;
+		// at most ~1024 x 1024 fitting points, whatever the image size (64 Mpx at most)
+		step_px = std::fmax(step_px, std::fmax(c->width, c->height) / 1024.0);
 		out->n = n;
 		// Distortion-free camera: exactly zero, not 1e-20 noise.
 		if (!(c->k1 == 0 && c->k2 == 0 && c->p1 == 0 && c->p2 == 0)) {
@@ -197,15 +199,20 @@ extern "C" int lc_report_fit_opencv(const lc_camera *c, int n, double step_px, l
 				return lc_fail(diag, LC_EINTERNAL, "OpenCV distortion fit: coefficients not finite");
 
 		// Error over every pixel of the image, so that the stated maximum
-		// holds for any pixel a user may try, not just the fitting grid.
-		double worst = 0, sum2 = 0, skew_worst = 0, ring[4] = { 0, 0, 0, 0 };
+		// holds for any pixel a user may try, not just the fitting grid
+		// (above 16 Mpx every stride-th pixel per axis: the cost stays bounded).
+		const int stride = (int)std::ceil(std::sqrt((double)c->width * c->height / (16.0 * 1024 * 1024)));
+		double worst = 0, sum2 = 0, skew_worst = 0, ring[4] = { 0, 0, 0, 0 }, count = 0;
 		double rmax = 0;
 		for (int cu = 0; cu < 2; cu++)
 			for (int cv_ = 0; cv_ < 2; cv_++)
 				rmax = std::fmax(rmax, std::hypot(cu * (c->width - 1) - c->u0, cv_ * (c->height - 1) - c->v0));
-		for (int v = 0; v < c->height; v++) {
+		// the next index after i in 0..n-1 by stride, the last one always included
+		auto next = [stride](int i, int n) { return i + stride < n || i == n - 1 ? i + stride : n - 1; };
+		for (int v = 0; v < c->height; v = next(v, c->height)) {
 			skew_worst = std::fmax(skew_worst, std::fabs(c->skew * c->fu * (v - c->v0) / c->fv));
-			for (int u = 0; u < c->width; u++) {
+			for (int u = 0; u < c->width; u = next(u, c->width)) {
+				count++;
 				double xu[2], uv[2];
 				lc_camera_undistort(c, u, v, xu);
 				lc_report_cv_model_project(c, out->D, n, xu, uv);
@@ -221,7 +228,7 @@ extern "C" int lc_report_fit_opencv(const lc_camera *c, int n, double step_px, l
 		for (int b = 0; b < 4; b++)
 			out->max_px_by_radius[b] = b ? std::fmax(ring[b], out->max_px_by_radius[b - 1]) : ring[0];
 		out->max_px = worst;
-		out->rms_px = std::sqrt(sum2 / ((double)c->width * c->height));
+		out->rms_px = std::sqrt(sum2 / count);
 		out->skew_px = skew_worst;
 		if (!std::isfinite(worst))
 			return lc_fail(diag, LC_EINTERNAL, "OpenCV distortion fit: error not finite");
