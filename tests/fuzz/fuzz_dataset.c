@@ -7,6 +7,7 @@
 #include <math.h>
 
 #include "lasercal/dataset.h"
+#include "lasercal/image.h"
 
 static int fuzz_dataset(const uint8_t *data, size_t size, lc_diag *diag)
 {
@@ -29,10 +30,16 @@ static int fuzz_dataset(const uint8_t *data, size_t size, lc_diag *diag)
 		return rc;
 	}
 	FUZZ_ASSERT(ds.n_samples > 0 && !strcmp(ds.laser, "line"));
+	/* the input bounds (doc/reliability.md): image_size within the image caps */
+	FUZZ_ASSERT(ds.image_width > 0 && ds.image_height > 0 && ds.image_width <= LC_IMAGE_MAX_SIDE &&
+		    ds.image_height <= LC_IMAGE_MAX_SIDE &&
+		    (long)ds.image_width * ds.image_height <= LC_IMAGE_MAX_PIXELS);
 	for (size_t i = 0; i < ds.n_samples; i++) {
 		const lc_dataset_sample *s = &ds.samples[i];
 		FUZZ_ASSERT(s->plane >= 0 && s->group >= 0 && s->direction >= -1);
 		FUZZ_ASSERT(s->image || s->has_points);
+		FUZZ_ASSERT(!s->image || s->image[0] != '/'); /* relative to DIR */
+		FUZZ_ASSERT(!s->background || s->background[0] != '/');
 		for (int k = 0; k < 9; k++)
 			FUZZ_ASSERT(isfinite(s->hand_R[k]));
 		for (size_t k = 0; k < 2 * s->n_points; k++)

@@ -1,0 +1,3 @@
+lasercal_config: 1
+---
+lasercal_config: 1

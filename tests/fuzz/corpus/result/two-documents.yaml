@@ -1,0 +1,4 @@
+lasercal_result: 1
+...
+---
+lasercal_result: 1
