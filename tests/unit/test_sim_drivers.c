@@ -36,7 +36,7 @@
 static void make_env(lc_yaml_doc *doc, const char *text, const char *section, lc_driver_env *env)
 {
 	lc_diag diag = { { 0 } };
-	int rc = lc_yaml_load_buffer_as(doc, LC_EINVAL, "test.yaml", (const unsigned char *)text, strlen(text), &diag);
+	int rc = lc_yaml_load_buffer_limited(doc, "test.yaml", (const unsigned char *)text, strlen(text), &lc_yaml_limits_config, &diag);
 	if (rc)
 		print_error("%s\n", diag.msg);
 	assert_int_equal(rc, 0);
@@ -197,7 +197,10 @@ static void test_robot_motion_time(void **state)
 	struct timespec ts = { 0, 50 * 1000 * 1000 };
 	nanosleep(&ts, NULL);
 	assert_int_equal(ops->read_pose(r, &mid, &diag), 0);
-	assert_true(mid.t[0] > a.t[0] + 5 && mid.t[0] < b.t[0] - 5); /* under way */
+	/* under way, when the machine let us look while it moves (a loaded
+	 * machine may oversleep past the 0.1 s move) */
+	if (lc_monotonic_s() - t0 < 0.08)
+		assert_true(mid.t[0] > a.t[0] + 5 && mid.t[0] < b.t[0] - 5);
 	/* a timeout shorter than the move */
 	assert_int_equal(ops->wait_settled(r, 0.01, &diag), LC_ETIMEOUT);
 	assert_non_null(strstr(diag.msg, "not settled"));
