@@ -104,19 +104,28 @@ static void expect_refused(const char *text, const lc_yaml_limits *lim, const ch
 		fail_msg("message lacks \"%s\": %s", want, diag.msg);
 }
 
+static char *append(char *w, const char *s)
+{
+	size_t n = strlen(s);
+	memcpy(w, s, n);
+	return w + n;
+}
+
 static char *repeat(const char *head, const char *unit, size_t n, const char *mid, const char *unit2,
 		    size_t n2, const char *tail)
 {
 	size_t len = strlen(head) + strlen(unit) * n + strlen(mid) + strlen(unit2) * n2 + strlen(tail) + 1;
-	char *b = malloc(len), *w = b;
-	assert_non_null(b);
-	w += sprintf(w, "%s", head);
+	char *b = malloc(len);
+	if (!b)
+		fail_msg("out of memory building a %zu-byte document", len);
+	char *w = append(b, head);
 	for (size_t i = 0; i < n; i++)
-		w += sprintf(w, "%s", unit);
-	w += sprintf(w, "%s", mid);
+		w = append(w, unit);
+	w = append(w, mid);
 	for (size_t i = 0; i < n2; i++)
-		w += sprintf(w, "%s", unit2);
-	sprintf(w, "%s", tail);
+		w = append(w, unit2);
+	w = append(w, tail);
+	*w = '\0';
 	return b;
 }
 
