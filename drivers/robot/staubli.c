@@ -5,6 +5,7 @@
  * driver reconnects only to send STOP and switch the laser off, then fails. */
 #include "lasercal/link.h"
 #include "lasercal/log.h"
+#include "lasercal/options.h"
 
 #include <math.h>
 #include <signal.h>
@@ -26,38 +27,6 @@ typedef struct staubli {
 
 /* ---- options ---- */
 
-static int opt_choice(lc_yaml_doc *d, yaml_node_t *n, const char *ctx, const char *const *names,
-		      int *out, lc_diag *diag)
-{
-	const char *s;
-	LC_TRY(lc_yaml_get_string(d, n, ctx, &s, diag));
-	char all[128] = "";
-	for (int i = 0; names[i]; i++) {
-		if (!strcmp(s, names[i]))
-			return *out = i, 0;
-		snprintf(all + strlen(all), sizeof all - strlen(all), "%s%s", i ? ", " : "", names[i]);
-	}
-	return lc_yaml_fail(d, n, ctx, diag, "'%s' is not one of %s", s, all);
-}
-
-static int opt_double(lc_yaml_doc *d, yaml_node_t *n, const char *ctx, double lo, double hi,
-		      double *out, lc_diag *diag)
-{
-	LC_TRY(lc_yaml_get_double(d, n, ctx, LC_YAML_FINITE, out, diag));
-	if (*out < lo || *out > hi)
-		return lc_yaml_fail(d, n, ctx, diag, "%g is outside [%g, %g]", *out, lo, hi);
-	return 0;
-}
-
-static int opt_int(lc_yaml_doc *d, yaml_node_t *n, const char *ctx, int lo, int hi, int *out,
-		   lc_diag *diag)
-{
-	LC_TRY(lc_yaml_get_int(d, n, ctx, out, diag));
-	if (*out < lo || *out > hi)
-		return lc_yaml_fail(d, n, ctx, diag, "%d is outside [%d, %d]", *out, lo, hi);
-	return 0;
-}
-
 static int parse_timeouts(lc_yaml_doc *d, yaml_node_t *map, lc_link_config *c, lc_diag *diag)
 {
 	LC_TRY(lc_yaml_check_map(d, map, "staubli: key 'timeouts'", diag));
@@ -68,13 +37,13 @@ static int parse_timeouts(lc_yaml_doc *d, yaml_node_t *map, lc_link_config *c, l
 		char ctx[96];
 		snprintf(ctx, sizeof ctx, "staubli: key 'timeouts.%.40s'", key);
 		if (!strcmp(key, "reply"))
-			LC_TRY(opt_double(d, v, ctx, 0.01, 60, &c->reply_timeout_s, diag));
+			LC_TRY(lc_opt_double(d, v, ctx, 0.01, 60, &c->reply_timeout_s, diag));
 		else if (!strcmp(key, "retries"))
-			LC_TRY(opt_int(d, v, ctx, 0, 10, &c->retries, diag));
+			LC_TRY(lc_opt_int(d, v, ctx, 0, 10, &c->retries, diag));
 		else if (!strcmp(key, "reconnect"))
-			LC_TRY(opt_double(d, v, ctx, 0, 600, &c->reconnect_s, diag));
+			LC_TRY(lc_opt_double(d, v, ctx, 0, 600, &c->reconnect_s, diag));
 		else if (!strcmp(key, "connect"))
-			LC_TRY(opt_double(d, v, ctx, 0.01, 60, &c->transport.connect_timeout_s, diag));
+			LC_TRY(lc_opt_double(d, v, ctx, 0.01, 60, &c->transport.connect_timeout_s, diag));
 		else
 			return lc_yaml_fail(d, k, "staubli: key 'timeouts'", diag,
 					    "unknown key '%.40s' (reply, retries, reconnect, connect)", key);
@@ -82,62 +51,32 @@ static int parse_timeouts(lc_yaml_doc *d, yaml_node_t *map, lc_link_config *c, l
 	return 0;
 }
 
-/* Parse the driver's options node (NULL: all defaults). Public to the tests
- * through #include of this file. */
+/* The one parser of the driver's options node (NULL: all defaults), for
+ * open and check_options alike: the transport's keys go to the transport
+ * (lc_transport_options_parse), the rest are the driver's own. */
 static int parse_options(lc_yaml_doc *d, yaml_node_t *map, staubli *s, lc_diag *diag)
 {
-	static const char *const kinds[] = { "tcp", "serial", NULL };
-	static const char *const parities[] = { "none", "even", "odd", NULL };
-	static const char *const flows[] = { "none", "rtscts", "xonxoff", "dtrdsr", NULL };
 	lc_link_config *c = &s->cfg;
-	lc_transport_config *t = &c->transport;
 	lc_link_config_default(c);
 	s->laser_output = 0;
 	s->max_speed = 250.0;
 	if (!map)
 		return 0;
-	LC_TRY(lc_yaml_check_map(d, map, "staubli options", diag));
+	LC_TRY(lc_transport_options_parse(d, map, "staubli", &c->transport, diag));
 	for (yaml_node_pair_t *p = map->data.mapping.pairs.start; p < map->data.mapping.pairs.top; p++) {
 		yaml_node_t *k = yaml_document_get_node(&d->doc, p->key);
 		yaml_node_t *v = yaml_document_get_node(&d->doc, p->value);
 		const char *key = k && k->type == YAML_SCALAR_NODE ? (const char *)k->data.scalar.value : "";
 		char ctx[96];
 		snprintf(ctx, sizeof ctx, "staubli: key '%.40s'", key);
-		int iv;
-		const char *str;
-		if (!strcmp(key, "transport")) {
-			LC_TRY(opt_choice(d, v, ctx, kinds, &iv, diag));
-			t->kind = (lc_transport_kind)iv;
-		} else if (!strcmp(key, "host")) {
-			LC_TRY(lc_yaml_get_string(d, v, ctx, &str, diag));
-			if (!*str || strlen(str) >= sizeof t->host)
-				return lc_yaml_fail(d, v, ctx, diag, "empty or too long");
-			snprintf(t->host, sizeof t->host, "%s", str);
-		} else if (!strcmp(key, "port")) {
-			LC_TRY(opt_int(d, v, ctx, 1, 65535, &t->port, diag));
-		} else if (!strcmp(key, "keepalive")) {
-			LC_TRY(lc_yaml_get_bool(d, v, ctx, &t->keepalive, diag));
-		} else if (!strcmp(key, "device")) {
-			LC_TRY(lc_yaml_get_string(d, v, ctx, &str, diag));
-			if (!*str || strlen(str) >= sizeof t->device)
-				return lc_yaml_fail(d, v, ctx, diag, "empty or too long");
-			snprintf(t->device, sizeof t->device, "%s", str);
-		} else if (!strcmp(key, "baud")) {
-			LC_TRY(opt_int(d, v, ctx, 50, 4000000, &t->baud, diag));
-		} else if (!strcmp(key, "parity")) {
-			LC_TRY(opt_choice(d, v, ctx, parities, &iv, diag));
-			t->parity = (lc_parity)iv;
-		} else if (!strcmp(key, "stopbits")) {
-			LC_TRY(opt_int(d, v, ctx, 1, 2, &t->stopbits, diag));
-		} else if (!strcmp(key, "flow")) {
-			LC_TRY(opt_choice(d, v, ctx, flows, &iv, diag));
-			t->flow = (lc_flow)iv;
+		if (lc_transport_is_key(key)) {
+			continue;
 		} else if (!strcmp(key, "timeouts")) {
 			LC_TRY(parse_timeouts(d, v, c, diag));
 		} else if (!strcmp(key, "laser_output")) {
-			LC_TRY(opt_int(d, v, ctx, 0, 63, &s->laser_output, diag));
+			LC_TRY(lc_opt_int(d, v, ctx, 0, 63, &s->laser_output, diag));
 		} else if (!strcmp(key, "max_speed")) {
-			LC_TRY(opt_double(d, v, ctx, 0.1, 2000, &s->max_speed, diag));
+			LC_TRY(lc_opt_double(d, v, ctx, 0.1, 2000, &s->max_speed, diag));
 		} else {
 			return lc_yaml_fail(d, k, "staubli options", diag,
 					    "unknown key '%.40s' (transport, host, port, keepalive, device, "
@@ -145,10 +84,16 @@ static int parse_options(lc_yaml_doc *d, yaml_node_t *map, staubli *s, lc_diag *
 					    key);
 		}
 	}
-	if (t->kind == LC_TRANSPORT_SERIAL && !t->device[0])
-		return lc_yaml_fail(d, map, "staubli options", diag,
-				    "transport serial needs 'device' (e.g. /dev/ttyUSB0)");
 	return 0;
+}
+
+/* --check-config: the same parser, into a scratch state; nothing connects. */
+static int st_check_options(const lc_driver_env *env, lc_diag *diag)
+{
+	staubli scratch;
+	memset(&scratch, 0, sizeof scratch);
+	int rc = parse_options(env ? env->doc : NULL, env ? env->options : NULL, &scratch, diag);
+	return rc == LC_EDATA ? LC_EINVAL : rc;
 }
 
 /* ---- requests ---- */
@@ -387,4 +332,5 @@ const lc_robot_ops lc_robot_staubli = {
 	.laser = st_laser,
 	.stop = st_stop,
 	.close = st_close,
+	.check_options = st_check_options,
 };

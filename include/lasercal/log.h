@@ -9,6 +9,8 @@ extern "C" {
 enum lc_log_level { LC_LOG_ERR = 0, LC_LOG_WARN = 1, LC_LOG_INFO = 2, LC_LOG_DEBUG = 3 };
 
 extern int lc_log_level;
+/* The program named at the start of every line ("lasercald"); a tool sets its own. */
+extern const char *lc_log_ident;
 
 void lc_log_write(int level, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 

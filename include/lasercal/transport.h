@@ -7,6 +7,7 @@
 #include <stddef.h>
 
 #include "lasercal/common.h"
+#include "lasercal/yaml_util.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -34,6 +35,18 @@ typedef struct lc_transport_config {
 
 /* Defaults: tcp 127.0.0.1:5653, 3 s connect, keepalive; serial 115200 8N1, no flow. */
 void lc_transport_config_default(lc_transport_config *cfg);
+/* The transports' keys in the options mapping of the driver that uses one
+ * (drivers/transport/options.c): transport, host, port, keepalive (tcp);
+ * device, baud, parity, stopbits, flow (serial). */
+int lc_transport_is_key(const char *key);
+/* Read those keys of map (NULL: none) into cfg, which holds the defaults or
+ * the caller's earlier settings, and check that they fit together (serial
+ * needs a device; host/port only with tcp, device only with serial). The
+ * mapping's other keys are the owner's ("staubli"), which refuses those that
+ * are neither its own nor lc_transport_is_key. Opens nothing: the same checks
+ * for --check-config and for open. LC_EDATA "FILE:LINE: OWNER: key 'K': ...". */
+int lc_transport_options_parse(lc_yaml_doc *d, yaml_node_t *map, const char *owner,
+			       lc_transport_config *cfg, lc_diag *diag);
 /* "tcp 127.0.0.1:5653" / "serial /dev/ttyS0 115200 8N1" for messages. */
 void lc_transport_describe(const lc_transport_config *cfg, char *buf, size_t size);
 

@@ -4,6 +4,7 @@
 #include <stdio.h>
 
 int lc_log_level = LC_LOG_INFO;
+const char *lc_log_ident = "lasercald";
 
 static const char *const level_names[] = { "error", "warning", "info", "debug" };
 
@@ -14,7 +15,7 @@ void lc_log_write(int level, const char *fmt, ...)
 		level = LC_LOG_ERR;
 	if (level > LC_LOG_DEBUG)
 		level = LC_LOG_DEBUG;
-	fprintf(stderr, "lasercald: %s: ", level_names[level]);
+	fprintf(stderr, "%s: %s: ", lc_log_ident, level_names[level]);
 	va_start(ap, fmt);
 	vfprintf(stderr, fmt, ap);
 	va_end(ap);

@@ -1,5 +1,5 @@
 /* Unit tests of robot link protocol v1 (src/link/codec.c, src/link/pose.c)
- * and the staubli driver's option parsing: Fletcher-16 against published and
+ * and the staubli driver's option parsing (open and check_options): Fletcher-16 against published and
  * hand-computed values, framing and unframing, line assembly with resync,
  * strict numbers, reply parsing, and the Staubli pose convention against
  * hand-multiplied matrices. Random cases print their seed; LC_SEED=N replays. */
@@ -494,6 +494,11 @@ static void test_options(void **st)
 		{ "serial without device", "transport: serial\n", LC_EDATA, "needs 'device'" },
 		{ "duplicate key", "port: 1\nport: 2\n", LC_EDATA, "duplicate key 'port'" },
 		{ "not a mapping", "[1, 2]\n", LC_EDATA, "expected a mapping" },
+		{ "device with tcp", "transport: tcp\ndevice: /dev/ttyS0\n", LC_EDATA,
+		  "test.yaml:2: staubli options: 'device' is for transport: serial" },
+		{ "host with serial", "transport: serial\ndevice: /dev/ttyS0\nhost: a\n", LC_EDATA,
+		  "test.yaml:3: staubli options: 'host' and 'port' are for transport: tcp" },
+		{ "empty host", "host: ''\n", LC_EDATA, "staubli: key 'host': empty or too long" },
 	};
 	for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
 		lc_yaml_doc d = { 0 };
@@ -517,6 +522,33 @@ static void test_options(void **st)
 				    s.cfg.transport.flow == LC_FLOW_RTSCTS);
 		if (i == 0)
 			assert_true(s.cfg.reply_timeout_s == 1.0 && s.cfg.retries == 3);
+		lc_yaml_doc_free(&d);
+	}
+}
+
+/* --check-config's path: the registry's staubli driver checks its options
+ * with the parser open uses (a misspelt key, a port out of range) and opens
+ * nothing (no emulator runs here: a connect would fail with LC_ELINK). */
+static void test_check_options_registry(void **st)
+{
+	const lc_robot_ops *ops = lc_robot_driver("staubli");
+	assert_non_null(ops);
+	assert_non_null(ops->check_options);
+	static const struct { const char *yaml; int rc; const char *msg; } cases[] = {
+		{ "host: 127.0.0.1\nkeepalvie: true\n", LC_EINVAL, "cell.yaml:2: staubli options: unknown key 'keepalvie'" },
+		{ "port: 70000\n", LC_EINVAL, "cell.yaml:1: staubli: key 'port': 70000 is outside [1, 65535]" },
+		{ "transport: serial\n", LC_EINVAL, "needs 'device'" },
+		{ "host: 127.0.0.1\nport: 1\ntimeouts: {connect: 0.01}\n", 0, NULL },
+	};
+	for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+		lc_yaml_doc d = { 0 };
+		lc_diag diag = { { 0 } };
+		assert_int_equal(lc_yaml_load_buffer(&d, "cell.yaml", (const unsigned char *)cases[i].yaml,
+						     strlen(cases[i].yaml), &diag), 0);
+		lc_driver_env env = { .doc = &d, .options = lc_yaml_root(&d), .config_path = "cell.yaml" };
+		int rc = ops->check_options(&env, &diag);
+		if (rc != cases[i].rc || (cases[i].msg && !strstr(diag.msg, cases[i].msg)))
+			fail_msg("case %zu: rc %d '%s'", i, rc, diag.msg);
 		lc_yaml_doc_free(&d);
 	}
 }
@@ -563,6 +595,7 @@ int main(void)
 		CASE("pose: random round trips incl. gimbal lock", test_pose_round_trip, NULL),
 		CASE("pose: non-finite and non-rotations refused", test_pose_refused, NULL),
 		CASE("staubli options: every key, errors with file:line", test_options, NULL),
+		CASE("staubli check_options (registry): the open parser, nothing opened", test_check_options_registry, NULL),
 		CASE("staubli move: bad numbers refused before sending", test_move_refused_before_sending, NULL),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
