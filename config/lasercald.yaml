@@ -23,13 +23,13 @@ cell:
     u0: 640.0           # the image centre until calibrated
     v0: 512.0
     zyx_deg: [152.0, -21.0, -153.0]   # R_BC = Rz Ry Rx: camera axes in the base frame
-    t: [840.0, 135.0, -10.0]          # camera centre in the base frame, mm
+    t: [465.0, 135.0, 90.0]           # camera centre in the base frame, mm
   laser_in_hand:
     a: [-3.0, 14.0, 42.0]             # laser plane in the flange frame: a = d n, mm
   working_planes:                     # the plate poses, in the order the run asks for them
-    - a: [0.0, -4.0, -180.0]
-    - a: [10.0, -45.0, -230.0]
-    - a: [47.0, 32.0, -325.0]
+    - a: [0.0, -1.8, -80.0]
+    - a: [5.1, -23.1, -118.2]
+    - a: [25.4, 17.3, -175.3]
   plane_change: operator              # the run pauses and prompts before each new plate pose
 
 camera:
@@ -74,13 +74,14 @@ plan:
   pixel_sigma: 0.1                    # px, the point noise --plan's predicted uncertainty assumes
 
 # The envelope every planned pose is checked against before the robot moves.
-# TX60: shoulder 375 mm above the base, 670 mm flange reach. The box keeps the
-# flange above the plate (the lowest plate pose is ~180 mm below the base
-# origin) and away from the camera tripod (x > 700).
+# TX60: shoulder 375 mm above the base, 670 mm flange reach (the plan above
+# stays within 590 mm of the shoulder: lasercald --check-config says so). The
+# box keeps the flange above the plate (the highest plate pose is ~80 mm below
+# the base origin) and short of the camera tripod's legs (x > 550).
 safety:
   box:
-    min: [150.0, -400.0, -120.0]
-    max: [650.0, 400.0, 500.0]
+    min: [150.0, -400.0, -60.0]
+    max: [550.0, 400.0, 500.0]
   reach:
     centre: [0.0, 0.0, 375.0]
     radius_mm: 670.0

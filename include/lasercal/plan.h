@@ -56,6 +56,10 @@ int lc_plan_check_safety(const lc_safety_config *safety, const lc_plan *plan, co
 			 lc_diag *diag);
 /* Whether one flange position is inside the envelope; diag says why not. */
 int lc_safety_check_position(const lc_safety_config *safety, const double t[3], lc_diag *diag);
+/* Append to a refusal in diag the way out of a plan the Cramer-Rao bound
+ * cannot determine (LC_EDEGENERATE): the plan keys of cfg to change, e.g.
+ * "; use plan.groups >= 2" (src/plan/way_out.c). */
+void lc_plan_degenerate_hint(const lc_config *cfg, lc_diag *diag);
 /* The plan as a table: one line per pose (index, plane, group, direction,
  * step, x y z rx ry rz in the Staubli convention). */
 void lc_plan_print(FILE *out, const lc_plan *plan);

@@ -1,17 +1,73 @@
-/* lasercald --check-config [-c FILE]: load and validate a configuration,
- * check that its drivers are compiled in and accept their options, and open
- * nothing (no device, no link, no motion). Prints "FILE: ok" and exits 0, or
- * the error with FILE:LINE and the key, exit 2. */
+/* lasercald --check-config [-c FILE]: everything --calibrate checks before the
+ * robot moves, with nothing opened (no device, no link, no motion): the
+ * configuration, both drivers' options (their check_options, the transports'
+ * keys included), the plan built as --calibrate builds it (lc_plan_build:
+ * view, step, envelope, the Cramer-Rao degeneracy check) and every planned
+ * pose against the safety envelope. The arm's current pose is not known
+ * without a connection; --calibrate checks it when it connects. Prints
+ * "FILE: ok" and exits 0, or the error with FILE:LINE, the key and the way
+ * out, exit 2. */
 #include <stdio.h>
 #include <string.h>
 #include <unistd.h>
 
 #include "lasercal/common.h"
 #include "lasercal/config.h"
+#include "lasercal/plan.h"
 
 static const char check_usage[] =
 	"usage: lasercald --check-config [-c FILE]\n"
-	"  without -c: " LC_CONFIG_DEFAULT_PATH " if it exists, else the built-in simulated cell\n";
+	"  without -c: " LC_CONFIG_DEFAULT_PATH " if it exists, else the built-in simulated cell\n"
+	"  checks the configuration, the drivers' options, the plan and its safety envelope;\n"
+	"  opens nothing, moves nothing (exit 0 ok, 2 refused)\n";
+
+/* The config keys a plan refusal may name as the one to change, most
+ * specific first where one is a prefix of another. */
+static const char *const refusal_keys[] = {
+	"safety.box.min", "safety.box.max", "safety.box", "safety.reach", "safety.max_speed_mm_s",
+	"plan.groups", "plan.directions", "plan.steps", "plan.step_mm", "plan.speed_mm_s",
+	"plan.optimise", "cell.working_planes", NULL,
+};
+
+/* The node of a dotted key, or of its deepest ancestor present in the file
+ * (a key left at its default is not in it); *shown says which. */
+static yaml_node_t *key_node(lc_yaml_doc *d, const char *key, char *shown, size_t size)
+{
+	yaml_node_t *map = lc_yaml_root(d), *at = map;
+	char part[64];
+	shown[0] = 0;
+	for (const char *p = key; *p;) {
+		size_t n = strcspn(p, ".");
+		snprintf(part, sizeof part, "%.*s", (int)n, p);
+		yaml_node_t *k = lc_yaml_map_key(d, map, part), *v = lc_yaml_map_get(d, map, part);
+		if (!k)
+			break;
+		size_t used = strlen(shown);
+		snprintf(shown + used, size - used, "%s%s", used ? "." : "", part);
+		at = k;
+		map = v;
+		p += n + (p[n] == '.');
+	}
+	return at;
+}
+
+/* "FILE:LINE: key 'K': plan refused: WHY", LINE that of the first key the
+ * refusal names as the one to change, else of the plan section. */
+static void report_plan_refusal(lc_config *cfg, const char *why)
+{
+	const char *first = NULL, *key = "plan";
+	for (const char *const *k = refusal_keys; *k; k++) {
+		const char *at = strstr(why, *k);
+		if (at && (!first || at < first))
+			first = at, key = *k;
+	}
+	char shown[96];
+	yaml_node_t *n = key_node(&cfg->doc, key, shown, sizeof shown);
+	fprintf(stderr, "lasercald: %s:%d: key '%s'%s%s%s: plan refused: %s\n", cfg->path,
+		n ? lc_yaml_line(n) : 0, key, strcmp(shown, key) ? " (not set; the line of '" : "",
+		strcmp(shown, key) ? (shown[0] ? shown : "the top level") : "",
+		strcmp(shown, key) ? "')" : "", why);
+}
 
 int lc_cmd_check_config(int argc, char **argv)
 {
@@ -56,16 +112,29 @@ int lc_cmd_check_config(int argc, char **argv)
 		lc_config_free(&cfg);
 		return LC_EXIT_USAGE;
 	}
-	const lc_plan_config *p = &cfg.plan;
-	long poses = (long)cfg.nominal.n_planes * p->groups * (1 + (long)p->directions * p->steps);
-	printf("camera: %s%s, robot: %s%s; %d plane%s (%s), %ld poses planned\n", cfg.camera.name,
+	printf("camera: %s%s, robot: %s%s; %d plane%s (%s)\n", cfg.camera.name,
 	       unchecked & 1 ? " (options not checked: driver cannot check without opening)" : "",
 	       cfg.robot.name,
 	       unchecked & 2 ? " (options not checked: driver cannot check without opening)" : "",
 	       cfg.nominal.n_planes, cfg.nominal.n_planes == 1 ? "" : "s",
-	       cfg.plane_change == LC_PLANE_CHANGE_STATIONS ? "stations" : "changed by the operator",
-	       poses);
+	       cfg.plane_change == LC_PLANE_CHANGE_STATIONS ? "stations" : "changed by the operator");
+	fflush(stdout);
+	/* The plan as --calibrate builds it, and its poses against the envelope
+	 * (lc_plan_build checks them too; this is the check --calibrate repeats
+	 * with the arm's current pose once connected). */
+	lc_plan plan = { 0 };
+	if ((rc = lc_plan_build(&cfg, &plan, &diag)) < 0 ||
+	    (rc = lc_plan_check_safety(&cfg.safety, &plan, NULL, &diag)) < 0) {
+		report_plan_refusal(&cfg, diag.msg);
+		lc_plan_free(&plan);
+		lc_config_free(&cfg);
+		return LC_EXIT_USAGE;
+	}
+	printf("plan: %zu poses, step %.1f mm, %.0f mm/s%s; every pose inside the safety envelope "
+	       "(the arm's current pose is checked when --calibrate connects)\n",
+	       plan.n, plan.step_mm, plan.speed_mm_s, cfg.plan.optimise ? ", shape optimised" : "");
 	printf("%s: ok\n", cfg.path);
+	lc_plan_free(&plan);
 	lc_config_free(&cfg);
 	return LC_EXIT_OK;
 }

@@ -20,15 +20,23 @@ int lc_safety_check_position(const lc_safety_config *s, const double t[3], lc_di
 	for (int i = 0; i < 3; i++) {
 		if (!isfinite(t[i]))
 			return lc_fail(diag, LC_EINVAL, "position is not a finite number");
-		if (t[i] < s->box_min[i] || t[i] > s->box_max[i])
-			return lc_fail(diag, LC_EINVAL, "%c = %.1f mm is outside the safety box [%.1f, %.1f]",
-				       axis[i], t[i], s->box_min[i], s->box_max[i]);
+		if (t[i] < s->box_min[i] || t[i] > s->box_max[i]) {
+			int high = t[i] > s->box_max[i];
+			/* the way out: the limit to move if the arm may go there */
+			return lc_fail(diag, LC_EINVAL,
+				       "%c = %.1f mm is outside the safety box [%.1f, %.1f] (if the arm may "
+				       "go there, %s safety.box.%s[%d] to %.1f)",
+				       axis[i], t[i], s->box_min[i], s->box_max[i], high ? "raise" : "lower",
+				       high ? "max" : "min", i, high ? ceil(t[i] * 10) / 10 : floor(t[i] * 10) / 10);
+		}
 	}
 	double d2 = 0;
 	for (int i = 0; i < 3; i++)
 		d2 += (t[i] - s->reach_centre[i]) * (t[i] - s->reach_centre[i]);
 	if (sqrt(d2) > s->reach_mm)
-		return lc_fail(diag, LC_EINVAL, "%.1f mm from the shoulder is beyond the reach of %.1f mm",
+		return lc_fail(diag, LC_EINVAL,
+			       "%.1f mm from the shoulder is beyond the reach of %.1f mm (check "
+			       "safety.reach against the arm's data sheet)",
 			       sqrt(d2), s->reach_mm);
 	return 0;
 }
@@ -38,15 +46,19 @@ int lc_plan_check_safety(const lc_safety_config *s, const lc_plan *plan, const l
 {
 	lc_diag why = { "" };
 	if (!(plan->speed_mm_s > 0) || plan->speed_mm_s > s->max_speed_mm_s)
-		return lc_fail(diag, LC_EINVAL, "speed %.1f mm/s exceeds the safety limit of %.1f mm/s",
+		return lc_fail(diag, LC_EINVAL,
+			       "speed %.1f mm/s exceeds the safety limit of %.1f mm/s (lower plan.speed_mm_s)",
 			       plan->speed_mm_s, s->max_speed_mm_s);
 	if (from && lc_safety_check_position(s, from->t, &why) < 0)
-		return lc_fail(diag, LC_EINVAL, "the robot's current pose: %s", why.msg);
+		return lc_fail(diag, LC_EINVAL, "the robot's current pose: %s; else jog the arm inside "
+			       "the envelope first", why.msg);
 	for (size_t i = 0; i < plan->n; i++) {
 		const lc_plan_pose *p = &plan->poses[i];
 		if (lc_safety_check_position(s, p->flange.t, &why) < 0)
 			return lc_fail(diag, LC_EINVAL,
-				       "pose %zu (plane %d, group %d, direction %d, step %d): %s", i,
+				       "pose %zu (plane %d, group %d, direction %d, step %d): %s; else "
+				       "put the working plane poses nearer the arm (cell.working_planes) "
+				       "or shorten plan.step_mm", i,
 				       p->plane, p->group, p->direction, p->step, why.msg);
 	}
 	return 0;

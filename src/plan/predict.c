@@ -222,7 +222,7 @@ void lc_noise_model_from_config(const lc_config *cfg, lc_noise_model *nm)
 	nm->hand_sigma_deg = cfg->solver.hand_sigma_deg;
 }
 
-int lc_plan_build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *pred, lc_diag *diag)
+static int build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *pred, lc_diag *diag)
 {
 	lc_noise_model nm;
 	lc_noise_model_from_config(cfg, &nm);
@@ -236,6 +236,14 @@ int lc_plan_build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *
 		return lc_fail(diag, rc, "%s", why.msg);
 	}
 	return 0;
+}
+
+int lc_plan_build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *pred, lc_diag *diag)
+{
+	int rc = build_predicted(cfg, plan, pred, diag);
+	if (rc == LC_EDEGENERATE && diag)
+		lc_plan_degenerate_hint(cfg, diag);  /* the way out (src/plan/way_out.c) */
+	return rc;
 }
 
 int lc_plan_build(const lc_config *cfg, lc_plan *plan, lc_diag *diag)
