@@ -1,23 +1,36 @@
-/* lasercald: command-line entry point; dispatches to the subcommands. */
+/* lasercald: command-line entry point; finds the command word and
+ * dispatches to the subcommand (src/cli/, src/service/). */
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "lasercal/cli.h"
 #include "lasercal/common.h"
+#include "lasercal/config.h"
 
 static const char usage[] =
-	"usage: lasercald --calibrate [-c FILE] [-o RESULT]   run one calibration on the configured cell\n"
-	"       lasercald --solve DIR [-o RESULT]             solve from a recorded dataset directory\n"
-	"       lasercald --detect IMAGE                      print the stripe centres found in one image\n"
-	"       lasercald --plan [-c FILE] [--optimise]       print the motion plan and its predicted\n"
-	"                                                     uncertainty; move nothing\n"
-	"       lasercald --verify [-c FILE] [--result FILE]  check a calibration on the cell (exit 1: drift)\n"
-	"       lasercald [-n] [-c FILE]                      run as a service\n"
-	"       lasercald --check-config [-c FILE] | --version | --help\n"
-	"more options:  --calibrate --resume [DIR] [--dataset ROOT]   finish an interrupted run\n"
-	"               --solve ... [--redetect] [--paper-start] [--hand-sigma MM,DEG] [--pixel-sigma PX]\n"
-	"               [--robust]                    (--hand-sigma 0,0: the paper's estimator)\n"
-	"               -n ... [--socket PATH] [--state-dir DIR]; see lasercald(8), lasercald.yaml(5)\n";
+	"usage: lasercald COMMAND [OPTION...]   (options before or after the command word)\n"
+	"  --calibrate [-c FILE] [-o RESULT] [--dataset ROOT] [--no-report] [-q] [--resume [DIR]]\n"
+	"                  run one calibration on the configured cell; --resume: finish the\n"
+	"                  interrupted run recorded in DIR (default: the newest under ROOT)\n"
+	"  --plan [-c FILE] [--optimise]\n"
+	"                  print the motion plan and its predicted uncertainty; move nothing\n"
+	"  --verify [-c FILE] [--result FILE] [--dataset ROOT]\n"
+	"                  check a calibration on the cell (exit 1: drift)\n"
+	"  --solve DIR [-o RESULT] [--redetect] [--paper-start] [--no-report] [--threads N]\n"
+	"              [--hand-sigma MM,DEG] [--pixel-sigma PX] [--robust] [-q]\n"
+	"                  solve from a recorded dataset directory (--hand-sigma 0,0: the\n"
+	"                  paper's estimator)\n"
+	"  --detect IMAGE [--background IMAGE] [--saturation DN]\n"
+	"                  print the stripe centres found in one image\n"
+	"  --check-config [-c FILE]\n"
+	"                  check the configuration, the drivers' options, the plan and its\n"
+	"                  safety envelope; open nothing, move nothing\n"
+	"  -n [-c FILE] [--socket PATH] [--state-dir DIR] [-v]\n"
+	"                  run as a service, controlled by lasercalctl(1)\n"
+	"  --version | --help\n"
+	"without -c: " LC_CONFIG_DEFAULT_PATH " if it exists, else the built-in simulated cell;\n"
+	"COMMAND --help says more; see lasercald(8), lasercald.yaml(5)\n";
 
 struct command {
 	const char *name;
@@ -35,23 +48,83 @@ static const struct command commands[] = {
 	{ NULL, NULL },
 };
 
+/* Options that take the next argument as their value (every command's), so
+ * that a value is never taken for the command word. */
+static const char *const value_options[] = { "-c", "--config", "-o", "--output", "-d", "--dataset",
+					     "-r", "--result", "-s", "--socket", "--state-dir", "-j",
+					     "--threads", "--hand-sigma", "--pixel-sigma", "-b",
+					     "--background", "--saturation", NULL };
+
+static int takes_value(const char *arg)
+{
+	for (const char *const *v = value_options; *v; v++)
+		if (!strcmp(arg, *v))
+			return 1;
+	return 0;
+}
+
+static const struct command *command_of(const char *arg)
+{
+	for (const struct command *c = commands; c->name; c++)
+		if (!strcmp(arg, c->name))
+			return c;
+	return NULL;
+}
+
+/* The command word may stand anywhere among the options, as getopt users
+ * expect ("lasercald -c FILE --plan"): it is moved to the front and the
+ * other arguments follow in their order. */
 int main(int argc, char **argv)
 {
-	if (argc < 2) {
-		fputs(usage, stderr);
-		return LC_EXIT_USAGE;
+	int at = 0, help = 0, version = 0;
+	for (int i = 1; i < argc; i++) {
+		if (!strcmp(argv[i], "--"))
+			break;
+		if (takes_value(argv[i])) {
+			i++;
+			continue;
+		}
+		if (command_of(argv[i])) {
+			if (at) {
+				fprintf(stderr, "lasercald: two commands given, '%s' and '%s': give one\n%s",
+					argv[at], argv[i], usage);
+				return LC_EXIT_USAGE;
+			}
+			at = i;
+		} else if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+			help = 1;
+		} else if (!strcmp(argv[i], "--version")) {
+			version = 1;
+		}
 	}
-	if (!strcmp(argv[1], "--help") || !strcmp(argv[1], "-h")) {
+	if (at) {
+		char **args = malloc((size_t)argc * sizeof *args);
+		if (!args) {
+			fputs("lasercald: out of memory\n", stderr);
+			return LC_EXIT_FAILED;
+		}
+		int n = 0;
+		args[n++] = argv[at];
+		for (int i = 1; i < argc; i++)
+			if (i != at)
+				args[n++] = argv[i];
+		int rc = command_of(argv[at])->run(n, args);
+		free(args);
+		return rc;
+	}
+	if (help) {
 		fputs(usage, stdout);
 		return LC_EXIT_OK;
 	}
-	if (!strcmp(argv[1], "--version")) {
+	if (version) {
 		printf("lasercald %s\n", LC_VERSION);
 		return LC_EXIT_OK;
 	}
-	for (const struct command *c = commands; c->name; c++)
-		if (!strcmp(argv[1], c->name))
-			return c->run(argc - 1, argv + 1);
-	fprintf(stderr, "lasercald: unknown command '%s'\n%s", argv[1], usage);
+	if (argc < 2)
+		fputs(usage, stderr);
+	else
+		fprintf(stderr, "lasercald: no command in '%s%s': give one of --calibrate, --solve DIR, "
+			"--detect IMAGE, --plan, --verify, --check-config, -n (service)\n%s",
+			argv[1], argc > 2 ? " ..." : "", usage);
 	return LC_EXIT_USAGE;
 }
