@@ -148,9 +148,18 @@ static int er_fail(staubli *s, const lc_link_reply *r, const char *what, lc_diag
 	case LC_LINK_TIMEOUT: rc = LC_ETIMEOUT; break;
 	default: break;
 	}
+	/* what to change: the plan passed safety.reach and safety.box, so for a
+	 * pose the arm refuses they are wider than the arm's real workspace */
 	const char *hint = r->code == LC_LINK_ESTOP ? " (emergency stop)" :
 			   r->code == LC_LINK_NOPOWER ? " (arm power off)" :
-			   r->code == LC_LINK_NOTREMOTE ? " (pendant not in remote mode)" : "";
+			   r->code == LC_LINK_NOTREMOTE ? " (pendant not in remote mode)" :
+			   r->code == LC_LINK_UNREACHABLE ?
+				   " (the arm cannot reach this pose: set safety.reach to the arm's "
+				   "real reach, so that --check-config finds such poses, or put the "
+				   "working planes nearer the arm)" :
+			   r->code == LC_LINK_WORKSPACE ?
+				   " (outside the controller's workspace limits: make safety.box fit "
+				   "inside them, or widen them on the controller)" : "";
 	return lc_fail(diag, rc, "staubli %s: %s refused: %d %s%s", s->where, what, r->code,
 		       lc_link_code_word(r->code), hint);
 }
@@ -256,7 +265,10 @@ static int st_move(void *state, const lc_rigid *pose, double speed, lc_diag *dia
 		return rc;
 	if (!r.ok) {
 		s->in_motion = was;
-		return er_fail(s, &r, "MOVL", diag);
+		char what[128];
+		snprintf(what, sizeof what, "MOVL to %.1f,%.1f,%.1f,%.2f,%.2f,%.2f", p[0], p[1], p[2],
+			 p[3], p[4], p[5]);
+		return er_fail(s, &r, what, diag);
 	}
 	return 0;
 }

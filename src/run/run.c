@@ -279,7 +279,9 @@ static int move_and_settle(run *r, const lc_plan_pose *p, lc_rigid *actual, doub
 	double t0 = now_s();
 	int rc = r->rob_ops->move(r->rob, &p->flange, r->plan.speed_mm_s, &why);
 	if (rc < 0)
-		return lc_fail(diag, rc == LC_EINVAL ? LC_EINVAL : LC_ELINK, "robot: move: %s", why.msg);
+		return lc_fail(diag, rc == LC_EINVAL ? LC_EINVAL : LC_ELINK,
+			       "robot: move to pose %td (plane %d, group %d, direction %d, step %d): %s",
+			       p - r->plan.poses, p->plane, p->group, p->direction, p->step, why.msg);
 	rc = r->rob_ops->wait_settled(r->rob, r->cfg->plan.settle_timeout_s, &why);
 	if (rc < 0)
 		return lc_fail(diag, rc == LC_ETIMEOUT ? LC_ETIMEOUT : LC_ELINK, "robot: waiting to settle: %s", why.msg);

@@ -50,10 +50,11 @@ make_config() { # out.yaml, robot options (indented 4)...
 		cam && /^    seed: 1$/ { print; print "    hand_noise_mm: 0.02\n    hand_noise_deg: 0.005"; cam = 0; next }
 		{ print }' "$ROOT/config/sim.yaml" >"$out"
 }
+# The emulator at its default reach (issue 17 item 5: it fits the built-in plan).
 start_emu() { # transport name emu-args...
 	local tr=$1 name=$2; shift 2
 	[ -n "$emu_pid" ] && kill "$emu_pid" 2>/dev/null && wait "$emu_pid" 2>/dev/null
-	local args=(--reach 920 --settle 0.02 --time-scale 20 --log "$name.emu.log" "$@")
+	local args=(--settle 0.02 --time-scale 20 --log "$name.emu.log" "$@")
 	if [ "$tr" = tcp ]; then
 		"$EMU" --tcp 127.0.0.1:0 "${args[@]}" >"$name.emu.out" 2>&1 &
 	else

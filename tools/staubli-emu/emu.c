@@ -1,4 +1,5 @@
-/* staubli-emu: a TX60-like arm behind a CS8-like controller speaking robot
+/* staubli-emu: a TX60L-like arm (920 mm reach by default, which fits the
+ * plans of the example configurations) behind a CS8-like controller speaking robot
  * link protocol v1 on TCP or a serial line/pty, with fault injection. Time
  * runs on CLOCK_MONOTONIC; moves take distance / speed plus a settle time.
  * Everything it does goes to the log, one line per event, so tests can
@@ -22,6 +23,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <math.h>
+#include <netdb.h>
 #include <netinet/in.h>
 #include <netinet/tcp.h>
 #include <arpa/inet.h>
@@ -599,21 +601,46 @@ static void on_line(emu *e, const char *line, size_t len, double tnow)
 
 /* ---- io setup ---- */
 
+/* --tcp HOST:PORT: HOST an IPv4 address or a name that resolves to one, PORT
+ * 0..65535 (0: any free port, printed on stdout). Returns 0, 2 for a bad
+ * argument (said on stderr) or 3 when it cannot listen. */
 static int open_tcp(emu *e, const char *spec)
 {
 	char host[128];
 	const char *colon = strrchr(spec, ':');
-	if (!colon || colon - spec >= (long)sizeof host)
-		return -1;
+	if (!colon || colon == spec || colon - spec >= (long)sizeof host) {
+		fprintf(stderr, "staubli-emu: --tcp '%s': expected HOST:PORT (e.g. 127.0.0.1:5653; "
+			"port 0 = any free port)\n", spec);
+		return 2;
+	}
 	snprintf(host, sizeof host, "%.*s", (int)(colon - spec), spec);
-	struct sockaddr_in a = { .sin_family = AF_INET, .sin_port = htons((uint16_t)atoi(colon + 1)) };
-	if (inet_pton(AF_INET, host, &a.sin_addr) != 1)
-		return -1;
+	char *end;
+	long port = strtol(colon + 1, &end, 10);
+	if (!colon[1] || *end || port < 0 || port > 65535) {
+		fprintf(stderr, "staubli-emu: --tcp '%s': port '%s' is not a number 0..65535\n", spec,
+			colon + 1);
+		return 2;
+	}
+	struct sockaddr_in a = { .sin_family = AF_INET, .sin_port = htons((uint16_t)port) };
+	if (inet_pton(AF_INET, host, &a.sin_addr) != 1) {
+		struct addrinfo hints = { .ai_family = AF_INET, .ai_socktype = SOCK_STREAM }, *res = NULL;
+		int gai = getaddrinfo(host, NULL, &hints, &res);
+		if (gai || !res) {
+			fprintf(stderr, "staubli-emu: --tcp '%s': host '%s': %s (give an IPv4 address or a "
+				"name that resolves to one, e.g. 127.0.0.1)\n", spec, host,
+				gai ? gai_strerror(gai) : "no address");
+			return 2;
+		}
+		a.sin_addr = ((struct sockaddr_in *)res->ai_addr)->sin_addr;
+		freeaddrinfo(res);
+	}
 	int fd = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0), one = 1;
-	setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
-	if (fd < 0 || bind(fd, (struct sockaddr *)&a, sizeof a) < 0 || listen(fd, 4) < 0) {
-		perror("staubli-emu: listen");
-		return -1;
+	if (fd < 0 || setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one) < 0 ||
+	    bind(fd, (struct sockaddr *)&a, sizeof a) < 0 || listen(fd, 4) < 0) {
+		fprintf(stderr, "staubli-emu: --tcp '%s': cannot listen: %s\n", spec, strerror(errno));
+		if (fd >= 0)
+			close(fd);
+		return 3;
 	}
 	socklen_t al = sizeof a;
 	getsockname(fd, (struct sockaddr *)&a, &al);
@@ -747,24 +774,44 @@ static int parse_fault(emu *e, int kind, const char *spec)
 	return 0;
 }
 
-static void usage(void)
+static void usage(FILE *f)
 {
 	fputs("usage: staubli-emu (--tcp HOST:PORT | --serial PATH | --pty [--pty-link PATH])\n"
 	      "  [--monitor-pty PATH] [--monitor-gate] [--dout-delay S] [--log FILE] [--reach MM] [--settle S] [--speed-limit MM_S] [--time-scale K]\n"
 	      "  [--box XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX] [--home X,Y,Z,RX,RY,RZ] [--baud N]\n"
 	      "  [--nopower] [--local] [--estop-now] [--proto N]\n"
+	      "arm: shoulder 375 mm above the base; --reach 920 (default: a TX60L-like arm, the\n"
+	      "  reach of config/sim.yaml; config/lasercald.yaml's plan stays within 590 mm);\n"
+	      "  --settle 0.05 s; --speed-limit 1000 mm/s; --home 400,0,400,180,0,0\n"
 	      "faults, SPEC = [CMD:]N[:ARG], N counting new requests (of CMD) from 1:\n"
 	      "  --drop SPEC  --delay SPEC:SECS  --corrupt SPEC  --corrupt-request SPEC\n"
 	      "  --garbage SPEC  --wrong-seq SPEC  --bad-number [POSE:]N:TEXT\n"
 	      "  --disconnect SPEC[:SILENT_SECS]  --estop N  --unreachable N  --motion-error N\n"
-	      "  --busy N   (the last four count MOVL requests)\n", stderr);
+	      "  --busy N   (the last four count MOVL requests)\n"
+	      "exit: 0 on SIGTERM/SIGINT, 2 usage, 3 cannot listen or open the port\n", f);
+}
+
+/* A number within [lo, hi], the whole argument; 0, or -1 said on stderr. */
+static int num_arg(const char *opt, const char *v, double lo, double hi, double *out)
+{
+	char *end;
+	double x = v ? strtod(v, &end) : NAN;
+	if (!v || end == v || *end || !isfinite(x) || x < lo || x > hi) {
+		fprintf(stderr, "staubli-emu: %s needs a number in [%g, %g], got '%s'\n", opt, lo, hi,
+			v ? v : "nothing");
+		return -1;
+	}
+	*out = x;
+	return 0;
 }
 
 int main(int argc, char **argv)
 {
 	static emu E;
 	emu *e = &E;
-	e->reach = 670;
+	/* Defaults that fit the example configurations (their safety.reach is
+	 * centred on a shoulder 375 mm above the base): a TX60L-like reach. */
+	e->reach = 920;
 	e->shoulder[2] = 375;
 	e->settle_s = 0.05;
 	e->speed_limit = 1000;
@@ -780,6 +827,7 @@ int main(int argc, char **argv)
 	double home[6] = { 400, 0, 400, 180, 0, 0 };
 	const char *tcp = NULL, *serial = NULL, *pty_link = NULL, *monitor_link = NULL;
 	int pty = 0, baud = 115200;
+	double num;
 	lc_link_rx_init(&e->rx);
 	for (int i = 1; i < argc; i++) {
 		const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -787,71 +835,102 @@ int main(int argc, char **argv)
 		for (k = 0; k < F_NKINDS; k++)
 			if (a[0] == '-' && a[1] == '-' && !strcmp(a + 2, fault_opt[k]))
 				break;
+		/* options that take a number */
+		static const struct { const char *opt; double lo, hi; } nums[] = {
+			{ "--dout-delay", 0, 60 }, { "--baud", 50, 4000000 }, { "--reach", 1, 10000 },
+			{ "--settle", 0, 60 }, { "--time-scale", 0.001, 10000 }, { "--speed-limit", 0.1, 100000 },
+			{ "--proto", 0, 99 },
+		};
+		int ni = -1;
+		for (size_t q = 0; q < sizeof nums / sizeof nums[0]; q++)
+			if (!strcmp(a, nums[q].opt))
+				ni = (int)q;
 		if (k < F_NKINDS) {
 			if (!v || parse_fault(e, k, v) < 0) {
-				fprintf(stderr, "staubli-emu: bad fault spec for %s\n", a);
+				fprintf(stderr, "staubli-emu: bad fault spec for %s: '%s' (SPEC = [CMD:]N[:ARG])\n",
+					a, v ? v : "nothing");
 				return 2;
 			}
 			i++;
+		} else if (ni >= 0) {
+			if (num_arg(a, v, nums[ni].lo, nums[ni].hi, &num) < 0)
+				return 2;
+			i++;
+			if (!strcmp(a, "--dout-delay")) e->dout_delay = num;
+			else if (!strcmp(a, "--baud")) baud = (int)num;
+			else if (!strcmp(a, "--reach")) e->reach = num;
+			else if (!strcmp(a, "--settle")) e->settle_s = num;
+			else if (!strcmp(a, "--time-scale")) time_scale = num;
+			else if (!strcmp(a, "--speed-limit")) e->speed_limit = num;
+			else e->proto_reply = (int)num;
+		} else if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+			usage(stdout);
+			return 0;
 		} else if (!strcmp(a, "--tcp") && v) tcp = v, i++;
 		else if (!strcmp(a, "--serial") && v) serial = v, i++;
 		else if (!strcmp(a, "--pty")) pty = 1;
 		else if (!strcmp(a, "--pty-link") && v) pty_link = v, i++;
 		else if (!strcmp(a, "--monitor-pty") && v) monitor_link = v, i++;
-		else if (!strcmp(a, "--dout-delay") && v) e->dout_delay = atof(v), i++;
 		else if (!strcmp(a, "--monitor-gate")) e->gate = 1;
-		else if (!strcmp(a, "--baud") && v) baud = atoi(v), i++;
 		else if (!strcmp(a, "--log") && v) {
 			if (!(e->log = fopen(v, "a"))) {
-				perror(v);
+				fprintf(stderr, "staubli-emu: --log %s: %s\n", v, strerror(errno));
 				return 2;
 			}
 			i++;
-		} else if (!strcmp(a, "--reach") && v) e->reach = atof(v), i++;
-		else if (!strcmp(a, "--settle") && v) e->settle_s = atof(v), i++;
-		else if (!strcmp(a, "--time-scale") && v && atof(v) > 0) time_scale = atof(v), i++;
-		else if (!strcmp(a, "--speed-limit") && v) e->speed_limit = atof(v), i++;
-		else if (!strcmp(a, "--box") && v) {
-			if (sscanf(v, "%lf,%lf,%lf,%lf,%lf,%lf", &e->box[0], &e->box[1], &e->box[2], &e->box[3],
-				   &e->box[4], &e->box[5]) != 6) {
-				usage();
+		} else if (!strcmp(a, "--box") && v) {
+			char tail;
+			if (sscanf(v, "%lf,%lf,%lf,%lf,%lf,%lf%c", &e->box[0], &e->box[1], &e->box[2], &e->box[3],
+				   &e->box[4], &e->box[5], &tail) != 6) {
+				fprintf(stderr, "staubli-emu: --box needs XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX (mm), got '%s'\n", v);
 				return 2;
 			}
 			e->have_box = 1, i++;
 		} else if (!strcmp(a, "--home") && v) {
-			if (sscanf(v, "%lf,%lf,%lf,%lf,%lf,%lf", &home[0], &home[1], &home[2], &home[3],
-				   &home[4], &home[5]) != 6) {
-				usage();
+			char tail;
+			if (sscanf(v, "%lf,%lf,%lf,%lf,%lf,%lf%c", &home[0], &home[1], &home[2], &home[3],
+				   &home[4], &home[5], &tail) != 6) {
+				fprintf(stderr, "staubli-emu: --home needs X,Y,Z,RX,RY,RZ (mm, deg), got '%s'\n", v);
 				return 2;
 			}
 			i++;
 		} else if (!strcmp(a, "--nopower")) e->power = 0;
 		else if (!strcmp(a, "--local")) e->mode = 3;
 		else if (!strcmp(a, "--estop-now")) e->estop = 1, e->power = 0;
-		else if (!strcmp(a, "--proto") && v) e->proto_reply = atoi(v), i++;
 		else {
-			usage();
+			static const char *const valued[] = { "--tcp", "--serial", "--pty-link", "--monitor-pty",
+							      "--log", "--box", "--home", NULL };
+			int needs = 0;
+			for (const char *const *q = valued; *q; q++)
+				needs |= !strcmp(a, *q);
+			if (needs)
+				fprintf(stderr, "staubli-emu: %s needs a value (--help)\n", a);
+			else
+				fprintf(stderr, "staubli-emu: unknown option '%s' (--help)\n", a);
 			return 2;
 		}
 	}
 	memcpy(e->pose, home, sizeof home);
 	if (!!tcp + !!serial + pty != 1) {
-		usage();
+		fprintf(stderr, "staubli-emu: give one of --tcp HOST:PORT, --serial PATH, --pty\n");
+		usage(stderr);
 		return 2;
 	}
 	signal(SIGPIPE, SIG_IGN);
 	struct sigaction sa = { .sa_handler = on_signal };
 	sigaction(SIGTERM, &sa, NULL);
 	sigaction(SIGINT, &sa, NULL);
-	if ((tcp && open_tcp(e, tcp) < 0) || (pty && open_pty(e, pty_link) < 0) ||
-	    (serial && open_serial(e, serial, baud) < 0))
+	if (e->gate && !monitor_link) {
+		fprintf(stderr, "staubli-emu: --monitor-gate needs --monitor-pty PATH\n");
+		return 2;
+	}
+	int orc;
+	if (tcp && (orc = open_tcp(e, tcp)) != 0)
+		return orc;
+	if ((pty && open_pty(e, pty_link) < 0) || (serial && open_serial(e, serial, baud) < 0))
 		return 3;
 	if (monitor_link && (e->mon_fd = make_pty(monitor_link, &e->mon_slave, "monitor pty")) < 0)
 		return 3;
-	if (e->gate && !monitor_link) {
-		usage();
-		return 2;
-	}
 	logf_(e, "staubli-emu %s ready: reach %.0f mm, settle %.3f s, speed limit %.0f mm/s%s", LC_VERSION,
 	      e->reach, e->settle_s, e->speed_limit, e->have_box ? ", workspace box" : "");
 
