@@ -26,7 +26,7 @@ static const char check_usage[] =
 static const char *const refusal_keys[] = {
 	"safety.box.min", "safety.box.max", "safety.box", "safety.reach", "safety.max_speed_mm_s",
 	"plan.groups", "plan.directions", "plan.steps", "plan.step_mm", "plan.speed_mm_s",
-	"plan.optimise", "cell.working_planes", NULL,
+	"plan.optimise", "cell.working_planes", "cell.camera", "cell.laser_in_hand", NULL,
 };
 
 /* The node of a dotted key, or of its deepest ancestor present in the file

@@ -25,9 +25,10 @@ int lc_safety_check_position(const lc_safety_config *s, const double t[3], lc_di
 			/* the way out: the limit to move if the arm may go there */
 			return lc_fail(diag, LC_EINVAL,
 				       "%c = %.1f mm is outside the safety box [%.1f, %.1f] (if the arm may "
-				       "go there, %s safety.box.%s[%d] to %.1f)",
+				       "go there, %s safety.box.%s[%d] %s %.0f, with room for the plan's steps)",
 				       axis[i], t[i], s->box_min[i], s->box_max[i], high ? "raise" : "lower",
-				       high ? "max" : "min", i, high ? ceil(t[i] * 10) / 10 : floor(t[i] * 10) / 10);
+				       high ? "max" : "min", i, high ? "above" : "below",
+				       high ? ceil(t[i]) : floor(t[i]));
 		}
 	}
 	double d2 = 0;

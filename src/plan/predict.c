@@ -190,8 +190,12 @@ int lc_plan_optimise(const lc_config *cfg, const lc_noise_model *noise, const lc
 			fbest = f, memcpy(best, x, sizeof best);
 	}
 	lc_plan_free(&s.plan);
-	if (!isfinite(fbest))
-		return lc_fail(diag, LC_EDEGENERATE, "plan optimisation: no feasible, determined plan found");
+	if (!isfinite(fbest)) {
+		lc_fail(diag, LC_EDEGENERATE, "plan optimisation: no feasible, determined plan found");
+		if (diag)
+			lc_plan_degenerate_hint(cfg, diag);
+		return LC_EDEGENERATE;
+	}
 
 	lc_synth_plan_options po;
 	shape_of(&s, best, &po);
@@ -222,7 +226,7 @@ void lc_noise_model_from_config(const lc_config *cfg, lc_noise_model *nm)
 	nm->hand_sigma_deg = cfg->solver.hand_sigma_deg;
 }
 
-static int build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *pred, lc_diag *diag)
+int lc_plan_build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *pred, lc_diag *diag)
 {
 	lc_noise_model nm;
 	lc_noise_model_from_config(cfg, &nm);
@@ -233,17 +237,12 @@ static int build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *p
 	int rc = lc_predict_plan(cfg, plan, &nm, 0, pred, &why);
 	if (rc < 0) {
 		lc_plan_free(plan);
-		return lc_fail(diag, rc, "%s", why.msg);
+		lc_fail(diag, rc, "%s", why.msg);
+		if (rc == LC_EDEGENERATE && diag)
+			lc_plan_degenerate_hint(cfg, diag); /* the way out (src/plan/way_out.c) */
+		return rc;
 	}
 	return 0;
-}
-
-int lc_plan_build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *pred, lc_diag *diag)
-{
-	int rc = build_predicted(cfg, plan, pred, diag);
-	if (rc == LC_EDEGENERATE && diag)
-		lc_plan_degenerate_hint(cfg, diag);  /* the way out (src/plan/way_out.c) */
-	return rc;
 }
 
 int lc_plan_build(const lc_config *cfg, lc_plan *plan, lc_diag *diag)

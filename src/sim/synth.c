@@ -404,9 +404,11 @@ int lc_synth_plan(const lc_cell *truth, const lc_synth_plan_options *opt_in,
 		if (!(depth > 0) || fabs(den) < 0.2) {
 			lc_synth_free(s, n);
 			return lc_fail(diag, LC_EDEGENERATE,
-				       "plane %d is not in view: the optical axis %s",
+				       "plane %d is not in view: the optical axis %s; check the nominal "
+				       "cell.camera (zyx_deg, t) and cell.working_planes[%d]: the camera "
+				       "must look at every plane pose",
 				       p, depth > 0 ? "grazes it (over 78 deg incidence)"
-						    : "does not meet it in front of the camera");
+						    : "does not meet it in front of the camera", p);
 		}
 		double P[3];
 		line_at(c, axis, depth, P);
@@ -468,10 +470,11 @@ int lc_synth_plan(const lc_cell *truth, const lc_synth_plan_options *opt_in,
 						lc_synth_free(s, n);
 						if (rc < 0)
 							return lc_fail(diag, LC_EDEGENERATE,
-								       "plane %d group %d direction %d step %d: the stripe is not in view",
+								       "plane %d group %d direction %d step %d: the stripe is not in view; "
+								       "use a shorter plan.step_mm (or step_mm: auto) or fewer plan.steps",
 								       p, m, j, kstep);
 						return lc_fail(diag, LC_EDEGENERATE,
-							       "plane %d group %d direction %d step %d: visible stripe %.0f px, under %.0f%% of the image diagonal (%.0f px); use shorter or fewer steps",
+							       "plane %d group %d direction %d step %d: visible stripe %.0f px, under %.0f%% of the image diagonal (%.0f px); use a shorter plan.step_mm (or step_mm: auto) or fewer plan.steps",
 							       p, m, j, kstep, chord, 100 * PLAN_MIN_SPAN,
 							       diagonal);
 					}

@@ -76,9 +76,9 @@ sed 's/^    max: \[850.0, 450.0, 700.0\]/    max: [850.0, 450.0, 250.0]/' "$SIM"
 check "plan outside the safety box: refused (exit 2)" expect_exit 2 box.log "$LASERCALD" --check-config -c box.yaml
 check "... at box.yaml:LINE of safety.box.max" has "box.yaml:$(line box.yaml '^    max: \[850.0, 450.0, 250.0\]'): key 'safety.box.max': plan refused:" box.log
 check "... naming the pose and the limit" grep -Eq 'pose [0-9]+ \(plane .*z = [0-9.]+ mm is outside the safety box' box.log
-check "... with the way out" grep -Eq 'raise safety\.box\.max\[2\] to [0-9.]+' box.log
+check "... with the way out" grep -Eq 'raise safety\.box\.max\[2\] above [0-9]+' box.log
 check "--plan refuses it (exit 2) with the same way out" expect_exit 2 box-plan.log "$LASERCALD" --plan -c box.yaml
-check "... (--plan)" grep -Eq 'raise safety\.box\.max\[2\] to [0-9.]+' box-plan.log
+check "... (--plan)" grep -Eq 'raise safety\.box\.max\[2\] above [0-9]+' box-plan.log
 sed 's/^    radius_mm: 920.0/    radius_mm: 600.0/' "$SIM" >reach.yaml
 check "plan beyond the reach: refused (exit 2) at safety.reach" expect_exit 2 reach.log "$LASERCALD" --check-config -c reach.yaml
 check "... at reach.yaml:LINE of safety.reach" has "reach.yaml:$(line reach.yaml '^  reach:'): key 'safety.reach': plan refused:" reach.log
