@@ -13,6 +13,7 @@
  */
 #include <errno.h>
 #include <getopt.h>
+#include <dirent.h>
 #include <inttypes.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -44,6 +45,8 @@ static void usage(FILE *f)
 		"  --steps K            steps per direction (default 3)\n"
 		"  --step-mm S          step length, mm (default 20)\n"
 		"  --points L           stripe points per image (default 60)\n"
+		"  --force              write into DIR even when it is not empty (files of the\n"
+		"                       same names are replaced, others left)\n"
 		"  -h, --help\n",
 		prog);
 }
@@ -177,7 +180,7 @@ static int write_meta(const char *dir, const char *cell_name, uint64_t seed,
 
 int main(int argc, char **argv)
 {
-	enum { O_CELL = 256, O_OUT, O_SEED, O_NOISE, O_GROUPS, O_DIRS, O_STEPS, O_STEPMM, O_POINTS };
+	enum { O_CELL = 256, O_OUT, O_SEED, O_NOISE, O_GROUPS, O_DIRS, O_STEPS, O_STEPMM, O_POINTS, O_FORCE };
 	static const struct option longopts[] = {
 		{ "cell", required_argument, NULL, O_CELL },
 		{ "out", required_argument, NULL, O_OUT },
@@ -188,10 +191,12 @@ int main(int argc, char **argv)
 		{ "steps", required_argument, NULL, O_STEPS },
 		{ "step-mm", required_argument, NULL, O_STEPMM },
 		{ "points", required_argument, NULL, O_POINTS },
+		{ "force", no_argument, NULL, O_FORCE },
 		{ "help", no_argument, NULL, 'h' },
 		{ NULL, 0, NULL, 0 },
 	};
 	const char *cell_name = NULL, *out = NULL;
+	int force = 0;
 	uint64_t seed = 0;
 	int have_seed = 0;
 	lc_synth_noise noise = { 0, 0, 0 };
@@ -204,6 +209,7 @@ int main(int argc, char **argv)
 		switch (c) {
 		case O_CELL: cell_name = optarg; break;
 		case O_OUT: out = optarg; break;
+		case O_FORCE: force = 1; break;
 		case O_SEED: {
 			char *end;
 			errno = 0;
@@ -257,6 +263,17 @@ int main(int argc, char **argv)
 		return usage_error("%s", "--cell is required (paper-sim or paper-real)");
 	if (!out || !*out)
 		return usage_error("%s", "--out DIR is required");
+	/* never mix a new dataset into an old one (stale frames, another truth) */
+	DIR *dd = force ? NULL : opendir(out);
+	if (dd) {
+		const struct dirent *e;
+		while ((e = readdir(dd)) && (!strcmp(e->d_name, ".") || !strcmp(e->d_name, "..")))
+			;
+		closedir(dd);
+		if (e)
+			return usage_error("--out '%s': the directory is not empty (give an empty or new "
+					   "one, or --force to write into it)", out);
+	}
 	if (opt.points_per_stripe < 1 || opt.points_per_stripe > 100000) {
 		char b[16];
 		snprintf(b, sizeof b, "%d", opt.points_per_stripe);

@@ -42,17 +42,33 @@ static double now_s(void)
 	return ts.tv_sec + ts.tv_nsec * 1e-9;
 }
 
-static int connect_to(const char *path)
+/* {"error":"WHY"} on stdout, so that a --json caller always gets an object. */
+static void json_error(const char *why)
+{
+	printf("{\"error\":\"");
+	for (const char *p = why; *p; p++)
+		if ((unsigned char)*p < 0x20)
+			printf("\\u%04x", (unsigned char)*p);
+		else
+			printf(*p == '"' || *p == '\\' ? "\\%c" : "%c", *p);
+	printf("\"}\n");
+	fflush(stdout);
+}
+
+/* -1 with why filled in (also printed on stderr) when the service is unreachable. */
+static int connect_to(const char *path, char *why, size_t wlen)
 {
 	struct sockaddr_un a = { .sun_family = AF_UNIX };
 	if (strlen(path) >= sizeof a.sun_path) {
-		fprintf(stderr, "lasercalctl: %s: socket path too long\n", path);
+		snprintf(why, wlen, "%s: socket path too long", path);
+		fprintf(stderr, "lasercalctl: %s\n", why);
 		return -1;
 	}
 	memcpy(a.sun_path, path, strlen(path) + 1);
 	int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
 	if (fd < 0 || connect(fd, (struct sockaddr *)&a, sizeof a) < 0) {
-		fprintf(stderr, "lasercalctl: cannot reach the service at %s: %s\n", path, strerror(errno));
+		snprintf(why, wlen, "cannot reach the service at %s: %s", path, strerror(errno));
+		fprintf(stderr, "lasercalctl: %s\n", why);
 		if (fd >= 0)
 			close(fd);
 		return -1;
@@ -220,7 +236,12 @@ static void print_verify(const char *label, const char *j)
 	jstr(j, "verdict", verdict, sizeof verdict);
 	jstr(j, "dataset", ds, sizeof ds);
 	jstr(j, "result", res, sizeof res);
-	printf("%s%s (%s)\n", label, outcome, verdict);
+	/* the verdict usually starts with the outcome word: not twice */
+	size_t ol = strlen(outcome);
+	if (ol && !strncmp(verdict, outcome, ol) && (verdict[ol] == ':' || verdict[ol] == ' ' || !verdict[ol]))
+		printf("%s%s\n", label, verdict);
+	else
+		printf("%s%s (%s)\n", label, outcome, verdict);
 	if (isfinite(jnum(j, "rms_px")))
 		printf("  residuals of %.0f stripe centres (%.0f of %.0f poses): RMS %.3f px, max %.3f px; "
 		       "in the plane RMS %.3f mm, max %.3f mm\n", jnum(j, "points"), jnum(j, "recorded"),
@@ -236,7 +257,8 @@ static void print_status(const char *j)
 	char state[32], phase[32], last[1200], run[4096];
 	jstr(j, "state", state, sizeof state);
 	jstr(j, "phase", phase, sizeof phase);
-	printf("state: %s%s%s%s\n", state, phase[0] ? " (" : "", phase, phase[0] ? ")" : "");
+	int show_phase = phase[0] && strcmp(phase, state);  /* "paused (paused)" said once */
+	printf("state: %s%s%s%s\n", state, show_phase ? " (" : "", show_phase ? phase : "", show_phase ? ")" : "");
 	double pose = jnum(j, "pose"), poses = jnum(j, "poses");
 	if (isfinite(pose) && isfinite(poses)) {
 		printf("progress: pose %.0f of %.0f, plane %.0f, elapsed %.1f s", pose, poses, jnum(j, "plane"),
@@ -407,9 +429,13 @@ int main(int argc, char **argv)
 	/* abort is answered once the run has stopped: the robot may be mid-move. */
 	if (timeout_s < 0)
 		timeout_s = cmd && !strcmp(cmd, "abort") ? 120 : cmd && !strcmp(cmd, "verify") ? 900 : 10;
-	int fd = connect_to(sock);
-	if (fd < 0)
+	char why_down[1200];
+	int fd = connect_to(sock, why_down, sizeof why_down);
+	if (fd < 0) {
+		if (json)
+			json_error(why_down);
 		return EXIT_UNREACHABLE;
+	}
 	if (raw) {
 		int rc = raw_mode(fd, timeout_s);
 		close(fd);
@@ -419,7 +445,10 @@ int main(int argc, char **argv)
 	snprintf(line, sizeof line, "%s\n", cmd);
 	static char reply[1 << 16];
 	if (send_all(fd, line, strlen(line)) < 0 || read_line(fd, reply, sizeof reply, timeout_s) < 0) {
-		fprintf(stderr, "lasercalctl: %s: no reply from the service at %s\n", cmd, sock);
+		snprintf(why_down, sizeof why_down, "%s: no reply from the service at %s", cmd, sock);
+		fprintf(stderr, "lasercalctl: %s\n", why_down);
+		if (json)
+			json_error(why_down);
 		close(fd);
 		return EXIT_UNREACHABLE;
 	}
@@ -435,12 +464,8 @@ int main(int argc, char **argv)
 		return !strcmp(cmd, "verify") && strcmp(outcome, "pass") ? EXIT_CMD : EXIT_OK;
 	}
 	const char *why = !strncmp(reply, "ER ", 3) ? reply + 3 : reply;
-	if (json) {
-		printf("{\"error\":\"");
-		for (const char *p = why; *p; p++)
-			printf(*p == '"' || *p == '\\' ? "\\%c" : "%c", *p);
-		printf("\"}\n");
-	}
+	if (json)
+		json_error(why);
 	fprintf(stderr, "lasercalctl: %s: %s\n", cmd, why);
 	return EXIT_CMD;
 }

@@ -93,8 +93,9 @@ static int load_config(const char *path, lc_config *cfg)
 
 static void print_outcome(const lc_run_outcome *o)
 {
-	printf("\nrun: %zu of %zu poses recorded, %zu skipped, %.1f s; dataset %s\n", o->poses_recorded + o->poses_resumed,
-	       o->poses_planned, o->poses_skipped, o->seconds, o->dataset_dir);
+	printf("\nrun: %zu of %zu poses recorded, %zu skipped, %.1f s; %s%s\n", o->poses_recorded + o->poses_resumed,
+	       o->poses_planned, o->poses_skipped, o->seconds, o->dataset_dir[0] ? "dataset " : "no dataset written",
+	       o->dataset_dir);
 	if (o->poses_resumed)
 		printf("resumed: %zu poses were recorded before the interruption, %zu recorded now\n",
 		       o->poses_resumed, o->poses_recorded);

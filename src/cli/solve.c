@@ -21,12 +21,14 @@ static void solve_usage(FILE *f)
 	      "  DIR            dataset directory (DIR/dataset.yaml, lasercal_dataset: 1)\n"
 	      "  -o RESULT      result file (default " DEFAULT_RESULT "; the previous one is kept as RESULT.prev)\n"
 	      "  --redetect     detect the stripes in the images even where points are recorded\n"
+	      "                 (every sample needs its image)\n"
 	      "  --no-report    do not write the report files next to the result\n"
 	      "  --paper-start  only the paper's closed form as the start (no robust starts)\n"
 	      "  --threads N    solver threads (default 1)\n"
 	      "  --hand-sigma MM,DEG  the robot's hand-pose accuracy (1 sigma per axis): errors-in-variables\n"
 	      "                 refinement with a correction of every hand pose; 0,0 (default) = the paper's eq. 26\n"
-	      "  --pixel-sigma PX  stripe-point noise for the weighting (default: estimated from the data)\n"
+	      "  --pixel-sigma PX  stripe-point noise for the weighting of --hand-sigma / --robust\n"
+	      "                 (default: from the detector or the data)\n"
 	      "  --robust       Cauchy loss on the stripe points (outliers), scale from the point noise\n"
 	      "  -q             no summary\n",
 	      f);
@@ -98,6 +100,14 @@ int lc_cmd_solve(int argc, char **argv)
 		solve_usage(stderr);
 		return LC_EXIT_USAGE;
 	}
+	/* The paper's estimator weighs every point alike: a point noise given
+	 * to it would change nothing (the result said pixel_sigma: .nan). */
+	if (pixel_sigma > 0 && !(hand_mm > 0 || hand_deg > 0) && !robust) {
+		LC_LOG(LC_LOG_ERR, "--pixel-sigma %g: only the weighted estimators use it (--hand-sigma MM,DEG "
+		       "or --robust); with the paper's estimator it would be ignored: add one of them, or "
+		       "drop --pixel-sigma", pixel_sigma);
+		return LC_EXIT_USAGE;
+	}
 	const char *dir = argv[optind];
 
 	lc_dataset ds;
@@ -108,6 +118,21 @@ int lc_cmd_solve(int argc, char **argv)
 		return LC_EXIT_DATA;
 	}
 
+	if (redetect) {
+		/* every sample needs its image: otherwise its recorded points would
+		 * be used unnoticed */
+		size_t without = 0, first = 0;
+		for (size_t i = 0; i < ds.n_samples; i++)
+			if (!ds.samples[i].image && !without++)
+				first = i;
+		if (without) {
+			LC_LOG(LC_LOG_ERR, "%s/dataset.yaml: --redetect: sample %zu has no image to detect in "
+			       "(%zu of %zu samples have none); drop --redetect to solve from the recorded "
+			       "points", dir, first, without, ds.n_samples);
+			lc_dataset_free(&ds);
+			return LC_EXIT_USAGE;
+		}
+	}
 	lc_solver_options opt;
 	lc_solver_options_default(&opt);
 	opt.full_closed_form_only = paper_start;
