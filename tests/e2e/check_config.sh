@@ -7,26 +7,12 @@
 # way out) and exits 2; --calibrate and --plan refuse the same configurations.
 # The example configurations pass. Cheap: no calibration runs (~2 s).
 set -u
-ROOT=$(cd "$(dirname "$0")/../.." && pwd)
-BUILD=${BUILD:-build}
-case $BUILD in /*) ;; *) BUILD=$ROOT/$BUILD ;; esac
+source "$(dirname "$0")/cli_common.bash"
 LASERCALD=$BUILD/lasercald
-[ -x "$LASERCALD" ] || { echo "missing $LASERCALD"; exit 77; }
+need "$LASERCALD"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 cd "$tmp" || exit 1
-fails=0
-check() { # description, command...
-	local what=$1; shift
-	if "$@"; then echo "ok   - $what"; else echo "FAIL - $what"; fails=$((fails + 1)); fi
-}
-expect_exit() { # want, log, cmd...
-	local want=$1 log=$2; shift 2
-	"$@" >"$log" 2>&1
-	local rc=$?
-	[ "$rc" -eq "$want" ] || { echo "     exit $rc, wanted $want; output:"; sed 's/^/     | /' "$log" | tail -20; return 1; }
-}
-has() { grep -qF -- "$1" "$2" || { echo "     '$1' not in $2:"; sed 's/^/     | /' "$2" | tail -5; return 1; }; }
 # line FILE REGEX: the number of the first line of FILE matching REGEX
 line() { grep -n -m1 -E -- "$2" "$1" | cut -d: -f1; }
 
@@ -95,5 +81,4 @@ sed 's/^  directions: 3/  directions: 2/' "$SIM" >d2.yaml
 check "directions: 2: refused (exit 2)" expect_exit 2 d2.log "$LASERCALD" --check-config -c d2.yaml
 check "... at plan.directions with the way out" has "d2.yaml:$(line d2.yaml '^  directions: 2'): key 'plan.directions'" d2.log
 check "... (use plan.directions: 3)" has "use plan.directions: 3" d2.log
-[ $fails -eq 0 ] && echo "all checks passed" || echo "$fails check(s) failed"
-[ $fails -eq 0 ]
+finish

@@ -9,21 +9,14 @@
 # spelling. The checker is also shown to fail: on a page with an option removed
 # and on a source with a new option. ~1 s.
 set -u
-ROOT=$(cd "$(dirname "$0")/../.." && pwd)
+source "$(dirname "$0")/cli_common.bash"
 cd "$ROOT" || exit 1
-BUILD=${BUILD:-build}
-case $BUILD in /*) ;; *) BUILD=$ROOT/$BUILD ;; esac
 LASERCALD=$BUILD/lasercald
-[ -x "$LASERCALD" ] || { echo "missing $LASERCALD"; exit 77; }
+need "$LASERCALD"
 PAGE=man/lasercald.8
 SOURCES=(src/main.c src/cli/*.c src/service/service.c)
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-fails=0
-check() {
-	local what=$1; shift
-	if "$@"; then echo "ok   - $what"; else echo "FAIL - $what"; fails=$((fails + 1)); fi
-}
 
 # options SOURCE...: one option a line, its spellings separated by spaces
 options() {
@@ -94,5 +87,4 @@ check "a new option is reported (--help)" grep -qx -- "--zoom-level -z: not in -
 check "... (the page, both spellings)" bash -c "grep -qx -- '--zoom-level: not in $PAGE' '$tmp/m2' && grep -qx -- '-z: not in $PAGE' '$tmp/m2'"
 check "... and nothing else" test "$(wc -l <"$tmp/m2")" -eq 3
 
-[ $fails -eq 0 ] && echo "all checks passed" || echo "$fails check(s) failed"
-[ $fails -eq 0 ]
+finish

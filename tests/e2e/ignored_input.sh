@@ -15,31 +15,15 @@
 #    (pass: ...", "paused (paused)"), against a stand-in service.
 # ~4 s.
 set -u
-ROOT=$(cd "$(dirname "$0")/../.." && pwd)
-BUILD=${BUILD:-build}
-case $BUILD in /*) ;; *) BUILD=$ROOT/$BUILD ;; esac
+source "$(dirname "$0")/cli_common.bash"
 LASERCALD=$BUILD/lasercald
 SYNTH=$BUILD/lasercal-synth
 CTL=$BUILD/lasercalctl
-for b in "$LASERCALD" "$SYNTH" "$CTL"; do
-	[ -x "$b" ] || { echo "missing $b"; exit 77; }
-done
+need "$LASERCALD" "$SYNTH" "$CTL"
 tmp=$(mktemp -d)
 srv=
 trap '[ -n "$srv" ] && kill "$srv" 2>/dev/null; rm -rf "$tmp"' EXIT
 cd "$tmp" || exit 1
-fails=0
-check() { # description, command...
-	local what=$1; shift
-	if "$@"; then echo "ok   - $what"; else echo "FAIL - $what"; fails=$((fails + 1)); fi
-}
-expect_exit() { # want, log, cmd...
-	local want=$1 log=$2; shift 2
-	"$@" >"$log" 2>&1
-	local rc=$?
-	[ "$rc" -eq "$want" ] || { echo "     exit $rc, wanted $want; output:"; sed 's/^/     | /' "$log" | tail -20; return 1; }
-}
-has() { grep -qF -- "$1" "$2" || { echo "     '$1' not in $2:"; sed 's/^/     | /' "$2" | tail -5; return 1; }; }
 
 "$SYNTH" --cell paper-sim --out d --seed 5 --groups 2 --steps 2 --noise 0.3,0,0 >synth.log 2>&1 ||
 	{ echo "FAIL - lasercal-synth"; cat synth.log; exit 1; }
@@ -103,5 +87,4 @@ wait "$srv"; srv=
 check "lasercalctl verify: 'verify: pass: RMS ...', pass said once" grep -qx 'verify: pass: RMS residual 0.120 px (limit 1.000)' verify.out ||
 	sed 's/^/     | /' verify.out
 
-[ $fails -eq 0 ] && echo "all checks passed" || echo "$fails check(s) failed"
-[ $fails -eq 0 ]
+finish

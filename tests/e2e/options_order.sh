@@ -5,11 +5,9 @@
 # command word; no command or two commands are refused (exit 2) saying so.
 # Cheap: a plan, a service started and stopped (~2 s).
 set -u
-ROOT=$(cd "$(dirname "$0")/../.." && pwd)
-BUILD=${BUILD:-build}
-case $BUILD in /*) ;; *) BUILD=$ROOT/$BUILD ;; esac
+source "$(dirname "$0")/cli_common.bash"
 LASERCALD=$BUILD/lasercald
-[ -x "$LASERCALD" ] || { echo "missing $LASERCALD"; exit 77; }
+need "$LASERCALD"
 tmp=$(mktemp -d)
 svc=
 cleanup() {
@@ -18,18 +16,6 @@ cleanup() {
 }
 trap cleanup EXIT
 cd "$tmp" || exit 1
-fails=0
-check() { # description, command...
-	local what=$1; shift
-	if "$@"; then echo "ok   - $what"; else echo "FAIL - $what"; fails=$((fails + 1)); fi
-}
-expect_exit() { # want, log, cmd...
-	local want=$1 log=$2; shift 2
-	"$@" >"$log" 2>&1
-	local rc=$?
-	[ "$rc" -eq "$want" ] || { echo "     exit $rc, wanted $want; output:"; sed 's/^/     | /' "$log" | tail -20; return 1; }
-}
-has() { grep -qF -- "$1" "$2" || { echo "     '$1' not in $2:"; sed 's/^/     | /' "$2" | tail -5; return 1; }; }
 FILE=$ROOT/config/sim.yaml
 
 check "lasercald -c FILE --plan: exit 0" expect_exit 0 plan.log "$LASERCALD" -c "$FILE" --plan
@@ -66,5 +52,4 @@ check "... two commands named" has "two commands given, '--plan' and '--calibrat
 check "lasercald -c FILE --help: the usage on stdout, exit 0" expect_exit 0 help.log "$LASERCALD" -c "$FILE" --help
 check "... (usage: lasercald COMMAND)" has "usage: lasercald COMMAND" help.log
 
-[ $fails -eq 0 ] && echo "all checks passed" || echo "$fails check(s) failed"
-[ $fails -eq 0 ]
+finish

@@ -5,19 +5,12 @@
 # --calibrate (which refuses before anything moves); --check-config also
 # shows its FILE:LINE (tests/e2e/check_config.sh). ~3 s.
 set -u
-ROOT=$(cd "$(dirname "$0")/../.." && pwd)
-BUILD=${BUILD:-build}
-case $BUILD in /*) ;; *) BUILD=$ROOT/$BUILD ;; esac
+source "$(dirname "$0")/cli_common.bash"
 LASERCALD=$BUILD/lasercald
-[ -x "$LASERCALD" ] || { echo "missing $LASERCALD"; exit 77; }
+need "$LASERCALD"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 cd "$tmp" || exit 1
-fails=0
-check() { # description, command...
-	local what=$1; shift
-	if "$@"; then echo "ok   - $what"; else echo "FAIL - $what"; fails=$((fails + 1)); fi
-}
 SIM=$ROOT/config/sim.yaml
 # refused NAME SED WAY-OUT: --plan on sim.yaml edited by SED exits 2 with WAY-OUT
 refused() {
@@ -58,5 +51,4 @@ check "--calibrate with groups: 1: exit 2" test $rc -eq 2
 check "... the way out" grep -qF "use plan.groups >= 2" cal.log
 check "... nothing recorded" test ! -e ds
 
-[ $fails -eq 0 ] && echo "all checks passed" || echo "$fails check(s) failed"
-[ $fails -eq 0 ]
+finish

@@ -6,31 +6,14 @@
 # made (it said "0 poses" after a move). It opens the driver through the
 # registry (--driver). ~2 s.
 set -u
-ROOT=$(cd "$(dirname "$0")/../.." && pwd)
-BUILD=${BUILD:-build}
-case $BUILD in /*) ;; *) BUILD=$ROOT/$BUILD ;; esac
+source "$(dirname "$0")/cli_common.bash"
 EMU=$BUILD/staubli-emu
 CTL=$BUILD/lasercal-robotctl
-for b in "$EMU" "$CTL"; do
-	[ -x "$b" ] || { echo "missing $b"; exit 77; }
-done
+need "$EMU" "$CTL"
 tmp=$(mktemp -d)
 emu_pid=
 trap '[ -n "$emu_pid" ] && kill "$emu_pid" 2>/dev/null; rm -rf "$tmp"' EXIT
 cd "$tmp" || exit 1
-fails=0
-check() { # description, command...
-	local what=$1; shift
-	if "$@"; then echo "ok   - $what"; else echo "FAIL - $what"; fails=$((fails + 1)); fi
-}
-expect_exit() { # want, log, cmd...
-	local want=$1 log=$2; shift 2
-	"$@" >"$log" 2>&1
-	local rc=$?
-	[ "$rc" -eq "$want" ] || { echo "     exit $rc, wanted $want; output:"; sed 's/^/     | /' "$log" | tail -20; return 1; }
-}
-has() { grep -qF -- "$1" "$2" || { echo "     '$1' not in $2:"; sed 's/^/     | /' "$2" | tail -5; return 1; }; }
-hasnt() { ! grep -qF -- "$1" "$2" || { echo "     '$1' in $2"; return 1; }; }
 
 "$EMU" --tcp 127.0.0.1:0 --settle 0.01 --time-scale 50 --log emu.log >emu.out 2>&1 &
 emu_pid=$!
@@ -67,5 +50,4 @@ check "... reads back the pose it was sent" has "pose 400.000 0.000 300.000 180.
 check "--driver nosuch: exit 2, naming the drivers compiled in" expect_exit 2 nosuch.log "$CTL" -c sim.yaml --driver nosuch pose
 check "... (sim, staubli)" has "no robot driver 'nosuch' (compiled in: sim, staubli)" nosuch.log
 
-[ $fails -eq 0 ] && echo "all checks passed" || echo "$fails check(s) failed"
-[ $fails -eq 0 ]
+finish

@@ -9,32 +9,16 @@
 # --help exits 0. (tests/e2e/staubli_calibrate.sh runs --calibrate on the
 # built-in cell against the emulator at its defaults.) ~3 s.
 set -u
-ROOT=$(cd "$(dirname "$0")/../.." && pwd)
-BUILD=${BUILD:-build}
-case $BUILD in /*) ;; *) BUILD=$ROOT/$BUILD ;; esac
+source "$(dirname "$0")/cli_common.bash"
 LASERCALD=$BUILD/lasercald
 EMU=$BUILD/staubli-emu
 CTL=$BUILD/lasercal-robotctl
-for b in "$LASERCALD" "$EMU" "$CTL"; do
-	[ -x "$b" ] || { echo "missing $b"; exit 77; }
-done
+need "$LASERCALD" "$EMU" "$CTL"
 tmp=$(mktemp -d)
 emu_pid=
 stop_emu() { [ -n "$emu_pid" ] && kill "$emu_pid" 2>/dev/null && wait "$emu_pid" 2>/dev/null; emu_pid=; }
 trap 'stop_emu; rm -rf "$tmp"' EXIT
 cd "$tmp" || exit 1
-fails=0
-check() { # description, command...
-	local what=$1; shift
-	if "$@"; then echo "ok   - $what"; else echo "FAIL - $what"; fails=$((fails + 1)); fi
-}
-expect_exit() { # want, log, cmd...
-	local want=$1 log=$2; shift 2
-	"$@" >"$log" 2>&1
-	local rc=$?
-	[ "$rc" -eq "$want" ] || { echo "     exit $rc, wanted $want; output:"; sed 's/^/     | /' "$log" | tail -20; return 1; }
-}
-has() { grep -qF -- "$1" "$2" || { echo "     '$1' not in $2:"; sed 's/^/     | /' "$2" | tail -5; return 1; }; }
 start_emu() { # name, emu args...
 	local name=$1; shift
 	stop_emu
@@ -88,5 +72,4 @@ check "... naming the pose index" grep -Eq 'robot: move to pose 0 \(plane 0, gro
 check "... the target" grep -Eq 'MOVL to -?[0-9.]+,-?[0-9.]+,-?[0-9.]+,-?[0-9.]+,-?[0-9.]+,-?[0-9.]+ refused: 23 UNREACHABLE' short.log
 check "... and what to change" has "set safety.reach to the arm's real reach" short.log
 
-[ $fails -eq 0 ] && echo "all checks passed" || echo "$fails check(s) failed"
-[ $fails -eq 0 ]
+finish
