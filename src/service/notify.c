@@ -7,6 +7,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "lasercal/clock.h"
 #include "lasercal/log.h"
 #include "service/service_internal.h"
 
@@ -39,7 +40,7 @@ void svc_notify_init(svc *s)
 		double usec = strtod(wd, NULL);
 		if (usec > 0) {
 			s->watchdog_s = usec * 1e-6 / 2; /* systemd's advice: ping at half the timeout */
-			s->next_watchdog = svc_now_mono();
+			s->next_watchdog = lc_monotonic_s();
 		}
 	}
 }

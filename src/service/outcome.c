@@ -18,7 +18,7 @@ static int record_verify(svc *s, int rc)
 	lc_utc_stamp(s->last_verify_time, sizeof s->last_verify_time);
 	snprintf(s->last_verify_report, sizeof s->last_verify_report, "%s", v->report_path);
 	s->last_rms = v->stats.points ? v->stats.rms_px : NAN;
-	const char *outcome = rc == 0 ? (v->drift ? "drift" : "pass") : rc == LC_RUN_ABORTED ? "aborted" : "failed";
+	const char *outcome = rc == 0 ? (v->drift ? "drift" : "pass") : rc == LC_EABORTED ? "aborted" : "failed";
 	snprintf(s->last_verify_outcome, sizeof s->last_verify_outcome, "%s", outcome);
 	snprintf(s->last_outcome, sizeof s->last_outcome, "%s", outcome);
 	if (rc == 0) {
@@ -29,8 +29,8 @@ static int record_verify(svc *s, int rc)
 	}
 	snprintf(s->last_msg, sizeof s->last_msg, "%s", s->run_diag.msg);
 	snprintf(s->last_verify.verdict, sizeof s->last_verify.verdict, "%s: %.240s", outcome, s->run_diag.msg);
-	LC_LOG(rc == LC_RUN_ABORTED ? LC_LOG_INFO : LC_LOG_ERR, "verify %s: %s", outcome, s->run_diag.msg);
-	return rc == LC_RUN_ABORTED ? ST_IDLE : ST_ERROR;
+	LC_LOG(rc == LC_EABORTED ? LC_LOG_INFO : LC_LOG_ERR, "verify %s: %s", outcome, s->run_diag.msg);
+	return rc == LC_EABORTED ? ST_IDLE : ST_ERROR;
 }
 
 /* The worker has ended: record the outcome, answer the abort requests. */
@@ -56,7 +56,7 @@ void svc_finish_run(svc *s)
 		st = ST_IDLE;
 		LC_LOG(LC_LOG_INFO, "calibration converged: rms %.3f px, %zu poses; result %s (current), dataset %s",
 		       s->last_rms, o->poses_recorded, o->result_path, o->dataset_dir);
-	} else if (rc == LC_RUN_ABORTED) {
+	} else if (rc == LC_EABORTED) {
 		snprintf(s->last_outcome, sizeof s->last_outcome, "aborted");
 		snprintf(s->last_msg, sizeof s->last_msg, "%s", s->run_diag.msg);
 		st = ST_IDLE;

@@ -8,6 +8,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "lasercal/fs.h"
 #include "lasercal/log.h"
 #include "service/service_internal.h"
 
@@ -20,9 +21,11 @@ int svc_setup_socket(svc *s)
 	char *slash = strrchr(dir, '/');
 	if (slash && slash != dir) {
 		*slash = 0;
-		if (svc_mkdir_p(dir, 0755) < 0) {
-			LC_LOG(LC_LOG_ERR, "socket directory %s: %s", dir, strerror(errno));
-			return LC_EIO;
+		lc_diag why = { "" };
+		int rc = lc_mkdir_p(dir, 0755, &why);
+		if (rc < 0) {
+			LC_LOG(LC_LOG_ERR, "socket directory %s: %s", dir, why.msg);
+			return rc;
 		}
 	}
 	s->listen_fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
