@@ -541,7 +541,7 @@ static int parse_plan(lc_yaml_doc *d, yaml_node_t *map, lc_plan_config *p, lc_di
 	if (map->type != YAML_MAPPING_NODE)
 		return cfail(d, map, diag, "key 'plan': expected a mapping, got %s", lc_yaml_kind(map));
 	LC_TRY(lc_config_check_keys(d, map, "plan", plan_keys, diag));
-	/* the limits of the paper's plan shape (lc_synth_plan): N <= 3
+	/* the limits of the paper's plan shape (lc_plan_design): N <= 3
 	 * independent translation directions */
 	LC_TRY(lc_config_opt_int(d, map, "plan", "groups", 1, 64, &p->groups, diag));
 	LC_TRY(lc_config_opt_int(d, map, "plan", "directions", 1, 3, &p->directions, diag));
@@ -755,7 +755,8 @@ int lc_config_load_buffer(const char *name, const char *text, size_t len, lc_con
 	cfg->path = strdup(name ? name : "(config)");
 	if (!cfg->path)
 		return lc_fail(diag, LC_ENOMEM, "out of memory");
-	int rc = lc_yaml_load_buffer_as(&cfg->doc, LC_EINVAL, cfg->path, (const unsigned char *)text, len, diag);
+	int rc = lc_yaml_load_buffer_limited(&cfg->doc, cfg->path, (const unsigned char *)text, len,
+					     &lc_yaml_limits_config, diag);
 	if (rc == 0)
 		rc = parse_root(cfg, diag);
 	if (rc < 0) {
@@ -770,7 +771,7 @@ int lc_config_load(const char *path, lc_config *cfg, lc_diag *diag)
 	memset(cfg, 0, sizeof *cfg);
 	unsigned char *buf;
 	size_t len;
-	LC_TRY(lc_yaml_read_file_as(path, LC_EINVAL, &buf, &len, diag));
+	LC_TRY(lc_yaml_read_file_limited(path, &lc_yaml_limits_config, &buf, &len, diag));
 	int rc = lc_config_load_buffer(path, (const char *)buf, len, cfg, diag);
 	free(buf);
 	return rc;

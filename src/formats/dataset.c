@@ -12,6 +12,8 @@
 #include <unistd.h>
 
 #include "lasercal/fs.h"
+#include "lasercal/image.h"
+#include "lasercal/infile.h"
 #include "lasercal/log.h"
 #include "lasercal/model.h"
 #include "lasercal/yaml_util.h"
@@ -155,7 +157,7 @@ int lc_dataset_writer_reopen(const char *dir, lc_dataset_writer **out, size_t *n
 	int rc;
 	unsigned char *buf = NULL;
 	size_t len = 0;
-	if ((rc = lc_yaml_read_file(w->path, &buf, &len, diag)) < 0)
+	if ((rc = lc_yaml_read_file_limited(w->path, &lc_yaml_limits_dataset, &buf, &len, diag)) < 0)
 		goto fail;
 	/* A crash inside the write() of an item (a kill, a power cut) can leave
 	 * it torn: a file that does not end in a newline, or that does not load
@@ -215,14 +217,14 @@ static int all_finite(const double *v, size_t n)
 	return 1;
 }
 
-int lc_dataset_writer_append(lc_dataset_writer *w, const lc_dataset_sample *s, lc_diag *diag)
+int lc_dataset_writer_append(lc_dataset_writer *w, const lc_sample *s, lc_diag *diag)
 {
 	if (!w || !s)
 		return lc_fail(diag, LC_EINVAL, "dataset writer: no writer or sample");
 	if (w->failed)
 		return lc_fail(diag, LC_EIO, "%s: an earlier write failed", w->path);
 	/* Refuse what the reader would reject, so a recorded dataset always loads. */
-	if (!all_finite(s->hand_R, 9) || !all_finite(s->hand_t, 3) ||
+	if (!all_finite(s->hand.R, 9) || !all_finite(s->hand.t, 3) ||
 	    (s->n_points && (!s->points || !all_finite(s->points, 2 * s->n_points))))
 		return lc_fail(diag, LC_EINVAL, "%s: sample %zu: non-finite pose or points", w->path,
 			       w->n);
@@ -231,7 +233,7 @@ int lc_dataset_writer_append(lc_dataset_writer *w, const lc_dataset_sample *s, l
 		return lc_fail(diag, LC_EINVAL,
 			       "%s: sample %zu: plane %d, group %d, direction %d, step %d break the conventions",
 			       w->path, w->n, s->plane, s->group, s->direction, s->step);
-	if (lc_rot_orthonormality_error(s->hand_R) > 1e-6 || det3(s->hand_R) < 0)
+	if (lc_rot_orthonormality_error(s->hand.R) > 1e-6 || det3(s->hand.R) < 0)
 		return lc_fail(diag, LC_EINVAL, "%s: sample %zu: hand_R is not a rotation", w->path,
 			       w->n);
 	if (!s->has_points && !s->n_points && !s->image)
@@ -246,9 +248,9 @@ int lc_dataset_writer_append(lc_dataset_writer *w, const lc_dataset_sample *s, l
 	fprintf(f, "  - plane: %d\n    group: %d\n    direction: %d\n    step: %d\n", s->plane,
 		s->group, s->direction, s->step);
 	fputs("    hand_R: ", f);
-	lc_yaml_put_doubles(f, s->hand_R, 9);
+	lc_yaml_put_doubles(f, s->hand.R, 9);
 	fputs("\n    hand_t: ", f);
-	lc_yaml_put_doubles(f, s->hand_t, 3);
+	lc_yaml_put_doubles(f, s->hand.t, 3);
 	fputc('\n', f);
 	if (s->image) {
 		fputs("    image: ", f);
@@ -472,26 +474,29 @@ static long fast_prepass(fast_table *t, const char *in, size_t len, char *out)
 
 /* Map the file read-only: reading 5 MB into fresh heap memory costs ~20 ms of
  * page faults here, mapping the page cache ~3 ms. Falls back to reading
- * (pipes, empty files). */
+ * (empty files). A regular file within the dataset limit only (infile.h). */
 static int map_file(const char *path, const char **buf, size_t *len, int *mapped, lc_diag *diag)
 {
 	*mapped = 0;
-	int fd = open(path, O_RDONLY | O_CLOEXEC);
-	struct stat st;
-	if (fd >= 0 && fstat(fd, &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0) {
-		void *p = mmap(NULL, (size_t)st.st_size, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
+	int fd;
+	size_t size;
+	int rc = lc_infile_open(path, lc_yaml_limits_dataset.what, lc_yaml_limits_dataset.max_bytes, &fd,
+				&size, diag);
+	if (rc < 0)
+		return rc == LC_EIO ? LC_EDATA : rc;
+	if (size > 0) {
+		void *p = mmap(NULL, size, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
 		if (p != MAP_FAILED) {
 			close(fd);
 			*buf = p;
-			*len = (size_t)st.st_size;
+			*len = size;
 			*mapped = 1;
 			return 0;
 		}
 	}
-	if (fd >= 0)
-		close(fd);
+	close(fd);
 	unsigned char *b;
-	LC_TRY(lc_yaml_read_file(path, &b, len, diag));
+	LC_TRY(lc_yaml_read_file_limited(path, &lc_yaml_limits_dataset, &b, len, diag));
 	*buf = (const char *)b;
 	return 0;
 }
@@ -554,7 +559,7 @@ static char *dup_str(const char *s)
 	return s ? strdup(s) : NULL;
 }
 
-/* Optional file-name key (image, background): must name a readable file in DIR. */
+/* Optional file-name key (image, background): must name a readable regular file, relative to DIR. */
 static int load_file_key(loader *L, yaml_node_t *map, size_t i, const char *key, char **out)
 {
 	yaml_node_t *n = lc_yaml_map_get(&L->doc, map, key);
@@ -564,7 +569,13 @@ static int load_file_key(loader *L, yaml_node_t *map, size_t i, const char *key,
 	const char *name;
 	key_ctx(ctx, sizeof ctx, i, key);
 	LC_TRY(lc_yaml_get_string(&L->doc, n, ctx, &name, L->diag));
-	char *full = name[0] == '/' ? strdup(name) : lc_path_join(L->dir, name);
+	/* relative to DIR (doc/formats.md), so that a dataset moves as a whole and
+	 * every reader (--redetect, the report, --resume) finds the same file */
+	if (name[0] == '/')
+		return lc_yaml_fail(&L->doc, n, ctx, L->diag,
+				    "'%.200s' is an absolute path; image paths are relative to the dataset directory",
+				    name);
+	char *full = lc_path_join(L->dir, name);
 	if (!full)
 		return lc_fail(L->diag, LC_ENOMEM, "out of memory");
 	struct stat st;
@@ -583,7 +594,7 @@ static int load_file_key(loader *L, yaml_node_t *map, size_t i, const char *key,
 	return 0;
 }
 
-static int load_points(loader *L, yaml_node_t *n, size_t i, lc_dataset_sample *s)
+static int load_points(loader *L, yaml_node_t *n, size_t i, lc_sample *s)
 {
 	char ctx[96];
 	key_ctx(ctx, sizeof ctx, i, "points");
@@ -620,7 +631,7 @@ static int load_points(loader *L, yaml_node_t *n, size_t i, lc_dataset_sample *s
 	return 0;
 }
 
-static int load_sample(loader *L, yaml_node_t *map, size_t i, lc_dataset_sample *s)
+static int load_sample(loader *L, yaml_node_t *map, size_t i, lc_sample *s)
 {
 	char ctx[96];
 	yaml_node_t *n;
@@ -656,18 +667,18 @@ static int load_sample(loader *L, yaml_node_t *map, size_t i, lc_dataset_sample 
 
 	LC_TRY(req_key(L, map, i, "hand_R", &n));
 	key_ctx(ctx, sizeof ctx, i, "hand_R");
-	LC_TRY(lc_yaml_get_doubles(&L->doc, n, ctx, LC_YAML_FINITE, s->hand_R, 9, L->diag));
-	double orth = lc_rot_orthonormality_error(s->hand_R);
+	LC_TRY(lc_yaml_get_doubles(&L->doc, n, ctx, LC_YAML_FINITE, s->hand.R, 9, L->diag));
+	double orth = lc_rot_orthonormality_error(s->hand.R);
 	if (orth > 1e-6)
 		return lc_yaml_fail(&L->doc, n, ctx, L->diag,
 				    "not a rotation: |R R^T - I| = %.3g (tolerance 1e-6)", orth);
-	if (det3(s->hand_R) < 0)
+	if (det3(s->hand.R) < 0)
 		return lc_yaml_fail(&L->doc, n, ctx, L->diag,
-				    "not a rotation: det = %.6f (a reflection)", det3(s->hand_R));
+				    "not a rotation: det = %.6f (a reflection)", det3(s->hand.R));
 
 	LC_TRY(req_key(L, map, i, "hand_t", &n));
 	key_ctx(ctx, sizeof ctx, i, "hand_t");
-	LC_TRY(lc_yaml_get_doubles(&L->doc, n, ctx, LC_YAML_FINITE, s->hand_t, 3, L->diag));
+	LC_TRY(lc_yaml_get_doubles(&L->doc, n, ctx, LC_YAML_FINITE, s->hand.t, 3, L->diag));
 
 	LC_TRY(load_file_key(L, map, i, "image", &s->image));
 	LC_TRY(load_file_key(L, map, i, "background", &s->background));
@@ -710,11 +721,11 @@ static int check_groups(loader *L, const lc_dataset *ds, yaml_node_t *samples)
 	qsort(g, n, sizeof *g, cmp_group_ref);
 	int rc = 0;
 	for (size_t a = 0, b; a < n && rc == 0; a = b) {
-		const lc_dataset_sample *first = &ds->samples[g[a].index];
+		const lc_sample *first = &ds->samples[g[a].index];
 		yaml_node_t *fnode = lc_yaml_seq_at(&L->doc, samples, g[a].index);
 		for (b = a + 1; b < n && g[b].group == g[a].group; b++) {
 			size_t i = g[b].index;
-			const lc_dataset_sample *s = &ds->samples[i];
+			const lc_sample *s = &ds->samples[i];
 			yaml_node_t *map = lc_yaml_seq_at(&L->doc, samples, i);
 			if (s->plane != first->plane) {
 				rc = lc_yaml_fail(&L->doc, lc_yaml_map_get(&L->doc, map, "group"), NULL,
@@ -724,7 +735,7 @@ static int check_groups(loader *L, const lc_dataset *ds, yaml_node_t *samples)
 						  lc_yaml_line(fnode));
 				break;
 			}
-			double ang = rot_angle_deg(first->hand_R, s->hand_R);
+			double ang = rot_angle_deg(first->hand.R, s->hand.R);
 			if (ang > 0.5) {
 				rc = lc_yaml_fail(&L->doc, lc_yaml_map_get(&L->doc, map, "hand_R"), NULL,
 						  L->diag,
@@ -782,6 +793,11 @@ static int load_header(loader *L, yaml_node_t *root, lc_dataset *ds, yaml_node_t
 	if (ds->image_width <= 0 || ds->image_height <= 0)
 		return lc_yaml_fail(d, n, "key 'image_size'", L->diag, "%d x %d is not a positive size",
 				    ds->image_width, ds->image_height);
+	if (ds->image_width > LC_IMAGE_MAX_SIDE || ds->image_height > LC_IMAGE_MAX_SIDE ||
+	    (long)ds->image_width * ds->image_height > LC_IMAGE_MAX_PIXELS)
+		return lc_yaml_fail(d, n, "key 'image_size'", L->diag,
+				    "%d x %d is over the limit (%d per side, %ld pixels)", ds->image_width,
+				    ds->image_height, LC_IMAGE_MAX_SIDE, (long)LC_IMAGE_MAX_PIXELS);
 
 	if (!(n = lc_yaml_map_get(d, root, "samples")))
 		return lc_yaml_fail(d, root, NULL, L->diag, "missing key 'samples'");
@@ -830,7 +846,8 @@ int lc_dataset_load(const char *dir, lc_dataset *ds, lc_diag *diag)
 		rc = lc_fail(diag, LC_ENOMEM, "out of memory");
 		goto out;
 	}
-	rc = lc_yaml_load_buffer(&L.doc, path, (const unsigned char *)text, (size_t)flen, diag);
+	rc = lc_yaml_load_buffer_limited(&L.doc, path, (const unsigned char *)text, (size_t)flen,
+					 &lc_yaml_limits_dataset, diag);
 	free(text);
 	text = NULL;
 	if (rc < 0)
