@@ -63,11 +63,12 @@ static int check_in_view(const lc_cell *cell, const lc_sample *x, int m, double 
 	int rc = lc_stripe_visible_segment(cell, x->plane, x->hand.R, x->hand.t, LC_VIEW_MARGIN_PX, lp, ld, sr,
 					   &chord);
 	if (rc < 0)
-		return lc_fail(diag, LC_EDEGENERATE, "plane %d group %d direction %d step %d: the stripe is not in view",
+		return lc_fail(diag, LC_EDEGENERATE, "plane %d group %d direction %d step %d: the stripe is not in view; "
+			       "use a shorter plan.step_mm (or step_mm: auto) or fewer plan.steps",
 			       x->plane, m, x->direction, x->step);
 	if (chord < PLAN_MIN_SPAN * diagonal)
 		return lc_fail(diag, LC_EDEGENERATE,
-			       "plane %d group %d direction %d step %d: visible stripe %.0f px, under %.0f%% of the image diagonal (%.0f px); use shorter or fewer steps",
+			       "plane %d group %d direction %d step %d: visible stripe %.0f px, under %.0f%% of the image diagonal (%.0f px); use a shorter plan.step_mm (or step_mm: auto) or fewer plan.steps",
 			       x->plane, m, x->direction, x->step, chord, 100 * PLAN_MIN_SPAN, diagonal);
 	return 0;
 }
@@ -145,9 +146,12 @@ int lc_plan_design(const lc_cell *cell, const lc_plan_shape *shape_in, lc_plan *
 		double den = lc_vec3_dot(n_p, axis);
 		double depth = fabs(den) > 1e-9 ? (d_p - lc_vec3_dot(n_p, c)) / den : -1;
 		if (!(depth > 0) || fabs(den) < 0.2) {
-			rc = lc_fail(diag, LC_EDEGENERATE, "plane %d is not in view: the optical axis %s", p,
+			rc = lc_fail(diag, LC_EDEGENERATE,
+				     "plane %d is not in view: the optical axis %s; check the nominal cell.camera "
+				     "(zyx_deg, t) and cell.working_planes[%d]: the camera must look at every "
+				     "plane pose", p,
 				     depth > 0 ? "grazes it (over 78 deg incidence)"
-					       : "does not meet it in front of the camera");
+					       : "does not meet it in front of the camera", p);
 			break;
 		}
 		double P[3];

@@ -426,7 +426,7 @@ static int open_text(const char *text, void **st, lc_diag *diag)
 {
 	lc_yaml_doc doc;
 	lc_diag d = { { 0 } };
-	int rc = lc_yaml_load_buffer_as(&doc, LC_EINVAL, "test.yaml", (const unsigned char *)text, strlen(text), &d);
+	int rc = lc_yaml_load_buffer_limited(&doc, "test.yaml", (const unsigned char *)text, strlen(text), &lc_yaml_limits_config, &d);
 	if (rc)
 		print_error("%s\n", d.msg);
 	assert_int_equal(rc, 0);
@@ -442,7 +442,7 @@ static int open_text(const char *text, void **st, lc_diag *diag)
 static int check_text(const char *text, lc_diag *diag)
 {
 	lc_yaml_doc doc;
-	assert_int_equal(lc_yaml_load_buffer_as(&doc, LC_EINVAL, "test.yaml", (const unsigned char *)text, strlen(text), NULL), 0);
+	assert_int_equal(lc_yaml_load_buffer_limited(&doc, "test.yaml", (const unsigned char *)text, strlen(text), &lc_yaml_limits_config, NULL), 0);
 	lc_driver_env env = { .doc = &doc, .config_path = "test.yaml" };
 	env.options = lc_config_section_options(&doc, "camera", NULL);
 	memset(diag, 0, sizeof *diag);
