@@ -55,15 +55,17 @@ TEST_BINS := $(TEST_SRC:tests/unit/%.c=$(BUILD)/tests/%)
 .SECONDARY:
 all: $(BUILD)/lasercald $(TOOL_BINS)
 
-tools: $(TOOL_BINS)
-tests: $(TEST_BINS)
-benches: $(BENCH_BINS)
-
 # Fragments with one job each (mk/vm.mk, mk/fuzz.mk, ...) add packages to
 # DEPS_PKGS, their own targets, and the targets `make check` runs after `make
 # test` to CHECK_TARGETS.
 CHECK_TARGETS :=
 -include $(sort $(wildcard mk/*.mk))
+
+# After the fragments: they may take files out of these lists (mk/aravis.mk
+# without libaravis).
+tools: $(TOOL_BINS)
+tests: $(TEST_BINS)
+benches: $(BENCH_BINS)
 
 deps:
 	@missing=""; for p in $(DEPS_PKGS); do \

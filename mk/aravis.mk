@@ -8,8 +8,10 @@
 #
 # Without libaravis at build time the driver, the feeder and the unit test
 # are left out (the registry then lists aravis as not built) and the aravis
-# tests skip naming the missing package; `make deps` installs it.
-DEPS_PKGS += libaravis-dev aravis-tools-cli aravis-tools libusb-1.0-0-dev
+# tests skip naming the missing package; `make deps` installs it. The e2e
+# tests give each fake camera a network namespace of its own with unshare -n
+# and `ip link set lo up` (iproute2; without it they take turns with flock).
+DEPS_PKGS += libaravis-dev aravis-tools-cli aravis-tools libusb-1.0-0-dev iproute2
 
 ARAVIS_CFLAGS := $(shell pkg-config --cflags aravis-0.8 2>/dev/null)
 ARAVIS_LIBS   := $(shell pkg-config --libs aravis-0.8 2>/dev/null)
