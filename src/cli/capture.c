@@ -7,12 +7,14 @@
 #include <getopt.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <time.h>
 
 #include "lasercal/cli.h"
 #include "lasercal/config.h"
 #include "lasercal/driver.h"
 #include "lasercal/image.h"
+#include "lasercal/infile.h"
 #include "lasercal/stripe.h"
 
 static const char capture_usage[] =
@@ -78,8 +80,19 @@ int lc_cmd_capture(int argc, char **argv)
 		fprintf(stderr, "lasercald --capture: unexpected argument '%s'\n%s", argv[optind], capture_usage);
 		return LC_EXIT_USAGE;
 	}
-	lc_config cfg;
 	lc_diag diag = { "" };
+	/* a PNG that cannot be written is refused before the camera is opened */
+	struct stat st;
+	if (stat(out, &st) == 0 && S_ISDIR(st.st_mode)) {
+		fprintf(stderr, "lasercald --capture: -o %s: is a directory; the image is a file (e.g. %s/lasercal-capture.png)\n",
+			out, out);
+		return LC_EXIT_USAGE;
+	}
+	if (lc_outfile_check(out, "-o", &diag) < 0) {
+		fprintf(stderr, "lasercald --capture: %s\n", diag.msg);
+		return LC_EXIT_USAGE;
+	}
+	lc_config cfg;
 	if (lc_config_load_default(cfg_path, &cfg, &diag) < 0) {
 		fprintf(stderr, "lasercald: %s\n", diag.msg);
 		return LC_EXIT_USAGE;
