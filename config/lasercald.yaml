@@ -107,3 +107,11 @@ solver:
   hand_sigma_deg: 0.0     # 1 sigma per axis, deg
   pixel_sigma: 0          # stripe-point noise, px; 0 = estimated from the data
   robust_loss: false      # Cauchy loss on the stripe points (reflections, spatter)
+
+# lasercald -n only (see config/sim.yaml, doc/service.md): idle control-socket
+# clients are closed; after each run older datasets are removed (never the ones
+# behind results/current.yaml and current.yaml.prev), each removal logged.
+service:
+  idle_timeout_s: 60      # s a silent client is kept
+  keep_runs: 10           # datasets of the newest N runs kept (0: all)
+  keep_mb: 0              # MB budget for the datasets together (0: off)

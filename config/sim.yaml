@@ -67,6 +67,15 @@
 #                                         hand pose); both 0 = the paper's estimator (eq. 26)
 #   pixel_sigma: 0                        0..100 px stripe-point noise; 0 = estimated from the data
 #   robust_loss: false                    Cauchy loss on the stripe points (outliers)
+# service:                                optional, lasercald -n only (doc/service.md)
+#   idle_timeout_s: 60                    1..86400: a control-socket client silent this long
+#                                         (and waiting for no reply) is closed
+#   keep_runs: 10                         datasets of the newest N calibration runs (and N
+#                                         verify runs) kept after each run; 0 = keep all
+#   keep_mb: 0                            MB budget for the datasets together, oldest removed
+#                                         first; 0 = off. Never removed: the datasets behind
+#                                         results/current.yaml and current.yaml.prev, and the
+#                                         newest one of each kind (the run just ended)
 #
 # Camera driver "sim" options (all optional): renders the TRUE scene.
 #   cell: paper-sim                       a named synthetic cell (paper-sim | paper-real) as the

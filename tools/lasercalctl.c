@@ -6,7 +6,8 @@
  * One command, one reply line ("OK {json}" or "ER reason"; protocol in
  * doc/service.md). Readable output by default, the reply's JSON with --json.
  * Exit: 0 ok, 1 the service refused or the command failed, 2 usage, 3 the
- * service cannot be reached (or hung up / timed out before replying). */
+ * service cannot be reached (or hung up / timed out before replying, or
+ * turned the connection away: "ER too many clients", printed). */
 #include <errno.h>
 #include <getopt.h>
 #include <math.h>
@@ -75,7 +76,8 @@ static int send_all(int fd, const char *p, size_t n)
 	return 0;
 }
 
-/* One reply line into buf (without '\n'); -1 on EOF, error or timeout. */
+/* One reply line into buf (without '\n'); -1 on a timeout, -2 when the
+ * service closed the connection (or it failed) first. */
 static int read_line(int fd, char *buf, size_t len, double timeout_s)
 {
 	size_t n = 0;
@@ -88,14 +90,16 @@ static int read_line(int fd, char *buf, size_t len, double timeout_s)
 		int r = poll(&p, 1, (int)(left * 1000) + 1);
 		if (r < 0 && errno == EINTR)
 			continue;
-		if (r <= 0)
+		if (r < 0)
+			return -2;
+		if (r == 0)
 			return -1;
 		char c;
 		ssize_t k = recv(fd, &c, 1, 0);
 		if (k < 0 && errno == EINTR)
 			continue;
 		if (k <= 0)
-			return -1;
+			return -2;
 		if (c == '\n') {
 			buf[n] = 0;
 			return 0;
@@ -418,12 +422,27 @@ int main(int argc, char **argv)
 	char line[64];
 	snprintf(line, sizeof line, "%s\n", cmd);
 	static char reply[1 << 16];
-	if (send_all(fd, line, strlen(line)) < 0 || read_line(fd, reply, sizeof reply, timeout_s) < 0) {
-		fprintf(stderr, "lasercalctl: %s: no reply from the service at %s\n", cmd, sock);
-		close(fd);
+	/* A failed send is read on: a service that turned the connection away
+	 * has said why before it closed. */
+	int sent = send_all(fd, line, strlen(line));
+	int got = read_line(fd, reply, sizeof reply, sent < 0 ? 1 : timeout_s);
+	close(fd);
+	if (got < 0) {
+		if (got == -1 && sent == 0)
+			fprintf(stderr, "lasercalctl: %s: no reply from the service at %s within %g s\n", cmd, sock,
+				timeout_s);
+		else
+			fprintf(stderr, "lasercalctl: %s: the service at %s closed the connection without a reply\n", cmd,
+				sock);
 		return EXIT_UNREACHABLE;
 	}
-	close(fd);
+	/* Refusals of the connection, not of the command: it never ran. */
+	if (!strcmp(reply, "ER too many clients") || !strncmp(reply, "ER closed:", 10) ||
+	    !strncmp(reply, "ER idle timeout", 15)) {
+		fprintf(stderr, "lasercalctl: %s: the service at %s turned the connection away: %s\n", cmd, sock,
+			reply + 3);
+		return EXIT_UNREACHABLE;
+	}
 	if (!strncmp(reply, "OK ", 3)) {
 		if (json)
 			printf("%s\n", reply + 3);

@@ -67,6 +67,13 @@ typedef struct lc_solver_config {
 	int robust_loss;       /* Cauchy loss on the stripe points */
 } lc_solver_config;
 
+/* service: lasercald -n only (src/service/; doc/service.md). */
+typedef struct lc_service_config {
+	double idle_timeout_s; /* a control-socket client silent this long is closed */
+	int keep_runs;         /* datasets of the newest N runs kept (calibrate and verify each); 0: all */
+	double keep_mb;        /* the datasets together at most this many MB (oldest removed first); 0: off */
+} lc_service_config;
+
 typedef struct lc_config {
 	char *path;                /* file name, or LC_CONFIG_BUILTIN_NAME */
 	lc_yaml_doc doc;           /* kept: driver option nodes point into it */
@@ -77,6 +84,7 @@ typedef struct lc_config {
 	lc_safety_config safety;
 	lc_verify_config verify;
 	lc_solver_config solver;
+	lc_service_config service;
 	char dataset_dir[1024];
 	char result_path[1024];
 } lc_config;

@@ -29,13 +29,13 @@ int lc_service_run(const lc_service_options *opt);
 
 /* The control-socket commands (NULL-terminated), and the parser of one
  * command line, free of the service's state (tests/fuzz/fuzz_service.c).
- * line is one line without its '\n', modified in place (a trailing '\r' is
- * dropped). Returns 1 with *cmd (an entry of lc_service_commands) and *arg
- * (the first word after it, or NULL), 0 for a blank line, or LC_EDATA with
- * the reason of the ER reply in err (control characters, not ASCII, unknown
- * command). */
+ * line is one line of len bytes without its '\n', with line[len] == 0; it is
+ * modified in place (a trailing '\r' is dropped). Returns 1 with *cmd (an
+ * entry of lc_service_commands) and *arg (the first word after it, or NULL),
+ * 0 for a blank line, or LC_EDATA with the reason of the ER reply in err (a
+ * NUL byte anywhere, control characters, not ASCII, unknown command). */
 extern const char *const lc_service_commands[];
-int lc_service_parse_command(char *line, const char **cmd, char **arg, char *err, size_t errlen);
+int lc_service_parse_command(char *line, size_t len, const char **cmd, char **arg, char *err, size_t errlen);
 
 #ifdef __cplusplus
 }

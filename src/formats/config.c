@@ -689,6 +689,26 @@ static int parse_solver(lc_yaml_doc *d, yaml_node_t *map, lc_solver_config *s, l
 	return 0;
 }
 
+/* ------------------------------------------------------------- service --- */
+
+static const char *const service_keys[] = { "idle_timeout_s", "keep_runs", "keep_mb", NULL };
+
+static int parse_service(lc_yaml_doc *d, yaml_node_t *map, lc_service_config *s, lc_diag *diag)
+{
+	s->idle_timeout_s = 60;
+	s->keep_runs = 10;
+	s->keep_mb = 0;
+	if (is_absent(map))
+		return 0;
+	if (map->type != YAML_MAPPING_NODE)
+		return cfail(d, map, diag, "key 'service': expected a mapping, got %s", lc_yaml_kind(map));
+	LC_TRY(lc_config_check_keys(d, map, "service", service_keys, diag));
+	LC_TRY(lc_config_opt_double(d, map, "service", "idle_timeout_s", 1, 86400, &s->idle_timeout_s, diag));
+	LC_TRY(lc_config_opt_int(d, map, "service", "keep_runs", 0, 1000000, &s->keep_runs, diag));
+	LC_TRY(lc_config_opt_double(d, map, "service", "keep_mb", 0, 1e9, &s->keep_mb, diag));
+	return 0;
+}
+
 /* -------------------------------------------------------------- output --- */
 
 static const char *const output_keys[] = { "dataset_dir", "result", NULL };
@@ -719,7 +739,7 @@ static int parse_output(lc_yaml_doc *d, yaml_node_t *map, lc_config *cfg, lc_dia
 /* ---------------------------------------------------------------- load --- */
 
 static const char *const top_keys[] = { "lasercal_config", "cell", "camera", "robot",
-					"plan", "safety", "output", "verify", "solver", NULL };
+					"plan", "safety", "output", "verify", "solver", "service", NULL };
 
 static int parse_root(lc_config *cfg, lc_diag *diag)
 {
@@ -750,6 +770,7 @@ static int parse_root(lc_config *cfg, lc_diag *diag)
 	LC_TRY(parse_output(d, lc_yaml_map_get(d, root, "output"), cfg, diag));
 	LC_TRY(parse_verify(d, lc_yaml_map_get(d, root, "verify"), cfg, diag));
 	LC_TRY(parse_solver(d, lc_yaml_map_get(d, root, "solver"), &cfg->solver, diag));
+	LC_TRY(parse_service(d, lc_yaml_map_get(d, root, "service"), &cfg->service, diag));
 
 	/* cross-checks */
 	lc_plan_config *p = &cfg->plan;

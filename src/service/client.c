@@ -43,6 +43,8 @@ int svc_client_flush(client *c)
 			return -1;
 		}
 		c->out_sent += (size_t)n;
+		if (n > 0)
+			c->last_active = svc_now_mono();
 	}
 	if (c->out_sent == c->out.len) {
 		c->out.len = 0;
@@ -63,7 +65,7 @@ static size_t client_feed(svc *s, client *c, const char *buf, size_t n)
 		if (ch == '\n') {
 			if (!c->discarding) {
 				c->in[c->in_len] = 0;
-				svc_handle_line(s, c, c->in);
+				svc_handle_line(s, c, c->in, c->in_len);
 			}
 			c->discarding = 0;
 			c->in_len = 0;
@@ -103,6 +105,7 @@ int svc_client_read(svc *s, client *c)
 		return 0;
 	}
 	c->pend_len = (size_t)n;
+	c->last_active = svc_now_mono();
 	svc_client_feed_pending(s, c);
 	return 0;
 }

@@ -20,10 +20,13 @@ static void status_json(svc *s, sbuf *b)
 	sb_json_str(b, busy && s->have_prog ? s->phase : (busy ? "starting" : NULL));
 	if (busy && s->have_prog) {
 		sb_printf(b, ",\"pose\":%zu,\"poses\":%zu,\"plane\":%d", s->prog.pose, s->prog.poses, s->prog.plane);
+		/* Reports come between steps, none during a move or a pause: the
+		 * clock runs from the run's start as of the last report. */
+		double since = svc_now_mono() - s->prog_t;
 		sb_printf(b, ",\"elapsed_s\":");
-		sb_json_num(b, s->prog.elapsed_s);
+		sb_json_num(b, s->prog.elapsed_s + since);
 		sb_printf(b, ",\"eta_s\":");
-		sb_json_num(b, s->prog.eta_s);
+		sb_json_num(b, isfinite(s->prog.eta_s) ? fmax(0, s->prog.eta_s - since) : NAN);
 	} else {
 		sb_printf(b, ",\"pose\":null,\"poses\":null,\"plane\":null,\"elapsed_s\":null,\"eta_s\":null");
 	}
@@ -77,6 +80,11 @@ static void cmd_result(svc *s, client *c)
 {
 	if (!s->last_result[0]) {
 		svc_reply(c, "ER no result yet (run 'lasercalctl calibrate')");
+		return;
+	}
+	char why[300];
+	if (svc_check_result_file(s->last_result, why, sizeof why) < 0) {
+		svc_reply(c, "ER %s", why);
 		return;
 	}
 	lc_solution *sol = calloc(1, sizeof *sol);
@@ -193,12 +201,16 @@ static void cmd_verify(svc *s, client *c)
 		svc_reply(c, "ER no calibration to verify (run 'lasercalctl calibrate')");
 		return;
 	}
+	char why[300];
+	if (svc_check_result_file(s->last_result, why, sizeof why) < 0) {
+		svc_reply(c, "ER %s", why); /* the worker must not block on it where abort cannot reach */
+		return;
+	}
 	if (!s->vout && !(s->vout = malloc(sizeof *s->vout))) {
 		svc_reply(c, "ER out of memory");
 		return;
 	}
 	snprintf(s->verify_result, sizeof s->verify_result, "%s", s->last_result);
-	snprintf(s->verify_dir, sizeof s->verify_dir, "%.900s/verify", s->state_dir);
 	s->run_verify = 1;
 	if (svc_start_worker(s, c) < 0)
 		return;
@@ -248,11 +260,11 @@ void svc_verify_reply(svc *s, client *c)
 	sb_free(&b);
 }
 
-void svc_handle_line(svc *s, client *c, char *line)
+void svc_handle_line(svc *s, client *c, char *line, size_t len)
 {
 	const char *cmd;
 	char *extra, why[96];
-	int rc = lc_service_parse_command(line, &cmd, &extra, why, sizeof why);
+	int rc = lc_service_parse_command(line, len, &cmd, &extra, why, sizeof why);
 	if (rc < 0) {
 		svc_reply(c, "ER %s", why);
 		return;

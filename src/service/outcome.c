@@ -52,6 +52,7 @@ void svc_finish_run(svc *s)
 	} else if (rc == 0) {
 		snprintf(s->last_outcome, sizeof s->last_outcome, "converged");
 		snprintf(s->last_msg, sizeof s->last_msg, "result %.490s", o->result_path);
+		svc_link_dataset(s, o->result_path, o->dataset_dir);
 		svc_set_current(s, o->result_path);
 		st = ST_IDLE;
 		LC_LOG(LC_LOG_INFO, "calibration converged: rms %.3f px, %zu poses; result %s (current), dataset %s",
@@ -94,4 +95,5 @@ void svc_finish_run(svc *s)
 	}
 	if (s->reload_pending && !s->stopping)
 		svc_reload_config(s);
+	svc_apply_retention(s);
 }

@@ -9,14 +9,17 @@
 const char *const lc_service_commands[] = { "status", "calibrate", "abort", "continue", "result",
 					    "verify", "help", "quit", NULL };
 
-int lc_service_parse_command(char *line, const char **cmd, char **arg, char *err, size_t errlen)
+int lc_service_parse_command(char *line, size_t n, const char **cmd, char **arg, char *err, size_t errlen)
 {
-	size_t n = strlen(line);
 	*cmd = *arg = NULL;
 	if (n && line[n - 1] == '\r')
 		line[--n] = 0;
+	/* The length, not strlen: a NUL must not cut a line short and leave its
+	 * head to be acted on (issue 14). */
 	for (size_t i = 0; i < n; i++)
-		if ((unsigned char)line[i] < 0x20 && line[i] != '\t')
+		if (!line[i])
+			return snprintf(err, errlen, "malformed command (NUL byte)"), LC_EDATA;
+		else if ((unsigned char)line[i] < 0x20 && line[i] != '\t')
 			return snprintf(err, errlen, "malformed command (control characters)"), LC_EDATA;
 		else if ((unsigned char)line[i] >= 0x7f)
 			return snprintf(err, errlen, "malformed command (not ASCII)"), LC_EDATA;

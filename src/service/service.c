@@ -173,6 +173,7 @@ static void main_loop(svc *s)
 		}
 		if (pfd[1].revents & POLLIN)
 			svc_accept_client(s);
+		svc_close_idle_clients(s, svc_now_mono());
 		/* Replies queued by svc_finish_run() for clients that were not polled for output. */
 		for (int i = 0; i < MAX_CLIENTS; i++)
 			if (s->clients[i] && s->clients[i]->out.len && svc_client_flush(s->clients[i]) < 0)

@@ -7,6 +7,7 @@
  *   worker.c     the run's thread and its hooks (progress, pause, abort)
  *   outcome.c    the main thread's record of a run that has ended
  *   state_dir.c  the state directory: lock, datasets/, results/, current.yaml
+ *   retention.c  which old datasets are removed after a run
  *   notify.c     systemd notification (READY, STATUS, WATCHDOG, ...)
  *   json.c       a growable string and the JSON pieces of the replies
  * The protocol itself is described in doc/service.md.
@@ -32,6 +33,7 @@
 #define MAX_CLIENTS 32
 #define OUT_STOP_READING (64 * 1024) /* a client that does not read its replies */
 #define OUT_DROP (256 * 1024)
+#define LC_SERVICE_RESULT_MAX (16 * 1024 * 1024) /* bytes: a result is a few kB */
 
 enum { ST_IDLE, ST_RUNNING, ST_PAUSED, ST_ERROR };
 extern const char *const svc_state_names[];
@@ -64,6 +66,7 @@ typedef struct client {
 	 * commands wait here so that replies stay in order. */
 	char pend[4096];
 	size_t pend_len;
+	double last_active; /* svc_now_mono() of the last byte received or sent */
 } client;
 
 /* ---- the service ---- */
@@ -89,6 +92,7 @@ typedef struct svc {
 	int abort_req, continue_req;
 	int have_prog, paused_plane;
 	lc_run_progress prog;
+	double prog_t;             /* svc_now_mono() when prog was reported */
 	char phase[16];
 	lc_run_outcome *out;
 	int run_rc;
@@ -118,7 +122,8 @@ void svc_reload_config(svc *s);   /* SIGHUP, or deferred until the run has ended
 
 /* ---- socket.c ---- */
 int svc_setup_socket(svc *s);     /* 0, LC_EINVAL (another instance, not a socket), LC_EIO */
-void svc_accept_client(svc *s);
+void svc_accept_client(svc *s);   /* into a free slot, else the longest idle client's */
+void svc_close_idle_clients(svc *s, double now); /* silent for service.idle_timeout_s */
 
 /* ---- client.c ---- */
 void svc_reply(client *c, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
@@ -129,7 +134,7 @@ int svc_client_flush(client *c);               /* send what is queued; -1: gone 
 void svc_client_close(svc *s, int slot);
 
 /* ---- commands.c ---- */
-void svc_handle_line(svc *s, client *c, char *line);
+void svc_handle_line(svc *s, client *c, char *line, size_t len);
 void svc_last_run_json(svc *s, sbuf *b);
 void svc_verify_json(svc *s, sbuf *b);
 void svc_verify_reply(svc *s, client *c);
@@ -141,11 +146,22 @@ void svc_request_abort(svc *s);
 /* ---- outcome.c ---- */
 void svc_finish_run(svc *s);      /* the worker has ended: record it, answer the waiters */
 
+/* ---- retention.c ---- */
+/* After each run: remove the datasets service.keep_runs / keep_mb do not keep
+ * (never those behind current.yaml / current.yaml.prev, nor the newest of
+ * each kind); each removal logged with the space freed. */
+void svc_apply_retention(svc *s);
+
 /* ---- state_dir.c ---- */
 int svc_mkdir_p(const char *path, mode_t mode);
 int svc_setup_state_dir(svc *s);  /* datasets/, results/, the current result */
 int svc_take_lock(svc *s);        /* 0, LC_EINVAL (another instance), LC_EIO */
-void svc_set_current(svc *s, const char *result);
+void svc_set_current(svc *s, const char *result); /* and current.yaml.prev */
+void svc_link_dataset(svc *s, const char *result, const char *dataset_dir); /* <stem>.dataset */
+/* A file the service reads as a result: regular, at most LC_SERVICE_RESULT_MAX
+ * bytes; checked without blocking (a FIFO is refused, not waited on). 0, or
+ * LC_EIO / LC_EDATA with the reason in why. */
+int svc_check_result_file(const char *path, char *why, size_t len);
 int svc_pick_result_path(svc *s); /* s->run_result: results/<UTC time>[-k].yaml, unused */
 
 /* ---- notify.c ---- */

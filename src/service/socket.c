@@ -1,8 +1,11 @@
 /* The control socket: a Unix stream socket, mode 0660, group lasercal;
  * bound once (a live instance on the same path is never replaced), clients
- * accepted into a fixed table. */
+ * accepted into a fixed table of MAX_CLIENTS: a new one takes the slot of
+ * the longest idle when it is full, and a silent one is closed after
+ * service.idle_timeout_s. */
 #include <errno.h>
 #include <grp.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
@@ -70,24 +73,73 @@ int svc_setup_socket(svc *s)
 	return 0;
 }
 
+/* A last line to a client that is being closed; it may not be listening. */
+static void say_goodbye(int fd, const char *line)
+{
+	if (send(fd, line, strlen(line), MSG_NOSIGNAL | MSG_DONTWAIT) < 0) {
+		/* it is being closed anyway */
+	}
+}
+
+/* The table is full: free the slot of the client silent for longest, unless
+ * every client waits for a deferred reply (those always get it). -1: none. */
+static int evict_idlest(svc *s, double now)
+{
+	int victim = -1;
+	for (int i = 0; i < MAX_CLIENTS; i++) {
+		client *c = s->clients[i];
+		if (c && !c->wait_run_end && (victim < 0 || c->last_active < s->clients[victim]->last_active))
+			victim = i;
+	}
+	if (victim < 0)
+		return -1;
+	double idle = now - s->clients[victim]->last_active;
+	LC_LOG(LC_LOG_INFO, "control socket: %d clients connected; closing the one silent for %.1f s to let a new "
+	       "one in", MAX_CLIENTS, idle);
+	say_goodbye(s->clients[victim]->fd, "ER closed: too many clients, this one was the longest idle\n");
+	svc_client_close(s, victim);
+	return victim;
+}
+
+/* A new connection always gets in (status and abort must stay reachable
+ * whatever other clients do): into a free slot, else into the slot of the
+ * longest idle client. */
 void svc_accept_client(svc *s)
 {
 	int fd = accept4(s->listen_fd, NULL, NULL, SOCK_CLOEXEC | SOCK_NONBLOCK);
 	if (fd < 0)
 		return;
+	double now = svc_now_mono();
 	int slot = -1;
 	for (int i = 0; i < MAX_CLIENTS && slot < 0; i++)
 		if (!s->clients[i])
 			slot = i;
+	if (slot < 0)
+		slot = evict_idlest(s, now);
 	client *c = slot >= 0 ? calloc(1, sizeof *c) : NULL;
 	if (!c) {
-		static const char busy[] = "ER too many clients\n";
-		if (send(fd, busy, sizeof busy - 1, MSG_NOSIGNAL | MSG_DONTWAIT) < 0) {
-			/* it is being turned away anyway */
-		}
+		LC_LOG(LC_LOG_WARN, "control socket: %d clients wait for the run to end; turning a new one away",
+		       MAX_CLIENTS);
+		say_goodbye(fd, "ER too many clients\n");
 		close(fd);
 		return;
 	}
 	c->fd = fd;
+	c->last_active = now;
 	s->clients[slot] = c;
+}
+
+void svc_close_idle_clients(svc *s, double now)
+{
+	double limit = s->cfg->service.idle_timeout_s;
+	for (int i = 0; i < MAX_CLIENTS; i++) {
+		client *c = s->clients[i];
+		if (!c || c->wait_run_end || now - c->last_active < limit)
+			continue;
+		LC_LOG(LC_LOG_INFO, "control socket: a client silent for %.0f s (service.idle_timeout_s) closed", limit);
+		char line[64];
+		snprintf(line, sizeof line, "ER idle timeout (%.0f s)\n", limit);
+		say_goodbye(c->fd, line);
+		svc_client_close(s, i);
+	}
 }

@@ -1,6 +1,8 @@
 /* The service's state directory: lock (flock: one instance), datasets/<UTC
  * time>/ (every run's dataset), results/<UTC time>.yaml (+ report files),
- * results/current.yaml (a symlink to the latest converged result). */
+ * results/current.yaml (a symlink to the latest converged result) and
+ * current.yaml.prev (the one before), results/<stem>.dataset (a symlink to
+ * the dataset a result was solved from). */
 #include <errno.h>
 #include <fcntl.h>
 #include <stdio.h>
@@ -72,18 +74,33 @@ int svc_take_lock(svc *s)
 	return 0;
 }
 
+/* Anyone who can write to the state directory can replace the results the
+ * cell is run with: say so, with the way out. */
+static void warn_if_writable_by_others(const char *dir)
+{
+	struct stat st;
+	if (stat(dir, &st) < 0 || !(st.st_mode & (S_IWGRP | S_IWOTH)))
+		return;
+	LC_LOG(LC_LOG_WARN, "state directory %s is mode %04o: writable by %s, who can replace its results and "
+	       "datasets; fix: chmod go-w %s (0750 is the default)", dir, (unsigned)(st.st_mode & 07777),
+	       st.st_mode & S_IWOTH ? "every user" : "its group", dir);
+}
+
 int svc_setup_state_dir(svc *s)
 {
 	snprintf(s->datasets_dir, sizeof s->datasets_dir, "%s/datasets", s->state_dir);
 	snprintf(s->results_dir, sizeof s->results_dir, "%s/results", s->state_dir);
+	snprintf(s->verify_dir, sizeof s->verify_dir, "%s/verify", s->state_dir);
 	const char *dirs[] = { s->state_dir, s->datasets_dir, s->results_dir };
-	for (int i = 0; i < 3; i++)
+	for (int i = 0; i < 3; i++) {
 		if (svc_mkdir_p(dirs[i], 0750) < 0) {
 			LC_LOG(LC_LOG_ERR, "state directory %s: %s", dirs[i], strerror(errno));
 			return LC_EIO;
 		}
+		warn_if_writable_by_others(dirs[i]);
+	}
 	/* The current result survives restarts through the symlink. */
-	char link[1100], target[512];
+	char link[1100], target[512], why[300];
 	snprintf(link, sizeof link, "%s/current.yaml", s->results_dir);
 	ssize_t n = readlink(link, target, sizeof target - 1);
 	if (n > 0) {
@@ -92,26 +109,83 @@ int svc_setup_state_dir(svc *s)
 			snprintf(s->last_result, sizeof s->last_result, "%s", target);
 		else
 			snprintf(s->last_result, sizeof s->last_result, "%.580s/%.500s", s->results_dir, target);
-		if (access(s->last_result, R_OK) < 0) {
-			LC_LOG(LC_LOG_WARN, "%s points to %s, which cannot be read", link, s->last_result);
+		if (svc_check_result_file(s->last_result, why, sizeof why) < 0) {
+			LC_LOG(LC_LOG_WARN, "%s: %s; no current result", link, why);
 			s->last_result[0] = 0;
 		}
 	}
 	return 0;
 }
 
-/* results/current.yaml -> <name>.yaml, replaced atomically. */
+int svc_check_result_file(const char *path, char *why, size_t len)
+{
+	/* O_NONBLOCK: opening a FIFO must not wait for a writer. */
+	int fd = open(path, O_RDONLY | O_NONBLOCK | O_NOCTTY | O_CLOEXEC);
+	if (fd < 0) {
+		snprintf(why, len, "%.200s: %s", path, strerror(errno));
+		return LC_EIO;
+	}
+	struct stat st;
+	int rc = fstat(fd, &st);
+	close(fd);
+	if (rc < 0) {
+		snprintf(why, len, "%.200s: %s", path, strerror(errno));
+		return LC_EIO;
+	}
+	if (!S_ISREG(st.st_mode)) {
+		snprintf(why, len, "%.200s is not a regular file", path);
+		return LC_EDATA;
+	}
+	if (st.st_size > LC_SERVICE_RESULT_MAX) {
+		snprintf(why, len, "%.200s is %lld bytes, over the %d a result may have", path, (long long)st.st_size,
+			 LC_SERVICE_RESULT_MAX);
+		return LC_EDATA;
+	}
+	return 0;
+}
+
+/* results/NAME -> TARGET, replaced atomically. */
+static int replace_link(svc *s, const char *name, const char *target)
+{
+	char link[1100], tmp[1100];
+	snprintf(link, sizeof link, "%s/%s", s->results_dir, name);
+	snprintf(tmp, sizeof tmp, "%s/.%s.tmp", s->results_dir, name);
+	unlink(tmp);
+	if (symlink(target, tmp) < 0 || rename(tmp, link) < 0) {
+		LC_LOG(LC_LOG_ERR, "%s: cannot point it to %s: %s", link, target, strerror(errno));
+		unlink(tmp);
+		return -1;
+	}
+	return 0;
+}
+
+/* results/current.yaml -> <name>.yaml, and current.yaml.prev -> the one it
+ * replaces (kept, with its dataset, by the retention policy). */
 void svc_set_current(svc *s, const char *result)
 {
 	const char *base = strrchr(result, '/');
 	base = base ? base + 1 : result;
-	char link[1100], tmp[1100];
+	char link[1100], old[512];
 	snprintf(link, sizeof link, "%s/current.yaml", s->results_dir);
-	snprintf(tmp, sizeof tmp, "%s/.current.yaml.tmp", s->results_dir);
-	unlink(tmp);
-	if (symlink(base, tmp) < 0 || rename(tmp, link) < 0) {
-		LC_LOG(LC_LOG_ERR, "%s: cannot point it to %s: %s", link, base, strerror(errno));
-		unlink(tmp);
+	ssize_t n = readlink(link, old, sizeof old - 1);
+	if (n > 0) {
+		old[n] = 0;
+		if (strcmp(old, base))
+			replace_link(s, "current.yaml.prev", old);
 	}
+	replace_link(s, "current.yaml", base);
 	snprintf(s->last_result, sizeof s->last_result, "%s", result);
+}
+
+/* results/<stem>.dataset -> ../datasets/<name>: which run a result came from. */
+void svc_link_dataset(svc *s, const char *result, const char *dataset_dir)
+{
+	const char *base = strrchr(result, '/'), *ds = strrchr(dataset_dir, '/');
+	base = base ? base + 1 : result;
+	ds = ds ? ds + 1 : dataset_dir;
+	size_t stem = strlen(base) > 5 && !strcmp(base + strlen(base) - 5, ".yaml") ? strlen(base) - 5 : strlen(base);
+	char name[600], target[600];
+	snprintf(name, sizeof name, "%.*s.dataset", (int)stem, base);
+	snprintf(target, sizeof target, "../datasets/%s", ds);
+	replace_link(s, name, target);
 }

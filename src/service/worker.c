@@ -23,6 +23,7 @@ static void hook_progress(void *ctx, const lc_run_progress *p)
 	/* The run reports pose 0 when it pauses: keep the count of poses done. */
 	size_t pose = !strcmp(p->phase, "paused") && s->have_prog ? s->prog.pose : p->pose;
 	s->prog = *p;
+	s->prog_t = svc_now_mono();
 	s->prog.pose = pose;
 	s->prog.phase = NULL;
 	snprintf(s->phase, sizeof s->phase, "%s", p->phase);

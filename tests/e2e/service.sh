@@ -8,33 +8,11 @@
 # SIGTERM during a run (exit 0, dataset kept), systemd notifications.
 # Every wait is a bounded loop of short sleeps.
 set -u
-BUILD=${BUILD:-build}
-ROOT=$(pwd)
-case $BUILD in /*) ;; *) BUILD=$ROOT/$BUILD ;; esac
-LASERCALD=$BUILD/lasercald
-CTL_BIN=$BUILD/lasercalctl
-for b in "$LASERCALD" "$CTL_BIN"; do
-	[ -x "$b" ] || { echo "missing $b"; exit 77; }
-done
-tmp=$(mktemp -d)
-svc_pid= rx_pid=
-cleanup() {
-	[ -n "$svc_pid" ] && kill -KILL "$svc_pid" 2>/dev/null
-	[ -n "$rx_pid" ] && kill "$rx_pid" 2>/dev/null
-	[ -n "${KEEP:-}" ] || rm -rf "$tmp"
-}
-trap cleanup EXIT
-[ -n "${KEEP:-}" ] && echo "keeping $tmp"
-cd "$tmp" || exit 1
-fails=0
-check() {
-	local what=$1; shift
-	if "$@"; then echo "ok   - $what"; else echo "FAIL - $what"; fails=$((fails + 1)); fi
-}
-SOCK=$tmp/ctl
-STATE=$tmp/state
-# ctl, jfield, state_is, wait_state, start_service, samples
-. "$ROOT/tests/e2e/service_common.bash"
+# svc_test_setup, check, ctl, jfield, state_is, wait_state, start_service, samples
+. tests/e2e/service_common.bash
+svc_test_setup
+rx_pid=
+cleanup_extra() { [ -n "$rx_pid" ] && kill "$rx_pid" 2>/dev/null; }
 wait_exit() { # pid, max tenths; sets exit_rc
 	local i
 	exit_rc=
@@ -255,5 +233,4 @@ else
 	echo "skip - notify checks (no python3)"
 fi
 
-[ $fails -eq 0 ] && echo "all checks passed" || echo "$fails check(s) failed"
-[ $fails -eq 0 ]
+checks_done

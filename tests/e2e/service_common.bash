@@ -1,7 +1,47 @@
 # Helpers of the service e2e scripts that drive `lasercald -n` with
-# lasercalctl (sourced, not run by itself: no .sh suffix). Expects LASERCALD,
-# CTL_BIN, SOCK and STATE set; sets svc_pid. Every wait is a bounded loop of
-# short sleeps.
+# lasercalctl (sourced, not run by itself: no .sh suffix). The helpers expect
+# LASERCALD, CTL_BIN, SOCK and STATE set (svc_test_setup sets them); they set
+# svc_pid. Every wait is a bounded loop of short sleeps.
+
+# svc_test_setup [TOOL...]: how every service script starts (run from the
+# source tree): BUILD made absolute, ROOT, LASERCALD, CTL_BIN; exit 77 when
+# one of them or build/TOOL is missing; a new temporary directory $tmp as the
+# working directory (kept with KEEP=1) with SOCK and STATE in it; fails=0.
+# On exit the service (svc_pid) is killed, then cleanup_extra runs if the
+# script defines it.
+svc_test_setup() {
+	BUILD=${BUILD:-build}
+	ROOT=$(pwd)
+	case $BUILD in /*) ;; *) BUILD=$ROOT/$BUILD ;; esac
+	LASERCALD=$BUILD/lasercald
+	CTL_BIN=$BUILD/lasercalctl
+	local b
+	for b in "$LASERCALD" "$CTL_BIN" "${@/#/$BUILD/}"; do
+		[ -x "$b" ] || { echo "missing $b"; exit 77; }
+	done
+	tmp=$(mktemp -d)
+	svc_pid=
+	trap svc_test_cleanup EXIT
+	[ -n "${KEEP:-}" ] && echo "keeping $tmp"
+	cd "$tmp" || exit 1
+	fails=0
+	SOCK=$tmp/ctl
+	STATE=$tmp/state
+}
+svc_test_cleanup() {
+	[ -n "$svc_pid" ] && kill -KILL "$svc_pid" 2>/dev/null
+	declare -F cleanup_extra >/dev/null && cleanup_extra
+	[ -n "${KEEP:-}" ] || rm -rf "$tmp"
+}
+check() {
+	local what=$1; shift
+	if "$@"; then echo "ok   - $what"; else echo "FAIL - $what"; fails=$((fails + 1)); fi
+}
+# the last lines of a script: the count, and its exit status
+checks_done() {
+	[ $fails -eq 0 ] && echo "all checks passed" || echo "$fails check(s) failed"
+	[ $fails -eq 0 ]
+}
 ctl() { "$CTL_BIN" --socket "$SOCK" "$@"; }
 # A member of a flat JSON object on stdin (numbers, null, true/false, strings).
 jfield() { sed -n "s/.*\"$1\":\(\"[^\"]*\"\|[^,}]*\).*/\1/p" | head -n 1 | tr -d '"'; }

@@ -8,33 +8,11 @@
 # Then a verify through the driver (6 moves, pass) and one aborted after its
 # first move (STOP, laser off, the verify's client told, the result kept).
 set -u
-BUILD=${BUILD:-build}
-ROOT=$(pwd)
-case $BUILD in /*) ;; *) BUILD=$ROOT/$BUILD ;; esac
-LASERCALD=$BUILD/lasercald
-CTL_BIN=$BUILD/lasercalctl
+. tests/e2e/service_common.bash
+svc_test_setup staubli-emu
 EMU=$BUILD/staubli-emu
-for b in "$LASERCALD" "$CTL_BIN" "$EMU"; do
-	[ -x "$b" ] || { echo "missing $b"; exit 77; }
-done
-tmp=$(mktemp -d)
-svc_pid= emu_pid=
-cleanup() {
-	[ -n "$svc_pid" ] && kill -KILL "$svc_pid" 2>/dev/null
-	[ -n "$emu_pid" ] && kill "$emu_pid" 2>/dev/null
-	[ -n "${KEEP:-}" ] || rm -rf "$tmp"
-}
-trap cleanup EXIT
-[ -n "${KEEP:-}" ] && echo "keeping $tmp"
-cd "$tmp" || exit 1
-fails=0
-check() {
-	local what=$1; shift
-	if "$@"; then echo "ok   - $what"; else echo "FAIL - $what"; fails=$((fails + 1)); fi
-}
-SOCK=$tmp/ctl
-STATE=$tmp/state
-. "$ROOT/tests/e2e/service_common.bash"
+emu_pid=
+cleanup_extra() { [ -n "$emu_pid" ] && kill "$emu_pid" 2>/dev/null; }
 last_laser() { grep 'DOUT 0 =' "$1" | tail -n 1 | sed 's/.*= //;s/ .*//'; }
 
 # The emulator: a TX60L-like reach, moves at 20x the commanded speed.
@@ -141,5 +119,4 @@ check "... the service is idle, last_verify aborted, the result still current" \
 
 stop_service
 check "SIGTERM: the service exits 0" test "$exit_rc" = 0
-[ $fails -eq 0 ] && echo "all checks passed" || echo "$fails check(s) failed"
-[ $fails -eq 0 ]
+checks_done

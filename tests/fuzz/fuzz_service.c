@@ -1,7 +1,8 @@
 /* libFuzzer target: the control-socket command parser (src/service/protocol.c,
  * lc_service_parse_command). The input is cut into lines at '\n' the way the
  * service does (lines longer than LC_SERVICE_LINE_MAX are refused before
- * parsing and skipped here); each line is parsed on its own. */
+ * parsing and skipped here); each line is parsed on its own, by its length
+ * (a NUL inside a line makes the whole line an ER). */
 #include "fuzz.h"
 
 #include "lasercal/service.h"
@@ -20,7 +21,9 @@ static int fuzz_service(const uint8_t *data, size_t size, lc_diag *diag)
 			const char *cmd;
 			char *arg;
 			char why[96] = "";
-			int r = lc_service_parse_command(line, &cmd, &arg, why, sizeof why);
+			int r = lc_service_parse_command(line, n, &cmd, &arg, why, sizeof why);
+			/* a line with a NUL anywhere is refused whole, never acted on */
+			FUZZ_ASSERT(r < 0 || !memchr(data + i, 0, n));
 			if (r == 1) {
 				int k = 0;
 				while (lc_service_commands[k] && lc_service_commands[k] != cmd)

@@ -198,6 +198,12 @@ static const bad_case bad_cases[] = {
 	{ "verify drift_px negative", "output:", "verify: {drift_px: -1} #<\noutput:", 0, 0, { "key 'verify.drift_px'" }, 0 },
 	{ "verify drift_mm a string", "output:", "verify: {drift_mm: big} #<\noutput:", 0, 0, { "key 'verify.drift_mm'" }, 0 },
 	{ "unknown key in verify", "output:", "verify: {poses: 3, tolerance: 1} #<\noutput:", 0, 0, { "unknown key 'verify.tolerance'" }, 0 },
+	/* ---- service ---- */
+	{ "service a list", "output:", "service: [10] #<\noutput:", 0, 0, { "key 'service'", "expected a mapping" }, 0 },
+	{ "service idle timeout 0", "output:", "service: {idle_timeout_s: 0} #<\noutput:", 0, 0, { "key 'service.idle_timeout_s'" }, 0 },
+	{ "service keep_runs negative", "output:", "service: {keep_runs: -1} #<\noutput:", 0, 0, { "key 'service.keep_runs'" }, 0 },
+	{ "service keep_mb a string", "output:", "service: {keep_mb: lots} #<\noutput:", 0, 0, { "key 'service.keep_mb'" }, 0 },
+	{ "unknown key in service", "output:", "service: {keep_runs: 3, keep_days: 7} #<\noutput:", 0, 0, { "unknown key 'service.keep_days'" }, 0 },
 };
 
 static void test_bad_cases(void **state)
@@ -291,6 +297,7 @@ static void test_good_and_defaults(void **state)
 	assert_int_equal(cfg.verify.poses, 6);
 	assert_int_equal(cfg.verify.plane, -1);
 	assert_true(cfg.verify.drift_px == 1.0 && cfg.verify.drift_mm == 0.5);
+	assert_true(cfg.service.idle_timeout_s == 60 && cfg.service.keep_runs == 10 && cfg.service.keep_mb == 0);
 	assert_int_equal(lc_config_check_drivers(&cfg, NULL, &diag), 0);
 	lc_config_free(&cfg);
 	free(t);
@@ -304,6 +311,13 @@ static void test_good_and_defaults(void **state)
 	assert_int_equal(cfg.verify.poses, 3);
 	assert_int_equal(cfg.verify.plane, 1);
 	assert_true(cfg.verify.drift_px == 0.4 && cfg.verify.drift_mm == 0);
+	lc_config_free(&cfg);
+	free(t);
+
+	/* a service section */
+	t = replace(GOOD, "output:", "service:\n  idle_timeout_s: 5\n  keep_runs: 0\n  keep_mb: 2500\noutput:");
+	assert_int_equal(lc_config_load_buffer(NAME, t, strlen(t), &cfg, &diag), 0);
+	assert_true(cfg.service.idle_timeout_s == 5 && cfg.service.keep_runs == 0 && cfg.service.keep_mb == 2500);
 	lc_config_free(&cfg);
 	free(t);
 }
