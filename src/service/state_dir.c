@@ -119,15 +119,20 @@ int svc_setup_state_dir(svc *s)
 
 int svc_check_result_file(const char *path, char *why, size_t len)
 {
-	/* O_NONBLOCK: opening a FIFO must not wait for a writer. */
-	int fd = open(path, O_RDONLY | O_NONBLOCK | O_NOCTTY | O_CLOEXEC);
-	if (fd < 0) {
-		snprintf(why, len, "%.200s: %s", path, strerror(errno));
-		return LC_EIO;
-	}
+	/* stat first: a device is not even opened (opening some has effects);
+	 * then open without blocking (a FIFO swapped in meanwhile must not wait
+	 * for a writer) and look again at what was opened. */
 	struct stat st;
-	int rc = fstat(fd, &st);
-	close(fd);
+	int rc = stat(path, &st);
+	if (rc == 0 && S_ISREG(st.st_mode)) {
+		int fd = open(path, O_RDONLY | O_NONBLOCK | O_NOCTTY | O_CLOEXEC);
+		if (fd < 0) {
+			snprintf(why, len, "%.200s: %s", path, strerror(errno));
+			return LC_EIO;
+		}
+		rc = fstat(fd, &st);
+		close(fd);
+	}
 	if (rc < 0) {
 		snprintf(why, len, "%.200s: %s", path, strerror(errno));
 		return LC_EIO;
