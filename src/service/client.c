@@ -5,6 +5,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "lasercal/clock.h"
 #include "service/service_internal.h"
 
 void svc_reply(client *c, const char *fmt, ...)
@@ -44,7 +45,7 @@ int svc_client_flush(client *c)
 		}
 		c->out_sent += (size_t)n;
 		if (n > 0)
-			c->last_active = svc_now_mono();
+			c->last_active = lc_monotonic_s();
 	}
 	if (c->out_sent == c->out.len) {
 		c->out.len = 0;
@@ -105,7 +106,7 @@ int svc_client_read(svc *s, client *c)
 		return 0;
 	}
 	c->pend_len = (size_t)n;
-	c->last_active = svc_now_mono();
+	c->last_active = lc_monotonic_s();
 	svc_client_feed_pending(s, c);
 	return 0;
 }

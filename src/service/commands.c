@@ -6,6 +6,7 @@
 #include <sys/stat.h>
 #include <time.h>
 
+#include "lasercal/clock.h"
 #include "lasercal/log.h"
 #include "lasercal/model.h"
 #include "lasercal/result.h"
@@ -22,7 +23,7 @@ static void status_json(svc *s, sbuf *b)
 		sb_printf(b, ",\"pose\":%zu,\"poses\":%zu,\"plane\":%d", s->prog.pose, s->prog.poses, s->prog.plane);
 		/* Reports come between steps, none during a move or a pause: the
 		 * clock runs from the run's start as of the last report. */
-		double since = svc_now_mono() - s->prog_t;
+		double since = lc_monotonic_s() - s->prog_t;
 		sb_printf(b, ",\"elapsed_s\":");
 		sb_json_num(b, s->prog.elapsed_s + since);
 		sb_printf(b, ",\"eta_s\":");

@@ -15,6 +15,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "lasercal/clock.h"
 #include "lasercal/log.h"
 #include "service/service_internal.h"
 
@@ -23,13 +24,6 @@ const char *const svc_state_names[] = { "idle", "running", "paused", "error" };
 /* For the signal handler only: the flags are the truth, the byte wakes poll(). */
 static int sig_pipe_wr = -1;
 static volatile sig_atomic_t got_term, got_hup;
-
-double svc_now_mono(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_MONOTONIC, &ts);
-	return ts.tv_sec + ts.tv_nsec * 1e-9;
-}
 
 static void on_signal(int sig)
 {
@@ -143,7 +137,7 @@ static void main_loop(svc *s)
 		}
 		int timeout = 1000;
 		if (s->watchdog_s > 0) {
-			double left = s->next_watchdog - svc_now_mono();
+			double left = s->next_watchdog - lc_monotonic_s();
 			int ms = left > 0 ? (int)(left * 1000) + 1 : 0;
 			if (ms < timeout)
 				timeout = ms;
@@ -173,15 +167,15 @@ static void main_loop(svc *s)
 		}
 		if (pfd[1].revents & POLLIN)
 			svc_accept_client(s);
-		svc_close_idle_clients(s, svc_now_mono());
+		svc_close_idle_clients(s, lc_monotonic_s());
 		/* Replies queued by svc_finish_run() for clients that were not polled for output. */
 		for (int i = 0; i < MAX_CLIENTS; i++)
 			if (s->clients[i] && s->clients[i]->out.len && svc_client_flush(s->clients[i]) < 0)
 				svc_client_close(s, i);
 		svc_notify_status(s);
-		if (s->watchdog_s > 0 && svc_now_mono() >= s->next_watchdog) {
+		if (s->watchdog_s > 0 && lc_monotonic_s() >= s->next_watchdog) {
 			svc_notify(s, "WATCHDOG=1");
-			s->next_watchdog = svc_now_mono() + s->watchdog_s;
+			s->next_watchdog = lc_monotonic_s() + s->watchdog_s;
 		}
 	}
 }

@@ -66,7 +66,7 @@ typedef struct client {
 	 * commands wait here so that replies stay in order. */
 	char pend[4096];
 	size_t pend_len;
-	double last_active; /* svc_now_mono() of the last byte received or sent */
+	double last_active; /* lc_monotonic_s() of the last byte received or sent */
 } client;
 
 /* ---- the service ---- */
@@ -92,7 +92,7 @@ typedef struct svc {
 	int abort_req, continue_req;
 	int have_prog, paused_plane;
 	lc_run_progress prog;
-	double prog_t;             /* svc_now_mono() when prog was reported */
+	double prog_t;             /* lc_monotonic_s() when prog was reported */
 	char phase[16];
 	lc_run_outcome *out;
 	int run_rc;
@@ -116,7 +116,6 @@ typedef struct svc {
 } svc;
 
 /* ---- service.c ---- */
-double svc_now_mono(void);
 void svc_wake(svc *s);            /* wake the main loop's poll() (any thread) */
 void svc_reload_config(svc *s);   /* SIGHUP, or deferred until the run has ended */
 
@@ -153,7 +152,6 @@ void svc_finish_run(svc *s);      /* the worker has ended: record it, answer the
 void svc_apply_retention(svc *s);
 
 /* ---- state_dir.c ---- */
-int svc_mkdir_p(const char *path, mode_t mode);
 int svc_setup_state_dir(svc *s);  /* datasets/, results/, the current result */
 int svc_take_lock(svc *s);        /* 0, LC_EINVAL (another instance), LC_EIO */
 void svc_set_current(svc *s, const char *result); /* and current.yaml.prev */

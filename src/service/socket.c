@@ -11,6 +11,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "lasercal/clock.h"
+#include "lasercal/fs.h"
 #include "lasercal/log.h"
 #include "service/service_internal.h"
 
@@ -23,9 +25,11 @@ int svc_setup_socket(svc *s)
 	char *slash = strrchr(dir, '/');
 	if (slash && slash != dir) {
 		*slash = 0;
-		if (svc_mkdir_p(dir, 0755) < 0) {
-			LC_LOG(LC_LOG_ERR, "socket directory %s: %s", dir, strerror(errno));
-			return LC_EIO;
+		lc_diag why = { "" };
+		int rc = lc_mkdir_p(dir, 0755, &why);
+		if (rc < 0) {
+			LC_LOG(LC_LOG_ERR, "socket directory %s: %s", dir, why.msg);
+			return rc;
 		}
 	}
 	s->listen_fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
@@ -112,7 +116,7 @@ void svc_accept_client(svc *s)
 	int fd = accept4(s->listen_fd, NULL, NULL, SOCK_CLOEXEC | SOCK_NONBLOCK);
 	if (fd < 0)
 		return;
-	double now = svc_now_mono();
+	double now = lc_monotonic_s();
 	int slot = -1;
 	for (int i = 0; i < MAX_CLIENTS && slot < 0; i++)
 		if (!s->clients[i])

@@ -11,6 +11,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "lasercal/fs.h"
 #include "lasercal/log.h"
 #include "service/service_internal.h"
 
@@ -28,24 +29,6 @@ int svc_pick_result_path(svc *s)
 			return 0;
 	}
 	return -1;
-}
-
-int svc_mkdir_p(const char *path, mode_t mode)
-{
-	char buf[1024];
-	if (snprintf(buf, sizeof buf, "%s", path) >= (int)sizeof buf) {
-		errno = ENAMETOOLONG;
-		return -1;
-	}
-	for (char *p = buf + 1; *p; p++) {
-		if (*p != '/')
-			continue;
-		*p = 0;
-		if (mkdir(buf, mode) < 0 && errno != EEXIST)
-			return -1;
-		*p = '/';
-	}
-	return mkdir(buf, mode) < 0 && errno != EEXIST ? -1 : 0;
 }
 
 /* One instance per state dir: flock, released by the kernel when we die. */
@@ -93,9 +76,11 @@ int svc_setup_state_dir(svc *s)
 	snprintf(s->verify_dir, sizeof s->verify_dir, "%s/verify", s->state_dir);
 	const char *dirs[] = { s->state_dir, s->datasets_dir, s->results_dir };
 	for (int i = 0; i < 3; i++) {
-		if (svc_mkdir_p(dirs[i], 0750) < 0) {
-			LC_LOG(LC_LOG_ERR, "state directory %s: %s", dirs[i], strerror(errno));
-			return LC_EIO;
+		lc_diag why = { "" };
+		int rc = lc_mkdir_p(dirs[i], 0750, &why);
+		if (rc < 0) {
+			LC_LOG(LC_LOG_ERR, "state directory %s: %s", dirs[i], why.msg);
+			return rc;
 		}
 		warn_if_writable_by_others(dirs[i]);
 	}
