@@ -83,9 +83,9 @@ static void cmd_result(svc *s, client *c)
 		svc_reply(c, "ER no result yet (run 'lasercalctl calibrate')");
 		return;
 	}
-	char why[300];
-	if (svc_check_result_file(s->last_result, why, sizeof why) < 0) {
-		svc_reply(c, "ER %s", why);
+	lc_diag bad = { "" };
+	if (svc_check_result_file(s->last_result, &bad) < 0) {
+		svc_reply(c, "ER %s", bad.msg);
 		return;
 	}
 	lc_solution *sol = calloc(1, sizeof *sol);
@@ -202,9 +202,9 @@ static void cmd_verify(svc *s, client *c)
 		svc_reply(c, "ER no calibration to verify (run 'lasercalctl calibrate')");
 		return;
 	}
-	char why[300];
-	if (svc_check_result_file(s->last_result, why, sizeof why) < 0) {
-		svc_reply(c, "ER %s", why); /* the worker must not block on it where abort cannot reach */
+	lc_diag bad = { "" };
+	if (svc_check_result_file(s->last_result, &bad) < 0) {
+		svc_reply(c, "ER %s", bad.msg); /* the worker must not block on it where abort cannot reach */
 		return;
 	}
 	if (!s->vout && !(s->vout = malloc(sizeof *s->vout))) {

@@ -33,7 +33,6 @@
 #define MAX_CLIENTS 32
 #define OUT_STOP_READING (64 * 1024) /* a client that does not read its replies */
 #define OUT_DROP (256 * 1024)
-#define LC_SERVICE_RESULT_MAX (16 * 1024 * 1024) /* bytes: a result is a few kB */
 
 enum { ST_IDLE, ST_RUNNING, ST_PAUSED, ST_ERROR };
 extern const char *const svc_state_names[];
@@ -156,10 +155,10 @@ int svc_setup_state_dir(svc *s);  /* datasets/, results/, the current result */
 int svc_take_lock(svc *s);        /* 0, LC_EINVAL (another instance), LC_EIO */
 void svc_set_current(svc *s, const char *result); /* and current.yaml.prev */
 void svc_link_dataset(svc *s, const char *result, const char *dataset_dir); /* <stem>.dataset */
-/* A file the service reads as a result: regular, at most LC_SERVICE_RESULT_MAX
- * bytes; checked without blocking (a FIFO is refused, not waited on). 0, or
- * LC_EIO / LC_EDATA with the reason in why. */
-int svc_check_result_file(const char *path, char *why, size_t len);
+/* A file the service reads as a result: a regular file within the result
+ * loader's size limit, checked without blocking (lc_infile_open: a FIFO is
+ * refused, not waited on), before the main loop or a verify reads it. */
+int svc_check_result_file(const char *path, lc_diag *diag);
 int svc_pick_result_path(svc *s); /* s->run_result: results/<UTC time>[-k].yaml, unused */
 
 /* ---- notify.c ---- */

@@ -12,7 +12,9 @@
 #include <unistd.h>
 
 #include "lasercal/fs.h"
+#include "lasercal/infile.h"
 #include "lasercal/log.h"
+#include "lasercal/yaml_util.h"
 #include "service/service_internal.h"
 
 /* results/<UTC time>.yaml, unused so far (several runs in one second). */
@@ -85,7 +87,7 @@ int svc_setup_state_dir(svc *s)
 		warn_if_writable_by_others(dirs[i]);
 	}
 	/* The current result survives restarts through the symlink. */
-	char link[1100], target[512], why[300];
+	char link[1100], target[512];
 	snprintf(link, sizeof link, "%s/current.yaml", s->results_dir);
 	ssize_t n = readlink(link, target, sizeof target - 1);
 	if (n > 0) {
@@ -94,44 +96,23 @@ int svc_setup_state_dir(svc *s)
 			snprintf(s->last_result, sizeof s->last_result, "%s", target);
 		else
 			snprintf(s->last_result, sizeof s->last_result, "%.580s/%.500s", s->results_dir, target);
-		if (svc_check_result_file(s->last_result, why, sizeof why) < 0) {
-			LC_LOG(LC_LOG_WARN, "%s: %s; no current result", link, why);
+		lc_diag bad = { "" };
+		if (svc_check_result_file(s->last_result, &bad) < 0) {
+			LC_LOG(LC_LOG_WARN, "%s: %s; no current result", link, bad.msg);
 			s->last_result[0] = 0;
 		}
 	}
 	return 0;
 }
 
-int svc_check_result_file(const char *path, char *why, size_t len)
+int svc_check_result_file(const char *path, lc_diag *diag)
 {
-	/* stat first: a device is not even opened (opening some has effects);
-	 * then open without blocking (a FIFO swapped in meanwhile must not wait
-	 * for a writer) and look again at what was opened. */
-	struct stat st;
-	int rc = stat(path, &st);
-	if (rc == 0 && S_ISREG(st.st_mode)) {
-		int fd = open(path, O_RDONLY | O_NONBLOCK | O_NOCTTY | O_CLOEXEC);
-		if (fd < 0) {
-			snprintf(why, len, "%.200s: %s", path, strerror(errno));
-			return LC_EIO;
-		}
-		rc = fstat(fd, &st);
+	int fd;
+	size_t size;
+	int rc = lc_infile_open(path, lc_yaml_limits_result.what, lc_yaml_limits_result.max_bytes, &fd, &size, diag);
+	if (rc == 0)
 		close(fd);
-	}
-	if (rc < 0) {
-		snprintf(why, len, "%.200s: %s", path, strerror(errno));
-		return LC_EIO;
-	}
-	if (!S_ISREG(st.st_mode)) {
-		snprintf(why, len, "%.200s is not a regular file", path);
-		return LC_EDATA;
-	}
-	if (st.st_size > LC_SERVICE_RESULT_MAX) {
-		snprintf(why, len, "%.200s is %lld bytes, over the %d a result may have", path, (long long)st.st_size,
-			 LC_SERVICE_RESULT_MAX);
-		return LC_EDATA;
-	}
-	return 0;
+	return rc;
 }
 
 /* results/NAME -> TARGET, replaced atomically. */

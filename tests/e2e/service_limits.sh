@@ -8,7 +8,7 @@
 #  - lasercalctl prints a refusal of the connection ("ER too many clients")
 #    instead of "no reply";
 #  - status.elapsed_s advances while the arm settles (no progress report then);
-#  - results/current.yaml pointing at a FIFO or a huge file blocks nothing:
+#  - results/current.yaml pointing at a FIFO or a too large file blocks nothing:
 #    refused at start-up and at `result` / `verify` time, status answered;
 #  - a group/world-writable state directory is warned about.
 # Every wait is a bounded loop of short sleeps.
@@ -104,7 +104,7 @@ check "SIGTERM: exit 0" test "$exit_rc" -eq 0
 mkfifo "$STATE/results/fifo.yaml"
 ln -sfn fifo.yaml "$STATE/results/current.yaml"
 check "service starts with current.yaml -> a FIFO" start_service svc2.log -c slow.yaml
-check "... says it is not a regular file" grep -q "current.yaml: $STATE/results/fifo.yaml is not a regular file" svc2.log
+check "... says it is a FIFO" grep -q "current.yaml: $STATE/results/fifo.yaml: cannot read: is a FIFO (result files must be regular files); no current result" svc2.log
 check "... status answered, no current result" bash -c "'$CTL_BIN' --socket '$SOCK' --json status | grep -q '\"last_result\":null'"
 check "... result: ER no result" bash -c "'$CTL_BIN' --socket '$SOCK' result 2>&1 | grep -q 'no result yet'"
 stop_service
@@ -117,13 +117,13 @@ check "... result answered" bash -c "'$CTL_BIN' --socket '$SOCK' result | grep -
 mv "$res" "$res.real"
 mkfifo "$res"
 check "current result swapped for a FIFO: result answers ER at once" \
-	bash -c "'$CTL_BIN' --socket '$SOCK' --timeout 5 result 2>&1 | grep -q 'is not a regular file'"
+	bash -c "'$CTL_BIN' --socket '$SOCK' --timeout 5 result 2>&1 | grep -q 'is a FIFO'"
 check "... verify answers ER at once, nothing started" \
-	bash -c "'$CTL_BIN' --socket '$SOCK' --timeout 5 verify 2>&1 | grep -q 'is not a regular file' && '$CTL_BIN' --socket '$SOCK' --json status | grep -q '\"state\":\"idle\"'"
+	bash -c "'$CTL_BIN' --socket '$SOCK' --timeout 5 verify 2>&1 | grep -q 'is a FIFO' && '$CTL_BIN' --socket '$SOCK' --json status | grep -q '\"state\":\"idle\"'"
 rm -f "$res"
-truncate -s 17M "$res"
-check "current result swapped for a 17 MB file: result answers ER" \
-	bash -c "'$CTL_BIN' --socket '$SOCK' --timeout 5 result 2>&1 | grep -q 'over the 16777216 a result may have'"
+truncate -s 2M "$res"
+check "current result swapped for a 2 MB file: result answers ER (1 MiB limit)" \
+	bash -c "'$CTL_BIN' --socket '$SOCK' --timeout 5 result 2>&1 | grep -q 'over the limit of 1048576 bytes for result files'"
 mv -f "$res.real" "$res"
 check "... and the real one back: result answered" bash -c "'$CTL_BIN' --socket '$SOCK' result | grep -q '^fit: converged'"
 stop_service
