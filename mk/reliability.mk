@@ -2,8 +2,8 @@
 # valgrind memcheck of a simulated calibration and of a solve.
 #
 #   make check-san       builds into $(SAN_BUILD) with SAN=address,undefined and
-#                        runs the whole suite there (unit tests and e2e scripts;
-#                        the VM test aside: `make test` ran it already)
+#                        runs the suite there (unit tests and e2e scripts;
+#                        the VM test and SAN_SKIP aside: `make test` ran them)
 #   make check-valgrind  memcheck (--leak-check=full, --error-exitcode) of
 #                        `lasercald --calibrate` on the simulated cell
 #                        (config/sim.yaml with a shorter plan: 3 planes x 2
@@ -35,9 +35,19 @@ endif
 .PHONY: check-san check-valgrind
 CHECK_TARGETS += check-san check-valgrind
 
+# Left out under the sanitizers: the long statistical runs (predicted sigma
+# against the spread over 40-150 solves, a whole 90-pose calibration over a
+# pty). The code they run is run under ASan/UBSan by the shorter tests
+# (test_solve_matrix, test_plan, e2e/plan_predict, e2e/solve_eiv,
+# e2e/staubli_pty, e2e/staubli_tcp); `make test` runs them in full. Tests that
+# honour LASERCAL_SAN_QUICK=1 take fewer frames or trials here.
+SAN_SKIP ?= test_fisher test_eiv test_refine e2e/staubli_calibrate
+
 check-san:
 	@start=$$(date +%s); \
-	LASERCAL_VM=skip $(MAKE) --no-print-directory BUILD=$(SAN_BUILD) SAN=address,undefined test; rc=$$?; \
+	LASERCAL_VM=skip LASERCAL_SAN_QUICK=1 LASERCAL_SKIP_TESTS="$(SAN_SKIP)" \
+	LASERCAL_SKIP_WHY="left out under the sanitizers: a long statistical run, see mk/reliability.mk" \
+	$(MAKE) --no-print-directory BUILD=$(SAN_BUILD) SAN=address,undefined test; rc=$$?; \
 	echo "check-san: build and suite in $$(( $$(date +%s) - start )) s (BUILD=$(SAN_BUILD))"; exit $$rc
 
 # One memcheck run: name, then the command. Prints the error and leak

@@ -2,6 +2,9 @@
 # Runs the cmocka unit tests given as arguments and every tests/e2e/*.sh, and
 # prints one closing line: "N passed, N failed, N skipped". Exit 77 = skipped
 # (hardware or tool missing). Logs go to $BUILD/test-logs/.
+# LASERCAL_SKIP_TESTS="name ..." leaves those tests out (they count as
+# skipped, with the reason in LASERCAL_SKIP_WHY): check-san uses it for the
+# long statistical runs whose code the rest of the suite already covers.
 set -u
 BUILD=${BUILD:-build}
 logs="$BUILD/test-logs"
@@ -10,6 +13,10 @@ pass=0 fail=0 skip=0 failed=()
 run_one() {
 	local name=$1; shift
 	local log="$logs/$name.log" start end rc
+	case " ${LASERCAL_SKIP_TESTS:-} " in
+	*" $name "*) skip=$((skip + 1)); printf 'SKIP  %-40s %6ss  (%s)\n' "$name" 0 "${LASERCAL_SKIP_WHY:-LASERCAL_SKIP_TESTS}"
+	   return ;;
+	esac
 	mkdir -p "$(dirname "$log")"
 	start=$(date +%s.%N)
 	"$@" >"$log" 2>&1
