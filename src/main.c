@@ -23,6 +23,9 @@ static const char usage[] =
 	"                  paper's estimator)\n"
 	"  --detect IMAGE [--background IMAGE] [--saturation DN]\n"
 	"                  print the stripe centres found in one image\n"
+	"  --capture [-c FILE] [-o IMAGE] [--detect]\n"
+	"                  one frame through the configured camera, written as PNG, with its\n"
+	"                  size, format and timing; --detect: also its stripe centres\n"
 	"  --check-config [-c FILE]\n"
 	"                  check the configuration, the drivers' options, the plan and its\n"
 	"                  safety envelope; open nothing, move nothing\n"
@@ -44,6 +47,7 @@ static const struct command commands[] = {
 	{ "--calibrate", lc_cmd_calibrate },
 	{ "--plan", lc_cmd_plan },
 	{ "--verify", lc_cmd_verify },
+	{ "--capture", lc_cmd_capture },
 	{ "-n", lc_cmd_service },
 	{ NULL, NULL },
 };
@@ -85,6 +89,14 @@ int main(int argc, char **argv)
 			continue;
 		}
 		if (command_of(argv[i])) {
+			/* --capture's --detect flag is also a command word: with
+			 * --capture it is the flag */
+			if (at && !strcmp(argv[at], "--capture") && !strcmp(argv[i], "--detect"))
+				continue;
+			if (at && !strcmp(argv[at], "--detect") && !strcmp(argv[i], "--capture")) {
+				at = i;
+				continue;
+			}
 			if (at) {
 				fprintf(stderr, "lasercald: two commands given, '%s' and '%s': give one\n%s",
 					argv[at], argv[i], usage);
@@ -124,7 +136,7 @@ int main(int argc, char **argv)
 		fputs(usage, stderr);
 	else
 		fprintf(stderr, "lasercald: no command in '%s%s': give one of --calibrate, --solve DIR, "
-			"--detect IMAGE, --plan, --verify, --check-config, -n (service)\n%s",
+			"--detect IMAGE, --plan, --verify, --capture, --check-config, -n (service)\n%s",
 			argv[1], argc > 2 ? " ..." : "", usage);
 	return LC_EXIT_USAGE;
 }
