@@ -14,16 +14,19 @@ extern "C" {
 typedef struct lc_dataset {
 	char *dir;
 	int image_width, image_height;
-	char laser[16];     /* "line" */
+	char laser[16];     /* "line" or "point" */
 	lc_sample *samples; /* their points and file names belong to the dataset */
 	size_t n_samples;
+	int laser_kind;     /* LC_LASER_LINE or LC_LASER_POINT (lasercal/model.h), from `laser`;
+			     * a point dataset's samples hold their spot as one point */
 } lc_dataset;
 
 /* Read DIR/dataset.yaml. Every malformed input is LC_EDATA (exit code 4) with
  * diag reading "DIR/dataset.yaml:LINE: sample N: key 'K': what is wrong":
  * missing/unreadable files, not YAML, a version other than 1, laser other
- * than "line", missing keys, wrong types or lengths, NaN/inf, plane outside
- * 0..LC_MAX_PLANES-1, negative group, direction < -1, start poses with
+ * than "line" or "point", missing keys, wrong types or lengths, NaN/inf, plane outside
+ * 0..LC_MAX_PLANES-1, `spot` in a line dataset or `points` in a point one,
+ * a spot that is not [u, v] or [], negative group, direction < -1, start poses with
  * step != 0 and other samples with step < 1, hand_R not a rotation (1e-6,
  * det > 0), a group whose rotations differ by more than 0.5 deg or that
  * spans two planes, image/background files missing (relative to DIR, or
@@ -48,6 +51,11 @@ void lc_dataset_free(lc_dataset *ds);
 typedef struct lc_dataset_writer lc_dataset_writer;
 int lc_dataset_writer_open(const char *dir, int image_width, int image_height,
 			   lc_dataset_writer **out, lc_diag *diag);
+/* The same for a laser kind: LC_LASER_POINT writes `laser: point` and each
+ * sample's one point as `spot: [u, v]` (`spot: []` for none found); append
+ * then refuses a sample with more than one point. */
+int lc_dataset_writer_open_laser(const char *dir, int image_width, int image_height, int laser,
+				 lc_dataset_writer **out, lc_diag *diag);
 int lc_dataset_writer_append(lc_dataset_writer *w, const lc_sample *s, lc_diag *diag);
 int lc_dataset_writer_close(lc_dataset_writer *w);
 /* Append to the dataset already in DIR (lasercald --calibrate --resume): a

@@ -11,6 +11,10 @@ extern "C" {
 
 #define LC_MAX_PLANES 16
 
+/* The laser on the hand (lc_cell.laser): the paper's line laser (a plane) or
+ * a single-point laser (a ray, the method of the paper's refs. [30], [31]). */
+enum { LC_LASER_LINE = 0, LC_LASER_POINT = 1 };
+
 typedef struct lc_camera {
 	int width, height;          /* image size, px */
 	double fu, fv, skew, u0, v0; /* K = [[fu, skew*fu, u0],[0, fv, v0],[0,0,1]] */
@@ -29,6 +33,10 @@ typedef struct lc_cell {
 	double laser_a[3];               /* laser plane in the hand frame, a = (n.T) n */
 	int n_planes;
 	double plane_a[LC_MAX_PLANES][3]; /* working planes in the base frame */
+	/* LC_LASER_LINE: laser_a above; LC_LASER_POINT: the ray below (laser_a unused) */
+	int laser;
+	double laser_point[3];           /* the ray's point nearest the flange origin, hand frame, mm */
+	double laser_dir[3];             /* its unit emission direction, hand frame */
 } lc_cell;
 
 /* --- rotations --- */
@@ -97,6 +105,21 @@ int lc_stripe_visible_segment(const lc_cell *cell, int plane, const double hand_
  * project (n >= 1). */
 int lc_stripe_image_points(const lc_cell *cell, int plane, const double hand_R[9],
 			   const double hand_t[3], double margin_px, int n, double *uv);
+
+/* --- the point laser's spot (src/cell/point.c) --- */
+/* dir made unit and point moved along the ray to its foot from the origin
+ * (point . dir = 0), the form lc_cell keeps; -1 when |dir| is 0. */
+int lc_point_ray_normalize(double point[3], double dir[3]);
+/* Where the ray of hand pose (R, t) meets working plane `plane`, base frame:
+ * X = R p + t + lambda R d with lambda > 0. LC_EINVAL for a plane not in the
+ * cell or a cell without a point laser, LC_EDEGENERATE when the ray is
+ * parallel to the plane or meets it behind the laser. */
+int lc_spot_base(const lc_cell *cell, int plane, const double hand_R[9], const double hand_t[3],
+		 double X[3]);
+/* The spot's noise-free image (distorted pixels), or LC_EDEGENERATE when it
+ * does not project or lies outside the image less margin_px. */
+int lc_spot_image_point(const lc_cell *cell, int plane, const double hand_R[9], const double hand_t[3],
+			double margin_px, double uv[2]);
 
 #ifdef __cplusplus
 }

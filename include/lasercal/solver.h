@@ -21,6 +21,7 @@ typedef struct lc_cell_sigma {
 	double camera_t[3];
 	double laser_a[3];
 	double plane_a[LC_MAX_PLANES][3];
+	double laser_point[3], laser_dir[3]; /* point laser (laser_a is then NaN) */
 } lc_cell_sigma;
 
 typedef struct lc_solution {
@@ -63,6 +64,10 @@ typedef struct lc_solver_options {
 	double pixel_sigma;            /* stripe-point noise, px; 0 = estimated from the
 					* scatter of each stripe about its own curve */
 	int robust_loss;               /* 1 = Cauchy loss on stripe points, scale 2.385 x pixel noise */
+	/* LC_LASER_LINE (default) or LC_LASER_POINT (lasercal/model.h): what the
+	 * samples saw, a stripe (>= 2 points) or a spot (1 point; the solution's
+	 * laser is then the ray, src/solver/point_*.cpp). */
+	int laser;
 } lc_solver_options;
 
 typedef struct lc_solver lc_solver;

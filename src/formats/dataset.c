@@ -31,6 +31,7 @@ struct lc_dataset_writer {
 	size_t n;       /* samples appended */
 	off_t size;     /* bytes of whole items: the file is valid up to here */
 	int failed;     /* a write failed and could not be cut back */
+	int laser;      /* LC_LASER_LINE or LC_LASER_POINT: points or spot */
 };
 
 static double det3(const double R[9])
@@ -98,7 +99,15 @@ static void writer_free(lc_dataset_writer *w)
 int lc_dataset_writer_open(const char *dir, int image_width, int image_height,
 			   lc_dataset_writer **out, lc_diag *diag)
 {
+	return lc_dataset_writer_open_laser(dir, image_width, image_height, LC_LASER_LINE, out, diag);
+}
+
+int lc_dataset_writer_open_laser(const char *dir, int image_width, int image_height, int laser,
+				 lc_dataset_writer **out, lc_diag *diag)
+{
 	*out = NULL;
+	if (laser != LC_LASER_LINE && laser != LC_LASER_POINT)
+		return lc_fail(diag, LC_EINVAL, "dataset writer: unknown laser kind %d", laser);
 	if (!dir || !*dir)
 		return lc_fail(diag, LC_EINVAL, "dataset writer: empty directory name");
 	if (image_width <= 0 || image_height <= 0)
@@ -116,6 +125,7 @@ int lc_dataset_writer_open(const char *dir, int image_width, int image_height,
 
 	lc_dataset_writer *w;
 	LC_TRY(writer_new(dir, &w, diag));
+	w->laser = laser;
 	/* An existing dataset.yaml in DIR is replaced: the run records afresh. */
 	w->fd = open(w->path, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
 	if (w->fd < 0) {
@@ -128,8 +138,8 @@ int lc_dataset_writer_open(const char *dir, int image_width, int image_height,
 	/* `samples:` last so that items can be appended as a block sequence and
 	 * the file is valid YAML after every append. */
 	char head[128];
-	int hl = snprintf(head, sizeof head, "lasercal_dataset: 1\nlaser: line\nimage_size: [%d, %d]\nsamples:\n",
-			  image_width, image_height);
+	int hl = snprintf(head, sizeof head, "lasercal_dataset: 1\nlaser: %s\nimage_size: [%d, %d]\nsamples:\n",
+			  laser == LC_LASER_POINT ? "point" : "line", image_width, image_height);
 	if ((rc = writer_put(w, head, (size_t)hl, diag)) < 0) {
 		writer_free(w);
 		return rc;
@@ -179,12 +189,16 @@ int lc_dataset_writer_reopen(const char *dir, lc_dataset_writer **out, size_t *n
 			       len - keep);
 			len = keep;
 		}
-		if (last_item((const char *)buf, len) == len)
-			break; /* the header only: nothing recorded yet */
+		if (last_item((const char *)buf, len) == len) {
+			/* the header only: nothing recorded yet */
+			w->laser = memmem(buf, len, "\nlaser: point\n", 14) ? LC_LASER_POINT : LC_LASER_LINE;
+			break;
+		}
 		lc_dataset ds;
 		lc_diag why = { "" };
 		if (lc_dataset_load(dir, &ds, &why) == 0) {
 			*n_samples = ds.n_samples;
+			w->laser = ds.laser_kind;
 			lc_dataset_free(&ds);
 			break;
 		}
@@ -239,6 +253,9 @@ int lc_dataset_writer_append(lc_dataset_writer *w, const lc_sample *s, lc_diag *
 	if (!s->has_points && !s->n_points && !s->image)
 		return lc_fail(diag, LC_EINVAL, "%s: sample %zu: has neither points nor an image",
 			       w->path, w->n);
+	if (w->laser == LC_LASER_POINT && s->n_points > 1)
+		return lc_fail(diag, LC_EINVAL, "%s: sample %zu: %zu image points, but a point laser's sample has one spot",
+			       w->path, w->n, s->n_points);
 
 	char *buf = NULL;
 	size_t len = 0;
@@ -262,7 +279,14 @@ int lc_dataset_writer_append(lc_dataset_writer *w, const lc_sample *s, lc_diag *
 		lc_yaml_put_string(f, s->background);
 		fputc('\n', f);
 	}
-	if (s->has_points || s->n_points) {
+	if (w->laser == LC_LASER_POINT && (s->has_points || s->n_points)) {
+		char u[LC_YAML_NUM_MAX], v[LC_YAML_NUM_MAX];
+		if (s->n_points)
+			fprintf(f, "    spot: [%s, %s]\n", lc_yaml_fmt_double(u, s->points[0]),
+				lc_yaml_fmt_double(v, s->points[1]));
+		else
+			fputs("    spot: []\n", f);
+	} else if (s->has_points || s->n_points) {
 		char u[LC_YAML_NUM_MAX], v[LC_YAML_NUM_MAX];
 		fputs("    points: [", f);
 		for (size_t i = 0; i < s->n_points; i++)
@@ -516,6 +540,7 @@ typedef struct loader {
 	const char *dir;
 	fast_table fast;
 	lc_diag *diag;
+	int laser;  /* the header's kind */
 } loader;
 
 static int req_key(loader *L, yaml_node_t *map, size_t i, const char *key, yaml_node_t **out)
@@ -631,6 +656,23 @@ static int load_points(loader *L, yaml_node_t *n, size_t i, lc_sample *s)
 	return 0;
 }
 
+/* A point laser's spot: [u, v], or [] when the detector found none. */
+static int load_spot(loader *L, yaml_node_t *n, size_t i, lc_sample *s)
+{
+	char ctx[96];
+	key_ctx(ctx, sizeof ctx, i, "spot");
+	s->has_points = 1;
+	if (n->type == YAML_SEQUENCE_NODE && lc_yaml_seq_len(n) == 0)
+		return 0;
+	if (n->type != YAML_SEQUENCE_NODE || lc_yaml_seq_len(n) != 2)
+		return lc_yaml_fail(&L->doc, n, ctx, L->diag, "expected [u, v] (or [] for no spot), got %s of %zu",
+				    lc_yaml_kind(n), n->type == YAML_SEQUENCE_NODE ? lc_yaml_seq_len(n) : (size_t)1);
+	if (!(s->points = malloc(2 * sizeof *s->points)))
+		return lc_fail(L->diag, LC_ENOMEM, "out of memory");
+	s->n_points = 1;
+	return lc_yaml_get_doubles(&L->doc, n, ctx, LC_YAML_FINITE, s->points, 2, L->diag);
+}
+
 static int load_sample(loader *L, yaml_node_t *map, size_t i, lc_sample *s)
 {
 	char ctx[96];
@@ -682,8 +724,18 @@ static int load_sample(loader *L, yaml_node_t *map, size_t i, lc_sample *s)
 
 	LC_TRY(load_file_key(L, map, i, "image", &s->image));
 	LC_TRY(load_file_key(L, map, i, "background", &s->background));
-	if ((n = lc_yaml_map_get(&L->doc, map, "points")))
+	yaml_node_t *spot = lc_yaml_map_get(&L->doc, map, "spot");
+	n = lc_yaml_map_get(&L->doc, map, "points");
+	if (L->laser == LC_LASER_POINT && n)
+		return lc_yaml_fail(&L->doc, n, NULL, L->diag,
+				    "sample %zu: key 'points': a point-laser dataset's samples have 'spot: [u, v]'", i);
+	if (L->laser != LC_LASER_POINT && spot)
+		return lc_yaml_fail(&L->doc, spot, NULL, L->diag,
+				    "sample %zu: key 'spot': a line-laser dataset's samples have 'points' (laser: point for spots)", i);
+	if (n)
 		LC_TRY(load_points(L, n, i, s));
+	if (spot)
+		LC_TRY(load_spot(L, spot, i, s));
 	if ((n = lc_yaml_map_get(&L->doc, map, "point_sigma"))) {  /* extension (doc/formats.md) */
 		key_ctx(ctx, sizeof ctx, i, "point_sigma");
 		LC_TRY(lc_yaml_get_double(&L->doc, n, ctx, LC_YAML_FINITE, &s->point_sigma, L->diag));
@@ -691,8 +743,8 @@ static int load_sample(loader *L, yaml_node_t *map, size_t i, lc_sample *s)
 			return lc_yaml_fail(&L->doc, n, ctx, L->diag, "%g px, must be > 0", s->point_sigma);
 	}
 	if (!s->has_points && !s->image)
-		return lc_yaml_fail(&L->doc, map, NULL, L->diag,
-				    "sample %zu: needs 'points' or 'image' (has neither)", i);
+		return lc_yaml_fail(&L->doc, map, NULL, L->diag, "sample %zu: needs '%s' or 'image' (has neither)", i,
+				    L->laser == LC_LASER_POINT ? "spot" : "points");
 	return 0;
 }
 
@@ -772,13 +824,11 @@ static int load_header(loader *L, yaml_node_t *root, lc_dataset *ds, yaml_node_t
 	if (!(n = lc_yaml_map_get(d, root, "laser")))
 		return lc_yaml_fail(d, root, NULL, L->diag, "missing key 'laser'");
 	LC_TRY(lc_yaml_get_string(d, n, "key 'laser'", &laser, L->diag));
-	if (strcmp(laser, "point") == 0)
-		return lc_yaml_fail(d, n, "key 'laser'", L->diag,
-				    "'point' is reserved and not supported; only 'line' is");
-	if (strcmp(laser, "line") != 0)
-		return lc_yaml_fail(d, n, "key 'laser'", L->diag, "'%.40s' is not supported; only 'line' is",
+	if (strcmp(laser, "line") != 0 && strcmp(laser, "point") != 0)
+		return lc_yaml_fail(d, n, "key 'laser'", L->diag, "'%.40s' is not supported: line or point",
 				    laser);
 	snprintf(ds->laser, sizeof ds->laser, "%s", laser);
+	ds->laser_kind = L->laser = strcmp(laser, "point") == 0 ? LC_LASER_POINT : LC_LASER_LINE;
 
 	if (!(n = lc_yaml_map_get(d, root, "image_size")))
 		return lc_yaml_fail(d, root, NULL, L->diag, "missing key 'image_size'");

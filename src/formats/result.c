@@ -60,7 +60,8 @@ static void put_planes(FILE *f, int ind, int n, const double (*a)[3])
 }
 
 /* camera, camera_in_base, laser_in_hand, working_planes of one cell. */
-static void put_cell(FILE *f, int ind, const lc_cell *c)
+/* laser: the result's kind (the closed form's cell may be empty). */
+static void put_cell(FILE *f, int ind, const lc_cell *c, int laser)
 {
 	double zyx[3];
 	lc_rot_to_zyx_deg(c->camera_in_base.R, zyx);
@@ -71,11 +72,16 @@ static void put_cell(FILE *f, int ind, const lc_cell *c)
 	put_vec(f, ind + 2, "t", c->camera_in_base.t, 3);
 	put_vec(f, ind + 2, "zyx_deg", zyx, 3);
 	fprintf(f, "%*slaser_in_hand:\n", ind, "");
-	put_vec(f, ind + 2, "a", c->laser_a, 3);
+	if (laser == LC_LASER_POINT) { /* the ray (doc/formats.md) */
+		put_vec(f, ind + 2, "point", c->laser_point, 3);
+		put_vec(f, ind + 2, "direction", c->laser_dir, 3);
+	} else {
+		put_vec(f, ind + 2, "a", c->laser_a, 3);
+	}
 	put_planes(f, ind, c->n_planes, (const double (*)[3])c->plane_a);
 }
 
-static void put_sigma(FILE *f, int n_planes, const lc_cell_sigma *s)
+static void put_sigma(FILE *f, int n_planes, int laser, const lc_cell_sigma *s)
 {
 	fputs("sigma:\n  camera:\n", f);
 	put_num(f, 4, "fu", s->fu);
@@ -91,7 +97,12 @@ static void put_sigma(FILE *f, int n_planes, const lc_cell_sigma *s)
 	put_vec(f, 4, "zyx_deg", s->camera_zyx_deg, 3);
 	put_vec(f, 4, "t", s->camera_t, 3);
 	fputs("  laser_in_hand:\n", f);
-	put_vec(f, 4, "a", s->laser_a, 3);
+	if (laser == LC_LASER_POINT) {
+		put_vec(f, 4, "point", s->laser_point, 3);
+		put_vec(f, 4, "direction", s->laser_dir, 3);
+	} else {
+		put_vec(f, 4, "a", s->laser_a, 3);
+	}
 	put_planes(f, 2, n_planes, (const double (*)[3])s->plane_a);
 }
 
@@ -104,13 +115,15 @@ static void put_result(FILE *f, const lc_solution *sol)
 	strftime(created, sizeof created, "%Y-%m-%dT%H:%M:%SZ", &tm);
 
 	fprintf(f, "lasercal_result: 1\nsoftware: lasercald %s\ncreated: %s\n", LC_VERSION, created);
-	put_cell(f, 0, &sol->refined);
+	if (sol->refined.laser == LC_LASER_POINT)
+		fputs("laser: point\n", f); /* absent: line (doc/formats.md) */
+	put_cell(f, 0, &sol->refined, sol->refined.laser);
 	int np = sol->refined.n_planes;
 	if (np < 0)
 		np = 0;
 	if (np > LC_MAX_PLANES)
 		np = LC_MAX_PLANES;
-	put_sigma(f, np, &sol->sigma);
+	put_sigma(f, np, sol->refined.laser, &sol->sigma);
 	fprintf(f, "fit:\n  converged: %s\n", sol->converged ? "true" : "false");
 	put_num(f, 2, "rms_px", sol->rms_px);
 	fprintf(f, "  samples: %zu\n  points: %zu\n", sol->samples, sol->points);
@@ -138,7 +151,7 @@ static void put_result(FILE *f, const lc_solution *sol)
 		fprintf(f, "  robust_loss: %s\n", sol->robust_loss ? "cauchy" : "none");
 	}
 	fputs("closed_form:\n", f);
-	put_cell(f, 2, &sol->closed_form);
+	put_cell(f, 2, &sol->closed_form, sol->refined.laser);
 }
 
 static int fsync_dir_of(const char *path)
@@ -229,6 +242,7 @@ out:
 typedef struct reader {
 	lc_yaml_doc doc;
 	lc_diag *diag;
+	int laser;  /* the file's `laser` (LC_LASER_LINE when absent) */
 } reader;
 
 /* The value of `key` in map; missing -> error naming the dotted path. */
@@ -361,7 +375,16 @@ static int read_cell(reader *r, yaml_node_t *parent, const char *path, lc_cell *
 
 	snprintf(p, sizeof p, "%s%slaser_in_hand", path, *path ? "." : "");
 	LC_TRY(need_map(r, parent, path, "laser_in_hand", &m));
-	LC_TRY(get_vec(r, m, p, "a", LC_YAML_FINITE, c->laser_a, 3));
+	if (r->laser == LC_LASER_POINT) {
+		c->laser = LC_LASER_POINT;
+		LC_TRY(get_vec(r, m, p, "point", LC_YAML_FINITE, c->laser_point, 3));
+		LC_TRY(get_vec(r, m, p, "direction", LC_YAML_FINITE, c->laser_dir, 3));
+		if (lc_point_ray_normalize(c->laser_point, c->laser_dir) < 0 && !*path)
+			return lc_yaml_fail(&r->doc, lc_yaml_map_get(&r->doc, m, "direction"), NULL, r->diag,
+					    "key '%s.direction': the zero vector", p);
+	} else {
+		LC_TRY(get_vec(r, m, p, "a", LC_YAML_FINITE, c->laser_a, 3));
+	}
 
 	return read_planes(r, parent, path, LC_YAML_FINITE, &c->n_planes, c->plane_a);
 }
@@ -376,7 +399,12 @@ static int read_sigma(reader *r, yaml_node_t *m, lc_cell_sigma *s)
 	LC_TRY(get_vec(r, n, "sigma.camera_in_base", "zyx_deg", LC_YAML_ALLOW_NAN, s->camera_zyx_deg, 3));
 	LC_TRY(get_vec(r, n, "sigma.camera_in_base", "t", LC_YAML_ALLOW_NAN, s->camera_t, 3));
 	LC_TRY(need_map(r, m, "sigma", "laser_in_hand", &n));
-	LC_TRY(get_vec(r, n, "sigma.laser_in_hand", "a", LC_YAML_ALLOW_NAN, s->laser_a, 3));
+	if (r->laser == LC_LASER_POINT) {
+		LC_TRY(get_vec(r, n, "sigma.laser_in_hand", "point", LC_YAML_ALLOW_NAN, s->laser_point, 3));
+		LC_TRY(get_vec(r, n, "sigma.laser_in_hand", "direction", LC_YAML_ALLOW_NAN, s->laser_dir, 3));
+	} else {
+		LC_TRY(get_vec(r, n, "sigma.laser_in_hand", "a", LC_YAML_ALLOW_NAN, s->laser_a, 3));
+	}
 	int np;
 	return read_planes(r, m, "sigma", LC_YAML_ALLOW_NAN, &np, s->plane_a);
 }
@@ -452,6 +480,15 @@ static int read_result(reader *r, lc_solution *sol)
 	if (version != 1)
 		return lc_yaml_fail(&r->doc, n, "key 'lasercal_result'", r->diag,
 				    "version %d is not supported (this reader knows version 1)", version);
+	if ((n = lc_yaml_map_get(&r->doc, root, "laser"))) { /* absent: line */
+		const char *laser;
+		LC_TRY(lc_yaml_get_string(&r->doc, n, "key 'laser'", &laser, r->diag));
+		if (strcmp(laser, "point") == 0)
+			r->laser = LC_LASER_POINT;
+		else if (strcmp(laser, "line") != 0)
+			return lc_yaml_fail(&r->doc, n, "key 'laser'", r->diag, "'%.40s': expected line or point",
+					    laser);
+	}
 	LC_TRY(read_cell(r, root, "", &sol->refined));
 
 	/* sigma, fit and closed_form are always written, but a hand-made truth
@@ -574,7 +611,16 @@ void lc_result_print_summary(FILE *out, const lc_solution *sol, const lc_cell *t
 	for (int i = 0; i < 3; i++)
 		row(out, t_names[i], cf->camera_in_base.t[i], rf->camera_in_base.t[i], sg->camera_t[i],
 		    truth ? &truth->camera_in_base.t[i] : NULL, 0);
-	for (int i = 0; i < 3; i++) {
+	const int point = rf->laser == LC_LASER_POINT;
+	for (int i = 0; point && i < 6; i++) {
+		char name[32];
+		snprintf(name, sizeof name, i < 3 ? "laser point %c [mm]" : "laser dir %c", "xyz"[i % 3]);
+		const double *c = i < 3 ? cf->laser_point : cf->laser_dir, *r = i < 3 ? rf->laser_point : rf->laser_dir;
+		const double *g = i < 3 ? sg->laser_point : sg->laser_dir;
+		const double *t = truth && truth->laser == LC_LASER_POINT ? i < 3 ? truth->laser_point : truth->laser_dir : NULL;
+		row(out, name, c[i % 3], r[i % 3], g[i % 3], t ? &t[i % 3] : NULL, 0);
+	}
+	for (int i = 0; !point && i < 3; i++) {
 		char name[32];
 		snprintf(name, sizeof name, "laser a%c [mm]", "xyz"[i]);
 		row(out, name, cf->laser_a[i], rf->laser_a[i], sg->laser_a[i],
@@ -599,8 +645,16 @@ void lc_result_print_summary(FILE *out, const lc_solution *sol, const lc_cell *t
 		lc_mat3_mul(Rt, rf->camera_in_base.R, D);
 		double cang = (D[0] + D[4] + D[8] - 1) / 2;
 		cang = cang > 1 ? 1 : cang < -1 ? -1 : cang;
-		fprintf(out, "camera position error %.4g mm, rotation error %.4g deg, laser plane error %.4g mm\n",
-			dist3(rf->camera_in_base.t, truth->camera_in_base.t), acos(cang) * 180 / M_PI,
-			dist3(rf->laser_a, truth->laser_a));
+		if (point && truth->laser == LC_LASER_POINT) {
+			double dc = lc_vec3_dot(rf->laser_dir, truth->laser_dir);
+			dc = dc > 1 ? 1 : dc < -1 ? -1 : dc;
+			fprintf(out, "camera position error %.4g mm, rotation error %.4g deg, laser point error %.4g mm, direction error %.4g deg\n",
+				dist3(rf->camera_in_base.t, truth->camera_in_base.t), acos(cang) * 180 / M_PI,
+				dist3(rf->laser_point, truth->laser_point), acos(dc) * 180 / M_PI);
+		} else {
+			fprintf(out, "camera position error %.4g mm, rotation error %.4g deg, laser plane error %.4g mm\n",
+				dist3(rf->camera_in_base.t, truth->camera_in_base.t), acos(cang) * 180 / M_PI,
+				dist3(rf->laser_a, truth->laser_a));
+		}
 	}
 }

@@ -13,7 +13,7 @@
 
 #define DEG (M_PI / 180.0)
 
-const char *const lc_synth_cell_names[] = { "paper-sim", "paper-real", NULL };
+const char *const lc_synth_cell_names[] = { "paper-sim", "paper-real", "paper-sim-point", "paper-real-point", NULL };
 
 /* -------------------------------------------------------------- cells --- */
 
@@ -28,10 +28,48 @@ static void set_cell_common(lc_cell *c, const double zyx[3], const double t[3], 
 		memcpy(c->plane_a[p], planes[p], sizeof c->plane_a[p]);
 }
 
+/* The point laser of the "-point" cells: a ray in the line laser's plane.
+ * paper-sim: the paper's (Section IV-A: through [0, -19.90, 60.14] mm along
+ * [0.98, 0.02, -0.20]); elsewhere through the plane's foot a along the hand's
+ * x axis projected into the plane (where the planner points the module). */
+static void point_laser_in_plane(lc_cell *c, int paper)
+{
+	double n[3], d;
+	lc_plane_from_a(c->laser_a, n, &d);
+	if (paper) {
+		static const double p[3] = { 0, -19.90, 60.14 }, dir[3] = { 0.98, 0.02, -0.20 };
+		memcpy(c->laser_point, p, sizeof p);
+		memcpy(c->laser_dir, dir, sizeof dir);
+	} else {
+		double x[3] = { 1, 0, 0 }, k = n[0];
+		for (int i = 0; i < 3; i++) {
+			c->laser_point[i] = c->laser_a[i];
+			c->laser_dir[i] = x[i] - k * n[i];
+		}
+	}
+	lc_point_ray_normalize(c->laser_point, c->laser_dir);
+	c->laser = LC_LASER_POINT;
+}
+
+static int synth_cell(const char *name, lc_cell *truth);
+
 int lc_synth_cell(const char *name, lc_cell *truth)
 {
 	if (!name || !truth)
 		return LC_EINVAL;
+	size_t len = strlen(name);
+	if (len > 6 && strcmp(name + len - 6, "-point") == 0) {
+		char base[32];
+		snprintf(base, sizeof base, "%.*s", (int)(len - 6), name);
+		LC_TRY(synth_cell(base, truth));
+		point_laser_in_plane(truth, strcmp(base, "paper-sim") == 0);
+		return 0;
+	}
+	return synth_cell(name, truth);
+}
+
+static int synth_cell(const char *name, lc_cell *truth)
+{
 	memset(truth, 0, sizeof *truth);
 	if (strcmp(name, "paper-sim") == 0) {
 		static const double zyx[3] = { -90, -10, -170 }, t[3] = { 510, 151, 430 };
@@ -180,21 +218,26 @@ int lc_synth_observe(const lc_cell *truth, lc_synth_set *set, int points_per_str
 		for (int j = 0; j < 3; j++)
 			tr->t[j] = x->hand.t[j] + e[j] * noise->hand_mm;
 
-		double *uv = malloc(sizeof *uv * 2 * (size_t)L);
+		/* a point laser's sample sees one spot */
+		const int n_pts = truth->laser == LC_LASER_POINT ? 1 : L;
+		double *uv = malloc(sizeof *uv * 2 * (size_t)n_pts);
 		if (!uv)
 			return lc_fail(diag, LC_ENOMEM, "out of memory");
-		int rc = lc_stripe_image_points(truth, x->plane, tr->R, tr->t, LC_VIEW_MARGIN_PX, L, uv);
+		int rc = truth->laser == LC_LASER_POINT
+				 ? lc_spot_image_point(truth, x->plane, tr->R, tr->t, LC_VIEW_MARGIN_PX, uv)
+				 : lc_stripe_image_points(truth, x->plane, tr->R, tr->t, LC_VIEW_MARGIN_PX, L, uv);
 		if (rc < 0) {
 			free(uv);
 			if (rc == LC_EDEGENERATE)
-				return lc_fail(diag, rc, "sample %zu: the stripe is not in view", i);
+				return lc_fail(diag, rc, "sample %zu: the %s is not in view", i,
+					       truth->laser == LC_LASER_POINT ? "spot" : "stripe");
 			return lc_fail(diag, rc, "sample %zu: projection failed inside the view", i);
 		}
-		for (int j = 0; j < 2 * L; j++)
+		for (int j = 0; j < 2 * n_pts; j++)
 			uv[j] += noise->image_px * lc_rng_gauss(&rng);
 		free(x->points);
 		x->points = uv;
-		x->n_points = (size_t)L;
+		x->n_points = (size_t)n_pts;
 		x->has_points = 1;
 	}
 	return 0;
@@ -203,7 +246,7 @@ int lc_synth_observe(const lc_cell *truth, lc_synth_set *set, int points_per_str
 int lc_synth_write_dataset(const char *dir, const lc_cell *cell, const lc_sample *s, size_t n, lc_diag *diag)
 {
 	lc_dataset_writer *w;
-	LC_TRY(lc_dataset_writer_open(dir, cell->camera.width, cell->camera.height, &w, diag));
+	LC_TRY(lc_dataset_writer_open_laser(dir, cell->camera.width, cell->camera.height, cell->laser, &w, diag));
 	int rc = 0;
 	for (size_t i = 0; i < n && rc == 0; i++)
 		rc = lc_dataset_writer_append(w, &s[i], diag);

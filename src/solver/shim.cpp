@@ -8,6 +8,7 @@
 #include <new>
 #include <string>
 
+#include "solver/point.hpp"
 #include "solver/problem.hpp"
 
 namespace {
@@ -30,7 +31,7 @@ double det3(const double R[9])
 }
 
 // Why the sample cannot be used, or "" when it can.
-std::string sample_problem(const lc_sample &in)
+std::string sample_problem(const lc_sample &in, int laser)
 {
 	char buf[160];
 	if (in.plane < 0 || in.plane >= LC_MAX_PLANES) {
@@ -49,7 +50,11 @@ std::string sample_problem(const lc_sample &in)
 			      lc_rot_orthonormality_error(in.hand.R));
 		return buf;
 	}
-	if (in.n_points < 2) {
+	if (laser == LC_LASER_POINT && in.n_points != 1) {
+		std::snprintf(buf, sizeof buf, "%zu image points (a point laser's sample has one: its spot)", in.n_points);
+		return buf;
+	}
+	if (laser != LC_LASER_POINT && in.n_points < 2) {
 		std::snprintf(buf, sizeof buf, "%zu stripe points (at least 2 are needed)", in.n_points);
 		return buf;
 	}
@@ -136,7 +141,7 @@ extern "C" int lc_solver_add_sample(lc_solver *s, const lc_sample *sample)
 			s->err = "add_sample: no sample";
 			return LC_EINVAL;
 		}
-		std::string why = sample_problem(*sample);
+		std::string why = sample_problem(*sample, s->opt.laser);
 		if (!why.empty()) {
 			s->err = "sample " + std::to_string(s->pb.samples.size()) + ": " + why;
 			return LC_EINVAL;
@@ -164,6 +169,12 @@ extern "C" int lc_solver_closed_form(lc_solver *s, int constrained, lc_cell *out
 		if (s->pb.samples.empty()) {
 			s->err = "closed_form: no samples";
 			return LC_EINVAL;
+		}
+		if (s->opt.laser == LC_LASER_POINT) {  // the spot's closed form, without the distortion estimate
+			lc::PointClosedFormOptions pco;
+			pco.constrained = constrained != 0;
+			s->err.clear();
+			return lc::point_closed_form(s->pb, pco, out, &s->err);
 		}
 		lc::ClosedFormOptions cfo;
 		cfo.constrained = constrained != 0;

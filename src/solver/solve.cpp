@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "lasercal/log.h"
+#include "solver/point.hpp"
 #include "solver/problem.hpp"
 
 namespace {
@@ -321,7 +322,7 @@ extern "C" int lc_solver_solve(lc_solver *s, lc_solution *out)
 		sig[i] = std::numeric_limits<double>::quiet_NaN();
 	int rc;
 	try {
-		rc = solve(s, out);
+		rc = s->opt.laser == LC_LASER_POINT ? lc::point_solve(s, out) : solve(s, out);
 	} catch (const std::exception &e) {
 		s->err = std::string("solver: ") + e.what();
 		rc = LC_EINTERNAL;

@@ -63,6 +63,9 @@ static char *make_dataset(const char *text)
 #define S0 L_PLANE("0") L_GROUP("0") L_DIR("-1") L_STEP("0") L_R(R_ID) L_T(T0) L_PTS(P0)
 #define S1 L_PLANE("0") L_GROUP("0") L_DIR("0") L_STEP("1") L_R(R_ID) L_T("[532.0, 140.0, 230.0]") L_PTS(P0)
 #define GOOD HDR S0 S1
+/* a point-laser dataset: sample 0 a start pose with its spot */
+#define PHDR "lasercal_dataset: 1\nlaser: point\nimage_size: [640, 480]\nsamples:\n"
+#define PS0 L_PLANE("0") L_GROUP("0") L_DIR("-1") L_STEP("0") L_R(R_ID) L_T(T0) "    spot: [101.25, 230.5]\n"
 
 typedef struct bad_case {
 	const char *desc;
@@ -86,9 +89,17 @@ static const bad_case bad_cases[] = {
 	{ "lasercal_dataset is 2", "lasercal_dataset: 2 #<\nlaser: line\n", { "version 2", "lasercal_dataset" }, 0 },
 	{ "lasercal_dataset is a string", "lasercal_dataset: \"1\" #<\nlaser: line\n",
 	  { "lasercal_dataset", "expected an integer", "string" }, 0 },
-	{ "laser is point (reserved)", "lasercal_dataset: 1\nlaser: point #<\n",
-	  { "laser", "'point' is reserved", "not supported" }, 0 },
-	{ "laser is unknown", "lasercal_dataset: 1\nlaser: spot #<\n", { "laser", "'spot'", "only 'line'" }, 0 },
+	{ "laser is unknown", "lasercal_dataset: 1\nlaser: spot #<\n", { "laser", "'spot'", "line or point" }, 0 },
+	{ "spot in a line dataset", HDR S0 S1 L_PLANE("0") L_GROUP("0") L_DIR("0") L_STEP("2") L_R(R_ID) L_T(T0) "    spot: [1, 2] #<\n",
+	  { "sample 2", "key 'spot'", "line-laser dataset", "laser: point" }, 0 },
+	{ "points in a point dataset", PHDR PS0 L_PLANE("0") L_GROUP("0") L_DIR("0") L_STEP("1") L_R(R_ID) L_T(T0) L_PTS(P0 " #<"),
+	  { "sample 1", "key 'points'", "point-laser dataset", "spot: [u, v]" }, 0 },
+	{ "spot has 3 numbers", PHDR PS0 L_PLANE("0") L_GROUP("0") L_DIR("0") L_STEP("1") L_R(R_ID) L_T(T0) "    spot: [1, 2, 3] #<\n",
+	  { "sample 1", "key 'spot'", "[u, v]", "of 3" }, 0 },
+	{ "spot is a string", PHDR PS0 L_PLANE("0") L_GROUP("0") L_DIR("0") L_STEP("1") L_R(R_ID) L_T(T0) "    spot: [1, x] #<\n",
+	  { "sample 1", "key 'spot'", "expected a number" }, 0 },
+	{ "neither spot nor image", PHDR PS0 L_PLANE("0 #<") L_GROUP("0") L_DIR("0") L_STEP("1") L_R(R_ID) L_T(T0),
+	  { "sample 1", "'spot' or 'image'" }, 0 },
 	{ "laser missing", "lasercal_dataset: 1 #<\nimage_size: [640, 480]\n", { "missing key 'laser'" }, 0 },
 	{ "image_size has one number", "lasercal_dataset: 1\nlaser: line\nimage_size: [640] #<\n",
 	  { "image_size", "[width, height]" }, 0 },
@@ -444,6 +455,67 @@ static void test_writer_round_trip(void **state)
 	rm_tree(dir);
 }
 
+/* A point-laser dataset: `laser: point`, each spot as `spot: [u, v]` (or []
+ * for none found), read back bit-identical as one point; a writer for spots
+ * refuses a stripe; reopened (--resume) it goes on writing spots. */
+static void test_point_round_trip(void **state)
+{
+	(void)state;
+	rng_state = lasercal_test_seed();
+	char *dir = make_tmpdir("dataset");
+	const size_t n = 8;
+	lc_sample *s = make_samples(n, 1, 0);
+	s[2].n_points = 0; /* no spot found */
+	s[3].points[0] = 0.1 + 0.2;
+	lc_dataset_writer *w;
+	lc_diag diag = { "" };
+	if (lc_dataset_writer_open_laser(dir, 640, 480, LC_LASER_POINT, &w, &diag))
+		fail_msg("%s", diag.msg);
+	for (size_t i = 0; i + 2 < n; i++)
+		if (lc_dataset_writer_append(w, &s[i], &diag))
+			fail_msg("%s", diag.msg);
+	lc_sample stripe = s[0];
+	double two[4] = { 1, 2, 3, 4 };
+	stripe.points = two;
+	stripe.n_points = 2;
+	assert_int_equal(lc_dataset_writer_append(w, &stripe, &diag), LC_EINVAL);
+	assert_non_null(strstr(diag.msg, "one spot"));
+	assert_int_equal(lc_dataset_writer_close(w), 0);
+	size_t kept = 0;
+	if (lc_dataset_writer_reopen(dir, &w, &kept, &diag))
+		fail_msg("%s", diag.msg);
+	assert_int_equal(kept, n - 2);
+	for (size_t i = n - 2; i < n; i++)
+		if (lc_dataset_writer_append(w, &s[i], &diag))
+			fail_msg("%s", diag.msg);
+	assert_int_equal(lc_dataset_writer_close(w), 0);
+
+	char path[1100];
+	snprintf(path, sizeof path, "%s/dataset.yaml", dir);
+	FILE *f = fopen(path, "r");
+	assert_non_null(f);
+	char text[65536];
+	size_t len = fread(text, 1, sizeof text - 1, f);
+	fclose(f);
+	text[len] = 0;
+	assert_non_null(strstr(text, "\nlaser: point\n"));
+	assert_non_null(strstr(text, "    spot: []\n"));
+	assert_null(strstr(text, "points:"));
+
+	lc_dataset ds;
+	if (lc_dataset_load(dir, &ds, &diag))
+		fail_msg("%s", diag.msg);
+	assert_int_equal(ds.laser_kind, LC_LASER_POINT);
+	assert_string_equal(ds.laser, "point");
+	assert_int_equal(ds.n_samples, n);
+	for (size_t i = 0; i < n; i++)
+		assert_same_sample(&s[i], &ds.samples[i], i);
+	assert_true(ds.samples[2].has_points && ds.samples[2].n_points == 0);
+	lc_dataset_free(&ds);
+	free_samples(s, n);
+	rm_tree(dir);
+}
+
 static void test_writer_errors(void **state)
 {
 	(void)state;
@@ -688,6 +760,7 @@ int main(void)
 						  (void *)&bad_cases[i] };
 	tests[n++] = (struct CMUnitTest)cmocka_unit_test(test_good_with_extras);
 	tests[n++] = (struct CMUnitTest)cmocka_unit_test(test_writer_round_trip);
+	tests[n++] = (struct CMUnitTest)cmocka_unit_test(test_point_round_trip);
 	tests[n++] = (struct CMUnitTest)cmocka_unit_test(test_writer_errors);
 	tests[n++] = (struct CMUnitTest)cmocka_unit_test(test_fast_path_matches_libyaml);
 	tests[n++] = (struct CMUnitTest)cmocka_unit_test(test_number_syntax);
