@@ -6,7 +6,8 @@
  * One command, one reply line ("OK {json}" or "ER reason"; protocol in
  * doc/service.md). Readable output by default, the reply's JSON with --json.
  * Exit: 0 ok, 1 the service refused or the command failed, 2 usage, 3 the
- * service cannot be reached (or hung up / timed out before replying). */
+ * service cannot be reached (or hung up / timed out before replying, or
+ * turned the connection away: "ER too many clients", printed). */
 #include <errno.h>
 #include <getopt.h>
 #include <math.h>
@@ -42,17 +43,33 @@ static double now_s(void)
 	return ts.tv_sec + ts.tv_nsec * 1e-9;
 }
 
-static int connect_to(const char *path)
+/* {"error":"WHY"} on stdout, so that a --json caller always gets an object. */
+static void json_error(const char *why)
+{
+	printf("{\"error\":\"");
+	for (const char *p = why; *p; p++)
+		if ((unsigned char)*p < 0x20)
+			printf("\\u%04x", (unsigned char)*p);
+		else
+			printf(*p == '"' || *p == '\\' ? "\\%c" : "%c", *p);
+	printf("\"}\n");
+	fflush(stdout);
+}
+
+/* -1 with why filled in (also printed on stderr) when the service is unreachable. */
+static int connect_to(const char *path, char *why, size_t wlen)
 {
 	struct sockaddr_un a = { .sun_family = AF_UNIX };
 	if (strlen(path) >= sizeof a.sun_path) {
-		fprintf(stderr, "lasercalctl: %s: socket path too long\n", path);
+		snprintf(why, wlen, "%s: socket path too long", path);
+		fprintf(stderr, "lasercalctl: %s\n", why);
 		return -1;
 	}
 	memcpy(a.sun_path, path, strlen(path) + 1);
 	int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
 	if (fd < 0 || connect(fd, (struct sockaddr *)&a, sizeof a) < 0) {
-		fprintf(stderr, "lasercalctl: cannot reach the service at %s: %s\n", path, strerror(errno));
+		snprintf(why, wlen, "cannot reach the service at %s: %s", path, strerror(errno));
+		fprintf(stderr, "lasercalctl: %s\n", why);
 		if (fd >= 0)
 			close(fd);
 		return -1;
@@ -75,7 +92,8 @@ static int send_all(int fd, const char *p, size_t n)
 	return 0;
 }
 
-/* One reply line into buf (without '\n'); -1 on EOF, error or timeout. */
+/* One reply line into buf (without '\n'); -1 on a timeout, -2 when the
+ * service closed the connection (or it failed) first. */
 static int read_line(int fd, char *buf, size_t len, double timeout_s)
 {
 	size_t n = 0;
@@ -88,14 +106,16 @@ static int read_line(int fd, char *buf, size_t len, double timeout_s)
 		int r = poll(&p, 1, (int)(left * 1000) + 1);
 		if (r < 0 && errno == EINTR)
 			continue;
-		if (r <= 0)
+		if (r < 0)
+			return -2;
+		if (r == 0)
 			return -1;
 		char c;
 		ssize_t k = recv(fd, &c, 1, 0);
 		if (k < 0 && errno == EINTR)
 			continue;
 		if (k <= 0)
-			return -1;
+			return -2;
 		if (c == '\n') {
 			buf[n] = 0;
 			return 0;
@@ -220,7 +240,12 @@ static void print_verify(const char *label, const char *j)
 	jstr(j, "verdict", verdict, sizeof verdict);
 	jstr(j, "dataset", ds, sizeof ds);
 	jstr(j, "result", res, sizeof res);
-	printf("%s%s (%s)\n", label, outcome, verdict);
+	/* the verdict usually starts with the outcome word: not twice */
+	size_t ol = strlen(outcome);
+	if (ol && !strncmp(verdict, outcome, ol) && (verdict[ol] == ':' || verdict[ol] == ' ' || !verdict[ol]))
+		printf("%s%s\n", label, verdict);
+	else
+		printf("%s%s (%s)\n", label, outcome, verdict);
 	if (isfinite(jnum(j, "rms_px")))
 		printf("  residuals of %.0f stripe centres (%.0f of %.0f poses): RMS %.3f px, max %.3f px; "
 		       "in the plane RMS %.3f mm, max %.3f mm\n", jnum(j, "points"), jnum(j, "recorded"),
@@ -236,7 +261,8 @@ static void print_status(const char *j)
 	char state[32], phase[32], last[1200], run[4096];
 	jstr(j, "state", state, sizeof state);
 	jstr(j, "phase", phase, sizeof phase);
-	printf("state: %s%s%s%s\n", state, phase[0] ? " (" : "", phase, phase[0] ? ")" : "");
+	int show_phase = phase[0] && strcmp(phase, state);  /* "paused (paused)" said once */
+	printf("state: %s%s%s%s\n", state, show_phase ? " (" : "", show_phase ? phase : "", show_phase ? ")" : "");
 	double pose = jnum(j, "pose"), poses = jnum(j, "poses");
 	if (isfinite(pose) && isfinite(poses)) {
 		printf("progress: pose %.0f of %.0f, plane %.0f, elapsed %.1f s", pose, poses, jnum(j, "plane"),
@@ -407,9 +433,13 @@ int main(int argc, char **argv)
 	/* abort is answered once the run has stopped: the robot may be mid-move. */
 	if (timeout_s < 0)
 		timeout_s = cmd && !strcmp(cmd, "abort") ? 120 : cmd && !strcmp(cmd, "verify") ? 900 : 10;
-	int fd = connect_to(sock);
-	if (fd < 0)
+	char why_down[1200];
+	int fd = connect_to(sock, why_down, sizeof why_down);
+	if (fd < 0) {
+		if (json)
+			json_error(why_down);
 		return EXIT_UNREACHABLE;
+	}
 	if (raw) {
 		int rc = raw_mode(fd, timeout_s);
 		close(fd);
@@ -418,12 +448,33 @@ int main(int argc, char **argv)
 	char line[64];
 	snprintf(line, sizeof line, "%s\n", cmd);
 	static char reply[1 << 16];
-	if (send_all(fd, line, strlen(line)) < 0 || read_line(fd, reply, sizeof reply, timeout_s) < 0) {
-		fprintf(stderr, "lasercalctl: %s: no reply from the service at %s\n", cmd, sock);
-		close(fd);
+	/* A failed send is read on: a service that turned the connection away
+	 * has said why before it closed. */
+	int sent = send_all(fd, line, strlen(line));
+	int got = read_line(fd, reply, sizeof reply, sent < 0 ? 1 : timeout_s);
+	close(fd);
+	if (got < 0) {
+		if (got == -1 && sent == 0)
+			snprintf(why_down, sizeof why_down, "%s: no reply from the service at %s within %g s", cmd, sock,
+				 timeout_s);
+		else
+			snprintf(why_down, sizeof why_down,
+				 "%s: the service at %s closed the connection without a reply", cmd, sock);
+		fprintf(stderr, "lasercalctl: %s\n", why_down);
+		if (json)
+			json_error(why_down);
 		return EXIT_UNREACHABLE;
 	}
-	close(fd);
+	/* Refusals of the connection, not of the command: it never ran. */
+	if (!strcmp(reply, "ER too many clients") || !strncmp(reply, "ER closed:", 10) ||
+	    !strncmp(reply, "ER idle timeout", 15)) {
+		snprintf(why_down, sizeof why_down, "%s: the service at %s turned the connection away: %.200s", cmd,
+			 sock, reply + 3);
+		fprintf(stderr, "lasercalctl: %s\n", why_down);
+		if (json)
+			json_error(why_down);
+		return EXIT_UNREACHABLE;
+	}
 	if (!strncmp(reply, "OK ", 3)) {
 		if (json)
 			printf("%s\n", reply + 3);
@@ -435,12 +486,8 @@ int main(int argc, char **argv)
 		return !strcmp(cmd, "verify") && strcmp(outcome, "pass") ? EXIT_CMD : EXIT_OK;
 	}
 	const char *why = !strncmp(reply, "ER ", 3) ? reply + 3 : reply;
-	if (json) {
-		printf("{\"error\":\"");
-		for (const char *p = why; *p; p++)
-			printf(*p == '"' || *p == '\\' ? "\\%c" : "%c", *p);
-		printf("\"}\n");
-	}
+	if (json)
+		json_error(why);
 	fprintf(stderr, "lasercalctl: %s: %s\n", cmd, why);
 	return EXIT_CMD;
 }
