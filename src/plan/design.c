@@ -60,6 +60,13 @@ static int check_shape(const lc_cell *cell, const lc_plan_shape *sh, lc_diag *di
 static int check_in_view(const lc_cell *cell, const lc_sample *x, int m, double diagonal, lc_diag *diag)
 {
 	double lp[3], ld[3], sr[2], chord;
+	if (cell->laser == LC_LASER_POINT) { /* a point laser: its spot in view */
+		if (lc_spot_image_point(cell, x->plane, x->hand.R, x->hand.t, LC_VIEW_MARGIN_PX, sr) < 0)
+			return lc_fail(diag, LC_EDEGENERATE, "plane %d group %d direction %d step %d: the spot is not in view; "
+				       "use a shorter plan.step_mm (or step_mm: auto) or fewer plan.steps",
+				       x->plane, m, x->direction, x->step);
+		return 0;
+	}
 	int rc = lc_stripe_visible_segment(cell, x->plane, x->hand.R, x->hand.t, LC_VIEW_MARGIN_PX, lp, ld, sr,
 					   &chord);
 	if (rc < 0)
@@ -107,6 +114,8 @@ int lc_plan_design(const lc_cell *cell, const lc_plan_shape *shape_in, lc_plan *
 	/* The module's emission direction in the hand frame: the hand x axis
 	 * projected into the laser plane (y when x is nearly normal to it). */
 	double fE[3] = { 1, 0, 0 };
+	if (cell->laser == LC_LASER_POINT) /* a point laser points along its ray */
+		memcpy(fE, cell->laser_dir, sizeof fE);
 	for (int tries = 0; tries < 2; tries++) {
 		double k = lc_vec3_dot(fE, nE);
 		for (int i = 0; i < 3; i++)
@@ -185,6 +194,15 @@ int lc_plan_design(const lc_cell *cell, const lc_plan_shape *shape_in, lc_plan *
 			double beta = -sE - PLAN_HEIGHT_MM * sin(tilt);
 			for (int i = 0; i < 3; i++)
 				t0[i] = P[i] + PLAN_HEIGHT_MM * sn[i] + beta * nL[i];
+			if (cell->laser == LC_LASER_POINT) { /* the ray's start spot at P */
+				double Rp[3], D[3];
+				lc_mat3_apply(R, cell->laser_point, Rp);
+				lc_mat3_apply(R, cell->laser_dir, D);
+				double along = -lc_vec3_dot(sn, D);
+				double lambda = along > 0.2 ? PLAN_HEIGHT_MM / along : PLAN_HEIGHT_MM;
+				for (int i = 0; i < 3; i++)
+					t0[i] = P[i] - lambda * D[i] - Rp[i];
+			}
 
 			double dirs[3][3];
 			static const double default_dirs[3][2] = { { 45, 0 }, { -45, 0 }, { -90, 45 } };
