@@ -98,7 +98,13 @@ static void test_cell_names(void **state)
 	int n = 0;
 	for (; lc_synth_cell_names[n]; n++)
 		assert_int_equal(lc_synth_cell(lc_synth_cell_names[n], &c), 0);
-	assert_int_equal(n, 2);
+	assert_int_equal(n, 4); /* paper-sim, paper-real and their point-laser variants */
+	for (int i = 0; i < n; i++) {
+		assert_int_equal(lc_synth_cell(lc_synth_cell_names[i], &c), 0);
+		assert_int_equal(c.laser, strstr(lc_synth_cell_names[i], "-point") ? LC_LASER_POINT : LC_LASER_LINE);
+	}
+	assert_int_equal(lc_synth_cell("paper-simulation-point", &c), LC_EINVAL);
+	assert_int_equal(lc_synth_cell("-point", &c), LC_EINVAL);
 	assert_int_equal(lc_synth_cell("paper-simulation", &c), LC_EINVAL);
 	assert_int_equal(lc_synth_cell("", &c), LC_EINVAL);
 	assert_int_equal(lc_synth_cell(NULL, &c), LC_EINVAL);
