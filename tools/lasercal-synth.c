@@ -1,6 +1,6 @@
 /* lasercal-synth: write a synthetic dataset with exact ground truth.
  *
- *   lasercal-synth --cell paper-sim|paper-real --out DIR [--seed N]
+ *   lasercal-synth --cell paper-sim|paper-real[-point] --out DIR [--seed N]
  *                  [--noise PX,MM,DEG] [--groups M --directions N --steps K
  *                  --step-mm S --points L]
  *
@@ -34,7 +34,7 @@ static void usage(FILE *f)
 {
 	fprintf(f,
 		"usage: %s --cell NAME --out DIR [options]\n"
-		"  --cell NAME          paper-sim | paper-real\n"
+		"  --cell NAME          paper-sim | paper-real, or either with -point (a point laser)\n"
 		"  --out DIR            writes DIR/dataset.yaml, DIR/truth.yaml, DIR/synth.yaml\n"
 		"  --seed N             random seed (default: from the clock; printed)\n"
 		"  --noise PX,MM,DEG    sigma of stripe points (px), hand position (mm per axis),\n"
@@ -261,7 +261,7 @@ int main(int argc, char **argv)
 	if (optind < argc)
 		return usage_error("unexpected argument '%s'", argv[optind]);
 	if (!cell_name)
-		return usage_error("%s", "--cell is required (paper-sim or paper-real)");
+		return usage_error("%s", "--cell is required (paper-sim, paper-real, paper-sim-point or paper-real-point)");
 	if (!out || !*out)
 		return usage_error("%s", "--out DIR is required");
 	/* never mix a new dataset into an old one (stale frames, another truth) */
@@ -283,7 +283,7 @@ int main(int argc, char **argv)
 
 	lc_cell cell;
 	if (lc_synth_cell(cell_name, &cell) < 0)
-		return usage_error("--cell '%s': unknown (paper-sim or paper-real)", cell_name);
+		return usage_error("--cell '%s': unknown (paper-sim, paper-real, paper-sim-point or paper-real-point)", cell_name);
 	if (!have_seed) {
 		struct timespec ts;
 		clock_gettime(CLOCK_REALTIME, &ts);

@@ -105,12 +105,23 @@ static int check_points_inside(const lc_dataset *ds, size_t i, lc_diag *diag)
 	return 0;
 }
 
+/* What a sample needs to be fitted: a stripe of 2 points, or a point laser's spot. */
+static size_t min_points(const lc_dataset *ds)
+{
+	return ds->laser_kind == LC_LASER_POINT ? 1 : 2;
+}
+
 static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, lc_diag *diag)
 {
 	lc_stripe_detector *det = NULL;
 	int rc = 0;
 	for (size_t i = 0; i < ds->n_samples && rc == 0; i++) {
 		lc_sample *s = &ds->samples[i];
+		if (ds->laser_kind == LC_LASER_POINT && s->image && (redetect || !s->has_points)) {
+			rc = lc_fail(diag, LC_EDATA, "%s/dataset.yaml: sample %zu: finding a spot in an image is not "
+				     "supported yet: record each sample's 'spot: [u, v]'", ds->dir, i);
+			break;
+		}
 		if (s->image && (redetect || !s->has_points)) {
 			if (!det && !(det = lc_stripe_detector_create())) {
 				rc = lc_fail(diag, LC_ENOMEM, "out of memory");
@@ -124,8 +135,8 @@ static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, lc_diag 
 				     ds->dir, i);
 			break;
 		}
-		if (s->n_points < 2)
-			continue; /* no stripe: nothing to fit */
+		if (s->n_points < min_points(ds))
+			continue; /* no stripe (or spot): nothing to fit */
 		if ((rc = check_points_inside(ds, i, diag)) < 0)
 			break;
 		if (lc_solver_add_sample(solver, s) < 0)
@@ -141,7 +152,7 @@ static size_t count_stripes(const lc_dataset *ds)
 {
 	size_t n = 0;
 	for (size_t i = 0; i < ds->n_samples; i++)
-		n += ds->samples[i].has_points && ds->samples[i].n_points >= 2;
+		n += ds->samples[i].has_points && ds->samples[i].n_points >= min_points(ds);
 	return n;
 }
 
@@ -151,6 +162,7 @@ int lc_solve_dataset(lc_dataset *ds, const lc_solver_options *opt_in, int redete
 	lc_solver_options opt = *opt_in;
 	opt.image_width = ds->image_width;
 	opt.image_height = ds->image_height;
+	opt.laser = ds->laser_kind;  /* the dataset says what the samples saw */
 	memset(sol, 0, sizeof *sol);
 	lc_solver *solver = lc_solver_create(&opt);
 	if (!solver)
