@@ -288,7 +288,7 @@ static void test_refine_trials(void **state)
 	cf_t *= scale, rf_t *= scale, cf_fu *= scale, rf_fu *= scale, rf_p *= scale;
 	double zrms = sqrt(z2 / nz);
 	printf("%d of %d trials converged\n", ok, TRIALS);
-	/* measured: about 1 in 30 trials finds no sane start (doc/solver.md) */
+	/* measured: about 1 trial in 10 finds no sane start at this noise (doc/solver.md) */
 	assert_true(failed <= 2);
 	printf("%d trials at 0.1 px / 0.1 mm / 0.005 deg: camera position error %.3g mm closed form, %.3g mm "
 	       "refined; fu %.3g %% -> %.3g %%; laser point %.3g mm; normalised error RMS %.2f\n",
