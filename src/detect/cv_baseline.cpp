@@ -75,6 +75,8 @@ int push(lc_stripe_result *res, double u, double v, double w, double s)
 extern "C" int lc_cv_steger_detect(const lc_image *img, double sigma, double rel_thresh, int method,
 				   lc_stripe_result *res, lc_diag *diag)
 {
+	if (lc_image_require_grey(img, "OpenCV baseline detector", diag) < 0)
+		return LC_EINVAL;
 	try {
 		cv::setNumThreads(1);
 		res->n = 0;

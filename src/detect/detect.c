@@ -956,6 +956,7 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 	res->rejected = 0;
 	if (!img || !img->data || (img->bits != 8 && img->bits != 16) || img->width < 1 || img->height < 1)
 		return lc_fail(diag, LC_EINVAL, "detect: bad image");
+	LC_TRY(lc_image_require_grey(img, "detect", diag));
 	const lc_image *bg = opts->background;
 	if (bg && (bg->width != img->width || bg->height != img->height || bg->bits != img->bits))
 		return lc_fail(diag, LC_EINVAL,

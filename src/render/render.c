@@ -403,6 +403,7 @@ int lc_render_finish(const lc_canvas *cv, const lc_render_opts *opt, lc_image *o
 	if (!out->data || out->width != cv->width || out->height != cv->height)
 		return lc_fail(diag, LC_EINVAL, "render: output image %dx%d does not match canvas %dx%d",
 			       out->width, out->height, cv->width, cv->height);
+	LC_TRY(lc_image_require_grey(out, "render", diag));
 	int W = cv->width, H = cv->height;
 	size_t n = (size_t)W * H;
 	double *img = malloc(n * sizeof *img);
