@@ -9,7 +9,10 @@
  * after it (the fresh-frame contract of lc_camera_ops.capture).
  *
  * Pixel formats: GREY, YUYV and UYVY (luma, 8-bit), Y10/Y12/Y16 (16-bit
- * images, maxval 1023/4095/65535), and MJPG/JPEG when configured (decoded to
+ * images, maxval 1023/4095/65535), RGB24/BGR24 (8-bit RGB images), the Bayer
+ * mosaics SRGGB8/SBGGR8/SGRBG8/SGBRG8 and their 10-, 12- and 16-bit forms
+ * (unpacked, little-endian; demosaiced to RGB images of 8 or 16 bits,
+ * maxval 255/1023/4095/65535), and MJPG/JPEG when configured (decoded to
  * 8-bit grey through OpenCV, v4l2_mjpeg.cpp; a frame that is not a whole JPEG
  * of the negotiated size is a corrupt frame).
  *
@@ -81,6 +84,7 @@ typedef struct v4l2_camera {
 	unsigned n_bufs;
 	int streaming;
 	lc_image img;
+	lc_image mosaic;           /* Bayer formats: the raw mosaic before demosaicing */
 	lc_v4l2_stats stats;
 } v4l2_camera;
 
@@ -93,18 +97,39 @@ typedef struct v4l2_format_desc {
 	uint32_t fourcc;
 	int bits, maxval;
 	int bytes_per_pixel;       /* 0: compressed (JPEG), used only when configured */
+	int channels;              /* of the lc_image delivered: 1 grey, 3 RGB */
+	int bayer;                 /* lc_bayer pattern of a mosaic, -1 for none */
 } v4l2_format_desc;
 
-/* Also the order tried when the config names no format (raw ones only). */
+/* Also the order tried when the config names no format (raw ones only):
+ * grey first, so that a camera that offers both keeps delivering grey. */
 static const v4l2_format_desc formats[] = {
-	{ "GREY", V4L2_PIX_FMT_GREY, 8, 255, 1 },
-	{ "Y16", V4L2_PIX_FMT_Y16, 16, 65535, 2 },
-	{ "Y12", V4L2_PIX_FMT_Y12, 16, 4095, 2 },
-	{ "Y10", V4L2_PIX_FMT_Y10, 16, 1023, 2 },
-	{ "YUYV", V4L2_PIX_FMT_YUYV, 8, 255, 2 },
-	{ "UYVY", V4L2_PIX_FMT_UYVY, 8, 255, 2 },
-	{ "MJPG", V4L2_PIX_FMT_MJPEG, 8, 255, 0 },
-	{ "JPEG", V4L2_PIX_FMT_JPEG, 8, 255, 0 },
+	{ "GREY", V4L2_PIX_FMT_GREY, 8, 255, 1, 1, -1 },
+	{ "Y16", V4L2_PIX_FMT_Y16, 16, 65535, 2, 1, -1 },
+	{ "Y12", V4L2_PIX_FMT_Y12, 16, 4095, 2, 1, -1 },
+	{ "Y10", V4L2_PIX_FMT_Y10, 16, 1023, 2, 1, -1 },
+	{ "YUYV", V4L2_PIX_FMT_YUYV, 8, 255, 2, 1, -1 },
+	{ "UYVY", V4L2_PIX_FMT_UYVY, 8, 255, 2, 1, -1 },
+	{ "RGB24", V4L2_PIX_FMT_RGB24, 8, 255, 3, 3, -1 },
+	{ "BGR24", V4L2_PIX_FMT_BGR24, 8, 255, 3, 3, -1 },
+	{ "SRGGB8", V4L2_PIX_FMT_SRGGB8, 8, 255, 1, 3, LC_BAYER_RGGB },
+	{ "SBGGR8", V4L2_PIX_FMT_SBGGR8, 8, 255, 1, 3, LC_BAYER_BGGR },
+	{ "SGRBG8", V4L2_PIX_FMT_SGRBG8, 8, 255, 1, 3, LC_BAYER_GRBG },
+	{ "SGBRG8", V4L2_PIX_FMT_SGBRG8, 8, 255, 1, 3, LC_BAYER_GBRG },
+	{ "SRGGB10", V4L2_PIX_FMT_SRGGB10, 16, 1023, 2, 3, LC_BAYER_RGGB },
+	{ "SBGGR10", V4L2_PIX_FMT_SBGGR10, 16, 1023, 2, 3, LC_BAYER_BGGR },
+	{ "SGRBG10", V4L2_PIX_FMT_SGRBG10, 16, 1023, 2, 3, LC_BAYER_GRBG },
+	{ "SGBRG10", V4L2_PIX_FMT_SGBRG10, 16, 1023, 2, 3, LC_BAYER_GBRG },
+	{ "SRGGB12", V4L2_PIX_FMT_SRGGB12, 16, 4095, 2, 3, LC_BAYER_RGGB },
+	{ "SBGGR12", V4L2_PIX_FMT_SBGGR12, 16, 4095, 2, 3, LC_BAYER_BGGR },
+	{ "SGRBG12", V4L2_PIX_FMT_SGRBG12, 16, 4095, 2, 3, LC_BAYER_GRBG },
+	{ "SGBRG12", V4L2_PIX_FMT_SGBRG12, 16, 4095, 2, 3, LC_BAYER_GBRG },
+	{ "SRGGB16", V4L2_PIX_FMT_SRGGB16, 16, 65535, 2, 3, LC_BAYER_RGGB },
+	{ "SBGGR16", V4L2_PIX_FMT_SBGGR16, 16, 65535, 2, 3, LC_BAYER_BGGR },
+	{ "SGRBG16", V4L2_PIX_FMT_SGRBG16, 16, 65535, 2, 3, LC_BAYER_GRBG },
+	{ "SGBRG16", V4L2_PIX_FMT_SGBRG16, 16, 65535, 2, 3, LC_BAYER_GBRG },
+	{ "MJPG", V4L2_PIX_FMT_MJPEG, 8, 255, 0, 1, -1 },
+	{ "JPEG", V4L2_PIX_FMT_JPEG, 8, 255, 0, 1, -1 },
 };
 #define N_FORMATS (sizeof formats / sizeof formats[0])
 
@@ -201,7 +226,7 @@ static int parse_opts(const lc_driver_env *env, v4l2_opts *o, lc_diag *diag)
 			o->fourcc = V4L2_PIX_FMT_MJPEG;
 		if (!o->fourcc)
 			return lc_fail(diag, LC_EINVAL,
-				       "%s:%d: key '" OPT_PATH ".pixel_format': '%.20s' is not supported (GREY, Y10, Y12, Y16, YUYV, UYVY, MJPG or MJPEG, JPEG)",
+				       "%s:%d: key '" OPT_PATH ".pixel_format': '%.20s' is not supported (GREY, Y10, Y12, Y16, YUYV, UYVY, RGB24, BGR24, SRGGB8, SBGGR8, SGRBG8, SGBRG8 and their 10, 12, 16-bit forms such as SRGGB12, MJPG or MJPEG, JPEG)",
 				       d->file, lc_yaml_line(lc_yaml_map_get(d, m, "pixel_format")), pf);
 	}
 	LC_TRY(lc_config_opt_double(d, m, OPT_PATH, "fps", 0.01, 10000, &o->fps, diag));
@@ -364,7 +389,7 @@ static int negotiate_format(v4l2_camera *c, lc_diag *diag)
 			return rc;
 	}
 	char g[8];
-	return lc_fail(diag, LC_EINVAL, "%s: none of GREY, Y16, Y12, Y10, YUYV, UYVY at %dx%d (current format %s); set " OPT_PATH ".pixel_format and size",
+	return lc_fail(diag, LC_EINVAL, "%s: none of GREY, Y16, Y12, Y10, YUYV, UYVY, RGB24, BGR24 or a Bayer format at %dx%d (current format %s); set " OPT_PATH ".pixel_format and size",
 		       c->name, w, h, fourcc_str(cur.fmt.pix.pixelformat, g));
 }
 
@@ -542,6 +567,7 @@ static void v4l2_close(void *state)
 	if (c->fd >= 0)
 		c->sys->close(c->fd);
 	lc_image_free(&c->img);
+	lc_image_free(&c->mosaic);
 	free(c);
 }
 
@@ -576,7 +602,8 @@ int lc_v4l2_open_with(const lc_driver_env *env, const lc_v4l2_sys *sys, void **s
 	    (rc = set_interval(c, diag)) < 0 || (rc = set_controls(c, diag)) < 0)
 		goto fail;
 	const v4l2_format_desc *fd = format_of(c->fourcc);
-	if ((rc = lc_image_alloc(&c->img, c->width, c->height, fd->bits, fd->maxval, diag)) < 0 ||
+	if ((rc = lc_image_alloc_channels(&c->img, c->width, c->height, fd->channels, fd->bits, fd->maxval, diag)) < 0 ||
+	    (fd->bayer >= 0 && (rc = lc_image_alloc(&c->mosaic, c->width, c->height, fd->bits, fd->maxval, diag)) < 0) ||
 	    (rc = start_streaming(c, diag)) < 0)
 		goto fail;
 	char f[8];
@@ -610,39 +637,62 @@ static double now_s(void)
 	return ts.tv_sec + ts.tv_nsec * 1e-9;
 }
 
+/* One row of little-endian 16-bit samples, value in the low bits, clamped to mx. */
+static void row_le16(uint16_t *d, const uint8_t *s, size_t n, uint16_t mx)
+{
+	for (size_t x = 0; x < n; x++) {
+		uint16_t v;
+		memcpy(&v, s + 2 * x, 2);
+		v = le16toh(v);
+		d[x] = v > mx ? mx : v;
+	}
+}
+
 /* Device bytes -> the lc_image (luma only for the packed YUV formats, JPEG
- * decoded). 0, or LC_EDATA with the reason in why (a corrupt frame). */
+ * decoded, Bayer mosaics demosaiced). 0, or LC_EDATA with the reason in why
+ * (a corrupt frame). */
 static int convert(v4l2_camera *c, const uint8_t *src, size_t bytesused, char *why, size_t why_len)
 {
 	lc_image *im = &c->img;
 	if (c->fourcc == V4L2_PIX_FMT_MJPEG || c->fourcc == V4L2_PIX_FMT_JPEG)
 		return lc_v4l2_mjpeg_decode(src, bytesused, (uint8_t *)im->data, im->stride, c->width, c->height,
 					    why, why_len);
+	const v4l2_format_desc *fd = format_of(c->fourcc);
+	lc_image *dst = fd->bayer >= 0 ? &c->mosaic : im;
 	for (int y = 0; y < c->height; y++) {
 		const uint8_t *s = src + (size_t)y * c->bytesperline;
+		uint8_t *d8 = (uint8_t *)dst->data + (size_t)y * dst->stride;
+		uint16_t *d16 = (uint16_t *)dst->data + (size_t)y * dst->stride;
 		switch (c->fourcc) {
-		case V4L2_PIX_FMT_GREY:
-			memcpy((uint8_t *)im->data + (size_t)y * im->stride, s, (size_t)c->width);
-			break;
 		case V4L2_PIX_FMT_YUYV:
 		case V4L2_PIX_FMT_UYVY: {
-			uint8_t *d = (uint8_t *)im->data + (size_t)y * im->stride;
 			const uint8_t *l = s + (c->fourcc == V4L2_PIX_FMT_UYVY);
 			for (int x = 0; x < c->width; x++)
-				d[x] = l[2 * x];
+				d8[x] = l[2 * x];
 			break;
 		}
-		default: { /* Y10/Y12/Y16: little-endian 16-bit, value in the low bits */
-			uint16_t *d = (uint16_t *)im->data + (size_t)y * im->stride;
-			uint16_t mx = (uint16_t)im->maxval;
+		case V4L2_PIX_FMT_BGR24:
 			for (int x = 0; x < c->width; x++) {
-				uint16_t v;
-				memcpy(&v, s + 2 * x, 2);
-				v = le16toh(v);
-				d[x] = v > mx ? mx : v;
+				d8[3 * x] = s[3 * x + 2];
+				d8[3 * x + 1] = s[3 * x + 1];
+				d8[3 * x + 2] = s[3 * x];
 			}
 			break;
+		default:
+			/* GREY, RGB24 and the 8-bit mosaics as they are; Y10/Y12/Y16 and
+			 * the 10/12/16-bit mosaics: little-endian 16-bit */
+			if (fd->bits == 8)
+				memcpy(d8, s, (size_t)c->width * (size_t)fd->bytes_per_pixel);
+			else
+				row_le16(d16, s, (size_t)c->width, (uint16_t)dst->maxval);
+			break;
 		}
+	}
+	if (fd->bayer >= 0) {
+		lc_diag d;
+		if (lc_image_demosaic(&c->mosaic, (lc_bayer)fd->bayer, im, &d) < 0) {
+			snprintf(why, why_len, "demosaicing: %.120s", d.msg);
+			return LC_EDATA;
 		}
 	}
 	return 0;

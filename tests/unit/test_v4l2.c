@@ -2,7 +2,9 @@
  * points at an in-memory V4L2 device that implements the ioctls the driver
  * uses, buffers in malloc'ed memory and a script of what each DQBUF returns.
  * Cases: GREY / Y16 / Y12 / YUYV / UYVY frames arrive intact (luma taken from
- * the packed YUV formats, padded rows), a format or size the device changes
+ * the packed YUV formats, padded rows), RGB24 / BGR24 as RGB in RGB order,
+ * Bayer mosaics of each pattern (8, 10, 12, 16 bits) demosaiced with every
+ * colour where the pattern puts it, a format or size the device changes
  * is refused naming both, controls looked up by name, clamped values reported,
  * missing controls named, DQBUF EIO and corrupt frames dropped and counted,
  * ENODEV mid-stream -> LC_ELINK, poll POLLERR / POLLHUP without a frame ->
@@ -142,9 +144,61 @@ static int is_jpeg(uint32_t f)
 	return f == V4L2_PIX_FMT_MJPEG || f == V4L2_PIX_FMT_JPEG;
 }
 
+/* The Bayer pattern of a mosaic format (lc_bayer), -1 for others. */
+static int bayer_of(uint32_t f)
+{
+	switch (f) {
+	case V4L2_PIX_FMT_SRGGB8: case V4L2_PIX_FMT_SRGGB10: case V4L2_PIX_FMT_SRGGB12: case V4L2_PIX_FMT_SRGGB16:
+		return LC_BAYER_RGGB;
+	case V4L2_PIX_FMT_SBGGR8: case V4L2_PIX_FMT_SBGGR10: case V4L2_PIX_FMT_SBGGR12: case V4L2_PIX_FMT_SBGGR16:
+		return LC_BAYER_BGGR;
+	case V4L2_PIX_FMT_SGRBG8: case V4L2_PIX_FMT_SGRBG10: case V4L2_PIX_FMT_SGRBG12: case V4L2_PIX_FMT_SGRBG16:
+		return LC_BAYER_GRBG;
+	case V4L2_PIX_FMT_SGBRG8: case V4L2_PIX_FMT_SGBRG10: case V4L2_PIX_FMT_SGBRG12: case V4L2_PIX_FMT_SGBRG16:
+		return LC_BAYER_GBRG;
+	default:
+		return -1;
+	}
+}
+
+static int is_rgb(uint32_t f)
+{
+	return f == V4L2_PIX_FMT_RGB24 || f == V4L2_PIX_FMT_BGR24;
+}
+
 static int bpp(uint32_t f)
 {
-	return f == V4L2_PIX_FMT_GREY ? 1 : 2;
+	if (f == V4L2_PIX_FMT_GREY || f == V4L2_PIX_FMT_SRGGB8 || f == V4L2_PIX_FMT_SBGGR8 ||
+	    f == V4L2_PIX_FMT_SGRBG8 || f == V4L2_PIX_FMT_SGBRG8)
+		return 1;
+	return is_rgb(f) ? 3 : 2;
+}
+
+/* Largest sample of the fake's 16-bit formats. */
+static unsigned max16(uint32_t f)
+{
+	switch (f) {
+	case V4L2_PIX_FMT_Y12: case V4L2_PIX_FMT_SRGGB12: case V4L2_PIX_FMT_SBGGR12:
+	case V4L2_PIX_FMT_SGRBG12: case V4L2_PIX_FMT_SGBRG12:
+		return 0x0fff;
+	case V4L2_PIX_FMT_Y10: case V4L2_PIX_FMT_SRGGB10: case V4L2_PIX_FMT_SBGGR10:
+	case V4L2_PIX_FMT_SGRBG10: case V4L2_PIX_FMT_SGBRG10:
+		return 0x03ff;
+	default:
+		return 0xffff;
+	}
+}
+
+/* The true sample of channel c of pixel (x, y) of frame seq in the delivered
+ * image: RGB patterns per channel; a mosaic's colours are flat (a distinct
+ * level per colour), which demosaicing must give back exactly. */
+static unsigned colour_pattern(int x, int y, int c, uint32_t seq)
+{
+	if (bayer_of(F.fourcc) >= 0) {
+		unsigned lv = 40 + 80 * (unsigned)c + seq;
+		return bpp(F.fourcc) == 1 ? lv : lv * (max16(F.fourcc) / 255);
+	}
+	return (unsigned)(x + 3 * y + seq + 50 * c) & 0xff;
 }
 
 /* 0 for JPEG, like a real driver */
@@ -194,7 +248,20 @@ static void fill(uint8_t *p, uint32_t seq)
 				r[2 * x] = x & 1 ? 0x3c : 0xc3;
 				r[2 * x + 1] = (uint8_t)v;
 				break;
-			default: /* little-endian 16-bit */
+			case V4L2_PIX_FMT_RGB24:
+			case V4L2_PIX_FMT_BGR24:
+				for (int c = 0; c < 3; c++)
+					r[3 * x + (F.fourcc == V4L2_PIX_FMT_BGR24 ? 2 - c : c)] =
+						(uint8_t)colour_pattern(x, y, c, seq);
+				break;
+			default:
+				if (bayer_of(F.fourcc) >= 0)
+					v = colour_pattern(x, y, lc_bayer_colour((lc_bayer)bayer_of(F.fourcc), x, y), seq);
+				if (bpp(F.fourcc) == 1) {
+					r[x] = (uint8_t)v;
+					break;
+				}
+				/* little-endian 16-bit */
 				r[2 * x] = (uint8_t)(v & 0xff);
 				r[2 * x + 1] = (uint8_t)(v >> 8);
 				break;
@@ -548,14 +615,24 @@ static const struct format_case {
 	uint32_t fourcc;
 	int bits, maxval;
 	uint32_t pad;
+	int channels;
 } format_cases[] = {
-	{ "GREY 8-bit", "GREY", V4L2_PIX_FMT_GREY, 8, 255, 0 },
-	{ "GREY, padded rows", "GREY", V4L2_PIX_FMT_GREY, 8, 255, 16 },
-	{ "Y16 -> 16-bit, maxval 65535", "Y16", V4L2_PIX_FMT_Y16, 16, 65535, 0 },
-	{ "Y12 -> 16-bit, maxval 4095", "Y12", V4L2_PIX_FMT_Y12, 16, 4095, 8 },
-	{ "Y10 -> 16-bit, maxval 1023", "Y10", V4L2_PIX_FMT_Y10, 16, 1023, 0 },
-	{ "YUYV -> luma", "YUYV", V4L2_PIX_FMT_YUYV, 8, 255, 0 },
-	{ "UYVY -> luma, padded rows", "UYVY", V4L2_PIX_FMT_UYVY, 8, 255, 32 },
+	{ "GREY 8-bit", "GREY", V4L2_PIX_FMT_GREY, 8, 255, 0, 1 },
+	{ "GREY, padded rows", "GREY", V4L2_PIX_FMT_GREY, 8, 255, 16, 1 },
+	{ "Y16 -> 16-bit, maxval 65535", "Y16", V4L2_PIX_FMT_Y16, 16, 65535, 0, 1 },
+	{ "Y12 -> 16-bit, maxval 4095", "Y12", V4L2_PIX_FMT_Y12, 16, 4095, 8, 1 },
+	{ "Y10 -> 16-bit, maxval 1023", "Y10", V4L2_PIX_FMT_Y10, 16, 1023, 0, 1 },
+	{ "YUYV -> luma", "YUYV", V4L2_PIX_FMT_YUYV, 8, 255, 0, 1 },
+	{ "UYVY -> luma, padded rows", "UYVY", V4L2_PIX_FMT_UYVY, 8, 255, 32, 1 },
+	{ "RGB24 -> RGB", "RGB24", V4L2_PIX_FMT_RGB24, 8, 255, 0, 3 },
+	{ "BGR24 -> RGB, padded rows", "BGR24", V4L2_PIX_FMT_BGR24, 8, 255, 12, 3 },
+	{ "SRGGB8 -> demosaiced RGB", "SRGGB8", V4L2_PIX_FMT_SRGGB8, 8, 255, 0, 3 },
+	{ "SBGGR8 -> demosaiced RGB, padded rows", "SBGGR8", V4L2_PIX_FMT_SBGGR8, 8, 255, 8, 3 },
+	{ "SGRBG8 -> demosaiced RGB", "SGRBG8", V4L2_PIX_FMT_SGRBG8, 8, 255, 0, 3 },
+	{ "SGBRG8 -> demosaiced RGB", "SGBRG8", V4L2_PIX_FMT_SGBRG8, 8, 255, 0, 3 },
+	{ "SRGGB10 -> 16-bit RGB, maxval 1023", "SRGGB10", V4L2_PIX_FMT_SRGGB10, 16, 1023, 0, 3 },
+	{ "SGBRG12 -> 16-bit RGB, maxval 4095", "SGBRG12", V4L2_PIX_FMT_SGBRG12, 16, 4095, 4, 3 },
+	{ "SBGGR16 -> 16-bit RGB, maxval 65535", "SBGGR16", V4L2_PIX_FMT_SBGGR16, 16, 65535, 0, 3 },
 };
 
 static void test_formats(void **state)
@@ -595,7 +672,18 @@ static void test_formats(void **state)
 			assert_int_equal(fr.image.bits, fc->bits);
 			assert_int_equal(fr.image.maxval, fc->maxval);
 			assert_int_equal(fr.image.owned, 0);
-			for (int y = 0; y < 30; y++)
+			int ch = fc->channels ? fc->channels : 1;
+			assert_int_equal(lc_image_nchannels(&fr.image), ch);
+			for (int y = 0; y < 30 && ch == 3; y++)
+				for (int x = 0; x < 40; x++)
+					for (int c = 0; c < 3; c++)
+						if ((unsigned)lc_image_sample(&fr.image, x, y, c) != colour_pattern(x, y, c, s)) {
+							print_error("%s: frame %u (%d, %d) channel %d = %d, want %u\n",
+								    fc->desc, s, x, y, c, lc_image_sample(&fr.image, x, y, c),
+								    colour_pattern(x, y, c, s));
+							fail();
+						}
+			for (int y = 0; y < 30 && ch == 1; y++)
 				for (int x = 0; x < 40; x++)
 					if ((unsigned)lc_image_get(&fr.image, x, y) != pattern(x, y, s)) {
 						print_error("%s: frame %u (%d, %d) = %d, want %u\n", fc->desc, s, x,
