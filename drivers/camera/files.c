@@ -1,13 +1,14 @@
-/* Camera "files": replays recorded frames (binary PGM or PNG, 8/16-bit grey)
- * from a directory in name order, one per capture: a camera for recorded runs
- * and for tests of everything above the camera. All frames must have the size
- * and depth of the first. Options: dir (required), loop (start again after the
+/* Camera "files": replays recorded frames (binary PGM/PPM, PNG, 8/16-bit grey
+ * or RGB; JPEG) from a directory in name order, one per capture: a camera for
+ * recorded runs and for tests of everything above the camera. All frames must
+ * have the size, depth and channels of the first. Options: dir (required), loop (start again after the
  * last frame; otherwise the capture after it fails). */
 #include <dirent.h>
 #include <errno.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 #include <time.h>
 
 #include "lasercal/config.h"
@@ -22,7 +23,7 @@ typedef struct files_camera {
 	size_t n, next;
 	int loop;
 	lc_image img;   /* the frame last delivered */
-	int width, height, bits;
+	int width, height, bits, channels;
 	uint64_t frames;
 } files_camera;
 
@@ -57,9 +58,14 @@ static int files_check_options(const lc_driver_env *env, lc_diag *diag)
 
 static int has_image_suffix(const char *name)
 {
+	static const char *const sfx[] = { ".pgm", ".ppm", ".png", ".jpg", ".jpeg" };
 	size_t l = strlen(name);
-	return (l > 4 && (!strcmp(name + l - 4, ".pgm") || !strcmp(name + l - 4, ".png") ||
-			  !strcmp(name + l - 4, ".PGM") || !strcmp(name + l - 4, ".PNG")));
+	for (size_t i = 0; i < sizeof sfx / sizeof sfx[0]; i++) {
+		size_t n = strlen(sfx[i]);
+		if (l > n && !strcasecmp(name + l - n, sfx[i]))
+			return 1;
+	}
+	return 0;
 }
 
 static int cmp_names(const void *a, const void *b)
@@ -89,9 +95,11 @@ static int read_frame(files_camera *c, size_t i, lc_image *img, lc_diag *diag)
 	snprintf(path, len, "%s/%s", c->dir, c->names[i]);
 	int rc = lc_image_read(path, img, diag);
 	if (rc == 0 && c->width &&
-	    (img->width != c->width || img->height != c->height || img->bits != c->bits)) {
-		rc = lc_fail(diag, LC_EDATA, "%s: %dx%d %d-bit, the first frame is %dx%d %d-bit", path,
-			     img->width, img->height, img->bits, c->width, c->height, c->bits);
+	    (img->width != c->width || img->height != c->height || img->bits != c->bits ||
+	     lc_image_nchannels(img) != c->channels)) {
+		rc = lc_fail(diag, LC_EDATA, "%s: %dx%d %d-bit %s, the first frame is %dx%d %d-bit %s", path,
+			     img->width, img->height, img->bits, lc_image_nchannels(img) == 3 ? "RGB" : "grey",
+			     c->width, c->height, c->bits, c->channels == 3 ? "RGB" : "grey");
 		lc_image_free(img);
 	}
 	free(path);
@@ -140,7 +148,7 @@ static int files_open(const lc_driver_env *env, void **state, lc_diag *diag)
 	if (rc < 0)
 		goto fail;
 	if (c->n == 0) {
-		rc = lc_fail(diag, LC_EDATA, "%s: no .pgm or .png frames", dir);
+		rc = lc_fail(diag, LC_EDATA, "%s: no .pgm, .ppm, .png or .jpg frames", dir);
 		goto fail;
 	}
 	qsort(c->names, c->n, sizeof *c->names, cmp_names);
@@ -151,6 +159,7 @@ static int files_open(const lc_driver_env *env, void **state, lc_diag *diag)
 	c->width = c->img.width;
 	c->height = c->img.height;
 	c->bits = c->img.bits;
+	c->channels = lc_image_nchannels(&c->img);
 	lc_image_free(&c->img);
 	*state = c;
 	return 0;

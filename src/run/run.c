@@ -163,15 +163,7 @@ static int make_dataset_dir(const char *root, char *dir, size_t len, lc_diag *di
 /* The driver owns frame memory until its next capture: keep a copy. */
 static int copy_frame(lc_image *dst, const lc_image *src, lc_diag *diag)
 {
-	lc_image_free(dst);
-	int rc = lc_image_alloc(dst, src->width, src->height, src->bits, src->maxval, diag);
-	if (rc < 0)
-		return rc;
-	size_t bytes = (size_t)src->bits / 8;
-	for (int y = 0; y < src->height; y++)
-		memcpy((char *)dst->data + (size_t)y * dst->stride * bytes,
-		       (const char *)src->data + (size_t)y * src->stride * bytes, (size_t)src->width * bytes);
-	return 0;
+	return lc_image_copy(dst, src, diag);
 }
 
 /* Capture a frame taken after t_settled and detect the stripe in it. */
@@ -228,15 +220,16 @@ static int record_sample(run *r, size_t i, const lc_plan_pose *p, const lc_rigid
 			 const lc_image *img, const lc_image *bg, const lc_stripe_result *res, lc_diag *diag)
 {
 	char rel[64], rel_bg[64], path[1300];
-	snprintf(rel, sizeof rel, "frames/%06zu.pgm", i);
+	/* colour frames as PPM, grey ones as PGM */
+	snprintf(rel, sizeof rel, "frames/%06zu%s", i, lc_image_pnm_suffix(img));
 	snprintf(path, sizeof path, "%s/%s", r->out->dataset_dir, rel);
-	int rc = lc_image_write_pgm(path, img, diag);
+	int rc = lc_image_write_pnm(path, img, diag);
 	if (rc < 0)
 		return LC_EIO;
 	if (r->cfg->plan.laser_off_frame) {
-		snprintf(rel_bg, sizeof rel_bg, "frames/%06zu_off.pgm", i);
+		snprintf(rel_bg, sizeof rel_bg, "frames/%06zu_off%s", i, lc_image_pnm_suffix(bg));
 		snprintf(path, sizeof path, "%s/%s", r->out->dataset_dir, rel_bg);
-		if (lc_image_write_pgm(path, bg, diag) < 0)
+		if (lc_image_write_pnm(path, bg, diag) < 0)
 			return LC_EIO;
 	}
 	double *pts = malloc(2 * res->n * sizeof *pts);
