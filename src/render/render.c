@@ -357,6 +357,30 @@ void lc_canvas_occlude(lc_canvas *cv, double x0, double y0, double x1, double y1
 		}
 }
 
+void lc_canvas_edge(lc_canvas *cv, double cx, double cy, double angle_deg, double step, double blur)
+{
+	double a = angle_deg * M_PI / 180, nx = sin(a), ny = -cos(a); /* the left normal */
+	double inv = blur > 0 ? 1 / (blur * M_SQRT2) : 0;
+	for (int y = 0; y < cv->height; y++)
+		for (int x = 0; x < cv->width; x++) {
+			double d = (x - cx) * nx + (y - cy) * ny; /* > 0: left of the line */
+			double f = blur > 0 ? 0.5 * (1 + erf(d * inv)) : d > 0 ? 1 : d == 0 ? 0.5 : 0;
+			cv->bg[(size_t)y * cv->width + x] += (float)(step * f);
+		}
+}
+
+void lc_canvas_surround(lc_canvas *cv, double x0, double y0, double x1, double y1, double gain)
+{
+	for (int y = 0; y < cv->height; y++)
+		for (int x = 0; x < cv->width; x++) {
+			if (x >= x0 && x <= x1 && y >= y0 && y <= y1)
+				continue;
+			size_t k = (size_t)y * cv->width + x;
+			cv->bg[k] *= (float)gain;
+			cv->laser[k] *= (float)gain;
+		}
+}
+
 /* Separable Gaussian blur in place (replicated borders). */
 static int blur_image(double *img, int W, int H, double sigma)
 {
@@ -398,35 +422,53 @@ static int blur_image(double *img, int W, int H, double sigma)
 	return 0;
 }
 
+/* The channel responses of opt (all zero = grey). */
+static void responses(const double in[3], double out[3])
+{
+	int any = in[0] != 0 || in[1] != 0 || in[2] != 0;
+	for (int c = 0; c < 3; c++)
+		out[c] = any ? in[c] : 1;
+}
+
 int lc_render_finish(const lc_canvas *cv, const lc_render_opts *opt, lc_image *out, lc_diag *diag)
 {
 	if (!out->data || out->width != cv->width || out->height != cv->height)
 		return lc_fail(diag, LC_EINVAL, "render: output image %dx%d does not match canvas %dx%d",
 			       out->width, out->height, cv->width, cv->height);
-	LC_TRY(lc_image_require_grey(out, "render", diag));
+	int ch = lc_image_nchannels(out);
+	if (ch == 3 && opt->bayer)
+		return lc_fail(diag, LC_EINVAL, "render: a Bayer mosaic is a grey image");
+	if (opt->bayer < 0 || opt->bayer > 4)
+		return lc_fail(diag, LC_EINVAL, "render: Bayer pattern %d", opt->bayer - 1);
+	int colour = ch == 3 || opt->bayer;
+	double lr[3], ar[3];
+	responses(opt->laser_rgb, lr);
+	responses(opt->ambient_rgb, ar);
 	int W = cv->width, H = cv->height;
 	size_t n = (size_t)W * H;
-	double *img = malloc(n * sizeof *img);
-	if (!img)
+	/* grey: one image, bg + laser; colour: the two layers kept apart */
+	double *img = malloc(n * sizeof *img), *las = colour ? malloc(n * sizeof *las) : NULL;
+	if (!img || (colour && !las)) {
+		free(img);
+		free(las);
 		return lc_fail(diag, LC_ENOMEM, "render: out of memory");
+	}
 	lc_render_rng rng;
 	lc_render_rng_seed(&rng, opt->seed);
 	double sgn = opt->antithetic ? -1 : 1;
 	double *field = NULL;
+	int rc = 0;
 	if (opt->speckle > 0 && opt->speckle_grain > 0) {
 		/* correlated speckle: white noise blurred to the grain, unit variance */
 		field = malloc(n * sizeof *field);
 		if (!field) {
-			free(img);
-			return lc_fail(diag, LC_ENOMEM, "render: out of memory");
+			rc = LC_ENOMEM;
+			goto out;
 		}
 		for (size_t i = 0; i < n; i++)
 			field[i] = lc_render_rng_gauss(&rng);
-		if (blur_image(field, W, H, opt->speckle_grain)) {
-			free(field);
-			free(img);
-			return lc_fail(diag, LC_ENOMEM, "render: out of memory");
-		}
+		if ((rc = blur_image(field, W, H, opt->speckle_grain)) < 0)
+			goto out;
 		double s2 = 0;
 		for (size_t i = 0; i < n; i++)
 			s2 += field[i] * field[i];
@@ -441,29 +483,43 @@ int lc_render_finish(const lc_canvas *cv, const lc_render_opts *opt, lc_image *o
 			double m = 1 + sgn * opt->speckle * g;
 			l *= m > 0 ? m : 0;
 		}
-		img[i] = cv->bg[i] + l;
-	}
-	free(field);
-	if (opt->blur > 0) {
-		int rc = blur_image(img, W, H, opt->blur);
-		if (rc) {
-			free(img);
-			return lc_fail(diag, rc, "render: out of memory");
+		if (colour) {
+			img[i] = cv->bg[i];
+			las[i] = l;
+		} else {
+			img[i] = cv->bg[i] + l;
 		}
+	}
+	if (opt->blur > 0) {
+		if ((rc = blur_image(img, W, H, opt->blur)) < 0 || (colour && (rc = blur_image(las, W, H, opt->blur)) < 0))
+			goto out;
 	}
 	double sat = opt->saturation > 0 ? fmin(opt->saturation, out->maxval) : out->maxval;
 	for (int y = 0; y < H; y++)
 		for (int x = 0; x < W; x++) {
-			double v = img[(size_t)y * W + x];
-			if (opt->noise > 0)
-				v += sgn * opt->noise * lc_render_rng_gauss(&rng);
-			v = v < 0 ? 0 : v > sat ? sat : v;
-			int q = (int)floor(v + 0.5);
-			if (out->bits == 8)
-				((uint8_t *)out->data)[(size_t)y * out->stride + x] = (uint8_t)q;
-			else
-				((uint16_t *)out->data)[(size_t)y * out->stride + x] = (uint16_t)q;
+			size_t i = (size_t)y * W + x;
+			for (int c = 0; c < ch; c++) {
+				double v;
+				if (!colour) {
+					v = img[i];
+				} else {
+					int k = opt->bayer ? lc_bayer_colour((lc_bayer)(opt->bayer - 1), x, y) : c;
+					v = ar[k] * img[i] + lr[k] * las[i];
+				}
+				if (opt->noise > 0)
+					v += sgn * opt->noise * lc_render_rng_gauss(&rng);
+				v = v < 0 ? 0 : v > sat ? sat : v;
+				int q = (int)floor(v + 0.5);
+				size_t o = (size_t)y * out->stride + (size_t)x * ch + c;
+				if (out->bits == 8)
+					((uint8_t *)out->data)[o] = (uint8_t)q;
+				else
+					((uint16_t *)out->data)[o] = (uint16_t)q;
+			}
 		}
+out:
+	free(field);
 	free(img);
-	return 0;
+	free(las);
+	return rc < 0 ? lc_fail(diag, rc, "render: out of memory") : 0;
 }

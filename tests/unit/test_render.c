@@ -2,7 +2,11 @@
  * is exact (noise-free pixels equal the profile at their distance from the
  * polyline), camera-model stripes lie on the distorted image of the 3D line,
  * and the nuisances (noise, antithetic pairs, saturation, blur, speckle)
- * have the stated statistics. Seeds printed; LC_SEED=N replays. */
+ * have the stated statistics; colour: each channel mixes the layers with
+ * its responses and clips on its own (an over-exposed green stripe turns
+ * white in its core), a Bayer render is the mosaic of the RGB render; the
+ * realistic scenes hold their stripe where the truth says and none in their
+ * laser-off frame. Seeds printed; LC_SEED=N replays. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -16,6 +20,7 @@
 #include <time.h>
 
 #include "lasercal/render.h"
+#include "lasercal/stripe.h"
 
 #include "test_util.h"
 
@@ -324,6 +329,120 @@ static void test_blob_and_occluder(void **state)
 	lc_canvas_free(&cv);
 }
 
+/* RGB: channel c = ambient_rgb[c] bg + laser_rgb[c] laser, clipped per
+ * channel; Bayer: the RGB render's samples in the pattern's places. */
+static void test_colour(void **state)
+{
+	(void)state;
+	const int W = 64, H = 48;
+	lc_canvas cv;
+	assert_int_equal(lc_canvas_init(&cv, W, H, NULL), 0);
+	lc_polyline pl = { 0 };
+	assert_int_equal(lc_render_line(&pl, W, H, 32, 24, 0), 0); /* along y = 24 */
+	lc_canvas_background(&cv, 40, 0, 0);
+	lc_canvas_stripe(&cv, &pl, 2.0, 400); /* green: 440 in G, clipped */
+	lc_render_opts o = { .laser_rgb = { 0.25, 1, 0.35 }, .ambient_rgb = { 1, 0.9, 0.8 } };
+	lc_image rgb, mos, ref = { 0 };
+	assert_int_equal(lc_image_alloc_channels(&rgb, W, H, 3, 8, 0, NULL), 0);
+	assert_int_equal(lc_render_finish(&cv, &o, &rgb, NULL), 0);
+	/* far from the stripe: the ambient responses */
+	assert_int_equal(lc_image_sample(&rgb, 10, 2, 0), 40);
+	assert_int_equal(lc_image_sample(&rgb, 10, 2, 1), 36);
+	assert_int_equal(lc_image_sample(&rgb, 10, 2, 2), 32);
+	/* on it: G clips, R and B rise by their crosstalk (white-ish core) */
+	assert_int_equal(lc_image_sample(&rgb, 10, 24, 1), 255);
+	assert_int_equal(lc_image_sample(&rgb, 10, 24, 0), 140);
+	assert_int_equal(lc_image_sample(&rgb, 10, 24, 2), 172);
+	/* 3 px off the centre: exp(-9/8) of it */
+	double g = 400 * exp(-9.0 / 8);
+	assert_int_equal(lc_image_sample(&rgb, 10, 27, 0), (int)floor(40 + 0.25 * g + 0.5));
+	for (int p = 0; p < 4; p++) {
+		o.bayer = 1 + p;
+		assert_int_equal(lc_image_alloc(&mos, W, H, 8, 0, NULL), 0);
+		assert_int_equal(lc_render_finish(&cv, &o, &mos, NULL), 0);
+		assert_int_equal(lc_image_mosaic(&rgb, (lc_bayer)p, &ref, NULL), 0);
+		assert_memory_equal(mos.data, ref.data, (size_t)W * H);
+		lc_image_free(&mos);
+	}
+	/* a mosaic is grey; a colour target is refused for it */
+	lc_diag dg = { { 0 } };
+	o.bayer = 1;
+	assert_int_equal(lc_render_finish(&cv, &o, &rgb, &dg), LC_EINVAL);
+	lc_image_free(&ref);
+	lc_image_free(&rgb);
+	lc_polyline_free(&pl);
+	lc_canvas_free(&cv);
+}
+
+/* An edge adds its step on its left side; the surround dims outside a box. */
+static void test_edge_and_surround(void **state)
+{
+	(void)state;
+	lc_canvas cv;
+	assert_int_equal(lc_canvas_init(&cv, 40, 30, NULL), 0);
+	lc_canvas_background(&cv, 10, 0, 0);
+	lc_canvas_edge(&cv, 20, 15, 0, 100, 0); /* along +x: left is y < 15 */
+	assert_float_equal(cv.bg[5 * 40 + 3], 110, 1e-4);
+	assert_float_equal(cv.bg[25 * 40 + 3], 10, 1e-4);
+	lc_canvas_edge(&cv, 20, 15, 90, 50, 2.0); /* along +y: left is x > 20 */
+	assert_float_equal(cv.bg[25 * 40 + 39], 60, 1e-3);
+	assert_float_equal(cv.bg[25 * 40 + 20], 35, 1e-3); /* on the line: half the step */
+	lc_canvas_surround(&cv, 0, 0, 9, 29, 0.5);
+	assert_float_equal(cv.bg[25 * 40 + 39], 30, 1e-3);
+	assert_float_equal(cv.bg[25 * 40 + 3], 10, 1e-4);
+	lc_canvas_free(&cv);
+}
+
+/* Every realistic scene: the truth crosses the frame, the laser-off frame
+ * has no stripe on the truth (the frames differ there by the laser), and in
+ * RGB a green laser raises G more than R and B on the stripe. */
+static void test_scenes(void **state)
+{
+	(void)state;
+	const int W = 160, H = 120;
+	lc_image img, off;
+	assert_int_equal(lc_image_alloc_channels(&img, W, H, 3, 8, 0, NULL), 0);
+	assert_int_equal(lc_image_alloc_channels(&off, W, H, 3, 8, 0, NULL), 0);
+	lc_polyline truth = { 0 }, dis = { 0 };
+	for (int k = 0; k < LC_SCENE_COUNT; k++) {
+		lc_scene_spec sp = { .kind = k, .width = W, .height = H, .color = LC_LASER_GREEN, .angle = 20,
+				     .sigma = 2, .amplitude = 100, .noise = 0, .ambient = 40 };
+		lc_diag dg = { { 0 } };
+		assert_int_equal(lc_render_scene(&sp, base_seed + (uint64_t)k, &img, &off, &truth, &dis, &dg), 0);
+		double len = lc_polyline_length_in(&truth, 0, 0, W - 1, H - 1);
+		assert_true(len > 0.8 * W);
+		/* the laser's excess on the truth, away from the border */
+		double dg_sum = 0, dr_sum = 0;
+		int cnt = 0;
+		for (int x = 20; x < W - 20; x += 4) {
+			double best = INFINITY;
+			int by = -1;
+			for (int y = 0; y < H; y++) {
+				double d = lc_polyline_distance(&truth, x, y, NULL);
+				if (d < best) {
+					best = d;
+					by = y;
+				}
+			}
+			if (best > 0.5)
+				continue;
+			dg_sum += lc_image_sample(&img, x, by, 1) - lc_image_sample(&off, x, by, 1);
+			dr_sum += lc_image_sample(&img, x, by, 0) - lc_image_sample(&off, x, by, 0);
+			cnt++;
+		}
+		print_message("  scene %-11s: truth %.0f px, distractor %zu points, mean laser excess G %.1f R %.1f\n",
+			      lc_scene_name(k), len, dis.n, dg_sum / cnt, dr_sum / cnt);
+		assert_true(cnt > 10);
+		assert_true(dg_sum / cnt > 20);
+		/* (on the white board G clips: its excess is smaller, still above R's) */
+		assert_true(dg_sum > (k == LC_SCENE_WHITE_BOARD ? 1 : 2) * dr_sum);
+	}
+	lc_polyline_free(&truth);
+	lc_polyline_free(&dis);
+	lc_image_free(&img);
+	lc_image_free(&off);
+}
+
 int main(void)
 {
 	base_seed = seed_from_env(clock_seed());
@@ -338,6 +457,9 @@ int main(void)
 		CASE("saturation, 8-bit and 12-bit maxval, size mismatch refused", test_saturation_and_depth, NULL),
 		CASE("blur keeps the centre, widens to sqrt(s^2+b^2); speckle contrast", test_blur_and_speckle, NULL),
 		CASE("background gradient, blob, occluder, clear", test_blob_and_occluder, NULL),
+		CASE("colour: per-channel responses and clipping, Bayer mosaics of the RGB render", test_colour, NULL),
+		CASE("straight edges and a dimmed surround", test_edge_and_surround, NULL),
+		CASE("realistic scenes: truth across the frame, laser only in the laser-on frame", test_scenes, NULL),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
