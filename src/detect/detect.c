@@ -9,9 +9,12 @@
 
 #include "lasercal/stripe.h"
 
+#include "detect/detect_internal.h"
+
 #include <float.h>
 #include <math.h>
 #include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -25,6 +28,10 @@
 #define MAXGAP 40      /* largest gap bridged by the chain, blocks */
 #define PROF_EXT 48    /* profile samples loaded beyond the search window */
 #define SMAX 20.0      /* largest profile sigma along a scan line, px */
+#define SYM 0.3f       /* a ridge falls off on both sides: the smaller fall >= SYM x the larger */
+#define EXCL 3.0       /* candidates within this many blocks of a chain belong to it */
+#define EDGE_STEP 0.5  /* flank levels differing by more than this x the amplitude: an edge */
+#define BAND_ANGLE 10.0 /* deg: a chain crossing the predicted curve at more than this is not the stripe */
 
 typedef struct cand {
 	float k;     /* subpixel position along the scan line, blocks */
@@ -58,6 +65,8 @@ typedef struct fitres {
 	double hw;     /* half width at half maximum of the (smoothed) profile */
 	double slope;  /* dk/di of the coarse curve */
 	int lo, hi;    /* fit window */
+	double step;   /* flank levels: right minus left, beyond what the flank slopes explain */
+	double step_sd; /* its noise, per unit of pixel noise */
 } fitres;
 
 struct lc_stripe_detector {
@@ -76,7 +85,13 @@ struct lc_stripe_detector {
 	int *prev;
 	size_t prevcap;
 	chain ch[2];
+	chain rv[2];           /* the best rival chain of each orientation */
 	size_t chcap;
+	unsigned char *mask;   /* coarse blocks where candidates may be (ROI, band) */
+	size_t maskcap;
+	float *saved;          /* candidate scores while a chain's are masked */
+	size_t savedcap;
+	lc_image sig;          /* the laser signal plane of a colour frame */
 	fitres *fits;
 	size_t fcap;
 	float *prof;
@@ -97,6 +112,7 @@ void lc_stripe_opts_default(lc_stripe_opts *o)
 	o->min_snr = 5;
 	o->min_significance = 6;
 	o->min_length = 40;
+	o->ambiguity = 0;
 }
 
 lc_stripe_detector *lc_stripe_detector_create(void)
@@ -125,6 +141,11 @@ void lc_stripe_detector_free(lc_stripe_detector *d)
 	free(d->prev);
 	chain_free(&d->ch[0]);
 	chain_free(&d->ch[1]);
+	chain_free(&d->rv[0]);
+	chain_free(&d->rv[1]);
+	free(d->mask);
+	free(d->saved);
+	lc_image_free(&d->sig);
 	free(d->fits);
 	free(d->prof);
 	free(d->psat);
@@ -288,8 +309,28 @@ static void add_candidate(cand *cc, int *nc, float k, float sc)
 /* Candidates (local maxima of the across response r = 2 D(k) - D(k - 2) -
  * D(k + 2) along each coarse scan line) of orientation `mode`; r is computed
  * row by row into R (NX * NY floats) so that the loops vectorise. */
+/* A ridge, not a step: at some step s (1, RSTEP or 2 RSTEP blocks) D falls
+ * off on both sides of k, the smaller fall at least SYM times the larger,
+ * and the two falls make at least half the candidate's response rc (not
+ * the noise on the flat top beside a step). */
+static int two_sided(const coarse *c, int i, int k, float rc)
+{
+	static const int steps[3] = { 1, RSTEP, 2 * RSTEP };
+	float Dc = Dat(c, i, k);
+	for (int q = 0; q < 3; q++) {
+		int st = steps[q];
+		if (k - st < 0 || k + st > c->NK - 1)
+			continue;
+		float a = Dc - Dat(c, i, k - st), b = Dc - Dat(c, i, k + st);
+		float lo = a < b ? a : b, hi = a < b ? b : a;
+		if (lo > 0 && lo >= SYM * hi && a + b >= 0.5f * rc)
+			return 1;
+	}
+	return 0;
+}
+
 static void find_candidates(const coarse *c, int mode, int NX, int NY, float *R, float thr,
-			    float inv_noise, cand *cands, int *ncand)
+			    float inv_noise, const unsigned char *mask, cand *cands, int *ncand)
 {
 	static const float tans[9] = { 0.f, 0.19891f, -0.19891f, 0.41421f, -0.41421f,
 				       0.66818f, -0.66818f, 1.f, -1.f };
@@ -337,7 +378,11 @@ static void find_candidates(const coarse *c, int mode, int NX, int NY, float *R,
 			float rc = r[X];
 			if (!(rc > thr) || rc < rm[X] || rc <= rp[X])
 				continue;
+			if (mask && !mask[(size_t)Y * NX + X])
+				continue;
 			int i = mode == 0 ? X : Y, kk = mode == 0 ? Y : X;
+			if (!two_sided(c, i, kk, rc))
+				continue;
 			float den = rm[X] - 2 * rc + rp[X];
 			float off = den < 0 ? 0.5f * (rm[X] - rp[X]) / den : 0;
 			/* blob test: a stripe has a direction with no curvature */
@@ -546,9 +591,12 @@ typedef struct fine {
 	unsigned char *psat;
 	int base, L, H;        /* loaded range [L, H] */
 	int cap;               /* size of prof and psat */
+	float pnoise;          /* pixel noise sigma from the coarse stage's estimate */
+	int sat_fill;          /* clipped samples hold a flag above the profile (a laser signal
+				* plane): they read as the level of the profile where it clips */
 } fine;
 
-static void load_range(fine *f, int i, int lo, int hi)
+static void load_raw(fine *f, int i, int lo, int hi)
 {
 	if (lo < 0)
 		lo = 0;
@@ -576,6 +624,35 @@ static void load_range(fine *f, int i, int lo, int hi)
 		f->L = lo;
 	if (hi > f->H)
 		f->H = hi;
+}
+
+/* Load profile samples [lo, hi] of scan line i (clipped to the line and to
+ * the buffer; the loaded range stays contiguous). In a laser signal plane a
+ * clipped run reads as the larger of the unclipped samples beside it: the
+ * profile's level where the laser's channel clips (the flag itself is far
+ * above it, and would spoil the peak, the half-maximum crossings and the
+ * plateau's amplitude estimate). */
+static void load_range(fine *f, int i, int lo, int hi)
+{
+	load_raw(f, i, lo, hi);
+	if (!f->sat_fill)
+		return;
+	float *p = f->prof - f->base;
+	const unsigned char *sat = f->psat - f->base;
+	for (int k = f->L; k <= f->H; k++) {
+		if (!sat[k])
+			continue;
+		int e = k;
+		while (e + 1 <= f->H && sat[e + 1])
+			e++;
+		float left = k > f->L ? p[k - 1] : -FLT_MAX, right = e < f->H ? p[e + 1] : -FLT_MAX;
+		float lv = left > right ? left : right;
+		if (lv == -FLT_MAX)
+			lv = f->sat;
+		for (int q = k; q <= e; q++)
+			p[q] = lv;
+		k = e;
+	}
 }
 
 /* Gaussian least squares on prof[lo..hi] (LM). */
@@ -704,14 +781,31 @@ static void fit_prepare(fine *f, int i, double pred, double radius, fitres *r)
 	const float *p = f->prof - f->base;
 	if (f->H - f->L < 4)
 		return;
-	/* peak of the [1 2 1] smoothed profile */
-	int kpk = -1;
-	float best = -FLT_MAX;
-	for (int k = (slo > f->L + 1 ? slo : f->L + 1); k <= (shi < f->H - 1 ? shi : f->H - 1); k++) {
+	/* peak of the [1 2 1] smoothed profile; first within half the radius,
+	 * which holds the stripe when the coarse curve is right: where a
+	 * brighter ridge crosses the stripe and drifts away, its peak is the
+	 * highest in the radius but not near the curve */
+	int kpk = -1, ka = slo > f->L + 1 ? slo : f->L + 1, kb = shi < f->H - 1 ? shi : f->H - 1;
+	float best = -FLT_MAX, lowest = FLT_MAX;
+	int near = (int)ceil(0.5 * radius);
+	for (int k = ka; k <= kb; k++) {
 		float sm = p[k - 1] + 2 * p[k] + p[k + 1];
-		if (sm > best) {
+		lowest = sm < lowest ? sm : lowest;
+		if (sm > best && abs(k - c) <= near) {
 			best = sm;
 			kpk = k;
+		}
+	}
+	if (kpk < 0 || !(best - lowest > 4 * 6 * f->pnoise)) {
+		/* nothing significant near the curve: the whole radius */
+		best = -FLT_MAX;
+		kpk = -1;
+		for (int k = ka; k <= kb; k++) {
+			float sm = p[k - 1] + 2 * p[k] + p[k + 1];
+			if (sm > best) {
+				best = sm;
+				kpk = k;
+			}
 		}
 	}
 	if (kpk < 0)
@@ -781,6 +875,9 @@ static void fit_prepare(fine *f, int i, double pred, double radius, fitres *r)
 	int lo = (int)floor(r->mu0 - 3 * r->s0 - 1), hi = (int)ceil(r->mu0 + 3 * r->s0 + 1);
 	int F = 6 + (int)(1.5 * r->s0);
 	double n = 0, sk = 0, sp = 0, skk = 0, skp = 0;
+	/* per side too: an edge has flat flanks at two levels, a ridge on a
+	 * ramp has one line through both */
+	double ns[2] = { 0, 0 }, ks[2] = { 0, 0 }, ps[2] = { 0, 0 };
 	for (int k = lo - F; k <= hi + F; k++) {
 		if (k >= lo && k <= hi) {
 			k = hi;
@@ -789,6 +886,10 @@ static void fit_prepare(fine *f, int i, double pred, double radius, fitres *r)
 		if (k < L || k > H || f->psat[k - f->base])
 			continue;
 		double dk = k - r->mu0;
+		int side = k > hi;
+		ns[side]++;
+		ks[side] += dk;
+		ps[side] += p[k];
 		n++;
 		sk += dk;
 		sp += p[k];
@@ -802,6 +903,32 @@ static void fit_prepare(fine *f, int i, double pred, double radius, fitres *r)
 	} else {
 		r->gfl = NAN;
 		r->gsxx = 0;
+	}
+	r->step = 0;
+	r->step_sd = INFINITY;
+	if (ns[0] >= 3 && ns[1] >= 3) {
+		/* the within-side slopes: the joint line's residual means per side */
+		double wl = 0, wr = 0, cl = ks[0] / ns[0], cr = ks[1] / ns[1];
+		double sl = 0, sr = 0;
+		for (int k = lo - F; k <= hi + F; k++) {
+			if (k >= lo && k <= hi) {
+				k = hi;
+				continue;
+			}
+			if (k < L || k > H || f->psat[k - f->base])
+				continue;
+			double dk = k - r->mu0;
+			if (k > hi) {
+				wr += (dk - cr) * (dk - cr);
+				sr += (dk - cr) * p[k];
+			} else {
+				wl += (dk - cl) * (dk - cl);
+				sl += (dk - cl) * p[k];
+			}
+		}
+		double gw = wl + wr > 0 ? (sl + sr) / (wl + wr) : 0; /* common within-side slope */
+		r->step = (ps[1] / ns[1] - ps[0] / ns[0]) - gw * (cr - cl);
+		r->step_sd = sqrt(1 / ns[0] + 1 / ns[1] + (wl + wr > 0 ? (cr - cl) * (cr - cl) / (wl + wr) : 0));
 	}
 	r->pre = 1;
 }
@@ -837,7 +964,8 @@ static void fit_solve(fine *f, int i, double g, fitres *r)
 		if (r->hw > xs) {
 			s0 = sqrt(fmax((r->hw * r->hw - xs * xs) / (2 * M_LN2), 0.25));
 			double bb = 0.5 * (p[L] + p[H]);
-			A0sat = (f->sat - bb) * exp(fmin(xs * xs / (2 * s0 * s0), 20));
+			double top = f->sat_fill ? p[kc0] : f->sat; /* the level where it clips */
+			A0sat = (top - bb) * exp(fmin(xs * xs / (2 * s0 * s0), 20));
 			half = fmax(3 * s0, xs + 2.5 * s0);
 		}
 	}
@@ -942,26 +1070,161 @@ static int push_point(lc_stripe_result *res, double u, double v, double w, doubl
 }
 
 
-int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe_opts *opts,
-		     lc_stripe_result *res, lc_diag *diag)
+/* Chain helpers for the rival search. */
+static int chain_accepted(const chain *ch, int min_blocks)
 {
-	lc_stripe_opts defo;
-	if (!opts) {
-		lc_stripe_opts_default(&defo);
-		opts = &defo;
+	return ch->n >= 3 && ch->nkept >= 3 && ch->i1 - ch->i0 + 1 >= min_blocks;
+}
+
+/* k of chain ch at coarse scan index i: its polynomial inside its extent, a
+ * straight continuation of its ends outside. */
+static double chain_k_at(const chain *ch, double i)
+{
+	if (i < ch->i0)
+		return poly_eval(ch, ch->i0) + poly_slope(ch, ch->i0) * (i - ch->i0);
+	if (i > ch->i1)
+		return poly_eval(ch, ch->i1) + poly_slope(ch, ch->i1) * (i - ch->i1);
+	return poly_eval(ch, i);
+}
+
+/* The best chain of orientation c that is not `own`: the candidates on own's
+ * curve (or its straight continuation: the same stripe beyond a long gap)
+ * are masked while the chain search runs again. 0, 1 when there is none,
+ * LC_ENOMEM. */
+/* Drop the candidates on own's curve for good (a chain that is not the stripe). */
+static void drop_chain(lc_stripe_detector *d, const coarse *c, const chain *own)
+{
+	for (int i = 0; i < c->NI; i++)
+		for (int j = 0; j < d->ncand[i]; j++) {
+			cand *cj = &d->cands[(size_t)i * KCAND + j];
+			double out = i < own->i0 ? own->i0 - i : i > own->i1 ? i - own->i1 : 0;
+			if (fabs(cj->k - chain_k_at(own, i)) <= EXCL + 0.05 * out)
+				cj->score = -1e6f;
+		}
+}
+
+static int build_rival(lc_stripe_detector *d, const coarse *c, const chain *own, chain *rv)
+{
+	size_t n = (size_t)c->NI * KCAND;
+	if (grow((void **)&d->saved, &d->savedcap, n, sizeof *d->saved))
+		return LC_ENOMEM;
+	int masked = 0;
+	for (int i = 0; i < c->NI; i++)
+		for (int j = 0; j < d->ncand[i]; j++) {
+			cand *cj = &d->cands[(size_t)i * KCAND + j];
+			d->saved[(size_t)i * KCAND + j] = cj->score;
+			double out = i < own->i0 ? own->i0 - i : i > own->i1 ? i - own->i1 : 0;
+			if (fabs(cj->k - chain_k_at(own, i)) <= EXCL + 0.05 * out) {
+				cj->score = -1e6f; /* never part of a best chain */
+				masked++;
+			}
+		}
+	int rc = masked ? build_chain(d, c, rv) : -1;
+	for (int i = 0; i < c->NI; i++)
+		for (int j = 0; j < d->ncand[i]; j++)
+			d->cands[(size_t)i * KCAND + j].score = d->saved[(size_t)i * KCAND + j];
+	return rc == 0 ? 0 : 1; /* 1: no rival */
+}
+
+/* Pixel position of node j of chain ch of orientation m. */
+static void chain_node_px(const chain *ch, int m, int j, double *u, double *v)
+{
+	double a = BLK * ch->i[j] + 1.5, b = BLK * ch->k[j] + 1.5;
+	*u = m == 0 ? a : b;
+	*v = m == 0 ? b : a;
+}
+
+/* Whether chain a (orientation ma) lies on chain b (orientation mb): most
+ * of a's kept nodes within EXCL + 1 blocks of b's curve. */
+static int same_stripe(const chain *a, int ma, const chain *b, int mb)
+{
+	int near = 0, cnt = 0;
+	for (int j = 0; j < a->n; j++) {
+		if (!a->keep[j])
+			continue;
+		double u, v;
+		chain_node_px(a, ma, j, &u, &v);
+		double i = ((mb == 0 ? u : v) - 1.5) / BLK, k = ((mb == 0 ? v : u) - 1.5) / BLK;
+		cnt++;
+		near += fabs(k - chain_k_at(b, i)) <= EXCL + 1;
 	}
-	res->n = 0;
-	res->vertical = 0;
-	res->noise = 0;
-	res->rejected = 0;
-	if (!img || !img->data || (img->bits != 8 && img->bits != 16) || img->width < 1 || img->height < 1)
-		return lc_fail(diag, LC_EINVAL, "detect: bad image");
-	LC_TRY(lc_image_require_grey(img, "detect", diag));
-	const lc_image *bg = opts->background;
-	if (bg && (bg->width != img->width || bg->height != img->height || bg->bits != img->bits))
-		return lc_fail(diag, LC_EINVAL,
-			       "detect: background %dx%d %d-bit does not match the image %dx%d %d-bit",
-			       bg->width, bg->height, bg->bits, img->width, img->height, img->bits);
+	return cnt > 0 && 2 * near >= cnt;
+}
+
+/* Whether chain ch (orientation m) runs along the predicted curve: its
+ * direction (first to last kept node) within BAND_ANGLE of the direction of
+ * the prediction's segment nearest its middle. Chains under 3 kept nodes
+ * fit anything. */
+static int chain_fits_band(const chain *ch, int m, const lc_stripe_opts *o)
+{
+	int j0 = -1, j1 = -1;
+	for (int j = 0; j < ch->n; j++)
+		if (ch->keep[j]) {
+			j0 = j0 < 0 ? j : j0;
+			j1 = j;
+		}
+	if (j0 < 0 || j1 - j0 < 2)
+		return 1;
+	double u0, v0, u1, v1;
+	chain_node_px(ch, m, j0, &u0, &v0);
+	chain_node_px(ch, m, j1, &u1, &v1);
+	double um = 0.5 * (u0 + u1), vm = 0.5 * (v0 + v1), best = INFINITY, pdx = 1, pdy = 0;
+	for (size_t i = 0; i + 1 < o->predict_n; i++) {
+		const double *a = o->predict + 2 * i, *b = a + 2;
+		double dx = b[0] - a[0], dy = b[1] - a[1], l2 = dx * dx + dy * dy;
+		double t = l2 > 0 ? ((um - a[0]) * dx + (vm - a[1]) * dy) / l2 : 0;
+		t = t < 0 ? 0 : t > 1 ? 1 : t;
+		double dd = hypot(um - a[0] - t * dx, vm - a[1] - t * dy);
+		if (dd < best && l2 > 0) {
+			best = dd;
+			pdx = dx;
+			pdy = dy;
+		}
+	}
+	double cx = u1 - u0, cy = v1 - v0;
+	double cosang = fabs(cx * pdx + cy * pdy) / (hypot(cx, cy) * hypot(pdx, pdy));
+	return cosang >= cos(BAND_ANGLE * M_PI / 180);
+}
+
+/* Validate the options of lc_stripe_detect. */
+static int check_opts(const lc_image *img, const lc_stripe_opts *o, lc_diag *diag)
+{
+	if (o->laser_color < LC_LASER_WHITE || o->laser_color > LC_LASER_BLUE)
+		return lc_fail(diag, LC_EINVAL, "detect: laser colour %d (white, red, green or blue)", o->laser_color);
+	if (o->predict_n == 1 || (o->predict_n >= 2 && (!o->predict || !(o->predict_halfwidth > 0) ||
+							 !isfinite(o->predict_halfwidth))))
+		return lc_fail(diag, LC_EINVAL, "detect: a prediction needs 2 or more points and a half-width > 0");
+	for (size_t j = 0; j < 2 * o->predict_n; j++)
+		if (!isfinite(o->predict[j]) || fabs(o->predict[j]) > 1e7)
+			return lc_fail(diag, LC_EINVAL, "detect: prediction point %zu is not a finite pixel position", j / 2);
+	for (int j = 0; j < 4; j++)
+		if (!isfinite(o->roi[j]))
+			return lc_fail(diag, LC_EINVAL, "detect: the region of interest is not finite");
+	if (o->roi[2] > 0 && o->roi[3] > 0 &&
+	    (o->roi[0] >= img->width || o->roi[1] >= img->height || o->roi[0] + o->roi[2] <= 0 ||
+	     o->roi[1] + o->roi[3] <= 0))
+		return lc_fail(diag, LC_EINVAL, "detect: the region of interest %g,%g,%g,%g is outside the %dx%d image",
+			       o->roi[0], o->roi[1], o->roi[2], o->roi[3], img->width, img->height);
+	return 0;
+}
+
+static int in_roi(const lc_stripe_opts *o, double u, double v)
+{
+	return !(o->roi[2] > 0 && o->roi[3] > 0) ||
+	       (u >= o->roi[0] - 0.5 && v >= o->roi[1] - 0.5 && u <= o->roi[0] + o->roi[2] - 0.5 &&
+		v <= o->roi[1] + o->roi[3] - 0.5);
+}
+
+static int refine_chain(lc_stripe_detector *d, const lc_image *img, const lc_image *bg, double saturation,
+			const lc_stripe_opts *opts, int m, const chain *ch, double pnoise, lc_stripe_result *res,
+			lc_diag *diag);
+
+/* The detector on a grey frame (or a laser signal plane): coarse chains,
+ * rivals, then the fine stage of the chosen chain (of the rival if the
+ * chosen one gives no stripe). */
+static int detect_grey(lc_stripe_detector *d, const lc_image *img, const lc_image *bg, double saturation,
+		       const lc_stripe_opts *opts, lc_stripe_result *res, lc_diag *diag)
+{
 	int W = img->width, H = img->height, NX = W / BLK, NY = H / BLK;
 	if (NX < 2 * RSTEP + 3 || NY < 2 * RSTEP + 3)
 		return 0; /* too small to hold a stripe */
@@ -1010,16 +1273,47 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 	    grow((void **)&d->prev, &d->prevcap, (size_t)NImax * KCAND, sizeof *d->prev))
 		return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
 	if ((size_t)NImax + 1 > d->chcap) {
-		if (ensure_chain(&d->ch[0], (size_t)NImax + 1) || ensure_chain(&d->ch[1], (size_t)NImax + 1))
+		if (ensure_chain(&d->ch[0], (size_t)NImax + 1) || ensure_chain(&d->ch[1], (size_t)NImax + 1) ||
+		    ensure_chain(&d->rv[0], (size_t)NImax + 1) || ensure_chain(&d->rv[1], (size_t)NImax + 1))
 			return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
 		d->chcap = (size_t)NImax + 1;
 	}
-	int ok[2];
+	/* where candidates may be: the region of interest and the predicted band */
+	const unsigned char *mask = NULL;
+	int use_roi = opts->roi[2] > 0 && opts->roi[3] > 0, use_band = opts->predict_n >= 2;
+	if (use_roi || use_band) {
+		if (grow((void **)&d->mask, &d->maskcap, nD, 1))
+			return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
+		memset(d->mask, use_band ? 0 : 1, nD);
+		if (use_band)
+			lc_detect_band_mask(opts->predict, opts->predict_n, opts->predict_halfwidth + 1.5 * BLK,
+					    1.5 * BLK, BLK, NX, NY, d->mask);
+		if (use_roi)
+			for (int Y = 0; Y < NY; Y++)
+				for (int X = 0; X < NX; X++)
+					if (!in_roi(opts, BLK * X + 1.5, BLK * Y + 1.5))
+						d->mask[(size_t)Y * NX + X] = 0;
+		mask = d->mask;
+	}
+	int ok[2], rok[2] = { 0, 0 };
 	int min_blocks = opts->min_length / BLK;
-	for (int m = 0; m < 2; m++) {
-		find_candidates(&co[m], m, NX, NY, d->R, thr, 1.0f / rnoise, d->cands, d->ncand);
-		ok[m] = build_chain(d, &co[m], &d->ch[m]) == 0 && d->ch[m].nkept >= 3 &&
-			d->ch[m].i1 - d->ch[m].i0 + 1 >= min_blocks;
+	for (int mm = 0; mm < 2; mm++) {
+		find_candidates(&co[mm], mm, NX, NY, d->R, thr, 1.0f / rnoise, mask, d->cands, d->ncand);
+		ok[mm] = build_chain(d, &co[mm], &d->ch[mm]) == 0 && chain_accepted(&d->ch[mm], min_blocks);
+		/* a chain across the predicted band is not the stripe: the next one may be */
+		for (int tries = 0; ok[mm] && use_band && !chain_fits_band(&d->ch[mm], mm, opts) && tries < 4; tries++) {
+			drop_chain(d, &co[mm], &d->ch[mm]);
+			ok[mm] = build_chain(d, &co[mm], &d->ch[mm]) == 0 && chain_accepted(&d->ch[mm], min_blocks);
+		}
+		if (ok[mm] && use_band && !chain_fits_band(&d->ch[mm], mm, opts))
+			ok[mm] = 0;
+		if (ok[mm] && opts->ambiguity <= 1) {
+			int rc = build_rival(d, &co[mm], &d->ch[mm], &d->rv[mm]);
+			if (rc == LC_ENOMEM)
+				return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
+			rok[mm] = rc == 0 && chain_accepted(&d->rv[mm], min_blocks) &&
+				  (!use_band || chain_fits_band(&d->rv[mm], mm, opts));
+		}
 	}
 	if (!ok[0] && !ok[1])
 		return 0;
@@ -1028,9 +1322,59 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 	if (ok[o] && d->ch[m].mean_slope > 1.05 && d->ch[o].mean_slope <= 1.05 &&
 	    d->ch[o].score >= 0.4 * d->ch[m].score)
 		m = o;
+	o = 1 - m;
 	chain *ch = &d->ch[m];
-	res->vertical = m;
+	/* the strongest rival: the other chain of this orientation, the other
+	 * orientation's chains unless they are this stripe seen across */
+	const chain *rival = NULL;
+	int rival_m = m;
+	if (rok[m])
+		rival = &d->rv[m];
+	const chain *oc[2] = { ok[o] ? &d->ch[o] : NULL, rok[o] ? &d->rv[o] : NULL };
+	for (int q = 0; q < 2; q++)
+		if (oc[q] && !same_stripe(oc[q], o, ch, m) && (!rival || oc[q]->score > rival->score) &&
+		    !(rival && same_stripe(oc[q], o, rival, rival_m))) {
+			rival = oc[q];
+			rival_m = o;
+		}
+	res->rival = rival ? rival->score / ch->score : 0;
+	if (rival && res->rival >= opts->ambiguity) {
+		res->ambiguous = 1;
+		double u0, v0, u1, v1;
+		int j0 = 0, j1 = rival->n - 1;
+		chain_node_px(rival, rival_m, j0, &u0, &v0);
+		chain_node_px(rival, rival_m, j1, &u1, &v1);
+		snprintf(res->why, sizeof res->why,
+			 "a second stripe candidate with %.0f%% of the evidence of the one chosen, from (%.0f, %.0f) to (%.0f, %.0f)",
+			 100 * res->rival, u0, v0, u1, v1);
+	}
+	/* the pixel noise: rnoise is that of 2 D - D - D on 4x4 block sums, sqrt(6 x 16) pixel sigmas */
+	double pnoise = rnoise / 9.8;
+	int rc = refine_chain(d, img, bg, saturation, opts, m, ch, pnoise, res, diag);
+	if (rc < 0 || res->n > 0 || !rival)
+		return rc;
+	/* nothing on the chosen chain (an edge, a speck): the rival, said so */
+	size_t edges = res->edge_like;
+	rc = refine_chain(d, img, bg, saturation, opts, rival_m, rival, pnoise, res, diag);
+	res->edge_like += edges;
+	if (rc == 0 && res->n > 0) {
+		res->ambiguous = 1;
+		snprintf(res->why, sizeof res->why,
+			 "the strongest candidate gave no stripe (%zu edge-like profiles); the next one (%.0f%% of its evidence) did",
+			 edges, 100 * res->rival);
+	}
+	return rc;
+}
 
+static int refine_chain(lc_stripe_detector *d, const lc_image *img, const lc_image *bg, double saturation,
+			const lc_stripe_opts *opts, int m, const chain *ch, double pnoise, lc_stripe_result *res,
+			lc_diag *diag)
+{
+	int W = img->width, H = img->height;
+	int use_roi = opts->roi[2] > 0 && opts->roi[3] > 0, use_band = opts->predict_n >= 2;
+	res->n = 0;
+	res->vertical = m;
+	res->edge_like = 0;
 	/* stage 2 */
 	fine f = { .img = img, .bg = bg };
 	f.NI = m == 0 ? W : H;
@@ -1039,7 +1383,9 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 	f.kstep = m == 0 ? (ptrdiff_t)img->stride : 1;
 	if (bg && bg->stride != img->stride)
 		return lc_fail(diag, LC_EINVAL, "detect: background stride differs from the image");
-	f.sat = (float)(opts->saturation > 0 ? opts->saturation : img->maxval);
+	f.sat = (float)(saturation > 0 ? saturation : img->maxval);
+	f.sat_fill = img == &d->sig;
+	f.pnoise = (float)pnoise;
 	double radius = 6 + 2 * BLK * ch->resid;
 	size_t plen = (size_t)fmax(2 * (radius + PROF_EXT) + 16, 20 * SMAX + 64);
 	if (grow((void **)&d->prof, &d->pcap, plen, sizeof *d->prof))
@@ -1112,13 +1458,24 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 		double sig = r->A * sqrt(r->s * 1.7725) / noise;
 		double gsig = r->gsxx > 0 ? noise / sqrt(r->gsxx) : INFINITY;
 		int flank_bad = isfinite(r->gfl) && fabs(r->gfl - r->g) > 5 * gsig + 0.02 * r->A / r->s;
+		/* a step between the flank levels: an edge (or a stripe on one) */
+		int edge = fabs(r->step) > EDGE_STEP * r->A + 5 * noise * r->step_sd;
 		int good = r->A > 0 && wperp >= opts->min_width && wperp <= opts->max_width &&
 			   fabs(r->mu - r->pred) <= radius + 1 && sig >= opts->min_significance &&
 			   r->mu - r->lo >= 1.5 * r->s && r->hi - r->mu >= 1.5 * r->s &&
-			   r->mu >= 0 && r->mu <= f.NK - 1 && !flank_bad;
+			   r->mu >= 0 && r->mu <= f.NK - 1 && !flank_bad && !edge;
+		if (good && (use_band || use_roi)) {
+			double u = m == 0 ? i : r->mu, v = m == 0 ? r->mu : i;
+			int beyond = 0;
+			good = in_roi(opts, u, v) &&
+			       (!use_band || (lc_stripe_band_distance(opts->predict, opts->predict_n, u, v, &beyond) <=
+						      opts->predict_halfwidth &&
+					      !beyond));
+		}
 		if (!good) {
 			r->ok = 0;
 			res->rejected++;
+			res->edge_like += edge;
 		}
 	}
 	/* pass 2: consistency with the neighbours (position, width, amplitude, residual) */
@@ -1156,6 +1513,45 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 			r->ok = 0;
 			res->rejected++;
 		}
+	}
+	/* with a prediction: the centres must run along it (a brighter ridge
+	 * crossing the band at an angle is followed for a stretch by the chain
+	 * and the fits): the local direction of the accepted centres against
+	 * the predicted curve's */
+	if (use_band) {
+		for (int i = ia; i <= ib; i++) {
+			fitres *r = &d->fits[i - ia];
+			drop[i - ia] = 0;
+			if (!r->ok)
+				continue;
+			double sn = 0, si = 0, sk = 0, sii = 0, sik = 0;
+			for (int j = i - 8; j <= i + 8; j++) {
+				if (j < ia || j > ib || !d->fits[j - ia].ok)
+					continue;
+				double x = j - i, y = d->fits[j - ia].mu;
+				sn++;
+				si += x;
+				sk += y;
+				sii += x * x;
+				sik += x * y;
+			}
+			double den = sn * sii - si * si;
+			if (sn < 6 || !(den > 0))
+				continue;
+			double slope = (sn * sik - si * sk) / den; /* dk/di */
+			double u = m == 0 ? i : r->mu, v = m == 0 ? r->mu : i;
+			double tx, ty;
+			lc_detect_band_tangent(opts->predict, opts->predict_n, u, v, &tx, &ty);
+			double ci = m == 0 ? tx : ty, ck = m == 0 ? ty : tx; /* the tangent in (i, k) */
+			double cosang = fabs(ci + slope * ck) / (hypot(ci, ck) * hypot(1, slope));
+			if (cosang < cos(BAND_ANGLE * 1.5 * M_PI / 180))
+				drop[i - ia] = 1;
+		}
+		for (int i = ia; i <= ib; i++)
+			if (d->fits[i - ia].ok && drop[i - ia]) {
+				d->fits[i - ia].ok = 0;
+				res->rejected++;
+			}
 	}
 	/* runs of accepted fits (gaps of up to 4 scan lines): trim faint ends
 	 * (the cap of a stripe that ends), drop short runs and runs whose
@@ -1234,6 +1630,45 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 			return lc_fail(diag, LC_ENOMEM, "detect: out of memory");
 	}
 	return 0;
+}
+
+int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe_opts *opts,
+		     lc_stripe_result *res, lc_diag *diag)
+{
+	lc_stripe_opts defo;
+	if (!opts) {
+		lc_stripe_opts_default(&defo);
+		opts = &defo;
+	}
+	res->n = 0;
+	res->vertical = 0;
+	res->noise = 0;
+	res->rejected = 0;
+	res->ambiguous = 0;
+	res->why[0] = 0;
+	res->rival = 0;
+	res->edge_like = 0;
+	if (!img || !img->data || (img->bits != 8 && img->bits != 16) || img->width < 1 || img->height < 1 ||
+	    (lc_image_nchannels(img) != 1 && lc_image_nchannels(img) != 3))
+		return lc_fail(diag, LC_EINVAL, "detect: bad image");
+	const lc_image *bg = opts->background;
+	if (bg && (bg->width != img->width || bg->height != img->height || bg->bits != img->bits ||
+		   lc_image_nchannels(bg) != lc_image_nchannels(img)))
+		return lc_fail(diag, LC_EINVAL,
+			       "detect: background %dx%d %d-bit %s does not match the image %dx%d %d-bit %s",
+			       bg->width, bg->height, bg->bits, lc_image_nchannels(bg) == 3 ? "RGB" : "grey",
+			       img->width, img->height, img->bits, lc_image_nchannels(img) == 3 ? "RGB" : "grey");
+	LC_TRY(check_opts(img, opts, diag));
+	lc_stripe_opts o = *opts;
+	if (!(o.ambiguity > 0)) {
+		int told = bg || o.predict_n >= 2 || (lc_image_nchannels(img) == 3 && o.laser_color != LC_LASER_WHITE);
+		o.ambiguity = told ? 0.5 : 0.1;
+	}
+	if (lc_image_nchannels(img) == 1)
+		return detect_grey(d, img, bg, o.saturation, &o, res, diag);
+	double flag;
+	LC_TRY(lc_detect_signal_plane(img, bg, o.laser_color, o.saturation, &d->sig, &flag, diag));
+	return detect_grey(d, &d->sig, NULL, flag, &o, res, diag);
 }
 
 int lc_stripe_detect_once(const lc_image *img, const lc_stripe_opts *opts, lc_stripe_result *res,

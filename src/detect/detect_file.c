@@ -23,10 +23,11 @@ int lc_stripe_detect_file(const char *path, const char *background_path, const l
 			lc_image_free(&img);
 			return rc;
 		}
-		if (bg.width != img.width || bg.height != img.height || bg.bits != img.bits) {
-			rc = lc_fail(diag, LC_EDATA, "%s: background is %dx%d %d-bit, the image %s is %dx%d %d-bit",
-				     background_path, bg.width, bg.height, bg.bits, path, img.width, img.height,
-				     img.bits);
+		if (bg.width != img.width || bg.height != img.height || bg.bits != img.bits ||
+		    lc_image_nchannels(&bg) != lc_image_nchannels(&img)) {
+			rc = lc_fail(diag, LC_EDATA, "%s: background is %dx%d %d-bit x%d, the image %s is %dx%d %d-bit x%d",
+				     background_path, bg.width, bg.height, bg.bits, lc_image_nchannels(&bg), path,
+				     img.width, img.height, img.bits, lc_image_nchannels(&img));
 			lc_image_free(&img);
 			lc_image_free(&bg);
 			return rc;
