@@ -95,8 +95,8 @@ typedef struct lc_stripe_opts {
 	double ambiguity;    /* a rival chain with at least this fraction of the chosen one's
 			      * score makes the answer ambiguous; 0 (the default): 0.5 when
 			      * white light is told apart (a laser-off frame, a coloured laser
-			      * in an RGB frame) or a prediction is given, else 0.1 (in a grey
-			      * frame a lamp line may outshine the laser several times, a red
+			      * in an RGB frame) or a prediction is given, else 0.05 (in a grey
+			      * frame a lamp line may outshine the laser many times: a red
 			      * laser's luma is a third of its red); > 1: never */
 } lc_stripe_opts;
 

@@ -1,118 +1,299 @@
-/* lasercald --detect IMAGE [--background IMAGE] [--saturation DN]: print the stripe centres of one image,
- * one line per centre "u v width strength" (pixels, DN), '#' comment lines. */
+/* lasercald --detect IMAGE [--background IMAGE] [--laser-color C] [--saturation DN]
+ * [--predict U1,V1,U2,V2[,HW] | --predict FILE [--band HW]] [--roi X,Y,W,H]: print the stripe
+ * centres of one image, one line per centre "u v width strength" (pixels, DN), '#' comment lines;
+ * a doubtful answer has a line "# ambiguous: ...". */
+#include <errno.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "lasercal/cli.h"
 #include "lasercal/common.h"
 #include "lasercal/image.h"
 #include "lasercal/stripe.h"
 
+#define PREDICT_MAX_POINTS 100000
+#define PREDICT_MAX_BYTES (4L << 20)
+#define DEFAULT_BAND_PX 25.0
+
 static const char detect_usage[] =
-	"usage: lasercald --detect IMAGE [--background IMAGE] [--saturation DN]\n"
-	"  IMAGE: binary PGM (8/16-bit) or greyscale PNG (8/16-bit)\n"
+	"usage: lasercald --detect IMAGE [--background IMAGE] [--laser-color red|green|blue|white]\n"
+	"                 [--saturation DN] [--predict U1,V1,U2,V2[,HW] | --predict FILE [--band HW]]\n"
+	"                 [--roi X,Y,W,H]\n"
+	"  IMAGE: binary PGM/PPM (8/16-bit), PNG (8/16-bit grey or RGB) or JPEG\n"
 	"  --background IMAGE: laser-off frame of the same view, subtracted before detection\n"
+	"  --laser-color C: the laser's colour in an RGB image (default white: the channels' sum);\n"
+	"     a coloured laser is told from white light by its colour; grey images stay grey\n"
 	"  --saturation DN: samples at or above DN are clipped (default: the image's maxval)\n"
-	"  prints one line per stripe centre: u v width strength\n";
+	"  --predict: where the stripe should be: the line through (U1,V1) and (U2,V2), or a file of\n"
+	"     'u v' lines (a polyline); centres farther than HW px from it (default 25), or beyond\n"
+	"     its ends, are not the stripe\n"
+	"  --roi X,Y,W,H: look only inside this rectangle (pixels)\n"
+	"  prints one line per stripe centre: u v width strength; '# ambiguous: ...' when another\n"
+	"  candidate has comparable evidence (the centres are those of the one chosen, if any)\n";
+
+static int usage_error(const char *fmt, const char *arg)
+{
+	fprintf(stderr, "lasercald --detect: ");
+	fprintf(stderr, fmt, arg);
+	fprintf(stderr, "\n%s", detect_usage);
+	return LC_EXIT_USAGE;
+}
+
+/* "a,b,c..." -> up to max finite numbers; the count, or -1. */
+static int parse_list(const char *s, double *out, int max)
+{
+	int n = 0;
+	const char *p = s;
+	while (*p) {
+		if (n == max)
+			return -1;
+		char *end = NULL;
+		errno = 0;
+		double v = strtod(p, &end);
+		if (end == p || errno || !isfinite(v))
+			return -1;
+		out[n++] = v;
+		p = end;
+		if (*p == ',')
+			p++;
+		else if (*p)
+			return -1;
+	}
+	return n;
+}
+
+/* A file of "u v" lines ('#' comments, blank lines) into *uv (malloc'ed). */
+static int read_polyline(const char *path, double **uv, size_t *n, char *msg, size_t msglen)
+{
+	*uv = NULL;
+	*n = 0;
+	FILE *f = fopen(path, "r");
+	if (!f) {
+		snprintf(msg, msglen, "%s: cannot open: %s", path, strerror(errno));
+		return -1;
+	}
+	char line[256];
+	size_t cap = 0;
+	long bytes = 0;
+	int lineno = 0, rc = 0;
+	while (fgets(line, sizeof line, f)) {
+		lineno++;
+		bytes += (long)strlen(line);
+		if (bytes > PREDICT_MAX_BYTES || (strlen(line) == sizeof line - 1 && line[sizeof line - 2] != '\n')) {
+			snprintf(msg, msglen, "%s:%d: line too long or file over %ld bytes", path, lineno,
+				 PREDICT_MAX_BYTES);
+			rc = -1;
+			break;
+		}
+		char *p = line;
+		while (*p == ' ' || *p == '\t')
+			p++;
+		if (*p == '#' || *p == '\n' || *p == '\r' || !*p)
+			continue;
+		double u, v;
+		char extra;
+		if (sscanf(p, "%lf %lf %c", &u, &v, &extra) != 2 || !isfinite(u) || !isfinite(v)) {
+			snprintf(msg, msglen, "%s:%d: expected 'u v' (two numbers, pixels)", path, lineno);
+			rc = -1;
+			break;
+		}
+		if (*n == PREDICT_MAX_POINTS) {
+			snprintf(msg, msglen, "%s:%d: more than %d points", path, lineno, PREDICT_MAX_POINTS);
+			rc = -1;
+			break;
+		}
+		if (*n == cap) {
+			cap = cap ? 2 * cap : 64;
+			double *q = realloc(*uv, 2 * cap * sizeof *q);
+			if (!q) {
+				snprintf(msg, msglen, "%s: out of memory", path);
+				rc = -1;
+				break;
+			}
+			*uv = q;
+		}
+		(*uv)[2 * *n] = u;
+		(*uv)[2 * *n + 1] = v;
+		(*n)++;
+	}
+	if (rc == 0 && ferror(f)) {
+		snprintf(msg, msglen, "%s: read error", path);
+		rc = -1;
+	}
+	fclose(f);
+	if (rc == 0 && *n < 2) {
+		snprintf(msg, msglen, "%s: a prediction needs at least 2 points, the file has %zu", path, *n);
+		rc = -1;
+	}
+	if (rc < 0) {
+		free(*uv);
+		*uv = NULL;
+		*n = 0;
+	}
+	return rc;
+}
+
+static const char *kind(const lc_image *img)
+{
+	return lc_image_nchannels(img) == 3 ? "RGB" : "grey";
+}
 
 int lc_cmd_detect(int argc, char **argv)
 {
-	const char *path = NULL, *bgpath = NULL;
-	double saturation = 0;
+	const char *path = NULL, *bgpath = NULL, *predict_arg = NULL;
+	double saturation = 0, band = 0, roi[4] = { 0, 0, 0, 0 };
+	int color = LC_LASER_WHITE, have_roi = 0;
 	for (int i = 1; i < argc; i++) {
-		if (!strcmp(argv[i], "--saturation")) {
+		const char *a = argv[i];
+		int takes = !strcmp(a, "--saturation") || !strcmp(a, "--background") || !strcmp(a, "-b") ||
+			    !strcmp(a, "--laser-color") || !strcmp(a, "--predict") || !strcmp(a, "--band") ||
+			    !strcmp(a, "--roi");
+		if (takes && i + 1 >= argc)
+			return usage_error("%s needs a value", a);
+		if (!strcmp(a, "--saturation")) {
 			char *end = NULL;
-			if (i + 1 < argc)
-				saturation = strtod(argv[i + 1], &end);
-			if (i + 1 >= argc || end == argv[i + 1] || *end || !(saturation > 0)) {
-				fprintf(stderr, "lasercald --detect: --saturation needs a positive number\n%s",
-					detect_usage);
-				return LC_EXIT_USAGE;
-			}
+			saturation = strtod(argv[i + 1], &end);
+			if (end == argv[i + 1] || *end || !(saturation > 0) || !isfinite(saturation))
+				return usage_error("--saturation needs a positive number, not '%s'", argv[i + 1]);
 			i++;
-			continue;
-		}
-		if (!strcmp(argv[i], "--background") || !strcmp(argv[i], "-b")) {
-			if (i + 1 >= argc) {
-				fprintf(stderr, "lasercald --detect: %s needs a file\n%s", argv[i], detect_usage);
-				return LC_EXIT_USAGE;
-			}
+		} else if (!strcmp(a, "--background") || !strcmp(a, "-b")) {
 			bgpath = argv[++i];
-		} else if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+		} else if (!strcmp(a, "--laser-color")) {
+			color = lc_laser_color_from_name(argv[++i]);
+			if (color < 0)
+				return usage_error("--laser-color: '%s' is not red, green, blue or white", argv[i]);
+		} else if (!strcmp(a, "--predict")) {
+			predict_arg = argv[++i];
+		} else if (!strcmp(a, "--band")) {
+			char *end = NULL;
+			band = strtod(argv[i + 1], &end);
+			if (end == argv[i + 1] || *end || !(band > 0) || !isfinite(band))
+				return usage_error("--band needs a half-width in pixels > 0, not '%s'", argv[i + 1]);
+			i++;
+		} else if (!strcmp(a, "--roi")) {
+			if (parse_list(argv[++i], roi, 4) != 4 || !(roi[2] > 0) || !(roi[3] > 0))
+				return usage_error("--roi needs X,Y,W,H (pixels, W and H > 0), not '%s'", argv[i]);
+			have_roi = 1;
+		} else if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
 			fputs(detect_usage, stdout);
 			return LC_EXIT_OK;
-		} else if (argv[i][0] == '-' && argv[i][1] != '\0') {
-			fprintf(stderr, "lasercald --detect: unknown option '%s'\n%s", argv[i], detect_usage);
-			return LC_EXIT_USAGE;
+		} else if (a[0] == '-' && a[1] != '\0') {
+			return usage_error("unknown option '%s'", a);
 		} else if (!path) {
-			path = argv[i];
+			path = a;
 		} else {
-			fprintf(stderr, "lasercald --detect: unexpected argument '%s'\n%s", argv[i],
-				detect_usage);
-			return LC_EXIT_USAGE;
+			return usage_error("unexpected argument '%s'", a);
 		}
 	}
 	if (!path) {
 		fprintf(stderr, "lasercald --detect: no image given\n%s", detect_usage);
 		return LC_EXIT_USAGE;
 	}
+	/* the prediction: U1,V1,U2,V2[,HW] or a file */
+	double line[5], *pred = NULL;
+	size_t npred = 0;
+	if (predict_arg) {
+		int k = parse_list(predict_arg, line, 5);
+		if (k == 4 || k == 5) {
+			if (k == 5 && !(line[4] > 0))
+				return usage_error("--predict: the half-width must be > 0 in '%s'", predict_arg);
+			if (k == 5 && band > 0)
+				return usage_error("--predict '%s' gives the half-width; --band is not needed", predict_arg);
+			if (k == 5)
+				band = line[4];
+			pred = line;
+			npred = 2;
+		} else if (k > 0 || (strchr(predict_arg, ',') && access(predict_arg, F_OK) != 0)) {
+			return usage_error("--predict needs U1,V1,U2,V2[,HW] or a file of 'u v' lines, not '%s'",
+					   predict_arg);
+		} else {
+			char msg[600];
+			if (read_polyline(predict_arg, &pred, &npred, msg, sizeof msg) < 0) {
+				fprintf(stderr, "lasercald: --predict %s\n", msg);
+				return LC_EXIT_DATA;
+			}
+		}
+	} else if (band > 0) {
+		return usage_error("%s: --band needs --predict", "--band");
+	}
 	lc_diag diag = { { 0 } };
-	lc_image img, bg;
+	lc_image img = { 0 }, bg = { 0 };
 	int rc = lc_image_read(path, &img, &diag);
+	int exit_code = LC_EXIT_OK;
+	lc_stripe_result res = { 0 };
 	if (rc) {
 		fprintf(stderr, "lasercald: %s\n", diag.msg);
-		return LC_EXIT_DATA;
+		exit_code = LC_EXIT_DATA;
+		goto done;
 	}
 	lc_stripe_opts opts;
 	lc_stripe_opts_default(&opts);
 	opts.saturation = saturation;
+	opts.laser_color = color;
+	if (npred) {
+		opts.predict = pred;
+		opts.predict_n = npred;
+		opts.predict_halfwidth = band > 0 ? band : DEFAULT_BAND_PX;
+	}
+	if (have_roi)
+		memcpy(opts.roi, roi, sizeof roi);
 	if (bgpath) {
 		rc = lc_image_read(bgpath, &bg, &diag);
 		if (rc) {
-			lc_image_free(&img);
 			fprintf(stderr, "lasercald: %s\n", diag.msg);
-			return LC_EXIT_DATA;
+			exit_code = LC_EXIT_DATA;
+			goto done;
 		}
-		if (bg.width != img.width || bg.height != img.height || bg.bits != img.bits) {
+		if (bg.width != img.width || bg.height != img.height || bg.bits != img.bits ||
+		    lc_image_nchannels(&bg) != lc_image_nchannels(&img)) {
 			fprintf(stderr,
-				"lasercald: %s: background is %dx%d %d-bit, the image %s is %dx%d %d-bit\n",
-				bgpath, bg.width, bg.height, bg.bits, path, img.width, img.height, img.bits);
-			lc_image_free(&img);
-			lc_image_free(&bg);
-			return LC_EXIT_DATA;
+				"lasercald: %s: background is %dx%d %d-bit %s, the image %s is %dx%d %d-bit %s\n",
+				bgpath, bg.width, bg.height, bg.bits, kind(&bg), path, img.width, img.height, img.bits,
+				kind(&img));
+			exit_code = LC_EXIT_DATA;
+			goto done;
 		}
 		opts.background = &bg;
 	}
-	lc_stripe_result res = { 0 };
 	rc = lc_stripe_detect_once(&img, &opts, &res, &diag);
 	if (rc) {
 		fprintf(stderr, "lasercald: %s: %s\n", path, diag.msg);
-		lc_image_free(&img);
-		if (bgpath)
-			lc_image_free(&bg);
-		return lc_exit_code(rc);
+		exit_code = rc == LC_EINVAL ? LC_EXIT_USAGE : lc_exit_code(rc);
+		goto done;
 	}
-	printf("# lasercald --detect %s: %dx%d %d-bit%s%s\n", path, img.width, img.height, img.bits,
+	printf("# lasercald --detect %s: %dx%d %d-bit %s%s%s\n", path, img.width, img.height, img.bits, kind(&img),
 	       bgpath ? ", background " : "", bgpath ? bgpath : "");
+	if (lc_image_nchannels(&img) == 3)
+		printf("# laser colour %s%s\n", lc_laser_color_name(color),
+		       color == LC_LASER_WHITE ? " (the sum of the channels)" : " (its contrast against white light)");
+	else if (color != LC_LASER_WHITE)
+		printf("# grey image: --laser-color %s cannot be used, detected as grey\n", lc_laser_color_name(color));
+	if (npred)
+		printf("# searched within %.1f px of a %zu-point prediction\n", opts.predict_halfwidth, npred);
+	if (res.ambiguous)
+		printf("# ambiguous: %s\n", res.why);
 	if (res.n == 0) {
 		printf("# no stripe found\n");
 	} else {
-		printf("# %zu centres, scanned %s, noise %.2f DN\n", res.n,
-		       res.vertical ? "rows" : "columns", res.noise);
+		printf("# %zu centres, scanned %s, noise %.2f DN\n", res.n, res.vertical ? "rows" : "columns",
+		       res.noise);
 		printf("# u v width strength\n");
 		for (size_t i = 0; i < res.n; i++)
 			printf("%.4f %.4f %.3f %.1f\n", res.pts[i].u, res.pts[i].v, res.pts[i].width,
 			       res.pts[i].strength);
 	}
-	int out_err = fflush(stdout) != 0 || ferror(stdout);
+	if (fflush(stdout) != 0 || ferror(stdout)) {
+		fprintf(stderr, "lasercald --detect: cannot write the output\n");
+		exit_code = LC_EXIT_FAILED;
+	}
+done:
 	lc_stripe_result_free(&res);
 	lc_image_free(&img);
-	if (bgpath)
-		lc_image_free(&bg);
-	if (out_err) {
-		fprintf(stderr, "lasercald --detect: cannot write the output\n");
-		return LC_EXIT_FAILED;
-	}
-	return LC_EXIT_OK;
+	lc_image_free(&bg);
+	if (pred != line)
+		free(pred);
+	return exit_code;
 }

@@ -664,7 +664,13 @@ static void gauss_fit(const fine *f, int lo, int hi, double b, double A, double 
 	double lambda = 1e-3, cost = 0, JtJ[16] = { 0 }, Jte[4] = { 0 };
 	int n = 0, have = 0;
 	r->ok = 0;
-	for (int it = 0; it < 16; it++) {
+	/* with a clipped top only the flanks are fitted: amplitude and width
+	 * are nearly degenerate and converge slowly (the centre does not) */
+	int nsat = 0;
+	for (int k = lo; k <= hi; k++)
+		nsat += sat[k];
+	int iters = nsat ? 48 : 16;
+	for (int it = 0; it < iters; it++) {
 		/* evaluate at the trial parameters */
 		double tb = b, tA = A, tmu = mu, ts = s;
 		if (have) {
@@ -1091,14 +1097,32 @@ static double chain_k_at(const chain *ch, double i)
  * curve (or its straight continuation: the same stripe beyond a long gap)
  * are masked while the chain search runs again. 0, 1 when there is none,
  * LC_ENOMEM. */
+/* Whether candidate (i, k) belongs to chain own: near its curve (or the
+ * curve's straight continuation: the same stripe beyond a long gap), or
+ * near the line through its nodes (where a bend left the curve). */
+static int on_chain(const chain *own, int i, double k)
+{
+	double out = i < own->i0 ? own->i0 - i : i > own->i1 ? i - own->i1 : 0;
+	if (fabs(k - chain_k_at(own, i)) <= EXCL + 0.05 * out)
+		return 1;
+	if (own->n < 2 || i < own->i[0] || i > own->i[own->n - 1])
+		return 0;
+	int j = 0;
+	while (j + 1 < own->n && own->i[j + 1] < i)
+		j++;
+	if (j + 1 >= own->n)
+		return fabs(k - own->k[j]) <= EXCL;
+	double t = own->i[j + 1] > own->i[j] ? (double)(i - own->i[j]) / (own->i[j + 1] - own->i[j]) : 0;
+	return fabs(k - (own->k[j] + t * (own->k[j + 1] - own->k[j]))) <= EXCL;
+}
+
 /* Drop the candidates on own's curve for good (a chain that is not the stripe). */
 static void drop_chain(lc_stripe_detector *d, const coarse *c, const chain *own)
 {
 	for (int i = 0; i < c->NI; i++)
 		for (int j = 0; j < d->ncand[i]; j++) {
 			cand *cj = &d->cands[(size_t)i * KCAND + j];
-			double out = i < own->i0 ? own->i0 - i : i > own->i1 ? i - own->i1 : 0;
-			if (fabs(cj->k - chain_k_at(own, i)) <= EXCL + 0.05 * out)
+			if (on_chain(own, i, cj->k))
 				cj->score = -1e6f;
 		}
 }
@@ -1113,8 +1137,7 @@ static int build_rival(lc_stripe_detector *d, const coarse *c, const chain *own,
 		for (int j = 0; j < d->ncand[i]; j++) {
 			cand *cj = &d->cands[(size_t)i * KCAND + j];
 			d->saved[(size_t)i * KCAND + j] = cj->score;
-			double out = i < own->i0 ? own->i0 - i : i > own->i1 ? i - own->i1 : 0;
-			if (fabs(cj->k - chain_k_at(own, i)) <= EXCL + 0.05 * out) {
+			if (on_chain(own, i, cj->k)) {
 				cj->score = -1e6f; /* never part of a best chain */
 				masked++;
 			}
@@ -1662,7 +1685,7 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 	lc_stripe_opts o = *opts;
 	if (!(o.ambiguity > 0)) {
 		int told = bg || o.predict_n >= 2 || (lc_image_nchannels(img) == 3 && o.laser_color != LC_LASER_WHITE);
-		o.ambiguity = told ? 0.5 : 0.1;
+		o.ambiguity = told ? 0.5 : 0.05;
 	}
 	if (lc_image_nchannels(img) == 1)
 		return detect_grey(d, img, bg, o.saturation, &o, res, diag);

@@ -17,27 +17,55 @@
 
 #include "detect/detect_internal.h"
 
-/* One row: o[x] = ((w . (I - B)) + off) >> sh, or flag where the laser's
- * channel (WHITE: any) reaches sat. T the sample type; BG 0/1. */
-#define SIGNAL_ROW(T, BG)                                                                          \
-	do {                                                                                       \
-		const T *p = (const T *)src + (size_t)y * img->stride;                             \
-		const T *q = BG ? (const T *)bsrc + (size_t)y * bg->stride : p;                    \
-		for (int x = 0; x < W; x++) {                                                      \
-			int r = p[3 * x], g = p[3 * x + 1], b = p[3 * x + 2];                      \
-			int sat_hit = white ? (r >= sat) | (g >= sat) | (b >= sat)                 \
-					    : p[3 * x + lc] >= sat;                               \
-			int v;                                                                     \
-			if (BG) {                                                                  \
-				r -= q[3 * x];                                                     \
-				g -= q[3 * x + 1];                                                 \
-				b -= q[3 * x + 2];                                                 \
-			}                                                                          \
-			v = white ? r + g + b : 3 * (lc == 0 ? r : lc == 1 ? g : b) - (r + g + b); \
-			int u = (v + off) >> sh;                                                  \
-			o[x] = (uint16_t)(sat_hit ? flag : u);                                     \
-		}                                                                                  \
-	} while (0)
+/* One row, 8-bit samples (the common case, vectorised: AVX2 where the CPU
+ * has it, chosen at load time): o[x] = w . (p - q) + off, or flag where the
+ * laser's channel (white: any channel) reaches sat. One function per colour
+ * and with / without the laser-off row q. */
+#define ROW8(NAME, BG, V, HIT)                                                                       \
+	__attribute__((target_clones("avx2", "default"))) static void NAME(                             \
+		const uint8_t *restrict p, const uint8_t *restrict q, uint16_t *restrict o, int W, int sat, \
+		int off, int flag)                                                                    \
+	{                                                                                             \
+		for (int x = 0; x < W; x++) {                                                         \
+			int r = p[3 * x], g = p[3 * x + 1], b = p[3 * x + 2];                         \
+			int hit = HIT;                                                                \
+			if (BG) {                                                                     \
+				r -= q[3 * x];                                                        \
+				g -= q[3 * x + 1];                                                    \
+				b -= q[3 * x + 2];                                                    \
+			}                                                                             \
+			o[x] = (uint16_t)(hit ? flag : (V) + off);                                    \
+		}                                                                                     \
+	}
+ROW8(row8_white, 0, r + g + b, (r >= sat) | (g >= sat) | (b >= sat))
+ROW8(row8_red, 0, 2 * r - g - b, r >= sat)
+ROW8(row8_green, 0, 2 * g - r - b, g >= sat)
+ROW8(row8_blue, 0, 2 * b - r - g, b >= sat)
+ROW8(row8_white_bg, 1, r + g + b, (r >= sat) | (g >= sat) | (b >= sat))
+ROW8(row8_red_bg, 1, 2 * r - g - b, r >= sat)
+ROW8(row8_green_bg, 1, 2 * g - r - b, g >= sat)
+ROW8(row8_blue_bg, 1, 2 * b - r - g, b >= sat)
+
+typedef void (*row8_fn)(const uint8_t *restrict, const uint8_t *restrict, uint16_t *restrict, int, int, int, int);
+static const row8_fn rows8[2][4] = {
+	{ row8_white, row8_red, row8_green, row8_blue },
+	{ row8_white_bg, row8_red_bg, row8_green_bg, row8_blue_bg },
+};
+
+/* One row of 16-bit samples (scalar): as ROW8, then >> sh to fit 16 bits. */
+static void row16(const uint16_t *p, const uint16_t *q, uint16_t *o, int W, int white, int lc, int sat, int off,
+		  int sh, int flag)
+{
+	for (int x = 0; x < W; x++) {
+		int c[3] = { p[3 * x], p[3 * x + 1], p[3 * x + 2] };
+		int hit = white ? (c[0] >= sat) | (c[1] >= sat) | (c[2] >= sat) : c[lc] >= sat;
+		if (q)
+			for (int k = 0; k < 3; k++)
+				c[k] -= q[3 * x + k];
+		int v = white ? c[0] + c[1] + c[2] : 3 * c[lc] - (c[0] + c[1] + c[2]);
+		o[x] = (uint16_t)(hit ? flag : (v + off) >> sh);
+	}
+}
 
 int lc_detect_signal_plane(const lc_image *img, const lc_image *bg, int color, double saturation,
 			   lc_image *out, double *flag_out, lc_diag *diag)
@@ -66,19 +94,14 @@ int lc_detect_signal_plane(const lc_image *img, const lc_image *bg, int color, d
 	}
 	out->maxval = flag;
 	int sat = saturation > 0 ? (saturation > M ? M + 1 : (int)(saturation + 0.999999)) : M;
-	const void *src = img->data, *bsrc = bg ? bg->data : NULL;
 	for (int y = 0; y < H; y++) {
 		uint16_t *o = (uint16_t *)out->data + (size_t)y * out->stride;
 		if (img->bits == 8) {
-			if (bg)
-				SIGNAL_ROW(uint8_t, 1);
-			else
-				SIGNAL_ROW(uint8_t, 0);
+			const uint8_t *p = lc_image_row8(img, y), *q = bg ? lc_image_row8(bg, y) : p;
+			rows8[bg != NULL][color](p, q, o, W, sat, off, flag);
 		} else {
-			if (bg)
-				SIGNAL_ROW(uint16_t, 1);
-			else
-				SIGNAL_ROW(uint16_t, 0);
+			row16(lc_image_row16(img, y), bg ? lc_image_row16(bg, y) : NULL, o, W, white, lc, sat, off, sh,
+			      flag);
 		}
 	}
 	*flag_out = flag;

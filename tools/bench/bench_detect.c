@@ -1,6 +1,10 @@
 /* Stripe detector benchmark: throughput (Mpx/s, best of several repetitions,
- * one core) on 8-bit frames of 640x480, 1280x1024 and 1920x1080, and, on
- * the same frames in the same run, the OpenCV baseline (full-frame Gaussian
+ * one core) on 8-bit frames of 640x480, 1280x1024 and 1920x1080: grey
+ * frames, the same scene as RGB frames (a green laser, --laser-color green),
+ * with and without the laser-off frame; on the same grey frames in the same
+ * run the detector issue 16 started from ("before", mk/detect.mk: today's
+ * grey throughput may not drop by more than 1.5x against it, colour may cost
+ * at most 3x grey), and the OpenCV baseline (full-frame Gaussian
  * derivative Hessian / Steger detector, src/detect/cv_baseline.cpp, in two
  * variants: cv::sepFilter2D with Gaussian derivative kernels, and
  * cv::GaussianBlur + 3x3 cv::Sobel) with the accuracy of all against the
@@ -12,11 +16,31 @@
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 #include <time.h>
 
 #include "detect/cv_baseline.h"
 #include "lasercal/render.h"
 #include "lasercal/stripe.h"
+
+/* The detector before issue 16 (mk/detect.mk), its symbols renamed. */
+typedef struct lc_stripe_detector_v0 lc_stripe_detector_v0;
+lc_stripe_detector_v0 *lc_stripe_detector_create_v0(void);
+void lc_stripe_detector_free_v0(lc_stripe_detector_v0 *d);
+int lc_stripe_detect_v0(lc_stripe_detector_v0 *d, const lc_image *img, const lc_stripe_opts *opts,
+			lc_stripe_result *res, lc_diag *diag);
+int lc_detect_v0_available(void);
+
+typedef int (*detect_fn)(void *d, const lc_image *img, const lc_stripe_opts *opts, lc_stripe_result *res,
+			 lc_diag *diag);
+static int run_now(void *d, const lc_image *img, const lc_stripe_opts *o, lc_stripe_result *r, lc_diag *g)
+{
+	return lc_stripe_detect(d, img, o, r, g);
+}
+static int run_v0(void *d, const lc_image *img, const lc_stripe_opts *o, lc_stripe_result *r, lc_diag *g)
+{
+	return lc_stripe_detect_v0(d, img, o, r, g);
+}
 
 static double now_s(void)
 {
@@ -116,6 +140,34 @@ static acc accuracy(const lc_stripe_result *res, const lc_polyline *pl, int w, i
 	return a;
 }
 
+/* Best time of reps runs of fn on img (opts), the last result in res. */
+static double best_time(detect_fn fn, void *det, const lc_image *img, const lc_stripe_opts *o, int reps,
+			lc_stripe_result *res)
+{
+	lc_diag dg = { { 0 } };
+	double best = INFINITY;
+	for (int r = 0; r < reps; r++) {
+		double t0 = now_s();
+		int rc = fn(det, img, o, res, &dg);
+		double t = now_s() - t0;
+		if (rc) {
+			fprintf(stderr, "bench_detect: %s\n", dg.msg);
+			exit(1);
+		}
+		if (t < best)
+			best = t;
+	}
+	return best;
+}
+
+static void print_row(const char *size, const char *name, double t, int W, int H, const lc_stripe_result *res,
+		      const lc_polyline *pl, double crb, double sigma)
+{
+	acc a = accuracy(res, pl, W, H, 3 * sigma);
+	printf("%-10s %-9s %9.3f %9.1f %7zu %8.4f %9.3f %8.4f %+8.4f %6zu %7.3f\n", size, name, t * 1e3,
+	       W * (double)H / t / 1e6, res->n, a.rms, a.rms / crb, a.rms_smooth, a.bias, a.outliers, a.density);
+}
+
 int main(void)
 {
 	static const int sizes[3][2] = { { 640, 480 }, { 1280, 1024 }, { 1920, 1080 } };
@@ -126,18 +178,24 @@ int main(void)
 	       "LC_SEED=%llu, best of %d (ours) / 5 (OpenCV) runs, one thread\n",
 	       sigma, amp, noise, (unsigned long long)seed, reps);
 	double crb = sqrt(2 * sigma / sqrt(M_PI)) * sqrt(noise * noise + 1.0 / 12) / amp;
-	printf("Cramer-Rao bound per centre: %.4f px\n", crb);
+	printf("Cramer-Rao bound per centre: %.4f px (grey; rgb: the green channel's)\n", crb);
 	printf("(rms_sm: the error smoothed along the stripe with a %.1f px Gaussian, as the baseline's\n"
 	       " smoothing does to its own points; rms/crb compares per-point rms with the per-profile bound)\n", SMOOTH);
-	printf("%-10s %-8s %9s %9s %7s %8s %9s %8s %8s %6s %7s\n", "size", "detector", "ms", "Mpx/s", "points",
+	printf("(before: the detector issue 16 started from, %s; rgb: the same scene in colour, green laser,\n"
+	       " --laser-color green; rgb+off: with its laser-off frame)\n",
+	       lc_detect_v0_available() ? "built from git (mk/detect.mk)" : "NOT AVAILABLE (no git history)");
+	printf("%-10s %-9s %9s %9s %7s %8s %9s %8s %8s %6s %7s\n", "size", "detector", "ms", "Mpx/s", "points",
 	       "rms_px", "rms/crb", "rms_sm", "bias_px", "outl", "pts/px");
 	int status = 0;
+	double worst_grey = 0, worst_rgb = 0;
 	for (int s = 0; s < 3; s++) {
 		int W = sizes[s][0], H = sizes[s][1];
 		lc_canvas cv;
-		lc_image img;
+		lc_image img, rgb, rgb_off;
 		lc_diag dg = { { 0 } };
-		if (lc_canvas_init(&cv, W, H, &dg) || lc_image_alloc(&img, W, H, 8, 0, &dg)) {
+		if (lc_canvas_init(&cv, W, H, &dg) || lc_image_alloc(&img, W, H, 8, 0, &dg) ||
+		    lc_image_alloc_channels(&rgb, W, H, 3, 8, 0, &dg) ||
+		    lc_image_alloc_channels(&rgb_off, W, H, 3, 8, 0, &dg)) {
 			fprintf(stderr, "bench_detect: %s\n", dg.msg);
 			return 1;
 		}
@@ -154,27 +212,38 @@ int main(void)
 		lc_canvas_stripe(&cv, &pl, sigma, amp);
 		lc_render_opts ro = { .noise = noise, .seed = seed + (uint64_t)s };
 		lc_render_finish(&cv, &ro, &img, &dg);
+		lc_render_opts rc_opts = { .noise = noise, .seed = seed + 100 + (uint64_t)s, .laser_rgb = { 0.25, 1, 0.35 } };
+		lc_render_finish(&cv, &rc_opts, &rgb, &dg);
+		memset(cv.laser, 0, (size_t)W * H * sizeof(float));
+		rc_opts.seed += 1000;
+		lc_render_finish(&cv, &rc_opts, &rgb_off, &dg);
 
-		lc_stripe_detector *det = lc_stripe_detector_create();
-		lc_stripe_result res = { 0 };
-		double best = INFINITY;
-		for (int r = 0; r < reps; r++) {
-			double t0 = now_s();
-			int rc = lc_stripe_detect(det, &img, NULL, &res, &dg);
-			double t = now_s() - t0;
-			if (rc) {
-				fprintf(stderr, "bench_detect: %s\n", dg.msg);
-				return 1;
-			}
-			if (t < best)
-				best = t;
-		}
-		acc a = accuracy(&res, &pl, W, H, 3 * sigma);
-		double mpx = W * (double)H / best / 1e6;
 		char name[32];
 		snprintf(name, sizeof name, "%dx%d", W, H);
-		printf("%-10s %-8s %9.3f %9.1f %7zu %8.4f %9.3f %8.4f %+8.4f %6zu %7.3f\n", name, "lasercal",
-		       best * 1e3, mpx, res.n, a.rms, a.rms / crb, a.rms_smooth, a.bias, a.outliers, a.density);
+		lc_stripe_detector *det = lc_stripe_detector_create();
+		lc_stripe_result res = { 0 };
+		lc_stripe_opts og;
+		lc_stripe_opts_default(&og);
+		double t_now = best_time(run_now, det, &img, &og, reps, &res);
+		print_row(name, "lasercal", t_now, W, H, &res, &pl, crb, sigma);
+		if (lc_detect_v0_available()) {
+			lc_stripe_detector_v0 *d0 = lc_stripe_detector_create_v0();
+			double t_v0 = best_time(run_v0, d0, &img, &og, reps, &res);
+			print_row(name, "before", t_v0, W, H, &res, &pl, crb, sigma);
+			lc_stripe_detector_free_v0(d0);
+			printf("%-10s grey: %.2fx the time of the detector before issue 16 (limit 1.5x)\n", name, t_now / t_v0);
+			worst_grey = fmax(worst_grey, t_now / t_v0);
+		}
+		lc_stripe_opts oc = og;
+		oc.laser_color = LC_LASER_GREEN;
+		double t_rgb = best_time(run_now, det, &rgb, &oc, reps, &res);
+		print_row(name, "rgb", t_rgb, W, H, &res, &pl, crb, sigma);
+		oc.background = &rgb_off;
+		double t_rgbo = best_time(run_now, det, &rgb, &oc, reps, &res);
+		print_row(name, "rgb+off", t_rgbo, W, H, &res, &pl, crb, sigma);
+		printf("%-10s colour: %.2fx (rgb) and %.2fx (rgb+off) the grey time (limit 3x)\n", name, t_rgb / t_now,
+		       t_rgbo / t_now);
+		worst_rgb = fmax(worst_rgb, fmax(t_rgb, t_rgbo) / t_now);
 
 		static const struct {
 			int method;
@@ -195,19 +264,22 @@ int main(void)
 				if (t < cbest)
 					cbest = t;
 			}
-			acc c = accuracy(&cres, &pl, W, H, 3 * sigma);
-			double cmpx = W * (double)H / cbest / 1e6;
-			printf("%-10s %-8s %9.3f %9.1f %7zu %8.4f %9.3f %8.4f %+8.4f %6zu %7.3f\n", name, base[b].name,
-			       cbest * 1e3, cmpx, cres.n, c.rms, c.rms / crb, c.rms_smooth, c.bias, c.outliers, c.density);
+			print_row(name, base[b].name, cbest, W, H, &cres, &pl, crb, sigma);
 			printf("%-10s speed ratio lasercal / OpenCV baseline (%s): %.1fx\n", name, base[b].name,
-			       cbest / best);
+			       cbest / t_now);
 		}
 		lc_stripe_result_free(&res);
 		lc_stripe_result_free(&cres);
 		lc_stripe_detector_free(det);
 		lc_polyline_free(&pl);
 		lc_image_free(&img);
+		lc_image_free(&rgb);
+		lc_image_free(&rgb_off);
 		lc_canvas_free(&cv);
 	}
+	if (worst_grey > 0)
+		printf("worst grey time against before issue 16: %.2fx (limit 1.5x)%s\n", worst_grey,
+		       worst_grey <= 1.5 ? "" : "  <-- OVER");
+	printf("worst colour time against grey: %.2fx (limit 3x)%s\n", worst_rgb, worst_rgb <= 3 ? "" : "  <-- OVER");
 	return status;
 }
