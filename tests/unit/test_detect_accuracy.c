@@ -13,7 +13,16 @@
  * Bound: sigma_b = sqrt(2 c / sqrt(pi)) sigma_n / a per centre
  * (shared/notes/platform-facts.md). Requirements per cell: RMS <= 1.15 sigma_b,
  * |bias| < 0.01 px, no error beyond 2 px, >= 2 points per 3 px of stripe.
- * Seeds printed; LC_SEED=N replays a run. */
+ * Seeds printed; LC_SEED=N replays a run.
+ *
+ * The distractor matrix (issue 16, tests/unit/detect_matrix.h): the
+ * realistic scenes (edges, board margins, lamp lines, reflections, white
+ * boards, clipping, bends, stripes off the target) in every input mode, a
+ * few 320x240 frames per cell with a fixed seed (LC_MATRIX_SEED replays
+ * another; tools/bench/bench_detect_matrix runs the large one). Required:
+ * clean scenes never ambiguous, never wrong, never missed; with a laser-off
+ * frame, colour or a predicted band no wrong stripe and at most one miss per
+ * mode; plain grey never silently wrong (ambiguous is allowed). */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -29,6 +38,7 @@
 #include "lasercal/render.h"
 #include "lasercal/stripe.h"
 
+#include "detect_matrix.h"
 #include "test_util.h"
 
 enum { W = 320, H = 240, PAIRS = 3 };
@@ -138,12 +148,61 @@ static void test_matrix(void **state)
 	assert_true(min_density >= 2.0 / 3.0);
 }
 
+static void test_distractor_matrix(void **state)
+{
+	(void)state;
+	const char *e = getenv("LC_MATRIX_SEED");
+	uint64_t seed = e && *e ? strtoull(e, NULL, 0) : 16;
+	enum { FRAMES = 3 };
+	dm_ctx c;
+	assert_int_equal(dm_init(&c, 320, 240), 0);
+	printf("# distractor matrix, 320x240 8-bit, %d frames per cell, LC_MATRIX_SEED=%llu\n", FRAMES,
+	       (unsigned long long)seed);
+	dm_print_header(stdout);
+	dm_cell tot[DM_MODES];
+	memset(tot, 0, sizeof tot);
+	long clean_bad = 0;
+	double worst_rms = 0;
+	for (int k = 0; k < LC_SCENE_COUNT; k++)
+		for (int m = 0; m < DM_MODES; m++) {
+			dm_cell cell = { 0 };
+			for (int t = 0; t < FRAMES; t++)
+				assert_int_equal(dm_frame(&c, k, m, seed * 1000003 + (uint64_t)(k * 7919 + m * 104729 + t), t, &cell), 0);
+			dm_print_cell(stdout, k, m, &cell);
+			if (k == LC_SCENE_CLEAN) {
+				clean_bad += cell.ambiguous + cell.wrong + cell.miss;
+				continue;
+			}
+			tot[m].frames += cell.frames;
+			tot[m].wrong += cell.wrong;
+			tot[m].silent_wrong += cell.silent_wrong;
+			tot[m].miss += cell.miss;
+			tot[m].ambiguous += cell.ambiguous;
+			if (cell.n)
+				worst_rms = fmax(worst_rms, sqrt(cell.sq / (double)cell.n));
+		}
+	for (int m = 0; m < DM_MODES; m++)
+		printf("# %-10s distractor scenes: %ld frames, wrong %ld (silent %ld), miss %ld, ambiguous %ld\n",
+		       dm_mode_names[m], tot[m].frames, tot[m].wrong, tot[m].silent_wrong, tot[m].miss, tot[m].ambiguous);
+	printf("# clean scenes ambiguous, wrong or missed: %ld; worst rms where found %.4f px\n", clean_bad, worst_rms);
+	fflush(stdout);
+	dm_free(&c);
+	assert_int_equal(clean_bad, 0);
+	assert_int_equal(tot[DM_GREY].silent_wrong, 0);
+	for (int m = DM_GREY_OFF; m < DM_MODES; m++) {
+		assert_int_equal(tot[m].wrong, 0);
+		assert_true(tot[m].miss <= 1);
+	}
+	assert_true(worst_rms < 0.35);
+}
+
 int main(void)
 {
 	base_seed = seed_from_env(clock_seed());
 	printf("LC_SEED=%llu\n", (unsigned long long)base_seed);
 	const struct CMUnitTest tests[] = {
 		CASE("accuracy matrix: angles 0-165, sigma 1.5-6, A/N 10-200 within 1.15x CRB", test_matrix, NULL),
+		CASE("distractor matrix: realistic scenes x grey/colour/Bayer, laser-off frame, band", test_distractor_matrix, NULL),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
