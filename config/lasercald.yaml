@@ -34,10 +34,13 @@ cell:
 
 camera:
   driver: v4l2
+  laser_color: white                  # red | green | blue with a colour camera (RGB24, Bayer): told from white light by colour
+  search_band_px: auto                # look within this of the stripe the cell: section predicts (auto: a quarter of the diagonal)
   options:
     device: /dev/v4l/by-id/usb-The_Imaging_Source_Europe_GmbH_DMK_33UX174_12345678-video-index0
     size: [1280, 1024]                # the device must accept exactly this (S_FMT is checked)
-    pixel_format: Y16                 # 16-bit grey; GREY for 8-bit; also Y10, Y12, YUYV, UYVY (luma), MJPG (decoded)
+    pixel_format: Y16                 # 16-bit grey; GREY for 8-bit; also Y10, Y12, YUYV, UYVY (luma), MJPG (decoded),
+                                      # RGB24, BGR24, Bayer SRGGB8/SBGGR8/SGRBG8/SGBRG8 (and 10/12/16-bit forms: colour)
     fps: 15                           # frame interval (S_PARM); omit to keep the device's
     controls:                         # set at open in this order, read back, logged; a missing one is an error
       auto_exposure: 1                # "Auto Exposure" 1 = manual (V4L2_EXPOSURE_MANUAL): before the time

@@ -28,6 +28,12 @@
 # camera:                                 required
 #   driver: sim                           sim | files | v4l2 (see config/lasercald.yaml)
 #   options: {...}                        the driver's own keys, see below
+#   laser_color: white                    white | red | green | blue: a coloured laser in a
+#                                         colour camera's frames is told from white light by
+#                                         its colour (grey cameras ignore it)
+#   search_band_px: auto                  px, >= 0: the detector looks within this of the
+#                                         stripe the nominal cell predicts for each pose;
+#                                         auto = a quarter of the image diagonal, 0 = everywhere
 # robot:                                  required
 #   driver: sim                           sim | staubli (protocol v1 over TCP or serial; see config/lasercald.yaml)
 #   options: {...}
@@ -38,7 +44,8 @@
 #   step_mm: auto                         > 0, or auto: as long as the view and envelope allow
 #   speed_mm_s: 50                        > 0, <= safety.max_speed_mm_s (default min(50, that))
 #   settle_timeout_s: 10                  > 0
-#   laser_off_frame: true                 also capture a laser-off frame per pose
+#   laser_off_frame: true                 also capture a laser-off frame per pose (the detector
+#                                         sees the difference; the dataset keeps both)
 #   capture_retries: 2                    0..100: a frame without a stripe is retried, then skipped
 #   optimise: false                       the motion shape (laser tilt, stripe azimuth, step, directions)
 #                                         with the smallest predicted positioning error (lasercald --plan)
@@ -90,7 +97,7 @@
 #                                         is hidden, as if occluded (for tests of the retry path)
 #   fail_after_frames: 0                  fault injection: after N frames every capture fails as
 #                                         a vanished device does (exit 3); 0 = never
-# Camera driver "files" options: replays recorded frames (PGM/PNG) in name order.
+# Camera driver "files" options: replays recorded frames (PGM/PPM/PNG/JPEG) in name order.
 #   dir: PATH                             required
 #   loop: false                           start again after the last frame (else an error)
 # Robot driver "sim" options (all optional): reports the commanded poses exactly.

@@ -17,6 +17,8 @@ static const char usage[] =
 	"more options:  --calibrate --resume [DIR] [--dataset ROOT]   finish an interrupted run\n"
 	"               --solve ... [--redetect] [--paper-start] [--hand-sigma MM,DEG] [--pixel-sigma PX]\n"
 	"               [--robust]                    (--hand-sigma 0,0: the paper's estimator)\n"
+	"               --detect IMAGE [--background IMAGE] [--laser-color red|green|blue|white]\n"
+	"               [--predict U1,V1,U2,V2[,HW] | --predict FILE [--band HW]] [--roi X,Y,W,H]\n"
 	"               -n ... [--socket PATH] [--state-dir DIR]; see lasercald(8), lasercald.yaml(5)\n";
 
 struct command {

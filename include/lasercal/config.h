@@ -67,12 +67,23 @@ typedef struct lc_solver_config {
 	int robust_loss;       /* Cauchy loss on the stripe points */
 } lc_solver_config;
 
+/* camera: what the stripe detector is told in a run (lasercal/stripe.h). */
+typedef struct lc_detect_config {
+	int laser_color;        /* camera.laser_color: lc_laser_color, default white (grey) */
+	double search_band_px;  /* camera.search_band_px: half-width of the band around the stripe
+				 * the nominal cell predicts for each pose; 0 = the whole frame;
+				 * -1 = auto (the default): a quarter of the image diagonal */
+} lc_detect_config;
+/* The band's half-width for an image of w x h px (auto resolved). */
+double lc_config_search_band(const lc_detect_config *dc, int w, int h);
+
 typedef struct lc_config {
 	char *path;                /* file name, or LC_CONFIG_BUILTIN_NAME */
 	lc_yaml_doc doc;           /* kept: driver option nodes point into it */
 	lc_cell nominal;           /* nominal cell geometry, for planning */
 	lc_plane_change plane_change;
 	lc_driver_config camera, robot;
+	lc_detect_config detect;       /* camera.laser_color, camera.search_band_px */
 	lc_plan_config plan;
 	lc_safety_config safety;
 	lc_verify_config verify;

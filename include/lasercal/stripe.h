@@ -52,6 +52,7 @@
 
 #include "lasercal/common.h"
 #include "lasercal/image.h"
+#include "lasercal/model.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -111,6 +112,8 @@ typedef struct lc_stripe_result {
 	char why[200];       /* the reason of an ambiguous answer, "" otherwise */
 	double rival;        /* score of the strongest rival chain / the chosen one's (0: none) */
 	size_t edge_like;    /* fits rejected because their flanks have a step between them */
+	size_t off_band;     /* fits rejected for lying farther from the prediction than its
+			      * half-width (not for lying beyond its ends) */
 } lc_stripe_result;
 
 void lc_stripe_opts_default(lc_stripe_opts *o);
@@ -138,6 +141,15 @@ void lc_stripe_result_free(lc_stripe_result *res);
  * images. */
 int lc_stripe_detect_file(const char *path, const char *background_path, const lc_stripe_opts *opts,
 			  double **uv, size_t *n, lc_diag *diag);
+
+/* The stripe cell predicts for hand pose `hand` (flange in base) on working
+ * plane `plane`: the image of the laser plane's line on that plane through
+ * the cell's camera, the part inside the image grown by a quarter of its
+ * diagonal (its ends are no ends of the stripe), as a polyline of *n points
+ * about 8 px apart (*uv malloc'ed; NULL and n = 0 when no stripe reaches the
+ * image). For lc_stripe_opts.predict in a run (the nominal cell). */
+int lc_stripe_predict(const lc_cell *cell, int plane, const lc_rigid *hand, double **uv, size_t *n,
+		      lc_diag *diag);
 
 /* Distance from (u, v) to the polyline uv[0..2n) and whether the nearest
  * point lies beyond its ends (the perpendicular foot falls outside the first

@@ -31,7 +31,8 @@
 #define SYM 0.3f       /* a ridge falls off on both sides: the smaller fall >= SYM x the larger */
 #define EXCL 3.0       /* candidates within this many blocks of a chain belong to it */
 #define EDGE_STEP 0.5  /* flank levels differing by more than this x the amplitude: an edge */
-#define BAND_ANGLE 10.0 /* deg: a chain crossing the predicted curve at more than this is not the stripe */
+#define BAND_ANGLE 15.0 /* deg: a chain crossing the predicted curve at more than this is not the stripe
+                         * (a rough nominal cell was seen 10.5 deg off) */
 
 typedef struct cand {
 	float k;     /* subpixel position along the scan line, blocks */
@@ -1398,6 +1399,7 @@ static int refine_chain(lc_stripe_detector *d, const lc_image *img, const lc_ima
 	res->n = 0;
 	res->vertical = m;
 	res->edge_like = 0;
+	res->off_band = 0;
 	/* stage 2 */
 	fine f = { .img = img, .bg = bg };
 	f.NI = m == 0 ? W : H;
@@ -1489,11 +1491,13 @@ static int refine_chain(lc_stripe_detector *d, const lc_image *img, const lc_ima
 			   r->mu >= 0 && r->mu <= f.NK - 1 && !flank_bad && !edge;
 		if (good && (use_band || use_roi)) {
 			double u = m == 0 ? i : r->mu, v = m == 0 ? r->mu : i;
-			int beyond = 0;
-			good = in_roi(opts, u, v) &&
-			       (!use_band || (lc_stripe_band_distance(opts->predict, opts->predict_n, u, v, &beyond) <=
-						      opts->predict_halfwidth &&
-					      !beyond));
+			int beyond = 0, off = 0;
+			if (use_band) {
+				off = lc_stripe_band_distance(opts->predict, opts->predict_n, u, v, &beyond) >
+				      opts->predict_halfwidth;
+				res->off_band += off && !beyond;
+			}
+			good = in_roi(opts, u, v) && !off && !beyond;
 		}
 		if (!good) {
 			r->ok = 0;
@@ -1671,6 +1675,7 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 	res->why[0] = 0;
 	res->rival = 0;
 	res->edge_like = 0;
+	res->off_band = 0;
 	if (!img || !img->data || (img->bits != 8 && img->bits != 16) || img->width < 1 || img->height < 1 ||
 	    (lc_image_nchannels(img) != 1 && lc_image_nchannels(img) != 3))
 		return lc_fail(diag, LC_EINVAL, "detect: bad image");

@@ -2,6 +2,7 @@
  * the top of config/sim.yaml). Every error names FILE:LINE and the dotted key;
  * unknown keys are errors, so a typo never silently falls back to a default. */
 #include "lasercal/config.h"
+#include "lasercal/stripe.h"
 
 #include <errno.h>
 #include <float.h>
@@ -447,6 +448,8 @@ static int parse_cell(lc_yaml_doc *d, yaml_node_t *map, lc_config *cfg, lc_diag 
 /* ------------------------------------------------------------- drivers --- */
 
 static const char *const driver_keys[] = { "driver", "options", NULL };
+/* the camera's section also says what the detector needs to know */
+static const char *const camera_section_keys[] = { "driver", "options", "laser_color", "search_band_px", NULL };
 
 static int parse_driver(lc_yaml_doc *d, yaml_node_t *map, const char *section,
 			lc_driver_config *dc, lc_diag *diag)
@@ -454,7 +457,7 @@ static int parse_driver(lc_yaml_doc *d, yaml_node_t *map, const char *section,
 	if (is_absent(map) || map->type != YAML_MAPPING_NODE)
 		return cfail(d, map, diag, "key '%s': expected a mapping {driver, options}, got %s",
 			     section, lc_yaml_kind(map));
-	LC_TRY(lc_config_check_keys(d, map, section, driver_keys, diag));
+	LC_TRY(lc_config_check_keys(d, map, section, strcmp(section, "camera") ? driver_keys : camera_section_keys, diag));
 	yaml_node_t *n;
 	LC_TRY(require(d, map, section, "driver", &n, diag));
 	const char *name;
@@ -479,6 +482,32 @@ static int parse_driver(lc_yaml_doc *d, yaml_node_t *map, const char *section,
 		dc->options = opt;
 	}
 	return 0;
+}
+
+/* camera.laser_color (white | red | green | blue) and camera.search_band_px. */
+static int parse_camera_detect(lc_yaml_doc *d, yaml_node_t *map, lc_detect_config *dc, lc_diag *diag)
+{
+	dc->laser_color = LC_LASER_WHITE;
+	dc->search_band_px = -1;
+	const char *c = NULL;
+	LC_TRY(lc_config_opt_string(d, map, "camera", "laser_color", &c, diag));
+	if (c) {
+		dc->laser_color = lc_laser_color_from_name(c);
+		if (dc->laser_color < 0)
+			return cfail(d, lc_yaml_map_get(d, map, "laser_color"), diag,
+				     "key 'camera.laser_color': '%.40s', expected white, red, green or blue", c);
+	}
+	yaml_node_t *b = lc_yaml_map_get(d, map, "search_band_px");
+	if (b && b->type == YAML_SCALAR_NODE && !strcmp((const char *)b->data.scalar.value, "auto"))
+		return 0;
+	LC_TRY(lc_config_opt_double(d, map, "camera", "search_band_px", 0, LC_IMAGE_MAX_SIDE, &dc->search_band_px,
+				    diag));
+	return 0;
+}
+
+double lc_config_search_band(const lc_detect_config *dc, int w, int h)
+{
+	return dc->search_band_px < 0 ? 0.25 * hypot(w, h) : dc->search_band_px;
 }
 
 yaml_node_t *lc_config_section_options(lc_yaml_doc *d, const char *section, const char **driver)
@@ -741,6 +770,7 @@ static int parse_root(lc_config *cfg, lc_diag *diag)
 	LC_TRY(parse_cell(d, n, cfg, diag));
 	LC_TRY(require(d, root, "", "camera", &n, diag));
 	LC_TRY(parse_driver(d, n, "camera", &cfg->camera, diag));
+	LC_TRY(parse_camera_detect(d, n, &cfg->detect, diag));
 	LC_TRY(require(d, root, "", "robot", &n, diag));
 	LC_TRY(parse_driver(d, n, "robot", &cfg->robot, diag));
 	yaml_node_t *plan = lc_yaml_map_get(d, root, "plan");

@@ -48,6 +48,9 @@ typedef struct run {
 	lc_plan plan;
 	unsigned char *done; /* --resume: poses already in the dataset */
 	double t0;
+	double band_px;      /* half-width of the band around the predicted stripe (camera.search_band_px) */
+	double *pred;        /* the nominal cell's stripe of the current pose, pred_n points */
+	size_t pred_n;
 } run;
 
 static int aborted(const run *r)
@@ -120,6 +123,7 @@ static void run_close(run *r)
 	}
 	lc_plan_free(&r->plan);
 	free(r->done);
+	free(r->pred);
 }
 
 /* mkdir -p */
@@ -166,7 +170,9 @@ static int copy_frame(lc_image *dst, const lc_image *src, lc_diag *diag)
 	return lc_image_copy(dst, src, diag);
 }
 
-/* Capture a frame taken after t_settled and detect the stripe in it. */
+/* Capture a frame taken after t_settled and detect the stripe in it: the
+ * laser's colour, and a band around the stripe the nominal cell predicts for
+ * the pose read back. */
 static int capture_and_detect(run *r, const lc_plan_pose *p, const lc_rigid *actual, double t_settled,
 			      lc_image *img, lc_image *bg, lc_stripe_result *res, lc_diag *diag)
 {
@@ -210,9 +216,33 @@ static int capture_and_detect(run *r, const lc_plan_pose *p, const lc_rigid *act
 	lc_stripe_opts opts;
 	lc_stripe_opts_default(&opts);
 	opts.background = have_bg ? bg : NULL;
+	opts.laser_color = r->cfg->detect.laser_color;
+	free(r->pred);
+	r->pred = NULL;
+	r->pred_n = 0;
+	if (r->band_px > 0) {
+		if ((rc = lc_stripe_predict(&r->cfg->nominal, p->plane, actual, &r->pred, &r->pred_n, &why)) < 0)
+			return lc_fail(diag, rc, "detector: %s", why.msg);
+		if (r->pred_n >= 2) {
+			opts.predict = r->pred;
+			opts.predict_n = r->pred_n;
+			opts.predict_halfwidth = r->band_px;
+		}
+	}
 	if ((rc = lc_stripe_detect(r->det, img, &opts, res, &why)) < 0)
 		return lc_fail(diag, LC_EDATA, "detector: %s", why.msg);
 	return 0;
+}
+
+/* An ambiguous frame is kept next to the dataset for a look: its name. */
+static void keep_ambiguous_frame(run *r, size_t i, const lc_image *img, char *rel, size_t len)
+{
+	char path[1300];
+	lc_diag ignore;
+	snprintf(rel, len, "frames/%06zu_ambiguous%s", i, lc_image_pnm_suffix(img));
+	snprintf(path, sizeof path, "%s/%s", r->out->dataset_dir, rel);
+	if (lc_image_write_pnm(path, img, &ignore) < 0)
+		snprintf(rel, len, "(not saved: %.60s)", ignore.msg);
 }
 
 /* Record pose i: frames to DIR/frames, the sample appended (fsync) at once. */
@@ -322,19 +352,34 @@ static int run_poses(run *r, lc_diag *diag)
 		for (;;) {
 			if ((rc = capture_and_detect(r, p, &actual, t_settled, &img, &bg, &res, diag)) < 0)
 				break;
-			if (res.n >= 2 || tries++ >= r->cfg->plan.capture_retries)
+			if ((res.n >= 2 && !res.ambiguous) || tries++ >= r->cfg->plan.capture_retries)
 				break;
-			LC_LOG(LC_LOG_WARN, "pose %zu: no stripe in the frame; capturing again (%d of %d)", i, tries,
-			       r->cfg->plan.capture_retries);
+			if (res.ambiguous)
+				LC_LOG(LC_LOG_WARN, "pose %zu: ambiguous stripe (%s); capturing again (%d of %d)", i, res.why,
+				       tries, r->cfg->plan.capture_retries);
+			else
+				LC_LOG(LC_LOG_WARN, "pose %zu: no stripe in the frame; capturing again (%d of %d)", i, tries,
+				       r->cfg->plan.capture_retries);
 			t_settled = now_s();
 		}
 		if (rc < 0)
 			break;
-		if (res.n < 2) {
+		if (res.ambiguous) {
+			char rel[96];
+			keep_ambiguous_frame(r, i, &img, rel, sizeof rel);
+			LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): the stripe is still "
+			       "ambiguous after %d captures (%s); pose skipped, frame %s/%s", i, p->plane, p->group,
+			       p->direction, p->step, tries, res.why, r->out->dataset_dir, rel);
+			r->out->poses_skipped++;
+		} else if (res.n < 2) {
 			LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): no stripe after %d "
 			       "captures; pose skipped", i, p->plane, p->group, p->direction, p->step, tries);
 			r->out->poses_skipped++;
 		} else {
+			if (res.off_band > res.n / 10)
+				LC_LOG(LC_LOG_WARN, "pose %zu: the stripe leaves the band the nominal cell predicts "
+				       "(%zu centres farther than %.0f px dropped): the cell: section is off by more; "
+				       "widen camera.search_band_px", i, res.off_band, r->band_px);
 			if ((rc = record_sample(r, i, p, &actual, &img, &bg, &res, diag)) < 0)
 				break;
 			r->out->poses_recorded++;
@@ -457,6 +502,7 @@ int lc_run_calibration(lc_config *cfg, const lc_run_options *opt_in, const lc_ru
 	}
 	if ((rc = lc_plan_check_safety(&cfg->safety, &r.plan, &here, diag)) < 0)
 		goto done;
+	r.band_px = lc_config_search_band(&cfg->detect, cfg->nominal.camera.width, cfg->nominal.camera.height);
 	if (!(r.det = lc_stripe_detector_create())) {
 		rc = lc_fail(diag, LC_ENOMEM, "out of memory");
 		goto done;
