@@ -1,7 +1,8 @@
 /* libFuzzer target: the stripe detector (src/detect/detect.c) on arbitrary
  * small images. The input is an image file (as fuzz_image reads it); images
- * larger than 160 x 160 are skipped to keep the executions fast. Found
- * centres must lie in the image and be finite. */
+ * larger than 160 x 160 are skipped to keep the executions fast; a colour
+ * image is detected with the laser colour its size picks. Found centres must
+ * lie in the image and be finite. */
 #include "fuzz.h"
 
 #include <math.h>
@@ -25,6 +26,7 @@ static int fuzz_stripe(const uint8_t *data, size_t size, lc_diag *diag)
 	lc_stripe_opts o;
 	lc_stripe_opts_default(&o);
 	o.min_length = 10;
+	o.laser_color = (int)(size % 4);
 	lc_stripe_result res = { 0 };
 	rc = lc_stripe_detect(det, &img, &o, &res, diag);
 	if (rc == 0)
