@@ -1,5 +1,6 @@
-/* libFuzzer target: the image readers (src/image/image.c: PGM P5 8/16 bit and
- * greyscale PNG, chosen by the magic bytes) from memory. */
+/* libFuzzer target: the image readers (src/image/: PGM P5 and PPM P6 8/16
+ * bit, grey and RGB PNG, JPEG, chosen by the magic bytes) from memory; every
+ * sample of every channel within maxval. */
 #include "fuzz.h"
 
 #include "lasercal/image.h"
@@ -14,10 +15,13 @@ static int fuzz_image(const uint8_t *data, size_t size, lc_diag *diag)
 		    img.height <= LC_IMAGE_MAX_SIDE);
 	FUZZ_ASSERT((long)img.width * img.height <= LC_IMAGE_MAX_PIXELS);
 	FUZZ_ASSERT((img.bits == 8 && img.maxval <= 255) || (img.bits == 16 && img.maxval <= 65535));
-	FUZZ_ASSERT(img.maxval >= 1 && img.stride >= (size_t)img.width && img.data);
+	int ch = lc_image_nchannels(&img);
+	FUZZ_ASSERT(ch == 1 || ch == 3);
+	FUZZ_ASSERT(img.maxval >= 1 && img.stride >= (size_t)img.width * ch && img.data);
 	for (int y = 0; y < img.height; y++)
 		for (int x = 0; x < img.width; x++)
-			FUZZ_ASSERT(lc_image_get(&img, x, y) <= img.maxval);
+			for (int c = 0; c < ch; c++)
+				FUZZ_ASSERT(lc_image_sample(&img, x, y, c) <= img.maxval);
 	lc_image_free(&img);
 	return 0;
 }
