@@ -9,6 +9,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "lasercal/fs.h"
 #include "lasercal/log.h"
 #include "service/service_internal.h"
 
@@ -26,24 +27,6 @@ int svc_pick_result_path(svc *s)
 			return 0;
 	}
 	return -1;
-}
-
-int svc_mkdir_p(const char *path, mode_t mode)
-{
-	char buf[1024];
-	if (snprintf(buf, sizeof buf, "%s", path) >= (int)sizeof buf) {
-		errno = ENAMETOOLONG;
-		return -1;
-	}
-	for (char *p = buf + 1; *p; p++) {
-		if (*p != '/')
-			continue;
-		*p = 0;
-		if (mkdir(buf, mode) < 0 && errno != EEXIST)
-			return -1;
-		*p = '/';
-	}
-	return mkdir(buf, mode) < 0 && errno != EEXIST ? -1 : 0;
 }
 
 /* One instance per state dir: flock, released by the kernel when we die. */
@@ -77,11 +60,14 @@ int svc_setup_state_dir(svc *s)
 	snprintf(s->datasets_dir, sizeof s->datasets_dir, "%s/datasets", s->state_dir);
 	snprintf(s->results_dir, sizeof s->results_dir, "%s/results", s->state_dir);
 	const char *dirs[] = { s->state_dir, s->datasets_dir, s->results_dir };
-	for (int i = 0; i < 3; i++)
-		if (svc_mkdir_p(dirs[i], 0750) < 0) {
-			LC_LOG(LC_LOG_ERR, "state directory %s: %s", dirs[i], strerror(errno));
-			return LC_EIO;
+	for (int i = 0; i < 3; i++) {
+		lc_diag why = { "" };
+		int rc = lc_mkdir_p(dirs[i], 0750, &why);
+		if (rc < 0) {
+			LC_LOG(LC_LOG_ERR, "state directory %s: %s", dirs[i], why.msg);
+			return rc;
 		}
+	}
 	/* The current result survives restarts through the symlink. */
 	char link[1100], target[512];
 	snprintf(link, sizeof link, "%s/current.yaml", s->results_dir);
