@@ -238,7 +238,7 @@ static void keep_ambiguous_frame(run *r, size_t i, const lc_image *img, char *re
 }
 
 /* Record pose i: frames to DIR/frames, the sample appended (fsync) at once. */
-static int record_sample(run *r, size_t i, const lc_plan_pose *p, const lc_rigid *actual,
+static int record_sample(run *r, size_t i, const lc_sample *p, const lc_rigid *actual,
 			 const lc_image *img, const lc_image *bg, const lc_stripe_result *res, lc_diag *diag)
 {
 	char rel[64], rel_bg[64], path[1300];
@@ -258,12 +258,15 @@ static int record_sample(run *r, size_t i, const lc_plan_pose *p, const lc_rigid
 		pts[2 * k] = res->pts[k].u;
 		pts[2 * k + 1] = res->pts[k].v;
 	}
-	lc_dataset_sample s = { .plane = p->plane, .group = p->group, .direction = p->direction, .step = p->step,
-				.image = rel, .background = r->cfg->plan.laser_off_frame ? rel_bg : NULL,
-				.points = pts, .n_points = res->n, .has_points = 1,
-				.point_sigma = lc_stripe_point_sigma(res) };
-	memcpy(s.hand_R, actual->R, sizeof s.hand_R);
-	memcpy(s.hand_t, actual->t, sizeof s.hand_t);
+	/* the planned sample, as the robot really placed it, with what the camera saw */
+	lc_sample s = *p;
+	s.hand = *actual;
+	s.points = pts;
+	s.n_points = res->n;
+	s.has_points = 1;
+	s.point_sigma = lc_stripe_point_sigma(res);
+	s.image = rel;
+	s.background = r->cfg->plan.laser_off_frame ? rel_bg : NULL;
 	int rc = lc_dataset_writer_append(r->writer, &s, diag);
 	free(pts);
 	return rc;
@@ -286,14 +289,14 @@ static int plane_change(run *r, int plane, lc_diag *diag)
 /* Pose i of the plan: move there, wait until settled, read the pose back. */
 static int move_and_settle(run *r, size_t i, lc_rigid *actual, double *t_settled, lc_diag *diag)
 {
-	const lc_plan_pose *p = &r->plan.poses[i];
+	const lc_sample *p = &r->plan.poses[i];
 	lc_diag why = { "" };
 	r->pos.pose = (long)i;
 	r->pos.plane = p->plane;
 	r->pos.settled = 0;
 	tell(r);
 	double t0 = lc_monotonic_s();
-	int rc = r->rob_ops->move(r->rob, &p->flange, r->plan.speed_mm_s, &why);
+	int rc = r->rob_ops->move(r->rob, &p->hand, r->plan.speed_mm_s, &why);
 	if (rc < 0)
 		return lc_fail(diag, lc_driver_error(rc), "robot: move: %s", why.msg);
 	rc = r->rob_ops->wait_settled(r->rob, r->cfg->plan.settle_timeout_s, &why);
@@ -317,7 +320,7 @@ static int run_poses(run *r, lc_diag *diag)
 	int plane = r->plan.n ? r->plan.poses[0].plane : 0, rc = 0;
 	size_t done = 0;
 	for (size_t i = 0; i < r->plan.n && rc == 0; i++) {
-		const lc_plan_pose *p = &r->plan.poses[i];
+		const lc_sample *p = &r->plan.poses[i];
 		if (r->done && r->done[i]) { /* recorded before the run was interrupted */
 			r->out->poses_resumed++;
 			done++;

@@ -273,10 +273,11 @@ static void test_camera_stripe_where_the_model_says(void **state)
 	assert_int_equal(w, 640);
 	assert_int_equal(h, 480);
 
-	lc_synth_sample *smp;
-	size_t n;
+	lc_plan plan = { 0 };
 	lc_diag diag = { { 0 } };
-	assert_int_equal(lc_synth_plan(&truth, NULL, &smp, &n, &diag), 0);
+	assert_int_equal(lc_plan_design(&truth, NULL, &plan, &diag), 0);
+	const lc_sample *smp = plan.poses;
+	const size_t n = plan.n;
 	lc_stripe_detector *det = lc_stripe_detector_create();
 	assert_non_null(det);
 	lc_stripe_opts so;
@@ -284,12 +285,10 @@ static void test_camera_stripe_where_the_model_says(void **state)
 	double worst_mean = 0, worst_max = 0;
 	/* every 7th pose: all planes, groups and directions appear */
 	for (size_t i = 0; i < n; i += 7) {
-		tell_scene(hub, smp[i].plane, smp[i].hand_R, smp[i].hand_t, 1);
+		tell_scene(hub, smp[i].plane, smp[i].hand.R, smp[i].hand.t, 1);
 		lc_sim_scene sc = world_scene(hub);
 		assert_true(sc.have_arm);
-		lc_rigid th = sc.true_hand, hand;
-		memcpy(hand.R, smp[i].hand_R, sizeof hand.R);
-		memcpy(hand.t, smp[i].hand_t, sizeof hand.t);
+		lc_rigid th = sc.true_hand, hand = smp[i].hand;
 		assert_memory_equal(&th, &hand, sizeof th); /* no hand noise configured */
 		lc_frame fr;
 		assert_int_equal(ops->capture(cam, 0, &fr, &diag), 0);
@@ -312,7 +311,7 @@ static void test_camera_stripe_where_the_model_says(void **state)
 	assert_true(worst_max < 0.1);
 
 	/* laser off: background only, no stripe */
-	tell_scene(hub, smp[0].plane, smp[0].hand_R, smp[0].hand_t, 0);
+	tell_scene(hub, smp[0].plane, smp[0].hand.R, smp[0].hand.t, 0);
 	lc_frame fr;
 	assert_int_equal(ops->capture(cam, 0, &fr, &diag), 0);
 	lc_stripe_result res = { 0 };
@@ -326,7 +325,7 @@ static void test_camera_stripe_where_the_model_says(void **state)
 	lc_stripe_result_free(&res);
 
 	lc_stripe_detector_free(det);
-	lc_synth_free(smp, n);
+	lc_plan_free(&plan);
 	ops->close(cam);
 	lc_driver_hub_free(hub);
 }
@@ -352,9 +351,9 @@ static void test_camera_not_before(void **state)
 	ops->close(cam);
 }
 
-static void scene_at(lc_driver_hub *hub, const lc_synth_sample *s, int laser)
+static void scene_at(lc_driver_hub *hub, const lc_sample *s, int laser)
 {
-	tell_scene(hub, s->plane, s->hand_R, s->hand_t, laser);
+	tell_scene(hub, s->plane, s->hand.R, s->hand.t, laser);
 }
 
 static void test_two_cameras_independent(void **state)
@@ -374,11 +373,11 @@ static void test_two_cameras_independent(void **state)
 	ops->frame_size(b, &w, &h);
 	assert_int_equal(w, 1280);
 	assert_int_equal(h, 1024);
-	lc_synth_sample *sa, *sb;
-	size_t na, nb;
+	lc_plan plan_a = { 0 }, plan_b = { 0 };
 	lc_diag diag = { { 0 } };
-	assert_int_equal(lc_synth_plan(&ca, NULL, &sa, &na, &diag), 0);
-	assert_int_equal(lc_synth_plan(&cb, NULL, &sb, &nb, &diag), 0);
+	assert_int_equal(lc_plan_design(&ca, NULL, &plan_a, &diag), 0);
+	assert_int_equal(lc_plan_design(&cb, NULL, &plan_b, &diag), 0);
+	const lc_sample *sa = plan_a.poses, *sb = plan_b.poses;
 
 	/* a and b interleaved; a2 (same options as a) alone afterwards */
 	size_t npix = 640 * 480;
@@ -414,8 +413,8 @@ static void test_two_cameras_independent(void **state)
 	assert_int_equal(poses, 3);
 	assert_int_equal(frames, 3);
 	free(fa);
-	lc_synth_free(sa, na);
-	lc_synth_free(sb, nb);
+	lc_plan_free(&plan_a);
+	lc_plan_free(&plan_b);
 	ops->close(a);
 	ops->close(b);
 	ops->close(a2);
@@ -439,16 +438,15 @@ static void test_camera_hand_noise(void **state)
 	void *cam = open_camera_in(hub, text, NULL);
 	assert_non_null(cam);
 	lc_cell truth = hub_truth(hub);
-	lc_synth_sample *s;
-	size_t n;
+	lc_plan plan = { 0 };
 	lc_diag diag = { { 0 } };
-	assert_int_equal(lc_synth_plan(&truth, NULL, &s, &n, &diag), 0);
+	assert_int_equal(lc_plan_design(&truth, NULL, &plan, &diag), 0);
+	const lc_sample *s = plan.poses;
+	const size_t n = plan.n;
 	double sum2 = 0, ang2 = 0;
 	int count = 0;
 	for (size_t i = 0; i < n; i++) {
-		lc_rigid pose, th, again;
-		memcpy(pose.R, s[i].hand_R, sizeof pose.R);
-		memcpy(pose.t, s[i].hand_t, sizeof pose.t);
+		lc_rigid pose = s[i].hand, th, again;
 		assert_int_equal(rops->move(rob, &pose, 100, &rdiag), 0);
 		assert_int_equal(rops->laser(rob, 1, &rdiag), 0);
 		th = world_scene(hub).true_hand;
@@ -458,11 +456,11 @@ static void test_camera_hand_noise(void **state)
 		again = world_scene(hub).true_hand;
 		assert_memory_equal(&th, &again, sizeof th);
 		for (int k = 0; k < 3; k++)
-			sum2 += pow(th.t[k] - s[i].hand_t[k], 2);
+			sum2 += pow(th.t[k] - s[i].hand.t[k], 2);
 		double dR[9], Rt[9];
 		for (int r = 0; r < 3; r++)
 			for (int c = 0; c < 3; c++)
-				Rt[3 * r + c] = s[i].hand_R[3 * c + r];
+				Rt[3 * r + c] = s[i].hand.R[3 * c + r];
 		lc_mat3_mul(Rt, th.R, dR);
 		double ang = acos(fmin(1, (dR[0] + dR[4] + dR[8] - 1) / 2)) * 180 / M_PI;
 		ang2 += ang * ang;
@@ -475,7 +473,7 @@ static void test_camera_hand_noise(void **state)
 	assert_true(rms_deg > 0.07 && rms_deg < 0.13);
 	uint64_t poses = lc_sim_world_poses(lc_sim_world_find(hub));
 	assert_int_equal(poses, n);
-	lc_synth_free(s, n);
+	lc_plan_free(&plan);
 	ops->close(cam);
 	rops->close(rob);
 	lc_driver_hub_free(hub);
@@ -489,10 +487,10 @@ static void test_camera_no_stripe_poses(void **state)
 	void *cam = open_camera_in(hub, CAM_SIM("    no_stripe_poses: [1]\n"), NULL);
 	assert_non_null(cam);
 	lc_cell truth = hub_truth(hub);
-	lc_synth_sample *s;
-	size_t n;
+	lc_plan plan = { 0 };
 	lc_diag diag = { { 0 } };
-	assert_int_equal(lc_synth_plan(&truth, NULL, &s, &n, &diag), 0);
+	assert_int_equal(lc_plan_design(&truth, NULL, &plan, &diag), 0);
+	const lc_sample *s = plan.poses;
 	for (int i = 0; i < 3; i++) {
 		scene_at(hub, &s[i], 1);
 		for (int retry = 0; retry < 2; retry++) {
@@ -507,20 +505,18 @@ static void test_camera_no_stripe_poses(void **state)
 			lc_stripe_result_free(&res);
 		}
 	}
-	lc_synth_free(s, n);
+	lc_plan_free(&plan);
 	ops->close(cam);
 	lc_driver_hub_free(hub);
 }
 
 /* The run loop's steps at plan pose k: say the pose, move there, laser on. */
-static void run_to(lc_driver_hub *hub, void *rob, const lc_synth_sample *s, long k)
+static void run_to(lc_driver_hub *hub, void *rob, const lc_sample *s, long k)
 {
 	const lc_robot_ops *rops = lc_robot_driver("sim");
 	lc_run_position pos = { .pose = k, .plane = s->plane };
 	lc_driver_hub_tell(hub, &pos);
-	lc_rigid p;
-	memcpy(p.R, s->hand_R, sizeof p.R);
-	memcpy(p.t, s->hand_t, sizeof p.t);
+	lc_rigid p = s->hand;
 	lc_diag diag = { { 0 } };
 	assert_int_equal(rops->move(rob, &p, 100, &diag), 0);
 	assert_int_equal(rops->laser(rob, 1, &diag), 0);
@@ -554,18 +550,16 @@ static void test_world_of_one_run(void **state)
 	assert_ptr_equal(lc_sim_world_find(h1), lc_sim_world_find(h1));
 	assert_true(lc_sim_world_find(h1) != lc_sim_world_find(h2));
 	lc_cell truth = hub_truth(h1);
-	lc_synth_sample *smp;
-	size_t n;
+	lc_plan plan = { 0 };
 	lc_diag diag = { { 0 } };
-	assert_int_equal(lc_synth_plan(&truth, NULL, &smp, &n, &diag), 0);
+	assert_int_equal(lc_plan_design(&truth, NULL, &plan, &diag), 0);
+	const lc_sample *smp = plan.poses;
 	for (long k = 0; k < 5; k++) {
 		run_to(h1, r1, &smp[k], k);
 		assert_true(stripe_points(c1) > 200);
 		assert_int_equal(stripe_points(c2), 0); /* the other run's arm has not moved */
 	}
-	lc_rigid at4 = world_scene(h1).true_hand, commanded;
-	memcpy(commanded.R, smp[4].hand_R, sizeof commanded.R);
-	memcpy(commanded.t, smp[4].hand_t, sizeof commanded.t);
+	lc_rigid at4 = world_scene(h1).true_hand, commanded = smp[4].hand;
 	assert_true(memcmp(&at4, &commanded, sizeof at4) != 0); /* the arm's error applies */
 
 	/* a run resumed at pose 4 */
@@ -575,7 +569,7 @@ static void test_world_of_one_run(void **state)
 	lc_rigid again = world_scene(h3).true_hand;
 	assert_memory_equal(&at4, &again, sizeof at4);
 
-	lc_synth_free(smp, n);
+	lc_plan_free(&plan);
 	const lc_camera_ops *ops = lc_camera_driver("sim");
 	const lc_robot_ops *rops = lc_robot_driver("sim");
 	ops->close(c1);
