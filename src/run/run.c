@@ -171,7 +171,7 @@ static int copy_frame(lc_image *dst, const lc_image *src, lc_diag *diag)
 /* Capture a frame taken after t_settled and detect the stripe in it: the
  * laser's colour, and a band around the stripe the nominal cell predicts for
  * pose p as read back (actual). */
-static int capture_and_detect(run *r, const lc_plan_pose *p, const lc_rigid *actual, double t_settled,
+static int capture_and_detect(run *r, const lc_sample *p, const lc_rigid *actual, double t_settled,
 			      lc_image *img, lc_image *bg, lc_stripe_result *res, lc_diag *diag)
 {
 	lc_frame frame;

@@ -56,11 +56,11 @@ static char *config_text(const char *camera)
 
 /* The true stripe of a pose: the nominal cell's prediction (the frames are
  * made for it); `shift` px along the image normal of its middle segment. */
-static void stripe_of(const lc_cell *cell, const lc_plan_pose *p, double shift, lc_polyline *pl)
+static void stripe_of(const lc_cell *cell, const lc_sample *p, double shift, lc_polyline *pl)
 {
 	double *uv;
 	size_t n;
-	assert_int_equal(lc_stripe_predict(cell, p->plane, &p->flange, &uv, &n, NULL), 0);
+	assert_int_equal(lc_stripe_predict(cell, p->plane, &p->hand, &uv, &n, NULL), 0);
 	assert_true(n >= 2);
 	size_t m = n / 2;
 	double dx = uv[2 * m] - uv[2 * m - 2], dy = uv[2 * m + 1] - uv[2 * m - 1], l = hypot(dx, dy);
@@ -73,7 +73,7 @@ static void stripe_of(const lc_cell *cell, const lc_plan_pose *p, double shift, 
 /* One laser-on frame: the true stripe (green), optionally a second green
  * stripe `other` px away, and a white lamp line twice as bright across the
  * frame; its laser-off frame: the lamp alone. Written as NAME.ppm. */
-static void write_frames(const lc_cell *cell, const lc_plan_pose *p, double other, int *seq, const char *dir)
+static void write_frames(const lc_cell *cell, const lc_sample *p, double other, int *seq, const char *dir)
 {
 	int W = cell->camera.width, H = cell->camera.height;
 	lc_canvas cv;
@@ -205,7 +205,7 @@ static void test_run_band_colour_ambiguity(void **state)
 	assert_int_equal(ds.n_samples, POSES - 1);
 	lc_polyline pl = { 0 };
 	for (size_t s = 0; s < ds.n_samples; s++) {
-		const lc_dataset_sample *sm = &ds.samples[s];
+		const lc_sample *sm = &ds.samples[s];
 		assert_non_null(sm->background);
 		size_t pose = s == 0 ? 0 : s + 1;
 		stripe_of(&cfg.nominal, &plan.poses[pose], 0, &pl);
