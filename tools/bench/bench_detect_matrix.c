@@ -1,6 +1,6 @@
 /* The detector's distractor matrix at full size (tests/unit/detect_matrix.h):
  * every realistic scene in every input mode, LC_FRAMES frames per cell
- * (default 40) of LC_W x LC_H (default 640 x 480) pixels; the wrong-stripe
+ * (default 30) of LC_W x LC_H (default 640 x 480) pixels; the wrong-stripe
  * and miss rates per mode and the accuracy where found. LC_SEED replays. */
 #include <stdint.h>
 #include <stdio.h>
@@ -16,7 +16,7 @@ static long env_long(const char *name, long def)
 
 int main(void)
 {
-	int frames = (int)env_long("LC_FRAMES", 40), W = (int)env_long("LC_W", 640), H = (int)env_long("LC_H", 480);
+	int frames = (int)env_long("LC_FRAMES", 30), W = (int)env_long("LC_W", 640), H = (int)env_long("LC_H", 480);
 	uint64_t seed = (uint64_t)env_long("LC_SEED", 16);
 	const char *only = getenv("LC_SCENE");
 	dm_ctx c;
