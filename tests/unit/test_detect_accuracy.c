@@ -54,6 +54,7 @@ static uint64_t base_seed;
 typedef struct cell_stats {
 	double rms, crb, ratio, bias, density;
 	long n, outliers;
+	long frames, ambiguous; /* frames flagged ambiguous (clean frames: should be none) */
 } cell_stats;
 
 static void run_cell(lc_stripe_detector *det, lc_canvas *cv, lc_image *img, double angle,
@@ -66,6 +67,7 @@ static void run_cell(lc_stripe_detector *det, lc_canvas *cv, lc_image *img, doub
 	double sum_sq = 0, sum = 0, len = 0;
 	long n = 0, nout = 0;
 	double m = 3 * c;
+	st->frames = st->ambiguous = 0;
 	for (int p = 0; p < PAIRS; p++) {
 		lc_render_rng r;
 		lc_render_rng_seed(&r, seed + (uint64_t)p);
@@ -79,6 +81,8 @@ static void run_cell(lc_stripe_detector *det, lc_canvas *cv, lc_image *img, doub
 			lc_render_opts o = { .noise = sn, .seed = seed * 7919 + (uint64_t)p, .antithetic = anti };
 			assert_int_equal(lc_render_finish(cv, &o, img, &dg), 0);
 			assert_int_equal(lc_stripe_detect(det, img, NULL, &res, &dg), 0);
+			st->frames++;
+			st->ambiguous += res.ambiguous;
 			len += 0.5 * lc_polyline_length_in(&pl, m, m, W - 1 - m, H - 1 - m);
 			for (size_t i = 0; i < res.n; i++) {
 				double u = res.pts[i].u, v = res.pts[i].v, e;
@@ -114,7 +118,7 @@ static void test_matrix(void **state)
 	assert_int_equal(lc_canvas_init(&cv, W, H, NULL), 0);
 	assert_int_equal(lc_image_alloc(&img, W, H, 16, 0, NULL), 0);
 	double worst_ratio = 0, worst_bias = 0, min_density = INFINITY;
-	long outliers = 0, cells = 0, failed = 0;
+	long outliers = 0, cells = 0, failed = 0, frames = 0, ambiguous = 0;
 	printf("# accuracy matrix, %dx%d 16-bit, %d antithetic pairs per cell, LC_SEED=%llu\n", W, H,
 	       PAIRS, (unsigned long long)base_seed);
 	printf("# angle  sigma  A/N     n   rms_px   crb_px  rms/crb   bias_px  outl  pts/px\n");
@@ -133,11 +137,15 @@ static void test_matrix(void **state)
 				worst_bias = fmax(worst_bias, fabs(st.bias));
 				min_density = fmin(min_density, st.density);
 				outliers += st.outliers;
+				frames += st.frames;
+				ambiguous += st.ambiguous;
 				failed += !ok;
 				cells++;
 			}
 	printf("# %ld cells: worst rms/crb %.3f, worst |bias| %.5f px, outliers %ld, min density %.3f pts/px, %ld failed\n",
 	       cells, worst_ratio, worst_bias, outliers, min_density, failed);
+	printf("# ambiguous (plain grey, no cue: rivals from 5 %% flagged) in %ld of %ld clean frames\n", ambiguous,
+	       frames);
 	fflush(stdout);
 	lc_image_free(&img);
 	lc_canvas_free(&cv);
@@ -146,6 +154,7 @@ static void test_matrix(void **state)
 	assert_true(worst_bias < 0.01);
 	assert_int_equal(outliers, 0);
 	assert_true(min_density >= 2.0 / 3.0);
+	assert_true(ambiguous * 100 <= frames); /* rare: at most 1 % of clean frames */
 }
 
 static void test_distractor_matrix(void **state)
