@@ -13,6 +13,7 @@
 #include "lasercal/cli.h"
 #include "lasercal/config.h"
 #include "lasercal/fisher.h"
+#include "lasercal/infile.h"
 #include "lasercal/log.h"
 #include "lasercal/plan.h"
 #include "lasercal/result.h"
@@ -94,8 +95,9 @@ static int load_config(const char *path, lc_config *cfg)
 
 static void print_outcome(const lc_run_outcome *o)
 {
-	printf("\nrun: %zu of %zu poses recorded, %zu skipped, %.1f s; dataset %s\n", o->poses_recorded + o->poses_resumed,
-	       o->poses_planned, o->poses_skipped, o->seconds, o->dataset_dir);
+	printf("\nrun: %zu of %zu poses recorded, %zu skipped, %.1f s; %s%s\n", o->poses_recorded + o->poses_resumed,
+	       o->poses_planned, o->poses_skipped, o->seconds, o->dataset_dir[0] ? "dataset " : "no dataset written",
+	       o->dataset_dir);
 	if (o->poses_resumed)
 		printf("resumed: %zu poses were recorded before the interruption, %zu recorded now\n",
 		       o->poses_resumed, o->poses_recorded);
@@ -163,6 +165,14 @@ int lc_cmd_calibrate(int argc, char **argv)
 	lc_config cfg;
 	if (load_config(cfg_path, &cfg) < 0)
 		return LC_EXIT_USAGE;
+	/* a result path that cannot take the result is refused before the robot moves */
+	lc_diag out_why = { "" };
+	if (lc_outfile_check(opt.result_path ? opt.result_path : cfg.result_path,
+			     opt.result_path ? "-o" : "output.result", &out_why) < 0) {
+		LC_LOG(LC_LOG_ERR, "%s", out_why.msg);
+		lc_config_free(&cfg);
+		return LC_EXIT_USAGE;
+	}
 	char resume_dir[1100];
 	if (resume) {
 		lc_diag why = { "" };

@@ -12,10 +12,11 @@
 #include "lasercal/cli.h"
 #include "lasercal/common.h"
 #include "lasercal/image.h"
+#include "lasercal/infile.h"
 #include "lasercal/stripe.h"
 
 #define PREDICT_MAX_POINTS 100000
-#define PREDICT_MAX_BYTES (4L << 20)
+#define PREDICT_MAX_BYTES ((size_t)4 << 20)
 #define DEFAULT_BAND_PX 25.0
 
 static const char detect_usage[] =
@@ -65,33 +66,36 @@ static int parse_list(const char *s, double *out, int max)
 	return n;
 }
 
-/* A file of "u v" lines ('#' comments, blank lines) into *uv (malloc'ed). */
+/* A file of "u v" lines ('#' comments, blank lines) into *uv (malloc'ed); read
+ * through lc_infile_read: a regular file of at most PREDICT_MAX_BYTES. */
 static int read_polyline(const char *path, double **uv, size_t *n, char *msg, size_t msglen)
 {
 	*uv = NULL;
 	*n = 0;
-	FILE *f = fopen(path, "r");
-	if (!f) {
-		snprintf(msg, msglen, "%s: cannot open: %s", path, strerror(errno));
+	unsigned char *buf;
+	size_t len;
+	lc_diag diag = { { 0 } };
+	if (lc_infile_read(path, "prediction", PREDICT_MAX_BYTES, &buf, &len, &diag) < 0) {
+		snprintf(msg, msglen, "%s", diag.msg);
 		return -1;
 	}
-	char line[256];
 	size_t cap = 0;
-	long bytes = 0;
 	int lineno = 0, rc = 0;
-	while (fgets(line, sizeof line, f)) {
+	for (char *line = (char *)buf, *next; rc == 0 && line < (char *)buf + len; line = next) {
 		lineno++;
-		bytes += (long)strlen(line);
-		if (bytes > PREDICT_MAX_BYTES || (strlen(line) == sizeof line - 1 && line[sizeof line - 2] != '\n')) {
-			snprintf(msg, msglen, "%s:%d: line too long or file over %ld bytes", path, lineno,
-				 PREDICT_MAX_BYTES);
+		char *nl = memchr(line, '\n', (size_t)((char *)buf + len - line));
+		next = nl ? nl + 1 : (char *)buf + len;
+		if (nl)
+			*nl = '\0';
+		if (strlen(line) != (size_t)(next - line) - (nl != NULL)) {
+			snprintf(msg, msglen, "%s:%d: a NUL byte in the line", path, lineno);
 			rc = -1;
 			break;
 		}
 		char *p = line;
 		while (*p == ' ' || *p == '\t')
 			p++;
-		if (*p == '#' || *p == '\n' || *p == '\r' || !*p)
+		if (*p == '#' || *p == '\r' || !*p)
 			continue;
 		double u, v;
 		char extra;
@@ -119,11 +123,7 @@ static int read_polyline(const char *path, double **uv, size_t *n, char *msg, si
 		(*uv)[2 * *n + 1] = v;
 		(*n)++;
 	}
-	if (rc == 0 && ferror(f)) {
-		snprintf(msg, msglen, "%s: read error", path);
-		rc = -1;
-	}
-	fclose(f);
+	free(buf);
 	if (rc == 0 && *n < 2) {
 		snprintf(msg, msglen, "%s: a prediction needs at least 2 points, the file has %zu", path, *n);
 		rc = -1;
@@ -141,6 +141,17 @@ static const char *kind(const lc_image *img)
 	return lc_image_nchannels(img) == 3 ? "RGB" : "grey";
 }
 
+/* the options that take the next argument as their value */
+static int takes_value(const char *a)
+{
+	static const char *const with_value[] = { "--saturation", "--background", "-b", "--laser-color",
+						  "--predict", "--band", "--roi", NULL };
+	for (const char *const *o = with_value; *o; o++)
+		if (!strcmp(a, *o))
+			return 1;
+	return 0;
+}
+
 int lc_cmd_detect(int argc, char **argv)
 {
 	const char *path = NULL, *bgpath = NULL, *predict_arg = NULL;
@@ -148,36 +159,33 @@ int lc_cmd_detect(int argc, char **argv)
 	int color = LC_LASER_WHITE, have_roi = 0;
 	for (int i = 1; i < argc; i++) {
 		const char *a = argv[i];
-		int takes = !strcmp(a, "--saturation") || !strcmp(a, "--background") || !strcmp(a, "-b") ||
-			    !strcmp(a, "--laser-color") || !strcmp(a, "--predict") || !strcmp(a, "--band") ||
-			    !strcmp(a, "--roi");
-		if (takes && i + 1 >= argc)
+		if (takes_value(a) && i + 1 >= argc)
 			return usage_error("%s needs a value", a);
-		if (!strcmp(a, "--saturation")) {
+		if (!strcmp(argv[i], "--saturation")) {
 			char *end = NULL;
 			saturation = strtod(argv[i + 1], &end);
 			if (end == argv[i + 1] || *end || !(saturation > 0) || !isfinite(saturation))
 				return usage_error("--saturation needs a positive number, not '%s'", argv[i + 1]);
 			i++;
-		} else if (!strcmp(a, "--background") || !strcmp(a, "-b")) {
+		} else if (!strcmp(argv[i], "--background") || !strcmp(argv[i], "-b")) {
 			bgpath = argv[++i];
-		} else if (!strcmp(a, "--laser-color")) {
+		} else if (!strcmp(argv[i], "--laser-color")) {
 			color = lc_laser_color_from_name(argv[++i]);
 			if (color < 0)
 				return usage_error("--laser-color: '%s' is not red, green, blue or white", argv[i]);
-		} else if (!strcmp(a, "--predict")) {
+		} else if (!strcmp(argv[i], "--predict")) {
 			predict_arg = argv[++i];
-		} else if (!strcmp(a, "--band")) {
+		} else if (!strcmp(argv[i], "--band")) {
 			char *end = NULL;
 			band = strtod(argv[i + 1], &end);
 			if (end == argv[i + 1] || *end || !(band > 0) || !isfinite(band))
 				return usage_error("--band needs a half-width in pixels > 0, not '%s'", argv[i + 1]);
 			i++;
-		} else if (!strcmp(a, "--roi")) {
+		} else if (!strcmp(argv[i], "--roi")) {
 			if (parse_list(argv[++i], roi, 4) != 4 || !(roi[2] > 0) || !(roi[3] > 0))
 				return usage_error("--roi needs X,Y,W,H (pixels, W and H > 0), not '%s'", argv[i]);
 			have_roi = 1;
-		} else if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+		} else if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
 			fputs(detect_usage, stdout);
 			return LC_EXIT_OK;
 		} else if (a[0] == '-' && a[1] != '\0') {

@@ -7,6 +7,7 @@
 #include "lasercal/calibrate.h"
 #include "lasercal/cli.h"
 #include "lasercal/dataset.h"
+#include "lasercal/infile.h"
 #include "lasercal/log.h"
 #include "lasercal/report.h"
 #include "lasercal/result.h"
@@ -21,12 +22,14 @@ static void solve_usage(FILE *f)
 	      "  DIR            dataset directory (DIR/dataset.yaml, lasercal_dataset: 1)\n"
 	      "  -o RESULT      result file (default " DEFAULT_RESULT "; the previous one is kept as RESULT.prev)\n"
 	      "  --redetect     detect the stripes in the images even where points are recorded\n"
+	      "                 (every sample needs its image)\n"
 	      "  --no-report    do not write the report files next to the result\n"
 	      "  --paper-start  only the paper's closed form as the start (no robust starts)\n"
 	      "  --threads N    solver threads (default 1)\n"
 	      "  --hand-sigma MM,DEG  the robot's hand-pose accuracy (1 sigma per axis): errors-in-variables\n"
 	      "                 refinement with a correction of every hand pose; 0,0 (default) = the paper's eq. 26\n"
-	      "  --pixel-sigma PX  stripe-point noise for the weighting (default: estimated from the data)\n"
+	      "  --pixel-sigma PX  stripe-point noise for the weighting of --hand-sigma / --robust\n"
+	      "                 (default: from the detector or the data)\n"
 	      "  --robust       Cauchy loss on the stripe points (outliers), scale from the point noise\n"
 	      "  -q             no summary\n",
 	      f);
@@ -98,16 +101,45 @@ int lc_cmd_solve(int argc, char **argv)
 		solve_usage(stderr);
 		return LC_EXIT_USAGE;
 	}
+	/* The paper's estimator weighs every point alike: a point noise given
+	 * to it would change nothing (the result said pixel_sigma: .nan). */
+	if (pixel_sigma > 0 && !(hand_mm > 0 || hand_deg > 0) && !robust) {
+		LC_LOG(LC_LOG_ERR, "--pixel-sigma %g: only the weighted estimators use it (--hand-sigma MM,DEG "
+		       "or --robust); with the paper's estimator it would be ignored: add one of them, or "
+		       "drop --pixel-sigma", pixel_sigma);
+		return LC_EXIT_USAGE;
+	}
 	const char *dir = argv[optind];
 
 	lc_dataset ds;
 	lc_diag diag = { "" };
-	int rc = lc_dataset_load(dir, &ds, &diag);
+	/* a result path that cannot take the result is refused before the solve */
+	int rc = lc_outfile_check(out_path, "-o", &diag);
+	if (rc < 0) {
+		LC_LOG(LC_LOG_ERR, "%s", diag.msg);
+		return LC_EXIT_USAGE;
+	}
+	rc = lc_dataset_load(dir, &ds, &diag);
 	if (rc < 0) {
 		LC_LOG(LC_LOG_ERR, "%s", diag.msg);
 		return LC_EXIT_DATA;
 	}
 
+	if (redetect) {
+		/* every sample needs its image: otherwise its recorded points would
+		 * be used unnoticed */
+		size_t without = 0, first = 0;
+		for (size_t i = 0; i < ds.n_samples; i++)
+			if (!ds.samples[i].image && !without++)
+				first = i;
+		if (without) {
+			LC_LOG(LC_LOG_ERR, "%s/dataset.yaml: --redetect: sample %zu has no image to detect in "
+			       "(%zu of %zu samples have none); drop --redetect to solve from the recorded "
+			       "points", dir, first, without, ds.n_samples);
+			lc_dataset_free(&ds);
+			return LC_EXIT_USAGE;
+		}
+	}
 	lc_solver_options opt;
 	lc_solver_options_default(&opt);
 	opt.full_closed_form_only = paper_start;
@@ -119,16 +151,18 @@ int lc_cmd_solve(int argc, char **argv)
 	lc_solution sol;
 	int exit_code = LC_EXIT_OK;
 	rc = lc_solve_dataset(&ds, &opt, redetect, &sol, &diag);
+	/* exit codes as everywhere (lc_exit_code): 4 for the data (also when they
+	 * cannot determine the cell) and the result file's I/O, 1 for no convergence */
 	switch (rc) {
 	case 0:
 		break;
 	case LC_EDATA:
 		LC_LOG(LC_LOG_ERR, "%s", diag.msg);
-		exit_code = LC_EXIT_DATA;
+		exit_code = lc_exit_code(rc);
 		goto out;
 	case LC_EDEGENERATE:
 		LC_LOG(LC_LOG_ERR, "%s: the data cannot determine the calibration: %s", dir, diag.msg);
-		exit_code = LC_EXIT_DATA;
+		exit_code = lc_exit_code(rc);
 		goto out;
 	case LC_ENOCONV:
 		if (!quiet)
@@ -136,11 +170,11 @@ int lc_cmd_solve(int argc, char **argv)
 		/* Keep the previous result valid: a failed calibration writes nothing. */
 		LC_LOG(LC_LOG_ERR, "%s: calibration did not converge (%s); %s left unchanged", dir, diag.msg,
 		       out_path);
-		exit_code = LC_EXIT_FAILED;
+		exit_code = lc_exit_code(rc);
 		goto out;
 	default:
 		LC_LOG(LC_LOG_ERR, "%s: solve failed: %s", dir, diag.msg);
-		exit_code = LC_EXIT_FAILED;
+		exit_code = lc_exit_code(rc);
 		goto out;
 	}
 	if (!quiet)
@@ -148,7 +182,7 @@ int lc_cmd_solve(int argc, char **argv)
 	rc = lc_result_write(out_path, &sol, 1, &diag);
 	if (rc < 0) {
 		LC_LOG(LC_LOG_ERR, "%s", diag.msg);
-		exit_code = LC_EXIT_FAILED;
+		exit_code = lc_exit_code(rc); /* 4: the result file, as with --calibrate */
 		goto out;
 	}
 	if (!quiet)

@@ -525,6 +525,7 @@ static void test_cli_options(void **state)
 		{ "--roi", "1000,1000,5,5", 2, "region of interest" },
 		{ "--band", "4", 2, "--band needs --predict" },
 		{ "--predict", "/nonexistent/pred.txt", 4, "cannot open" },
+		{ "--predict", "/dev/zero", 4, "prediction files must be regular files" },
 		{ "--predict", NULL, 4, ":2: expected 'u v'" },
 	};
 	for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
