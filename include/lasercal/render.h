@@ -132,6 +132,9 @@ typedef struct lc_scene_spec {
 	double angle;          /* stripe direction, degrees */
 	double sigma, amplitude; /* stripe profile sigma (px) and peak (DN in the laser's channel) */
 	double noise, ambient; /* sensor noise sigma and the surface's ambient level, DN */
+	double ambient_rgb[3]; /* the room light's colour as the camera records it (a white
+				* balance that is off: warm or cool light), the channels'
+				* responses to the ambient layer; all zero = 1, 1, 1 */
 } lc_scene_spec;
 
 /* Render scene sp into img (allocated by the caller: the scene's size, any

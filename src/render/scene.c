@@ -157,8 +157,15 @@ int lc_render_scene(const lc_scene_spec *sp, uint64_t seed, lc_image *img, lc_im
 	case LC_SCENE_WHITE_BOARD:
 		/* a bright white board in room light: the laser adds little to the
 		 * grey level, its channel clips in the core */
-		for (size_t i = 0; i < (size_t)W * H; i++)
-			cv.bg[i] += (float)(img->maxval * 0.86 - bgl);
+		{
+			/* exposed (as auto exposure would) so that the board's brightest
+			 * channel, not green, sits at 0.86 of the range */
+			double gmax = 1;
+			for (int k = 0; k < 3; k++)
+				gmax = fmax(gmax, sp->ambient_rgb[k]);
+			for (size_t i = 0; i < (size_t)W * H; i++)
+				cv.bg[i] += (float)(img->maxval * 0.86 / gmax - bgl);
+		}
 		break;
 	case LC_SCENE_CLIPPED:
 		/* the surface brightens along the stripe: part of it clips */
@@ -205,6 +212,7 @@ int lc_render_scene(const lc_scene_spec *sp, uint64_t seed, lc_image *img, lc_im
 	/* the camera: colour responses, noise, clipping */
 	lc_render_opts o = { .noise = sp->noise, .seed = seed * 31 + 7 };
 	laser_response(sp->color, o.laser_rgb);
+	memcpy(o.ambient_rgb, sp->ambient_rgb, sizeof o.ambient_rgb);
 	o.bayer = sp->bayer;
 	lc_image rgb = { 0 };
 	int grey_of_colour = lc_image_nchannels(img) == 1 && !sp->bayer && sp->color != LC_LASER_WHITE;

@@ -2,7 +2,12 @@
  * cells (lc_render_scene) x the ways a frame reaches the detector (grey as a
  * user converts it, with and without the laser-off frame; RGB with
  * --laser-color; a Bayer mosaic demosaiced as the v4l2 driver does; grey with
- * a predicted band). Per frame the answer is
+ * a predicted band; the RGB frame as a photograph's JPEG (quality 85, chroma
+ * subsampled) and the demosaiced mosaic, both without a laser-off frame).
+ * The room light is not white: each frame's ambient has a white-balance
+ * error (red and blue gains 0.85-1.15 and 0.8-1.2 of green's), so that
+ * colour contrast, not a perfectly grey world, tells the laser from white
+ * light. Per frame the answer is
  *   found: at most 10 % of the centres off the true stripe (> 2 px) and
  *          centres along at least a quarter of its visible length;
  *   wrong: more than 10 % of the centres elsewhere (the wrong candidate, or
@@ -24,9 +29,9 @@
 #include "lasercal/render.h"
 #include "lasercal/stripe.h"
 
-enum { DM_GREY, DM_GREY_OFF, DM_RGB, DM_RGB_OFF, DM_BAYER_OFF, DM_GREY_BAND, DM_MODES };
+enum { DM_GREY, DM_GREY_OFF, DM_RGB, DM_RGB_OFF, DM_BAYER_OFF, DM_GREY_BAND, DM_JPEG, DM_BAYER, DM_MODES };
 static const char *const dm_mode_names[DM_MODES] = { "grey", "grey+off", "rgb", "rgb+off", "bayer+off",
-						     "grey+band" };
+						     "grey+band", "jpeg", "bayer" };
 
 typedef struct dm_cell {
 	long frames, found, wrong, silent_wrong, miss, ambiguous;
@@ -80,6 +85,10 @@ static inline lc_scene_spec dm_spec(int kind, int W, int H, uint64_t seed, int t
 	sp.amplitude = 110;
 	sp.noise = 2.5;
 	sp.ambient = 40;
+	/* drawn last: the angles and widths stay those of the matrix before the tint */
+	sp.ambient_rgb[0] = 0.85 + 0.3 * lc_render_rng_uniform(&r);
+	sp.ambient_rgb[1] = 1;
+	sp.ambient_rgb[2] = 0.8 + 0.4 * lc_render_rng_uniform(&r);
 	return sp;
 }
 
@@ -89,7 +98,8 @@ static inline int dm_frame(dm_ctx *c, int kind, int mode, uint64_t seed, int tri
 {
 	lc_diag dg = { { 0 } };
 	lc_scene_spec sp = dm_spec(kind, c->W, c->H, seed, trial);
-	int rgb = mode == DM_RGB || mode == DM_RGB_OFF, bayer = mode == DM_BAYER_OFF;
+	int rgb = mode == DM_RGB || mode == DM_RGB_OFF || mode == DM_JPEG;
+	int bayer = mode == DM_BAYER_OFF || mode == DM_BAYER;
 	int use_off = mode == DM_GREY_OFF || mode == DM_RGB_OFF || mode == DM_BAYER_OFF;
 	int ch = rgb ? 3 : 1;
 	if (!c->img.data || lc_image_nchannels(&c->img) != ch) {
@@ -106,10 +116,23 @@ static inline int dm_frame(dm_ctx *c, int kind, int mode, uint64_t seed, int tri
 	const lc_image *in = &c->img, *bg = use_off ? &c->off : NULL;
 	if (bayer) {
 		if (lc_image_demosaic(&c->img, (lc_bayer)(sp.bayer - 1), &c->rgb, &dg) < 0 ||
-		    lc_image_demosaic(&c->off, (lc_bayer)(sp.bayer - 1), &c->rgb_off, &dg) < 0)
+		    (use_off && lc_image_demosaic(&c->off, (lc_bayer)(sp.bayer - 1), &c->rgb_off, &dg) < 0))
 			goto fail;
 		in = &c->rgb;
-		bg = &c->rgb_off;
+		bg = use_off ? &c->rgb_off : NULL;
+	}
+	if (mode == DM_JPEG) {
+		/* as a photograph reaches us: JPEG, its chroma at half resolution */
+		unsigned char *jpg = NULL;
+		size_t jlen = 0;
+		lc_image_free(&c->rgb);
+		int jrc = lc_image_encode_jpeg(&c->img, 85, &jpg, &jlen, &dg);
+		if (jrc == 0)
+			jrc = lc_image_decode_jpeg(jpg, jlen, "matrix.jpg", &c->rgb, &dg);
+		free(jpg);
+		if (jrc < 0)
+			goto fail;
+		in = &c->rgb;
 	}
 	lc_stripe_opts o;
 	lc_stripe_opts_default(&o);

@@ -13,7 +13,8 @@
  * Bound: sigma_b = sqrt(2 c / sqrt(pi)) sigma_n / a per centre
  * (shared/notes/platform-facts.md). Requirements per cell: RMS <= 1.15 sigma_b,
  * |bias| < 0.01 px, no error beyond 2 px, >= 2 points per 3 px of stripe.
- * Seeds printed; LC_SEED=N replays a run.
+ * Seeds printed; LC_SEED=N replays a run. LASERCAL_SAN_QUICK=1 (check-san)
+ * renders 1 pair per cell and 2 distractor frames per cell instead of 3.
  *
  * The distractor matrix (issue 16, tests/unit/detect_matrix.h): the
  * realistic scenes (edges, board margins, lamp lines, reflections, white
@@ -41,7 +42,9 @@
 #include "detect_matrix.h"
 #include "test_util.h"
 
-enum { W = 320, H = 240, PAIRS = 3 };
+enum { W = 320, H = 240 };
+/* frames per cell: fewer under the sanitizers (LASERCAL_SAN_QUICK=1, make check-san) */
+static int PAIRS = 3, FRAMES = 3;
 static const double angles[] = { 0, 15, 30, 45, 60, 75, 90, 105, 120, 135, 150, 165 };
 static const double widths[] = { 1.5, 2.5, 4, 6 };
 static const double snrs[] = { 10, 30, 100, 200 };
@@ -162,7 +165,6 @@ static void test_distractor_matrix(void **state)
 	(void)state;
 	const char *e = getenv("LC_MATRIX_SEED");
 	uint64_t seed = e && *e ? strtoull(e, NULL, 0) : 16;
-	enum { FRAMES = 3 };
 	dm_ctx c;
 	assert_int_equal(dm_init(&c, 320, 240), 0);
 	printf("# distractor matrix, 320x240 8-bit, %d frames per cell, LC_MATRIX_SEED=%llu\n", FRAMES,
@@ -171,7 +173,7 @@ static void test_distractor_matrix(void **state)
 	dm_cell tot[DM_MODES];
 	memset(tot, 0, sizeof tot);
 	long clean_bad = 0;
-	double worst_rms = 0;
+	double worst_rms = 0, worst_jpeg = 0;
 	for (int k = 0; k < LC_SCENE_COUNT; k++)
 		for (int m = 0; m < DM_MODES; m++) {
 			dm_cell cell = { 0 };
@@ -187,13 +189,16 @@ static void test_distractor_matrix(void **state)
 			tot[m].silent_wrong += cell.silent_wrong;
 			tot[m].miss += cell.miss;
 			tot[m].ambiguous += cell.ambiguous;
-			if (cell.n)
+			if (cell.n && m == DM_JPEG)
+				worst_jpeg = fmax(worst_jpeg, sqrt(cell.sq / (double)cell.n));
+			else if (cell.n)
 				worst_rms = fmax(worst_rms, sqrt(cell.sq / (double)cell.n));
 		}
 	for (int m = 0; m < DM_MODES; m++)
 		printf("# %-10s distractor scenes: %ld frames, wrong %ld (silent %ld), miss %ld, ambiguous %ld\n",
 		       dm_mode_names[m], tot[m].frames, tot[m].wrong, tot[m].silent_wrong, tot[m].miss, tot[m].ambiguous);
-	printf("# clean scenes ambiguous, wrong or missed: %ld; worst rms where found %.4f px\n", clean_bad, worst_rms);
+	printf("# clean scenes ambiguous, wrong or missed: %ld; worst rms where found %.4f px (jpeg %.4f px)\n",
+	       clean_bad, worst_rms, worst_jpeg);
 	fflush(stdout);
 	dm_free(&c);
 	assert_int_equal(clean_bad, 0);
@@ -203,11 +208,15 @@ static void test_distractor_matrix(void **state)
 		assert_true(tot[m].miss <= 1);
 	}
 	assert_true(worst_rms < 0.35);
+	assert_true(worst_jpeg < 0.5); /* JPEG's blocks and half-resolution chroma cost accuracy */
 }
 
 int main(void)
 {
 	base_seed = seed_from_env(clock_seed());
+	const char *quick = getenv("LASERCAL_SAN_QUICK");
+	if (quick && !strcmp(quick, "1"))
+		PAIRS = 1, FRAMES = 2; /* 2: a green and a red laser per cell */
 	printf("LC_SEED=%llu\n", (unsigned long long)base_seed);
 	const struct CMUnitTest tests[] = {
 		CASE("accuracy matrix: angles 0-165, sigma 1.5-6, A/N 10-200 within 1.15x CRB", test_matrix, NULL),
