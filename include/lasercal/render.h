@@ -120,6 +120,8 @@ typedef enum lc_scene_kind {
 	LC_SCENE_BEND,        /* an object under part of the stripe bends it (and is brighter) */
 	LC_SCENE_OFF_TARGET,  /* the board holds a third of the stripe; beyond it a dark door
 			       * frame with a bright edge beside the stripe */
+	LC_SCENE_GLINTS,      /* specular glints and short printed strokes of white light,
+			       * brighter than the laser, all over the frame */
 	LC_SCENE_COUNT
 } lc_scene_kind;
 const char *lc_scene_name(int kind);

@@ -9,6 +9,7 @@
 
 static const char *const scene_names[LC_SCENE_COUNT] = {
 	"clean", "edge", "margin", "line", "reflection", "white-board", "clipped", "bend", "off-target",
+	"glints",
 };
 
 const char *lc_scene_name(int kind)
@@ -202,6 +203,29 @@ int lc_render_scene(const lc_scene_spec *sp, uint64_t seed, lc_image *img, lc_im
 		lc_canvas_edge(&cv, px, py, sp->angle + 3 * side + (side < 0 ? 180 : 0), 1.8 * A, 1.5);
 		if (distractor)
 			rc = segment(distractor, px, py, a + 3 * side * M_PI / 180, -D, D);
+		break;
+	}
+	case LC_SCENE_GLINTS: {
+		/* specular glints (screw heads, a steel edge) and short printed
+		 * strokes (text on the board): small, brighter than the laser,
+		 * everywhere in the frame, some on the stripe */
+		for (int k = 0; k < 14; k++) {
+			double x = W * lc_render_rng_uniform(&r), y = H * lc_render_rng_uniform(&r);
+			lc_canvas_blob(&cv, x, y, 1.2 + 1.8 * lc_render_rng_uniform(&r),
+				       (1.5 + 1.5 * lc_render_rng_uniform(&r)) * A);
+		}
+		lc_canvas tmp;
+		if ((rc = lc_canvas_init(&tmp, W, H, diag)) < 0)
+			goto done;
+		for (int k = 0; k < 6 && rc == 0; k++) {
+			double x = W * lc_render_rng_uniform(&r), y = H * lc_render_rng_uniform(&r);
+			double len = (0.04 + 0.05 * lc_render_rng_uniform(&r)) * D;
+			if ((rc = segment(&lamp, x, y, M_PI * lc_render_rng_uniform(&r), -len / 2, len / 2)) == 0)
+				lc_canvas_stripe(&tmp, &lamp, 1.0, 1.5 * A);
+		}
+		for (size_t i = 0; i < (size_t)W * H; i++)
+			cv.bg[i] += tmp.laser[i];
+		lc_canvas_free(&tmp);
 		break;
 	}
 	default:
