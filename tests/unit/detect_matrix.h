@@ -47,6 +47,7 @@ typedef struct dm_ctx {
 	lc_polyline truth, distractor;
 	lc_stripe_result res;
 	double band_pts[8];
+	double sigma_scale; /* the stripes' widths times this (0: 1): wide stripes of large sensors */
 } dm_ctx;
 
 static inline int dm_init(dm_ctx *c, int W, int H)
@@ -98,6 +99,8 @@ static inline int dm_frame(dm_ctx *c, int kind, int mode, uint64_t seed, int tri
 {
 	lc_diag dg = { { 0 } };
 	lc_scene_spec sp = dm_spec(kind, c->W, c->H, seed, trial);
+	if (c->sigma_scale > 0)
+		sp.sigma *= c->sigma_scale;
 	int rgb = mode == DM_RGB || mode == DM_RGB_OFF || mode == DM_JPEG;
 	int bayer = mode == DM_BAYER_OFF || mode == DM_BAYER;
 	int use_off = mode == DM_GREY_OFF || mode == DM_RGB_OFF || mode == DM_BAYER_OFF;

@@ -1,7 +1,9 @@
 /* The detector's distractor matrix at full size (tests/unit/detect_matrix.h):
  * every realistic scene in every input mode, LC_FRAMES frames per cell
  * (default 30) of LC_W x LC_H (default 640 x 480) pixels; the wrong-stripe
- * and miss rates per mode and the accuracy where found. LC_SEED replays. */
+ * and miss rates per mode and the accuracy where found. LC_SEED replays;
+ * LC_SIGMA=F widens every stripe F times (sigma 1.5-3 px by default; the
+ * wide stripes of 1920x1080 cameras); LC_SCENE=NAME runs one scene. */
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -22,8 +24,11 @@ int main(void)
 	dm_ctx c;
 	if (dm_init(&c, W, H) < 0)
 		return 1;
-	printf("bench_detect_matrix: %dx%d 8-bit, %d frames per cell (green and red lasers alternating), LC_SEED=%llu\n",
-	       W, H, frames, (unsigned long long)seed);
+	const char *sg = getenv("LC_SIGMA");
+	c.sigma_scale = sg && *sg ? strtod(sg, NULL) : 1;
+	printf("bench_detect_matrix: %dx%d 8-bit, %d frames per cell (green and red lasers alternating), "
+	       "stripe sigma %.1f-%.1f px, LC_SEED=%llu\n",
+	       W, H, frames, 1.5 * c.sigma_scale, 3 * c.sigma_scale, (unsigned long long)seed);
 	dm_print_header(stdout);
 	dm_cell tot[DM_MODES], totd[DM_MODES];
 	memset(tot, 0, sizeof tot);
