@@ -56,6 +56,20 @@ static int segment(lc_polyline *pl, double cx, double cy, double a, double s0, d
 	return lc_polyline_push(pl, cx + s1 * cos(a), cy + s1 * sin(a));
 }
 
+/* A line of white light (a highlight, a lamp, a printed stroke): the
+ * stripe profile along pl added to the ambient layer, which the laser-off
+ * frame keeps. */
+static int add_light_line(lc_canvas *cv, const lc_polyline *pl, double sigma, double amplitude, lc_diag *diag)
+{
+	lc_canvas tmp;
+	LC_TRY(lc_canvas_init(&tmp, cv->width, cv->height, diag));
+	lc_canvas_stripe(&tmp, pl, sigma, amplitude);
+	for (size_t i = 0; i < (size_t)cv->width * cv->height; i++)
+		cv->bg[i] += tmp.laser[i];
+	lc_canvas_free(&tmp);
+	return 0;
+}
+
 int lc_render_scene(const lc_scene_spec *sp, uint64_t seed, lc_image *img, lc_image *off,
 		    lc_polyline *truth, lc_polyline *distractor, lc_diag *diag)
 {
@@ -95,15 +109,8 @@ int lc_render_scene(const lc_scene_spec *sp, uint64_t seed, lc_image *img, lc_im
 		lc_canvas_edge(&cv, px, py, sp->angle + 4 * side + (side < 0 ? 180 : 0), 1.2 * A, 1.0);
 		if ((rc = bent_line(&lamp, W, H, px, py, a + 4 * side * M_PI / 180, 0, 0, 0)) < 0)
 			goto done;
-		{
-			lc_canvas tmp;
-			if ((rc = lc_canvas_init(&tmp, W, H, diag)) < 0)
-				goto done;
-			lc_canvas_stripe(&tmp, &lamp, 1.2, 0.6 * A);
-			for (size_t i = 0; i < (size_t)W * H; i++)
-				cv.bg[i] += tmp.laser[i];
-			lc_canvas_free(&tmp);
-		}
+		if ((rc = add_light_line(&cv, &lamp, 1.2, 0.6 * A, diag)) < 0)
+			goto done;
 		if (distractor)
 			rc = lc_polyline_push(distractor, lamp.pts[0], lamp.pts[1]) < 0 ||
 					     lc_polyline_push(distractor, lamp.pts[2], lamp.pts[3]) < 0
@@ -132,13 +139,8 @@ int lc_render_scene(const lc_scene_spec *sp, uint64_t seed, lc_image *img, lc_im
 		/* a lamp or a printed line: a bright ridge of white light */
 		if ((rc = bent_line(&lamp, W, H, px, py, a + (side > 0 ? 0.5 : -0.6), 0, 0, 0)) < 0)
 			goto done;
-		lc_canvas tmp;
-		if ((rc = lc_canvas_init(&tmp, W, H, diag)) < 0)
+		if ((rc = add_light_line(&cv, &lamp, 1.2 * sp->sigma, 1.3 * A, diag)) < 0)
 			goto done;
-		lc_canvas_stripe(&tmp, &lamp, 1.2 * sp->sigma, 1.3 * A);
-		for (size_t i = 0; i < (size_t)W * H; i++)
-			cv.bg[i] += tmp.laser[i];
-		lc_canvas_free(&tmp);
 		if (distractor)
 			rc = lc_polyline_push(distractor, lamp.pts[0], lamp.pts[1]) < 0 ||
 					     lc_polyline_push(distractor, lamp.pts[2], lamp.pts[3]) < 0
@@ -214,18 +216,12 @@ int lc_render_scene(const lc_scene_spec *sp, uint64_t seed, lc_image *img, lc_im
 			lc_canvas_blob(&cv, x, y, 1.2 + 1.8 * lc_render_rng_uniform(&r),
 				       (1.5 + 1.5 * lc_render_rng_uniform(&r)) * A);
 		}
-		lc_canvas tmp;
-		if ((rc = lc_canvas_init(&tmp, W, H, diag)) < 0)
-			goto done;
 		for (int k = 0; k < 6 && rc == 0; k++) {
 			double x = W * lc_render_rng_uniform(&r), y = H * lc_render_rng_uniform(&r);
 			double len = (0.04 + 0.05 * lc_render_rng_uniform(&r)) * D;
 			if ((rc = segment(&lamp, x, y, M_PI * lc_render_rng_uniform(&r), -len / 2, len / 2)) == 0)
-				lc_canvas_stripe(&tmp, &lamp, 1.0, 1.5 * A);
+				rc = add_light_line(&cv, &lamp, 1.0, 1.5 * A, diag);
 		}
-		for (size_t i = 0; i < (size_t)W * H; i++)
-			cv.bg[i] += tmp.laser[i];
-		lc_canvas_free(&tmp);
 		break;
 	}
 	default:

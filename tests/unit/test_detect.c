@@ -498,33 +498,7 @@ static char tmpdir[256];
 /* Run lc_cmd_detect with stdout and stderr captured into files. */
 static int run_cli(int argc, char **argv, char *out, size_t outn, char *err, size_t errn)
 {
-	char po[512], pe[512];
-	snprintf(po, sizeof po, "%s/stdout", tmpdir);
-	snprintf(pe, sizeof pe, "%s/stderr", tmpdir);
-	fflush(stdout);
-	fflush(stderr);
-	int so = dup(1), se = dup(2);
-	int fo = open(po, O_WRONLY | O_CREAT | O_TRUNC, 0600), fe = open(pe, O_WRONLY | O_CREAT | O_TRUNC, 0600);
-	dup2(fo, 1);
-	dup2(fe, 2);
-	int rc = lc_cmd_detect(argc, argv);
-	fflush(stdout);
-	fflush(stderr);
-	dup2(so, 1);
-	dup2(se, 2);
-	close(so);
-	close(se);
-	close(fo);
-	close(fe);
-	FILE *f = fopen(po, "r");
-	size_t k = fread(out, 1, outn - 1, f);
-	out[k] = 0;
-	fclose(f);
-	f = fopen(pe, "r");
-	k = fread(err, 1, errn - 1, f);
-	err[k] = 0;
-	fclose(f);
-	return rc;
+	return run_captured(lc_cmd_detect, argc, argv, tmpdir, out, outn, err, errn);
 }
 
 static void write_scene(const scene *sc, const char *name, int png, lc_polyline *pl, char *path, size_t n)

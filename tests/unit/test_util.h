@@ -4,6 +4,7 @@
 #ifndef LASERCAL_TEST_UTIL_H
 #define LASERCAL_TEST_UTIL_H
 
+#include <fcntl.h>
 #include <ftw.h>
 #include <math.h>
 #include <stdint.h>
@@ -107,6 +108,43 @@ static inline double max_abs_diff(const double *a, const double *b, int n)
 	for (int i = 0; i < n; i++)
 		m = fmax(m, isnan(a[i] - b[i]) ? INFINITY : fabs(a[i] - b[i]));
 	return m;
+}
+
+/* Run a command's entry point (lc_cmd_detect, ...) with stdout and stderr
+ * captured into files in dir, then into out and err (NUL-terminated,
+ * truncated to their sizes). Its exit code. */
+static inline int run_captured(int (*cmd)(int, char **), int argc, char **argv, const char *dir, char *out,
+			       size_t outn, char *err, size_t errn)
+{
+	char po[512], pe[512];
+	snprintf(po, sizeof po, "%s/stdout", dir);
+	snprintf(pe, sizeof pe, "%s/stderr", dir);
+	fflush(stdout);
+	fflush(stderr);
+	int so = dup(1), se = dup(2);
+	int fo = open(po, O_WRONLY | O_CREAT | O_TRUNC, 0600), fe = open(pe, O_WRONLY | O_CREAT | O_TRUNC, 0600);
+	dup2(fo, 1);
+	dup2(fe, 2);
+	int rc = cmd(argc, argv);
+	fflush(stdout);
+	fflush(stderr);
+	dup2(so, 1);
+	dup2(se, 2);
+	close(so);
+	close(se);
+	close(fo);
+	close(fe);
+	char *bufs[2] = { out, err };
+	size_t lens[2] = { outn, errn };
+	const char *paths[2] = { po, pe };
+	for (int i = 0; i < 2; i++) {
+		FILE *f = fopen(paths[i], "r");
+		size_t k = f ? fread(bufs[i], 1, lens[i] - 1, f) : 0;
+		bufs[i][k] = 0;
+		if (f)
+			fclose(f);
+	}
+	return rc;
 }
 
 #endif
