@@ -21,8 +21,11 @@ static const char usage[] =
 	"              [--hand-sigma MM,DEG] [--pixel-sigma PX] [--robust] [-q]\n"
 	"                  solve from a recorded dataset directory (--hand-sigma 0,0: the\n"
 	"                  paper's estimator)\n"
-	"  --detect IMAGE [--background IMAGE] [--saturation DN]\n"
-	"                  print the stripe centres found in one image\n"
+	"  --detect IMAGE [--background IMAGE] [--laser-color red|green|blue|white]\n"
+	"               [--saturation DN] [--predict U1,V1,U2,V2[,HW] | --predict FILE\n"
+	"               [--band HW]] [--roi X,Y,W,H]\n"
+	"                  print the stripe centres found in one image ('# ambiguous: ...' when\n"
+	"                  another candidate has comparable evidence)\n"
 	"  --capture [-c FILE] [-o IMAGE] [--detect]\n"
 	"                  one frame through the configured camera, written as PNG, with its\n"
 	"                  size, format and timing; --detect: also its stripe centres\n"
@@ -57,7 +60,8 @@ static const struct command commands[] = {
 static const char *const value_options[] = { "-c", "--config", "-o", "--output", "-d", "--dataset",
 					     "-r", "--result", "-s", "--socket", "--state-dir", "-j",
 					     "--threads", "--hand-sigma", "--pixel-sigma", "-b",
-					     "--background", "--saturation", NULL };
+					     "--background", "--saturation", "--laser-color", "--predict",
+					     "--band", "--roi", NULL };
 
 static int takes_value(const char *arg)
 {

@@ -67,6 +67,16 @@ typedef struct lc_solver_config {
 	int robust_loss;       /* Cauchy loss on the stripe points */
 } lc_solver_config;
 
+/* camera: what the stripe detector is told in a run (lasercal/stripe.h). */
+typedef struct lc_detect_config {
+	int laser_color;        /* camera.laser_color: lc_laser_color, default white (grey) */
+	double search_band_px;  /* camera.search_band_px: half-width of the band around the stripe
+				 * the nominal cell predicts for each pose; 0 = the whole frame;
+				 * -1 = auto (the default): a quarter of the image diagonal */
+} lc_detect_config;
+/* The band's half-width for an image of w x h px (auto resolved). */
+double lc_config_search_band(const lc_detect_config *dc, int w, int h);
+
 /* service: lasercald -n only (src/service/; doc/service.md). */
 typedef struct lc_service_config {
 	double idle_timeout_s; /* a control-socket client silent this long is closed */
@@ -80,6 +90,7 @@ typedef struct lc_config {
 	lc_cell nominal;           /* nominal cell geometry, for planning */
 	lc_plane_change plane_change;
 	lc_driver_config camera, robot;
+	lc_detect_config detect;       /* camera.laser_color, camera.search_band_px */
 	lc_plan_config plan;
 	lc_safety_config safety;
 	lc_verify_config verify;

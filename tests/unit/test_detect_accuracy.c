@@ -13,7 +13,17 @@
  * Bound: sigma_b = sqrt(2 c / sqrt(pi)) sigma_n / a per centre
  * (shared/notes/platform-facts.md). Requirements per cell: RMS <= 1.15 sigma_b,
  * |bias| < 0.01 px, no error beyond 2 px, >= 2 points per 3 px of stripe.
- * Seeds printed; LC_SEED=N replays a run. */
+ * Seeds printed; LC_SEED=N replays a run. LASERCAL_SAN_QUICK=1 (check-san)
+ * renders 1 pair per cell and 2 distractor frames per cell instead of 3.
+ *
+ * The distractor matrix (issue 16, tests/unit/detect_matrix.h): the
+ * realistic scenes (edges, board margins, lamp lines, reflections, white
+ * boards, clipping, bends, stripes off the target) in every input mode, a
+ * few 320x240 frames per cell with a fixed seed (LC_MATRIX_SEED replays
+ * another; tools/bench/bench_detect_matrix runs the large one). Required:
+ * clean scenes never ambiguous, never wrong, never missed; with a laser-off
+ * frame, colour or a predicted band no wrong stripe and at most one miss per
+ * mode; plain grey never silently wrong (ambiguous is allowed). */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -29,9 +39,12 @@
 #include "lasercal/render.h"
 #include "lasercal/stripe.h"
 
+#include "detect_matrix.h"
 #include "test_util.h"
 
-enum { W = 320, H = 240, PAIRS = 3 };
+enum { W = 320, H = 240 };
+/* frames per cell: fewer under the sanitizers (LASERCAL_SAN_QUICK=1, make check-san) */
+static int PAIRS = 3, FRAMES = 3;
 static const double angles[] = { 0, 15, 30, 45, 60, 75, 90, 105, 120, 135, 150, 165 };
 static const double widths[] = { 1.5, 2.5, 4, 6 };
 static const double snrs[] = { 10, 30, 100, 200 };
@@ -44,6 +57,7 @@ static uint64_t base_seed;
 typedef struct cell_stats {
 	double rms, crb, ratio, bias, density;
 	long n, outliers;
+	long frames, ambiguous; /* frames flagged ambiguous (clean frames: should be none) */
 } cell_stats;
 
 static void run_cell(lc_stripe_detector *det, lc_canvas *cv, lc_image *img, double angle,
@@ -56,6 +70,7 @@ static void run_cell(lc_stripe_detector *det, lc_canvas *cv, lc_image *img, doub
 	double sum_sq = 0, sum = 0, len = 0;
 	long n = 0, nout = 0;
 	double m = 3 * c;
+	st->frames = st->ambiguous = 0;
 	for (int p = 0; p < PAIRS; p++) {
 		lc_render_rng r;
 		lc_render_rng_seed(&r, seed + (uint64_t)p);
@@ -69,6 +84,8 @@ static void run_cell(lc_stripe_detector *det, lc_canvas *cv, lc_image *img, doub
 			lc_render_opts o = { .noise = sn, .seed = seed * 7919 + (uint64_t)p, .antithetic = anti };
 			assert_int_equal(lc_render_finish(cv, &o, img, &dg), 0);
 			assert_int_equal(lc_stripe_detect(det, img, NULL, &res, &dg), 0);
+			st->frames++;
+			st->ambiguous += res.ambiguous;
 			len += 0.5 * lc_polyline_length_in(&pl, m, m, W - 1 - m, H - 1 - m);
 			for (size_t i = 0; i < res.n; i++) {
 				double u = res.pts[i].u, v = res.pts[i].v, e;
@@ -104,7 +121,7 @@ static void test_matrix(void **state)
 	assert_int_equal(lc_canvas_init(&cv, W, H, NULL), 0);
 	assert_int_equal(lc_image_alloc(&img, W, H, 16, 0, NULL), 0);
 	double worst_ratio = 0, worst_bias = 0, min_density = INFINITY;
-	long outliers = 0, cells = 0, failed = 0;
+	long outliers = 0, cells = 0, failed = 0, frames = 0, ambiguous = 0;
 	printf("# accuracy matrix, %dx%d 16-bit, %d antithetic pairs per cell, LC_SEED=%llu\n", W, H,
 	       PAIRS, (unsigned long long)base_seed);
 	printf("# angle  sigma  A/N     n   rms_px   crb_px  rms/crb   bias_px  outl  pts/px\n");
@@ -123,11 +140,15 @@ static void test_matrix(void **state)
 				worst_bias = fmax(worst_bias, fabs(st.bias));
 				min_density = fmin(min_density, st.density);
 				outliers += st.outliers;
+				frames += st.frames;
+				ambiguous += st.ambiguous;
 				failed += !ok;
 				cells++;
 			}
 	printf("# %ld cells: worst rms/crb %.3f, worst |bias| %.5f px, outliers %ld, min density %.3f pts/px, %ld failed\n",
 	       cells, worst_ratio, worst_bias, outliers, min_density, failed);
+	printf("# ambiguous (plain grey, no cue: rivals from 5 %% flagged) in %ld of %ld clean frames\n", ambiguous,
+	       frames);
 	fflush(stdout);
 	lc_image_free(&img);
 	lc_canvas_free(&cv);
@@ -136,14 +157,70 @@ static void test_matrix(void **state)
 	assert_true(worst_bias < 0.01);
 	assert_int_equal(outliers, 0);
 	assert_true(min_density >= 2.0 / 3.0);
+	assert_true(ambiguous * 100 <= frames); /* rare: at most 1 % of clean frames */
+}
+
+static void test_distractor_matrix(void **state)
+{
+	(void)state;
+	const char *e = getenv("LC_MATRIX_SEED");
+	uint64_t seed = e && *e ? strtoull(e, NULL, 0) : 16;
+	dm_ctx c;
+	assert_int_equal(dm_init(&c, 320, 240), 0);
+	printf("# distractor matrix, 320x240 8-bit, %d frames per cell, LC_MATRIX_SEED=%llu\n", FRAMES,
+	       (unsigned long long)seed);
+	dm_print_header(stdout);
+	dm_cell tot[DM_MODES];
+	memset(tot, 0, sizeof tot);
+	long clean_bad = 0;
+	double worst_rms = 0, worst_jpeg = 0;
+	for (int k = 0; k < LC_SCENE_COUNT; k++)
+		for (int m = 0; m < DM_MODES; m++) {
+			dm_cell cell = { 0 };
+			for (int t = 0; t < FRAMES; t++)
+				assert_int_equal(dm_frame(&c, k, m, seed * 1000003 + (uint64_t)(k * 7919 + m * 104729 + t), t, &cell), 0);
+			dm_print_cell(stdout, k, m, &cell);
+			if (k == LC_SCENE_CLEAN) {
+				clean_bad += cell.ambiguous + cell.wrong + cell.miss;
+				continue;
+			}
+			tot[m].frames += cell.frames;
+			tot[m].wrong += cell.wrong;
+			tot[m].silent_wrong += cell.silent_wrong;
+			tot[m].miss += cell.miss;
+			tot[m].ambiguous += cell.ambiguous;
+			if (cell.n && m == DM_JPEG)
+				worst_jpeg = fmax(worst_jpeg, sqrt(cell.sq / (double)cell.n));
+			else if (cell.n)
+				worst_rms = fmax(worst_rms, sqrt(cell.sq / (double)cell.n));
+		}
+	for (int m = 0; m < DM_MODES; m++)
+		printf("# %-10s distractor scenes: %ld frames, wrong %ld (silent %ld), miss %ld, ambiguous %ld\n",
+		       dm_mode_names[m], tot[m].frames, tot[m].wrong, tot[m].silent_wrong, tot[m].miss, tot[m].ambiguous);
+	printf("# clean scenes ambiguous, wrong or missed: %ld; worst rms where found %.4f px (jpeg %.4f px)\n",
+	       clean_bad, worst_rms, worst_jpeg);
+	fflush(stdout);
+	dm_free(&c);
+	assert_int_equal(clean_bad, 0);
+	assert_int_equal(tot[DM_GREY].silent_wrong, 0);
+	for (int m = DM_GREY_OFF; m < DM_MODES; m++) {
+		assert_int_equal(tot[m].wrong, 0);
+		assert_true(tot[m].miss <= 1);
+	}
+	assert_true(worst_rms < 0.35);
+	assert_true(worst_jpeg < 0.5); /* JPEG's blocks and half-resolution chroma cost accuracy */
 }
 
 int main(void)
 {
 	base_seed = seed_from_env(clock_seed());
+	const char *quick = getenv("LASERCAL_SAN_QUICK");
+	if (quick && !strcmp(quick, "1"))
+		PAIRS = 1, FRAMES = 2; /* 2: a green and a red laser per cell */
 	printf("LC_SEED=%llu\n", (unsigned long long)base_seed);
 	const struct CMUnitTest tests[] = {
 		CASE("accuracy matrix: angles 0-165, sigma 1.5-6, A/N 10-200 within 1.15x CRB", test_matrix, NULL),
+		CASE("distractor matrix: realistic scenes x grey/colour/Bayer, laser-off frame, band", test_distractor_matrix, NULL),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
