@@ -2,14 +2,16 @@
  *
  *   lasercal-synth --cell paper-sim|paper-real --out DIR [--seed N]
  *                  [--noise PX,MM,DEG] [--groups M --directions N --steps K
- *                  --step-mm S --points L]
+ *                  --step-mm S --points L] [--wrong F [--wrong-kinds K,...]]
+ *                  [--missing F [--missing-starts N]]
  *
  * DIR/dataset.yaml  the dataset (DESIGN.md "Dataset directory, version 1"),
  *                   hand poses as commanded, stripe points from the true poses
  * DIR/truth.yaml    the true cell in the result-file format
- * DIR/synth.yaml    how it was made (cell, seed, noise, plan) and every
+ * DIR/synth.yaml    how it was made (cell, seed, noise, plan, spoilers), every
  *                   sample's true hand pose, for replaying and for studies of
- *                   the hand-pose error
+ *                   the hand-pose error, and which samples are wrong and which
+ *                   poses are missing (src/sim/spoil.c)
  */
 #include <errno.h>
 #include <getopt.h>
@@ -24,6 +26,7 @@
 #include "lasercal/dataset.h"
 #include "lasercal/result.h"
 #include "lasercal/solver.h"
+#include "lasercal/spoil.h"
 #include "lasercal/synth.h"
 #include "lasercal/yaml_util.h"
 
@@ -44,6 +47,12 @@ static void usage(FILE *f)
 		"  --steps K            steps per direction (default 3)\n"
 		"  --step-mm S          step length, mm (default 20)\n"
 		"  --points L           stripe points per image (default 60)\n"
+		"  --wrong F            replace the points of this fraction (0..1) of the samples by a\n"
+		"                       wrong stripe (what a detector may find instead of the laser)\n"
+		"  --wrong-kinds K,...  of: line (elsewhere), curve (elsewhere), reflection (shifted\n"
+		"                       4-30 px, turned up to 3 deg), other-pose; default all, in turn\n"
+		"  --missing F          leave out this fraction (0..1) of the poses\n"
+		"  --missing-starts N   at least N of them group start poses (default 0)\n"
 		"  -h, --help\n",
 		prog);
 }
@@ -133,9 +142,35 @@ static int write_truth(const char *dir, const lc_cell *cell, size_t n_samples, s
 	return rc;
 }
 
+/* "line,curve,...": the lc_spoil_options.kinds mask; -1 when a name is unknown. */
+static int parse_kinds(const char *arg, unsigned *mask)
+{
+	*mask = 0;
+	char buf[256];
+	snprintf(buf, sizeof buf, "%s", arg);
+	for (char *save = NULL, *t = strtok_r(buf, ",", &save); t; t = strtok_r(NULL, ",", &save)) {
+		int k;
+		for (k = 1; k < LC_SPOIL_KINDS; k++)
+			if (!strcmp(t, lc_spoil_kind_name((lc_spoil_kind)k)))
+				break;
+		if (k == LC_SPOIL_KINDS)
+			return -1;
+		*mask |= 1u << k;
+	}
+	return *mask ? 0 : -1;
+}
+
+typedef struct spoil_record {
+	const lc_spoil_options *opt;
+	const int *kind;       /* per sample written */
+	const size_t *orig;    /* per sample written: index in the plan */
+	const lc_synth_sample *plan;  /* the plan's poses, before removal (NULL: none missing) */
+	size_t n_plan;
+} spoil_record;
+
 static int write_meta(const char *dir, const char *cell_name, uint64_t seed,
 		      const lc_synth_noise *noise, const lc_synth_plan_options *opt,
-		      const lc_synth_sample *s, size_t n, lc_diag *diag)
+		      const lc_synth_sample *s, size_t n, const spoil_record *sp, lc_diag *diag)
 {
 	char *path = join(dir, "synth.yaml");
 	if (!path)
@@ -165,6 +200,34 @@ static int write_meta(const char *dir, const char *cell_name, uint64_t seed,
 		lc_yaml_put_doubles(f, s[i].true_t, 3);
 		fputc('\n', f);
 	}
+	if (sp) {
+		fprintf(f, "spoil:\n  wrong_fraction: %s\n", lc_yaml_fmt_double(b, sp->opt->wrong_fraction));
+		fprintf(f, "  missing_fraction: %s\n  missing_starts: %d\n", lc_yaml_fmt_double(b, sp->opt->missing_fraction),
+			sp->opt->missing_starts);
+		fputs("wrong:   # samples of dataset.yaml (0-based) whose points are not their stripe\n", f);
+		size_t nw = 0;
+		for (size_t i = 0; i < n; i++)
+			if (sp->kind[i]) {
+				fprintf(f, "  - {sample: %zu, kind: %s}\n", i, lc_spoil_kind_name((lc_spoil_kind)sp->kind[i]));
+				nw++;
+			}
+		if (!nw)
+			fputs("  []\n", f);
+		fputs("missing:   # plan poses left out of dataset.yaml\n", f);
+		size_t k = 0, nm = 0;
+		for (size_t j = 0; sp->plan && j < sp->n_plan; j++) {
+			if (k < n && sp->orig[k] == j) {
+				k++;
+				continue;
+			}
+			const lc_synth_sample *x = &sp->plan[j];
+			fprintf(f, "  - {plane: %d, group: %d, direction: %d, step: %d}\n", x->plane, x->group, x->direction,
+				x->step);
+			nm++;
+		}
+		if (!nm)
+			fputs("  []\n", f);
+	}
 	int bad = ferror(f);
 	if (fclose(f) != 0 || bad) {
 		int rc = lc_fail(diag, LC_EIO, "%s: write failed", path);
@@ -177,7 +240,8 @@ static int write_meta(const char *dir, const char *cell_name, uint64_t seed,
 
 int main(int argc, char **argv)
 {
-	enum { O_CELL = 256, O_OUT, O_SEED, O_NOISE, O_GROUPS, O_DIRS, O_STEPS, O_STEPMM, O_POINTS };
+	enum { O_CELL = 256, O_OUT, O_SEED, O_NOISE, O_GROUPS, O_DIRS, O_STEPS, O_STEPMM, O_POINTS, O_WRONG, O_KINDS,
+	       O_MISSING, O_MSTARTS };
 	static const struct option longopts[] = {
 		{ "cell", required_argument, NULL, O_CELL },
 		{ "out", required_argument, NULL, O_OUT },
@@ -188,6 +252,10 @@ int main(int argc, char **argv)
 		{ "steps", required_argument, NULL, O_STEPS },
 		{ "step-mm", required_argument, NULL, O_STEPMM },
 		{ "points", required_argument, NULL, O_POINTS },
+		{ "wrong", required_argument, NULL, O_WRONG },
+		{ "wrong-kinds", required_argument, NULL, O_KINDS },
+		{ "missing", required_argument, NULL, O_MISSING },
+		{ "missing-starts", required_argument, NULL, O_MSTARTS },
 		{ "help", no_argument, NULL, 'h' },
 		{ NULL, 0, NULL, 0 },
 	};
@@ -197,6 +265,8 @@ int main(int argc, char **argv)
 	lc_synth_noise noise = { 0, 0, 0 };
 	lc_synth_plan_options opt;
 	lc_synth_plan_options_default(&opt);
+	lc_spoil_options spo = { 0, 0, 0, 0, 0 };
+	int spoil = 0;
 
 	int c;
 	opterr = 0;
@@ -239,6 +309,25 @@ int main(int argc, char **argv)
 		case O_POINTS:
 			if (parse_int(optarg, &opt.points_per_stripe) < 0)
 				return usage_error("--points '%s': not an integer", optarg);
+			break;
+		case O_WRONG:
+			if (parse_double(optarg, &spo.wrong_fraction) < 0 || !(spo.wrong_fraction >= 0 && spo.wrong_fraction <= 1))
+				return usage_error("--wrong '%s': a fraction 0..1", optarg);
+			spoil = 1;
+			break;
+		case O_KINDS:
+			if (parse_kinds(optarg, &spo.kinds) < 0)
+				return usage_error("--wrong-kinds '%s': names from line, curve, reflection, other-pose", optarg);
+			break;
+		case O_MISSING:
+			if (parse_double(optarg, &spo.missing_fraction) < 0 ||
+			    !(spo.missing_fraction >= 0 && spo.missing_fraction < 1))
+				return usage_error("--missing '%s': a fraction 0..1 (under 1)", optarg);
+			spoil = 1;
+			break;
+		case O_MSTARTS:
+			if (parse_int(optarg, &spo.missing_starts) < 0 || spo.missing_starts < 0)
+				return usage_error("--missing-starts '%s': a number >= 0", optarg);
 			break;
 		case 'h': usage(stdout); return LC_EXIT_OK;
 		case ':':
@@ -291,15 +380,43 @@ int main(int argc, char **argv)
 		lc_synth_free(s, n);
 		return lc_exit_code(rc);
 	}
+	/* spoilers: the plan's poses are kept for naming the missing ones */
+	lc_synth_sample *plan = NULL;
+	size_t n_plan = n, *orig = NULL;
+	int *kind = NULL;
+	if (spoil) {
+		spo.image_px = noise.image_px;
+		plan = malloc(n * sizeof *plan);
+		orig = malloc(n * sizeof *orig);
+		kind = malloc(n * sizeof *kind);
+		if (!plan || !orig || !kind) {
+			fprintf(stderr, "%s: out of memory\n", prog);
+			return LC_EXIT_FAILED;
+		}
+		for (size_t i = 0; i < n; i++) {
+			plan[i] = s[i];
+			plan[i].uv = NULL;
+		}
+		rc = lc_spoil_samples(&cell, s, &n, &spo, seed, kind, orig, &diag);
+		if (rc < 0) {
+			fprintf(stderr, "%s: cannot spoil: %s\n", prog, diag.msg);
+			lc_synth_free(s, n);
+			return lc_exit_code(rc);
+		}
+	}
 	size_t points = 0;
 	for (size_t i = 0; i < n; i++)
 		points += s[i].n_points;
+	spoil_record rec = { &spo, kind, orig, plan, n_plan };
 	rc = lc_synth_write_dataset(out, &cell, s, n, &diag);
 	if (rc == 0)
 		rc = write_truth(out, &cell, n, points, &diag);
 	if (rc == 0)
-		rc = write_meta(out, cell_name, seed, &noise, &opt, s, n, &diag);
+		rc = write_meta(out, cell_name, seed, &noise, &opt, s, n, spoil ? &rec : NULL, &diag);
 	lc_synth_free(s, n);
+	free(plan);
+	free(orig);
+	free(kind);
 	if (rc < 0) {
 		fprintf(stderr, "%s: %s\n", prog, diag.msg);
 		return lc_exit_code(rc);

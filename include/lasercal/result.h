@@ -16,8 +16,14 @@ extern "C" {
  * link, so PATH never disappears). On error (LC_EIO, the message names the
  * path and the errno text) PATH is untouched and PATH.tmp removed. Numbers
  * read back bit-identical; NaN is written .nan. Besides the contract's keys,
- * fit carries start, starts_tried, iterations, cost and seconds. */
+ * fit carries start, starts_tried, iterations, cost and seconds, the noise
+ * model and the samples left out (doc/formats.md). */
 int lc_result_write(const char *path, const lc_solution *sol, int keep_prev, lc_diag *diag);
+/* Where a result that did not converge goes, beside PATH so that PATH (the
+ * last good calibration) stays: PATH with ".unconverged" before its ".yaml"
+ * or ".yml", else appended (lasercal-result.yaml ->
+ * lasercal-result.unconverged.yaml). LC_EINVAL when it does not fit. */
+int lc_result_unconverged_path(const char *path, char *out, size_t size);
 /* Read a result file back: the main values into refined, closed_form, sigma
  * and fit. LC_EDATA with "FILE:LINE: key 'sigma.camera.fu': ..." on error.
  * sigma, fit and closed_form may be absent (a hand-written truth file): then

@@ -20,7 +20,21 @@ typedef struct lc_cell_sigma {
 	double camera_t[3];
 	double laser_a[3];
 	double plane_a[LC_MAX_PLANES][3];
+	/* predicted 1-sigma positioning error per working plane, mm: RMS over the
+	 * image grid of lc_positioning_error of the error of a back-projected
+	 * pixel (result sigma.positioning_mm) */
+	double positioning_mm[LC_MAX_PLANES];
 } lc_cell_sigma;
+
+/* A sample left out of the estimate (result fit.rejected). */
+#define LC_MAX_REJECTED 512
+typedef struct lc_rejected_sample {
+	int sample;         /* index in the solver's order (lc_solve_dataset: in dataset.yaml's) */
+	int plane, group, direction, step;
+	double rms_px;      /* RMS of its points' residuals against the fit, px */
+	char reason[48];    /* e.g. "stripe off its pose's line (12.3 px)" */
+	char image[80];     /* its image (lc_solve_dataset), "" if none */
+} lc_rejected_sample;
 
 typedef struct lc_solution {
 	lc_cell closed_form;   /* the start that won, before refinement */
@@ -45,6 +59,17 @@ typedef struct lc_solution {
 				* detector (each sample weighted by its own point_sigma,
 				* pixel_sigma their median) */
 	int robust_loss;       /* 1 = Cauchy loss on the points */
+	/* The hand-pose noise: 0 = none (the paper's estimator was asked for),
+	 * 1 = configured (given in the options), 2 = estimated from the data. */
+	int hand_sigma_source;
+	double hand_sigma_est_mm, hand_sigma_est_deg; /* what the data say (also when
+				* configured), 1 sigma per axis; NaN when not estimated */
+	size_t points_trimmed; /* points beyond 5 sigma of their stripe's curve, left out */
+	/* Samples left out: inconsistent with the others or undeterminable. The
+	 * list holds the first LC_MAX_REJECTED; n_rejected counts them all. */
+	size_t n_rejected;
+	lc_rejected_sample rejected[LC_MAX_REJECTED];
+	char failure[256];     /* when not converged: what is wrong, for the user */
 } lc_solution;
 
 typedef struct lc_solver_options {
@@ -62,6 +87,16 @@ typedef struct lc_solver_options {
 	double pixel_sigma;            /* stripe-point noise, px; 0 = estimated from the
 					* scatter of each stripe about its own curve */
 	int robust_loss;               /* 1 = Cauchy loss on stripe points, scale 2.385 x pixel noise */
+	/* Default 1: with both hand sigmas 0, estimate the robot's hand-pose noise
+	 * from the data and use the errors-in-variables model with it. 0 = hand
+	 * sigmas 0 mean the paper's estimator (eq. 26). */
+	int estimate_hand_sigma;
+	/* Default 1: test every sample against the noise model, leave the
+	 * inconsistent ones out and solve again; a fit that still fails, or from
+	 * which more than max_reject_fraction of the samples had to go, is not
+	 * converged. 0 = every sample used, no test. */
+	int reject_outliers;
+	double max_reject_fraction;    /* default 0.2 */
 } lc_solver_options;
 
 /* One image: the hand pose read back from the robot and its stripe centres. */
@@ -86,8 +121,10 @@ lc_solver *lc_solver_create(const lc_solver_options *opt);
 /* Copies the sample. 0 or LC_EINVAL (message in lc_solver_error). */
 int lc_solver_add_sample(lc_solver *s, const lc_sample_in *sample);
 /* 0 on a converged calibration; LC_EDEGENERATE when the data cannot determine
- * the solution (the message names the condition that failed), LC_ENOCONV when
- * no start converged (out still holds the best attempt). */
+ * the solution (the message names the condition that failed and the poses
+ * that would fix it), LC_ENOCONV when no start converged or the fit is not
+ * consistent with the noise model (out still holds the best attempt, with
+ * converged 0 and out->failure saying what is wrong). */
 int lc_solver_solve(lc_solver *s, lc_solution *out);
 /* The closed form alone (the paper's, or constrained when `constrained`). */
 int lc_solver_closed_form(lc_solver *s, int constrained, lc_cell *out);

@@ -17,18 +17,23 @@
 static void solve_usage(FILE *f)
 {
 	fputs("usage: lasercald --solve DIR [-o RESULT] [--redetect] [--paper-start] [--no-report] [--threads N]\n"
-	      "                 [--hand-sigma MM,DEG] [--pixel-sigma PX] [--robust] [-q]\n"
+	      "                 [--hand-sigma MM,DEG] [--pixel-sigma PX] [--robust] [--keep-all] [-q] [-v]\n"
 	      "  DIR            dataset directory (DIR/dataset.yaml, lasercal_dataset: 1)\n"
-	      "  -o RESULT      result file (default " DEFAULT_RESULT "; the previous one is kept as RESULT.prev)\n"
+	      "  -o RESULT      result file (default " DEFAULT_RESULT "; the previous one is kept as RESULT.prev;\n"
+	      "                 a calibration that fails its tests goes to RESULT's name with .unconverged\n"
+	      "                 before .yaml, RESULT stays)\n"
 	      "  --redetect     detect the stripes in the images even where points are recorded\n"
 	      "  --no-report    do not write the report files next to the result\n"
 	      "  --paper-start  only the paper's closed form as the start (no robust starts)\n"
 	      "  --threads N    solver threads (default 1)\n"
-	      "  --hand-sigma MM,DEG  the robot's hand-pose accuracy (1 sigma per axis): errors-in-variables\n"
-	      "                 refinement with a correction of every hand pose; 0,0 (default) = the paper's eq. 26\n"
+	      "  --hand-sigma MM,DEG  the robot's hand-pose accuracy (1 sigma per axis) for the errors-in-variables\n"
+	      "                 refinement (a correction of every hand pose); default: estimated from the data;\n"
+	      "                 0,0 = the hand poses are exact (the paper's eq. 26)\n"
 	      "  --pixel-sigma PX  stripe-point noise for the weighting (default: estimated from the data)\n"
 	      "  --robust       Cauchy loss on the stripe points (outliers), scale from the point noise\n"
-	      "  -q             no summary\n",
+	      "  --keep-all     use every sample: no test against the noise model, nothing left out\n"
+	      "  -q             no summary\n"
+	      "  -v             the solver's progress (each start, round, test, refinement) on stderr\n",
 	      f);
 }
 
@@ -57,16 +62,19 @@ int lc_cmd_solve(int argc, char **argv)
 		{ "hand-sigma", required_argument, NULL, 'H' },
 		{ "pixel-sigma", required_argument, NULL, 'X' },
 		{ "robust", no_argument, NULL, 'B' },
+		{ "keep-all", no_argument, NULL, 'K' },
 		{ "quiet", no_argument, NULL, 'q' },
+		{ "verbose", no_argument, NULL, 'v' },
 		{ "help", no_argument, NULL, 'h' },
 		{ NULL, 0, NULL, 0 },
 	};
 	const char *out_path = DEFAULT_RESULT;
-	int paper_start = 0, threads = 1, quiet = 0, redetect = 0, no_report = 0, robust = 0, c;
+	int paper_start = 0, threads = 1, quiet = 0, redetect = 0, no_report = 0, robust = 0, keep_all = 0,
+	    hand_given = 0, c;
 	double hand_mm = 0, hand_deg = 0, pixel_sigma = 0;
 	char *end;
 	optind = 1;
-	while ((c = getopt_long(argc, argv, "o:qhj:", longopts, NULL)) != -1) {
+	while ((c = getopt_long(argc, argv, "o:qhj:v", longopts, NULL)) != -1) {
 		switch (c) {
 		case 'o': out_path = optarg; break;
 		case 'P': paper_start = 1; break;
@@ -74,13 +82,16 @@ int lc_cmd_solve(int argc, char **argv)
 		case 'N': no_report = 1; break;
 		case 'j': threads = atoi(optarg); break;
 		case 'q': quiet = 1; break;
+		case 'v': lc_log_level = LC_LOG_DEBUG; break;
 		case 'B': robust = 1; break;
+		case 'K': keep_all = 1; break;
 		case 'H':
 			if (parse_hand_sigma(optarg, &hand_mm, &hand_deg) < 0) {
 				LC_LOG(LC_LOG_ERR, "--hand-sigma '%s': expected MM,DEG, two numbers with "
 				       "0 <= MM <= 100 and 0 <= DEG <= 10 (e.g. 0.05,0.01)", optarg);
 				return LC_EXIT_USAGE;
 			}
+			hand_given = 1;
 			break;
 		case 'X':
 			pixel_sigma = strtod(optarg, &end);
@@ -116,6 +127,8 @@ int lc_cmd_solve(int argc, char **argv)
 	opt.hand_sigma_deg = hand_deg;
 	opt.pixel_sigma = pixel_sigma;
 	opt.robust_loss = robust;
+	opt.estimate_hand_sigma = !hand_given; /* --hand-sigma 0,0: exact hand poses */
+	opt.reject_outliers = !keep_all;
 	lc_solution sol;
 	int exit_code = LC_EXIT_OK;
 	rc = lc_solve_dataset(&ds, &opt, redetect, &sol, &diag);
@@ -130,14 +143,25 @@ int lc_cmd_solve(int argc, char **argv)
 		LC_LOG(LC_LOG_ERR, "%s: the data cannot determine the calibration: %s", dir, diag.msg);
 		exit_code = LC_EXIT_DATA;
 		goto out;
-	case LC_ENOCONV:
+	case LC_ENOCONV: {
 		if (!quiet)
 			lc_result_print_summary(stdout, &sol, NULL);
-		/* Keep the previous result valid: a failed calibration writes nothing. */
-		LC_LOG(LC_LOG_ERR, "%s: calibration did not converge (%s); %s left unchanged", dir, diag.msg,
-		       out_path);
+		/* Keep the previous result valid: the failed one goes beside it,
+		 * with its report (the overlays show the samples left out). */
+		char side[4096];
+		lc_diag why = { "" };
+		int wrc = lc_result_unconverged_path(out_path, side, sizeof side);
+		if (wrc == 0 && sol.refined.n_planes > 0)
+			wrc = lc_result_write(side, &sol, 0, &why);
+		else
+			wrc = -1;
+		if (wrc == 0 && !no_report && lc_report_write(side, &sol, &ds, NULL, &why) < 0)
+			LC_LOG(LC_LOG_WARN, "report: %s", why.msg);
+		LC_LOG(LC_LOG_ERR, "%s: calibration failed: %s; %s left unchanged%s%s", dir, diag.msg, out_path,
+		       wrc == 0 ? ", the unconverged result written to " : "", wrc == 0 ? side : "");
 		exit_code = LC_EXIT_FAILED;
 		goto out;
+	}
 	default:
 		LC_LOG(LC_LOG_ERR, "%s: solve failed: %s", dir, diag.msg);
 		exit_code = LC_EXIT_FAILED;

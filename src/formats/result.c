@@ -93,6 +93,29 @@ static void put_sigma(FILE *f, int n_planes, const lc_cell_sigma *s)
 	fputs("  laser_in_hand:\n", f);
 	put_vec(f, 4, "a", s->laser_a, 3);
 	put_planes(f, 2, n_planes, (const double (*)[3])s->plane_a);
+	/* extension (doc/formats.md): predicted 1-sigma positioning error per plane */
+	put_vec(f, 2, "positioning_mm", s->positioning_mm, (size_t)n_planes);
+}
+
+/* extension (doc/formats.md): the samples left out of the estimate */
+static void put_rejected(FILE *f, const lc_solution *sol)
+{
+	size_t n = sol->n_rejected < LC_MAX_REJECTED ? sol->n_rejected : LC_MAX_REJECTED;
+	if (n == 0) {
+		fputs("  rejected: []\n", f);
+		return;
+	}
+	fputs("  rejected:\n", f);
+	for (size_t i = 0; i < n; i++) {
+		const lc_rejected_sample *r = &sol->rejected[i];
+		char reason[sizeof r->reason + 1], b[LC_YAML_NUM_MAX];
+		snprintf(reason, sizeof reason, "%.*s", (int)sizeof r->reason, r->reason);
+		fprintf(f, "    - {sample: %d, reason: ", r->sample);
+		lc_yaml_put_string(f, reason);
+		fprintf(f, ", rms_px: %s}\n", lc_yaml_fmt_double(b, r->rms_px));
+	}
+	if (sol->n_rejected > n)
+		fprintf(f, "  rejected_count: %zu   # the list holds the first %zu\n", sol->n_rejected, n);
 }
 
 static void put_result(FILE *f, const lc_solution *sol)
@@ -136,6 +159,22 @@ static void put_result(FILE *f, const lc_solution *sol)
 			fprintf(f, "  pixel_sigma_source: %s\n",
 				sol->pixel_sigma_estimated == 2 ? "detector" : sol->pixel_sigma_estimated ? "data" : "given");
 		fprintf(f, "  robust_loss: %s\n", sol->robust_loss ? "cauchy" : "none");
+		static const char *const src[3] = { "none", "configured", "estimated" };
+		fprintf(f, "  hand_sigma_source: %s\n", src[sol->hand_sigma_source >= 0 && sol->hand_sigma_source <= 2 ?
+								  sol->hand_sigma_source : 0]);
+		if (!isnan(sol->hand_sigma_est_mm)) {
+			const double he[2] = { sol->hand_sigma_est_mm, sol->hand_sigma_est_deg };
+			put_vec(f, 2, "hand_sigma_estimated", he, 2);
+		}
+	}
+	fprintf(f, "  points_trimmed: %zu\n", sol->points_trimmed);
+	put_rejected(f, sol);
+	if (!sol->converged && sol->failure[0]) {
+		char why[sizeof sol->failure + 1];
+		snprintf(why, sizeof why, "%.*s", (int)sizeof sol->failure, sol->failure);
+		fputs("  failure: ", f);
+		lc_yaml_put_string(f, why);
+		fputc('\n', f);
 	}
 	fputs("closed_form:\n", f);
 	put_cell(f, 2, &sol->closed_form);
@@ -222,6 +261,18 @@ out:
 	free(tmp);
 	free(prev);
 	return rc;
+}
+
+int lc_result_unconverged_path(const char *path, char *out, size_t size)
+{
+	size_t len = strlen(path), base = len;
+	const char *ext = "";
+	if (len > 5 && strcmp(path + len - 5, ".yaml") == 0)
+		base = len - 5, ext = ".yaml";
+	else if (len > 4 && strcmp(path + len - 4, ".yml") == 0)
+		base = len - 4, ext = ".yml";
+	int n = snprintf(out, size, "%.*s.unconverged%s", (int)base, path, ext);
+	return n < 0 || (size_t)n >= size ? LC_EINVAL : 0;
 }
 
 /* ---------------------------------------------------------------- reader */
@@ -378,7 +429,47 @@ static int read_sigma(reader *r, yaml_node_t *m, lc_cell_sigma *s)
 	LC_TRY(need_map(r, m, "sigma", "laser_in_hand", &n));
 	LC_TRY(get_vec(r, n, "sigma.laser_in_hand", "a", LC_YAML_ALLOW_NAN, s->laser_a, 3));
 	int np;
-	return read_planes(r, m, "sigma", LC_YAML_ALLOW_NAN, &np, s->plane_a);
+	LC_TRY(read_planes(r, m, "sigma", LC_YAML_ALLOW_NAN, &np, s->plane_a));
+	/* extension: optional, one number per plane */
+	if (lc_yaml_map_get(&r->doc, m, "positioning_mm"))
+		LC_TRY(get_vec(r, m, "sigma", "positioning_mm", LC_YAML_ALLOW_NAN, s->positioning_mm, (size_t)np));
+	return 0;
+}
+
+/* fit.rejected: a list of {sample, reason, rms_px}. */
+static int read_rejected(reader *r, yaml_node_t *n, lc_solution *sol)
+{
+	if (n->type != YAML_SEQUENCE_NODE)
+		return lc_yaml_fail(&r->doc, n, "key 'fit.rejected'", r->diag, "expected a list, got %s", lc_yaml_kind(n));
+	size_t len = lc_yaml_seq_len(n);
+	for (size_t i = 0; i < len; i++) {
+		yaml_node_t *item = lc_yaml_seq_at(&r->doc, n, i), *v;
+		char ctx[64];
+		snprintf(ctx, sizeof ctx, "key 'fit.rejected[%zu]'", i);
+		LC_TRY(lc_yaml_check_map(&r->doc, item, ctx, r->diag));
+		snprintf(ctx, sizeof ctx, "fit.rejected[%zu]", i);
+		lc_rejected_sample x;
+		memset(&x, 0, sizeof x);
+		LC_TRY(get_int(r, item, ctx, "sample", &x.sample));
+		if (x.sample < 0)
+			return lc_yaml_fail(&r->doc, lc_yaml_map_get(&r->doc, item, "sample"), NULL, r->diag,
+					    "key '%s.sample': %d is negative", ctx, x.sample);
+		if ((v = lc_yaml_map_get(&r->doc, item, "reason"))) {
+			const char *st;
+			char c2[80];
+			snprintf(c2, sizeof c2, "key '%s.reason'", ctx);
+			LC_TRY(lc_yaml_get_string(&r->doc, v, c2, &st, r->diag));
+			snprintf(x.reason, sizeof x.reason, "%s", st);
+		}
+		x.rms_px = NAN;
+		if (lc_yaml_map_get(&r->doc, item, "rms_px"))
+			LC_TRY(get_num(r, item, ctx, "rms_px", LC_YAML_ALLOW_NAN, &x.rms_px));
+		x.direction = -1;
+		if (sol->n_rejected < LC_MAX_REJECTED)
+			sol->rejected[sol->n_rejected] = x;
+		sol->n_rejected++;
+	}
+	return 0;
 }
 
 static int read_fit(reader *r, yaml_node_t *m, lc_solution *sol)
@@ -426,6 +517,32 @@ static int read_fit(reader *r, yaml_node_t *m, lc_solution *sol)
 		LC_TRY(lc_yaml_get_string(&r->doc, n, "key 'fit.robust_loss'", &st, r->diag));
 		sol->robust_loss = strcmp(st, "none") != 0;
 	}
+	if ((n = lc_yaml_map_get(&r->doc, m, "hand_sigma_source"))) {
+		const char *st;
+		LC_TRY(lc_yaml_get_string(&r->doc, n, "key 'fit.hand_sigma_source'", &st, r->diag));
+		sol->hand_sigma_source = !strcmp(st, "configured") ? 1 : !strcmp(st, "estimated") ? 2 : 0;
+	}
+	sol->hand_sigma_est_mm = sol->hand_sigma_est_deg = NAN;
+	if (lc_yaml_map_get(&r->doc, m, "hand_sigma_estimated")) {
+		double he[2];
+		LC_TRY(get_vec(r, m, "fit", "hand_sigma_estimated", LC_YAML_ALLOW_NAN, he, 2));
+		sol->hand_sigma_est_mm = he[0], sol->hand_sigma_est_deg = he[1];
+	}
+	if (lc_yaml_map_get(&r->doc, m, "points_trimmed"))
+		LC_TRY(get_count(r, m, "fit", "points_trimmed", &sol->points_trimmed));
+	if ((n = lc_yaml_map_get(&r->doc, m, "rejected")))
+		LC_TRY(read_rejected(r, n, sol));
+	if (lc_yaml_map_get(&r->doc, m, "rejected_count")) {
+		size_t c;
+		LC_TRY(get_count(r, m, "fit", "rejected_count", &c));
+		if (c > sol->n_rejected)
+			sol->n_rejected = c;
+	}
+	if ((n = lc_yaml_map_get(&r->doc, m, "failure"))) {
+		const char *st;
+		LC_TRY(lc_yaml_get_string(&r->doc, n, "key 'fit.failure'", &st, r->diag));
+		snprintf(sol->failure, sizeof sol->failure, "%s", st);
+	}
 	return 0;
 }
 
@@ -462,6 +579,7 @@ static int read_result(reader *r, lc_solution *sol)
 		LC_TRY(read_sigma(r, n, &sol->sigma));
 	}
 	sol->rms_px = NAN;
+	sol->hand_sigma_est_mm = sol->hand_sigma_est_deg = NAN;
 	if (lc_yaml_map_get(&r->doc, root, "fit")) {
 		LC_TRY(need_map(r, root, "", "fit", &n));
 		LC_TRY(read_fit(r, n, sol));
@@ -535,13 +653,36 @@ void lc_result_print_summary(FILE *out, const lc_solution *sol, const lc_cell *t
 		fprintf(out, " (%d starts tried, %d iterations, cost %.4g, %.2f s)", sol->starts_tried,
 			sol->iterations, sol->cost, sol->seconds);
 	fputc('\n', out);
-	if (strncmp(sol->estimator, "eiv", sizeof sol->estimator) == 0 || sol->robust_loss)
-		fprintf(out, "estimator: %.*s, hand sigma %g mm %g deg, pixel sigma %.3g px (%s)%s\n",
-			(int)sizeof sol->estimator, sol->estimator, sol->hand_sigma_mm, sol->hand_sigma_deg,
-			sol->pixel_sigma,
-			sol->pixel_sigma_estimated == 2 ? "median of the detector's" :
-			sol->pixel_sigma_estimated ? "from the data" : "given",
-			sol->robust_loss ? ", Cauchy loss" : "");
+	if (!sol->converged && sol->failure[0])
+		fprintf(out, "NOT converged: %.*s\n", (int)sizeof sol->failure, sol->failure);
+	if (sol->estimator[0]) {
+		static const char *const hsrc[3] = { "none", "configured", "estimated from the data" };
+		int hs = sol->hand_sigma_source >= 0 && sol->hand_sigma_source <= 2 ? sol->hand_sigma_source : 0;
+		fprintf(out, "estimator: %.*s, hand sigma %.3g mm %.3g deg (%s)", (int)sizeof sol->estimator,
+			sol->estimator, sol->hand_sigma_mm, sol->hand_sigma_deg, hsrc[hs]);
+		if (hs == 1 && !isnan(sol->hand_sigma_est_mm))
+			fprintf(out, " [the data say %.3g mm %.3g deg]", sol->hand_sigma_est_mm, sol->hand_sigma_est_deg);
+		else if (hs == 2 && sol->hand_sigma_mm == 0 && sol->hand_sigma_deg == 0 && !isnan(sol->hand_sigma_est_mm))
+			fprintf(out, " [%.3g mm %.3g deg: negligible]", sol->hand_sigma_est_mm, sol->hand_sigma_est_deg);
+		if (!isnan(sol->pixel_sigma))
+			fprintf(out, ", pixel sigma %.3g px (%s)", sol->pixel_sigma,
+				sol->pixel_sigma_estimated == 2 ? "median of the detector's" :
+				sol->pixel_sigma_estimated ? "from the data" : "given");
+		fprintf(out, "%s\n", sol->robust_loss ? ", Cauchy loss" : "");
+	}
+	if (sol->n_rejected || sol->points_trimmed) {
+		fprintf(out, "left out: %zu sample%s, %zu point%s off their stripe's curve\n", sol->n_rejected,
+			sol->n_rejected == 1 ? "" : "s", sol->points_trimmed, sol->points_trimmed == 1 ? "" : "s");
+		size_t shown = sol->n_rejected < LC_MAX_REJECTED ? sol->n_rejected : LC_MAX_REJECTED;
+		for (size_t i = 0; i < shown; i++) {
+			const lc_rejected_sample *r = &sol->rejected[i];
+			fprintf(out, "  sample %d (plane %d, group %d, direction %d, step %d%s%.*s): %.*s, rms %.3g px\n",
+				r->sample, r->plane, r->group, r->direction, r->step, r->image[0] ? ", " : "",
+				(int)sizeof r->image, r->image, (int)sizeof r->reason, r->reason, r->rms_px);
+		}
+		if (sol->n_rejected > shown)
+			fprintf(out, "  ... and %zu more\n", sol->n_rejected - shown);
+	}
 
 	fprintf(out, "  %-22s%14s%14s%14s", "parameter", "closed form", "refined", "sigma");
 	if (truth)
@@ -590,6 +731,17 @@ void lc_result_print_summary(FILE *out, const lc_solution *sol, const lc_cell *t
 			    0);
 		}
 
+	{
+		int any = 0;
+		for (int p = 0; p < np; p++)
+			any |= !isnan(sg->positioning_mm[p]);
+		if (any) {
+			fputs("positioning error (predicted 1 sigma, RMS over the image):", out);
+			for (int p = 0; p < np; p++)
+				fprintf(out, "%s plane %d %.3g mm", p ? "," : "", p, sg->positioning_mm[p]);
+			fputc('\n', out);
+		}
+	}
 	if (truth) {
 		/* the figures the paper reports: where the camera is, how it is turned */
 		double Rt[9], D[9];

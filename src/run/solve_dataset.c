@@ -73,9 +73,11 @@ static int detect_sample(lc_dataset *ds, size_t i, lc_stripe_detector *det, lc_d
 	return rc;
 }
 
-static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, lc_diag *diag)
+/* map[k]: the dataset index of the solver's sample k. */
+static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, size_t *map, lc_diag *diag)
 {
 	lc_stripe_detector *det = NULL;
+	size_t added = 0, empty = 0;
 	int rc = 0;
 	for (size_t i = 0; i < ds->n_samples && rc == 0; i++) {
 		lc_dataset_sample *s = &ds->samples[i];
@@ -92,8 +94,10 @@ static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, lc_diag 
 				     ds->dir, i);
 			break;
 		}
-		if (s->n_points < 2)
+		if (s->n_points < 2) {
+			empty++;
 			continue; /* no stripe: nothing to fit */
+		}
 		lc_sample_in in = {
 			.plane = s->plane, .group = s->group, .direction = s->direction, .step = s->step,
 			.hand_R = s->hand_R, .hand_t = s->hand_t, .uv = s->points, .n_points = s->n_points,
@@ -102,7 +106,12 @@ static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, lc_diag 
 		if (lc_solver_add_sample(solver, &in) < 0)
 			rc = lc_fail(diag, LC_EDATA, "%s/dataset.yaml: sample %zu: %s", ds->dir, i,
 				     lc_solver_error(solver));
+		else
+			map[added++] = i;
 	}
+	if (rc == 0 && empty)
+		LC_LOG(LC_LOG_INFO, "%s/dataset.yaml: %zu of %zu samples without stripe points, not used", ds->dir, empty,
+		       ds->n_samples);
 	lc_stripe_detector_free(det);
 	return rc;
 }
@@ -115,16 +124,31 @@ int lc_solve_dataset(lc_dataset *ds, const lc_solver_options *opt_in, int redete
 	opt.image_height = ds->image_height;
 	memset(sol, 0, sizeof *sol);
 	lc_solver *solver = lc_solver_create(&opt);
-	if (!solver)
+	size_t *map = malloc((ds->n_samples ? ds->n_samples : 1) * sizeof *map);
+	if (!solver || !map) {
+		lc_solver_free(solver);
+		free(map);
 		return lc_fail(diag, LC_ENOMEM, "out of memory");
-	int rc = add_samples(solver, ds, redetect, diag);
+	}
+	int rc = add_samples(solver, ds, redetect, map, diag);
 	if (rc == 0) {
 		rc = lc_solver_solve(solver, sol);
+		/* the samples left out by their index in dataset.yaml, with the image */
+		size_t shown = sol->n_rejected < LC_MAX_REJECTED ? sol->n_rejected : LC_MAX_REJECTED;
+		for (size_t k = 0; k < shown; k++) {
+			lc_rejected_sample *r = &sol->rejected[k];
+			if (r->sample < 0)
+				continue;
+			size_t i = map[r->sample];
+			r->sample = (int)i;
+			snprintf(r->image, sizeof r->image, "%s", ds->samples[i].image ? ds->samples[i].image : "");
+		}
 		if (rc < 0)
 			lc_fail(diag, rc, "%s", lc_solver_error(solver));
 		else if (!sol->converged)
 			rc = lc_fail(diag, LC_ENOCONV, "the refinement did not converge");
 	}
+	free(map);
 	lc_solver_free(solver);
 	return rc;
 }

@@ -1,12 +1,15 @@
 // Closed-form calibration of Section III-A: no initial guess needed.
 //
 // Outline (paper notation; see the step comments below):
-//  0. one line per stripe image; per group (fixed hand rotation R_m) the unit
-//     translation directions khat_n and each sample's signed length s;
+//  0. one line per stripe image; per group (fixed hand rotation R_m) each
+//     sample's translation dt from the group's mean hand position (any
+//     recorded poses, no start pose needed: the paper's N directions become
+//     the three base axes, the start the mean position);
 //  1. crossing points of the stripes of two groups on one plane follow
-//     x ~ H w (eq. 8), H = K [i_1..i_N j_1..j_N T]: DLT (eq. 9);
-//  2. the i (j) columns of H are parallel, and their lengths are proportional to
-//     khat_n . nB: laser normals nB_m (eqs. 13-15), then nE (eq. 17);
+//     x ~ H w (eq. 8), H = K [I J T] with w = [dt_a; dt_b; 1]: DLT (eq. 9);
+//  2. the columns of I (J) are parallel, and their lengths are proportional to
+//     the base axes' components of nB: laser normals nB_m (eqs. 13-15), then
+//     nE (eq. 17);
 //  3. the stripes of group m on plane p are parallel in 3D, so their vanishing
 //     point v satisfies nB_m^T G v = 0 with G = R_BC K^-1 (eqs. 18-20): G by a
 //     null space, K and R_BC by RQ; or, constrained, K = [f 0 cx; 0 f cy; 0 0 1]
@@ -17,6 +20,13 @@
 //  4. crossing points lie on both laser planes: linear least squares for t_BC,
 //     the laser offset s and one scale per homography (eqs. 21-25);
 //  5. working planes fitted to the crossing points in the base frame.
+//
+// A group the start cannot use (too few poses, translations not spanning
+// three directions, rotation not constant, stripes parallel to every other
+// group's) is left out, and so is a plane left with fewer than two groups:
+// its plane vector is then 0 in the result (complete_planes in solve.cpp fits
+// it from the laser planes); the data are refused only when what is left
+// cannot determine the cell, naming what is missing.
 //
 // Everything works in normalised image coordinates (x_n = T x_pixel, Hartley),
 // so K is found as K_n = T K and converted back at the end.
@@ -31,6 +41,7 @@
 #include <vector>
 
 #include "lasercal/common.h"
+#include "lasercal/log.h"
 #include "solver/problem.hpp"
 
 namespace lc {
@@ -43,9 +54,10 @@ using Eigen::Vector3d;
 using Eigen::VectorXd;
 
 // Tolerances. Geometry in mm, angles as sines, image quantities normalised.
-constexpr double kMinStepMm = 0.01;          // a shorter translation counts as none
 constexpr double kMaxGroupRotationDeg = 1.0; // rotation spread allowed within a group
-constexpr double kMinDirectionCond = 1e-2;   // sigma_min / sigma_max of the khat matrix
+constexpr double kMinDirectionCond = 1e-2;   // sigma_min / sigma_max of the translations
+constexpr int kDirs = 3;                      // translation coordinates per group (base axes)
+constexpr size_t kMinGroupPoses = 4;          // a reference and three independent moves
 constexpr double kMinCrossingSine = 0.02;    // stripes crossing at < ~1.1 deg are skipped
 constexpr double kParallelRatio = 25.0;      // union pencil residual vs. the groups' own
 constexpr double kMaxCrossingRadius = 50.0;  // crossings farther out (normalised) are skipped
@@ -64,8 +76,7 @@ std::string strf(const char *fmt, ...)
 // One stripe image.
 struct Stripe {
 	size_t sample = 0;  // index into Problem::samples
-	int dir = -1;       // index into Group::khat; -1 for the start pose
-	double s = 0;       // signed translation along khat[dir] from the start, mm
+	Vector3d dt;        // hand translation from the group's mean position, mm
 	Vector3d line;      // l . x_n = 0, normalised image coordinates, |(l0, l1)| = 1
 	Vector3d t;         // hand position, mm
 };
@@ -74,13 +85,12 @@ struct Stripe {
 struct Group {
 	int id = 0, plane = 0;
 	Matrix3d R;                 // hand rotation
-	std::vector<int> dir_ids;   // dataset direction numbers
-	std::vector<Vector3d> khat; // unit translation directions, parallel to dir_ids
 	std::vector<Stripe> stripes;
 	Vector3d vp;                // vanishing point of the stripes (unit 3-vector)
 	double pencil_ss = 0;       // sum of squared line residuals of the vanishing point
 	std::vector<Eigen::RowVector3d> normal_eqs; // step 2 rows: row . nB = 0
 	Vector3d nB;                // laser normal in the base
+	std::string why;            // non-empty: left out of the start, and why
 };
 
 struct Crossing {
@@ -100,6 +110,7 @@ struct Data {
 	std::vector<Pair> pairs;
 	Matrix3d T = Matrix3d::Identity();  // pixel -> normalised image coordinates
 	int n_planes = 0;
+	std::vector<std::string> left_out;  // groups (or planes) the start does without, and why
 };
 
 struct Camera {
@@ -170,95 +181,36 @@ double rotation_angle_deg(const Matrix3d &A, const Matrix3d &B)
 	return std::acos(c) * 180 / M_PI;
 }
 
-// Translation directions of group g and each stripe's signed length along
-// its direction (step 0 of the closed form).
-int group_directions(Group *g, std::string *err)
+// Each stripe's translation from the group's mean hand position (step 0);
+// "" when the group can serve the start, else why not. Any pose may be
+// missing: a pure translation's effect on the stripe is linear in it, so any
+// reference works, and three independent moves are all step 2 needs.
+std::string group_translations(Group *g)
 {
-	int start = -1;
-	for (size_t i = 0; i < g->stripes.size(); i++)
-		if (g->stripes[i].dir < 0) {
-			if (start >= 0) {
-				*err = strf("plane %d group %d: more than one start pose (direction -1)",
-					    g->plane, g->id);
-				return LC_EDEGENERATE;
-			}
-			start = int(i);
-		}
-	if (start < 0) {
-		*err = strf("plane %d group %d: no start pose (a sample with direction -1)",
-			    g->plane, g->id);
-		return LC_EDEGENERATE;
-	}
-	const Vector3d t0 = g->stripes[size_t(start)].t;
-
-	// Dataset direction numbers -> dense indices.
-	std::map<int, int> index;
+	const size_t n = g->stripes.size();
+	Vector3d mean = Vector3d::Zero();
+	for (const auto &st : g->stripes)
+		mean += st.t;
+	mean /= double(n);
+	Matrix3d S = Matrix3d::Zero();
 	for (auto &st : g->stripes) {
-		if (st.dir < 0)
-			continue;
-		int id = st.dir;
-		auto it = index.find(id);
-		if (it == index.end()) {
-			it = index.emplace(id, int(g->dir_ids.size())).first;
-			g->dir_ids.push_back(id);
-		}
-		st.dir = it->second;
-		if ((st.t - t0).norm() < kMinStepMm) {
-			*err = strf("plane %d group %d direction %d: zero-length translation (sample %zu is at the start pose)",
-				    g->plane, g->id, id, st.sample);
-			return LC_EDEGENERATE;
-		}
+		st.dt = st.t - mean;
+		S += st.dt * st.dt.transpose();
 	}
-	const int N = int(g->dir_ids.size());
-
-	// khat: principal axis of the direction's translations, oriented along the longest.
-	g->khat.assign(size_t(N), Vector3d::Zero());
-	for (int n = 0; n < N; n++) {
-		Matrix3d S = Matrix3d::Zero();
-		Vector3d longest = Vector3d::Zero();
-		for (const auto &st : g->stripes)
-			if (st.dir == n) {
-				Vector3d d = st.t - t0;
-				S += d * d.transpose();
-				if (d.norm() > longest.norm())
-					longest = d;
-			}
-		Eigen::SelfAdjointEigenSolver<Matrix3d> es(S);
-		Vector3d k = es.eigenvectors().col(2);
-		if (k.dot(longest) < 0)
-			k = -k;
-		g->khat[size_t(n)] = k;
-		for (auto &st : g->stripes)
-			if (st.dir == n) {
-				Vector3d d = st.t - t0;
-				double off = (d - d.dot(k) * k).norm();
-				if (off > 0.25 * d.norm() + 2.0) {
-					*err = strf("plane %d group %d direction %d: sample %zu is %.1f mm off the direction's line",
-						    g->plane, g->id, g->dir_ids[size_t(n)], st.sample, off);
-					return LC_EDEGENERATE;
-				}
-				st.s = d.dot(k);
-			}
-	}
-
-	// Step 2 needs khat spanning space: a 3 x N matrix of rank 3.
-	double cond = 0;
-	if (N >= 3) {
-		MatrixXd Kh(3, N);
-		for (int n = 0; n < N; n++)
-			Kh.col(n) = g->khat[size_t(n)];
-		Eigen::JacobiSVD<MatrixXd> svd(Kh);
-		cond = svd.singularValues()(2) / svd.singularValues()(0);
-	}
-	if (!(cond > kMinDirectionCond)) {
-		*err = strf("plane %d group %d: fewer than three independent translation directions (%d direction%s, condition %.2g)",
-			    g->plane, g->id, N, N == 1 ? "" : "s", cond);
-		return LC_EDEGENERATE;
-	}
-	return 0;
+	Eigen::SelfAdjointEigenSolver<Matrix3d> es(S);
+	const Vector3d ev = es.eigenvalues().cwiseMax(0).cwiseSqrt();
+	const double cond = ev(2) > 0 ? ev(0) / ev(2) : 0;
+	int dims = 0;
+	for (int i = 0; i < 3; i++)
+		dims += ev(i) > kMinDirectionCond * ev(2) && ev(i) > 0.01;
+	if (n < kMinGroupPoses || !(cond > kMinDirectionCond))
+		return strf("plane %d group %d: %zu pose%s, translations along %d independent direction%s (condition %.2g): "
+			    "fewer than three independent translation directions; record poses moved along a third direction",
+			    g->plane, g->id, n, n == 1 ? "" : "s", dims, dims == 1 ? "" : "s", cond);
+	return "";
 }
 
-// Groups from the samples: rotation, lines and directions (step 0).
+// Groups from the samples: rotation, lines and translations (step 0).
 int build_groups(const Problem &pb, const ClosedFormOptions &opt, Data *D, std::string *err)
 {
 	if (pb.samples.empty()) {
@@ -297,25 +249,25 @@ int build_groups(const Problem &pb, const ClosedFormOptions &opt, Data *D, std::
 		}
 		Stripe st;
 		st.sample = i;
-		st.dir = sm.direction < 0 ? -1 : sm.direction;
 		st.t = sm.t;
-		if (!fit_line(pts[i], D->T, &st.line)) {
-			*err = strf("sample %zu: its stripe points do not define a line", i);
-			return LC_EDEGENERATE;
-		}
+		if (!fit_line(pts[i], D->T, &st.line))
+			continue;  // all its points in one place: nothing to cross
 		g.stripes.push_back(st);
 		rots[it->second].push_back(sm.R);
 	}
 	for (size_t k = 0; k < D->groups.size(); k++) {
 		Group &g = D->groups[k];
+		if (g.stripes.empty()) {
+			g.why = strf("plane %d group %d: no stripe defines a line", g.plane, g.id);
+			continue;
+		}
 		g.R = mean_rotation(rots[k]);
 		for (const auto &R : rots[k])
-			if (rotation_angle_deg(R, g.R) > kMaxGroupRotationDeg) {
-				*err = strf("plane %d group %d: the hand rotation varies by %.2f deg within the group",
-					    g.plane, g.id, rotation_angle_deg(R, g.R));
-				return LC_EDEGENERATE;
-			}
-		LC_TRY(group_directions(&g, err));
+			if (g.why.empty() && rotation_angle_deg(R, g.R) > kMaxGroupRotationDeg)
+				g.why = strf("plane %d group %d: the hand rotation varies by %.2f deg within the group",
+					     g.plane, g.id, rotation_angle_deg(R, g.R));
+		if (g.why.empty())
+			g.why = group_translations(&g);
 	}
 
 	// Planes: at least two, each with at least two groups.
@@ -326,16 +278,11 @@ int build_groups(const Problem &pb, const ClosedFormOptions &opt, Data *D, std::
 	for (int c : per_plane)
 		used += c > 0;
 	if (used < 2) {
-		*err = strf("one plane pose only: the intrinsics need at least two working-plane poses (got %d)",
+		*err = strf("one plane pose only: the intrinsics need at least two working-plane poses (got %d); "
+			    "record stripes on another pose of the working plane",
 			    used);
 		return LC_EDEGENERATE;
 	}
-	for (int p = 0; p < pb.n_planes; p++)
-		if (per_plane[size_t(p)] < 2) {
-			*err = strf("plane %d has %d hand-orientation group%s: at least two are needed for crossing stripes",
-				    p, per_plane[size_t(p)], per_plane[size_t(p)] == 1 ? "" : "s");
-			return LC_EDEGENERATE;
-		}
 	D->n_planes = pb.n_planes;
 	return 0;
 }
@@ -381,7 +328,7 @@ bool stripes_parallel(const Group &a, const Group &b)
 void crossings(const Data &D, Pair *P)
 {
 	const Group &g1 = D.groups[size_t(P->g1)], &g2 = D.groups[size_t(P->g2)];
-	const int N1 = int(g1.khat.size()), N2 = int(g2.khat.size());
+	const int N1 = kDirs, N2 = kDirs;
 	for (size_t a = 0; a < g1.stripes.size(); a++)
 		for (size_t b = 0; b < g2.stripes.size(); b++) {
 			const Stripe &sa = g1.stripes[a], &sb = g2.stripes[b];
@@ -393,10 +340,8 @@ void crossings(const Data &D, Pair *P)
 			c.a = int(a);
 			c.b = int(b);
 			c.w = VectorXd::Zero(N1 + N2 + 1);
-			if (sa.dir >= 0)
-				c.w(sa.dir) = sa.s;
-			if (sb.dir >= 0)
-				c.w(N1 + sb.dir) = sb.s;
+			c.w.head(N1) = sa.dt;
+			c.w.segment(N1, N2) = sb.dt;
 			c.w(N1 + N2) = 1;
 			P->x.push_back(c);
 		}
@@ -406,7 +351,7 @@ void crossings(const Data &D, Pair *P)
 int homography(const Data &D, Pair *P, std::string *err)
 {
 	const Group &g1 = D.groups[size_t(P->g1)], &g2 = D.groups[size_t(P->g2)];
-	const Eigen::Index n = Eigen::Index(g1.khat.size() + g2.khat.size() + 1);
+	const Eigen::Index n = Eigen::Index(2 * kDirs + 1);
 	const size_t K = P->x.size();
 	std::vector<Vector2d> x(K);
 	Vector2d c = Vector2d::Zero();
@@ -466,50 +411,105 @@ int homography(const Data &D, Pair *P, std::string *err)
 	return 0;
 }
 
-// All crossing pairs of groups on each plane (step 1).
+// All crossing pairs of usable groups on each plane (step 1); then only the
+// groups that cross another are kept (D->groups renumbered), the others
+// noted in D->left_out. A pair whose homography fails is skipped.
 int build_pairs(Data *D, std::string *err)
 {
 	vanishing_points(D);
 	std::vector<int> pairs_of_group(D->groups.size(), 0);
+	std::vector<std::string> plane_why(size_t(D->n_planes));
 	for (int p = 0; p < D->n_planes; p++) {
-		int n_pairs = 0;
+		int n_usable = 0, n_parallel = 0, n_groups = 0;
+		for (const Group &g : D->groups)
+			if (g.plane == p) {
+				n_groups++;
+				n_usable += g.why.empty();
+			}
 		for (size_t a = 0; a < D->groups.size(); a++)
 			for (size_t b = a + 1; b < D->groups.size(); b++) {
 				const Group &g1 = D->groups[a], &g2 = D->groups[b];
-				if (g1.plane != p || g2.plane != p || stripes_parallel(g1, g2))
+				if (g1.plane != p || g2.plane != p || !g1.why.empty() || !g2.why.empty())
 					continue;
+				if (stripes_parallel(g1, g2)) {
+					n_parallel++;
+					continue;
+				}
 				Pair P;
 				P.g1 = int(a);
 				P.g2 = int(b);
 				crossings(*D, &P);
-				LC_TRY(homography(*D, &P, err));
+				std::string e;
+				if (homography(*D, &P, &e) < 0) {
+					LC_LOG(LC_LOG_DEBUG, "closed form: %s", e.c_str());
+					continue;
+				}
 				D->pairs.push_back(P);
 				pairs_of_group[a]++;
 				pairs_of_group[b]++;
-				n_pairs++;
 			}
-		if (n_pairs == 0) {
-			*err = strf("plane %d: all stripes parallel (the groups' stripes never cross; give the groups different hand rotations)",
-				    p);
-			return LC_EDEGENERATE;
-		}
+		if (n_groups == 0)
+			continue;
+		if (n_usable < 2)
+			plane_why[size_t(p)] = strf("plane %d has %d hand-orientation group%s the closed form can use (of %d): "
+						    "at least two are needed for crossing stripes; record another hand orientation on plane %d",
+						    p, n_usable, n_usable == 1 ? "" : "s", n_groups, p);
+		else if (n_parallel > 0 && n_parallel == n_usable * (n_usable - 1) / 2)
+			plane_why[size_t(p)] = strf("plane %d: all stripes parallel (the groups' stripes never cross; give the groups different hand rotations)",
+						    p);
 	}
-	for (size_t k = 0; k < D->groups.size(); k++)
-		if (pairs_of_group[k] == 0) {
-			*err = strf("plane %d group %d: its stripes are parallel to those of every other group on the plane",
-				    D->groups[k].plane, D->groups[k].id);
-			return LC_EDEGENERATE;
+	for (size_t k = 0; k < D->groups.size(); k++) {
+		Group &g = D->groups[k];
+		if (g.why.empty() && pairs_of_group[k] == 0)
+			g.why = plane_why[size_t(g.plane)].empty()
+					? strf("plane %d group %d: its stripes are parallel to those of every other group on the plane",
+					       g.plane, g.id)
+					: plane_why[size_t(g.plane)];
+	}
+	// keep the crossing groups, renumbered
+	std::vector<int> renum(D->groups.size(), -1);
+	std::vector<Group> kept;
+	std::vector<char> plane_kept(size_t(D->n_planes), 0);
+	for (size_t k = 0; k < D->groups.size(); k++) {
+		if (!D->groups[k].why.empty()) {
+			D->left_out.push_back(D->groups[k].why);
+			continue;
 		}
+		renum[k] = int(kept.size());
+		plane_kept[size_t(D->groups[k].plane)] = 1;
+		kept.push_back(std::move(D->groups[k]));
+	}
+	D->groups.swap(kept);
+	for (Pair &P : D->pairs)
+		P.g1 = renum[size_t(P.g1)], P.g2 = renum[size_t(P.g2)];
+	int planes = 0;
+	for (char c : plane_kept)
+		planes += c;
+	if (planes < 2) {
+		// what stands in the way, plane by plane (or group by group)
+		std::string why;
+		for (int p = 0; p < D->n_planes; p++)
+			if (!plane_kept[size_t(p)] && !plane_why[size_t(p)].empty())
+				why += (why.empty() ? "" : "; ") + plane_why[size_t(p)];
+		for (const std::string &w : D->left_out)
+			if (why.find(w) == std::string::npos && why.size() < 2000)
+				why += (why.empty() ? "" : "; ") + w;
+		*err = strf("%d working-plane pose%s with crossing stripes (the intrinsics need two): ", planes,
+			    planes == 1 ? "" : "s") +
+		       why;
+		return LC_EDEGENERATE;
+	}
 	return 0;
 }
 
 // ---------------------------------------------------------------- step 2 ---
 
-// Columns [first, first + N) of H are parallel (images of one direction) with
-// lengths rho_n ~ khat_n . nB: add (rho_a khat_b - rho_b khat_a) . nB = 0.
+// Columns [first, first + 3) of H are parallel (images of one direction) with
+// lengths rho_n ~ e_n . nB (e_n the base axes): add (rho_a e_b - rho_b e_a) . nB = 0.
 void add_normal_equations(const MatrixXd &H, int first, Group *g)
 {
-	const int N = int(g->khat.size());
+	const int N = kDirs;
+	const Matrix3d E = Matrix3d::Identity();
 	MatrixXd C = H.middleCols(first, N);
 	Eigen::JacobiSVD<MatrixXd> svd(C, Eigen::ComputeThinU);
 	VectorXd rho = C.transpose() * svd.matrixU().col(0);
@@ -517,7 +517,7 @@ void add_normal_equations(const MatrixXd &H, int first, Group *g)
 	for (int a = 0; a < N; a++)
 		for (int b = a + 1; b < N; b++)
 			g->normal_eqs.push_back(
-				(rho(a) * g->khat[size_t(b)] - rho(b) * g->khat[size_t(a)]).transpose());
+				(rho(a) * E.col(b) - rho(b) * E.col(a)).transpose());
 }
 
 // Laser normals per group, then the one in the hand frame (eq. 17); returns nE.
@@ -525,8 +525,8 @@ int laser_normals(Data *D, Vector3d *nE, std::string *err)
 {
 	for (const auto &P : D->pairs) {
 		Group &g1 = D->groups[size_t(P.g1)], &g2 = D->groups[size_t(P.g2)];
-		add_normal_equations(P.H, 0, &g1);  // i columns: lengths follow m1's khat
-		add_normal_equations(P.H, int(g1.khat.size()), &g2);
+		add_normal_equations(P.H, 0, &g1);  // I columns: lengths follow m1's nB
+		add_normal_equations(P.H, kDirs, &g2);
 	}
 	Vector3d sum = Vector3d::Zero();
 	for (auto &g : D->groups) {
@@ -578,7 +578,7 @@ int camera_full(const Data &D, Camera *cam, std::string *err)
 {
 	const Eigen::Index n = Eigen::Index(D.groups.size());
 	if (n < 8) {
-		*err = strf("only %ld (plane, group) vanishing directions: the full closed form needs 8 (e.g. 3 planes x 3 groups); try the constrained variant",
+		*err = strf("only %ld (plane, group) vanishing directions: the full closed form needs 8 (e.g. 3 planes x 3 groups); try the constrained variant, or record more hand orientations",
 			    long(n));
 		return LC_EDEGENERATE;
 	}
@@ -710,7 +710,8 @@ int camera_constrained(const Problem &pb, const Data &D, std::vector<Camera> *ca
 		return LC_EINVAL;
 	}
 	if (D.groups.size() < 4) {
-		*err = strf("only %zu (plane, group) vanishing directions: the constrained closed form needs 4",
+		*err = strf("only %zu (plane, group) vanishing directions: the constrained closed form needs 4; "
+			    "record more hand orientations (at least two per plane on two planes)",
 			    D.groups.size());
 		return LC_EDEGENERATE;
 	}
@@ -876,7 +877,9 @@ void fill_cell(const Problem &pb, const ClosedFormOptions &opt, const Data &D, c
 	}
 	out->n_planes = D.n_planes;
 	for (int p = 0; p < D.n_planes; p++) {
-		Vector3d a = fit_plane(plane_points(D, cam, pl, p));
+		// a plane the start did without stays 0 (no crossings on it)
+		const std::vector<Vector3d> x = plane_points(D, cam, pl, p);
+		const Vector3d a = x.size() >= 3 ? fit_plane(x) : Vector3d::Zero();
 		for (int i = 0; i < 3; i++)
 			out->plane_a[p][i] = a(i);
 	}
@@ -900,6 +903,8 @@ int closed_form(const Problem &pb, const ClosedFormOptions &opt, lc_cell *out, s
 	Data D;
 	LC_TRY(build_groups(pb, opt, &D, err));
 	LC_TRY(build_pairs(&D, err));
+	if (opt.left_out)
+		*opt.left_out = D.left_out;
 	Vector3d nE;
 	LC_TRY(laser_normals(&D, &nE, err));
 	std::vector<Camera> cams(1);

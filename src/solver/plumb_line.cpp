@@ -6,6 +6,7 @@
 // every evaluation (variable projection), so only (c1, c2) are searched.
 #include <Eigen/Dense>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -57,6 +58,42 @@ struct PlumbLine {
 				(*r)(k++) = n.dot(q[i] - c) / std::max(Jn.norm(), 1e-6);
 			}
 		}
+	}
+
+	// Leave out the stripes whose RMS residual under a1 is over four times
+	// the median stripe's and over 1e-4 of the half-diagonal (~0.05 px),
+	// keeping at least half.
+	void drop_crooked(double a1)
+	{
+		VectorXd r;
+		residuals(a1, 0, &r);
+		std::vector<double> rms(stripes.size());
+		Eigen::Index k = 0;
+		for (size_t j = 0; j < stripes.size(); j++) {
+			double ss = 0;
+			for (size_t i = 0; i < stripes[j].size(); i++, k++)
+				ss += r(k) * r(k);
+			rms[j] = std::sqrt(ss / double(stripes[j].size()));
+		}
+		std::vector<double> sorted = rms;
+		std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+		const double cut = std::max(4 * sorted[sorted.size() / 2], 1e-4);
+		size_t keep = 0;
+		for (double v : rms)
+			keep += v <= cut;
+		if (2 * keep < stripes.size() || keep == stripes.size())
+			return;
+		std::vector<std::vector<Vector2d>> s2;
+		std::vector<Vector2d> side2;
+		n_points = 0;
+		for (size_t j = 0; j < stripes.size(); j++)
+			if (rms[j] <= cut) {
+				n_points += stripes[j].size();
+				s2.push_back(std::move(stripes[j]));
+				side2.push_back(side[j]);
+			}
+		stripes.swap(s2);
+		side.swap(side2);
 	}
 
 	double cost(double a1, double a2) const
@@ -156,6 +193,15 @@ int estimate_distortion_from_curvature(const Problem &pb, double *c1, double *c2
 			best = c;
 			a1 = t;
 		}
+	}
+	// A wrong stripe (a curved edge detected instead of the laser) would bend
+	// the estimate: fit a1 once, leave out the stripes far less straight than
+	// the others under it, then fit again.
+	{
+		double ssr, z = 0;
+		Eigen::Matrix2d J;
+		pl.fit(&a1, &z, false, &J, &ssr);
+		pl.drop_crooked(a1);
 	}
 	Eigen::Matrix2d JtJ;
 	double ssr1, ssr2;

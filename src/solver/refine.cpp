@@ -6,6 +6,7 @@
 
 #include <Eigen/QR>
 #include <Eigen/SVD>
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <cmath>
@@ -202,7 +203,8 @@ Eigen::VectorXd contract_values(const Eigen::VectorXd &x, const double R0[9], in
 // residual variance, propagated to the contract's sigmas. false when the
 // Jacobian is rank deficient (sigmas stay NaN).
 bool covariance(ceres::Problem &problem, Params &P, const std::vector<char> &used, double var_factor,
-		bool sparse, int threads, lc_cell_sigma *sig)
+		bool sparse, int threads, int width, int height, lc_cell_sigma *sig,
+		std::array<double, LC_MAX_PLANES> *positioning)
 {
 	// The problem's Jacobian is the compressed one of SampleCost: the same
 	// J^T J as the m point rows, so the same covariance, at a fraction of the
@@ -279,6 +281,25 @@ bool covariance(ceres::Problem &problem, Params &P, const std::vector<char> &use
 	for (int p = 0; p < np; p++)
 		for (int i = 0; i < 3; i++)
 			sig->plane_a[p][i] = used[p] ? sd(18 + 3 * p + i) : kNaN;
+	// what it means where the user looks: the positioning error per plane
+	for (int p = 0; p < np && p < LC_MAX_PLANES; p++) {
+		(*positioning)[p] = kNaN;
+		if (!used[p] || width <= 0 || height <= 0)
+			continue;
+		Eigen::Matrix<double, 19, 1> y;
+		Eigen::Matrix<double, 19, 19> Cp;
+		int map[19];
+		for (int i = 0; i < 15; i++)
+			map[i] = i;
+		for (int i = 0; i < 4; i++)
+			map[15 + i] = 19 + 4 * p + i;
+		for (int a = 0; a < 19; a++) {
+			y[a] = x[map[a]];
+			for (int b = 0; b < 19; b++)
+				Cp(a, b) = C(map[a], map[b]);
+		}
+		(*positioning)[p] = positioning_sigma(y, P.R0, width, height, Cp);
+	}
 	return true;
 }
 
@@ -316,6 +337,7 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 	*out = RefineResult{};
 	out->cell = start;
 	fill_nan(&out->sigma);
+	out->positioning_mm.fill(kNaN);
 	Params P;
 	if (!P.from_cell(start, pb.n_planes, err))
 		return LC_EINVAL;
@@ -359,10 +381,32 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 		std::vector<double *> blocks = { P.k, P.w, P.t, P.nE, &P.s, pl.data(), &pl[3] };
 		if (eiv)
 			blocks.push_back(pose[i].data());
-		SampleCostBase *c = new_sample_cost(P.R0, &d, eiv);
-		problem.AddResidualBlock(c, nullptr, blocks);
-		costs.emplace_back(c, blocks);
+		costs.emplace_back(new_sample_cost(P.R0, &d, eiv), blocks);
 	}
+	// The sample-level robust loss: scale from the start's residuals.
+	std::vector<double> loss_scale(costs.size(), 0);
+	if (opt.sample_cauchy > 0) {
+		std::vector<double> msr;
+		for (size_t i = 0; i < costs.size(); i++) {
+			const double ss = costs[i].first->sum_sq_px(costs[i].second.data());
+			loss_scale[i] = ss / (double)data[i].uv.size();
+			if (std::isfinite(loss_scale[i]))
+				msr.push_back(loss_scale[i]);
+		}
+		double med = 0;
+		if (!msr.empty()) {
+			std::nth_element(msr.begin(), msr.begin() + msr.size() / 2, msr.end());
+			med = msr[msr.size() / 2];
+		}
+		// the block's squared norm is the sample's sum of (r / sigma_px)^2
+		for (size_t i = 0; i < costs.size(); i++) {
+			const double s2 = data[i].sigma_px * data[i].sigma_px;
+			loss_scale[i] = opt.sample_cauchy * std::sqrt((double)data[i].uv.size() * std::max(med / s2, 1e-20));
+		}
+	}
+	for (size_t i = 0; i < costs.size(); i++)
+		problem.AddResidualBlock(costs[i].first, loss_scale[i] > 0 ? new ceres::CauchyLoss(loss_scale[i]) : nullptr,
+					 costs[i].second);
 	if (eiv)
 		add_pose_priors(&problem, &pose, opt.hand_sigma_mm, opt.hand_sigma_deg);
 	int n_used = 0;
@@ -439,8 +483,10 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 	const double dof = (double)m - tangent_dim;
 	const double var_factor = weighted ? 1 : dof > 0 ? 2 * sum.final_cost / dof : kNaN;
 	if (opt.compute_covariance && out->converged &&
-	    !covariance(problem, P, used, var_factor, eiv, opt.threads, &out->sigma)) {
+	    !covariance(problem, P, used, var_factor, eiv, opt.threads, pb.width, pb.height, &out->sigma,
+			&out->positioning_mm)) {
 		fill_nan(&out->sigma);
+		out->positioning_mm.fill(kNaN);
 		LC_LOG(LC_LOG_WARN, "refine: covariance rank deficient; sigmas not available");
 	}
 	return 0;

@@ -110,6 +110,9 @@ extern "C" void lc_solver_options_default(lc_solver_options *opt)
 	opt->estimate_distortion = 1;
 	opt->compute_covariance = 1;
 	opt->threads = 1;
+	opt->estimate_hand_sigma = 1;
+	opt->reject_outliers = 1;
+	opt->max_reject_fraction = 0.2;
 }
 
 extern "C" lc_solver *lc_solver_create(const lc_solver_options *opt)
@@ -174,7 +177,14 @@ extern "C" int lc_solver_closed_form(lc_solver *s, int constrained, lc_cell *out
 				cfo.c1 = cfo.c2 = 0;  // straight stripes are not needed; go on without
 		}
 		s->err.clear();
-		return lc::closed_form(s->pb, cfo, out, &s->err);
+		int rc = lc::closed_form(s->pb, cfo, out, &s->err);
+		for (int p = 0; rc == 0 && p < s->pb.n_planes; p++)
+			if (out->plane_a[p][0] == 0 && out->plane_a[p][1] == 0 && out->plane_a[p][2] == 0 &&
+			    !lc::complete_plane(s->pb, out, p)) {
+				s->err = "plane " + std::to_string(p) + ": fewer than two usable stripes";
+				rc = LC_EDEGENERATE;
+			}
+		return rc;
 	} catch (...) {
 		return fail_with_exception(s, "closed_form");
 	}

@@ -36,10 +36,16 @@ check "result: fit.pixel_sigma from the data" grep -q '^  pixel_sigma_source: da
 check "result: the contract's sigma block" grep -q '^sigma:' "$tmp/eiv.yaml"
 check "summary names the estimator" grep -q 'estimator: eiv' "$tmp/eiv.log"
 
-check "default: the paper's estimator" expect_exit 0 "$tmp/paper.log" "$LASERCALD" --solve "$tmp/d" -o "$tmp/paper.yaml" --no-report
-check "result: fit.estimator paper" grep -Eq '^  estimator: "?paper"?$' "$tmp/paper.yaml"
+# Without --hand-sigma the hand noise is estimated from the data (issue 15).
+check "default: the hand noise estimated, errors-in-variables" expect_exit 0 "$tmp/est.log" "$LASERCALD" --solve "$tmp/d" -o "$tmp/est.yaml" --no-report
+check "result: fit.estimator eiv, hand_sigma_source estimated" bash -c "grep -Eq '^  estimator: \"?eiv\"?$' '$tmp/est.yaml' && grep -q '^  hand_sigma_source: estimated$' '$tmp/est.yaml'"
+check "summary says the noise was estimated" grep -q 'estimated from the data' "$tmp/est.log"
 check "--hand-sigma 0,0: the paper's estimator" expect_exit 0 "$tmp/zero.log" "$LASERCALD" --solve "$tmp/d" -o "$tmp/zero.yaml" --hand-sigma 0,0 --no-report
-check "--hand-sigma 0,0: same refined cell as the default" bash -c "diff <(sed -n '/^camera:/,/^sigma:/p' '$tmp/paper.yaml') <(sed -n '/^camera:/,/^sigma:/p' '$tmp/zero.yaml')"
+check "result: fit.estimator paper" grep -Eq '^  estimator: "?paper"?$' "$tmp/zero.yaml"
+check "--hand-sigma 0,0 --keep-all: same refined cell (nothing to leave out)" expect_exit 0 "$tmp/paper.log" "$LASERCALD" --solve "$tmp/d" -o "$tmp/paper.yaml" --hand-sigma 0,0 --keep-all --no-report
+fu_keep=$(sed -n 's/^  fu: //p' "$tmp/paper.yaml" | head -1); fu_zero=$(sed -n 's/^  fu: //p' "$tmp/zero.yaml" | head -1)
+check "--hand-sigma 0,0: the same refined cell with and without the tests (fu $fu_zero, $fu_keep)" \
+	awk -v a="$fu_keep" -v b="$fu_zero" 'BEGIN { d = a - b; if (d < 0) d = -d; exit !(d < 1e-6 * a) }'
 
 check "--robust --pixel-sigma 0.5: converges" expect_exit 0 "$tmp/rob.log" "$LASERCALD" --solve "$tmp/d" -o "$tmp/rob.yaml" --robust --pixel-sigma 0.5 --no-report
 check "result: robust_loss cauchy, pixel sigma given" bash -c "grep -q '^  robust_loss: cauchy$' '$tmp/rob.yaml' && grep -q '^  pixel_sigma_source: given$' '$tmp/rob.yaml'"

@@ -272,6 +272,8 @@ static void group_on_two_planes(lc_synth_sample *s, size_t *n)
 			s[i].group = 5;
 }
 static void two_directions(lc_synth_sample *s, size_t *n) { drop_where(s, n, group0_direction2); }
+static int direction2(const lc_synth_sample *x) { return x->direction == 2; }
+static void two_directions_everywhere(lc_synth_sample *s, size_t *n) { drop_where(s, n, direction2); }
 static void no_start(lc_synth_sample *s, size_t *n) { drop_where(s, n, group4_start); }
 
 /* Every group of a plane repeats the poses of the plane's first group (same
@@ -333,14 +335,12 @@ typedef struct refusal_case {
 static const refusal_case ref_one_plane = { .edit = one_plane, .says = { "one plane pose only" } };
 static const refusal_case ref_parallel = { .edit = one_rotation_per_plane,
 					   .says = { "all stripes parallel", "plane 0" } };
+/* With every group's translations along two directions no group can serve
+ * the start; the message says what would fix it. */
 static const refusal_case ref_directions = {
-	.edit = two_directions, .says = { "fewer than three independent translation directions", "group 0" }
+	.edit = two_directions_everywhere,
+	.says = { "fewer than three independent translation directions", "group 0", "record poses moved along a third" }
 };
-static const refusal_case ref_zero = { .edit = zero_step,
-				       .says = { "zero-length translation", "group 7", "direction 1" } };
-static const refusal_case ref_no_start = { .edit = no_start, .says = { "no start pose", "plane 1 group 4" } };
-static const refusal_case ref_one_group = { .edit = one_group_on_plane1,
-					    .says = { "plane 1 has 1 hand-orientation group" } };
 static const refusal_case ref_group_twice = { .edit = group_on_two_planes,
 					      .says = { "group 5 appears on planes 1 and 2" },
 					      .code = LC_EINVAL };
@@ -364,6 +364,50 @@ static void test_refusal(void **state)
 			for (int i = 0; i < 3 && c->says[i]; i++)
 				if (!strstr(lc_solver_error(s), c->says[i]))
 					fail_msg("message lacks \"%s\"", c->says[i]);
+		}
+		lc_solver_free(s);
+		lc_synth_free(d.s, d.n);
+	}
+}
+
+/* Groups or planes the start cannot use are left out of it (issue 15): the
+ * closed form does without them, exactly on noise-free data, and at the hard
+ * case's noise still gives a start. A plane left with one group is fitted
+ * from the laser planes afterwards (lc_solver_closed_form completes it). */
+typedef struct left_out_case {
+	plan_edit edit;
+	int full_refuses;      /* the full variant then has under 8 groups */
+} left_out_case;
+static const left_out_case lo_directions = { two_directions, 0 };  /* group 0: two directions */
+static const left_out_case lo_zero = { zero_step, 0 };             /* group 7: a step that does not move */
+static const left_out_case lo_no_start = { no_start, 0 };          /* group 4: no start pose */
+static const left_out_case lo_one_group = { one_group_on_plane1, 1 };  /* plane 1: group 3 only */
+
+static void test_left_out(void **state)
+{
+	const left_out_case *c = *state;
+	const lc_synth_noise levels[2] = { { 0, 0, 0 }, HARD_NOISE };
+	for (int l = 0; l < 2; l++) {
+		dataset d;
+		dataset_make("paper-sim", 0, 20, &levels[l], base_seed + 10, c->edit, &d);
+		lc_solver *s = solver_for(&d, 0);
+		for (int constrained = 0; constrained < 2; constrained++) {
+			lc_cell est;
+			int rc = lc_solver_closed_form(s, constrained, &est);
+			printf("    %s, noise %g px: %d \"%s\"\n", constrained ? "constrained" : "full", levels[l].image_px, rc,
+			       lc_solver_error(s));
+			if (c->full_refuses && !constrained) {
+				assert_int_equal(rc, LC_EDEGENERATE);
+				assert_non_null(strstr(lc_solver_error(s), "needs 8"));
+				continue;
+			}
+			assert_int_equal(rc, 0);
+			assert_int_equal(est.n_planes, 3);
+			errors e = compare(&est, &d.truth);
+			printf("      fu rel %.2e, t_BC %.2e mm, R_BC %.2e, laser rel %.2e, planes rel %.2e\n", e.fu, e.t_mm, e.R,
+			       e.laser, e.plane);
+			if (l == 0)
+				assert_true(e.fu < 1e-6 && e.t < 1e-6 && e.R < 1e-6 && e.laser < 1e-6 && e.plane < 1e-6);
 		}
 		lc_solver_free(s);
 		lc_synth_free(d.s, d.n);
@@ -473,6 +517,10 @@ static void test_options_default(void **state)
 	assert_int_equal(o.full_closed_form_only, 0);
 	assert_int_equal(o.verbose, 0);
 	assert_int_equal(o.image_width, 0);
+	/* issue 15: the hand noise estimated, the samples tested, by default */
+	assert_int_equal(o.estimate_hand_sigma, 1);
+	assert_int_equal(o.reject_outliers, 1);
+	assert_true(o.max_reject_fraction == 0.2);
 }
 
 int main(void)
@@ -505,11 +553,16 @@ int main(void)
 		CASE("refuses: one plane pose only", test_refusal, (void *)&ref_one_plane),
 		CASE("refuses: all stripes parallel (groups of a plane share one rotation)", test_refusal,
 		     (void *)&ref_parallel),
-		CASE("refuses: fewer than three independent translation directions", test_refusal,
+		CASE("refuses: fewer than three independent translation directions in every group", test_refusal,
 		     (void *)&ref_directions),
-		CASE("refuses: zero-length translation", test_refusal, (void *)&ref_zero),
-		CASE("refuses: missing start pose", test_refusal, (void *)&ref_no_start),
-		CASE("refuses: a plane with one group", test_refusal, (void *)&ref_one_group),
+		CASE("leaves out of the start: a group with two translation directions", test_left_out,
+		     (void *)&lo_directions),
+		CASE("leaves out of the start: nothing, a zero-length step is a pose like any", test_left_out,
+		     (void *)&lo_zero),
+		CASE("leaves out of the start: nothing, a missing start pose is not needed", test_left_out,
+		     (void *)&lo_no_start),
+		CASE("leaves out of the start: a plane with one group (fitted from the laser planes)", test_left_out,
+		     (void *)&lo_one_group),
 		CASE("refuses (EINVAL): a group on two planes", test_refusal, (void *)&ref_group_twice),
 		CASE("two planes: full refuses, constrained recovers paper-sim exactly", test_two_planes, NULL),
 		CASE("add_sample validates its input; closed form without data", test_add_sample_validation,

@@ -63,9 +63,13 @@ static void dataset_free(dataset *d)
 	lc_synth_free(d->s, d->n);
 }
 
+/* The estimators as given: these tests are about them, not about the
+ * noise estimate or the sample tests of issue 15 (test_robust.c). */
 static void options(lc_solver_options *o, double hand_mm, double hand_deg, int robust)
 {
 	lc_solver_options_default(o);
+	o->estimate_hand_sigma = 0;
+	o->reject_outliers = 0;
 	o->image_width = 640;
 	o->image_height = 480;
 	o->hand_sigma_mm = hand_mm;
