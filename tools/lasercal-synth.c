@@ -5,7 +5,7 @@
  *                  --step-mm S --points L] [--wrong F [--wrong-kinds K,...]]
  *                  [--missing F [--missing-starts N]]
  *
- * DIR/dataset.yaml  the dataset (DESIGN.md "Dataset directory, version 1"),
+ * DIR/dataset.yaml  the dataset (doc/formats.md "Dataset directory, version 1"),
  *                   hand poses as commanded, stripe points from the true poses
  * DIR/truth.yaml    the true cell in the result-file format
  * DIR/synth.yaml    how it was made (cell, seed, noise, plan, spoilers), every
