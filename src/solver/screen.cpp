@@ -31,7 +31,7 @@ using Eigen::Vector3d;
 
 constexpr double kFlagSigmas = 6;   // a stripe this many robust sigmas off is flagged
 constexpr double kFloorPx = 2.0;    // ... and at least this many pixels
-constexpr size_t kMaxSubsets = 150; // subsets tried per group
+constexpr size_t kMaxSubsets = 45;  // subsets tried per group (all pairs of ten lines)
 
 struct Line {
 	size_t sample;
@@ -82,7 +82,7 @@ Eigen::Matrix<double, 12, 1> pencil_fit(const std::vector<Line> &L, const std::v
 	// (a fixed-size 3x3 SVD and 12x12 / 6x6 eigensolvers would each be
 	// another template instantiation: this file compiles in a fraction of
 	// the memory with the dynamic ones, at no measurable cost)
-	for (int it = 0; it < 6; it++) {
+	for (int it = 0; it < 4; it++) {
 		// (A, B) given u: |[l]x (A + delta B)|^2
 		MatrixXd P = MatrixXd::Zero(6, 6);
 		for (size_t i : use) {
@@ -315,7 +315,11 @@ std::vector<char> screen_stripes(const Problem &pb, double c1, double c2)
 			else
 				in.push_back(L[i]);
 		}
-		// (b) each stripe where its translation puts it in the pencil
+		// (b) each stripe where its translation puts it in the pencil (few
+		// wrong ones are left after (a): the stripes of other poses of the
+		// group and reflections not turned, so 45 subsets suffice; of seven
+		// stripes, not six: six nearly interpolate the 11 unknowns of the
+		// linear fit and extrapolate tens of pixels off on clean data)
 		if (in.size() >= 7) {
 			const std::vector<char> off = lmeds(
 				in, in.size() >= 9 ? 7 : 6, [&](const std::vector<size_t> &use) { return pencil_fit(in, use, ts); },

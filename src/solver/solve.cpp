@@ -389,8 +389,8 @@ int solve(lc_solver *s, lc_solution *out)
 		return LC_EINVAL;
 	}
 	const bool configured = opt.hand_sigma_mm > 0 || opt.hand_sigma_deg > 0;
-	const bool estimate = !configured && opt.estimate_hand_sigma;
-	const bool reject = opt.reject_outliers != 0 && !opt.closed_form_only;
+	bool estimate = !configured && opt.estimate_hand_sigma;
+	bool reject = opt.reject_outliers != 0 && !opt.closed_form_only;
 	const size_t n = pb.samples.size();
 	out->hand_sigma_est_mm = out->hand_sigma_est_deg = std::numeric_limits<double>::quiet_NaN();
 	out->robust_loss = opt.robust_loss != 0;
@@ -412,16 +412,20 @@ int solve(lc_solver *s, lc_solution *out)
 		if (!(opt.pixel_sigma > 0) && det.size() == n) {
 			out->pixel_sigma = median(det);  // reported; each sample has its own
 			out->pixel_sigma_estimated = 2;
-		} else if (!(opt.pixel_sigma > 0)) {
+		} else if (!(opt.pixel_sigma > 0) && (reject || estimate || configured || opt.robust_loss)) {
 			out->pixel_sigma = lc::estimate_pixel_sigma(pb);
 			out->pixel_sigma_estimated = 1;
 			if (!std::isfinite(out->pixel_sigma)) {
-				if (configured || estimate || opt.robust_loss) {
-					s->err = "the point noise cannot be estimated (no stripe with 15 points or more): "
+				if (configured || opt.robust_loss) {
+					s->err = "the point noise cannot be estimated (no stripe with 3 points or more): "
 						 "give pixel_sigma";
 					return LC_EINVAL;
 				}
-				out->pixel_sigma = 0.1;  // only scales the tests; the estimator does not need it
+				// nothing to test against: the paper's estimator, every sample
+				LC_LOG(LC_LOG_WARN, "solve: no stripe has 3 points: the point noise cannot be estimated, "
+				       "the samples are not tested and the hand poses taken as exact");
+				estimate = reject = false;
+				out->pixel_sigma = 0.1;
 			}
 			// no detector is better than this; keeps noise-free data finite
 			out->pixel_sigma = std::max(out->pixel_sigma, kMinPixelSigma);
@@ -442,12 +446,12 @@ int solve(lc_solver *s, lc_solution *out)
 	const std::vector<char> structural = st.used();
 
 	// (1) plumb-line distortion estimate for the "+plumb" starts
-	const lc::Problem start_all = thinned(pb, structural, pb.samples.size(), kStartPoints);
+	const lc::Problem plumb_pb = thinned(pb, structural, kStartGroups, kStartPoints);
 	double c1 = 0, c2 = 0;
 	bool have_plumb = false;
 	if (!opt.full_closed_form_only) {
 		std::string e;
-		have_plumb = lc::estimate_distortion_from_curvature(start_all, &c1, &c2, &e) == 0 && std::isfinite(c1) &&
+		have_plumb = lc::estimate_distortion_from_curvature(plumb_pb, &c1, &c2, &e) == 0 && std::isfinite(c1) &&
 			     std::isfinite(c2);
 		if (!have_plumb)
 			LC_LOG(LC_LOG_INFO, "solve: no plumb-line distortion estimate (%s)", e.c_str());
@@ -494,6 +498,7 @@ int solve(lc_solver *s, lc_solution *out)
 		s->err = w;
 		return LC_ENOCONV;
 	};
+	LC_LOG(LC_LOG_DEBUG, "solve: screened, %.3f s", since(t0));
 	const lc::Problem start_pb = thinned(pb, start_use, kStartGroups, kStartPoints);
 	size_t n_start_use = 0;
 	for (char c : start_use)
@@ -546,7 +551,7 @@ int solve(lc_solver *s, lc_solution *out)
 					     &e);
 		for (int p = 0; rc == 0 && p < pb.n_planes; p++)
 			if (c.closed_form.plane_a[p][0] == 0 && c.closed_form.plane_a[p][1] == 0 &&
-			    c.closed_form.plane_a[p][2] == 0 && !lc::complete_plane(start_all, &c.closed_form, p)) {
+			    c.closed_form.plane_a[p][2] == 0 && !lc::complete_plane(quick_pb, &c.closed_form, p)) {
 				e = "plane " + std::to_string(p) + ": fewer than two stripes the start can place";
 				rc = LC_EDEGENERATE;
 			}
@@ -634,9 +639,21 @@ int solve(lc_solver *s, lc_solution *out)
 		return failed("no start refined to a sane solution");
 	}
 
-	// (4) the samples tested, the inconsistent left out, refitted on the subsample
+	// The hand noise a fit uses: the configured, the estimated (its
+	// components that matter), or none (the paper's estimator).
+	auto fit_noise = [&]() {
+		if (configured)
+			return lc::HandNoise{ opt.hand_sigma_mm, opt.hand_sigma_deg };
+		if (estimate && st.have_est)
+			return significant(st.checks, st.check_map, st.used(), st.est);
+		return lc::HandNoise{};
+	};
+
+	// (4) on the subsample: the samples tested (the inconsistent left out)
+	// and the hand noise estimated, against a fit with that noise, until
+	// neither changes
 	lc_cell cell = ranked[0]->quick.cell;
-	if (reject) {
+	if (reject || estimate) {
 		lc::RefineOptions ro;
 		ro.max_iterations = 50;
 		ro.compute_covariance = false;
@@ -645,33 +662,35 @@ int solve(lc_solver *s, lc_solution *out)
 		ro.robust = opt.robust_loss != 0;
 		ro.pixel_sigma = out->pixel_sigma;
 		ro.use_point_sigma = out->pixel_sigma_estimated == 2;
+		lc::HandNoise fitted{};  // the noise of the fit `cell` comes from (the quick fit: none)
 		for (int round = 0; round < kMaxRounds; round++) {
 			std::vector<size_t> map;
 			const lc::Problem sub = subset(pb, structural, {}, kQuickPoints, &map);
-			const bool changed = st.test(sub, map, cell, false);
+			bool changed = false;
+			if (reject)
+				changed = st.test(sub, map, cell, false);
+			else
+				st.estimate_only(sub, map, cell);
+			const lc::HandNoise h = fit_noise();
+			const double v0 = line_variance(st.checks, fitted), v1 = line_variance(st.checks, h);
+			const bool noise_moved = std::fabs(v1 - v0) > 0.1 * std::max(v0, v1);
 			size_t left = 0;
 			for (size_t i = 0; i < n; i++)
 				left += !st.why[i].empty();
 			LC_LOG(LC_LOG_DEBUG, "solve: round %d: %zu samples left out, hand noise %.3g mm %.3g deg, %.3f s", round,
 			       left, st.est.mm, st.est.deg, since(t0));
-			if (!changed && round > 0)
-				break;
-			if (!changed && left == 0)
-				break;  // the start's fit already is the fit of every sample
+			if (!changed && !noise_moved)
+				break;  // the fit already is that of these samples with this noise
 			std::vector<size_t> umap;
 			const lc::Problem use = subset(pb, st.used(), {}, kQuickPoints, &umap);
+			ro.hand_sigma_mm = h.mm, ro.hand_sigma_deg = h.deg;
 			lc::RefineResult r;
 			std::string e;
 			if (use.samples.size() < 3 || lc::refine(use, cell, ro, &r, &e) < 0 || !r.sane)
 				break;
 			cell = r.cell;
+			fitted = h;
 		}
-	}
-
-	if (!reject && estimate) {
-		std::vector<size_t> map;
-		const lc::Problem sub = subset(pb, structural, {}, kQuickPoints, &map);
-		st.estimate_only(sub, map, cell);
 	}
 
 	// (5) final: all points, the hand-noise model, the covariance; the tests
@@ -691,17 +710,9 @@ int solve(lc_solver *s, lc_solution *out)
 	std::vector<size_t> fmap;
 	lc::Problem fpb;
 	for (int round = 0; round < kMaxFinalRounds; round++) {
-		if (configured) {
-			full.hand_sigma_mm = opt.hand_sigma_mm, full.hand_sigma_deg = opt.hand_sigma_deg;
-			out->hand_sigma_source = 1;
-		} else if (estimate && st.have_est) {
-			const lc::HandNoise h = significant(st.checks, st.check_map, st.used(), st.est);
-			full.hand_sigma_mm = h.mm, full.hand_sigma_deg = h.deg;
-			out->hand_sigma_source = 2;
-		} else {
-			full.hand_sigma_mm = full.hand_sigma_deg = 0;
-			out->hand_sigma_source = estimate ? 2 : 0;
-		}
+		const lc::HandNoise h = fit_noise();
+		full.hand_sigma_mm = h.mm, full.hand_sigma_deg = h.deg;
+		out->hand_sigma_source = configured ? 1 : estimate ? 2 : 0;
 		fpb = subset(pb, st.used(), st.trim, 0, &fmap);
 		if (fpb.samples.size() < 3)
 			break;
@@ -741,14 +752,16 @@ int solve(lc_solver *s, lc_solution *out)
 		const lc::Problem tpb = subset(pb, testable, {}, 0, &tmap);
 		const bool changed = st.test(tpb, tmap, r.cell, true);
 		cell = r.cell;
-		LC_LOG(LC_LOG_DEBUG, "solve: final %d tests: %s, hand noise %.3g mm %.3g deg", round,
-		       changed ? "changed" : "unchanged", st.est.mm, st.est.deg);
+		LC_LOG(LC_LOG_DEBUG, "solve: final %d tests: %s, hand noise %.3g mm %.3g deg, %.3f s", round,
+		       changed ? "changed" : "unchanged", st.est.mm, st.est.deg, since(t0));
 		// the estimate from all points against the one the fit used: a new
-		// fit when the line variance it implies moved by over 30 %
+		// fit when the line variance it implies moved by half (the sigmas
+		// would be a fifth off; the estimate itself hardly changes with a
+		// weighting that much off)
 		const double before = line_variance(st.checks, lc::HandNoise{ full.hand_sigma_mm, full.hand_sigma_deg });
-		const double after = line_variance(st.checks, significant(st.checks, st.check_map, st.used(), st.est));
+		const double after = line_variance(st.checks, fit_noise());
 		const bool noise_moved = estimate && out->hand_sigma_source == 2 &&
-					 std::fabs(after - before) > 0.3 * std::max(before, after);
+					 std::fabs(after - before) > 0.5 * std::max(before, after);
 		if (!changed && !noise_moved)
 			break;
 	}

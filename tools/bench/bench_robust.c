@@ -33,10 +33,12 @@ static uint64_t env_u64(const char *name, uint64_t def)
 	return v && *v ? strtoull(v, NULL, 0) : def;
 }
 
-static double now_s(void)
+/* CPU time of this process: on a shared machine the wall clock measures the
+ * other builds too; the solve runs on one thread. */
+static double cpu_s(void)
 {
 	struct timespec ts;
-	clock_gettime(CLOCK_MONOTONIC, &ts);
+	clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
 	return ts.tv_sec + ts.tv_nsec * 1e-9;
 }
 
@@ -304,7 +306,8 @@ static void timing(const lc_cell *truth, uint64_t seed)
 {
 	static const struct { int groups, points; } cases[] = { { 3, 60 }, { 7, 600 } };
 	lc_synth_noise nz = { 0.2, 0.02, 0.005 };
-	printf("\nSolve time, clean data (0.2 px, 0.02 mm, 0.005 deg), one thread, best of 3, covariance on:\n");
+	printf("\nSolve time, clean data (0.2 px, 0.02 mm, 0.005 deg), one thread, CPU time, best of 3, covariance on;\n"
+	       "plain = reject_outliers 0, estimate_hand_sigma 0 (the solve before issue 15), default = all of it (target <= 1.5):\n");
 	printf("%8s %8s %12s %12s %8s\n", "samples", "pts/smp", "plain [s]", "default [s]", "ratio");
 	for (size_t k = 0; k < sizeof cases / sizeof cases[0]; k++) {
 		data d;
@@ -318,9 +321,9 @@ static void timing(const lc_cell *truth, uint64_t seed)
 				if (v == 0)
 					o.reject_outliers = 0, o.estimate_hand_sigma = 0;
 				int rc;
-				const double t0 = now_s();
+				const double t0 = cpu_s();
 				lc_solution *s = solve(truth, &d, &o, &rc);
-				const double dt = now_s() - t0;
+				const double dt = cpu_s() - t0;
 				free(s);
 				if (dt < best[v])
 					best[v] = dt;
