@@ -74,7 +74,7 @@ cv::Mat load_frame(const lc_dataset *ds, const char *rel, int w, int h)
 
 } // namespace
 
-extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, int plane,
+extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, int plane, const char *rejected,
 				     lc_report_buf *out, char *frame, lc_diag *diag)
 {
 	out->data = nullptr;
@@ -110,6 +110,8 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 			img = cv::Mat(h, w, CV_8UC3, cv::Scalar(96, 96, 96));
 
 		const cv::Scalar curve_col(255, 0, 255), centre_col(0, 255, 0), shown_col(0, 255, 255);
+		const cv::Scalar rejected_col(40, 40, 255);  // red (BGR)
+		size_t n_rejected = 0;
 		const int shift = 4; // sub-pixel drawing: 1/16 px
 		// Centres first, thinned to one mark every kMarkGap px along each stripe
 		// (detectors give one per pixel column: unthinned they bury the frame
@@ -120,7 +122,9 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 			const lc_dataset_sample *s = &ds->samples[i];
 			if (s->plane != plane)
 				continue;
-			const cv::Scalar &col = i == shown ? shown_col : centre_col;
+			const bool rej = rejected && rejected[i];
+			n_rejected += rej;
+			const cv::Scalar &col = rej ? rejected_col : i == shown ? shown_col : centre_col;
 			double lx = 0, ly = 0;
 			for (size_t k = 0; k < s->n_points; k++) {
 				double x = s->points[2 * k], y = s->points[2 * k + 1];
@@ -132,15 +136,26 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 				drawn++;
 				cv::Point c((int)std::lround(x * (1 << shift)), (int)std::lround(y * (1 << shift)));
 				int r = 3 << shift;
+				if (rej) {  // a ring: left out of the fit
+					cv::circle(img, c, r, col, 1, cv::LINE_AA, shift);
+					continue;
+				}
 				cv::line(img, c - cv::Point(r, r), c + cv::Point(r, r), col, 1, cv::LINE_AA, shift);
 				cv::line(img, c - cv::Point(r, -r), c + cv::Point(r, -r), col, 1, cv::LINE_AA, shift);
+			}
+			if (rej && s->n_points > 0) {  // its sample number by its middle point
+				const size_t m = s->n_points / 2;
+				char b[32];
+				std::snprintf(b, sizeof b, "%zu", i);
+				label(img, b, cv::Point((int)s->points[2 * m] + 6, (int)s->points[2 * m + 1] - 6),
+				      std::max(0.45, w / 1600.0), rejected_col);
 			}
 		}
 		size_t missing = 0;
 		for (size_t i = 0; i < ds->n_samples; i++) {
 			const lc_dataset_sample *s = &ds->samples[i];
-			if (s->plane != plane)
-				continue;
+			if (s->plane != plane || (rejected && rejected[i]))
+				continue;  // a rejected sample's stripe was not fitted
 			lc_polyline pl = {};
 			if (lc_report_sample_curve(cell, s, 2, &pl) == 0 && pl.n >= 2) {
 				std::vector<cv::Point> pts(pl.n);
@@ -171,6 +186,12 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 		at.y += lh;
 		label(img, "- fitted stripe (refined model)", at, sc, curve_col);
 		at.y += lh;
+		if (n_rejected) {
+			std::snprintf(b, sizeof b, "o %zu sample%s left out of the fit (numbered; see the result's fit.rejected)",
+				      n_rejected, n_rejected == 1 ? "" : "s");
+			label(img, b, at, sc, rejected_col);
+			at.y += lh;
+		}
 		if (frame[0]) {
 			label(img, "x centres of the frame shown", at, sc, shown_col);
 			at.y += lh;

@@ -447,6 +447,7 @@ int lc_report_write(const char *result_path, const lc_solution *sol, const lc_da
 	memset(p, 0, sizeof p);
 	lc_plumb_bob pb;
 	lc_report_residuals res = { 0 };
+	char *rejected = NULL;
 
 	rc = lc_report_fit_plumb_bob(&cell->camera, 4, &pb, diag);
 	if (rc < 0)
@@ -481,10 +482,19 @@ int lc_report_write(const char *result_path, const lc_solution *sol, const lc_da
 			goto out;
 		residual_at = n++;
 		first_overlay = n;
+		/* the samples the solve left out, by their index in the dataset */
+		rejected = calloc(ds->n_samples ? ds->n_samples : 1, 1);
+		if (!rejected) {
+			rc = lc_fail(diag, LC_ENOMEM, "out of memory");
+			goto out;
+		}
+		for (size_t k = 0; k < sol->n_rejected && k < LC_MAX_REJECTED; k++)
+			if (sol->rejected[k].sample >= 0 && (size_t)sol->rejected[k].sample < ds->n_samples)
+				rejected[sol->rejected[k].sample] = 1;
 		for (int pl = 0; pl < cell->n_planes; pl++) {
 			char frame[1024];
 			snprintf(p[n].path, sizeof p[n].path, "%s.plane%d.png", base, pl);
-			rc = lc_report_overlay_png(cell, ds, pl, &p[n].buf, frame, diag);
+			rc = lc_report_overlay_png(cell, ds, pl, rejected, &p[n].buf, frame, diag);
 			if (rc < 0)
 				goto out;
 			n++;
@@ -510,6 +520,7 @@ int lc_report_write(const char *result_path, const lc_solution *sol, const lc_da
 out:
 	for (int i = 0; i < (int)(sizeof p / sizeof p[0]); i++)
 		free(p[i].buf.data);
+	free(rejected);
 	lc_report_residuals_free(&res);
 	return rc;
 }

@@ -95,10 +95,12 @@ void lc_report_residuals_free(lc_report_residuals *r);
 /* ---- pictures (plots.cpp), PNG bytes ---- */
 
 /* Overlay of plane `plane`: frame of one of its samples (else grey), detected
- * centres and fitted curves of all its samples. *frame gets the dataset path
- * of the frame used ("" for none; at least 1024 bytes). */
-int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, int plane, lc_report_buf *out,
-			  char *frame, lc_diag *diag);
+ * centres and fitted curves of all its samples; the samples with rejected[i]
+ * set (may be NULL; ds->n_samples entries: left out of the fit) marked in
+ * red with their sample number. *frame gets the dataset path of the frame
+ * used ("" for none; at least 1024 bytes). */
+int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, int plane, const char *rejected,
+			  lc_report_buf *out, char *frame, lc_diag *diag);
 /* Histogram of the signed residuals and residual vs sample index. */
 int lc_report_residual_png(const lc_report_residuals *r, double solver_rms_px, lc_report_buf *out,
 			   lc_diag *diag);

@@ -664,6 +664,55 @@ static void test_report_undistorted_camera(void **state)
 	fixture_free(&f);
 }
 
+/* Samples the solve left out (fit.rejected, issue 15) are marked in red on
+ * their plane's overlay and on no other. */
+static size_t red_pixels(const char *png)
+{
+	rgb im;
+	assert_int_equal(read_png(png, &im), 0);
+	size_t red = 0;
+	for (int y = 0; y < im.h; y++)
+		for (int x = 0; x < im.w; x++) {
+			const unsigned char *c = pix(&im, x, y);
+			red += c[0] > 200 && c[1] < 80 && c[2] < 80;
+		}
+	free(im.px);
+	return red;
+}
+
+static void test_report_rejected_marked(void **state)
+{
+	(void)state;
+	fixture f;
+	fixture_make(&f, "paper-sim", 0, 0);
+	char res[1024];
+	out_path(&f, res, sizeof res);
+	lc_report_files files;
+	lc_diag d;
+	assert_int_equal(lc_report_write(res, &f.sol, &f.ds, &files, &d), 0);
+	size_t before[3];
+	for (int p = 0; p < 3; p++)
+		before[p] = red_pixels(files.overlay[p]);
+	/* two samples of plane 1 left out */
+	size_t k = 0;
+	for (size_t i = 0; i < f.ds.n_samples && k < 2; i++)
+		if (f.ds.samples[i].plane == 1) {
+			f.sol.rejected[k].sample = (int)i;
+			snprintf(f.sol.rejected[k].reason, sizeof f.sol.rejected[k].reason, "test");
+			k++;
+		}
+	f.sol.n_rejected = k;
+	assert_int_equal(lc_report_write(res, &f.sol, &f.ds, &files, &d), 0);
+	size_t after[3];
+	for (int p = 0; p < 3; p++)
+		after[p] = red_pixels(files.overlay[p]);
+	printf("red pixels before/after: plane 0 %zu/%zu, plane 1 %zu/%zu, plane 2 %zu/%zu\n", before[0], after[0],
+	       before[1], after[1], before[2], after[2]);
+	assert_true(after[1] > before[1] + 200);
+	assert_true(after[0] == before[0] && after[2] == before[2]);
+	fixture_free(&f);
+}
+
 /* No samples at all, and a plane nobody imaged: grey overlays, an empty
  * residual plot, still every file. */
 static void test_report_empty_dataset(void **state)
@@ -888,6 +937,7 @@ int main(void)
 		cmocka_unit_test(test_plumb_bob_paper_real),
 		cmocka_unit_test(test_report_paper_real),
 		cmocka_unit_test(test_report_undistorted_camera),
+		cmocka_unit_test(test_report_rejected_marked),
 		cmocka_unit_test(test_report_empty_dataset),
 		cmocka_unit_test(test_pose_cases),
 		cmocka_unit_test(test_errors),
