@@ -62,9 +62,11 @@
 #                                         drift; 0 = px limit only
 # solver:                                 optional, the estimator of --calibrate and the service
 #   hand_sigma_mm: 0                      0..100: the robot's hand position accuracy, 1 sigma per
-#   hand_sigma_deg: 0                     axis; 0..10 deg its orientation accuracy. Either > 0:
+#   hand_sigma_deg: 0                     axis; 0..10 deg its orientation accuracy, for the
 #                                         errors-in-variables refinement (a correction of every
-#                                         hand pose); both 0 = the paper's estimator (eq. 26)
+#                                         hand pose). Both 0 (the default): estimated from the
+#                                         data (doc/solver.md); --plan then assumes typical
+#                                         figures (0.02 mm, 0.005 deg) and says so
 #   pixel_sigma: 0                        0..100 px stripe-point noise; 0 = estimated from the data
 #   robust_loss: false                    Cauchy loss on the stripe points (outliers)
 #
@@ -147,6 +149,12 @@ robot:
     motion_time: false                   # no waiting: the whole run takes seconds
     settle_s: 0.0
     seed: 1
+
+# The simulated arm's accuracy (its robot: options below), as a real cell's
+# config would state its robot's: the errors-in-variables model uses it.
+solver:
+  hand_sigma_mm: 0.02
+  hand_sigma_deg: 0.005
 
 plan:
   groups: 3

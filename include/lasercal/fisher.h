@@ -107,9 +107,13 @@ void lc_plan_optimise_options_default(lc_plan_optimise_options *opt);
 int lc_plan_optimise(const lc_config *cfg, const lc_noise_model *noise, const lc_plan_optimise_options *opt,
 		     lc_plan *plan, lc_prediction *pred, lc_plan_optimise_report *rep, lc_diag *diag);
 
-/* The noise model of cfg: the robot's accuracy solver.hand_sigma_mm/deg, the
- * point noise solver.pixel_sigma, or plan.pixel_sigma when that is 0. */
-void lc_noise_model_from_config(const lc_config *cfg, lc_noise_model *nm);
+/* The noise model of cfg: the robot's accuracy solver.hand_sigma_mm/deg (or,
+ * when the config states none, the typical figures below), the point noise
+ * solver.pixel_sigma, or plan.pixel_sigma when that is 0. Returns 1 when the
+ * robot's accuracy is the config's, 0 when it is the typical figures. */
+#define LC_TYPICAL_HAND_SIGMA_MM 0.02  /* a well-kept industrial arm, 1 sigma per axis */
+#define LC_TYPICAL_HAND_SIGMA_DEG 0.005
+int lc_noise_model_from_config(const lc_config *cfg, lc_noise_model *nm);
 /* lc_plan_build with the plan's prediction (at the detector's density, with
  * cfg's noise model): the default shape, or the optimised one with
  * cfg->plan.optimise. LC_EDEGENERATE (nothing built) when the plan cannot

@@ -250,9 +250,12 @@ int lc_cmd_plan(int argc, char **argv)
 	}
 	lc_plan_print(stdout, &plan);
 	lc_noise_model nm;
-	lc_noise_model_from_config(&cfg, &nm);
-	printf("# noise assumed: %.3g px per stripe point, hand %.3g mm, %.3g deg per axis%s\n", nm.pixel_sigma,
-	       nm.hand_sigma_mm, nm.hand_sigma_deg, cfg.plan.optimise ? "; shape optimised" : "");
+	const int hand_configured = lc_noise_model_from_config(&cfg, &nm);
+	printf("# noise assumed: %.3g px per stripe point, hand %.3g mm, %.3g deg per axis (%s)%s\n", nm.pixel_sigma,
+	       nm.hand_sigma_mm, nm.hand_sigma_deg,
+	       hand_configured ? "the config's solver.hand_sigma_mm/deg"
+			       : "typical figures: the config states no robot accuracy, the solve will estimate it",
+	       cfg.plan.optimise ? "; shape optimised" : "");
 	lc_prediction_print(stdout, &pred);
 	printf("# every pose is inside the safety envelope; nothing was moved\n");
 	lc_plan_free(&plan);

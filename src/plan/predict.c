@@ -215,11 +215,14 @@ int lc_plan_optimise(const lc_config *cfg, const lc_noise_model *noise, const lc
 	return 0;
 }
 
-void lc_noise_model_from_config(const lc_config *cfg, lc_noise_model *nm)
+int lc_noise_model_from_config(const lc_config *cfg, lc_noise_model *nm)
 {
 	nm->pixel_sigma = cfg->solver.pixel_sigma > 0 ? cfg->solver.pixel_sigma : cfg->plan.pixel_sigma;
-	nm->hand_sigma_mm = cfg->solver.hand_sigma_mm;
-	nm->hand_sigma_deg = cfg->solver.hand_sigma_deg;
+	const int configured = cfg->solver.hand_sigma_mm > 0 || cfg->solver.hand_sigma_deg > 0;
+	/* not configured: the solve estimates it, the prediction assumes a typical arm */
+	nm->hand_sigma_mm = configured ? cfg->solver.hand_sigma_mm : LC_TYPICAL_HAND_SIGMA_MM;
+	nm->hand_sigma_deg = configured ? cfg->solver.hand_sigma_deg : LC_TYPICAL_HAND_SIGMA_DEG;
+	return configured;
 }
 
 int lc_plan_build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *pred, lc_diag *diag)

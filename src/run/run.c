@@ -372,6 +372,20 @@ static int solve_and_write(run *r, const lc_run_options *opt, lc_diag *diag)
 			else
 				LC_LOG(LC_LOG_WARN, "report: %s", why.msg);
 		}
+	} else if (rc == LC_ENOCONV && r->out->sol.refined.n_planes > 0) {
+		/* a calibration that fails its tests goes beside the result, which
+		 * stays the last good one (doc/formats.md) */
+		char side[1100];
+		lc_diag why = { "" };
+		if (lc_result_unconverged_path(r->out->result_path, side, sizeof side) == 0 &&
+		    lc_result_write(side, &r->out->sol, 0, &why) == 0) {
+			LC_LOG(LC_LOG_WARN, "the unconverged result written to %s; %s left unchanged", side,
+			       r->out->result_path);
+			if (opt->write_report && lc_report_write(side, &r->out->sol, &ds, NULL, &why) < 0)
+				LC_LOG(LC_LOG_WARN, "report: %s", why.msg);
+		} else if (why.msg[0]) {
+			LC_LOG(LC_LOG_WARN, "%s", why.msg);
+		}
 	}
 	r->out->report_s = lc_monotonic_s() - t0;
 	lc_dataset_free(&ds);

@@ -59,7 +59,9 @@ check "--pixel-sigma 0: exit 2" expect_exit 2 "$tmp/badp.log" "$LASERCALD" --sol
 check "--pixel-sigma 0: message names the option" grep -q -- "--pixel-sigma" "$tmp/badp.log"
 
 # The config's solver: section selects the estimator of --calibrate.
-cp "$ROOT/config/sim.yaml" "$tmp/eiv.yaml.cfg"
+# (the built-in cell's own solver: section, its arm's accuracy, replaced)
+without_solver() { awk '/^solver:/ {skip = 1; next} skip && /^[^ #]/ {skip = 0} !skip' "$ROOT/config/sim.yaml"; }
+without_solver >"$tmp/eiv.yaml.cfg"
 printf 'solver:\n  hand_sigma_mm: 0.05\n  hand_sigma_deg: 0.01\n  robust_loss: true\n' >>"$tmp/eiv.yaml.cfg"
 check "config solver: accepted by --check-config" expect_exit 0 "$tmp/cc.log" "$LASERCALD" --check-config -c "$tmp/eiv.yaml.cfg"
 check "config solver: --calibrate converges" expect_exit 0 "$tmp/cal.log" "$LASERCALD" --calibrate -c "$tmp/eiv.yaml.cfg" -o "$tmp/cal.yaml" --dataset "$tmp/cal-ds" --no-report
@@ -83,7 +85,7 @@ check "point_sigma -1: exit 4" expect_exit 4 "$tmp/negps.log" "$LASERCALD" --sol
 check "point_sigma -1: message names sample 0 and the key" grep -q "sample 0.*point_sigma" "$tmp/negps.log"
 
 for bad in "hand_sigma_mm: -1" "hand_sigma_deg: 11" "pixel_sigma: .nan" "robust_loss: 3" "hand_sigma: 1"; do
-	cp "$ROOT/config/sim.yaml" "$tmp/bad.cfg"
+	without_solver >"$tmp/bad.cfg"
 	printf 'solver:\n  %s\n' "$bad" >>"$tmp/bad.cfg"
 	check "config solver: '$bad' refused, exit 2" expect_exit 2 "$tmp/badc.log" "$LASERCALD" --check-config -c "$tmp/bad.cfg"
 	check "config solver: '$bad' message names the key" grep -q "solver" "$tmp/badc.log"
