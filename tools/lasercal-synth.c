@@ -15,6 +15,7 @@
  */
 #include <errno.h>
 #include <getopt.h>
+#include <dirent.h>
 #include <inttypes.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -53,6 +54,8 @@ static void usage(FILE *f)
 		"                       4-30 px, turned up to 3 deg), other-pose; default all, in turn\n"
 		"  --missing F          leave out this fraction (0..1) of the poses\n"
 		"  --missing-starts N   at least N of them group start poses (default 0)\n"
+		"  --force              write into DIR even when it is not empty (files of the\n"
+		"                       same names are replaced, others left)\n"
 		"  -h, --help\n",
 		prog);
 }
@@ -164,13 +167,13 @@ typedef struct spoil_record {
 	const lc_spoil_options *opt;
 	const int *kind;       /* per sample written */
 	const size_t *orig;    /* per sample written: index in the plan */
-	const lc_synth_sample *plan;  /* the plan's poses, before removal (NULL: none missing) */
+	const lc_sample *plan;  /* the plan's poses, before removal (NULL: none missing) */
 	size_t n_plan;
 } spoil_record;
 
 static int write_meta(const char *dir, const char *cell_name, uint64_t seed,
-		      const lc_synth_noise *noise, const lc_synth_plan_options *opt,
-		      const lc_synth_sample *s, size_t n, const spoil_record *sp, lc_diag *diag)
+		      const lc_synth_noise *noise, const lc_plan_shape *opt, int points_per_stripe,
+		      const lc_synth_set *set, const spoil_record *sp, lc_diag *diag)
 {
 	char *path = join(dir, "synth.yaml");
 	if (!path)
@@ -191,13 +194,13 @@ static int write_meta(const char *dir, const char *cell_name, uint64_t seed,
 	fprintf(f, "plan:\n  groups: %d\n  directions: %d\n  steps: %d\n  step_mm: %s\n"
 		   "  points_per_stripe: %d\n",
 		opt->groups, opt->directions, opt->steps, lc_yaml_fmt_double(b, opt->step_mm),
-		opt->points_per_stripe);
+		points_per_stripe);
 	fputs("true_poses:   # per sample of dataset.yaml, in order: the pose the hand really had\n", f);
-	for (size_t i = 0; i < n; i++) {
+	for (size_t i = 0; i < set->n; i++) {
 		fputs("  - R: ", f);
-		lc_yaml_put_doubles(f, s[i].true_R, 9);
+		lc_yaml_put_doubles(f, set->truth[i].R, 9);
 		fputs("\n    t: ", f);
-		lc_yaml_put_doubles(f, s[i].true_t, 3);
+		lc_yaml_put_doubles(f, set->truth[i].t, 3);
 		fputc('\n', f);
 	}
 	if (sp) {
@@ -206,7 +209,7 @@ static int write_meta(const char *dir, const char *cell_name, uint64_t seed,
 			sp->opt->missing_starts);
 		fputs("wrong:   # samples of dataset.yaml (0-based) whose points are not their stripe\n", f);
 		size_t nw = 0;
-		for (size_t i = 0; i < n; i++)
+		for (size_t i = 0; i < set->n; i++)
 			if (sp->kind[i]) {
 				fprintf(f, "  - {sample: %zu, kind: %s}\n", i, lc_spoil_kind_name((lc_spoil_kind)sp->kind[i]));
 				nw++;
@@ -216,11 +219,11 @@ static int write_meta(const char *dir, const char *cell_name, uint64_t seed,
 		fputs("missing:   # plan poses left out of dataset.yaml\n", f);
 		size_t k = 0, nm = 0;
 		for (size_t j = 0; sp->plan && j < sp->n_plan; j++) {
-			if (k < n && sp->orig[k] == j) {
+			if (k < set->n && sp->orig[k] == j) {
 				k++;
 				continue;
 			}
-			const lc_synth_sample *x = &sp->plan[j];
+			const lc_sample *x = &sp->plan[j];
 			fprintf(f, "  - {plane: %d, group: %d, direction: %d, step: %d}\n", x->plane, x->group, x->direction,
 				x->step);
 			nm++;
@@ -241,7 +244,7 @@ static int write_meta(const char *dir, const char *cell_name, uint64_t seed,
 int main(int argc, char **argv)
 {
 	enum { O_CELL = 256, O_OUT, O_SEED, O_NOISE, O_GROUPS, O_DIRS, O_STEPS, O_STEPMM, O_POINTS, O_WRONG, O_KINDS,
-	       O_MISSING, O_MSTARTS };
+	       O_MISSING, O_MSTARTS, O_FORCE };
 	static const struct option longopts[] = {
 		{ "cell", required_argument, NULL, O_CELL },
 		{ "out", required_argument, NULL, O_OUT },
@@ -256,15 +259,18 @@ int main(int argc, char **argv)
 		{ "wrong-kinds", required_argument, NULL, O_KINDS },
 		{ "missing", required_argument, NULL, O_MISSING },
 		{ "missing-starts", required_argument, NULL, O_MSTARTS },
+		{ "force", no_argument, NULL, O_FORCE },
 		{ "help", no_argument, NULL, 'h' },
 		{ NULL, 0, NULL, 0 },
 	};
 	const char *cell_name = NULL, *out = NULL;
+	int force = 0;
 	uint64_t seed = 0;
 	int have_seed = 0;
 	lc_synth_noise noise = { 0, 0, 0 };
-	lc_synth_plan_options opt;
-	lc_synth_plan_options_default(&opt);
+	lc_plan_shape opt;
+	lc_plan_shape_default(&opt);
+	int points_per_stripe = LC_SYNTH_POINTS_PER_STRIPE;
 	lc_spoil_options spo = { 0, 0, 0, 0, 0 };
 	int spoil = 0;
 
@@ -274,6 +280,7 @@ int main(int argc, char **argv)
 		switch (c) {
 		case O_CELL: cell_name = optarg; break;
 		case O_OUT: out = optarg; break;
+		case O_FORCE: force = 1; break;
 		case O_SEED: {
 			char *end;
 			errno = 0;
@@ -307,7 +314,7 @@ int main(int argc, char **argv)
 				return usage_error("--step-mm '%s': not a number", optarg);
 			break;
 		case O_POINTS:
-			if (parse_int(optarg, &opt.points_per_stripe) < 0)
+			if (parse_int(optarg, &points_per_stripe) < 0)
 				return usage_error("--points '%s': not an integer", optarg);
 			break;
 		case O_WRONG:
@@ -346,9 +353,20 @@ int main(int argc, char **argv)
 		return usage_error("%s", "--cell is required (paper-sim or paper-real)");
 	if (!out || !*out)
 		return usage_error("%s", "--out DIR is required");
-	if (opt.points_per_stripe < 1 || opt.points_per_stripe > 100000) {
+	/* never mix a new dataset into an old one (stale frames, another truth) */
+	DIR *dd = force ? NULL : opendir(out);
+	if (dd) {
+		const struct dirent *e;
+		while ((e = readdir(dd)) && (!strcmp(e->d_name, ".") || !strcmp(e->d_name, "..")))
+			;
+		closedir(dd);
+		if (e)
+			return usage_error("--out '%s': the directory is not empty (give an empty or new "
+					   "one, or --force to write into it)", out);
+	}
+	if (points_per_stripe < 1 || points_per_stripe > 100000) {
 		char b[16];
-		snprintf(b, sizeof b, "%d", opt.points_per_stripe);
+		snprintf(b, sizeof b, "%d", points_per_stripe);
 		return usage_error("--points %s: must be 1..100000", b);
 	}
 
@@ -366,54 +384,57 @@ int main(int argc, char **argv)
 	fflush(stdout); /* the seed comes first, whatever fails later */
 
 	lc_diag diag = { "" };
-	lc_synth_sample *s = NULL;
-	size_t n = 0;
-	int rc = lc_synth_plan(&cell, &opt, &s, &n, &diag);
+	lc_synth_set set;
+	int rc = lc_synth_plan(&cell, &opt, &set, &diag);
 	if (rc < 0) {
 		/* the plan fails on the options (or a cell out of view): a usage error */
 		fprintf(stderr, "%s: cannot plan: %s\n", prog, diag.msg);
 		return rc == LC_EINVAL || rc == LC_EDEGENERATE ? LC_EXIT_USAGE : lc_exit_code(rc);
 	}
-	rc = lc_synth_observe(&cell, s, n, opt.points_per_stripe, &noise, seed, &diag);
+	rc = lc_synth_observe(&cell, &set, points_per_stripe, &noise, seed, &diag);
 	if (rc < 0) {
 		fprintf(stderr, "%s: cannot observe: %s\n", prog, diag.msg);
-		lc_synth_free(s, n);
+		lc_synth_free(&set);
 		return lc_exit_code(rc);
 	}
 	/* spoilers: the plan's poses are kept for naming the missing ones */
-	lc_synth_sample *plan = NULL;
-	size_t n_plan = n, *orig = NULL;
+	lc_sample *plan = NULL;
+	size_t n_plan = set.n, *orig = NULL;
 	int *kind = NULL;
 	if (spoil) {
 		spo.image_px = noise.image_px;
-		plan = malloc(n * sizeof *plan);
-		orig = malloc(n * sizeof *orig);
-		kind = malloc(n * sizeof *kind);
+		plan = malloc((set.n ? set.n : 1) * sizeof *plan);
+		orig = malloc((set.n ? set.n : 1) * sizeof *orig);
+		kind = malloc((set.n ? set.n : 1) * sizeof *kind);
 		if (!plan || !orig || !kind) {
 			fprintf(stderr, "%s: out of memory\n", prog);
+			lc_synth_free(&set);
+			free(plan), free(orig), free(kind);
 			return LC_EXIT_FAILED;
 		}
-		for (size_t i = 0; i < n; i++) {
-			plan[i] = s[i];
-			plan[i].uv = NULL;
+		for (size_t i = 0; i < set.n; i++) {
+			plan[i] = set.samples[i];
+			plan[i].points = NULL;
 		}
-		rc = lc_spoil_samples(&cell, s, &n, &spo, seed, kind, orig, &diag);
+		rc = lc_spoil_samples(&cell, &set, &spo, seed, kind, orig, &diag);
 		if (rc < 0) {
 			fprintf(stderr, "%s: cannot spoil: %s\n", prog, diag.msg);
-			lc_synth_free(s, n);
+			lc_synth_free(&set);
+			free(plan), free(orig), free(kind);
 			return lc_exit_code(rc);
 		}
 	}
+	const size_t n = set.n;
 	size_t points = 0;
 	for (size_t i = 0; i < n; i++)
-		points += s[i].n_points;
+		points += set.samples[i].n_points;
 	spoil_record rec = { &spo, kind, orig, plan, n_plan };
-	rc = lc_synth_write_dataset(out, &cell, s, n, &diag);
+	rc = lc_synth_write_dataset(out, &cell, set.samples, n, &diag);
 	if (rc == 0)
 		rc = write_truth(out, &cell, n, points, &diag);
 	if (rc == 0)
-		rc = write_meta(out, cell_name, seed, &noise, &opt, s, n, spoil ? &rec : NULL, &diag);
-	lc_synth_free(s, n);
+		rc = write_meta(out, cell_name, seed, &noise, &opt, points_per_stripe, &set, spoil ? &rec : NULL, &diag);
+	lc_synth_free(&set);
 	free(plan);
 	free(orig);
 	free(kind);

@@ -39,14 +39,14 @@ typedef struct lc_spoil_options {
 	double image_px;         /* noise of the wrong points, px per axis */
 } lc_spoil_options;
 
-/* Apply the spoilers to samples[0..*n) (from lc_synth_plan / lc_synth_observe
- * on `cell`): first remove the missing samples (freed; the rest keep their
- * order), then replace the points of round(wrong_fraction * kept) samples,
- * chosen at random, by a spoiler. kind_out (may be NULL; at least *n entries)
+/* Apply the spoilers to set (from lc_synth_plan / lc_synth_observe on
+ * `cell`): first remove the missing samples (freed; the rest keep their
+ * order, with their truth; set->n the number kept), then replace the points of round(wrong_fraction * kept) samples,
+ * chosen at random, by a spoiler. kind_out (may be NULL; at least set->n entries)
  * gets each kept sample's lc_spoil_kind; orig_out (may be NULL) its index
  * before the removal. Deterministic in seed. LC_EINVAL for bad options. */
-int lc_spoil_samples(const lc_cell *cell, lc_synth_sample *samples, size_t *n, const lc_spoil_options *opt,
-		     uint64_t seed, int *kind_out, size_t *orig_out, lc_diag *diag);
+int lc_spoil_samples(const lc_cell *cell, lc_synth_set *set, const lc_spoil_options *opt, uint64_t seed,
+		     int *kind_out, size_t *orig_out, lc_diag *diag);
 
 #ifdef __cplusplus
 }

@@ -8,6 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include "lasercal/calibrate.h"
 #include "lasercal/clock.h"
@@ -215,34 +216,63 @@ static int capture_and_detect(run *r, double t_settled, lc_image *img, lc_image 
 	return 0;
 }
 
+/* Remove the frames of a pose whose sample could not be appended: no sample
+ * names them, and the pose is recorded again by --resume. */
+static void drop_frames(run *r, const char *rel, const char *rel_bg)
+{
+	char path[1300];
+	for (int k = 0; k < 2; k++) {
+		const char *name = k ? rel_bg : rel;
+		if (!name)
+			continue;
+		snprintf(path, sizeof path, "%s/%s", r->out->dataset_dir, name);
+		if (unlink(path) != 0 && errno != ENOENT)
+			LC_LOG(LC_LOG_WARN, "%s: cannot remove the frame of the sample not recorded: %s", path,
+			       strerror(errno));
+	}
+}
+
 /* Record pose i: frames to DIR/frames, the sample appended (fsync) at once. */
-static int record_sample(run *r, size_t i, const lc_plan_pose *p, const lc_rigid *actual,
+static int record_sample(run *r, size_t i, const lc_sample *p, const lc_rigid *actual,
 			 const lc_image *img, const lc_image *bg, const lc_stripe_result *res, lc_diag *diag)
 {
 	char rel[64], rel_bg[64], path[1300];
 	snprintf(rel, sizeof rel, "frames/%06zu.pgm", i);
 	snprintf(path, sizeof path, "%s/%s", r->out->dataset_dir, rel);
-	LC_TRY(lc_image_write_pgm(path, img, diag));
+	int rc = lc_image_write_pgm(path, img, diag);
+	if (rc < 0)
+		return rc;
 	if (r->cfg->plan.laser_off_frame) {
 		snprintf(rel_bg, sizeof rel_bg, "frames/%06zu_off.pgm", i);
 		snprintf(path, sizeof path, "%s/%s", r->out->dataset_dir, rel_bg);
-		LC_TRY(lc_image_write_pgm(path, bg, diag));
+		if ((rc = lc_image_write_pgm(path, bg, diag)) < 0) {
+			drop_frames(r, rel, NULL);
+			return rc;
+		}
 	}
+	const char *bg_name = r->cfg->plan.laser_off_frame ? rel_bg : NULL;
 	double *pts = malloc(2 * res->n * sizeof *pts);
-	if (!pts)
+	if (!pts) {
+		drop_frames(r, rel, bg_name);
 		return lc_fail(diag, LC_ENOMEM, "out of memory");
+	}
 	for (size_t k = 0; k < res->n; k++) {
 		pts[2 * k] = res->pts[k].u;
 		pts[2 * k + 1] = res->pts[k].v;
 	}
-	lc_dataset_sample s = { .plane = p->plane, .group = p->group, .direction = p->direction, .step = p->step,
-				.image = rel, .background = r->cfg->plan.laser_off_frame ? rel_bg : NULL,
-				.points = pts, .n_points = res->n, .has_points = 1,
-				.point_sigma = lc_stripe_point_sigma(res) };
-	memcpy(s.hand_R, actual->R, sizeof s.hand_R);
-	memcpy(s.hand_t, actual->t, sizeof s.hand_t);
-	int rc = lc_dataset_writer_append(r->writer, &s, diag);
+	/* the planned sample, as the robot really placed it, with what the camera saw */
+	lc_sample s = *p;
+	s.hand = *actual;
+	s.points = pts;
+	s.n_points = res->n;
+	s.has_points = 1;
+	s.point_sigma = lc_stripe_point_sigma(res);
+	s.image = rel;
+	s.background = r->cfg->plan.laser_off_frame ? rel_bg : NULL;
+	rc = lc_dataset_writer_append(r->writer, &s, diag);
 	free(pts);
+	if (rc < 0)
+		drop_frames(r, rel, bg_name);
 	return rc;
 }
 
@@ -263,16 +293,18 @@ static int plane_change(run *r, int plane, lc_diag *diag)
 /* Pose i of the plan: move there, wait until settled, read the pose back. */
 static int move_and_settle(run *r, size_t i, lc_rigid *actual, double *t_settled, lc_diag *diag)
 {
-	const lc_plan_pose *p = &r->plan.poses[i];
+	const lc_sample *p = &r->plan.poses[i];
 	lc_diag why = { "" };
 	r->pos.pose = (long)i;
 	r->pos.plane = p->plane;
 	r->pos.settled = 0;
 	tell(r);
 	double t0 = lc_monotonic_s();
-	int rc = r->rob_ops->move(r->rob, &p->flange, r->plan.speed_mm_s, &why);
+	int rc = r->rob_ops->move(r->rob, &p->hand, r->plan.speed_mm_s, &why);
 	if (rc < 0)
-		return lc_fail(diag, lc_driver_error(rc), "robot: move: %s", why.msg);
+		return lc_fail(diag, lc_driver_error(rc),
+			       "robot: move to pose %zu (plane %d, group %d, direction %d, step %d): %s", i,
+			       p->plane, p->group, p->direction, p->step, why.msg);
 	rc = r->rob_ops->wait_settled(r->rob, r->cfg->plan.settle_timeout_s, &why);
 	if (rc < 0)
 		return lc_fail(diag, lc_driver_error(rc), "robot: waiting to settle: %s", why.msg);
@@ -294,7 +326,7 @@ static int run_poses(run *r, lc_diag *diag)
 	int plane = r->plan.n ? r->plan.poses[0].plane : 0, rc = 0;
 	size_t done = 0;
 	for (size_t i = 0; i < r->plan.n && rc == 0; i++) {
-		const lc_plan_pose *p = &r->plan.poses[i];
+		const lc_sample *p = &r->plan.poses[i];
 		if (r->done && r->done[i]) { /* recorded before the run was interrupted */
 			r->out->poses_resumed++;
 			done++;

@@ -28,18 +28,18 @@ static int inside(const lc_cell *c, double u, double v)
 }
 
 /* Principal axis of a stripe's points: centre and unit direction. */
-static void stripe_axis(const lc_synth_sample *s, double c[2], double d[2])
+static void stripe_axis(const lc_sample *s, double c[2], double d[2])
 {
 	double sx = 0, sy = 0, sxx = 0, sxy = 0, syy = 0;
 	size_t n = s->n_points;
 	for (size_t i = 0; i < n; i++) {
-		sx += s->uv[2 * i];
-		sy += s->uv[2 * i + 1];
+		sx += s->points[2 * i];
+		sy += s->points[2 * i + 1];
 	}
 	c[0] = sx / (double)n;
 	c[1] = sy / (double)n;
 	for (size_t i = 0; i < n; i++) {
-		double x = s->uv[2 * i] - c[0], y = s->uv[2 * i + 1] - c[1];
+		double x = s->points[2 * i] - c[0], y = s->points[2 * i + 1] - c[1];
 		sxx += x * x, sxy += x * y, syy += y * y;
 	}
 	double a = 0.5 * atan2(2 * sxy, sxx - syy);
@@ -48,11 +48,11 @@ static void stripe_axis(const lc_synth_sample *s, double c[2], double d[2])
 }
 
 /* Mean distance of the points of s to the line through c along d. */
-static double mean_distance(const lc_synth_sample *s, const double c[2], const double d[2])
+static double mean_distance(const lc_sample *s, const double c[2], const double d[2])
 {
 	double sum = 0;
 	for (size_t i = 0; i < s->n_points; i++)
-		sum += fabs(-d[1] * (s->uv[2 * i] - c[0]) + d[0] * (s->uv[2 * i + 1] - c[1]));
+		sum += fabs(-d[1] * (s->points[2 * i] - c[0]) + d[0] * (s->points[2 * i + 1] - c[1]));
 	return s->n_points ? sum / (double)s->n_points : 0;
 }
 
@@ -94,7 +94,7 @@ static int curve_points(const lc_cell *c, const double P[2], double ang, double 
 
 /* A line or curve elsewhere: not along the true stripe (at least 15 px away
  * on average or 5 deg off its direction). */
-static int elsewhere(const lc_cell *c, lc_synth_sample *s, int curved, double noise, lc_rng *rng, double *out)
+static int elsewhere(const lc_cell *c, lc_sample *s, int curved, double noise, lc_rng *rng, double *out)
 {
 	const double W = c->camera.width, H = c->camera.height, diag = hypot(W, H);
 	double sc[2], sd[2];
@@ -117,7 +117,7 @@ static int elsewhere(const lc_cell *c, lc_synth_sample *s, int curved, double no
  * them and shifted 4-30 px across the stripe, over 50-100 % of its length
  * (a contiguous part, as a detector that follows the brighter of two lines
  * would report it); the count kept. */
-static int reflection(const lc_cell *c, lc_synth_sample *s, lc_rng *rng, double *out)
+static int reflection(const lc_cell *c, lc_sample *s, lc_rng *rng, double *out)
 {
 	double sc[2], sd[2];
 	stripe_axis(s, sc, sd);
@@ -130,12 +130,12 @@ static int reflection(const lc_cell *c, lc_synth_sample *s, lc_rng *rng, double 
 			len = 2;
 		if (first + len > n)
 			first = n - len;
-		const double *pv = &s->uv[2 * (first + len / 2)];
+		const double *pv = &s->points[2 * (first + len / 2)];
 		double ca = cos(a), sa = sin(a), nrm[2] = { -sd[1], sd[0] };
 		size_t ok = 0;
 		double *tmp = out;  /* len points, then stretched to n below */
 		for (size_t i = 0; i < len; i++) {
-			double x = s->uv[2 * (first + i)] - pv[0], y = s->uv[2 * (first + i) + 1] - pv[1];
+			double x = s->points[2 * (first + i)] - pv[0], y = s->points[2 * (first + i) + 1] - pv[1];
 			double u = pv[0] + ca * x - sa * y + shift * nrm[0], v = pv[1] + sa * x + ca * y + shift * nrm[1];
 			if (!inside(c, u, v))
 				break;
@@ -184,14 +184,15 @@ static void pick(size_t *idx, size_t n, size_t k, lc_rng *rng)
 	qsort(idx, k, sizeof *idx, cmp_size);
 }
 
-int lc_spoil_samples(const lc_cell *cell, lc_synth_sample *s, size_t *n_io, const lc_spoil_options *o,
-		     uint64_t seed, int *kind_out, size_t *orig_out, lc_diag *diag)
+int lc_spoil_samples(const lc_cell *cell, lc_synth_set *set, const lc_spoil_options *o, uint64_t seed,
+		     int *kind_out, size_t *orig_out, lc_diag *diag)
 {
 	if (!(o->wrong_fraction >= 0 && o->wrong_fraction <= 1) || !(o->missing_fraction >= 0 && o->missing_fraction < 1) ||
 	    o->missing_starts < 0 || !(o->image_px >= 0) || o->kinds >= (1u << LC_SPOIL_KINDS) || (o->kinds & 1u))
 		return lc_fail(diag, LC_EINVAL, "spoil options: fractions 0..1, kinds a mask of 1..%d, noise >= 0",
 			       LC_SPOIL_KINDS - 1);
-	size_t n = *n_io;
+	lc_sample *s = set->samples;
+	size_t n = set->n;
 	lc_rng rng;
 	lc_rng_seed(&rng, seed ^ 0x5b0115eedULL);
 	size_t *idx = malloc((n ? n : 1) * sizeof *idx);
@@ -225,14 +226,15 @@ int lc_spoil_samples(const lc_cell *cell, lc_synth_sample *s, size_t *n_io, cons
 	size_t m = 0;
 	for (size_t i = 0; i < n; i++) {
 		if (gone[i]) {
-			free(s[i].uv);
+			free(s[i].points);
 			continue;
 		}
 		if (orig_out)
 			orig_out[m] = i;
+		set->truth[m] = set->truth[i];
 		s[m++] = s[i];
 	}
-	*n_io = m;
+	set->n = m;
 	free(gone);
 
 	/* wrong stripes */
@@ -244,7 +246,7 @@ int lc_spoil_samples(const lc_cell *cell, lc_synth_sample *s, size_t *n_io, cons
 	unsigned kinds = o->kinds ? o->kinds : ((1u << LC_SPOIL_KINDS) - 2);
 	int kind = 0, rc = 0;
 	for (size_t w = 0; w < n_wrong && rc == 0; w++) {
-		lc_synth_sample *x = &s[idx[w]];
+		lc_sample *x = &s[idx[w]];
 		do
 			kind = kind % (LC_SPOIL_KINDS - 1) + 1;
 		while (!(kinds & (1u << kind)));
@@ -273,7 +275,7 @@ int lc_spoil_samples(const lc_cell *cell, lc_synth_sample *s, size_t *n_io, cons
 				free(pts);
 				pts = malloc(2 * s[other].n_points * sizeof *pts);
 				if (pts) {
-					memcpy(pts, s[other].uv, 2 * s[other].n_points * sizeof *pts);
+					memcpy(pts, s[other].points, 2 * s[other].n_points * sizeof *pts);
 					x->n_points = s[other].n_points;
 					ok = 0;
 				}
@@ -285,8 +287,8 @@ int lc_spoil_samples(const lc_cell *cell, lc_synth_sample *s, size_t *n_io, cons
 				     lc_spoil_kind_name((lc_spoil_kind)kind));
 			break;
 		}
-		free(x->uv);
-		x->uv = pts;
+		free(x->points);
+		x->points = pts;
 		if (kind_out)
 			kind_out[idx[w]] = kind;
 	}

@@ -348,20 +348,20 @@ void fill(const lc::Problem &pb, const Candidate &c, const lc::RefineResult &r, 
 // The pose that would help, for a cell the data cannot determine.
 std::string undetermined(const lc::Problem &pb, const lc_cell &cell, const lc_solver_options &opt)
 {
-	std::vector<lc_sample_in> in;
-	std::vector<std::vector<double>> R(pb.samples.size()), t(pb.samples.size()), uv(pb.samples.size());
+	std::vector<lc_sample> in;
+	std::vector<std::vector<double>> uv(pb.samples.size());
 	for (size_t i = 0; i < pb.samples.size(); i++) {
 		const lc::Sample &s = pb.samples[i];
+		lc_sample x{};
 		for (int a = 0; a < 3; a++) {
-			t[i].push_back(s.t(a));
+			x.hand.t[a] = s.t(a);
 			for (int b = 0; b < 3; b++)
-				R[i].push_back(s.R(a, b));
+				x.hand.R[3 * a + b] = s.R(a, b);
 		}
 		for (const Eigen::Vector2d &p : s.uv)
 			uv[i].push_back(p.x()), uv[i].push_back(p.y());
-		lc_sample_in x{};
 		x.plane = s.plane, x.group = s.group, x.direction = s.direction, x.step = s.step;
-		x.hand_R = R[i].data(), x.hand_t = t[i].data(), x.uv = uv[i].data(), x.n_points = s.uv.size();
+		x.points = uv[i].data(), x.n_points = s.uv.size(), x.has_points = 1;
 		in.push_back(x);
 	}
 	lc_noise_model nm = { 0.1, 0, 0 };

@@ -197,6 +197,12 @@ static const bad_case bad_cases[] = {
 	{ "verify drift_px negative", "output:", "verify: {drift_px: -1} #<\noutput:", 0, 0, { "key 'verify.drift_px'" }, 0 },
 	{ "verify drift_mm a string", "output:", "verify: {drift_mm: big} #<\noutput:", 0, 0, { "key 'verify.drift_mm'" }, 0 },
 	{ "unknown key in verify", "output:", "verify: {poses: 3, tolerance: 1} #<\noutput:", 0, 0, { "unknown key 'verify.tolerance'" }, 0 },
+	/* ---- service ---- */
+	{ "service a list", "output:", "service: [10] #<\noutput:", 0, 0, { "key 'service'", "expected a mapping" }, 0 },
+	{ "service idle timeout 0", "output:", "service: {idle_timeout_s: 0} #<\noutput:", 0, 0, { "key 'service.idle_timeout_s'" }, 0 },
+	{ "service keep_runs negative", "output:", "service: {keep_runs: -1} #<\noutput:", 0, 0, { "key 'service.keep_runs'" }, 0 },
+	{ "service keep_mb a string", "output:", "service: {keep_mb: lots} #<\noutput:", 0, 0, { "key 'service.keep_mb'" }, 0 },
+	{ "unknown key in service", "output:", "service: {keep_runs: 3, keep_days: 7} #<\noutput:", 0, 0, { "unknown key 'service.keep_days'" }, 0 },
 };
 
 static void test_bad_cases(void **state)
@@ -290,6 +296,7 @@ static void test_good_and_defaults(void **state)
 	assert_int_equal(cfg.verify.poses, 6);
 	assert_int_equal(cfg.verify.plane, -1);
 	assert_true(cfg.verify.drift_px == 1.0 && cfg.verify.drift_mm == 0.5);
+	assert_true(cfg.service.idle_timeout_s == 60 && cfg.service.keep_runs == 10 && cfg.service.keep_mb == 0);
 	assert_int_equal(lc_config_check_drivers(&cfg, NULL, &diag), 0);
 	lc_config_free(&cfg);
 	free(t);
@@ -303,6 +310,13 @@ static void test_good_and_defaults(void **state)
 	assert_int_equal(cfg.verify.poses, 3);
 	assert_int_equal(cfg.verify.plane, 1);
 	assert_true(cfg.verify.drift_px == 0.4 && cfg.verify.drift_mm == 0);
+	lc_config_free(&cfg);
+	free(t);
+
+	/* a service section */
+	t = replace(GOOD, "output:", "service:\n  idle_timeout_s: 5\n  keep_runs: 0\n  keep_mb: 2500\noutput:");
+	assert_int_equal(lc_config_load_buffer(NAME, t, strlen(t), &cfg, &diag), 0);
+	assert_true(cfg.service.idle_timeout_s == 5 && cfg.service.keep_runs == 0 && cfg.service.keep_mb == 2500);
 	lc_config_free(&cfg);
 	free(t);
 }
@@ -428,27 +442,23 @@ static void test_builtin_envelope(void **state)
 	shrunk.reach_mm -= 40;
 	for (int c = 0; c < 2; c++)
 		for (int s = 0; s < 2; s++) {
-			lc_synth_plan_options o;
-			lc_synth_plan_options_default(&o);
-			o.groups = cfg.plan.groups;
-			o.directions = cfg.plan.directions;
-			o.steps = cfg.plan.steps;
-			o.step_mm = steps[s];
-			lc_synth_sample *smp;
-			size_t n;
-			int rc = lc_synth_plan(cells[c], &o, &smp, &n, &diag);
+			lc_plan_shape o;
+			lc_plan_shape_of_config(&cfg, steps[s], &o);
+			lc_plan plan = { 0 };
+			int rc = lc_plan_design(cells[c], &o, &plan, &diag);
 			if (rc)
 				print_error("%s cell, step %g: %s\n", c ? "nominal" : "true", steps[s], diag.msg);
 			assert_int_equal(rc, 0);
-			assert_int_equal(n, 90);
-			for (size_t i = 0; i < n; i++) {
-				if (!inside(&shrunk, smp[i].hand_t))
+			assert_int_equal(plan.n, 90);
+			const lc_sample *smp = plan.poses;
+			for (size_t i = 0; i < plan.n; i++) {
+				if (!inside(&shrunk, smp[i].hand.t))
 					print_error("%s cell, step %g: pose %zu at [%.0f %.0f %.0f] outside\n",
-						    c ? "nominal" : "true", steps[s], i, smp[i].hand_t[0],
-						    smp[i].hand_t[1], smp[i].hand_t[2]);
-				assert_true(inside(&shrunk, smp[i].hand_t));
+						    c ? "nominal" : "true", steps[s], i, smp[i].hand.t[0],
+						    smp[i].hand.t[1], smp[i].hand.t[2]);
+				assert_true(inside(&shrunk, smp[i].hand.t));
 			}
-			lc_synth_free(smp, n);
+			lc_plan_free(&plan);
 		}
 	lc_config_free(&cfg);
 }

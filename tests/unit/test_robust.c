@@ -30,8 +30,7 @@ static const lc_synth_noise kRealistic = { 0.3, 0.02, 0.005 };  /* px, mm, deg *
 
 typedef struct data {
 	lc_cell truth;
-	lc_synth_sample *s;
-	size_t n;
+	lc_synth_set set;
 	int *kind;
 } data;
 
@@ -39,22 +38,19 @@ typedef struct data {
 static void make(const lc_synth_noise *noise, const lc_spoil_options *sp, uint64_t seed, data *d)
 {
 	assert_int_equal(lc_synth_cell("paper-sim", &d->truth), 0);
-	lc_synth_plan_options po;
-	lc_synth_plan_options_default(&po);
-	po.points_per_stripe = 40;
 	lc_diag diag = { "" };
-	if (lc_synth_plan(&d->truth, &po, &d->s, &d->n, &diag) < 0 ||
-	    lc_synth_observe(&d->truth, d->s, d->n, po.points_per_stripe, noise, seed, &diag) < 0)
+	if (lc_synth_plan(&d->truth, NULL, &d->set, &diag) < 0 ||
+	    lc_synth_observe(&d->truth, &d->set, 40, noise, seed, &diag) < 0)
 		fail_msg("synth: %s", diag.msg);
-	d->kind = calloc(d->n, sizeof *d->kind);
+	d->kind = calloc(d->set.n, sizeof *d->kind);
 	assert_non_null(d->kind);
-	if (sp && lc_spoil_samples(&d->truth, d->s, &d->n, sp, seed, d->kind, NULL, &diag) < 0)
+	if (sp && lc_spoil_samples(&d->truth, &d->set, sp, seed, d->kind, NULL, &diag) < 0)
 		fail_msg("spoil: %s", diag.msg);
 }
 
 static void release(data *d)
 {
-	lc_synth_free(d->s, d->n);
+	lc_synth_free(&d->set);
 	free(d->kind);
 }
 
@@ -69,10 +65,8 @@ static int solve(const data *d, const lc_solver_options *o_in, lc_solution *sol,
 	o.image_height = d->truth.camera.height;
 	lc_solver *s = lc_solver_create(&o);
 	assert_non_null(s);
-	for (size_t i = 0; i < d->n; i++) {
-		lc_sample_in in;
-		lc_synth_sample_input(&d->s[i], &in);
-		if (lc_solver_add_sample(s, &in) < 0)
+	for (size_t i = 0; i < d->set.n; i++) {
+		if (lc_solver_add_sample(s, &d->set.samples[i]) < 0)
 			fail_msg("sample %zu: %s", i, lc_solver_error(s));
 	}
 	int rc = lc_solver_solve(s, sol);
@@ -105,10 +99,10 @@ static void check_targets(const lc_spoil_options *sp, uint64_t seed, const char 
 	assert_int_equal(solve(&clean, NULL, s0, e0, sizeof e0), 0);
 	int rc = solve(&bad, NULL, s, e, sizeof e);
 	size_t wrong = 0, found = 0, good = 0, lost = 0;
-	char *rej = calloc(bad.n, 1);
+	char *rej = calloc(bad.set.n, 1);
 	for (size_t i = 0; i < s->n_rejected; i++)
 		rej[s->rejected[i].sample] = 1;
-	for (size_t i = 0; i < bad.n; i++) {
+	for (size_t i = 0; i < bad.set.n; i++) {
 		if (bad.kind[i]) {
 			wrong++;
 			found += rej[i];
@@ -126,7 +120,7 @@ static void check_targets(const lc_spoil_options *sp, uint64_t seed, const char 
 	assert_true(s->converged);
 	assert_int_equal(found, wrong);
 	assert_true((double)lost <= 0.02 * (double)good);
-	assert_int_equal(s->samples, bad.n - s->n_rejected);
+	assert_int_equal(s->samples, bad.set.n - s->n_rejected);
 	assert_true(p <= 1.25 * p0 + 0.01);
 	free(rej);
 	free(s0);
@@ -135,14 +129,18 @@ static void check_targets(const lc_spoil_options *sp, uint64_t seed, const char 
 	release(&bad);
 }
 
-/* 10 % wrong stripes of all four kinds (lines and curves elsewhere,
- * reflections, stripes of other poses). */
+/* 2, 5 and 10 % wrong stripes of all four kinds (lines and curves
+ * elsewhere, reflections, stripes of other poses). */
 static void test_wrong_stripes(void **state)
 {
 	(void)state;
-	const lc_spoil_options sp = { 0.10, 0, 0, 0, kRealistic.image_px };
+	const lc_spoil_options sp2 = { 0.02, 0, 0, 0, kRealistic.image_px };
+	const lc_spoil_options sp5 = { 0.05, 0, 0, 0, kRealistic.image_px };
+	const lc_spoil_options sp10 = { 0.10, 0, 0, 0, kRealistic.image_px };
+	check_targets(&sp2, test_seed + 51, "2 % wrong");
+	check_targets(&sp5, test_seed + 53, "5 % wrong");
 	for (int k = 0; k < 2; k++)
-		check_targets(&sp, test_seed + 101 * (uint64_t)k, "10 % wrong");
+		check_targets(&sp10, test_seed + 101 * (uint64_t)k, "10 % wrong");
 }
 
 /* 10 % of the poses missing, three start poses among them. */
@@ -190,22 +188,21 @@ static void test_no_start_poses(void **state)
 	data d;
 	make(&(lc_synth_noise){ 0, 0, 0 }, NULL, test_seed, &d);
 	size_t k = 0;
-	for (size_t i = 0; i < d.n; i++) {
-		if (d.s[i].direction < 0) {
-			free(d.s[i].uv);
+	for (size_t i = 0; i < d.set.n; i++) {
+		if (d.set.samples[i].direction < 0) {
+			free(d.set.samples[i].points);
 			continue;
 		}
-		d.s[k++] = d.s[i];
+		d.set.truth[k] = d.set.truth[i];
+		d.set.samples[k++] = d.set.samples[i];
 	}
-	d.n = k;
+	d.set.n = k;
 	lc_solver_options o;
 	lc_solver_options_default(&o);
 	o.image_width = d.truth.camera.width, o.image_height = d.truth.camera.height;
 	lc_solver *s = lc_solver_create(&o);
-	for (size_t i = 0; i < d.n; i++) {
-		lc_sample_in in;
-		lc_synth_sample_input(&d.s[i], &in);
-		assert_int_equal(lc_solver_add_sample(s, &in), 0);
+	for (size_t i = 0; i < d.set.n; i++) {
+		assert_int_equal(lc_solver_add_sample(s, &d.set.samples[i]), 0);
 	}
 	lc_cell cf;
 	assert_int_equal(lc_solver_closed_form(s, 0, &cf), 0);
@@ -213,7 +210,7 @@ static void test_no_start_poses(void **state)
 	double dt = 0;
 	for (int i = 0; i < 3; i++)
 		dt += pow(cf.camera_in_base.t[i] - d.truth.camera_in_base.t[i], 2);
-	print_message("no start poses (%zu samples): closed form fu rel error %.2e, t_BC error %.2e mm\n", d.n, fu_err,
+	print_message("no start poses (%zu samples): closed form fu rel error %.2e, t_BC error %.2e mm\n", d.set.n, fu_err,
 		      sqrt(dt));
 	assert_true(fu_err < 1e-6 && sqrt(dt) < 1e-4);
 	lc_solver_free(s);
@@ -238,16 +235,14 @@ static void test_noise_estimated(void **state)
 	lc_solution *s = calloc(1, sizeof *s);
 	char e[512];
 	assert_int_equal(solve(&d, NULL, s, e, sizeof e), 0);
-	lc_sample_in *in = calloc(d.n, sizeof *in);
-	for (size_t i = 0; i < d.n; i++)
-		lc_synth_sample_input(&d.s[i], &in[i]);
+	const lc_sample *in = d.set.samples;
 	lc_noise_model nm = { nz.image_px, nz.hand_mm, nz.hand_deg };
 	lc_solver_options o;
 	lc_solver_options_default(&o);
 	o.image_width = 640, o.image_height = 480;
 	lc_prediction pr;
 	lc_diag diag = { "" };
-	assert_int_equal(lc_predict_samples(&d.truth, in, d.n, &nm, &o, &pr, &diag), 0);
+	assert_int_equal(lc_predict_samples(&d.truth, in, d.set.n, &nm, &o, &pr, &diag), 0);
 	print_message("noise 0.2 px 0.1 mm 0.01 deg: estimated %.3g mm %.3g deg, used %.3g mm %.3g deg (%s), pixel %.3g px;"
 		      " positioning sigma %.4f %.4f %.4f mm, bound %.4f %.4f %.4f mm\n",
 		      s->hand_sigma_est_mm, s->hand_sigma_est_deg, s->hand_sigma_mm, s->hand_sigma_deg, s->estimator,
@@ -269,9 +264,49 @@ static void test_noise_estimated(void **state)
 	assert_int_equal(solve(&d, &o, s, e, sizeof e), 0);
 	assert_int_equal(s->hand_sigma_source, 1);
 	assert_true(s->hand_sigma_mm == 0.05 && s->hand_sigma_deg == 0.02);
-	free(in);
 	free(s);
 	release(&d);
+}
+
+/* Honest sigmas without being told the noise: over a few datasets at two
+ * noise levels, the RMS of error / sigma of the positioning, the camera
+ * translation, the laser and the planes (loose bounds: few trials; the
+ * tables over many are bench_robust's). LASERCAL_SAN_QUICK=1: fewer. */
+static void test_sigma_honest(void **state)
+{
+	(void)state;
+	static const lc_synth_noise levels[] = { { 0.1, 0.02, 0.005 }, { 0.5, 0.3, 0.02 } };
+	const char *quick = getenv("LASERCAL_SAN_QUICK");
+	const int trials = quick && *quick == '1' ? 2 : 4;
+	enum { POS, CAM_T, LASER, PLANES, NG };
+	static const char *const names[NG] = { "positioning", "camera t", "laser a", "planes a" };
+	double z2[NG] = { 0 };
+	int cnt[NG] = { 0 };
+	lc_solution *s = calloc(1, sizeof *s);
+	for (size_t l = 0; l < sizeof levels / sizeof levels[0]; l++)
+		for (int t = 0; t < trials; t++) {
+			data d;
+			make(&levels[l], NULL, test_seed + 100 + 17 * (uint64_t)t + 1000 * l, &d);
+			char e[512];
+			assert_int_equal(solve(&d, NULL, s, e, sizeof e), 0);
+			const lc_cell *tr = &d.truth, *x = &s->refined;
+			for (int i = 0; i < 3; i++) {
+				z2[CAM_T] += pow((x->camera_in_base.t[i] - tr->camera_in_base.t[i]) / s->sigma.camera_t[i], 2);
+				z2[LASER] += pow((x->laser_a[i] - tr->laser_a[i]) / s->sigma.laser_a[i], 2);
+				cnt[CAM_T]++, cnt[LASER]++;
+				for (int p = 0; p < tr->n_planes; p++, cnt[PLANES]++)
+					z2[PLANES] += pow((x->plane_a[p][i] - tr->plane_a[p][i]) / s->sigma.plane_a[p][i], 2);
+			}
+			for (int p = 0; p < tr->n_planes; p++, cnt[POS]++)
+				z2[POS] += lc_positioning_ms(x, tr, p) / pow(s->sigma.positioning_mm[p], 2);
+			release(&d);
+		}
+	for (int g = 0; g < NG; g++) {
+		const double r = sqrt(z2[g] / cnt[g]);
+		print_message("%d datasets: RMS error/sigma %-12s %.3f\n", 2 * trials, names[g], r);
+		assert_true(r > 0.5 && r < 1.8);
+	}
+	free(s);
 }
 
 /* Exact hand poses: the estimate is negligible, the paper's estimator is
@@ -306,19 +341,19 @@ static void test_point_outliers(void **state)
 	lc_rng rng;
 	lc_rng_seed(&rng, test_seed + 10);
 	size_t moved = 0;
-	for (size_t i = 0; i < d.n; i++)
-		for (size_t j = 0; j < d.s[i].n_points; j++)
+	for (size_t i = 0; i < d.set.n; i++)
+		for (size_t j = 0; j < d.set.samples[i].n_points; j++)
 			if (lc_rng_uniform(&rng) < 0.02) {
 				double a = 2 * M_PI * lc_rng_uniform(&rng);
-				d.s[i].uv[2 * j] += 20 * cos(a);
-				d.s[i].uv[2 * j + 1] += 20 * sin(a);
+				d.set.samples[i].points[2 * j] += 20 * cos(a);
+				d.set.samples[i].points[2 * j + 1] += 20 * sin(a);
 				moved++;
 			}
 	assert_int_equal(solve(&d, NULL, s, e, sizeof e), 0);
 	const double p0 = pos_error(&clean->refined, &d.truth), p = pos_error(&s->refined, &d.truth);
 	print_message("%zu points moved 20 px: %zu trimmed, %zu samples rejected, positioning %.4f mm (clean %.4f)\n",
 		      moved, s->points_trimmed, s->n_rejected, p, p0);
-	assert_true(s->points_trimmed >= moved * 9 / 10 && s->points_trimmed <= moved + d.n / 10);
+	assert_true(s->points_trimmed >= moved * 9 / 10 && s->points_trimmed <= moved + d.set.n / 10);
 	assert_int_equal(s->n_rejected, 0);
 	assert_true(p <= 1.25 * p0 + 0.01);
 	free(clean);
@@ -341,7 +376,7 @@ static void test_keep_all(void **state)
 	int rc = solve(&d, &o, s, e, sizeof e);
 	print_message("5 %% wrong lines, every sample kept: rc %d, rms %.3g px, %zu samples\n", rc, s->rms_px, s->samples);
 	assert_int_equal(s->n_rejected, 0);
-	assert_int_equal(s->samples, d.n);
+	assert_int_equal(s->samples, d.set.n);
 	free(s);
 	release(&d);
 }
@@ -352,12 +387,13 @@ int main(void)
 	printf("test_robust: seed %llu (LC_SEED=N replays another)\n", (unsigned long long)test_seed);
 	lc_log_level = LC_LOG_WARN;
 	const struct CMUnitTest tests[] = {
-		CASE("10 % wrong stripes: all rejected, positioning within 1.25x + 0.01 mm of clean", test_wrong_stripes, NULL),
+		CASE("2 / 5 / 10 % wrong stripes: all rejected, positioning within 1.25x + 0.01 mm of clean", test_wrong_stripes, NULL),
 		CASE("10 % missing poses incl. 3 start poses: converges within the target", test_missing_poses, NULL),
 		CASE("10 % wrong + 10 % missing: within the targets", test_wrong_and_missing, NULL),
 		CASE("40 % wrong: not converged, LC_ENOCONV, says what is wrong", test_hopeless, NULL),
 		CASE("no start poses at all: closed form exact, solve converges", test_no_start_poses, NULL),
 		CASE("hand noise estimated and used; positioning sigma = bound; configured wins", test_noise_estimated, NULL),
+		CASE("sigmas honest at noise levels not told (few datasets)", test_sigma_honest, NULL),
 		CASE("exact hand poses: estimate negligible, nothing rejected", test_exact_hand, NULL),
 		CASE("2 % point outliers of 20 px: trimmed, no sample lost", test_point_outliers, NULL),
 		CASE("reject_outliers 0: every sample used", test_keep_all, NULL),

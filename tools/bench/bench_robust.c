@@ -43,27 +43,25 @@ static double cpu_s(void)
 }
 
 typedef struct data {
-	lc_synth_sample *s;
-	size_t n;
+	lc_synth_set set;
 	int *kind;
 } data;
 
 static int make(const lc_cell *truth, int groups, int points, const lc_synth_noise *noise, const lc_spoil_options *sp,
 		uint64_t seed, data *d)
 {
-	lc_synth_plan_options po;
-	lc_synth_plan_options_default(&po);
+	lc_plan_shape po;
+	lc_plan_shape_default(&po);
 	po.groups = groups;
-	po.points_per_stripe = points;
 	lc_diag diag = { "" };
 	memset(d, 0, sizeof *d);
-	if (lc_synth_plan(truth, &po, &d->s, &d->n, &diag) < 0 ||
-	    lc_synth_observe(truth, d->s, d->n, points, noise, seed, &diag) < 0) {
+	if (lc_synth_plan(truth, &po, &d->set, &diag) < 0 ||
+	    lc_synth_observe(truth, &d->set, points, noise, seed, &diag) < 0) {
 		fprintf(stderr, "bench_robust: %s\n", diag.msg);
 		return -1;
 	}
-	d->kind = calloc(d->n, sizeof *d->kind);
-	if (sp && lc_spoil_samples(truth, d->s, &d->n, sp, seed, d->kind, NULL, &diag) < 0) {
+	d->kind = calloc(d->set.n, sizeof *d->kind);
+	if (sp && lc_spoil_samples(truth, &d->set, sp, seed, d->kind, NULL, &diag) < 0) {
 		fprintf(stderr, "bench_robust: %s\n", diag.msg);
 		return -1;
 	}
@@ -72,7 +70,7 @@ static int make(const lc_cell *truth, int groups, int points, const lc_synth_noi
 
 static void release(data *d)
 {
-	lc_synth_free(d->s, d->n);
+	lc_synth_free(&d->set);
 	free(d->kind);
 }
 
@@ -87,10 +85,8 @@ static lc_solution *solve(const lc_cell *truth, const data *d, const lc_solver_o
 	o.image_height = truth->camera.height;
 	lc_solver *s = lc_solver_create(&o);
 	lc_solution *sol = calloc(1, sizeof *sol);
-	for (size_t i = 0; i < d->n; i++) {
-		lc_sample_in in;
-		lc_synth_sample_input(&d->s[i], &in);
-		lc_solver_add_sample(s, &in);
+	for (size_t i = 0; i < d->set.n; i++) {
+		lc_solver_add_sample(s, &d->set.samples[i]);
 	}
 	*rc = lc_solver_solve(s, sol);
 	lc_solver_free(s);
@@ -154,11 +150,11 @@ static void spoilt_study(const lc_cell *truth, const lc_synth_noise *noise, int 
 			const double e0 = pos_error(&s0->refined, truth);
 			const int ok = rc == 0 && s->converged;
 			conv += ok;
-			char *rej = calloc(bad.n, 1);
+			char *rej = calloc(bad.set.n, 1);
 			for (size_t i = 0; i < s->n_rejected && i < LC_MAX_REJECTED; i++)
 				rej[s->rejected[i].sample] = 1;
 			size_t w = 0, f = 0, g = 0, l = 0;
-			for (size_t i = 0; i < bad.n; i++) {
+			for (size_t i = 0; i < bad.set.n; i++) {
 				if (bad.kind[i]) {
 					w++;
 					f += rej[i];
@@ -328,7 +324,7 @@ static void timing(const lc_cell *truth, uint64_t seed)
 				if (dt < best[v])
 					best[v] = dt;
 			}
-		printf("%8zu %8d %12.3f %12.3f %8.2f\n", d.n, cases[k].points, best[0], best[1], best[1] / best[0]);
+		printf("%8zu %8d %12.3f %12.3f %8.2f\n", d.set.n, cases[k].points, best[0], best[1], best[1] / best[0]);
 		fflush(stdout);
 		release(&d);
 	}
