@@ -18,7 +18,7 @@ static const char usage[] =
 	"  --verify [-c FILE] [--result FILE] [--dataset ROOT]\n"
 	"                  check a calibration on the cell (exit 1: drift)\n"
 	"  --solve DIR [-o RESULT] [--redetect] [--paper-start] [--no-report] [--threads N]\n"
-	"              [--hand-sigma MM,DEG] [--pixel-sigma PX] [--robust] [-q]\n"
+	"              [--hand-sigma MM,DEG] [--pixel-sigma PX] [--robust] [--keep-all] [-q] [-v]\n"
 	"                  solve from a recorded dataset directory (--hand-sigma 0,0: the\n"
 	"                  paper's estimator)\n"
 	"  --detect IMAGE [--background IMAGE] [--saturation DN]\n"

@@ -403,7 +403,7 @@ static void test_left_out(void **state)
 				assert_true(e.fu < 1e-6 && e.t < 1e-6 && e.R < 1e-6 && e.laser < 1e-6 && e.plane < 1e-6);
 		}
 		lc_solver_free(s);
-		lc_synth_free(d.s, d.n);
+		lc_synth_free(&d.set);
 	}
 }
 
