@@ -31,7 +31,7 @@ using Eigen::Vector3d;
 
 constexpr double kFlagSigmas = 6;   // a stripe this many robust sigmas off is flagged
 constexpr double kFloorPx = 2.0;    // ... and at least this many pixels
-constexpr size_t kMaxSubsets = 45;  // subsets tried per group (all pairs of ten lines)
+constexpr size_t kMaxSubsets = 120; // subsets tried per group (all of seven of ten lines)
 
 struct Line {
 	size_t sample;
@@ -317,8 +317,8 @@ std::vector<char> screen_stripes(const Problem &pb, double c1, double c2)
 		}
 		// (b) each stripe where its translation puts it in the pencil (few
 		// wrong ones are left after (a): the stripes of other poses of the
-		// group and reflections not turned, so 45 subsets suffice; of seven
-		// stripes, not six: six nearly interpolate the 11 unknowns of the
+		// group and reflections not turned; all 120 subsets of seven of a
+		// group of ten, not six: six nearly interpolate the 11 unknowns of the
 		// linear fit and extrapolate tens of pixels off on clean data)
 		if (in.size() >= 7) {
 			const std::vector<char> off = lmeds(
