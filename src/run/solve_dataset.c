@@ -111,9 +111,11 @@ static size_t min_points(const lc_dataset *ds)
 	return ds->laser_kind == LC_LASER_POINT ? 1 : 2;
 }
 
-static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, lc_diag *diag)
+/* map[k]: the dataset index of the solver's sample k. */
+static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, size_t *map, lc_diag *diag)
 {
 	lc_stripe_detector *det = NULL;
+	size_t added = 0, empty = 0;
 	int rc = 0;
 	for (size_t i = 0; i < ds->n_samples && rc == 0; i++) {
 		lc_sample *s = &ds->samples[i];
@@ -135,14 +137,21 @@ static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, lc_diag 
 				     ds->dir, i);
 			break;
 		}
-		if (s->n_points < min_points(ds))
+		if (s->n_points < min_points(ds)) {
+			empty++;
 			continue; /* no stripe (or spot): nothing to fit */
+		}
 		if ((rc = check_points_inside(ds, i, diag)) < 0)
 			break;
 		if (lc_solver_add_sample(solver, s) < 0)
 			rc = lc_fail(diag, LC_EDATA, "%s/dataset.yaml: sample %zu: %s", ds->dir, i,
 				     lc_solver_error(solver));
+		else
+			map[added++] = i;
 	}
+	if (rc == 0 && empty)
+		LC_LOG(LC_LOG_INFO, "%s/dataset.yaml: %zu of %zu samples without stripe points, not used", ds->dir, empty,
+		       ds->n_samples);
 	lc_stripe_detector_free(det);
 	return rc;
 }
@@ -165,9 +174,13 @@ int lc_solve_dataset(lc_dataset *ds, const lc_solver_options *opt_in, int redete
 	opt.laser = ds->laser_kind;  /* the dataset says what the samples saw */
 	memset(sol, 0, sizeof *sol);
 	lc_solver *solver = lc_solver_create(&opt);
-	if (!solver)
+	size_t *map = malloc((ds->n_samples ? ds->n_samples : 1) * sizeof *map);
+	if (!solver || !map) {
+		lc_solver_free(solver);
+		free(map);
 		return lc_fail(diag, LC_ENOMEM, "out of memory");
-	int rc = add_samples(solver, ds, redetect, diag);
+	}
+	int rc = add_samples(solver, ds, redetect, map, diag);
 	if (rc == 0 && !count_stripes(ds))
 		rc = lc_fail(diag, LC_EDATA,
 			     "%s/dataset.yaml: none of the %zu samples has a stripe (no points, and none found in "
@@ -175,11 +188,22 @@ int lc_solve_dataset(lc_dataset *ds, const lc_solver_options *opt_in, int redete
 			     ds->dir, ds->n_samples);
 	if (rc == 0) {
 		rc = lc_solver_solve(solver, sol);
+		/* the samples left out by their index in dataset.yaml, with the image */
+		size_t shown = sol->n_rejected < LC_MAX_REJECTED ? sol->n_rejected : LC_MAX_REJECTED;
+		for (size_t k = 0; k < shown; k++) {
+			lc_rejected_sample *r = &sol->rejected[k];
+			if (r->sample < 0)
+				continue;
+			size_t i = map[r->sample];
+			r->sample = (int)i;
+			snprintf(r->image, sizeof r->image, "%s", ds->samples[i].image ? ds->samples[i].image : "");
+		}
 		if (rc < 0)
 			lc_fail(diag, rc, "%s", lc_solver_error(solver));
 		else if (!sol->converged)
 			rc = lc_fail(diag, LC_ENOCONV, "the refinement did not converge");
 	}
+	free(map);
 	lc_solver_free(solver);
 	return rc;
 }

@@ -80,8 +80,8 @@ check "the self-test page lost --saturation" bash -c "! grep -q 'saturation' '$t
 missing "$tmp/help.txt" "$tmp/page.8" "${SOURCES[@]}" >"$tmp/m1"
 check "a removed option is reported" grep -qx -- "--saturation: not in $tmp/page.8" "$tmp/m1"
 sed -e 's/{ "robust", no_argument, NULL, .B. },/&\n\t\t{ "zoom-level", required_argument, NULL, '"'"'z'"'"' },/' \
-	-e 's/"o:qhj:"/"o:qhj:z:"/' src/cli/solve.c >"$tmp/solve.c"
-check "the self-test source has a new option -z, --zoom-level" bash -c "grep -q zoom-level '$tmp/solve.c' && grep -q 'o:qhj:z:' '$tmp/solve.c'"
+	-e 's/\(getopt_long(argc, argv, "\)/\1z:/' src/cli/solve.c >"$tmp/solve.c"
+check "the self-test source has a new option -z, --zoom-level" bash -c "grep -q zoom-level '$tmp/solve.c' && grep -q 'getopt_long(argc, argv, \"z:' '$tmp/solve.c'"
 missing "$tmp/help.txt" "$PAGE" "$tmp/solve.c" >"$tmp/m2"
 check "a new option is reported (--help)" grep -qx -- "--zoom-level -z: not in --help" "$tmp/m2"
 check "... (the page, both spellings)" bash -c "grep -qx -- '--zoom-level: not in $PAGE' '$tmp/m2' && grep -qx -- '-z: not in $PAGE' '$tmp/m2'"

@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Issue 17 item 9: no input silently ignored, no empty or doubled words.
-#  - lasercald --solve DIR --pixel-sigma PX alone (the paper's estimator does
-#    not weight: the result said pixel_sigma: .nan) is refused, exit 2; with
-#    --robust it is used (fit.pixel_sigma: PX, source given);
+#  - lasercald --solve DIR --pixel-sigma PX with --keep-all --hand-sigma 0,0
+#    (the paper's estimator on untested samples does not use it: the result
+#    said pixel_sigma: .nan) is refused, exit 2; alone (the tests and the
+#    hand-noise estimate use it, issue 15) and with --robust it is used
+#    (fit.pixel_sigma: PX, source given);
 #  - --solve DIR --redetect on a dataset without images is refused naming the
 #    sample, exit 2;
 #  - lasercal-synth --out over a non-empty directory is refused (exit 2)
@@ -28,10 +30,12 @@ cd "$tmp" || exit 1
 "$SYNTH" --cell paper-sim --out d --seed 5 --groups 2 --steps 2 --noise 0.3,0,0 >synth.log 2>&1 ||
 	{ echo "FAIL - lasercal-synth"; cat synth.log; exit 1; }
 
-# --pixel-sigma alone
-check "lasercald --solve DIR --pixel-sigma 0.5: exit 2" expect_exit 2 ps.log "$LASERCALD" --solve d --pixel-sigma 0.5 -o ps.yaml --no-report
-check "... says why and what to do" has "only the weighted estimators use it (--hand-sigma MM,DEG or --robust)" ps.log
+# --pixel-sigma where nothing uses it
+check "lasercald --solve DIR --pixel-sigma 0.5 --keep-all --hand-sigma 0,0: exit 2" expect_exit 2 ps.log "$LASERCALD" --solve d --pixel-sigma 0.5 --keep-all --hand-sigma 0,0 -o ps.yaml --no-report
+check "... says why and what to do" has "with --keep-all and --hand-sigma 0,0 nothing uses it" ps.log
 check "... no result written" test ! -e ps.yaml
+check "--pixel-sigma 0.5 alone: used (exit 0)" expect_exit 0 psa.log "$LASERCALD" --solve d --pixel-sigma 0.5 -o psa.yaml --no-report
+check "... fit.pixel_sigma: 0.5, given" bash -c "grep -q '^  pixel_sigma: 0.5$' psa.yaml && grep -q '^  pixel_sigma_source: given$' psa.yaml"
 check "--pixel-sigma 0.5 --robust: used (exit 0)" expect_exit 0 psr.log "$LASERCALD" --solve d --pixel-sigma 0.5 --robust -o psr.yaml --no-report
 check "... fit.pixel_sigma: 0.5, given" bash -c "grep -q '^  pixel_sigma: 0.5$' psr.yaml && grep -q '^  pixel_sigma_source: given$' psr.yaml"
 

@@ -36,10 +36,16 @@ check "result: fit.pixel_sigma from the data" grep -q '^  pixel_sigma_source: da
 check "result: the contract's sigma block" grep -q '^sigma:' "$tmp/eiv.yaml"
 check "summary names the estimator" grep -q 'estimator: eiv' "$tmp/eiv.log"
 
-check "default: the paper's estimator" expect_exit 0 "$tmp/paper.log" "$LASERCALD" --solve "$tmp/d" -o "$tmp/paper.yaml" --no-report
-check "result: fit.estimator paper" grep -Eq '^  estimator: "?paper"?$' "$tmp/paper.yaml"
+# Without --hand-sigma the hand noise is estimated from the data (issue 15).
+check "default: the hand noise estimated, errors-in-variables" expect_exit 0 "$tmp/est.log" "$LASERCALD" --solve "$tmp/d" -o "$tmp/est.yaml" --no-report
+check "result: fit.estimator eiv, hand_sigma_source estimated" bash -c "grep -Eq '^  estimator: \"?eiv\"?$' '$tmp/est.yaml' && grep -q '^  hand_sigma_source: estimated$' '$tmp/est.yaml'"
+check "summary says the noise was estimated" grep -q 'estimated from the data' "$tmp/est.log"
 check "--hand-sigma 0,0: the paper's estimator" expect_exit 0 "$tmp/zero.log" "$LASERCALD" --solve "$tmp/d" -o "$tmp/zero.yaml" --hand-sigma 0,0 --no-report
-check "--hand-sigma 0,0: same refined cell as the default" bash -c "diff <(sed -n '/^camera:/,/^sigma:/p' '$tmp/paper.yaml') <(sed -n '/^camera:/,/^sigma:/p' '$tmp/zero.yaml')"
+check "result: fit.estimator paper" grep -Eq '^  estimator: "?paper"?$' "$tmp/zero.yaml"
+check "--hand-sigma 0,0 --keep-all: same refined cell (nothing to leave out)" expect_exit 0 "$tmp/paper.log" "$LASERCALD" --solve "$tmp/d" -o "$tmp/paper.yaml" --hand-sigma 0,0 --keep-all --no-report
+fu_keep=$(sed -n 's/^  fu: //p' "$tmp/paper.yaml" | head -1); fu_zero=$(sed -n 's/^  fu: //p' "$tmp/zero.yaml" | head -1)
+check "--hand-sigma 0,0: the same refined cell with and without the tests (fu $fu_zero, $fu_keep)" \
+	awk -v a="$fu_keep" -v b="$fu_zero" 'BEGIN { d = a - b; if (d < 0) d = -d; exit !(d < 1e-6 * a) }'
 
 check "--robust --pixel-sigma 0.5: converges" expect_exit 0 "$tmp/rob.log" "$LASERCALD" --solve "$tmp/d" -o "$tmp/rob.yaml" --robust --pixel-sigma 0.5 --no-report
 check "result: robust_loss cauchy, pixel sigma given" bash -c "grep -q '^  robust_loss: cauchy$' '$tmp/rob.yaml' && grep -q '^  pixel_sigma_source: given$' '$tmp/rob.yaml'"
@@ -53,7 +59,9 @@ check "--pixel-sigma 0: exit 2" expect_exit 2 "$tmp/badp.log" "$LASERCALD" --sol
 check "--pixel-sigma 0: message names the option" grep -q -- "--pixel-sigma" "$tmp/badp.log"
 
 # The config's solver: section selects the estimator of --calibrate.
-cp "$ROOT/config/sim.yaml" "$tmp/eiv.yaml.cfg"
+# (the built-in cell's own solver: section, its arm's accuracy, replaced)
+without_solver() { awk '/^solver:/ {skip = 1; next} skip && /^[^ #]/ {skip = 0} !skip' "$ROOT/config/sim.yaml"; }
+without_solver >"$tmp/eiv.yaml.cfg"
 printf 'solver:\n  hand_sigma_mm: 0.05\n  hand_sigma_deg: 0.01\n  robust_loss: true\n' >>"$tmp/eiv.yaml.cfg"
 check "config solver: accepted by --check-config" expect_exit 0 "$tmp/cc.log" "$LASERCALD" --check-config -c "$tmp/eiv.yaml.cfg"
 check "config solver: --calibrate converges" expect_exit 0 "$tmp/cal.log" "$LASERCALD" --calibrate -c "$tmp/eiv.yaml.cfg" -o "$tmp/cal.yaml" --dataset "$tmp/cal-ds" --no-report
@@ -77,7 +85,7 @@ check "point_sigma -1: exit 4" expect_exit 4 "$tmp/negps.log" "$LASERCALD" --sol
 check "point_sigma -1: message names sample 0 and the key" grep -q "sample 0.*point_sigma" "$tmp/negps.log"
 
 for bad in "hand_sigma_mm: -1" "hand_sigma_deg: 11" "pixel_sigma: .nan" "robust_loss: 3" "hand_sigma: 1"; do
-	cp "$ROOT/config/sim.yaml" "$tmp/bad.cfg"
+	without_solver >"$tmp/bad.cfg"
 	printf 'solver:\n  %s\n' "$bad" >>"$tmp/bad.cfg"
 	check "config solver: '$bad' refused, exit 2" expect_exit 2 "$tmp/badc.log" "$LASERCALD" --check-config -c "$tmp/bad.cfg"
 	check "config solver: '$bad' message names the key" grep -q "solver" "$tmp/badc.log"
