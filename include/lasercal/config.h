@@ -65,6 +65,7 @@ typedef struct lc_solver_config {
 	double hand_sigma_mm, hand_sigma_deg;
 	double pixel_sigma;    /* stripe-point noise, px; 0 = estimated from the data */
 	int robust_loss;       /* Cauchy loss on the stripe points */
+	int camera_model;      /* lc_camera_model: paper (default) or opencv */
 } lc_solver_config;
 
 typedef struct lc_config {

@@ -11,10 +11,19 @@ extern "C" {
 
 #define LC_MAX_PLANES 16
 
+/* The lens model of a camera (solver.camera_model, result camera.model). */
+typedef enum lc_camera_model {
+	LC_CAMERA_PAPER = 0,  /* the paper's eq. (1): k1 k2 p1 p2 map distorted to undistorted */
+	LC_CAMERA_OPENCV = 1  /* OpenCV's / ROS's plumb_bob (Brown-Conrady): k1 k2 p1 p2 k3 map
+			       * undistorted to distorted; skew is 0, as OpenCV has it */
+} lc_camera_model;
+
 typedef struct lc_camera {
 	int width, height;          /* image size, px */
 	double fu, fv, skew, u0, v0; /* K = [[fu, skew*fu, u0],[0, fv, v0],[0,0,1]] */
-	double k1, k2, p1, p2;       /* eq. (1): maps distorted to undistorted */
+	double k1, k2, p1, p2;       /* paper: eq. (1), distorted to undistorted; opencv: forward */
+	int model;                   /* lc_camera_model; 0 (zeroed struct) = the paper's */
+	double k3;                   /* opencv only: the r^6 radial term (0 for the paper's) */
 } lc_camera;
 
 /* A rigid transform p_parent = R p_child + t (R row-major). */
@@ -58,11 +67,25 @@ int lc_vec3_normalize(double a[3]);
 int lc_plane_from_a(const double a[3], double n[3], double *d);
 
 /* --- camera --- */
-/* Pixel (distorted) to the undistorted point on the unit-z plane: eqs. (2) then (1). */
+/* "paper" / "opencv"; NULL for an unknown model. */
+const char *lc_camera_model_name(int model);
+/* The model named name, or -1. */
+int lc_camera_model_from_name(const char *name);
+/* Pixel (distorted) to the undistorted point on the unit-z plane: eqs. (2) then
+ * (1) for the paper's model; K^-1 then the inverse of OpenCV's forward model
+ * (Newton iterations, src/cell/camera_opencv.c) for the opencv model. */
 void lc_camera_undistort(const lc_camera *cam, double u, double v, double xu[2]);
-/* Inverse of lc_camera_undistort (Newton iterations); 0, or -1 when it does not
- * converge (far outside the model's valid region). */
+/* Inverse of lc_camera_undistort (Newton iterations for the paper's model, in
+ * closed form for the opencv model); 0, or -1 when it does not converge or the
+ * point lies beyond the model's radial fold (far outside its valid region). */
 int lc_camera_distort(const lc_camera *cam, const double xu[2], double uv[2]);
+/* The opencv model's pieces (src/cell/camera_opencv.c), whatever c->model:
+ * OpenCV's plumb_bob forward map on the unit-z plane (x_u -> x_d; k1 k2 p1 p2
+ * k3, skew ignored as OpenCV ignores it), its pixel, and its inverse (pixel ->
+ * x_u, Newton from x_d; the last iterate when it does not converge). */
+void lc_camera_opencv_forward(const lc_camera *c, const double xu[2], double xd[2]);
+int lc_camera_opencv_distort(const lc_camera *c, const double xu[2], double uv[2]);
+void lc_camera_opencv_undistort(const lc_camera *c, double u, double v, double xu[2]);
 /* Base-frame point to pixel; -1 when the point is behind the camera or the
  * distortion cannot be inverted. */
 int lc_project_base_point(const lc_cell *cell, const double pB[3], double uv[2]);

@@ -18,9 +18,14 @@ typedef struct lc_report_files {
 	char residuals_png[1024];/* RESULT_BASE.residuals.png */
 	int n_overlays;
 	char overlay[16][1024];  /* RESULT_BASE.plane<P>.png */
-	double plumb_bob_max_err_px; /* max error of the plumb_bob fit over the image */
-	double plumb_bob_rms_px;     /* its RMS over every pixel */
-	double skew_ignored_px;      /* OpenCV ignores K[0][1]: how far that moves a pixel, max */
+	char opencv_model[24];       /* the files' distortion_model: plumb_bob, rational_polynomial */
+	/* Fidelity of the OpenCV and ROS files: max and RMS over every pixel of
+	 * the distance from OpenCV's projection of the calibrated camera's
+	 * undistorted point to the pixel, K[0][1] ignored as OpenCV does (~1e-12
+	 * for the opencv camera model; above 0.05 px a warning is logged). */
+	double opencv_max_err_px;
+	double opencv_rms_px;
+	double skew_ignored_px;      /* the paper model's skew OpenCV drops: how far it moves a pixel, max */
 	double residual_rms_px;      /* RMS of the plotted point-to-curve residuals (NaN: no ds) */
 } lc_report_files;
 

@@ -21,6 +21,7 @@ typedef struct lc_cell_sigma {
 	double camera_t[3];
 	double laser_a[3];
 	double plane_a[LC_MAX_PLANES][3];
+	double k3;   /* the opencv model's (camera.model opencv); its skew is 0, sigma 0 */
 } lc_cell_sigma;
 
 typedef struct lc_solution {
@@ -63,6 +64,10 @@ typedef struct lc_solver_options {
 	double pixel_sigma;            /* stripe-point noise, px; 0 = estimated from the
 					* scatter of each stripe about its own curve */
 	int robust_loss;               /* 1 = Cauchy loss on stripe points, scale 2.385 x pixel noise */
+	/* lc_camera_model of the result: LC_CAMERA_PAPER (default), or
+	 * LC_CAMERA_OPENCV: the final refinement estimates OpenCV's plumb_bob
+	 * (k1 k2 p1 p2 k3, skew 0) from the best paper-model start. */
+	int camera_model;
 } lc_solver_options;
 
 typedef struct lc_solver lc_solver;

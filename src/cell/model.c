@@ -134,6 +134,10 @@ int lc_plane_from_a(const double a[3], double n[3], double *d)
 
 void lc_camera_undistort(const lc_camera *c, double u, double v, double xu[2])
 {
+	if (c->model == LC_CAMERA_OPENCV) {
+		lc_camera_opencv_undistort(c, u, v, xu);
+		return;
+	}
 	/* K^-1: y = (v - v0)/fv, x = (u - u0 - skew*fu*y)/fu */
 	double y = (v - c->v0) / c->fv;
 	double x = (u - c->u0 - c->skew * c->fu * y) / c->fu;
@@ -145,6 +149,8 @@ void lc_camera_undistort(const lc_camera *c, double u, double v, double xu[2])
 
 int lc_camera_distort(const lc_camera *c, const double xu[2], double uv[2])
 {
+	if (c->model == LC_CAMERA_OPENCV)
+		return lc_camera_opencv_distort(c, xu, uv);
 	/* Solve f(x) = xu for the distorted normalised point x by Newton's method. */
 	double x = xu[0], y = xu[1];
 	int ok = 0;

@@ -120,7 +120,8 @@ static void print_outcome(const lc_run_outcome *o)
 		       o->report.residuals_png);
 		for (int i = 0; i < o->report.n_overlays; i++)
 			printf(", %s", o->report.overlay[i]);
-		printf(" (plumb_bob fit max error %.3f px)\n", o->report.plumb_bob_max_err_px);
+		printf(" (OpenCV/ROS files, %s: max %.3g px, RMS %.3g px over the image)\n", o->report.opencv_model,
+		       o->report.opencv_max_err_px, o->report.opencv_rms_px);
 	}
 }
 

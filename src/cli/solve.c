@@ -18,7 +18,7 @@
 static void solve_usage(FILE *f)
 {
 	fputs("usage: lasercald --solve DIR [-o RESULT] [--redetect] [--paper-start] [--no-report] [--threads N]\n"
-	      "                 [--hand-sigma MM,DEG] [--pixel-sigma PX] [--robust] [-q]\n"
+	      "                 [--hand-sigma MM,DEG] [--pixel-sigma PX] [--robust] [--camera-model paper|opencv] [-q]\n"
 	      "  DIR            dataset directory (DIR/dataset.yaml, lasercal_dataset: 1)\n"
 	      "  -o RESULT      result file (default " DEFAULT_RESULT "; the previous one is kept as RESULT.prev)\n"
 	      "  --redetect     detect the stripes in the images even where points are recorded\n"
@@ -31,6 +31,8 @@ static void solve_usage(FILE *f)
 	      "  --pixel-sigma PX  stripe-point noise for the weighting of --hand-sigma / --robust\n"
 	      "                 (default: from the detector or the data)\n"
 	      "  --robust       Cauchy loss on the stripe points (outliers), scale from the point noise\n"
+	      "  --camera-model paper|opencv  the lens model estimated (default paper, eq. 1); opencv =\n"
+	      "                 OpenCV's plumb_bob (k1 k2 p1 p2 k3, skew 0): the OpenCV and ROS files are exact\n"
 	      "  -q             no summary\n",
 	      f);
 }
@@ -60,12 +62,14 @@ int lc_cmd_solve(int argc, char **argv)
 		{ "hand-sigma", required_argument, NULL, 'H' },
 		{ "pixel-sigma", required_argument, NULL, 'X' },
 		{ "robust", no_argument, NULL, 'B' },
+		{ "camera-model", required_argument, NULL, 'M' },
 		{ "quiet", no_argument, NULL, 'q' },
 		{ "help", no_argument, NULL, 'h' },
 		{ NULL, 0, NULL, 0 },
 	};
 	const char *out_path = DEFAULT_RESULT;
 	int paper_start = 0, threads = 1, quiet = 0, redetect = 0, no_report = 0, robust = 0, c;
+	int camera_model = LC_CAMERA_PAPER;
 	double hand_mm = 0, hand_deg = 0, pixel_sigma = 0;
 	char *end;
 	optind = 1;
@@ -78,6 +82,13 @@ int lc_cmd_solve(int argc, char **argv)
 		case 'j': threads = atoi(optarg); break;
 		case 'q': quiet = 1; break;
 		case 'B': robust = 1; break;
+		case 'M':
+			camera_model = lc_camera_model_from_name(optarg);
+			if (camera_model < 0) {
+				LC_LOG(LC_LOG_ERR, "--camera-model '%s': expected paper or opencv", optarg);
+				return LC_EXIT_USAGE;
+			}
+			break;
 		case 'H':
 			if (parse_hand_sigma(optarg, &hand_mm, &hand_deg) < 0) {
 				LC_LOG(LC_LOG_ERR, "--hand-sigma '%s': expected MM,DEG, two numbers with "
@@ -148,6 +159,7 @@ int lc_cmd_solve(int argc, char **argv)
 	opt.hand_sigma_deg = hand_deg;
 	opt.pixel_sigma = pixel_sigma;
 	opt.robust_loss = robust;
+	opt.camera_model = camera_model;
 	lc_solution sol;
 	int exit_code = LC_EXIT_OK;
 	rc = lc_solve_dataset(&ds, &opt, redetect, &sol, &diag);
@@ -192,9 +204,10 @@ int lc_cmd_solve(int argc, char **argv)
 		if (lc_report_write(out_path, &sol, &ds, &files, &diag) < 0)
 			LC_LOG(LC_LOG_WARN, "report: %s", diag.msg);
 		else if (!quiet)
-			printf("report: %s, %s, %s, %s and %d overlay(s); plumb_bob fit max error %.3f px\n",
+			printf("report: %s, %s, %s, %s and %d overlay(s); OpenCV/ROS files (%s): max %.3g px, "
+			       "RMS %.3g px over the image\n",
 			       files.opencv, files.camera_info, files.pose, files.residuals_png, files.n_overlays,
-			       files.plumb_bob_max_err_px);
+			       files.opencv_model, files.opencv_max_err_px, files.opencv_rms_px);
 	}
 out:
 	lc_dataset_free(&ds);

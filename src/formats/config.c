@@ -653,7 +653,7 @@ static int parse_verify(lc_yaml_doc *d, yaml_node_t *map, lc_config *cfg, lc_dia
 /* -------------------------------------------------------------- solver --- */
 
 static const char *const solver_keys[] = { "hand_sigma_mm", "hand_sigma_deg", "pixel_sigma", "robust_loss",
-					   NULL };
+					   "camera_model", NULL };
 
 static int parse_solver(lc_yaml_doc *d, yaml_node_t *map, lc_solver_config *s, lc_diag *diag)
 {
@@ -667,6 +667,11 @@ static int parse_solver(lc_yaml_doc *d, yaml_node_t *map, lc_solver_config *s, l
 	LC_TRY(lc_config_opt_double(d, map, "solver", "hand_sigma_deg", 0, 10, &s->hand_sigma_deg, diag));
 	LC_TRY(lc_config_opt_double(d, map, "solver", "pixel_sigma", 0, 100, &s->pixel_sigma, diag));
 	LC_TRY(lc_config_opt_bool(d, map, "solver", "robust_loss", &s->robust_loss, diag));
+	const char *model = NULL;
+	LC_TRY(lc_config_opt_string(d, map, "solver", "camera_model", &model, diag));
+	if (model && (s->camera_model = lc_camera_model_from_name(model)) < 0)
+		return cfail(d, lc_yaml_map_get(d, map, "camera_model"), diag,
+			     "key 'solver.camera_model': '%s' is not a camera model (paper or opencv)", model);
 	return 0;
 }
 

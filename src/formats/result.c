@@ -43,6 +43,11 @@ static void put_camera(FILE *f, int ind, const lc_camera *c)
 	put_num(f, ind, "k2", c->k2);
 	put_num(f, ind, "p1", c->p1);
 	put_num(f, ind, "p2", c->p2);
+	/* extension (doc/formats.md): the lens model; k3 only for opencv */
+	const char *model = lc_camera_model_name(c->model);
+	fprintf(f, "%*smodel: %s\n", ind, "", model ? model : "paper");
+	if (c->model == LC_CAMERA_OPENCV)
+		put_num(f, ind, "k3", c->k3);
 }
 
 static void put_planes(FILE *f, int ind, int n, const double (*a)[3])
@@ -75,7 +80,7 @@ static void put_cell(FILE *f, int ind, const lc_cell *c)
 	put_planes(f, ind, c->n_planes, (const double (*)[3])c->plane_a);
 }
 
-static void put_sigma(FILE *f, int n_planes, const lc_cell_sigma *s)
+static void put_sigma(FILE *f, int n_planes, int opencv, const lc_cell_sigma *s)
 {
 	fputs("sigma:\n  camera:\n", f);
 	put_num(f, 4, "fu", s->fu);
@@ -87,6 +92,8 @@ static void put_sigma(FILE *f, int n_planes, const lc_cell_sigma *s)
 	put_num(f, 4, "k2", s->k2);
 	put_num(f, 4, "p1", s->p1);
 	put_num(f, 4, "p2", s->p2);
+	if (opencv)
+		put_num(f, 4, "k3", s->k3);
 	fputs("  camera_in_base:\n", f);
 	put_vec(f, 4, "zyx_deg", s->camera_zyx_deg, 3);
 	put_vec(f, 4, "t", s->camera_t, 3);
@@ -110,7 +117,7 @@ static void put_result(FILE *f, const lc_solution *sol)
 		np = 0;
 	if (np > LC_MAX_PLANES)
 		np = LC_MAX_PLANES;
-	put_sigma(f, np, &sol->sigma);
+	put_sigma(f, np, sol->refined.camera.model == LC_CAMERA_OPENCV, &sol->sigma);
 	fprintf(f, "fit:\n  converged: %s\n", sol->converged ? "true" : "false");
 	put_num(f, 2, "rms_px", sol->rms_px);
 	fprintf(f, "  samples: %zu\n  points: %zu\n", sol->samples, sol->points);
@@ -300,6 +307,33 @@ static int read_camera_numbers(reader *r, yaml_node_t *m, const char *path, int 
 	return 0;
 }
 
+/* The extension camera.model (absent: the paper's, as results before it) and
+ * the opencv model's k3. */
+static int read_camera_model(reader *r, yaml_node_t *m, const char *path, lc_camera *c)
+{
+	yaml_node_t *n = lc_yaml_map_get(&r->doc, m, "model");
+	c->model = LC_CAMERA_PAPER;
+	c->k3 = 0;
+	if (!n)
+		return 0;
+	char ctx[128];
+	const char *name;
+	snprintf(ctx, sizeof ctx, "key '%s.model'", path);
+	LC_TRY(lc_yaml_get_string(&r->doc, n, ctx, &name, r->diag));
+	int model = lc_camera_model_from_name(name);
+	if (model < 0)
+		return lc_yaml_fail(&r->doc, n, ctx, r->diag, "'%s' is not a camera model (paper or opencv)",
+				    name);
+	c->model = model;
+	if (model == LC_CAMERA_OPENCV) {
+		LC_TRY(get_num(r, m, path, "k3", LC_YAML_FINITE, &c->k3));
+		if (c->skew != 0)
+			return lc_yaml_fail(&r->doc, n, ctx, r->diag,
+					    "the opencv model has no skew, but %s.skew is %g", path, c->skew);
+	}
+	return 0;
+}
+
 static int read_planes(reader *r, yaml_node_t *parent, const char *path, int flags, int *n_out,
 		       double (*a)[3])
 {
@@ -342,6 +376,7 @@ static int read_cell(reader *r, yaml_node_t *parent, const char *path, lc_cell *
 	double *cam[9] = { &c->camera.fu, &c->camera.fv, &c->camera.skew, &c->camera.u0, &c->camera.v0,
 			   &c->camera.k1, &c->camera.k2, &c->camera.p1, &c->camera.p2 };
 	LC_TRY(read_camera_numbers(r, m, p, LC_YAML_FINITE, cam));
+	LC_TRY(read_camera_model(r, m, p, &c->camera));
 
 	snprintf(p, sizeof p, "%s%scamera_in_base", path, *path ? "." : "");
 	LC_TRY(need_map(r, parent, path, "camera_in_base", &m));
@@ -372,6 +407,9 @@ static int read_sigma(reader *r, yaml_node_t *m, lc_cell_sigma *s)
 	double *cam[9] = { &s->fu, &s->fv, &s->skew, &s->u0, &s->v0, &s->k1, &s->k2, &s->p1, &s->p2 };
 	LC_TRY(need_map(r, m, "sigma", "camera", &n));
 	LC_TRY(read_camera_numbers(r, n, "sigma.camera", LC_YAML_ALLOW_NAN, cam));
+	s->k3 = NAN; /* written for the opencv model only */
+	if (lc_yaml_map_get(&r->doc, n, "k3"))
+		LC_TRY(get_num(r, n, "sigma.camera", "k3", LC_YAML_ALLOW_NAN, &s->k3));
 	LC_TRY(need_map(r, m, "sigma", "camera_in_base", &n));
 	LC_TRY(get_vec(r, n, "sigma.camera_in_base", "zyx_deg", LC_YAML_ALLOW_NAN, s->camera_zyx_deg, 3));
 	LC_TRY(get_vec(r, n, "sigma.camera_in_base", "t", LC_YAML_ALLOW_NAN, s->camera_t, 3));
@@ -543,6 +581,12 @@ void lc_result_print_summary(FILE *out, const lc_solution *sol, const lc_cell *t
 			sol->pixel_sigma_estimated ? "from the data" : "given",
 			sol->robust_loss ? ", Cauchy loss" : "");
 
+	if (rf->camera.model != cf->camera.model)
+		fprintf(out, "camera model: %s (the closed form: %s; distortion coefficients of the two differ in meaning)\n",
+			lc_camera_model_name(rf->camera.model) ? lc_camera_model_name(rf->camera.model) : "?",
+			lc_camera_model_name(cf->camera.model) ? lc_camera_model_name(cf->camera.model) : "?");
+	else if (rf->camera.model == LC_CAMERA_OPENCV)
+		fputs("camera model: opencv\n", out);
 	fprintf(out, "  %-22s%14s%14s%14s", "parameter", "closed form", "refined", "sigma");
 	if (truth)
 		fprintf(out, "%14s%14s", "true", "error");
@@ -559,6 +603,8 @@ void lc_result_print_summary(FILE *out, const lc_solution *sol, const lc_cell *t
 	CAM_ROW(k2, "k2");
 	CAM_ROW(p1, "p1");
 	CAM_ROW(p2, "p2");
+	if (c1->model == LC_CAMERA_OPENCV || (ct && ct->model == LC_CAMERA_OPENCV))
+		CAM_ROW(k3, "k3");
 #undef CAM_ROW
 
 	double z0[3], z1[3], zt[3];

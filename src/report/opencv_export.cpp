@@ -1,7 +1,10 @@
-// The OpenCV camera file: plumb_bob fitted to lasercal's inverse distortion
-// and written with cv::FileStorage. lasercal maps distorted -> undistorted
-// (paper eq. 1); OpenCV maps undistorted -> distorted, so the coefficients
-// cannot be copied and are fitted over the whole image instead.
+// The OpenCV camera file, written with cv::FileStorage. A camera of the opencv
+// model (solver.camera_model: opencv) is written as it is: exact. The paper's
+// model maps distorted -> undistorted (eq. 1) while OpenCV maps undistorted ->
+// distorted, so its coefficients cannot be copied: plumb_bob (or, where that
+// is not close enough, rational_polynomial) is fitted over the whole image to
+// what OpenCV will compute, which ignores K's skew entry, and the fidelity
+// measured the same way is stated.
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -18,10 +21,12 @@
 
 namespace {
 
-// Pinhole part of OpenCV's model with lasercal's K (skew included).
+// Pinhole part of OpenCV's model: cv::projectPoints and undistortPoints
+// ignore K[0][1], so lasercal's skew is not applied (the fit and the stated
+// fidelity are those of the file as OpenCV uses it).
 void pixel_of(const lc_camera *c, double xd, double yd, double uv[2])
 {
-	uv[0] = c->fu * xd + c->skew * c->fu * yd + c->u0;
+	uv[0] = c->fu * xd + c->u0;
 	uv[1] = c->fv * yd + c->v0;
 }
 
@@ -114,7 +119,7 @@ double eval(const lc_camera *c, const Grid &g, const double *D, int n, std::vect
 				  0, 0, r2, r4 };
 		double *ru = &(*J)[2 * i * n], *rv = ru + n;
 		for (int j = 0; j < n; j++) {
-			ru[j] = c->fu * (ax[j] + c->skew * ay[j]);
+			ru[j] = c->fu * ax[j];
 			rv[j] = c->fv * ay[j];
 		}
 	}
@@ -186,8 +191,13 @@ extern "C" int lc_report_fit_opencv(const lc_camera *c, int n, double step_px, l
 		// at most ~1024 x 1024 fitting points, whatever the image size (64 Mpx at most)
 		step_px = std::fmax(step_px, std::fmax(c->width, c->height) / 1024.0);
 		out->n = n;
-		// Distortion-free camera: exactly zero, not 1e-20 noise.
-		if (!(c->k1 == 0 && c->k2 == 0 && c->p1 == 0 && c->p2 == 0)) {
+		if (c->model == LC_CAMERA_OPENCV) {
+			// OpenCV's own model: the coefficients are the camera's (any n
+			// >= 5 holds them: the rational terms are 0).
+			const double D[5] = { c->k1, c->k2, c->p1, c->p2, c->k3 };
+			std::memcpy(out->D, D, sizeof D);
+		} else if (!(c->k1 == 0 && c->k2 == 0 && c->p1 == 0 && c->p2 == 0)) {
+			// (a distortion-free camera keeps exactly zero, not 1e-20 noise)
 			// The richer models start from the plumb_bob optimum.
 			Grid g = make_grid(c, n == 5 ? step_px : 2 * step_px);
 			fit(c, g, 5, out->D);
@@ -246,6 +256,24 @@ extern "C" int lc_report_fit_plumb_bob(const lc_camera *c, double step_px, lc_pl
 	return lc_report_fit_opencv(c, 5, step_px, out, diag);
 }
 
+extern "C" const char *lc_report_cv_model_name(int n)
+{
+	return n == 5 ? "plumb_bob" : n == 8 ? "rational_polynomial" : nullptr;
+}
+
+extern "C" int lc_report_export_model(const lc_camera *c, double step_px, lc_plumb_bob *out,
+				      lc_diag *diag)
+{
+	LC_TRY(lc_report_fit_opencv(c, 5, step_px, out, diag));
+	if (c->model == LC_CAMERA_OPENCV || out->max_px <= LC_REPORT_FIDELITY_PX)
+		return 0;
+	lc_plumb_bob rational;
+	LC_TRY(lc_report_fit_opencv(c, 8, step_px, &rational, diag));
+	if (rational.max_px < out->max_px)
+		*out = rational;
+	return 0;
+}
+
 namespace {
 
 cv::Mat mat_of(const double *v, int rows, int cols)
@@ -266,7 +294,13 @@ extern "C" int lc_report_opencv_text(const lc_cell *cell, const lc_plumb_bob *pb
 	try {
 		const lc_camera *c = &cell->camera;
 		const lc_rigid *T = &cell->camera_in_base;
-		double K[9] = { c->fu, c->skew * c->fu, c->u0, 0, c->fv, c->v0, 0, 0, 1 };
+		const char *model = lc_report_cv_model_name(pb->n);
+		if (!model)
+			return lc_fail(diag, LC_EINVAL, "opencv camera file: %d coefficients (5 or 8)", pb->n);
+		// OpenCV ignores K[0][1]: the file's K has 0 there, so that the file
+		// is the camera OpenCV computes with; lasercal's K follows for reference.
+		double K[9] = { c->fu, 0, c->u0, 0, c->fv, c->v0, 0, 0, 1 };
+		double K_lc[9] = { c->fu, c->skew * c->fu, c->u0, 0, c->fv, c->v0, 0, 0, 1 };
 		// base -> camera for cv::projectPoints: p_C = R^T (p_B - t)
 		double Rt[9], tc[3];
 		for (int i = 0; i < 3; i++)
@@ -277,27 +311,46 @@ extern "C" int lc_report_opencv_text(const lc_cell *cell, const lc_plumb_bob *pb
 			x = -x;
 		cv::Mat rvec;
 		cv::Rodrigues(mat_of(Rt, 3, 3), rvec);
-		double lc_dist[4] = { c->k1, c->k2, c->p1, c->p2 };
 
 		cv::FileStorage fs(".yaml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY);
 		fs.writeComment(" lasercal camera calibration for OpenCV (cv::FileStorage)");
 		if (source && *source)
 			fs.writeComment(std::string(" from ") + source);
+		char line[320];
+		if (c->model == LC_CAMERA_OPENCV)
+			std::snprintf(line, sizeof line,
+				      " camera model opencv: lasercal estimated this %s camera itself; the file is exact"
+				      " (max %.2g px, RMS %.2g px over every pixel)", model, pb->max_px, pb->rms_px);
+		else
+			std::snprintf(line, sizeof line,
+				      " camera model paper (eq. 1): %s fitted to it; fidelity over every pixel, as OpenCV"
+				      " uses this file (K[0][1] ignored): max %.3g px, RMS %.3g px%s", model, pb->max_px,
+				      pb->rms_px,
+				      pb->max_px > LC_REPORT_FIDELITY_PX ?
+					      ". WARNING: above 0.05 px; calibrate with solver.camera_model: opencv"
+					      " (--camera-model opencv) for an exact file" : "");
+		fs.writeComment(line);
 		fs << "image_width" << c->width << "image_height" << c->height;
 		fs << "camera_matrix" << mat_of(K, 3, 3);
-		fs.writeComment(" plumb_bob (k1 k2 p1 p2 k3) fitted to lasercal's distorted->undistorted model over every pixel;"
-				" the max and RMS pixel error of that fit follow");
-		fs << "distortion_model" << "plumb_bob";
-		fs << "distortion_coefficients" << mat_of(pb->D, 1, 5);
-		fs << "plumb_bob_fit_max_error_px" << pb->max_px;
-		fs << "plumb_bob_fit_rms_px" << pb->rms_px;
-		fs.writeComment(" max error within 25, 50, 75, 100 % of the largest distance from (u0, v0) to a pixel");
-		fs << "plumb_bob_fit_max_error_px_by_radius" << mat_of(pb->max_px_by_radius, 1, 4);
-		fs.writeComment(" cv::projectPoints and cv::undistort ignore camera_matrix[0][1] (skew);"
-				" dropping it moves pixels by up to this much");
-		fs << "skew_ignored_by_opencv_max_px" << pb->skew_px;
-		fs.writeComment(" lasercal's own inverse model (k1 k2 p1 p2), for reference only");
-		fs << "lasercal_distortion_inverse" << mat_of(lc_dist, 1, 4);
+		fs << "distortion_model" << model;
+		fs << "distortion_coefficients" << mat_of(pb->D, 1, pb->n);
+		fs.writeComment(" the max and RMS distance over every pixel from cv::projectPoints of lasercal's"
+				" undistorted point to the pixel");
+		fs << "fidelity_max_px" << pb->max_px;
+		fs << "fidelity_rms_px" << pb->rms_px;
+		fs.writeComment(" max distance within 25, 50, 75, 100 % of the largest distance from (u0, v0) to a pixel");
+		fs << "fidelity_max_px_by_radius" << mat_of(pb->max_px_by_radius, 1, 4);
+		fs.writeComment(" cv::undistortPoints stops after 5 iterations unless given cv::TermCriteria;"
+				" strong lenses need more in the corners");
+		fs << "lasercal_camera_model" << (lc_camera_model_name(c->model) ? lc_camera_model_name(c->model) : "?");
+		if (c->model != LC_CAMERA_OPENCV) {
+			double lc_dist[4] = { c->k1, c->k2, c->p1, c->p2 };
+			fs.writeComment(" lasercal's own camera (K with skew, inverse model k1 k2 p1 p2), for reference only;"
+					" the skew alone moves pixels by up to skew_max_px, included in the fidelity above");
+			fs << "lasercal_camera_matrix" << mat_of(K_lc, 3, 3);
+			fs << "lasercal_distortion_inverse" << mat_of(lc_dist, 1, 4);
+			fs << "skew_max_px" << pb->skew_px;
+		}
 		fs.writeComment(" camera in the robot base: p_B = R p_C + t, mm");
 		fs << "camera_in_base_R" << mat_of(T->R, 3, 3);
 		fs << "camera_in_base_t" << mat_of(T->t, 3, 1);
@@ -320,81 +373,5 @@ extern "C" int lc_report_opencv_text(const lc_cell *cell, const lc_plumb_bob *pb
 		std::free(out->data);
 		out->data = nullptr;
 		return lc_fail(diag, LC_EINTERNAL, "opencv camera file: unknown exception");
-	}
-}
-
-namespace {
-
-// Copy a CV_64F-convertible matrix of n entries; false when the shape differs.
-bool get_mat(const cv::FileNode &node, double *dst, int rows, int cols)
-{
-	cv::Mat m;
-	node >> m;
-	if (m.empty() || m.rows != rows || m.cols != cols)
-		return false;
-	m.convertTo(m, CV_64F);
-	for (int i = 0; i < rows * cols; i++)
-		dst[i] = m.at<double>(i);
-	return true;
-}
-
-} // namespace
-
-extern "C" int lc_report_opencv_read(const char *path, lc_report_opencv_file *o, lc_diag *diag)
-{
-	try {
-		std::memset(o, 0, sizeof *o);
-		cv::FileStorage fs(path, cv::FileStorage::READ);
-		if (!fs.isOpened())
-			return lc_fail(diag, LC_EIO, "%s: cv::FileStorage cannot open it", path);
-		o->image_width = (int)fs["image_width"];
-		o->image_height = (int)fs["image_height"];
-		std::string model = (std::string)fs["distortion_model"];
-		std::snprintf(o->distortion_model, sizeof o->distortion_model, "%s", model.c_str());
-		o->max_px = (double)fs["plumb_bob_fit_max_error_px"];
-		o->rms_px = (double)fs["plumb_bob_fit_rms_px"];
-		struct {
-			const char *key;
-			double *dst;
-			int rows, cols;
-		} mats[] = { { "camera_matrix", o->K, 3, 3 },       { "distortion_coefficients", o->D, 1, 5 },
-			     { "camera_in_base_R", o->R, 3, 3 },    { "camera_in_base_t", o->t, 3, 1 },
-			     { "base_to_camera_rvec", o->rvec, 3, 1 }, { "base_to_camera_tvec", o->tvec, 3, 1 } };
-		for (const auto &m : mats)
-			if (!get_mat(fs[m.key], m.dst, m.rows, m.cols))
-				return lc_fail(diag, LC_EDATA, "%s: key '%s' missing or not %dx%d", path, m.key,
-					       m.rows, m.cols);
-		return 0;
-	} catch (const std::exception &e) {
-		return lc_fail(diag, LC_EDATA, "%s: %s", path, e.what());
-	} catch (...) {
-		return lc_fail(diag, LC_EDATA, "%s: unknown exception", path);
-	}
-}
-
-extern "C" int lc_report_cv_project(const double *xyz, size_t n, const double rvec[3],
-				    const double tvec[3], const double K[9], const double D[5], double *uv,
-				    lc_diag *diag)
-{
-	try {
-		std::vector<cv::Point3d> p(n);
-		for (size_t i = 0; i < n; i++)
-			p[i] = cv::Point3d(xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]);
-		cv::Vec3d r(0, 0, 0), t(0, 0, 0);
-		if (rvec)
-			r = cv::Vec3d(rvec[0], rvec[1], rvec[2]);
-		if (tvec)
-			t = cv::Vec3d(tvec[0], tvec[1], tvec[2]);
-		std::vector<cv::Point2d> q;
-		cv::projectPoints(p, r, t, mat_of(K, 3, 3), mat_of(D, 1, 5), q);
-		for (size_t i = 0; i < n; i++) {
-			uv[2 * i] = q[i].x;
-			uv[2 * i + 1] = q[i].y;
-		}
-		return 0;
-	} catch (const std::exception &e) {
-		return lc_fail(diag, LC_EINTERNAL, "cv::projectPoints: %s", e.what());
-	} catch (...) {
-		return lc_fail(diag, LC_EINTERNAL, "cv::projectPoints: unknown exception");
 	}
 }

@@ -241,32 +241,40 @@ static void ros_matrix(FILE *f, const char *key, int rows, int cols, const doubl
 	fputc('\n', f);
 }
 
-/* camera_calibration_parsers' YAML (what camera_info_manager loads). */
+/* camera_calibration_parsers' YAML (what camera_info_manager loads): the
+ * model of lc_report_export_model, K[0][1] 0 as image_geometry computes. */
 static int ros_text(const lc_camera *c, const lc_plumb_bob *pb, const char *name, lc_report_buf *out,
 		    lc_diag *diag)
 {
 	char *buf = NULL;
 	size_t len = 0;
+	const char *model = lc_report_cv_model_name(pb->n);
+	if (!model)
+		return lc_fail(diag, LC_EINVAL, "report: camera_info: %d coefficients (5 or 8)", pb->n);
 	FILE *f = open_memstream(&buf, &len);
 	if (!f)
 		return lc_fail(diag, LC_ENOMEM, "report: camera_info: %s", strerror(errno));
-	double K[9] = { c->fu, c->skew * c->fu, c->u0, 0, c->fv, c->v0, 0, 0, 1 };
+	double K[9] = { c->fu, 0, c->u0, 0, c->fv, c->v0, 0, 0, 1 };
 	double Rr[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
 	double P[12] = { K[0], K[1], K[2], 0, 0, K[4], K[5], 0, 0, 0, 1, 0 };
 	char num[LC_YAML_NUM_MAX];
-	fprintf(f, "# ROS camera_info written by lasercald %s. plumb_bob fitted to lasercal's\n"
-		   "# inverse model: max error %s px over the image",
-		LC_VERSION, lc_yaml_fmt_double(num, pb->max_px));
+	fprintf(f, "# ROS camera_info written by lasercald %s.\n", LC_VERSION);
+	if (c->model == LC_CAMERA_OPENCV)
+		fprintf(f, "# Camera model opencv: lasercal estimated this %s camera itself; exact\n", model);
+	else
+		fprintf(f, "# Camera model paper (eq. 1): %s fitted to it; as image_geometry uses this file\n"
+			   "# (camera_matrix[1], the skew, ignored)", model);
+	fprintf(f, "# max error %s px over the image", lc_yaml_fmt_double(num, pb->max_px));
 	fprintf(f, ", RMS %s px.\n", lc_yaml_fmt_double(num, pb->rms_px));
-	if (c->skew != 0)
-		fprintf(f, "# Note: image_geometry ignores camera_matrix[1] (skew); up to %.2f px.\n",
-			pb->skew_px);
+	if (c->model != LC_CAMERA_OPENCV && pb->max_px > LC_REPORT_FIDELITY_PX)
+		fputs("# WARNING: above 0.05 px; calibrate with solver.camera_model: opencv\n"
+		      "# (--camera-model opencv) for an exact file.\n", f);
 	fprintf(f, "image_width: %d\nimage_height: %d\ncamera_name: ", c->width, c->height);
 	lc_yaml_put_string(f, name);
 	fputc('\n', f);
 	ros_matrix(f, "camera_matrix", 3, 3, K);
-	fputs("distortion_model: plumb_bob\n", f);
-	ros_matrix(f, "distortion_coefficients", 1, 5, pb->D);
+	fprintf(f, "distortion_model: %s\n", model);
+	ros_matrix(f, "distortion_coefficients", 1, pb->n, pb->D);
 	ros_matrix(f, "rectification_matrix", 3, 3, Rr);
 	ros_matrix(f, "projection_matrix", 3, 4, P);
 	LC_TRY(close_memstream(f, &buf, &len, "the camera_info file", diag));
@@ -448,13 +456,15 @@ int lc_report_write(const char *result_path, const lc_solution *sol, const lc_da
 	lc_plumb_bob pb;
 	lc_report_residuals res = { 0 };
 
-	rc = lc_report_fit_plumb_bob(&cell->camera, 4, &pb, diag);
+	rc = lc_report_export_model(&cell->camera, 4, &pb, diag);
 	if (rc < 0)
 		goto out;
-	if (pb.max_px > 0.5)
+	if (pb.max_px > LC_REPORT_FIDELITY_PX)
 		LC_LOG(LC_LOG_WARN,
-		       "%s.opencv.yaml: plumb_bob reproduces lasercal's distortion only to %.2f px (max; RMS %.2f px)",
-		       base, pb.max_px, pb.rms_px);
+		       "%s.opencv.yaml, %s.camera_info.yaml: OpenCV's %s reproduces the calibrated camera (paper model) "
+		       "only to %.3g px (max over the image; RMS %.3g px); calibrate with solver.camera_model: opencv "
+		       "(--camera-model opencv) for exact files",
+		       base, base, lc_report_cv_model_name(pb.n), pb.max_px, pb.rms_px);
 
 	snprintf(p[n].path, sizeof p[n].path, "%s.opencv.yaml", base);
 	rc = lc_report_opencv_text(cell, &pb, result_path, &p[n].buf, diag);
@@ -504,8 +514,9 @@ int lc_report_write(const char *result_path, const lc_solution *sol, const lc_da
 	if (first_overlay >= 0)
 		for (int i = first_overlay; i < n; i++)
 			copy_str(files->overlay[files->n_overlays++], sizeof files->overlay[0], p[i].path);
-	files->plumb_bob_max_err_px = pb.max_px;
-	files->plumb_bob_rms_px = pb.rms_px;
+	files->opencv_max_err_px = pb.max_px;
+	files->opencv_rms_px = pb.rms_px;
+	copy_str(files->opencv_model, sizeof files->opencv_model, lc_report_cv_model_name(pb.n));
 	files->skew_ignored_px = pb.skew_px;
 out:
 	for (int i = 0; i < (int)(sizeof p / sizeof p[0]); i++)

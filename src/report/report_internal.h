@@ -50,25 +50,45 @@ void lc_report_cv_model_project(const lc_camera *cam, const double *D, int n, co
 void lc_report_plumb_bob_project(const lc_camera *cam, const double D[5], const double xu[2],
 				 double uv[2]);
 
-/* The FileStorage camera file (YAML) in memory. */
+/* Above this max error (px) the exported model is not the calibrated camera:
+ * say so and point to solver.camera_model: opencv. */
+#define LC_REPORT_FIDELITY_PX 0.05
+
+/* The OpenCV model written to the OpenCV and ROS files: the camera's own
+ * coefficients for the opencv model (exact); for the paper's, plumb_bob
+ * fitted, or rational_polynomial (8) where plumb_bob is off by more than
+ * LC_REPORT_FIDELITY_PX and the rational model is closer. */
+int lc_report_export_model(const lc_camera *cam, double step_px, lc_plumb_bob *out, lc_diag *diag);
+/* "plumb_bob" (5), "rational_polynomial" (8), else NULL. */
+const char *lc_report_cv_model_name(int n);
+
+/* The FileStorage camera file (YAML) in memory (K[0][1] written 0, as OpenCV
+ * computes; pb->n 5 or 8). */
 int lc_report_opencv_text(const lc_cell *cell, const lc_plumb_bob *pb, const char *source,
 			  lc_report_buf *out, lc_diag *diag);
 
-/* Read back with cv::FileStorage (tests; the other tools' view of the file). */
+/* Read back with cv::FileStorage (src/report/opencv_read.cpp; tests: the
+ * other tools' view of the file). */
 typedef struct lc_report_opencv_file {
 	int image_width, image_height;
-	double K[9], D[5];
+	double K[9], D[8];
+	int n_D;                      /* 5 (plumb_bob) or 8 (rational_polynomial) */
 	char distortion_model[32];
-	double max_px, rms_px;
+	char camera_model[16];        /* lasercal_camera_model: paper / opencv */
+	double max_px, rms_px;        /* fidelity_max_px, fidelity_rms_px */
 	double R[9], t[3];            /* camera in base */
 	double rvec[3], tvec[3];      /* base -> camera, as cv::projectPoints takes them */
 } lc_report_opencv_file;
 int lc_report_opencv_read(const char *path, lc_report_opencv_file *out, lc_diag *diag);
 
 /* cv::projectPoints of n 3D points (xyz, 3n) with rvec, tvec (NULL = 0),
- * camera matrix K and plumb_bob D: uv (2n). */
+ * camera matrix K and n_D coefficients D: uv (2n). */
 int lc_report_cv_project(const double *xyz, size_t n, const double rvec[3], const double tvec[3],
-			 const double K[9], const double D[5], double *uv, lc_diag *diag);
+			 const double K[9], const double *D, int n_D, double *uv, lc_diag *diag);
+/* cv::undistortPoints of n pixels (uv, 2n) to normalised points xu (2n);
+ * iterations 0 = OpenCV's default criteria, else that many at most. */
+int lc_report_cv_undistort(const double *uv, size_t n, const double K[9], const double *D, int n_D,
+			   int iterations, double *xu, lc_diag *diag);
 
 /* ---- residuals (report.c) ---- */
 

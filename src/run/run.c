@@ -390,6 +390,7 @@ static int solve_and_write(run *r, const lc_run_options *opt, lc_diag *diag)
 	so.hand_sigma_deg = r->cfg->solver.hand_sigma_deg;
 	so.pixel_sigma = r->cfg->solver.pixel_sigma;
 	so.robust_loss = r->cfg->solver.robust_loss;
+	so.camera_model = r->cfg->solver.camera_model;
 	double t0 = lc_monotonic_s();
 	rc = lc_solve_dataset(&ds, &so, 0, &r->out->sol, diag);
 	r->out->solve_s = lc_monotonic_s() - t0;

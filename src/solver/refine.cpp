@@ -14,6 +14,7 @@
 #include <memory>
 
 #include "lasercal/log.h"
+#include "solver/opencv_model.hpp"
 #include "solver/problem.hpp"
 #include "solver/residuals.hpp"
 #include "solver/sample_cost.hpp"
@@ -30,6 +31,7 @@ const double kCauchyScale = 2.3849;
 // an offset, which stays regular for planes through the origin.
 struct Params {
 	double k[kIntrinsics];
+	int model = LC_CAMERA_PAPER;  // the camera model; opencv: k3 in the skew slot
 	double R0[9];  // reference camera rotation; R_BC = R0 exp([w]x)
 	double w[3] = { 0, 0, 0 };
 	double t[3];
@@ -38,10 +40,8 @@ struct Params {
 
 	bool from_cell(const lc_cell &c, int n_planes, std::string *err)
 	{
-		const lc_camera &cam = c.camera;
-		const double kk[kIntrinsics] = { cam.fu, cam.fv, cam.skew, cam.u0, cam.v0,
-						 cam.k1, cam.k2, cam.p1, cam.p2 };
-		std::memcpy(k, kk, sizeof k);
+		model = c.camera.model;
+		pack_intrinsics(c.camera, k);
 		// nearest rotation: a start from a linear closed form need not be exactly orthonormal
 		Eigen::Matrix3d R = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(c.camera_in_base.R);
 		Eigen::JacobiSVD<Eigen::Matrix3d> svd(R, Eigen::ComputeFullU | Eigen::ComputeFullV);
@@ -77,9 +77,7 @@ struct Params {
 
 	void to_cell(lc_cell *c) const
 	{
-		lc_camera &cam = c->camera;
-		cam.fu = k[kFu], cam.fv = k[kFv], cam.skew = k[kSkew], cam.u0 = k[kU0], cam.v0 = k[kV0];
-		cam.k1 = k[kK1], cam.k2 = k[kK2], cam.p1 = k[kP1], cam.p2 = k[kP2];
+		unpack_intrinsics(model, k, &c->camera);
 		rotation(c->camera_in_base.R);
 		std::memcpy(c->camera_in_base.t, t, sizeof t);
 		for (int i = 0; i < 3; i++)
@@ -145,8 +143,8 @@ bool sane(const Params &P, const std::vector<SampleData> &data)
 		lc_mat3_apply_t(R, pl.data(), nc);
 		const double dc = pl[3] - (pl[0] * P.t[0] + pl[1] * P.t[1] + pl[2] * P.t[2]);
 		for (const Eigen::Vector2d &uv : d.uv) {
-			double xu[2], A[4];
-			undistort_with_jacobian(P.k, uv.x(), uv.y(), xu, A);
+			double xu[2];
+			camera_undistort(P.model == LC_CAMERA_OPENCV, P.k, uv.x(), uv.y(), xu);
 			double z = dc / (nc[0] * xu[0] + nc[1] * xu[1] + nc[2]);
 			if (!(z > 0)) {
 				LC_LOG(LC_LOG_DEBUG, "refine: pixel (%.1f, %.1f) of plane %d at depth %g", uv.x(), uv.y(),
@@ -162,7 +160,9 @@ void add_parameter_blocks(ceres::Problem *pr, Params *P, const std::vector<char>
 			  bool estimate_distortion)
 {
 	pr->AddParameterBlock(P->k, kIntrinsics);
-	if (!estimate_distortion)
+	if (!estimate_distortion && P->model == LC_CAMERA_OPENCV)
+		pr->SetManifold(P->k, new ceres::SubsetManifold(kIntrinsics, { kK1, kK2, kP1, kP2, kK3 }));
+	else if (!estimate_distortion)
 		pr->SetManifold(P->k, new ceres::SubsetManifold(kIntrinsics, { kK1, kK2, kP1, kP2 }));
 	pr->AddParameterBlock(P->w, 3);
 	pr->AddParameterBlock(P->t, 3);
@@ -271,6 +271,8 @@ bool covariance(ceres::Problem &problem, Params &P, const std::vector<char> &use
 				      &sig->k1, &sig->k2, &sig->p1, &sig->p2 };
 	for (int i = 0; i < kIntrinsics; i++)
 		*intr[i] = sd(i);
+	if (P.model == LC_CAMERA_OPENCV)  // its skew slot is k3; skew is held at 0
+		sig->k3 = sig->skew, sig->skew = 0;
 	for (int i = 0; i < 3; i++) {
 		sig->camera_zyx_deg[i] = sd(9 + i);
 		sig->camera_t[i] = sd(12 + i);
@@ -320,6 +322,8 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 	if (!P.from_cell(start, pb.n_planes, err))
 		return LC_EINVAL;
 	std::vector<SampleData> data = select_points(pb, opt.max_points_per_sample);
+	for (SampleData &d : data)
+		d.opencv = P.model == LC_CAMERA_OPENCV;
 	if (data.empty()) {
 		*err = "refine: no stripe points";
 		return LC_EINVAL;
@@ -368,7 +372,7 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 	int n_used = 0;
 	for (char u : used)
 		n_used += u;
-	const int tangent_dim = (opt.estimate_distortion ? 9 : 5) + 3 + 3 + 2 + 1 + 3 * n_used;
+	const int tangent_dim = (opt.estimate_distortion ? 9 : P.model == LC_CAMERA_OPENCV ? 4 : 5) + 3 + 3 + 2 + 1 + 3 * n_used;
 	out->points = m;
 	// rms in pixels over the points alone (the cost itself is weighted)
 	auto rms_px = [&](double cost) {

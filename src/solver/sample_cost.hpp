@@ -11,6 +11,7 @@
 #include <cmath>
 #include <vector>
 
+#include "solver/opencv_model.hpp"
 #include "solver/residuals.hpp"
 
 namespace lc {
@@ -26,6 +27,7 @@ struct SampleData {
 	double sigma_px = 1;
 	double cauchy_c = 0;
 	double point_sigma = 0;  // the sample's noise from the detector, px; 0 = unknown
+	bool opencv = false;     // the camera model: OpenCV's forward one (opencv_model.hpp)
 };
 
 // Blocks of the per-sample cost after the intrinsics: w, t, nE, s, n_p, d_p
@@ -138,7 +140,7 @@ public:
 			for (size_t i = 0; i < m; i++) {
 				double dz;
 				const double r = point_row(
-					*smp_, point_residual_px(k, l, smp_->uv[i].x(), smp_->uv[i].y()), &dz);
+					*smp_, camera_point_residual_px(smp_->opencv, k, l, smp_->uv[i].x(), smp_->uv[i].y()), &dz);
 				if (!compressed_)
 					res[i] = r;
 				ss += r * r;
@@ -155,7 +157,8 @@ public:
 		Eigen::VectorXd r(m);
 		for (size_t i = 0; i < m; i++) {
 			double g[kIntrinsics + 3], dz;
-			r[i] = point_row(*smp_, point_residual_px_grad(k, l, smp_->uv[i].x(), smp_->uv[i].y(), g),
+			r[i] = point_row(*smp_, camera_point_residual_px_grad(smp_->opencv, k, l, smp_->uv[i].x(),
+								       smp_->uv[i].y(), g),
 					 &dz);
 			for (int j = 0; j < kIntrinsics + 3; j++)
 				M(i, j) = g[j] * dz;
@@ -201,7 +204,7 @@ public:
 		double l[3], ss = 0;
 		line(p, l);
 		for (const Eigen::Vector2d &uv : smp_->uv) {
-			const double r = point_residual_px(p[0], l, uv.x(), uv.y());
+			const double r = camera_point_residual_px(smp_->opencv, p[0], l, uv.x(), uv.y());
 			ss += r * r;
 		}
 		return ss;

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "lasercal/log.h"
+#include "solver/opencv_model.hpp"
 #include "solver/problem.hpp"
 
 namespace {
@@ -283,7 +284,10 @@ int solve(lc_solver *s, lc_solution *out)
 	for (size_t i = 0; i < ranked.size() && i < 2; i++) {
 		lc::RefineResult r;
 		std::string e;
-		if (lc::refine(pb, ranked[i]->quick.cell, full, &r, &e) < 0) {
+		lc_cell start = ranked[i]->quick.cell;
+		if (opt.camera_model == LC_CAMERA_OPENCV)  // the starts are the paper's model
+			lc::opencv_start_from_paper(&start.camera);
+		if (lc::refine(pb, start, full, &r, &e) < 0) {
 			s->err = e;
 			continue;
 		}

@@ -279,10 +279,11 @@ static void check_optimal(const lc_camera *cam, const lc_plumb_bob *pb)
 }
 
 /* cv::projectPoints of the undistorted points of a pixel grid (not the fit's)
- * lands on the pixels within the stated max. projectPoints ignores the
- * skew entry of K, so it projects with an identity K and the skewed K is
- * applied here; with_file_K projects with the camera matrix as is (skew 0). */
-static double cv_grid_error(const lc_camera *cam, const double K[9], const double D[5], int with_file_K)
+ * lands on the pixels within the stated max. with_file_K projects with the
+ * camera matrix as is (OpenCV ignores its skew entry, as the fit does), else
+ * with an identity K and K applied here, skew included (lasercal's camera
+ * with the fitted distortion: what the file would be if OpenCV kept skew). */
+static double cv_grid_error(const lc_camera *cam, const double K[9], const double *D, int n_D, int with_file_K)
 {
 	size_t n = 0, cap = (size_t)(cam->width / 7 + 2) * (cam->height / 7 + 2);
 	double *xyz = calloc(3 * cap, sizeof *xyz), *uv = calloc(2 * cap, sizeof *uv);
@@ -300,7 +301,7 @@ static double cv_grid_error(const lc_camera *cam, const double K[9], const doubl
 		}
 	const double I[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
 	lc_diag d;
-	assert_int_equal(lc_report_cv_project(xyz, n, NULL, NULL, with_file_K ? K : I, D, uv, &d), 0);
+	assert_int_equal(lc_report_cv_project(xyz, n, NULL, NULL, with_file_K ? K : I, D, n_D, uv, &d), 0);
 	double worst = 0;
 	for (size_t i = 0; i < n; i++) {
 		double pu = uv[2 * i], pv = uv[2 * i + 1];
@@ -335,10 +336,12 @@ static void test_plumb_bob_paper_real(void **state)
 	check_optimal(&c.camera, &pb);
 	/* plumb_bob cannot express paper-real's strong inverse model (its
 	 * tangential terms act on x_d, with r_d up to 0.72): measured 36.6 px
-	 * max, 3.64 px RMS. Pinned loosely so a worse fit is caught. */
-	assert_true(pb.max_px < 40 && pb.rms_px < 4);
-	double K[9] = { c.camera.fu, c.camera.skew * c.camera.fu, c.camera.u0, 0, c.camera.fv, c.camera.v0, 0, 0, 1 };
-	assert_true(cv_grid_error(&c.camera, K, pb.D, 0) <= pb.max_px + 1e-9);
+	 * max, 3.64 px RMS if OpenCV applied K's skew; as OpenCV uses the file
+	 * (skew -0.0287 dropped: 15.8 px alone, the fit made for that) 40.3 px
+	 * max, 8.88 px RMS. Pinned loosely so a worse fit is caught. */
+	assert_true(pb.max_px < 42 && pb.rms_px < 9.5);
+	double K[9] = { c.camera.fu, 0, c.camera.u0, 0, c.camera.fv, c.camera.v0, 0, 0, 1 };
+	assert_true(cv_grid_error(&c.camera, K, pb.D, 5, 1) <= pb.max_px + 1e-9);
 	assert_true(fabs(pb.skew_px - fabs(c.camera.skew * c.camera.fu) *
 					  fmax(c.camera.v0, c.camera.height - 1 - c.camera.v0) / c.camera.fv) < 1e-9);
 
@@ -355,7 +358,7 @@ static void test_plumb_bob_paper_real(void **state)
 	printf("usual lens on paper-real's K: plumb_bob max %.3f px, RMS %.3f px\n", pb.max_px, pb.rms_px);
 	assert_true(pb.max_px <= 0.5);
 	double Km[9] = { m.fu, 0, m.u0, 0, m.fv, m.v0, 0, 0, 1 };
-	assert_true(cv_grid_error(&m, Km, pb.D, 1) <= pb.max_px + 1e-9);
+	assert_true(cv_grid_error(&m, Km, pb.D, 5, 1) <= pb.max_px + 1e-9);
 	check_optimal(&m, &pb);
 
 	/* The richer OpenCV models are no way out for paper-real either. */
@@ -388,7 +391,7 @@ static void get_nums(lc_yaml_doc *doc, yaml_node_t *seq, double *v, size_t n)
 		v[i] = num_at(doc, seq, i);
 }
 
-static void check_ros(const char *path, const lc_cell *c, const double D[5])
+static void check_ros(const char *path, const lc_cell *c, const double *D, int n_D)
 {
 	lc_yaml_doc doc;
 	lc_diag d;
@@ -413,11 +416,11 @@ static void check_ros(const char *path, const lc_cell *c, const double D[5])
 		if (!isalnum((unsigned char)*q) && *q != '_')
 			fail_msg("camera_name '%s' is not [A-Za-z0-9_]", name);
 	assert_int_equal(lc_yaml_get_string(&doc, lc_yaml_map_get(&doc, root, "distortion_model"), "m", &model, &d), 0);
-	assert_string_equal(model, "plumb_bob");
+	assert_string_equal(model, n_D == 5 ? "plumb_bob" : "rational_polynomial");
 	struct {
 		const char *key;
 		int rows, cols;
-	} mats[] = { { "camera_matrix", 3, 3 }, { "distortion_coefficients", 1, 5 },
+	} mats[] = { { "camera_matrix", 3, 3 }, { "distortion_coefficients", 1, n_D },
 		     { "rectification_matrix", 3, 3 }, { "projection_matrix", 3, 4 } };
 	double v[4][12];
 	for (int k = 0; k < 4; k++) {
@@ -430,11 +433,12 @@ static void check_ros(const char *path, const lc_cell *c, const double D[5])
 		get_nums(&doc, lc_yaml_map_get(&doc, m, "data"), v[k], (size_t)(rows * cols));
 	}
 	const lc_camera *k = &c->camera;
-	double K[9] = { k->fu, k->skew * k->fu, k->u0, 0, k->fv, k->v0, 0, 0, 1 };
+	/* K[0][1] is 0: image_geometry, like OpenCV, ignores it */
+	double K[9] = { k->fu, 0, k->u0, 0, k->fv, k->v0, 0, 0, 1 };
 	double I[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
 	double P[12] = { K[0], K[1], K[2], 0, 0, K[4], K[5], 0, 0, 0, 1, 0 };
 	assert_memory_equal(v[0], K, sizeof K);
-	assert_memory_equal(v[1], D, 5 * sizeof(double));
+	assert_memory_equal(v[1], D, (size_t)n_D * sizeof(double));
 	assert_memory_equal(v[2], I, sizeof I);
 	assert_memory_equal(v[3], P, sizeof P);
 	lc_yaml_doc_free(&doc);
@@ -522,21 +526,23 @@ static void check_opencv(const char *path, const lc_cell *c, const lc_report_fil
 	if (lc_report_opencv_read(path, &o, &d) < 0)
 		fail_msg("%s", d.msg);
 	const lc_camera *k = &c->camera;
-	double K[9] = { k->fu, k->skew * k->fu, k->u0, 0, k->fv, k->v0, 0, 0, 1 };
+	double K[9] = { k->fu, 0, k->u0, 0, k->fv, k->v0, 0, 0, 1 };
 	assert_int_equal(o.image_width, k->width);
 	assert_int_equal(o.image_height, k->height);
-	assert_string_equal(o.distortion_model, "plumb_bob");
+	lc_plumb_bob pb;
+	assert_int_equal(lc_report_export_model(k, 4, &pb, &d), 0);
+	assert_string_equal(o.distortion_model, lc_report_cv_model_name(pb.n));
+	assert_string_equal(o.distortion_model, files->opencv_model);
+	assert_int_equal(o.n_D, pb.n);
 	assert_memory_equal(o.K, K, sizeof K);
 	/* The coefficients round-trip exactly (FileStorage writes 17 digits). */
-	lc_plumb_bob pb;
-	assert_int_equal(lc_report_fit_plumb_bob(k, 4, &pb, &d), 0);
-	assert_memory_equal(o.D, pb.D, sizeof o.D);
-	assert_true(o.max_px == files->plumb_bob_max_err_px && o.max_px == pb.max_px);
-	assert_true(o.rms_px == files->plumb_bob_rms_px);
+	assert_memory_equal(o.D, pb.D, (size_t)pb.n * sizeof(double));
+	assert_true(o.max_px == files->opencv_max_err_px && o.max_px == pb.max_px);
+	assert_true(o.rms_px == files->opencv_rms_px);
 	assert_memory_equal(o.R, c->camera_in_base.R, sizeof o.R);
 	assert_memory_equal(o.t, c->camera_in_base.t, sizeof o.t);
-	/* The file's own K and D through cv::projectPoints (skew applied here). */
-	assert_true(cv_grid_error(k, o.K, o.D, k->skew == 0) <= o.max_px + 1e-9);
+	/* The file's own K and D through cv::projectPoints: within the stated max. */
+	assert_true(cv_grid_error(k, o.K, o.D, o.n_D, 1) <= o.max_px + 1e-9);
 
 	/* rvec/tvec project base points like lasercal, within the fit's error. */
 	double xyz[3 * 25], uv[2 * 25];
@@ -550,7 +556,7 @@ static void check_opencv(const char *path, const lc_cell *c, const lc_report_fil
 			n++;
 		}
 	const double I[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
-	assert_int_equal(lc_report_cv_project(xyz, (size_t)n, o.rvec, o.tvec, I, o.D, uv, &d), 0);
+	assert_int_equal(lc_report_cv_project(xyz, (size_t)n, o.rvec, o.tvec, I, o.D, o.n_D, uv, &d), 0);
 	for (int i = 0; i < n; i++) {
 		double ref[2];
 		assert_int_equal(lc_project_base_point(c, xyz + 3 * i, ref), 0);
@@ -611,8 +617,8 @@ static void test_report_paper_real(void **state)
 		fail_msg("%s", d.msg);
 	clock_gettime(CLOCK_MONOTONIC, &t1);
 	printf("report written in %.2f s\n", (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec));
-	printf("report: plumb_bob max %.3f px RMS %.3f px, residual RMS %.4f px\n", files.plumb_bob_max_err_px,
-	       files.plumb_bob_rms_px, files.residual_rms_px);
+	printf("report: OpenCV file (%s) max %.3f px RMS %.3f px, residual RMS %.4f px\n", files.opencv_model,
+	       files.opencv_max_err_px, files.opencv_rms_px, files.residual_rms_px);
 	char listing[4096], odir[1100];
 	snprintf(odir, sizeof odir, "%s/out", f.dir);
 	list_dir(odir, listing, sizeof listing);
@@ -620,8 +626,8 @@ static void test_report_paper_real(void **state)
 				     "cal.plane2.png cal.pose.txt cal.residuals.png ");
 	check_opencv(files.opencv, &f.truth, &files);
 	lc_plumb_bob pb;
-	assert_int_equal(lc_report_fit_plumb_bob(&f.truth.camera, 4, &pb, &d), 0);
-	check_ros(files.camera_info, &f.truth, pb.D);
+	assert_int_equal(lc_report_export_model(&f.truth.camera, 4, &pb, &d), 0);
+	check_ros(files.camera_info, &f.truth, pb.D, pb.n);
 	check_pose(files.pose, &f.truth);
 	check_pngs(&f, &files, 0);
 	/* Point-to-curve residuals of N(0, 0.1 px) per axis centres: RMS ~0.1. */
@@ -640,10 +646,10 @@ static void test_report_undistorted_camera(void **state)
 	lc_diag d;
 	if (lc_report_write(res, &f.sol, &f.ds, &files, &d) < 0)
 		fail_msg("%s", d.msg);
-	assert_true(files.plumb_bob_max_err_px < 1e-9);
+	assert_true(files.opencv_max_err_px < 1e-9);
 	check_opencv(files.opencv, &f.truth, &files);
 	double zero[5] = { 0 };
-	check_ros(files.camera_info, &f.truth, zero);
+	check_ros(files.camera_info, &f.truth, zero, 5);
 	check_pose(files.pose, &f.truth);
 	check_pngs(&f, &files, -1);
 	/* Noise-free centres lie on their curves. */
