@@ -28,9 +28,12 @@ LDLIBS   += -lceres -lglog -lgflags \
 TEST_LDLIBS := -lcmocka
 
 # Debian 12 packages; `make deps` installs the missing ones (idempotent).
+# python3-camera-calibration-parsers (ROS's own camera_info parser) and
+# python3-yaml: tests/e2e/camera_model.sh loads the ROS file with them.
 DEPS_PKGS := build-essential pkg-config libceres-dev libeigen3-dev libgoogle-glog-dev libgflags-dev \
              libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-calib3d-dev \
-             libserialport-dev libyaml-dev libcmocka-dev libpng-dev
+             libserialport-dev libyaml-dev libcmocka-dev libpng-dev \
+             python3-camera-calibration-parsers python3-yaml
 
 MAIN_SRC  := src/main.c
 LIB_C     := $(filter-out $(MAIN_SRC),$(wildcard src/*.c src/*/*.c drivers/*/*.c))

@@ -396,7 +396,8 @@ static int check_cell(const lc_cell *c, lc_diag *diag)
 	const lc_camera *k = &c->camera;
 	if (k->width < 2 || k->height < 2 || !(k->fu > 0) || !(k->fv > 0) || !isfinite(k->u0) ||
 	    !isfinite(k->v0) || !isfinite(k->skew) || !isfinite(k->k1) || !isfinite(k->k2) ||
-	    !isfinite(k->p1) || !isfinite(k->p2))
+	    !isfinite(k->p1) || !isfinite(k->p2) || !isfinite(k->k3) ||
+	    (k->model == LC_CAMERA_OPENCV && k->skew != 0))
 		return lc_fail(diag, LC_EINVAL, "report: the solution's camera is not valid");
 	double det = c->camera_in_base.R[0] * (c->camera_in_base.R[4] * c->camera_in_base.R[8] -
 					       c->camera_in_base.R[5] * c->camera_in_base.R[7]) -
