@@ -108,3 +108,4 @@ solver:
   hand_sigma_deg: 0.0     # 1 sigma per axis, deg
   pixel_sigma: 0          # stripe-point noise, px; 0 = estimated from the data
   robust_loss: false      # Cauchy loss on the stripe points (reflections, spatter)
+  camera_model: paper     # paper (eq. 1) or opencv: OpenCV's plumb_bob, exact OpenCV/ROS files

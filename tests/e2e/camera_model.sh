@@ -36,6 +36,14 @@ check "  warns that the OpenCV file is off, suggesting the opencv model" has "--
 check "  the files say so too" bash -c "grep -q WARNING '$tmp/paper.opencv.yaml' && grep -q WARNING '$tmp/paper.camera_info.yaml'"
 check "  result camera.model paper" grep -q '^  model: paper' "$tmp/paper.yaml"
 
+# The configuration's solver.camera_model: checked by --check-config.
+cp "$ROOT/config/sim.yaml" "$tmp/cfg.yaml"
+printf 'solver:\n  camera_model: brown\n' >>"$tmp/cfg.yaml"
+check "solver.camera_model: brown refused (exit 2)" expect_exit 2 "$tmp/cfg.log" "$LASERCALD" --check-config -c "$tmp/cfg.yaml"
+check "  naming the key and the choices" has "key 'solver.camera_model': 'brown' is not a camera model (paper or opencv)" "$tmp/cfg.log"
+sed -i 's/camera_model: brown/camera_model: opencv/' "$tmp/cfg.yaml"
+check "solver.camera_model: opencv accepted" expect_exit 0 "$tmp/cfg.log" "$LASERCALD" --check-config -c "$tmp/cfg.yaml"
+
 # ROS's parser: the camera_info of each against the result / the OpenCV file.
 cat >"$tmp/ros.py" <<'PYEOF'
 import re, sys, yaml
