@@ -134,6 +134,7 @@ solver:
   hand_sigma_deg: 0.0     # 1 sigma per axis, deg
   pixel_sigma: 0          # stripe-point noise, px; 0 = estimated from the data
   robust_loss: false      # Cauchy loss on the stripe points (reflections, spatter)
+  camera_model: paper     # paper (eq. 1) or opencv: OpenCV's plumb_bob, exact OpenCV/ROS files
 
 # lasercald -n only (see config/sim.yaml, doc/service.md): idle control-socket
 # clients are closed; after each run older datasets are removed (never the ones

@@ -26,6 +26,7 @@ typedef struct lc_cell_sigma {
 	 * image grid of lc_positioning_error of the error of a back-projected
 	 * pixel (result sigma.positioning_mm) */
 	double positioning_mm[LC_MAX_PLANES];
+	double k3;   /* the opencv model's (camera.model opencv); its skew is 0, sigma 0 */
 } lc_cell_sigma;
 
 /* A sample left out of the estimate (result fit.rejected). */
@@ -103,6 +104,10 @@ typedef struct lc_solver_options {
 	 * converged. 0 = every sample used, no test. */
 	int reject_outliers;
 	double max_reject_fraction;    /* default 0.2 */
+	/* lc_camera_model of the result: LC_CAMERA_PAPER (default), or
+	 * LC_CAMERA_OPENCV: the final refinement estimates OpenCV's plumb_bob
+	 * (k1 k2 p1 p2 k3, skew 0) from the best paper-model start. */
+	int camera_model;
 } lc_solver_options;
 
 typedef struct lc_solver lc_solver;

@@ -28,6 +28,7 @@
 
 #include "lasercal/fisher.h"
 #include "lasercal/log.h"
+#include "solver/opencv_model.hpp"
 #include "solver/point.hpp"
 #include "solver/problem.hpp"
 
@@ -769,6 +770,24 @@ int solve(lc_solver *s, lc_solution *out)
 	if (!have) {
 		fill(pb, *ranked[0], ranked[0]->quick, out);
 		return failed(s->err.empty() ? "too few samples left to refine" : s->err);
+	}
+	if (opt.camera_model == LC_CAMERA_OPENCV && best.sane) {
+		// the starts, the tests and the noise estimate are the paper model's;
+		// the final fit and its covariance are OpenCV's, from the paper fit
+		// converted, on the samples and points that fit kept
+		lc_cell start = best.cell;
+		lc::opencv_start_from_paper(&start.camera);
+		lc::RefineResult r;
+		std::string e;
+		if (lc::refine(fpb, start, full, &r, &e) < 0) {
+			fill(fpb, *ranked[0], best, out);
+			return failed("the opencv camera model: " + e);
+		}
+		LC_LOG(LC_LOG_DEBUG, "solve: final in the opencv model: cost %.6g, %d iterations, %s, %.3f s", r.cost,
+		       r.iterations, r.converged ? "converged" : "not converged", since(t0));
+		if (!r.converged)
+			s->err = "the opencv camera model: " + e;
+		best = r;
 	}
 	fill(fpb, *ranked[0], best, out);
 	snprintf(out->estimator, sizeof out->estimator, "%s",
