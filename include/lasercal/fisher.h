@@ -78,6 +78,30 @@ int lc_predict_samples(const lc_cell *truth, const lc_sample *samples, size_t n,
 int lc_predict_plan(const lc_cell *nominal, const lc_plan *plan, const lc_noise_model *noise,
 		    int points_per_stripe, lc_prediction *out, lc_diag *diag);
 
+/* A predictor for many plans on one nominal cell with one noise model (the
+ * plan search): what does not depend on the plan (each plane's image grid of
+ * the positioning error) is computed once, the scratch memory kept.
+ * lc_predict_plan is create, one run with flags 0, free. */
+typedef struct lc_plan_predictor lc_plan_predictor;
+int lc_plan_predictor_create(const lc_cell *nominal, const lc_noise_model *noise, lc_plan_predictor **out,
+			     lc_diag *diag);
+/* Flags of lc_plan_predictor_run. */
+enum {
+	/* with points_per_stripe > 0: each stripe's information scaled by (its
+	 * point count at the detector's density) / points_per_stripe, so that a
+	 * few points stand for the detector's; the prediction approximates that
+	 * of points_per_stripe 0 at a fraction of the cost */
+	LC_PREDICT_DETECTOR_WEIGHT = 1,
+	/* only positioning_mm, rank, rcond, condition and weak; sigma is NaN */
+	LC_PREDICT_POSITIONING_ONLY = 2,
+	/* the stripe's arc length tabulated at 2 x its points (at least 16),
+	 * not at LC_STRIPE_ARC_SAMPLES: the points spaced a little less evenly */
+	LC_PREDICT_COARSE_ARC = 4,
+};
+int lc_plan_predictor_run(lc_plan_predictor *p, const lc_plan *plan, int points_per_stripe, unsigned flags,
+			  lc_prediction *out, lc_diag *diag);
+void lc_plan_predictor_free(lc_plan_predictor *p);
+
 /* Plan optimisation: the motion shape (laser tilt, the groups' stripe
  * azimuth, the translation step and each translation direction, see
  * lc_plan_shape) that minimises the predicted positioning error (RMS

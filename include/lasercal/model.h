@@ -97,6 +97,13 @@ int lc_stripe_visible_segment(const lc_cell *cell, int plane, const double hand_
  * project (n >= 1). */
 int lc_stripe_image_points(const lc_cell *cell, int plane, const double hand_R[9],
 			   const double hand_t[3], double margin_px, int n, double *uv);
+/* The same for a visible segment found already (point, dir, s_range of
+ * lc_stripe_visible_segment), the arc length tabulated at arc_samples points
+ * (2..LC_STRIPE_ARC_SAMPLES; lc_stripe_image_points uses the most, a few
+ * times n is enough for n points). LC_EINVAL for bad counts. */
+#define LC_STRIPE_ARC_SAMPLES 512
+int lc_stripe_segment_points(const lc_cell *cell, const double point[3], const double dir[3],
+			     const double s_range[2], int n, int arc_samples, double *uv);
 
 #ifdef __cplusplus
 }

@@ -169,6 +169,7 @@ int lc_plan_optimise(const lc_config *cfg, const lc_noise_model *noise, const lc
 	double x[MAX_X], f = f0;
 	memcpy(x, x0, sizeof x);
 	descend(&s, x, &f, per_run);
+	LC_LOG(LC_LOG_DEBUG, "plan optimisation: default start: %.4g -> %.4g mm (%d predictions)", f0, f, s.evaluations);
 	if (f < fbest)
 		fbest = f, memcpy(best, x, sizeof best);
 	lc_rng rng;
@@ -185,7 +186,10 @@ int lc_plan_optimise(const lc_config *cfg, const lc_noise_model *noise, const lc
 		if (!isfinite(f))
 			continue;
 		int left = opt.max_evaluations - s.evaluations;
+		double fstart = f;
 		descend(&s, x, &f, per_run < left ? per_run : left);
+		LC_LOG(LC_LOG_DEBUG, "plan optimisation: random start %d: %.4g -> %.4g mm (%d predictions)", r, fstart, f,
+		       s.evaluations);
 		if (f < fbest)
 			fbest = f, memcpy(best, x, sizeof best);
 	}

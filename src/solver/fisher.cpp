@@ -195,10 +195,18 @@ bool backproject(const T k[kIntrinsics], const double R0[9], const T w[3], const
 	return true;
 }
 
-// Predicted RMS positioning error on plane p: the grid of lc_positioning_error,
-// dX/dtheta over (k 9, w 3, t 3, plane 3) by Jets, variance trace(G C G^T).
-double positioning_rms(const lc_cell &c, const UnitFrame &pl, const Layout &L, int p,
-		       const Eigen::MatrixXd &C)
+// The image grid of lc_positioning_error on one plane, for the predicted
+// positioning error: with G the 3 x 18 gradient of a pixel's back-projected
+// point over (k 9, w 3, t 3, plane 3), the mean over the grid of
+// trace(G C G^T) is trace(C M) with M the mean of G^T G. M depends on the
+// nominal cell alone, so a predictor evaluating many plans computes it once.
+struct PlaneGrid {
+	bool set = false;
+	Eigen::Matrix<double, 18, 18> M;  // sum of G^T G over the grid
+	int cnt = 0;                       // pixels whose ray meets the plane
+};
+
+void plane_grid(const lc_cell &c, const UnitFrame &pl, PlaneGrid *g)
 {
 	using J18 = ceres::Jet<double, 18>;
 	const double kk[kIntrinsics] = { c.camera.fu, c.camera.fv, c.camera.skew, c.camera.u0, c.camera.v0,
@@ -212,18 +220,8 @@ double positioning_rms(const lc_cell &c, const UnitFrame &pl, const Layout &L, i
 		o[i] = J18(c.camera_in_base.t[i], 12 + i);
 		n[i] = pl.n[i] + c1 * pl.b1[i] + c2 * pl.b2[i];
 	}
-	// global indices of the 18 local derivatives (-1: parameter fixed)
-	int gi[18];
-	for (int i = 0; i < 9; i++)
-		gi[i] = L.k0 + i;
-	for (int i = 0; i < 3; i++)
-		gi[9 + i] = L.w0 + i, gi[12 + i] = L.t0 + i, gi[15 + i] = L.plane_off[p] + i;
-	Eigen::Matrix<double, 18, 18> Cs;
-	for (int a = 0; a < 18; a++)
-		for (int b = 0; b < 18; b++)
-			Cs(a, b) = C(gi[a], gi[b]);
-	double sum = 0;
-	int cnt = 0;
+	g->M.setZero();
+	g->cnt = 0;
 	for (int px = 0; px < LC_POSITIONING_PIXELS; px++) {
 		double u, v;
 		lc_positioning_pixel(c.camera.width, c.camera.height, px, &u, &v);
@@ -233,11 +231,39 @@ double positioning_rms(const lc_cell &c, const UnitFrame &pl, const Layout &L, i
 		Eigen::Matrix<double, 3, 18> G;
 		for (int r = 0; r < 3; r++)
 			G.row(r) = X[r].v.transpose();
-		sum += (G * Cs * G.transpose()).trace();
-		cnt++;
+		g->M.noalias() += G.transpose() * G;
+		g->cnt++;
 	}
-	return cnt ? std::sqrt(sum / cnt) : kNaN;
+	g->set = true;
 }
+
+// Predicted RMS positioning error on plane p: sqrt(trace(Cs M) / cnt), Cs the
+// covariance of the 18 parameters of the plane's grid (PlaneGrid).
+double positioning_rms(const Layout &L, int p, const Eigen::MatrixXd &C, const PlaneGrid &g)
+{
+	// global indices of the 18 local derivatives (-1: parameter fixed)
+	int gi[18];
+	for (int i = 0; i < 9; i++)
+		gi[i] = L.k0 + i;
+	for (int i = 0; i < 3; i++)
+		gi[9 + i] = L.w0 + i, gi[12 + i] = L.t0 + i, gi[15 + i] = L.plane_off[p] + i;
+	double sum = 0;
+	for (int a = 0; a < 18; a++)
+		for (int b = 0; b < 18; b++)
+			sum += C(gi[a], gi[b]) * g.M(b, a);
+	return g.cnt ? std::sqrt(std::max(0.0, sum) / g.cnt) : kNaN;
+}
+
+// What one prediction needs besides the samples: optional per-sample weights
+// of the stripe information (a stripe of fewer points standing for more),
+// the planes' grids (cached by a predictor; else computed here), and whether
+// the contract parameters' sigmas are wanted (else only the positioning
+// error, the rank and the condition: the plan search's objective).
+struct PredictCtx {
+	const double *weight = nullptr;
+	std::vector<PlaneGrid> *grids = nullptr;
+	bool full = true;
+};
 
 // Contract quantities (lc_cell_sigma order: k 9, zyx deg 3, t 3, laser a 3,
 // plane a 3 per plane) as a function of the tangent vector x.
@@ -287,7 +313,7 @@ void fill_nan(lc_cell_sigma *s)
 }
 
 int predict(const lc_cell &c, const lc_sample *samples, size_t n, const lc_noise_model &noise,
-	    const lc_solver_options &opt, lc_prediction *out, std::string *err)
+	    const lc_solver_options &opt, const PredictCtx &ctx, lc_prediction *out, std::string *err)
 {
 	std::memset(out, 0, sizeof *out);
 	fill_nan(&out->sigma);
@@ -378,7 +404,8 @@ int predict(const lc_cell &c, const lc_sample *samples, size_t n, const lc_noise
 		for (int r = 0; r < 3; r++)
 			for (int q = 0; q < kLocal; q++)
 				T(9 + r, 9 + q) = l[r].v[q];
-		const Eigen::Matrix<double, 9 + kLocal, 9 + kLocal> Fs = inv_var * T.transpose() * H * T;
+		const double wi = ctx.weight ? ctx.weight[i] : 1.0;
+		const Eigen::Matrix<double, 9 + kLocal, 9 + kLocal> Fs = (wi * inv_var) * T.transpose() * H * T;
 		// global part: k 9 + local 0..11
 		const int ng = 9 + kLocalGlobal;
 		Eigen::MatrixXd Fg = Fs.topLeftCorner(ng, ng);
@@ -530,6 +557,19 @@ int predict(const lc_cell &c, const lc_sample *samples, size_t n, const lc_noise
 		for (int b = 0; b < nf; b++)
 			C(freep[a], freep[b]) = Cf(a, b);
 
+	std::vector<PlaneGrid> own;
+	std::vector<PlaneGrid> &grids = ctx.grids ? *ctx.grids : own;
+	if ((int)grids.size() < c.n_planes)
+		grids.resize(c.n_planes);
+	for (int p = 0; p < L.n_planes; p++)
+		if (L.plane_off[p] >= 0) {
+			if (!grids[p].set)
+				plane_grid(c, planes[p], &grids[p]);
+			out->positioning_mm[p] = positioning_rms(L, p, C, grids[p]);
+		}
+	if (!ctx.full)
+		return 0;
+
 	// propagate to the contract quantities (central differences)
 	Eigen::VectorXd x0 = Eigen::VectorXd::Zero(L.dim), y0;
 	contract_values(c, L, laser, planes, x0, &y0);
@@ -561,11 +601,9 @@ int predict(const lc_cell &c, const lc_sample *samples, size_t n, const lc_noise
 		sg.laser_a[q] = sd(15 + q);
 	}
 	for (int p = 0; p < L.n_planes; p++)
-		if (L.plane_off[p] >= 0) {
+		if (L.plane_off[p] >= 0)
 			for (int q = 0; q < 3; q++)
 				sg.plane_a[p][q] = sd(18 + 3 * p + q);
-			out->positioning_mm[p] = positioning_rms(c, planes[p], L, p, C);
-		}
 	return 0;
 }
 
@@ -583,7 +621,96 @@ extern "C" int lc_predict_samples(const lc_cell *truth, const lc_sample *samples
 		else
 			lc_solver_options_default(&o);
 		std::string err;
-		int rc = lc::predict(*truth, samples, n, *noise, o, out, &err);
+		int rc = lc::predict(*truth, samples, n, *noise, o, lc::PredictCtx(), out, &err);
+		if (rc < 0)
+			return lc_fail(diag, rc, "%s", err.c_str());
+		return 0;
+	} catch (const std::exception &ex) {
+		return lc_fail(diag, LC_EINTERNAL, "prediction: exception: %s", ex.what());
+	}
+}
+
+struct lc_plan_predictor {
+	lc_cell cell;
+	lc_noise_model noise;
+	std::vector<lc::PlaneGrid> grids;  // per plane, filled on first use
+	// scratch, kept between plans
+	std::vector<lc_sample> smp;
+	std::vector<std::vector<double>> uv;
+	std::vector<double> weight;
+};
+
+extern "C" int lc_plan_predictor_create(const lc_cell *nominal, const lc_noise_model *noise,
+					lc_plan_predictor **out, lc_diag *diag)
+{
+	*out = nullptr;
+	try {
+		lc_plan_predictor *p = new lc_plan_predictor;
+		p->cell = *nominal;
+		p->noise = *noise;
+		*out = p;
+		return 0;
+	} catch (const std::exception &ex) {
+		return lc_fail(diag, LC_ENOMEM, "prediction: %s", ex.what());
+	}
+}
+
+extern "C" void lc_plan_predictor_free(lc_plan_predictor *p)
+{
+	delete p;
+}
+
+extern "C" int lc_plan_predictor_run(lc_plan_predictor *pp, const lc_plan *plan, int points_per_stripe,
+				     unsigned flags, lc_prediction *out, lc_diag *diag)
+{
+	try {
+		const lc_cell *cell = &pp->cell;
+		const bool weighted = (flags & LC_PREDICT_DETECTOR_WEIGHT) && points_per_stripe > 0;
+		pp->smp.assign(plan->poses, plan->poses + plan->n);
+		pp->uv.resize(plan->n);
+		pp->weight.assign(plan->n, 1.0);
+		for (size_t i = 0; i < plan->n; i++) {
+			lc_sample &s = pp->smp[i];
+			if (s.plane < 0 || s.plane >= cell->n_planes)
+				return lc_fail(diag, LC_EINVAL, "pose %zu: plane %d is not in the cell", i, s.plane);
+			double pt[3], dir[3], sr[2], uv0[2], uv1[2], x0[3], x1[3];
+			if (lc_stripe_visible_segment(cell, s.plane, s.hand.R, s.hand.t, LC_VIEW_MARGIN_PX, pt, dir, sr,
+						      nullptr) < 0)
+				return lc_fail(diag, LC_EDEGENERATE, "pose %zu (plane %d): the stripe is not in view", i,
+					       s.plane);
+			int L = points_per_stripe, arc = LC_STRIPE_ARC_SAMPLES;
+			if (L <= 0 || weighted) {
+				// the detector: about one point per image column or row
+				for (int j = 0; j < 3; j++)
+					x0[j] = pt[j] + sr[0] * dir[j], x1[j] = pt[j] + sr[1] * dir[j];
+				if (lc_project_base_point(cell, x0, uv0) < 0 || lc_project_base_point(cell, x1, uv1) < 0)
+					return lc_fail(diag, LC_EINTERNAL, "pose %zu: projection failed", i);
+				const int det = std::max(2, (int)std::lround(std::max(std::fabs(uv1[0] - uv0[0]),
+										    std::fabs(uv1[1] - uv0[1]))));
+				if (L <= 0)
+					L = det;
+				else
+					pp->weight[i] = (double)det / L;  // L points standing for det
+			}
+			if (flags & LC_PREDICT_COARSE_ARC)
+				arc = std::min(LC_STRIPE_ARC_SAMPLES, std::max(16, 2 * L));
+			pp->uv[i].resize(2 * (size_t)L);
+			int rc = lc_stripe_segment_points(cell, pt, dir, sr, L, arc, pp->uv[i].data());
+			if (rc < 0)
+				return lc_fail(diag, rc, "pose %zu (plane %d): projection failed inside the view", i, s.plane);
+			s.points = pp->uv[i].data();
+			s.n_points = (size_t)L;
+			s.has_points = 1;
+		}
+		lc_solver_options o;
+		lc_solver_options_default(&o);
+		o.image_width = cell->camera.width, o.image_height = cell->camera.height;
+		lc::PredictCtx ctx;
+		ctx.weight = weighted ? pp->weight.data() : nullptr;
+		ctx.grids = &pp->grids;
+		ctx.full = !(flags & LC_PREDICT_POSITIONING_ONLY);
+		std::string err;
+		int rc = lc::predict(*cell, pp->smp.data(), pp->smp.size(), pp->noise, o, ctx, out, &err);
 		if (rc < 0)
 			return lc_fail(diag, rc, "%s", err.c_str());
 		return 0;
@@ -595,43 +722,11 @@ extern "C" int lc_predict_samples(const lc_cell *truth, const lc_sample *samples
 extern "C" int lc_predict_plan(const lc_cell *cell, const lc_plan *plan, const lc_noise_model *noise,
 			       int points_per_stripe, lc_prediction *out, lc_diag *diag)
 {
-	try {
-		std::vector<lc_sample> smp(plan->poses, plan->poses + plan->n);
-		std::vector<std::vector<double>> uv(plan->n);
-		for (size_t i = 0; i < plan->n; i++) {
-			lc_sample &s = smp[i];
-			if (s.plane < 0 || s.plane >= cell->n_planes)
-				return lc_fail(diag, LC_EINVAL, "pose %zu: plane %d is not in the cell", i, s.plane);
-			int L = points_per_stripe;
-			if (L <= 0) {
-				// the detector: about one point per image column or row
-				double pt[3], dir[3], sr[2], uv0[2], uv1[2], x0[3], x1[3];
-				if (lc_stripe_visible_segment(cell, s.plane, s.hand.R, s.hand.t, LC_VIEW_MARGIN_PX, pt, dir,
-							      sr, nullptr) < 0)
-					return lc_fail(diag, LC_EDEGENERATE, "pose %zu (plane %d): the stripe is not in view", i,
-						       s.plane);
-				for (int j = 0; j < 3; j++)
-					x0[j] = pt[j] + sr[0] * dir[j], x1[j] = pt[j] + sr[1] * dir[j];
-				if (lc_project_base_point(cell, x0, uv0) < 0 || lc_project_base_point(cell, x1, uv1) < 0)
-					return lc_fail(diag, LC_EINTERNAL, "pose %zu: projection failed", i);
-				L = std::max(2, (int)std::lround(std::max(std::fabs(uv1[0] - uv0[0]), std::fabs(uv1[1] - uv0[1]))));
-			}
-			uv[i].resize(2 * (size_t)L);
-			int rc = lc_stripe_image_points(cell, s.plane, s.hand.R, s.hand.t, LC_VIEW_MARGIN_PX, L, uv[i].data());
-			if (rc < 0)
-				return lc_fail(diag, rc, "pose %zu (plane %d): %s", i, s.plane,
-					       rc == LC_EDEGENERATE ? "the stripe is not in view" : "projection failed inside the view");
-			s.points = uv[i].data();
-			s.n_points = (size_t)L;
-			s.has_points = 1;
-		}
-		lc_solver_options o;
-		lc_solver_options_default(&o);
-		o.image_width = cell->camera.width, o.image_height = cell->camera.height;
-		return lc_predict_samples(cell, smp.data(), smp.size(), noise, &o, out, diag);
-	} catch (const std::exception &ex) {
-		return lc_fail(diag, LC_EINTERNAL, "prediction: exception: %s", ex.what());
-	}
+	lc_plan_predictor *pp;
+	LC_TRY(lc_plan_predictor_create(cell, noise, &pp, diag));
+	int rc = lc_plan_predictor_run(pp, plan, points_per_stripe, 0, out, diag);
+	lc_plan_predictor_free(pp);
+	return rc;
 }
 
 extern "C" double lc_positioning_ms(const lc_cell *est, const lc_cell *truth, int p)
