@@ -4,6 +4,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "lasercal/clock.h"
 #include "lasercal/log.h"
 #include "service/service_internal.h"
 
@@ -23,6 +24,7 @@ static void hook_progress(void *ctx, const lc_run_progress *p)
 	/* The run reports pose 0 when it pauses: keep the count of poses done. */
 	size_t pose = !strcmp(p->phase, "paused") && s->have_prog ? s->prog.pose : p->pose;
 	s->prog = *p;
+	s->prog_t = lc_monotonic_s();
 	s->prog.pose = pose;
 	s->prog.phase = NULL;
 	snprintf(s->phase, sizeof s->phase, "%s", p->phase);
