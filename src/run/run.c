@@ -18,6 +18,7 @@
 #include "lasercal/image.h"
 #include "lasercal/log.h"
 #include "lasercal/plan.h"
+#include "lasercal/preflight.h"
 #include "lasercal/result.h"
 #include "lasercal/resume.h"
 #include "lasercal/stripe.h"
@@ -319,6 +320,38 @@ static int move_and_settle(run *r, size_t i, lc_rigid *actual, double *t_settled
 	return 0;
 }
 
+/* Before the first move (lasercal/preflight.h): the camera gives a frame of
+ * its announced size; *bits its depth, for the space check. */
+static int preflight_camera(run *r, int *bits, lc_diag *diag)
+{
+	lc_frame frame;
+	lc_diag why = { "" };
+	int rc = r->cam_ops->capture(r->cam, lc_monotonic_s(), &frame, &why);
+	if (rc < 0)
+		return lc_fail(diag, lc_driver_error(rc), "camera '%s': no frame before the first move (nothing has "
+			       "moved): %s", r->cfg->camera.name, why.msg);
+	int w, h;
+	r->cam_ops->frame_size(r->cam, &w, &h);
+	if (frame.image.width != w || frame.image.height != h)
+		return lc_fail(diag, LC_ELINK, "camera '%s': its first frame is %dx%d, not the %dx%d it announced",
+			       r->cfg->camera.name, frame.image.width, frame.image.height, w, h);
+	*bits = frame.image.bits;
+	return 0;
+}
+
+/* dir's file system has room for the frames of the poses still to record. */
+static int preflight_space(run *r, const char *dir, int bits, lc_diag *diag)
+{
+	size_t todo = r->plan.n;
+	if (r->done)
+		for (size_t i = 0; i < r->plan.n; i++)
+			todo -= r->done[i] != 0;
+	int w, h;
+	r->cam_ops->frame_size(r->cam, &w, &h);
+	return lc_preflight_space(dir, lc_preflight_run_bytes(todo, w, h, bits, r->cfg->plan.laser_off_frame), todo,
+				  diag);
+}
+
 static int run_poses(run *r, lc_diag *diag)
 {
 	lc_image img = { 0 }, bg = { 0 };
@@ -359,6 +392,14 @@ static int run_poses(run *r, lc_diag *diag)
 		}
 		if (rc < 0)
 			break;
+		if (res.n < 2 && r->out->poses_recorded == 0 && r->out->poses_skipped == 0) {
+			/* the first pose of the run shows whether the laser is seen at all */
+			rc = lc_fail(diag, LC_ELINK, "pose %zu (plane %d), the first of this run: no laser stripe in %d "
+				     "captures: check that the laser is powered and aimed at the working plane, "
+				     "the plane is in place and the camera's exposure shows the stripe; the run "
+				     "stopped after this one move", i, p->plane, tries);
+			break;
+		}
 		if (res.n < 2) {
 			LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): no stripe after %d "
 			       "captures; pose skipped", i, p->plane, p->group, p->direction, p->step, tries);
@@ -453,6 +494,11 @@ int lc_run_calibration(lc_config *cfg, const lc_run_options *opt_in, const lc_ru
 	if (rc < 0)
 		goto done;
 	out->poses_planned = r.plan.n;
+	const char *root = opt.dataset_root ? opt.dataset_root : cfg->dataset_dir;
+	if ((rc = lc_preflight_paths(opt.record_only ? NULL : out->result_path,
+				     opt.result_path ? "-o" : "output.result", root,
+				     opt.resume_dir, diag)) < 0)
+		goto done;
 	if ((rc = open_drivers(&r, diag)) < 0)
 		goto done;
 	const lc_cell *reference = lc_driver_hub_reference(r.hub);
@@ -472,10 +518,16 @@ int lc_run_calibration(lc_config *cfg, const lc_run_options *opt_in, const lc_ru
 		rc = lc_fail(diag, LC_ENOMEM, "out of memory");
 		goto done;
 	}
+	int bits = 8;
+	if ((rc = preflight_camera(&r, &bits, diag)) < 0)
+		goto done;
 	if (opt.resume_dir) {
-		if ((rc = resume_open(&r, opt.resume_dir, diag)) < 0)
+		if ((rc = resume_open(&r, opt.resume_dir, diag)) < 0 ||
+		    (rc = preflight_space(&r, opt.resume_dir, bits, diag)) < 0)
 			goto done;
 	} else {
+		if ((rc = preflight_space(&r, root, bits, diag)) < 0)
+			goto done;
 		if ((rc = make_dataset_dir(opt.dataset_root ? opt.dataset_root : cfg->dataset_dir, out->dataset_dir,
 					   sizeof out->dataset_dir, diag)) < 0)
 			goto done;

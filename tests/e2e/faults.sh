@@ -5,7 +5,8 @@
 # written, SIGKILL after k poses and inside a sample's write. For each: the
 # exit code and message, the dataset recorded so far loads (`--solve` reads
 # it), the previous result is byte-for-byte what it was and still loads, no
-# half-written result or temporary is left, and `--calibrate --resume` then
+# half-written result or temporary is left (a disk too small for the run's
+# frames is refused before the first move), and `--calibrate --resume` then
 # finishes the run without repeating the recorded poses, with the same
 # positioning errors as an uninterrupted run (0.01 mm; the arm errors of the
 # simulated cell are keyed on the pose, the pixel noise is not). The robot
@@ -146,9 +147,28 @@ mount_tmpfs() { # dir size
 	return 1
 }
 if mount_tmpfs full1 24m; then
-	# while recording: frames fill 24 MB after about a third of the run
+	# too small for the run's frames (24 MB hold about a third): refused
+	# before the first move, nothing recorded
+	calibrate small.log -c "$CONFIG" -o small-result.yaml --dataset full1
+	check "disk too small for the run: exit 4" test $rc -eq 4
+	check "disk too small for the run: refused before the robot moves, both sizes shown" \
+		grep -Eq "full1/?[^ ]*: [0-9.]+ MiB free, but the run's 90 poses need about [0-9.]+ MiB .*nothing has moved" small.log
+	check "disk too small for the run: no dataset directory made" bash -c "[ -z \"\$(ls full1)\" ]"
+	row "disk too small for the run" $rc "refused before the first move (free and needed MiB shown)"
+	rm -rf full1/*
+	# while recording: room for the run at the start, then another writer
+	# fills the disk after 25 poses
+	mount -o remount,size=200m "$tmp/full1"
 	prev_result full-result.yaml
-	calibrate full1.log -c "$CONFIG" -o full-result.yaml --dataset full1
+	"$LASERCALD" --calibrate -c "$CONFIG" -o full-result.yaml --dataset full1 >full1.log 2>&1 </dev/null &
+	pid=$!
+	for ((i = 0; i < 1200; i++)); do
+		[ "$(samples "$(the_ds full1)")" -ge 25 ] && break
+		sleep 0.05
+	done
+	head -c 300M /dev/zero >full1/filler 2>/dev/null
+	wait $pid
+	rc=$?
 	ds=$(the_ds full1)
 	n=$(samples "$ds")
 	check "disk full while recording: exit 4" test $rc -eq 4
@@ -158,7 +178,7 @@ if mount_tmpfs full1 24m; then
 	check "disk full while recording: dataset kept, $n samples, loads" loads "$ds"
 	row "disk full while recording" $rc "$(grep -m1 -Eo 'full1/[^ ]*: write (error|failed): No space left on device' full1.log)"
 	# room again (the operator freed space), then finish the run
-	mount -o remount,size=200m "$tmp/full1"
+	rm -f full1/filler
 	resume_ok full1 "$ds"
 	umount full1 && mounts=()
 
