@@ -25,6 +25,13 @@ uint64_t lc_plan_fingerprint(const lc_plan *plan);
 /* Write DIR/run.yaml atomically (tmp, fsync, rename): format version, the
  * config file, the number of poses and the plan's fingerprint. */
 int lc_run_manifest_write(const char *dir, const lc_config *cfg, const lc_plan *plan, lc_diag *diag);
+/* The same with the run's kind (key 'kind'; lc_run_manifest_write writes
+ * "calibrate"): only calibration runs are resumed, a manifest without the
+ * key is one. */
+#define LC_RUN_KIND_CALIBRATE "calibrate"
+#define LC_RUN_KIND_VERIFY "verify"
+int lc_run_manifest_write_kind(const char *dir, const lc_config *cfg, const lc_plan *plan, const char *kind,
+			       lc_diag *diag);
 
 /* For a resumed run: DIR/run.yaml must exist and name the same plan as
  * `plan` (else LC_EINVAL saying what differs), and every sample in `ds`
@@ -34,8 +41,13 @@ struct lc_dataset;
 int lc_resume_check(const char *dir, const lc_plan *plan, const struct lc_dataset *ds, unsigned char *done,
 		    size_t *n_done, lc_diag *diag);
 
-/* The newest run directory under root (names are UTC stamps, so the last in
- * name order) that holds a manifest. LC_EINVAL when there is none. */
+/* DIR/run.yaml is a calibration run's (kind: calibrate, or no kind): else
+ * LC_EINVAL saying whose dataset it is. Checked before anything is written. */
+int lc_resume_kind_check(const char *dir, lc_diag *diag);
+
+/* The newest calibration run directory under root (names are UTC stamps,
+ * so the last in name order) that holds a manifest (--verify runs skipped).
+ * LC_EINVAL when there is none. */
 int lc_resume_latest(const char *root, char *dir, size_t len, lc_diag *diag);
 
 #ifdef __cplusplus

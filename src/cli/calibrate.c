@@ -212,9 +212,15 @@ int lc_cmd_calibrate(int argc, char **argv)
 		       out->result_path);
 	} else {
 		LC_LOG(LC_LOG_ERR, "%s", diag.msg);
-		if (out->dataset_dir[0])
-			LC_LOG(LC_LOG_ERR, "the dataset recorded so far is kept in %s (lasercald --solve %s)",
+		int recorded_all = out->poses_planned &&
+				   out->poses_recorded + out->poses_resumed + out->poses_skipped == out->poses_planned;
+		if (out->dataset_dir[0] && recorded_all)
+			LC_LOG(LC_LOG_ERR, "the dataset is kept in %s (lasercald --solve %s solves it again)",
 			       out->dataset_dir, out->dataset_dir);
+		else if (out->dataset_dir[0])
+			LC_LOG(LC_LOG_ERR, "the dataset recorded so far is kept in %s: finish the run with lasercald "
+			       "--calibrate --resume %s%s%s", out->dataset_dir, out->dataset_dir, cfg_path ? " -c " : "",
+			       cfg_path ? cfg_path : "");
 	}
 	int code = lc_exit_code(rc);
 	free(out);

@@ -58,7 +58,8 @@ int lc_preflight_paths(const char *result_path, const char *result_what, const c
 		if (!have)
 			return lc_fail(diag, LC_EINVAL, "--resume %s: no %s in it: not a run recorded by lasercald "
 				       "--calibrate", resume_dir, LC_RUN_MANIFEST);
-		return probe_dir(resume_dir, "--resume", diag);
+		int rc = lc_resume_kind_check(resume_dir, diag);
+		return rc < 0 ? rc : probe_dir(resume_dir, "--resume", diag);
 	}
 	if (lc_mkdir_p(dataset_root, 0755, &why) < 0)
 		return lc_fail(diag, LC_EINVAL, "dataset root %s: %s (set dataset_dir in the configuration or "

@@ -43,6 +43,12 @@ uint64_t lc_plan_fingerprint(const lc_plan *plan)
 
 int lc_run_manifest_write(const char *dir, const lc_config *cfg, const lc_plan *plan, lc_diag *diag)
 {
+	return lc_run_manifest_write_kind(dir, cfg, plan, LC_RUN_KIND_CALIBRATE, diag);
+}
+
+int lc_run_manifest_write_kind(const char *dir, const lc_config *cfg, const lc_plan *plan, const char *kind,
+			       lc_diag *diag)
+{
 	char *path = lc_path_join(dir, LC_RUN_MANIFEST), *tmp = lc_path_join(dir, LC_RUN_MANIFEST ".tmp");
 	int rc = 0;
 	if (!path || !tmp) {
@@ -56,7 +62,7 @@ int lc_run_manifest_write(const char *dir, const lc_config *cfg, const lc_plan *
 	}
 	fputs("lasercal_run: 1\nconfig: ", f);
 	lc_yaml_put_string(f, cfg->path);
-	fprintf(f, "\nplan_poses: %zu\nplan_fingerprint: \"%016" PRIx64 "\"\n", plan->n,
+	fprintf(f, "\nkind: %s\nplan_poses: %zu\nplan_fingerprint: \"%016" PRIx64 "\"\n", kind, plan->n,
 		lc_plan_fingerprint(plan));
 	int bad = ferror(f) || fflush(f) != 0 || fsync(fileno(f)) != 0;
 	int e = errno;
@@ -104,6 +110,8 @@ int lc_resume_check(const char *dir, const lc_plan *plan, const lc_dataset *ds, 
 	}
 	if ((n = lc_yaml_map_get(&d, root, "config")))
 		lc_yaml_get_string(&d, n, "key 'config'", &cfg_path, &why);
+	if ((rc = lc_resume_kind_check(dir, diag)) < 0)
+		goto out;
 	char mine[24];
 	snprintf(mine, sizeof mine, "%016" PRIx64, lc_plan_fingerprint(plan));
 	if ((size_t)poses != plan->n || strcmp(fp, mine) != 0) {
@@ -142,6 +150,41 @@ out:
 	return rc;
 }
 
+/* The manifest's kind; a manifest without the key (older) is a calibration's.
+ * 0 when unreadable (lc_resume_check says why). */
+static int manifest_kind(const char *path, char *kind, size_t len)
+{
+	lc_yaml_doc d = { 0 };
+	lc_diag why = { "" };
+	snprintf(kind, len, "%s", LC_RUN_KIND_CALIBRATE);
+	if (lc_yaml_load_file_limited(&d, path, &lc_yaml_limits_manifest, &why) < 0)
+		return 0;
+	yaml_node_t *root = lc_yaml_root(&d), *n;
+	const char *k = NULL;
+	if (root && root->type == YAML_MAPPING_NODE && (n = lc_yaml_map_get(&d, root, "kind")) &&
+	    lc_yaml_get_string(&d, n, "key 'kind'", &k, &why) == 0 && k)
+		snprintf(kind, len, "%s", k);
+	lc_yaml_doc_free(&d);
+	return 1;
+}
+
+int lc_resume_kind_check(const char *dir, lc_diag *diag)
+{
+	char *path = lc_path_join(dir, LC_RUN_MANIFEST), kind[64];
+	if (!path)
+		return lc_fail(diag, LC_ENOMEM, "out of memory");
+	manifest_kind(path, kind, sizeof kind);
+	free(path);
+	if (strcmp(kind, LC_RUN_KIND_CALIBRATE) != 0)
+		return lc_fail(diag, LC_EINVAL,
+			       "%s: cannot resume: this is the dataset of a %s run (kind: %s in %s), not of a "
+			       "calibration; give the directory of the interrupted calibration run "
+			       "(lasercald --calibrate --resume DIR)",
+			       dir, !strcmp(kind, LC_RUN_KIND_VERIFY) ? "--verify" : "non-calibration", kind,
+			       LC_RUN_MANIFEST);
+	return 0;
+}
+
 int lc_resume_latest(const char *root, char *dir, size_t len, lc_diag *diag)
 {
 	DIR *d = opendir(root);
@@ -154,14 +197,15 @@ int lc_resume_latest(const char *root, char *dir, size_t len, lc_diag *diag)
 			continue;
 		char *m = lc_path_join(root, e->d_name), *mf = m ? lc_path_join(m, LC_RUN_MANIFEST) : NULL;
 		struct stat st;
-		if (mf && stat(mf, &st) == 0 && S_ISREG(st.st_mode))
+		if (mf && stat(mf, &st) == 0 && S_ISREG(st.st_mode) && lc_resume_kind_check(m, NULL) == 0)
 			snprintf(best, sizeof best, "%s", e->d_name);
 		free(mf);
 		free(m);
 	}
 	closedir(d);
 	if (!best[0])
-		return lc_fail(diag, LC_EINVAL, "%s: no run to resume (no DIR/%s under it)", root, LC_RUN_MANIFEST);
+		return lc_fail(diag, LC_EINVAL, "%s: no calibration run to resume (no DIR/%s of a calibration under it; "
+			       "--verify runs are not resumed)", root, LC_RUN_MANIFEST);
 	if ((size_t)snprintf(dir, len, "%s/%s", root, best) >= len)
 		return lc_fail(diag, LC_EINVAL, "%s/%s: path too long", root, best);
 	return 0;

@@ -533,7 +533,8 @@ int lc_run_calibration(lc_config *cfg, const lc_run_options *opt_in, const lc_ru
 			goto done;
 		if ((rc = lc_dataset_writer_open(out->dataset_dir, cfg->nominal.camera.width,
 						 cfg->nominal.camera.height, &r.writer, diag)) < 0 ||
-		    (rc = lc_run_manifest_write(out->dataset_dir, cfg, &r.plan, diag)) < 0)
+		    (rc = lc_run_manifest_write_kind(out->dataset_dir, cfg, &r.plan,
+						     opt.record_only ? LC_RUN_KIND_VERIFY : LC_RUN_KIND_CALIBRATE, diag)) < 0)
 			goto done;
 	}
 	LC_LOG(LC_LOG_INFO, "recording %zu poses into %s", r.plan.n, out->dataset_dir);

@@ -259,12 +259,47 @@ static void test_manifest(void **state)
 	release(&fx);
 }
 
+/* --resume without DIR takes the newest calibration run: a newer --verify
+ * run beside it is skipped, and resuming that one by name is refused. */
+static void test_latest_skips_verify(void **state)
+{
+	(void)state;
+	fixture fx;
+	record(&fx, "resume-latest");
+	lc_diag diag = { "" };
+	char *root = make_tmpdir("resume-root"), cal[1200], ver[1200], got[1200];
+	snprintf(cal, sizeof cal, "%s/20261217T080000Z", root);
+	snprintf(ver, sizeof ver, "%s/20261217T090000Z", root);
+	assert_int_equal(mkdir(cal, 0755), 0);
+	assert_int_equal(mkdir(ver, 0755), 0);
+	assert_int_equal(lc_run_manifest_write(cal, &fx.cfg, &fx.plan, &diag), 0);
+	assert_int_equal(lc_run_manifest_write_kind(ver, &fx.cfg, &fx.plan, LC_RUN_KIND_VERIFY, &diag), 0);
+	assert_int_equal(lc_resume_latest(root, got, sizeof got, &diag), 0);
+	assert_string_equal(got, cal);
+	unsigned char *done = calloc(fx.plan.n, 1);
+	size_t n_done;
+	lc_dataset empty = { 0 };
+	assert_int_equal(lc_resume_check(ver, &fx.plan, &empty, done, &n_done, &diag), LC_EINVAL);
+	assert_non_null(strstr(diag.msg, "dataset of a --verify run"));
+	assert_int_equal(lc_resume_check(cal, &fx.plan, &empty, done, &n_done, &diag), 0);
+	/* only a verify run: none to resume, and it says why */
+	char mf[1300];
+	snprintf(mf, sizeof mf, "%s/" LC_RUN_MANIFEST, cal);
+	assert_int_equal(unlink(mf), 0);
+	assert_int_equal(lc_resume_latest(root, got, sizeof got, &diag), LC_EINVAL);
+	assert_non_null(strstr(diag.msg, "--verify runs are not resumed"));
+	free(done);
+	rm_tree(root);
+	release(&fx);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_every_cut),
 		cmocka_unit_test(test_disk_full),
 		cmocka_unit_test(test_manifest),
+		cmocka_unit_test(test_latest_skips_verify),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
