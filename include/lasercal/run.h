@@ -18,7 +18,8 @@ extern "C" {
 typedef struct lc_run_progress {
 	size_t pose;       /* poses done (recorded or skipped) */
 	size_t poses;      /* poses in the plan */
-	int plane;
+	int plane;         /* the plan's plane index (from 0); -1 while solving */
+	int planes;        /* planes in the plan */
 	double elapsed_s;
 	double eta_s;      /* NaN until a pose is done */
 	const char *phase; /* "moving", "capturing", "solving", "paused" */

@@ -49,8 +49,12 @@ static void cli_progress(void *ctx, const lc_run_progress *p)
 	if (isfinite(p->eta_s))
 		snprintf(eta, sizeof eta, "%.1f s", p->eta_s);
 	if (c->tty) {
-		fprintf(stderr, "\r\033[Kpose %zu of %zu  plane %d  %-9s elapsed %.1f s  ETA %s", p->pose, p->poses,
-			p->plane, p->phase, p->elapsed_s, eta);
+		/* planes counted from 1, as the plane-change prompt counts them */
+		char plane[40] = "";
+		if (p->plane >= 0)
+			snprintf(plane, sizeof plane, "plane %d of %d  ", p->plane + 1, p->planes);
+		fprintf(stderr, "\r\033[Kpose %zu of %zu  %s%-9s elapsed %.1f s  ETA %s", p->pose, p->poses, plane,
+			p->phase, p->elapsed_s, eta);
 		if (!strcmp(p->phase, "solving") || !strcmp(p->phase, "paused"))
 			fputc('\n', stderr);
 	}
@@ -67,7 +71,7 @@ static int cli_confirm_plane(void *ctx, int plane, int n_planes)
 {
 	(void)ctx;
 	char line[64];
-	fprintf(stderr, "\nPlane change: put the working plane in pose %d (of %d), then press Enter "
+	fprintf(stderr, "\nPlane change: put the working plane in pose %d of %d, then press Enter "
 		"(or type 'abort'): ", plane + 1, n_planes);
 	fflush(stderr);
 	if (!fgets(line, sizeof line, stdin) || stop_requested || !strncmp(line, "abort", 5)) {

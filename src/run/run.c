@@ -55,7 +55,8 @@ static void report_progress(const run *r, size_t done, int plane, const char *ph
 {
 	if (!r->hooks || !r->hooks->progress)
 		return;
-	lc_run_progress p = { .pose = done, .poses = r->plan.n, .plane = plane, .phase = phase };
+	lc_run_progress p = { .pose = done, .poses = r->plan.n, .plane = plane, .planes = r->plan.n_planes,
+			      .phase = phase };
 	p.elapsed_s = lc_monotonic_s() - r->t0;
 	p.eta_s = done ? p.elapsed_s / done * (r->plan.n - done) : NAN;
 	r->hooks->progress(r->hooks->ctx, &p);
@@ -277,17 +278,21 @@ static int record_sample(run *r, size_t i, const lc_sample *p, const lc_rigid *a
 	return rc;
 }
 
-static int plane_change(run *r, int plane, lc_diag *diag)
+/* done: the poses done so far (the progress shown while paused). */
+static int plane_change(run *r, int plane, size_t done, lc_diag *diag)
 {
 	if (r->cfg->plane_change == LC_PLANE_CHANGE_STATIONS)
 		return 0;
 	lc_diag ignore;
 	laser(r, 0, &ignore);
-	report_progress(r, 0, plane, "paused");
-	LC_LOG(LC_LOG_INFO, "plane change: waiting for the operator to put the working plane in pose %d", plane);
+	report_progress(r, done, plane, "paused");
+	/* counted from 1 like the operator's prompt (the dataset's plane index is plane) */
+	LC_LOG(LC_LOG_INFO, "plane change: waiting for the operator to put the working plane in pose %d of %d",
+	       plane + 1, r->plan.n_planes);
 	if (!r->hooks || !r->hooks->confirm_plane ||
 	    r->hooks->confirm_plane(r->hooks->ctx, plane, r->plan.n_planes) < 0)
-		return lc_fail(diag, LC_EABORTED, "aborted at the change to plane pose %d", plane);
+		return lc_fail(diag, LC_EABORTED, "aborted at the change to plane pose %d of %d", plane + 1,
+			       r->plan.n_planes);
 	return 0;
 }
 
@@ -370,7 +375,7 @@ static int run_poses(run *r, lc_diag *diag)
 			break;
 		}
 		if (p->plane != plane) {
-			if ((rc = plane_change(r, p->plane, diag)) != 0)
+			if ((rc = plane_change(r, p->plane, done, diag)) != 0)
 				break;
 			plane = p->plane;
 		}
