@@ -2,6 +2,10 @@
 #ifndef LASERCAL_CLI_H
 #define LASERCAL_CLI_H
 
+#include <stdio.h>
+
+#include "lasercal/solver.h"
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -14,6 +18,10 @@ int lc_cmd_calibrate(int argc, char **argv); /* src/cli/calibrate.c */
 int lc_cmd_plan(int argc, char **argv);      /* src/cli/calibrate.c */
 int lc_cmd_verify(int argc, char **argv);    /* src/cli/verify.c: --verify [-c FILE] [--result FILE] */
 int lc_cmd_service(int argc, char **argv);   /* src/cli/service.c: -n [-c FILE] [--socket PATH] [--state-dir DIR] */
+
+/* The result summary with the true values and errors, then the RMS and
+ * largest positioning error per plane against truth (src/cli/truth.c). */
+void lc_cli_print_against_truth(FILE *f, const lc_solution *sol, const lc_cell *truth);
 
 #ifdef __cplusplus
 }

@@ -109,16 +109,10 @@ static void print_outcome(const lc_run_outcome *o)
 		return;
 	/* a driver that knows the true cell (the simulated one) gave it as the
 	 * reference: true values, errors and the positioning error against it */
-	lc_result_print_summary(stdout, &o->sol, o->have_reference ? &o->reference : NULL);
-	if (o->have_reference) {
-		printf("positioning error of back-projected points (estimated vs true cell):\n");
-		for (int p = 0; p < o->reference.n_planes; p++) {
-			double mean = 0, max = 0;
-			if (p < o->sol.refined.n_planes)
-				lc_positioning_error(&o->sol.refined, &o->reference, p, &mean, &max);
-			printf("  plane %d: mean %.4f mm, max %.4f mm\n", p, mean, max);
-		}
-	}
+	if (o->have_reference)
+		lc_cli_print_against_truth(stdout, &o->sol, &o->reference);
+	else
+		lc_result_print_summary(stdout, &o->sol, NULL);
 	if (o->have_report) {
 		printf("report: %s, %s, %s, %s", o->report.opencv, o->report.camera_info, o->report.pose,
 		       o->report.residuals_png);

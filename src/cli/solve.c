@@ -18,7 +18,7 @@
 static void solve_usage(FILE *f)
 {
 	fputs("usage: lasercald --solve DIR [-o RESULT] [--redetect] [--paper-start] [--no-report] [--threads N]\n"
-	      "                 [--hand-sigma MM,DEG] [--pixel-sigma PX] [--robust] [-q]\n"
+	      "                 [--hand-sigma MM,DEG] [--pixel-sigma PX] [--robust] [--truth FILE] [-q]\n"
 	      "  DIR            dataset directory (DIR/dataset.yaml, lasercal_dataset: 1)\n"
 	      "  -o RESULT      result file (default " DEFAULT_RESULT "; the previous one is kept as RESULT.prev)\n"
 	      "  --redetect     detect the stripes in the images even where points are recorded\n"
@@ -31,6 +31,8 @@ static void solve_usage(FILE *f)
 	      "  --pixel-sigma PX  stripe-point noise for the weighting of --hand-sigma / --robust\n"
 	      "                 (default: from the detector or the data)\n"
 	      "  --robust       Cauchy loss on the stripe points (outliers), scale from the point noise\n"
+	      "  --truth FILE   the true cell (a synthetic dataset's truth.yaml, result format): print\n"
+	      "                 the true values, the errors and the positioning error per plane\n"
 	      "  -q             no summary\n",
 	      f);
 }
@@ -49,6 +51,16 @@ static int parse_hand_sigma(const char *arg, double *mm, double *deg)
 	return *mm >= 0 && *mm <= 100 && *deg >= 0 && *deg <= 10 ? 0 : -1;
 }
 
+/* With --truth: the true values, the errors and the positioning error, as
+ * --calibrate prints them on the simulated cell. */
+static void print_summary(const lc_solution *sol, const lc_solution *truth)
+{
+	if (truth)
+		lc_cli_print_against_truth(stdout, sol, &truth->refined);
+	else
+		lc_result_print_summary(stdout, sol, NULL);
+}
+
 int lc_cmd_solve(int argc, char **argv)
 {
 	static const struct option longopts[] = {
@@ -60,11 +72,12 @@ int lc_cmd_solve(int argc, char **argv)
 		{ "hand-sigma", required_argument, NULL, 'H' },
 		{ "pixel-sigma", required_argument, NULL, 'X' },
 		{ "robust", no_argument, NULL, 'B' },
+		{ "truth", required_argument, NULL, 'T' },
 		{ "quiet", no_argument, NULL, 'q' },
 		{ "help", no_argument, NULL, 'h' },
 		{ NULL, 0, NULL, 0 },
 	};
-	const char *out_path = DEFAULT_RESULT;
+	const char *out_path = DEFAULT_RESULT, *truth_path = NULL;
 	int paper_start = 0, threads = 1, quiet = 0, redetect = 0, no_report = 0, robust = 0, c;
 	double hand_mm = 0, hand_deg = 0, pixel_sigma = 0;
 	char *end;
@@ -78,6 +91,7 @@ int lc_cmd_solve(int argc, char **argv)
 		case 'j': threads = atoi(optarg); break;
 		case 'q': quiet = 1; break;
 		case 'B': robust = 1; break;
+		case 'T': truth_path = optarg; break;
 		case 'H':
 			if (parse_hand_sigma(optarg, &hand_mm, &hand_deg) < 0) {
 				LC_LOG(LC_LOG_ERR, "--hand-sigma '%s': expected MM,DEG, two numbers with "
@@ -119,9 +133,22 @@ int lc_cmd_solve(int argc, char **argv)
 		LC_LOG(LC_LOG_ERR, "%s", diag.msg);
 		return LC_EXIT_USAGE;
 	}
+	/* the truth is read before the solve: a wrong path costs no solve */
+	lc_solution *truth = NULL;
+	if (truth_path) {
+		if (!(truth = calloc(1, sizeof *truth)))
+			return LC_EXIT_FAILED;
+		if ((rc = lc_result_read(truth_path, truth, &diag)) < 0) {
+			LC_LOG(LC_LOG_ERR, "--truth %s: %s (give the truth.yaml that lasercal-synth wrote with the "
+			       "dataset)", truth_path, diag.msg);
+			free(truth);
+			return LC_EXIT_USAGE;
+		}
+	}
 	rc = lc_dataset_load(dir, &ds, &diag);
 	if (rc < 0) {
 		LC_LOG(LC_LOG_ERR, "%s", diag.msg);
+		free(truth);
 		return LC_EXIT_DATA;
 	}
 
@@ -137,6 +164,7 @@ int lc_cmd_solve(int argc, char **argv)
 			       "(%zu of %zu samples have none); drop --redetect to solve from the recorded "
 			       "points", dir, first, without, ds.n_samples);
 			lc_dataset_free(&ds);
+			free(truth);
 			return LC_EXIT_USAGE;
 		}
 	}
@@ -166,7 +194,7 @@ int lc_cmd_solve(int argc, char **argv)
 		goto out;
 	case LC_ENOCONV:
 		if (!quiet)
-			lc_result_print_summary(stdout, &sol, NULL);
+			print_summary(&sol, truth);
 		/* Keep the previous result valid: a failed calibration writes nothing. */
 		LC_LOG(LC_LOG_ERR, "%s: calibration did not converge (%s); %s left unchanged", dir, diag.msg,
 		       out_path);
@@ -177,8 +205,14 @@ int lc_cmd_solve(int argc, char **argv)
 		exit_code = lc_exit_code(rc);
 		goto out;
 	}
+	if (truth && truth->refined.n_planes != sol.refined.n_planes) {
+		LC_LOG(LC_LOG_ERR, "--truth %s: %d working planes, the dataset %s has %d: not its truth", truth_path,
+		       truth->refined.n_planes, dir, sol.refined.n_planes);
+		exit_code = LC_EXIT_USAGE;
+		goto out;
+	}
 	if (!quiet)
-		lc_result_print_summary(stdout, &sol, NULL);
+		print_summary(&sol, truth);
 	rc = lc_result_write(out_path, &sol, 1, &diag);
 	if (rc < 0) {
 		LC_LOG(LC_LOG_ERR, "%s", diag.msg);
@@ -198,5 +232,6 @@ int lc_cmd_solve(int argc, char **argv)
 	}
 out:
 	lc_dataset_free(&ds);
+	free(truth);
 	return exit_code;
 }
