@@ -116,6 +116,11 @@ typedef struct lc_plan_optimise_options {
 	unsigned long long seed; /* of the random starts; default 1 */
 	int points_per_stripe; /* during the search (the final prediction uses the
 				* detector's density); default 40 */
+	/* 0 (default): each candidate's prediction through one lc_plan_predictor
+	 * (the planes' positioning grids computed once), positioning error only,
+	 * coarse arc tables. 1: lc_predict_plan in full per candidate, as the
+	 * search did before: the baseline of bench_plan. */
+	int full_prediction;
 } lc_plan_optimise_options;
 
 typedef struct lc_plan_optimise_report {

@@ -26,6 +26,8 @@ typedef struct search {
 	double lo[MAX_X], hi[MAX_X], step0[MAX_X];
 	int evaluations, infeasible;
 	lc_plan plan;  /* scratch */
+	/* the nominal cell's per-plane work done once for every candidate */
+	lc_plan_predictor *pred;
 } search;
 
 void lc_plan_optimise_options_default(lc_plan_optimise_options *opt)
@@ -34,6 +36,7 @@ void lc_plan_optimise_options_default(lc_plan_optimise_options *opt)
 	opt->restarts = 3;
 	opt->seed = 1;
 	opt->points_per_stripe = 40;
+	opt->full_prediction = 0;
 }
 
 static void shape_of(const search *s, const double *x, lc_plan_shape *po)
@@ -80,8 +83,15 @@ static double evaluate(search *s, const double *x)
 	shape_of(s, x, &po);
 	lc_diag why = { "" };
 	lc_prediction pr;
-	if (feasible(s, &po, &why) < 0 ||
-	    lc_predict_plan(&s->cfg->nominal, &s->plan, s->noise, s->opt->points_per_stripe, &pr, &why) < 0) {
+	/* the objective needs only the positioning error: the contract sigmas'
+	 * propagation is skipped, the stripes' arc length tabulated coarsely */
+	int rc = feasible(s, &po, &why);
+	if (rc == 0)
+		rc = s->opt->full_prediction
+			     ? lc_predict_plan(&s->cfg->nominal, &s->plan, s->noise, s->opt->points_per_stripe, &pr, &why)
+			     : lc_plan_predictor_run(s->pred, &s->plan, s->opt->points_per_stripe,
+						     LC_PREDICT_POSITIONING_ONLY | LC_PREDICT_COARSE_ARC, &pr, &why);
+	if (rc < 0) {
 		s->infeasible++;
 		return INFINITY;
 	}
@@ -142,10 +152,15 @@ int lc_plan_optimise(const lc_config *cfg, const lc_noise_model *noise, const lc
 	memset(plan, 0, sizeof *plan);
 	search s = { .cfg = cfg, .noise = noise, .opt = &opt };
 	memset(&s.plan, 0, sizeof s.plan);
+	LC_TRY(lc_plan_predictor_create(&cfg->nominal, noise, &s.pred, diag));
 
 	/* the start: the default shape at the step lc_plan_build chooses */
 	lc_plan start;
-	LC_TRY(lc_plan_build_default(cfg, &start, diag));
+	int rc = lc_plan_build_default(cfg, &start, diag);
+	if (rc < 0) {
+		lc_plan_predictor_free(s.pred);
+		return rc;
+	}
 	const double step = start.step_mm;
 	lc_plan_free(&start);
 
@@ -194,6 +209,7 @@ int lc_plan_optimise(const lc_config *cfg, const lc_noise_model *noise, const lc
 			fbest = f, memcpy(best, x, sizeof best);
 	}
 	lc_plan_free(&s.plan);
+	lc_plan_predictor_free(s.pred);
 	if (!isfinite(fbest)) {
 		lc_fail(diag, LC_EDEGENERATE, "plan optimisation: no feasible, determined plan found");
 		if (diag)
@@ -204,7 +220,7 @@ int lc_plan_optimise(const lc_config *cfg, const lc_noise_model *noise, const lc
 	lc_plan_shape po;
 	shape_of(&s, best, &po);
 	LC_TRY(lc_plan_from_shape(cfg, &po, plan, diag));
-	int rc = lc_plan_check_safety(&cfg->safety, plan, NULL, diag);
+	rc = lc_plan_check_safety(&cfg->safety, plan, NULL, diag);
 	if (rc == 0)
 		rc = lc_predict_plan(&cfg->nominal, plan, noise, 0, pred, diag);
 	if (rc < 0) {

@@ -222,8 +222,15 @@ int lc_verify_run(lc_config *cfg, const char *result_path, const char *dataset_r
 			     out->result_path, cc->width, cc->height, nc->width, nc->height);
 		goto done;
 	}
-	if ((rc = lc_plan_build(cfg, &full, diag)) < 0 ||
-	    (rc = lc_verify_plan(&full, &cfg->verify, cfg->plane_change, &plan, diag)) < 0)
+	/* The check's few poses come from the default shape: with plan.optimise
+	 * the optimiser is not run again for them (any stripe in view checks
+	 * the calibration); only when the default shape is refused is it run. */
+	lc_diag dflt_why = { "" };
+	if (!cfg->plan.optimise || lc_plan_build_default(cfg, &full, &dflt_why) < 0) {
+		lc_plan_free(&full);
+		rc = lc_plan_build(cfg, &full, diag);
+	}
+	if (rc < 0 || (rc = lc_verify_plan(&full, &cfg->verify, cfg->plane_change, &plan, diag)) < 0)
 		goto done;
 	for (size_t i = 0; i < plan.n; i++)
 		if (plan.poses[i].plane >= cal->refined.n_planes) {

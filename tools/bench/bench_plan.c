@@ -150,6 +150,29 @@ int main(void)
 		return 1;
 	}
 	const double t_opt = now_s() - t0;
+	/* the baseline in the same run: the search with the full prediction per
+	 * candidate, as before the predictor (issue 17 item 12) */
+	lc_plan_optimise_options slow;
+	lc_plan_optimise_options_default(&slow);
+	slow.full_prediction = 1;
+	lc_plan base;
+	lc_prediction pb_det;
+	lc_plan_optimise_report rep_b;
+	t0 = now_s();
+	if (lc_plan_optimise(&cfg, &nm, &slow, &base, &pb_det, &rep_b, &diag) < 0) {
+		fprintf(stderr, "bench_plan: baseline optimisation: %s\n", diag.msg);
+		return 1;
+	}
+	const double t_base = now_s() - t0;
+	double rb = 0, rf = 0;
+	for (int q = 0; q < pb_det.n_planes; q++)
+		rb += pb_det.positioning_mm[q] * pb_det.positioning_mm[q],
+			rf += po_det.positioning_mm[q] * po_det.positioning_mm[q];
+	rb = sqrt(rb / pb_det.n_planes), rf = sqrt(rf / po_det.n_planes);
+	printf("optimiser: %.2f s (baseline, full prediction per candidate: %.2f s; time ratio %.3f); predicted "
+	       "positioning RMS of the plan found %.4f mm (baseline %.4f mm; ratio %.3f)\n",
+	       t_opt, t_base, t_opt / t_base, rf, rb, rf / rb);
+	lc_plan_free(&base);
 	printf("optimisation: %d predictions (%d infeasible) in %.1f s; shape: tilt %.1f deg, azimuth %.1f deg, "
 	       "step %.1f mm, directions",
 	       rep.evaluations, rep.infeasible, t_opt, rep.shape.tilt_deg, rep.shape.azimuth_deg, rep.shape.step_mm);
