@@ -203,4 +203,5 @@ const lc_camera_ops lc_camera_files_ops = {
 	.capture = files_capture,
 	.close = files_close,
 	.check_options = files_check_options,
+	.replays_recording = 1,
 };

@@ -4,6 +4,8 @@
 
 #include <stdio.h>
 
+#include "lasercal/solver.h"
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -23,6 +25,10 @@ int lc_cmd_capture(int argc, char **argv);   /* src/cli/capture.c: --capture [-c
 /* The stripe centres as --detect prints them ('#' header lines, then
  * "u v width strength" per centre); src/cli/detect.c. */
 void lc_cli_print_stripes(FILE *out, const struct lc_stripe_result *res);
+
+/* The result summary with the true values and errors, then the RMS and
+ * largest positioning error per plane against truth (src/cli/truth.c). */
+void lc_cli_print_against_truth(FILE *f, const lc_solution *sol, const lc_cell *truth);
 
 #ifdef __cplusplus
 }

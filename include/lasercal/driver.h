@@ -90,6 +90,10 @@ typedef struct lc_camera_ops {
 	/* Optional (after open): one line on what the camera delivers, in its
 	 * own terms (pixel format, trigger, which device), for --capture. */
 	void (*describe)(void *state, char *buf, size_t len);
+	/* 1: the frames are a recorded sequence, one per capture in order (the
+	 * files camera): a capture before the run would take the first pose's
+	 * frame, so the run's pre-flight check does not capture. */
+	int replays_recording;
 } lc_camera_ops;
 
 typedef struct lc_robot_status {

@@ -49,8 +49,12 @@ static void cli_progress(void *ctx, const lc_run_progress *p)
 	if (isfinite(p->eta_s))
 		snprintf(eta, sizeof eta, "%.1f s", p->eta_s);
 	if (c->tty) {
-		fprintf(stderr, "\r\033[Kpose %zu of %zu  plane %d  %-9s elapsed %.1f s  ETA %s", p->pose, p->poses,
-			p->plane, p->phase, p->elapsed_s, eta);
+		/* planes counted from 1, as the plane-change prompt counts them */
+		char plane[40] = "";
+		if (p->plane >= 0)
+			snprintf(plane, sizeof plane, "plane %d of %d  ", p->plane + 1, p->planes);
+		fprintf(stderr, "\r\033[Kpose %zu of %zu  %s%-9s elapsed %.1f s  ETA %s", p->pose, p->poses, plane,
+			p->phase, p->elapsed_s, eta);
 		if (!strcmp(p->phase, "solving") || !strcmp(p->phase, "paused"))
 			fputc('\n', stderr);
 	}
@@ -67,7 +71,7 @@ static int cli_confirm_plane(void *ctx, int plane, int n_planes)
 {
 	(void)ctx;
 	char line[64];
-	fprintf(stderr, "\nPlane change: put the working plane in pose %d (of %d), then press Enter "
+	fprintf(stderr, "\nPlane change: put the working plane in pose %d of %d, then press Enter "
 		"(or type 'abort'): ", plane + 1, n_planes);
 	fflush(stderr);
 	if (!fgets(line, sizeof line, stdin) || stop_requested || !strncmp(line, "abort", 5)) {
@@ -105,16 +109,10 @@ static void print_outcome(const lc_run_outcome *o)
 		return;
 	/* a driver that knows the true cell (the simulated one) gave it as the
 	 * reference: true values, errors and the positioning error against it */
-	lc_result_print_summary(stdout, &o->sol, o->have_reference ? &o->reference : NULL);
-	if (o->have_reference) {
-		printf("positioning error of back-projected points (estimated vs true cell):\n");
-		for (int p = 0; p < o->reference.n_planes; p++) {
-			double mean = 0, max = 0;
-			if (p < o->sol.refined.n_planes)
-				lc_positioning_error(&o->sol.refined, &o->reference, p, &mean, &max);
-			printf("  plane %d: mean %.4f mm, max %.4f mm\n", p, mean, max);
-		}
-	}
+	if (o->have_reference)
+		lc_cli_print_against_truth(stdout, &o->sol, &o->reference);
+	else
+		lc_result_print_summary(stdout, &o->sol, NULL);
 	if (o->have_report) {
 		printf("report: %s, %s, %s, %s", o->report.opencv, o->report.camera_info, o->report.pose,
 		       o->report.residuals_png);
@@ -213,9 +211,15 @@ int lc_cmd_calibrate(int argc, char **argv)
 		       out->result_path);
 	} else {
 		LC_LOG(LC_LOG_ERR, "%s", diag.msg);
-		if (out->dataset_dir[0])
-			LC_LOG(LC_LOG_ERR, "the dataset recorded so far is kept in %s (lasercald --solve %s)",
+		int recorded_all = out->poses_planned &&
+				   out->poses_recorded + out->poses_resumed + out->poses_skipped == out->poses_planned;
+		if (out->dataset_dir[0] && recorded_all)
+			LC_LOG(LC_LOG_ERR, "the dataset is kept in %s (lasercald --solve %s solves it again)",
 			       out->dataset_dir, out->dataset_dir);
+		else if (out->dataset_dir[0])
+			LC_LOG(LC_LOG_ERR, "the dataset recorded so far is kept in %s: finish the run with lasercald "
+			       "--calibrate --resume %s%s%s", out->dataset_dir, out->dataset_dir, cfg_path ? " -c " : "",
+			       cfg_path ? cfg_path : "");
 	}
 	int code = lc_exit_code(rc);
 	free(out);

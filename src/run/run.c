@@ -18,6 +18,7 @@
 #include "lasercal/image.h"
 #include "lasercal/log.h"
 #include "lasercal/plan.h"
+#include "lasercal/preflight.h"
 #include "lasercal/result.h"
 #include "lasercal/resume.h"
 #include "lasercal/stripe.h"
@@ -57,7 +58,8 @@ static void report_progress(const run *r, size_t done, int plane, const char *ph
 {
 	if (!r->hooks || !r->hooks->progress)
 		return;
-	lc_run_progress p = { .pose = done, .poses = r->plan.n, .plane = plane, .phase = phase };
+	lc_run_progress p = { .pose = done, .poses = r->plan.n, .plane = plane, .planes = r->plan.n_planes,
+			      .phase = phase };
 	p.elapsed_s = lc_monotonic_s() - r->t0;
 	p.eta_s = done ? p.elapsed_s / done * (r->plan.n - done) : NAN;
 	r->hooks->progress(r->hooks->ctx, &p);
@@ -299,17 +301,21 @@ static int record_sample(run *r, size_t i, const lc_sample *p, const lc_rigid *a
 	return rc;
 }
 
-static int plane_change(run *r, int plane, lc_diag *diag)
+/* done: the poses done so far (the progress shown while paused). */
+static int plane_change(run *r, int plane, size_t done, lc_diag *diag)
 {
 	if (r->cfg->plane_change == LC_PLANE_CHANGE_STATIONS)
 		return 0;
 	lc_diag ignore;
 	laser(r, 0, &ignore);
-	report_progress(r, 0, plane, "paused");
-	LC_LOG(LC_LOG_INFO, "plane change: waiting for the operator to put the working plane in pose %d", plane);
+	report_progress(r, done, plane, "paused");
+	/* counted from 1 like the operator's prompt (the dataset's plane index is plane) */
+	LC_LOG(LC_LOG_INFO, "plane change: waiting for the operator to put the working plane in pose %d of %d",
+	       plane + 1, r->plan.n_planes);
 	if (!r->hooks || !r->hooks->confirm_plane ||
 	    r->hooks->confirm_plane(r->hooks->ctx, plane, r->plan.n_planes) < 0)
-		return lc_fail(diag, LC_EABORTED, "aborted at the change to plane pose %d", plane);
+		return lc_fail(diag, LC_EABORTED, "aborted at the change to plane pose %d of %d", plane + 1,
+			       r->plan.n_planes);
 	return 0;
 }
 
@@ -342,6 +348,42 @@ static int move_and_settle(run *r, size_t i, lc_rigid *actual, double *t_settled
 	return 0;
 }
 
+/* Before the first move (lasercal/preflight.h): the camera gives a frame of
+ * its announced size; *bits its depth, for the space check. */
+static int preflight_camera(run *r, int *bits, lc_diag *diag)
+{
+	if (r->cam_ops->replays_recording) {
+		*bits = 16; /* its frames are the poses' own: none taken; the space check assumes 16-bit */
+		return 0;
+	}
+	lc_frame frame;
+	lc_diag why = { "" };
+	int rc = r->cam_ops->capture(r->cam, lc_monotonic_s(), &frame, &why);
+	if (rc < 0)
+		return lc_fail(diag, lc_driver_error(rc), "camera '%s': no frame before the first move (nothing has "
+			       "moved): %s", r->cfg->camera.name, why.msg);
+	int w, h;
+	r->cam_ops->frame_size(r->cam, &w, &h);
+	if (frame.image.width != w || frame.image.height != h)
+		return lc_fail(diag, LC_ELINK, "camera '%s': its first frame is %dx%d, not the %dx%d it announced",
+			       r->cfg->camera.name, frame.image.width, frame.image.height, w, h);
+	*bits = frame.image.bits;
+	return 0;
+}
+
+/* dir's file system has room for the frames of the poses still to record. */
+static int preflight_space(run *r, const char *dir, int bits, lc_diag *diag)
+{
+	size_t todo = r->plan.n;
+	if (r->done)
+		for (size_t i = 0; i < r->plan.n; i++)
+			todo -= r->done[i] != 0;
+	int w, h;
+	r->cam_ops->frame_size(r->cam, &w, &h);
+	return lc_preflight_space(dir, lc_preflight_run_bytes(todo, w, h, bits, r->cfg->plan.laser_off_frame), todo,
+				  diag);
+}
+
 static int run_poses(run *r, lc_diag *diag)
 {
 	lc_image img = { 0 }, bg = { 0 };
@@ -360,7 +402,7 @@ static int run_poses(run *r, lc_diag *diag)
 			break;
 		}
 		if (p->plane != plane) {
-			if ((rc = plane_change(r, p->plane, diag)) != 0)
+			if ((rc = plane_change(r, p->plane, done, diag)) != 0)
 				break;
 			plane = p->plane;
 		}
@@ -393,6 +435,13 @@ static int run_poses(run *r, lc_diag *diag)
 			       "ambiguous after %d captures (%s); pose skipped, frame %s/%s", i, p->plane, p->group,
 			       p->direction, p->step, tries, res.why, r->out->dataset_dir, rel);
 			r->out->poses_skipped++;
+		} else if (res.n < 2 && r->out->poses_recorded == 0 && r->out->poses_skipped == 0) {
+			/* the first pose of the run shows whether the laser is seen at all */
+			rc = lc_fail(diag, LC_ELINK, "pose %zu (plane %d), the first of this run: no laser stripe in %d "
+				     "captures: check that the laser is powered and aimed at the working plane, "
+				     "the plane is in place and the camera's exposure shows the stripe; the run "
+				     "stopped after this one move", i, p->plane, tries);
+			break;
 		} else if (res.n < 2) {
 			LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): no stripe after %d "
 			       "captures; pose skipped", i, p->plane, p->group, p->direction, p->step, tries);
@@ -506,6 +555,11 @@ int lc_run_calibration(lc_config *cfg, const lc_run_options *opt_in, const lc_ru
 	if (rc < 0)
 		goto done;
 	out->poses_planned = r.plan.n;
+	const char *root = opt.dataset_root ? opt.dataset_root : cfg->dataset_dir;
+	if ((rc = lc_preflight_paths(opt.record_only ? NULL : out->result_path,
+				     opt.result_path ? "-o" : "output.result", root,
+				     opt.resume_dir, diag)) < 0)
+		goto done;
 	if ((rc = open_drivers(&r, diag)) < 0)
 		goto done;
 	const lc_cell *reference = lc_driver_hub_reference(r.hub);
@@ -526,16 +580,23 @@ int lc_run_calibration(lc_config *cfg, const lc_run_options *opt_in, const lc_ru
 		rc = lc_fail(diag, LC_ENOMEM, "out of memory");
 		goto done;
 	}
+	int bits = 8;
+	if ((rc = preflight_camera(&r, &bits, diag)) < 0)
+		goto done;
 	if (opt.resume_dir) {
-		if ((rc = resume_open(&r, opt.resume_dir, diag)) < 0)
+		if ((rc = resume_open(&r, opt.resume_dir, diag)) < 0 ||
+		    (rc = preflight_space(&r, opt.resume_dir, bits, diag)) < 0)
 			goto done;
 	} else {
+		if ((rc = preflight_space(&r, root, bits, diag)) < 0)
+			goto done;
 		if ((rc = make_dataset_dir(opt.dataset_root ? opt.dataset_root : cfg->dataset_dir, out->dataset_dir,
 					   sizeof out->dataset_dir, diag)) < 0)
 			goto done;
 		if ((rc = lc_dataset_writer_open(out->dataset_dir, cfg->nominal.camera.width,
 						 cfg->nominal.camera.height, &r.writer, diag)) < 0 ||
-		    (rc = lc_run_manifest_write(out->dataset_dir, cfg, &r.plan, diag)) < 0)
+		    (rc = lc_run_manifest_write_kind(out->dataset_dir, cfg, &r.plan,
+						     opt.record_only ? LC_RUN_KIND_VERIFY : LC_RUN_KIND_CALIBRATE, diag)) < 0)
 			goto done;
 	}
 	LC_LOG(LC_LOG_INFO, "recording %zu poses into %s", r.plan.n, out->dataset_dir);
