@@ -5,10 +5,14 @@
  * with its positioning error (hand_noise_*), which the world applies: the sim
  * camera renders the pose the hand really has.
  * Reach and workspace are the run loop's checks; only non-finite or
- * non-rotation poses and bad speeds are refused here. */
+ * non-rotation poses and bad speeds are refused here. stop() may come from
+ * another thread (lasercal/driver.h): the state is behind a mutex, and a
+ * wait_settled sleeps on a condition variable that stop() signals. */
 #include <math.h>
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "lasercal/clock.h"
 #include "lasercal/config.h"
@@ -32,9 +36,12 @@ typedef struct sim_robot {
 	lc_rigid from, to;   /* the current move: from -> to */
 	double t_start, t_end; /* CLOCK_MONOTONIC; t_end includes the settling */
 	double move_s;       /* the motion part of the move */
-	int stopped;
+	int stopped;         /* stop() was called: moves and laser on are refused */
+	unsigned stops;      /* stop() calls so far */
 	lc_rng rng;
 	uint64_t moves;
+	pthread_mutex_t mu;
+	pthread_cond_t cv;   /* CLOCK_MONOTONIC; signalled by stop() */
 } sim_robot;
 
 static const char *const robot_keys[] = { "hand_noise_mm", "hand_noise_deg", "motion_time",
@@ -76,6 +83,12 @@ static int sim_open(const lc_driver_env *env, void **state, lc_diag *diag)
 		free(r);
 		return rc;
 	}
+	pthread_mutex_init(&r->mu, NULL);
+	pthread_condattr_t ca;
+	pthread_condattr_init(&ca);
+	pthread_condattr_setclock(&ca, CLOCK_MONOTONIC);
+	pthread_cond_init(&r->cv, &ca);
+	pthread_condattr_destroy(&ca);
 	lc_sim_world_robot_arm(r->world, r->o.hand_noise_mm, r->o.hand_noise_deg);
 	/* home: flange pointing down, above the middle of the workspace */
 	static const lc_rigid home = { { 1, 0, 0, 0, -1, 0, 0, 0, -1 }, { 400, 0, 600 } };
@@ -120,11 +133,15 @@ static int sim_move(void *state, const lc_rigid *pose, double speed_mm_s, lc_dia
 		return lc_fail(diag, LC_EINVAL, "sim robot: refused a move to a non-finite or non-rotation pose");
 	if (!(speed_mm_s > 0) || !isfinite(speed_mm_s))
 		return lc_fail(diag, LC_EINVAL, "sim robot: refused a move at speed %g mm/s", speed_mm_s);
+	pthread_mutex_lock(&r->mu);
+	if (r->stopped) {
+		pthread_mutex_unlock(&r->mu);
+		return lc_fail(diag, LC_EABORTED, "sim robot: stopped on request; no more moves");
+	}
 	double t = lc_monotonic_s();
 	pose_at(r, t, &r->from);
 	r->to = *pose;
 	r->t_start = t;
-	r->stopped = 0;
 	r->moves++;
 	lc_sim_world_arm_move(r->world, pose);
 	double dist = 0;
@@ -142,39 +159,75 @@ static int sim_move(void *state, const lc_rigid *pose, double speed_mm_s, lc_dia
 	LC_LOG(LC_LOG_DEBUG, "sim robot: move %llu to [%.3f %.3f %.3f], %.1f mm, %.2f s",
 	       (unsigned long long)r->moves, pose->t[0], pose->t[1], pose->t[2], dist,
 	       r->t_end - t);
+	pthread_mutex_unlock(&r->mu);
 	return 0;
+}
+
+/* Sleep on r->cv (r->mu held) until t or a stop; 1 when a stop came. */
+static int sleep_until_or_stop(sim_robot *r, double t, unsigned stops)
+{
+	while (r->stops == stops) {
+		double now = lc_monotonic_s();
+		if (now >= t)
+			return 0;
+		struct timespec ts;
+		clock_gettime(CLOCK_MONOTONIC, &ts);
+		double left = t - now;
+		ts.tv_sec += (time_t)left;
+		ts.tv_nsec += (long)((left - (double)(time_t)left) * 1e9) + 1;
+		if (ts.tv_nsec >= 1000000000L) {
+			ts.tv_sec++;
+			ts.tv_nsec -= 1000000000L;
+		}
+		pthread_cond_timedwait(&r->cv, &r->mu, &ts);
+	}
+	return 1;
 }
 
 static int sim_wait_settled(void *state, double timeout_s, lc_diag *diag)
 {
 	sim_robot *r = state;
-	double left = r->t_end - lc_monotonic_s();
-	if (left <= 0)
-		return 0;
-	if (left > timeout_s) {
-		lc_sleep_s(timeout_s);
-		return lc_fail(diag, LC_ETIMEOUT, "sim robot: not settled after %g s", timeout_s);
+	pthread_mutex_lock(&r->mu);
+	const unsigned stops = r->stops;
+	double now = lc_monotonic_s(), left = r->t_end - now;
+	int rc = 0;
+	if (left > 0) {
+		int cut = sleep_until_or_stop(r, now + (left > timeout_s ? timeout_s : left), stops);
+		if (cut)
+			rc = lc_fail(diag, LC_EABORTED, "sim robot: stopped while the arm was moving");
+		else if (left > timeout_s)
+			rc = lc_fail(diag, LC_ETIMEOUT, "sim robot: not settled after %g s", timeout_s);
 	}
-	lc_sleep_s(left);
-	return 0;
+	pthread_mutex_unlock(&r->mu);
+	return rc;
 }
 
 static int sim_read_pose(void *state, lc_rigid *pose, lc_diag *diag)
 {
 	sim_robot *r = state;
+	pthread_mutex_lock(&r->mu);
 	pose_at(r, lc_monotonic_s(), pose);
+	pthread_mutex_unlock(&r->mu);
 	return 0;
 }
 
 static int sim_laser(void *state, int on, lc_diag *diag)
 {
-	lc_sim_world_arm_laser(((sim_robot *)state)->world, on);
+	sim_robot *r = state;
+	pthread_mutex_lock(&r->mu);
+	int stopped = r->stopped;
+	if (!(on && stopped))
+		lc_sim_world_arm_laser(r->world, on);
+	pthread_mutex_unlock(&r->mu);
+	if (on && stopped)
+		return lc_fail(diag, LC_EABORTED, "sim robot: stopped on request; the laser stays off");
 	return 0;
 }
 
 static int sim_stop(void *state)
 {
 	sim_robot *r = state;
+	pthread_mutex_lock(&r->mu);
 	double t = lc_monotonic_s();
 	if (t < r->t_end) {
 		lc_rigid here;
@@ -185,14 +238,20 @@ static int sim_stop(void *state)
 	}
 	lc_sim_world_arm_laser(r->world, 0);
 	r->stopped = 1;
+	r->stops++;
+	pthread_cond_broadcast(&r->cv);
+	pthread_mutex_unlock(&r->mu);
 	return 0;
 }
 
 static void sim_close(void *state)
 {
 	sim_robot *r = state;
-	if (r)
-		lc_sim_world_release(r->world);
+	if (!r)
+		return;
+	lc_sim_world_release(r->world);
+	pthread_cond_destroy(&r->cv);
+	pthread_mutex_destroy(&r->mu);
 	free(r);
 }
 

@@ -3,11 +3,13 @@
  * robot link protocol v1. Every number is checked before it is sent; a link
  * lost while the arm may be moving is never papered over by a resend: the
  * driver reconnects only to send STOP and switch the laser off, then fails. */
+#include "lasercal/clock.h"
 #include "lasercal/link.h"
 #include "lasercal/log.h"
 
 #include <math.h>
-#include <signal.h>
+#include <pthread.h>
+#include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -17,12 +19,21 @@ typedef struct staubli {
 	lc_link_config cfg;
 	int laser_output;
 	double max_speed;
-	int in_motion;                 /* a MOVL may be executing */
-	volatile sig_atomic_t busy;    /* inside a request (stop() from a signal) */
+	atomic_int in_motion;          /* a MOVL may be executing */
+	/* stop() from another thread (lasercal/driver.h): the link is used by
+	 * one request at a time under `lock`; while a stop waits for it every
+	 * other request is refused, and once stopped, MOVL and laser on are. */
+	pthread_mutex_t lock;
+	atomic_int stopping;           /* stop() calls waiting to send STOP */
+	atomic_int stopped;
+	atomic_uint stops;             /* stop() calls so far: a wait that sees it change was cut */
 	char where[300];
 } staubli;
 
 #define MAX_MM 10000.0
+/* WAIT is sent in slices this long (s): a stop waits at most for one. The
+ * controller answers a slice at once when the arm settles within it. */
+#define WAIT_SLICE_S 0.02
 
 /* ---- options ---- */
 
@@ -153,43 +164,68 @@ static int parse_options(lc_yaml_doc *d, yaml_node_t *map, staubli *s, lc_diag *
 
 /* ---- requests ---- */
 
-static int request(staubli *s, const char *body, double extra_s, int flags, lc_link_reply *r,
+enum req_kind {
+	REQ_PLAIN,   /* refused while a stop waits for the link */
+	REQ_MOTION,  /* MOVL, laser on: also refused once stopped */
+};
+
+/* One request on the link, under the lock. */
+static int request(staubli *s, const char *body, double extra_s, int flags, int kind, lc_link_reply *r,
 		   lc_diag *diag)
 {
-	s->busy = 1;
-	int rc = lc_link_request(s->link, body, extra_s, flags, r, diag);
-	s->busy = 0;
+	pthread_mutex_lock(&s->lock);
+	int rc;
+	if (atomic_load(&s->stopping) || (kind == REQ_MOTION && atomic_load(&s->stopped)))
+		rc = lc_fail(diag, LC_EABORTED, "staubli %s: stopped on request", s->where);
+	else
+		rc = lc_link_request(s->link, body, extra_s, flags, r, diag);
+	pthread_mutex_unlock(&s->lock);
 	return rc;
 }
 
-/* Best effort: STOP, laser off; on a dead link only when reconnecting works. */
-static int stop_and_laser_off(staubli *s, int reconnect, lc_diag *diag)
+/* Best effort: STOP, laser off; on a dead link only when reconnecting works.
+ * Both under one hold of the lock: nothing gets between them. t (may be
+ * NULL): CLOCK_MONOTONIC when the lock was had (STOP goes out) and when
+ * STOP's reply came (its round trip), for the log. */
+static int stop_and_laser_off(staubli *s, int reconnect, double t[2], lc_diag *diag)
 {
 	lc_link_reply r;
 	char body[32];
+	int rc = 0, rc2;
+	pthread_mutex_lock(&s->lock);
+	if (t)
+		t[0] = lc_monotonic_s();
 	if (!lc_link_is_up(s->link)) {
 		if (!reconnect)
-			return LC_ELINK; /* the link is down: nothing to send on */
-		LC_TRY(lc_link_reconnect(s->link, diag));
+			rc = LC_ELINK; /* the link is down: nothing to send on */
+		else
+			rc = lc_link_reconnect(s->link, diag);
 	}
-	int rc = request(s, "STOP", 0, 0, &r, diag);
-	snprintf(body, sizeof body, "DOUT %d 0", s->laser_output);
-	int rc2 = request(s, body, 0, 0, &r, diag);
-	s->in_motion = 0;
-	return rc < 0 ? rc : rc2;
+	if (rc == 0) {
+		rc = lc_link_request(s->link, "STOP", 0, 0, &r, diag);
+		if (t)
+			t[1] = lc_monotonic_s();
+		snprintf(body, sizeof body, "DOUT %d 0", s->laser_output);
+		rc2 = lc_link_request(s->link, body, 0, 0, &r, diag);
+		atomic_store(&s->in_motion, 0);
+		if (rc == 0)
+			rc = rc2;
+	}
+	pthread_mutex_unlock(&s->lock);
+	return rc;
 }
 
 /* A request that may touch motion: never resent after a reconnect. */
-static int motion_request(staubli *s, const char *body, double extra_s, lc_link_reply *r,
+static int motion_request(staubli *s, const char *body, double extra_s, int kind, lc_link_reply *r,
 			  lc_diag *diag)
 {
-	int rc = request(s, body, extra_s, s->in_motion ? 0 : LC_LINK_REPLAY, r, diag);
-	if (rc != LC_ELINK || !s->in_motion)
+	int rc = request(s, body, extra_s, atomic_load(&s->in_motion) ? 0 : LC_LINK_REPLAY, kind, r, diag);
+	if (rc != LC_ELINK || !atomic_load(&s->in_motion))
 		return rc;
 	char why[sizeof diag->msg];
 	snprintf(why, sizeof why, "%s", diag ? diag->msg : "link down");
 	lc_diag d2 = { { 0 } };
-	if (stop_and_laser_off(s, 1, &d2) == 0)
+	if (stop_and_laser_off(s, 1, NULL, &d2) == 0)
 		return lc_fail(diag, LC_ELINK, "%s; lost during motion: reconnected, arm stopped, laser off",
 			       why);
 	return lc_fail(diag, LC_ELINK, "%s; lost during motion, could not stop the arm: %s", why,
@@ -216,7 +252,7 @@ static int er_fail(staubli *s, const lc_link_reply *r, const char *what, lc_diag
 static int check_stat(staubli *s, lc_diag *diag)
 {
 	lc_link_reply r;
-	LC_TRY(request(s, "STAT", 0, LC_LINK_REPLAY, &r, diag));
+	LC_TRY(request(s, "STAT", 0, LC_LINK_REPLAY, REQ_PLAIN, &r, diag));
 	if (!r.ok)
 		return er_fail(s, &r, "STAT", diag);
 	int v[6];
@@ -254,6 +290,7 @@ static void st_close(void *state)
 		       k->stale_replies, k->overlong_lines, k->dropped_bytes, k->reconnects);
 	}
 	lc_link_close(s->link);
+	pthread_mutex_destroy(&s->lock);
 	free(s);
 }
 
@@ -267,16 +304,18 @@ static int st_open(const lc_driver_env *env, void **state, lc_diag *diag)
 		free(s);
 		return rc == LC_EDATA ? LC_EINVAL : rc;
 	}
+	pthread_mutex_init(&s->lock, NULL);
 	lc_transport_describe(&s->cfg.transport, s->where, sizeof s->where);
 	rc = lc_link_open(&s->cfg, &s->link, diag);
 	if (rc < 0) {
+		pthread_mutex_destroy(&s->lock);
 		free(s);
 		return rc;
 	}
 	char body[32];
 	lc_link_reply r;
 	snprintf(body, sizeof body, "DOUT %d 0", s->laser_output);
-	if ((rc = check_stat(s, diag)) < 0 || (rc = request(s, body, 0, LC_LINK_REPLAY, &r, diag)) < 0 ||
+	if ((rc = check_stat(s, diag)) < 0 || (rc = request(s, body, 0, LC_LINK_REPLAY, REQ_PLAIN, &r, diag)) < 0 ||
 	    (!r.ok && (rc = er_fail(s, &r, "DOUT", diag)) < 0)) {
 		st_close(s);
 		return rc;
@@ -306,14 +345,17 @@ static int st_move(void *state, const lc_rigid *pose, double speed, lc_diag *dia
 				       i < 3 ? LC_LINK_MM_DECIMALS : LC_LINK_DEG_DECIMALS));
 	LC_TRY(lc_link_put_num(body, sizeof body, speed, LC_LINK_MM_DECIMALS));
 	lc_link_reply r;
+	if (atomic_load(&s->stopped))
+		return lc_fail(diag, LC_EABORTED, "staubli %s: stopped on request; no more moves", s->where);
 	/* from here the arm may move, even if no reply ever comes */
-	int was = s->in_motion;
-	s->in_motion = 1;
-	int rc = motion_request(s, body, 0, &r, diag);
+	int was = atomic_exchange(&s->in_motion, 1);
+	int rc = motion_request(s, body, 0, REQ_MOTION, &r, diag);
+	if (rc == LC_EABORTED)
+		atomic_store(&s->in_motion, was);
 	if (rc < 0)
 		return rc;
 	if (!r.ok) {
-		s->in_motion = was;
+		atomic_store(&s->in_motion, was);
 		return er_fail(s, &r, "MOVL", diag);
 	}
 	return 0;
@@ -324,21 +366,32 @@ static int st_wait(void *state, double timeout_s, lc_diag *diag)
 	staubli *s = state;
 	if (!isfinite(timeout_s) || timeout_s <= 0 || timeout_s > 3600)
 		return lc_fail(diag, LC_EINVAL, "staubli: settle timeout %g s outside (0, 3600]", timeout_s);
-	char body[32] = "WAIT";
-	LC_TRY(lc_link_put_num(body, sizeof body, timeout_s, 3));
-	lc_link_reply r;
-	LC_TRY(motion_request(s, body, timeout_s, &r, diag));
-	if (!r.ok)
-		return er_fail(s, &r, "WAIT", diag);
-	s->in_motion = 0;
-	return 0;
+	/* In slices: the controller cannot take a STOP while it works on a WAIT,
+	 * so a stop() waits for the slice in flight, and this loop ends. */
+	const unsigned stops = atomic_load(&s->stops);
+	const double t_end = lc_monotonic_s() + timeout_s;
+	for (;;) {
+		if (atomic_load(&s->stops) != stops)
+			return lc_fail(diag, LC_EABORTED, "staubli %s: stopped while the arm was moving", s->where);
+		double slice = fmin(t_end - lc_monotonic_s(), WAIT_SLICE_S);
+		char body[32] = "WAIT";
+		LC_TRY(lc_link_put_num(body, sizeof body, fmax(slice, 0.001), 3));
+		lc_link_reply r;
+		LC_TRY(motion_request(s, body, fmax(slice, 0.001), REQ_PLAIN, &r, diag));
+		if (r.ok) {
+			atomic_store(&s->in_motion, 0);
+			return 0;
+		}
+		if (r.code != LC_LINK_TIMEOUT || lc_monotonic_s() >= t_end)
+			return er_fail(s, &r, "WAIT", diag);
+	}
 }
 
 static int st_read_pose(void *state, lc_rigid *pose, lc_diag *diag)
 {
 	staubli *s = state;
 	lc_link_reply r;
-	LC_TRY(motion_request(s, "POSE", 0, &r, diag));
+	LC_TRY(motion_request(s, "POSE", 0, REQ_PLAIN, &r, diag));
 	if (!r.ok)
 		return er_fail(s, &r, "POSE", diag);
 	double p[6];
@@ -357,7 +410,7 @@ static int st_laser(void *state, int on, lc_diag *diag)
 	char body[32];
 	snprintf(body, sizeof body, "DOUT %d %d", s->laser_output, on ? 1 : 0);
 	lc_link_reply r;
-	LC_TRY(motion_request(s, body, 0, &r, diag));
+	LC_TRY(motion_request(s, body, 0, on ? REQ_MOTION : REQ_PLAIN, &r, diag));
 	return r.ok ? 0 : er_fail(s, &r, "DOUT", diag);
 }
 
@@ -366,18 +419,19 @@ static int st_stop(void *state)
 	staubli *s = state;
 	if (!s || !s->link)
 		return LC_ELINK;
-	if (s->busy) {
-		/* re-entered from a signal: no waiting, the main path discards the replies */
-		char body[32];
-		snprintf(body, sizeof body, "DOUT %d 0", s->laser_output);
-		int rc = lc_link_send_nowait(s->link, "STOP");
-		int rc2 = lc_link_send_nowait(s->link, body);
-		return rc < 0 ? rc : rc2;
-	}
+	/* every other request is refused from here until STOP is out */
+	atomic_store(&s->stopped, 1);
+	atomic_fetch_add(&s->stops, 1);
+	atomic_fetch_add(&s->stopping, 1);
 	lc_diag d = { { 0 } };
-	int rc = stop_and_laser_off(s, 0, &d);
+	double t0 = lc_monotonic_s(), t[2] = { t0, t0 };
+	int rc = stop_and_laser_off(s, 0, t, &d);
+	atomic_fetch_sub(&s->stopping, 1);
 	if (rc < 0)
 		LC_LOG(LC_LOG_WARN, "staubli %s: stop: %s", s->where, d.msg[0] ? d.msg : "link down");
+	else /* the latency a stop adds: the request in flight, then STOP's round trip */
+		LC_LOG(LC_LOG_INFO, "staubli %s: STOP sent %.1f ms after the stop (after the request in flight), "
+		       "confirmed in %.1f ms (the link's round trip)", s->where, 1e3 * (t[0] - t0), 1e3 * (t[1] - t[0]));
 	return rc;
 }
 

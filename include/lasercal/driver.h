@@ -99,12 +99,20 @@ typedef struct lc_robot_ops {
 	/* Queue a linear move of the flange to `pose` at speed_mm_s; returns once
 	 * accepted (LC_EINVAL: the controller refused it as unreachable). */
 	int (*move)(void *state, const lc_rigid *pose, double speed_mm_s, lc_diag *diag);
-	/* Block until the arm has settled; LC_ETIMEOUT after timeout_s. */
+	/* Block until the arm has settled; LC_ETIMEOUT after timeout_s;
+	 * LC_EABORTED when stop() is called meanwhile (it returns within one
+	 * request to the controller). */
 	int (*wait_settled)(void *state, double timeout_s, lc_diag *diag);
 	/* The flange pose as the controller reports it now. */
 	int (*read_pose)(void *state, lc_rigid *pose, lc_diag *diag);
 	int (*laser)(void *state, int on, lc_diag *diag);
-	/* Best effort, also from a signal path: stop motion, laser off. */
+	/* Stop motion and switch the laser off, best effort. Callable from
+	 * another thread while the run's thread is inside any other op (not from
+	 * a signal handler): it waits at most for the request in flight, then
+	 * sends the stop, so the controller has it within one round trip. From
+	 * then on move and laser on are refused with LC_EABORTED (a move racing
+	 * the stop never goes out after it); read_pose, laser off and
+	 * wait_settled work as before (the arm is at rest). */
 	int (*stop)(void *state);
 	void (*close)(void *state);
 	/* Optional: as lc_camera_ops.check_options; never connects or moves. */

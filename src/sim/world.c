@@ -3,6 +3,7 @@
  * runs at once have two worlds. */
 #include "lasercal/sim_world.h"
 
+#include <stdatomic.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -25,7 +26,7 @@ struct lc_sim_world {
 	/* the arm */
 	int have_arm;
 	lc_rigid flange;      /* where the arm was sent (or read back, following the run) */
-	int laser_on;
+	atomic_int laser_on;  /* also switched off by the sim robot's stop() from the run's stop watcher */
 	int plane;
 	uint64_t pose;        /* the current pose's index */
 	uint64_t poses;       /* new poses so far */

@@ -1,5 +1,6 @@
 /* Simulated drivers: the sim robot moves and reads back what it was told,
- * takes the time a move takes when asked, refuses bad poses; the sim camera
+ * takes the time a move takes when asked, refuses bad poses, is stopped from
+ * another thread in the middle of a wait and refuses moves after it; the sim camera
  * renders the stripe where the model puts it (the detector agrees with the
  * projected true line to sub-pixel), nothing with the laser off, respects
  * not_before, applies the hand-pose error once per pose; the robot and the
@@ -15,6 +16,7 @@
 
 #include <ftw.h>
 #include <math.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -222,6 +224,60 @@ static void test_robot_motion_time(void **state)
 	assert_int_equal(ops->read_pose(r, &s2, &diag), 0);
 	assert_memory_equal(&s1, &s2, sizeof s1);
 	assert_true(s1.t[1] > b.t[1] && s1.t[1] < c.t[1] - 100);
+	ops->close(r);
+}
+
+typedef struct stopper {
+	const lc_robot_ops *ops;
+	void *r;
+	int rc;
+} stopper;
+
+static void *stop_soon(void *arg)
+{
+	stopper *st = arg;
+	struct timespec ts = { 0, 50 * 1000 * 1000 };
+	nanosleep(&ts, NULL);
+	st->rc = st->ops->stop(st->r);
+	return NULL;
+}
+
+/* stop() from another thread (the run's stop watcher) while the run's thread
+ * waits for a 2 s move to settle: the wait ends LC_EABORTED with the arm
+ * halted part way, and from then on moves and laser on are refused (laser
+ * off, read_pose and wait_settled still work). */
+static void test_robot_stop_from_another_thread(void **state)
+{
+	(void)state;
+	const lc_robot_ops *ops = lc_robot_driver("sim");
+	lc_yaml_doc doc;
+	lc_driver_env env;
+	make_env(&doc, "robot:\n  driver: sim\n  options:\n    motion_time: true\n    settle_s: 0.02\n",
+		 "robot", &env);
+	void *r;
+	lc_diag diag = { { 0 } };
+	assert_int_equal(ops->open(&env, &r, &diag), 0);
+	lc_yaml_doc_free(&doc);
+	lc_rigid a, b, here, later;
+	assert_int_equal(ops->read_pose(r, &a, &diag), 0);
+	b = a;
+	b.t[1] += 800; /* 2 s at 400 mm/s */
+	assert_int_equal(ops->move(r, &b, 400, &diag), 0);
+	stopper st = { ops, r, 1 };
+	pthread_t th;
+	assert_int_equal(pthread_create(&th, NULL, stop_soon, &st), 0);
+	assert_int_equal(ops->wait_settled(r, 10, &diag), LC_EABORTED);
+	assert_non_null(strstr(diag.msg, "stopped"));
+	pthread_join(th, NULL);
+	assert_int_equal(st.rc, 0);
+	assert_int_equal(ops->read_pose(r, &here, &diag), 0);
+	assert_true(here.t[1] < b.t[1] - 100); /* halted part way, not at the target */
+	assert_int_equal(ops->move(r, &a, 400, &diag), LC_EABORTED);
+	assert_int_equal(ops->laser(r, 1, &diag), LC_EABORTED);
+	assert_int_equal(ops->laser(r, 0, &diag), 0);
+	assert_int_equal(ops->wait_settled(r, 1, &diag), 0);
+	assert_int_equal(ops->read_pose(r, &later, &diag), 0);
+	assert_memory_equal(&here, &later, sizeof here); /* at rest */
 	ops->close(r);
 }
 
@@ -727,6 +783,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_robot_moves_and_reads_back),
 		cmocka_unit_test(test_robot_motion_time),
+		cmocka_unit_test(test_robot_stop_from_another_thread),
 		cmocka_unit_test(test_robot_bad_options),
 		cmocka_unit_test(test_camera_stripe_where_the_model_says),
 		cmocka_unit_test(test_camera_not_before),
