@@ -32,7 +32,13 @@ typedef struct lc_run_hooks {
 	 * 0 once it is in place, < 0 to abort the run. NULL = abort. */
 	int (*confirm_plane)(void *ctx, int plane, int n_planes);
 	void (*progress)(void *ctx, const lc_run_progress *p);
-	/* Polled between steps: nonzero aborts (signal, control socket). */
+	/* The stop request (lasercal/stop.h; NULL: none): lc_stop_request from a
+	 * signal handler or another thread has the robot stopped at once by the
+	 * run's stop watcher (STOP within one link round trip, the laser off),
+	 * and nothing is captured or recorded after it. */
+	struct lc_stop *stop;
+	/* Optional, polled (every 50 ms and between steps): nonzero stops the
+	 * run the same way, up to 50 ms later. */
 	int (*should_abort)(void *ctx);
 	/* Optional: recording has ended (every pose recorded or skipped, or the
 	 * run stopped), before the solve; the outcome so far. Where a bench

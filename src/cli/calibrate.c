@@ -19,13 +19,15 @@
 #include "lasercal/result.h"
 #include "lasercal/resume.h"
 #include "lasercal/run.h"
+#include "lasercal/stop.h"
 
-static volatile sig_atomic_t stop_requested;
+/* SIGINT/SIGTERM: the run's stop watcher stops the robot at once. */
+static lc_stop stop_request;
 
 static void on_signal(int sig)
 {
 	(void)sig;
-	stop_requested = 1;
+	lc_stop_request(&stop_request);
 }
 
 typedef struct cli_ctx {
@@ -33,12 +35,6 @@ typedef struct cli_ctx {
 	int quiet;
 	size_t last_logged;
 } cli_ctx;
-
-static int cli_should_abort(void *ctx)
-{
-	(void)ctx;
-	return stop_requested;
-}
 
 static void cli_progress(void *ctx, const lc_run_progress *p)
 {
@@ -70,7 +66,7 @@ static int cli_confirm_plane(void *ctx, int plane, int n_planes)
 	fprintf(stderr, "\nPlane change: put the working plane in pose %d (of %d), then press Enter "
 		"(or type 'abort'): ", plane + 1, n_planes);
 	fflush(stderr);
-	if (!fgets(line, sizeof line, stdin) || stop_requested || !strncmp(line, "abort", 5)) {
+	if (!fgets(line, sizeof line, stdin) || lc_stop_requested(&stop_request) || !strncmp(line, "abort", 5)) {
 		fprintf(stderr, "\n");
 		return -1;
 	}
@@ -188,19 +184,25 @@ int lc_cmd_calibrate(int argc, char **argv)
 		fflush(stdout);
 	}
 
+	lc_diag diag = { "" };
+	if (lc_stop_init(&stop_request, &diag) < 0) {
+		LC_LOG(LC_LOG_ERR, "%s", diag.msg);
+		lc_config_free(&cfg);
+		return LC_EXIT_FAILED;
+	}
+	/* no SA_RESTART: a signal also ends the plane-change prompt's read */
 	struct sigaction sa = { .sa_handler = on_signal };
 	sigemptyset(&sa.sa_mask);
 	sigaction(SIGINT, &sa, NULL);
 	sigaction(SIGTERM, &sa, NULL);
 
 	lc_run_hooks hooks = { .ctx = &ctx, .confirm_plane = cli_confirm_plane, .progress = cli_progress,
-			       .should_abort = cli_should_abort };
+			       .stop = &stop_request };
 	lc_run_outcome *out = calloc(1, sizeof *out);
 	if (!out) {
 		lc_config_free(&cfg);
 		return LC_EXIT_FAILED;
 	}
-	lc_diag diag = { "" };
 	int rc = lc_run_calibration(&cfg, &opt, &hooks, out, &diag);
 	if (ctx.tty && !ctx.quiet)
 		fputc('\n', stderr);

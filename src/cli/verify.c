@@ -11,20 +11,16 @@
 #include "lasercal/cli.h"
 #include "lasercal/config.h"
 #include "lasercal/log.h"
+#include "lasercal/stop.h"
 #include "lasercal/verify.h"
 
-static volatile sig_atomic_t stop_requested;
+/* SIGINT/SIGTERM: the run's stop watcher stops the robot at once. */
+static lc_stop stop_request;
 
 static void on_signal(int sig)
 {
 	(void)sig;
-	stop_requested = 1;
-}
-
-static int verify_should_abort(void *ctx)
-{
-	(void)ctx;
-	return stop_requested;
+	lc_stop_request(&stop_request);
 }
 
 /* One line per pose done (ctx: the count logged so far). */
@@ -78,12 +74,17 @@ int lc_cmd_verify(int argc, char **argv)
 		printf("lasercald: using configuration %s\n", cfg.path);
 	fflush(stdout);
 
+	if (lc_stop_init(&stop_request, &diag) < 0) {
+		LC_LOG(LC_LOG_ERR, "verify: %s", diag.msg);
+		lc_config_free(&cfg);
+		return LC_EXIT_FAILED;
+	}
 	struct sigaction sa = { .sa_handler = on_signal };
 	sigemptyset(&sa.sa_mask);
 	sigaction(SIGINT, &sa, NULL);
 	sigaction(SIGTERM, &sa, NULL);
 	size_t logged = 0;
-	lc_run_hooks hooks = { .ctx = &logged, .progress = verify_progress, .should_abort = verify_should_abort };
+	lc_run_hooks hooks = { .ctx = &logged, .progress = verify_progress, .stop = &stop_request };
 	lc_verify_outcome *out = calloc(1, sizeof *out);
 	if (!out) {
 		lc_config_free(&cfg);

@@ -21,6 +21,7 @@
 #include "lasercal/result.h"
 #include "lasercal/resume.h"
 #include "lasercal/stripe.h"
+#include "run/stop_watch.h"
 
 void lc_run_options_default(lc_run_options *opt)
 {
@@ -43,11 +44,25 @@ typedef struct run {
 	lc_plan plan;
 	unsigned char *done; /* --resume: poses already in the dataset */
 	double t0;
+	lc_stop_watch watch; /* stops the robot at once on a stop request */
 } run;
 
-static int aborted(const run *r)
+/* A stop was requested: from now on no laser on, no capture, no append. */
+static int aborted(run *r)
 {
-	return r->hooks && r->hooks->should_abort && r->hooks->should_abort(r->hooks->ctx);
+	if (lc_stop_watch_requested(&r->watch))
+		return 1;
+	if (r->hooks && r->hooks->should_abort && r->hooks->should_abort(r->hooks->ctx)) {
+		lc_stop_request(r->watch.stop); /* the watcher stops the robot */
+		return 1;
+	}
+	return 0;
+}
+
+/* The error of a run stopped on request, whatever the step it cut. */
+static int stopped(run *r, size_t i, lc_diag *diag)
+{
+	return lc_fail(diag, LC_EABORTED, "stopped on request at pose %zu of %zu", i + 1, r->plan.n);
 }
 
 static void report_progress(const run *r, size_t done, int plane, const char *phase)
@@ -80,7 +95,10 @@ static int laser(run *r, int on, lc_diag *why)
 static void make_safe(run *r)
 {
 	if (r->rob) {
-		r->rob_ops->stop(r->rob);
+		/* on a stop request the watcher does it (once: a second STOP would
+		 * only add a round trip) */
+		if (!(r->watch.started && lc_stop_watch_requested(&r->watch)))
+			r->rob_ops->stop(r->rob);
 		r->pos.laser_on = 0;
 		tell(r);
 	}
@@ -125,6 +143,7 @@ static int open_drivers(run *r, lc_diag *diag)
 
 static void run_close(run *r)
 {
+	lc_stop_watch_fini(&r->watch); /* after a stop() in progress */
 	if (r->writer)
 		lc_dataset_writer_close(r->writer);
 	lc_stripe_detector_free(r->det);
@@ -179,6 +198,8 @@ static int capture_and_detect(run *r, double t_settled, lc_image *img, lc_image 
 {
 	lc_frame frame;
 	lc_diag why = { "" };
+	if (aborted(r))
+		return LC_EABORTED;
 	int rc = laser(r, 1, &why);
 	if (rc < 0)
 		return lc_fail(diag, lc_driver_error(rc), "robot: laser on: %s", why.msg);
@@ -189,6 +210,8 @@ static int capture_and_detect(run *r, double t_settled, lc_image *img, lc_image 
 	r->out->capture_s += lc_monotonic_s() - t0;
 	if (rc < 0)
 		return lc_fail(diag, lc_driver_error(rc), "camera: %s", why.msg);
+	if (aborted(r))
+		return LC_EABORTED; /* a frame taken as the stop came is not recorded */
 	if (frame.timestamp < t_settled)
 		return lc_fail(diag, LC_ELINK, "camera: frame %llu was exposed %.3f s before the arm settled",
 			       (unsigned long long)frame.sequence, t_settled - frame.timestamp);
@@ -237,6 +260,8 @@ static int record_sample(run *r, size_t i, const lc_sample *p, const lc_rigid *a
 			 const lc_image *img, const lc_image *bg, const lc_stripe_result *res, lc_diag *diag)
 {
 	char rel[64], rel_bg[64], path[1300];
+	if (aborted(r))
+		return LC_EABORTED; /* no frame written after a stop request either */
 	snprintf(rel, sizeof rel, "frames/%06zu.pgm", i);
 	snprintf(path, sizeof path, "%s/%s", r->out->dataset_dir, rel);
 	int rc = lc_image_write_pgm(path, img, diag);
@@ -269,7 +294,7 @@ static int record_sample(run *r, size_t i, const lc_sample *p, const lc_rigid *a
 	s.point_sigma = lc_stripe_point_sigma(res);
 	s.image = rel;
 	s.background = r->cfg->plan.laser_off_frame ? rel_bg : NULL;
-	rc = lc_dataset_writer_append(r->writer, &s, diag);
+	rc = aborted(r) ? LC_EABORTED : lc_dataset_writer_append(r->writer, &s, diag);
 	free(pts);
 	if (rc < 0)
 		drop_frames(r, rel, bg_name);
@@ -322,16 +347,17 @@ static int run_poses(run *r, lc_diag *diag)
 	lc_image img = { 0 }, bg = { 0 };
 	lc_stripe_result res = { 0 };
 	int plane = r->plan.n ? r->plan.poses[0].plane : 0, rc = 0;
-	size_t done = 0;
+	size_t done = 0, i_at = 0;
 	for (size_t i = 0; i < r->plan.n && rc == 0; i++) {
 		const lc_sample *p = &r->plan.poses[i];
+		i_at = i;
 		if (r->done && r->done[i]) { /* recorded before the run was interrupted */
 			r->out->poses_resumed++;
 			done++;
 			continue;
 		}
 		if (aborted(r)) {
-			rc = lc_fail(diag, LC_EABORTED, "aborted at pose %zu of %zu", i + 1, r->plan.n);
+			rc = LC_EABORTED;
 			break;
 		}
 		if (p->plane != plane) {
@@ -369,6 +395,8 @@ static int run_poses(run *r, lc_diag *diag)
 		done++;
 		report_progress(r, done, plane, "moving");
 	}
+	if (rc < 0 && aborted(r))
+		rc = stopped(r, i_at, diag);
 	lc_stripe_result_free(&res);
 	lc_image_free(&bg);
 	lc_image_free(&img);
@@ -445,13 +473,16 @@ int lc_run_calibration(lc_config *cfg, const lc_run_options *opt_in, const lc_ru
 	memset(out, 0, sizeof *out);
 	run r = { .cfg = cfg, .hooks = hooks, .out = out, .t0 = lc_monotonic_s(), .pos = { .pose = -1 } };
 	snprintf(out->result_path, sizeof out->result_path, "%s", opt.result_path ? opt.result_path : cfg->result_path);
+	int rc = lc_stop_watch_init(&r.watch, hooks, diag);
+	if (rc < 0)
+		goto done;
 
 	/* Everything is checked before the robot moves. */
-	int rc = opt.plan ? lc_plan_copy(opt.plan, &r.plan, diag) : lc_plan_build(cfg, &r.plan, diag);
+	rc = opt.plan ? lc_plan_copy(opt.plan, &r.plan, diag) : lc_plan_build(cfg, &r.plan, diag);
 	if (rc < 0)
 		goto done;
 	out->poses_planned = r.plan.n;
-	if ((rc = open_drivers(&r, diag)) < 0)
+	if ((rc = open_drivers(&r, diag)) < 0 || (rc = lc_stop_watch_start(&r.watch, r.rob_ops, r.rob, diag)) < 0)
 		goto done;
 	const lc_cell *reference = lc_driver_hub_reference(r.hub);
 	if (reference) {

@@ -190,6 +190,11 @@ int lc_service_run(const lc_service_options *opt)
 	pthread_mutex_init(&s->mu, NULL);
 	pthread_cond_init(&s->cv, NULL);
 	int code = LC_EXIT_FAILED, rc;
+	lc_diag stop_why = { "" };
+	if (lc_stop_init(&s->stop, &stop_why) < 0) {
+		LC_LOG(LC_LOG_ERR, "%s", stop_why.msg);
+		s->stop.pipe[0] = s->stop.pipe[1] = -1;
+	}
 	const char *sock = opt->socket_path ? opt->socket_path : LC_SERVICE_SOCKET_DEFAULT;
 	const char *dir = opt->state_dir ? opt->state_dir : LC_SERVICE_STATE_DIR_DEFAULT;
 	if (strlen(sock) >= sizeof s->sock_path || strlen(dir) >= sizeof s->state_dir) {
@@ -268,6 +273,7 @@ out:
 	}
 	free(s->out);
 	free(s->vout);
+	lc_stop_fini(&s->stop);
 	pthread_cond_destroy(&s->cv);
 	pthread_mutex_destroy(&s->mu);
 	free(s);

@@ -27,6 +27,7 @@
 #include "lasercal/config.h"
 #include "lasercal/run.h"
 #include "lasercal/service.h"
+#include "lasercal/stop.h"
 #include "lasercal/verify.h"
 
 #define MAX_CLIENTS 32
@@ -87,6 +88,7 @@ typedef struct svc {
 	int worker_active, worker_done;
 	pthread_t worker;
 	int abort_req, continue_req;
+	lc_stop stop;              /* the run's stop request (abort), async-safe, not under mu */
 	int have_prog, paused_plane;
 	lc_run_progress prog;
 	char phase[16];

@@ -7,15 +7,6 @@
 #include "lasercal/log.h"
 #include "service/service_internal.h"
 
-static int hook_should_abort(void *ctx)
-{
-	svc *s = ctx;
-	pthread_mutex_lock(&s->mu);
-	int a = s->abort_req;
-	pthread_mutex_unlock(&s->mu);
-	return a;
-}
-
 static void hook_progress(void *ctx, const lc_run_progress *p)
 {
 	svc *s = ctx;
@@ -63,8 +54,9 @@ static void *worker_main(void *arg)
 	lc_run_options_default(&opt);
 	opt.dataset_root = s->datasets_dir;
 	opt.result_path = s->run_result;
+	/* abort: the run's stop watcher stops the robot at once (svc_request_abort) */
 	lc_run_hooks hooks = { .ctx = s, .confirm_plane = hook_confirm_plane, .progress = hook_progress,
-			       .should_abort = hook_should_abort };
+			       .stop = &s->stop };
 	lc_diag diag = { "" };
 	int rc = s->run_verify ? lc_verify_run(s->cfg, s->verify_result, s->verify_dir, &hooks, s->vout, &diag)
 			       : lc_run_calibration(s->cfg, &opt, &hooks, s->out, &diag);
@@ -84,6 +76,7 @@ int svc_start_worker(svc *s, client *c)
 	pthread_mutex_lock(&s->mu);
 	s->state = ST_RUNNING;
 	s->abort_req = s->continue_req = 0;
+	lc_stop_reset(&s->stop);
 	s->have_prog = 0;
 	s->paused_plane = -1;
 	s->worker_done = 0;
@@ -111,4 +104,5 @@ void svc_request_abort(svc *s)
 	s->abort_req = 1;
 	pthread_cond_broadcast(&s->cv);
 	pthread_mutex_unlock(&s->mu);
+	lc_stop_request(&s->stop);
 }
