@@ -90,6 +90,8 @@
 #                                         stripe is hidden, as if occluded (tests of the retry path)
 #   fail_after_frames: 0                  fault injection: after N frames every capture fails as
 #                                         a vanished device does (exit 3); 0 = never
+#   frame_time_s: 0.0                     a capture takes at least this long (s), as a real
+#                                         camera's exposure and readout do
 # Camera driver "files" options: replays recorded frames (PGM/PNG) in name order.
 #   dir: PATH                             required
 #   loop: false                           start again after the last frame (else an error)

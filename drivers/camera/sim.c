@@ -30,6 +30,7 @@ typedef struct sim_camera_opts {
 	double hand_noise_mm, hand_noise_deg;
 	uint64_t seed;
 	uint64_t fail_after_frames; /* 0: never; else capture fails like a vanished device */
+	double frame_time_s;        /* a capture takes at least this long (exposure, readout) */
 	uint64_t no_stripe[MAX_NO_STRIPE];
 	size_t n_no_stripe;
 } sim_camera_opts;
@@ -46,7 +47,8 @@ typedef struct sim_camera {
 static const char *const camera_keys[] = {
 	"cell",  "camera",	"laser_in_hand", "working_planes", "exposure",
 	"stripe_sigma", "background", "noise", "speckle", "blur", "bits",
-	"hand_noise_mm", "hand_noise_deg", "seed", "no_stripe_poses", "fail_after_frames", NULL,
+	"hand_noise_mm", "hand_noise_deg", "seed", "no_stripe_poses", "fail_after_frames",
+	"frame_time_s", NULL,
 };
 
 static int parse_opts(const lc_driver_env *env, sim_camera_opts *o, lc_diag *diag)
@@ -110,6 +112,7 @@ static int parse_opts(const lc_driver_env *env, sim_camera_opts *o, lc_diag *dia
 	o->has_hand_noise_deg = has_deg;
 	LC_TRY(lc_config_opt_u64(d, m, OPT_PATH, "seed", &o->seed, diag));
 	LC_TRY(lc_config_opt_u64(d, m, OPT_PATH, "fail_after_frames", &o->fail_after_frames, diag));
+	LC_TRY(lc_config_opt_double(d, m, OPT_PATH, "frame_time_s", 0, 10, &o->frame_time_s, diag));
 
 	yaml_node_t *ns = lc_yaml_map_get(d, m, "no_stripe_poses");
 	if (ns) {
@@ -226,6 +229,7 @@ static int sim_capture(void *state, double not_before, lc_frame *frame, lc_diag 
 	frame->image.owned = 0; /* the driver's buffer: the caller must not free it */
 	frame->timestamp = ts;
 	frame->sequence = c->frames++;
+	lc_sleep_until(ts + c->o.frame_time_s); /* a real camera's exposure and readout */
 	return 0;
 }
 
