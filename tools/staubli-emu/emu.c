@@ -854,6 +854,13 @@ int main(int argc, char **argv)
 	}
 	logf_(e, "staubli-emu %s ready: reach %.0f mm, settle %.3f s, speed limit %.0f mm/s%s", LC_VERSION,
 	      e->reach, e->settle_s, e->speed_limit, e->have_box ? ", workspace box" : "");
+	/* the log's times are seconds since t_start: tests compare them with their
+	 * own clock (bash's $EPOCHREALTIME) through these */
+	struct timespec rt;
+	clock_gettime(CLOCK_REALTIME, &rt);
+	double mono = now_s();
+	logf_(e, "clock: at %.6f CLOCK_MONOTONIC %.6f s, CLOCK_REALTIME %.6f s", mono - e->t_start, mono,
+	      (double)rt.tv_sec + rt.tv_nsec * 1e-9);
 
 	while (!quit) {
 		double t = now_s();
