@@ -232,9 +232,15 @@ static int sim_stop(void *state)
 	if (t < r->t_end) {
 		lc_rigid here;
 		pose_at(r, t, &here);
+		/* what the emulator's log says of a real STOP, for the tests */
+		LC_LOG(LC_LOG_INFO, "sim robot: STOP during move %llu, %.3f s before it would have settled; "
+		       "arm halted at [%.3f %.3f %.3f]", (unsigned long long)r->moves, r->t_end - t, here.t[0],
+		       here.t[1], here.t[2]);
 		r->from = r->to = here;
 		r->t_start = r->t_end = t;
 		r->move_s = 0;
+	} else if (!r->stopped) {
+		LC_LOG(LC_LOG_INFO, "sim robot: STOP at rest after move %llu", (unsigned long long)r->moves);
 	}
 	lc_sim_world_arm_laser(r->world, 0);
 	r->stopped = 1;

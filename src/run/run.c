@@ -95,9 +95,11 @@ static int laser(run *r, int on, lc_diag *why)
 static void make_safe(run *r)
 {
 	if (r->rob) {
-		/* on a stop request the watcher does it (once: a second STOP would
-		 * only add a round trip) */
-		if (!(r->watch.started && lc_stop_watch_requested(&r->watch)))
+		/* on a stop request the watcher has done it or is doing it: wait for
+		 * it (one STOP, not two); without a watcher, or one that did not get
+		 * to it, here */
+		lc_stop_watch_fini(&r->watch);
+		if (!atomic_load(&r->watch.fired))
 			r->rob_ops->stop(r->rob);
 		r->pos.laser_on = 0;
 		tell(r);

@@ -50,8 +50,8 @@ static void *watch_main(void *arg)
 		int n = poll(p, 2, w->should_abort || p[0].fd < 0 ? POLL_MS : -1);
 		if (n < 0 && errno != EINTR)
 			break;
-		if (p[1].revents)
-			return NULL;
+		/* the request first: a run that saw it may end (and write quit)
+		 * before this thread wakes; the robot is stopped all the same */
 		if (lc_stop_requested(w->stop) || polled_abort(w)) {
 			lc_stop_request(w->stop); /* a polled abort becomes the request */
 			w->t_request = w->stop->t_request;
@@ -63,6 +63,8 @@ static void *watch_main(void *arg)
 			       w->stop_rc < 0 ? " (the link did not confirm it)" : "");
 			return NULL;
 		}
+		if (p[1].revents)
+			return NULL;
 	}
 	return NULL;
 }

@@ -35,7 +35,8 @@ int lc_stop_watch_start(lc_stop_watch *w, const lc_robot_ops *ops, void *rob, lc
 /* A stop was requested (the run must not switch the laser on, capture or
  * append from now on). */
 int lc_stop_watch_requested(lc_stop_watch *w);
-/* Ends the thread (waiting for a stop() in progress); then frees. */
+/* Ends the thread (waiting for a stop() in progress; a request that came
+ * before it is carried out first), then frees; a second call does nothing. */
 void lc_stop_watch_fini(lc_stop_watch *w);
 
 #endif
