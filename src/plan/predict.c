@@ -190,8 +190,12 @@ int lc_plan_optimise(const lc_config *cfg, const lc_noise_model *noise, const lc
 			fbest = f, memcpy(best, x, sizeof best);
 	}
 	lc_plan_free(&s.plan);
-	if (!isfinite(fbest))
-		return lc_fail(diag, LC_EDEGENERATE, "plan optimisation: no feasible, determined plan found");
+	if (!isfinite(fbest)) {
+		lc_fail(diag, LC_EDEGENERATE, "plan optimisation: no feasible, determined plan found");
+		if (diag)
+			lc_plan_degenerate_hint(cfg, diag);
+		return LC_EDEGENERATE;
+	}
 
 	lc_plan_shape po;
 	shape_of(&s, best, &po);
@@ -229,16 +233,18 @@ int lc_plan_build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *
 	int rc;
 	if (cfg->plan.optimise) {
 		rc = lc_plan_optimise(cfg, &nm, NULL, plan, pred, NULL, diag);
-	} else {
-		LC_TRY(lc_plan_build_default(cfg, plan, diag));
+	} else if ((rc = lc_plan_build_default(cfg, plan, diag)) == 0) {
 		lc_diag why = { "" };
 		if ((rc = lc_predict_plan(&cfg->nominal, plan, &nm, 0, pred, &why)) < 0) {
 			lc_plan_free(plan);
 			lc_fail(diag, rc, "%s", why.msg);
+			if (rc == LC_EDEGENERATE && diag)
+				lc_plan_degenerate_hint(cfg, diag); /* the way out (src/plan/way_out.c) */
 		}
 	}
-	/* A plan that cannot determine the cell is the configuration's plan
-	 * refused before anything moves: a configuration error. */
+	/* A plan that cannot determine the cell (or whose stripes leave the
+	 * view at a fixed step_mm) is the configuration's plan refused before
+	 * anything moves: a configuration error. */
 	if (rc == LC_EDEGENERATE)
 		return LC_EINVAL;
 	return rc;

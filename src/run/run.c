@@ -329,7 +329,9 @@ static int move_and_settle(run *r, size_t i, lc_rigid *actual, double *t_settled
 	double t0 = lc_monotonic_s();
 	int rc = r->rob_ops->move(r->rob, &p->hand, r->plan.speed_mm_s, &why);
 	if (rc < 0)
-		return lc_fail(diag, lc_driver_error(rc), "robot: move: %s", why.msg);
+		return lc_fail(diag, lc_driver_error(rc),
+			       "robot: move to pose %zu (plane %d, group %d, direction %d, step %d): %s", i,
+			       p->plane, p->group, p->direction, p->step, why.msg);
 	rc = r->rob_ops->wait_settled(r->rob, r->cfg->plan.settle_timeout_s, &why);
 	if (rc < 0)
 		return lc_fail(diag, lc_driver_error(rc), "robot: waiting to settle: %s", why.msg);
