@@ -38,6 +38,8 @@
 #   step_mm: auto                         > 0, or auto: as long as the view and envelope allow
 #   speed_mm_s: 50                        > 0, <= safety.max_speed_mm_s (default min(50, that))
 #   settle_timeout_s: 10                  > 0
+#   angular_speed_deg_s: 90               1..1000: orientation change, for --plan's predicted robot time
+#   settle_s: 0.3                         0..60: settling expected after a move, for the same
 #   laser_off_frame: true                 also capture a laser-off frame per pose
 #   capture_retries: 2                    0..100: a frame without a stripe is retried, then skipped
 #   optimise: false                       the motion shape (laser tilt, stripe azimuth, step, directions)

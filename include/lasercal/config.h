@@ -34,6 +34,10 @@ typedef struct lc_plan_config {
 	double step_mm;        /* 0 = as long as the field of view and the envelope allow */
 	double speed_mm_s;     /* linear speed of every move */
 	double settle_timeout_s;
+	/* the predicted robot time (lasercal/plan.h): the wrist's speed of
+	 * orientation change and the settling expected after each move */
+	double angular_speed_deg_s;
+	double settle_s;
 	int laser_off_frame;   /* also capture a laser-off frame per pose */
 	int capture_retries;   /* a frame without a stripe is retried this often, then skipped */
 	int optimise;          /* choose the motion shape that minimises the predicted error */

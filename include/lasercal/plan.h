@@ -100,6 +100,27 @@ int lc_plan_copy_poses(const lc_plan *src, const size_t *idx, size_t n, lc_plan 
 #define lc_plan_copy(src, dst, diag) lc_plan_copy_poses((src), NULL, (src)->n, (dst), (diag))
 void lc_plan_free(lc_plan *plan);
 
+/* The robot time a plan costs (src/plan/robot_time.c): each move along a
+ * straight line at speed_mm_s, or longer when its orientation change (the
+ * rotation angle between the two hand poses) needs more at angular_deg_s,
+ * then settle_s. From the first pose on (the approach to it is not known
+ * before the run); an operator's plane changes are not counted. */
+typedef struct lc_motion_model {
+	double speed_mm_s;
+	double angular_deg_s;
+	double settle_s;
+} lc_motion_model;
+typedef struct lc_robot_time {
+	double travel_s, settle_s, total_s;
+	int plane_changes; /* moves across a plane change (their operator time not counted) */
+} lc_robot_time;
+/* cfg->plan's angular speed and settling, plan's speed. */
+void lc_motion_model_of_config(const lc_config *cfg, const lc_plan *plan, lc_motion_model *m);
+/* The rotation angle of Ra^T Rb (deg, 0..180). */
+double lc_rotation_angle_deg(const double Ra[9], const double Rb[9]);
+double lc_move_time_s(const lc_rigid *a, const lc_rigid *b, const lc_motion_model *m);
+void lc_plan_robot_time(const lc_plan *plan, const lc_motion_model *m, lc_robot_time *out);
+
 #ifdef __cplusplus
 }
 #endif

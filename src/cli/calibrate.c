@@ -266,6 +266,16 @@ int lc_cmd_plan(int argc, char **argv)
 	printf("# noise assumed: %.3g px per stripe point, hand %.3g mm, %.3g deg per axis%s\n", nm.pixel_sigma,
 	       nm.hand_sigma_mm, nm.hand_sigma_deg, cfg.plan.optimise ? "; shape optimised" : "");
 	lc_prediction_print(stdout, &pred);
+	lc_motion_model mm;
+	lc_robot_time rt;
+	lc_motion_model_of_config(&cfg, &plan, &mm);
+	lc_plan_robot_time(&plan, &mm, &rt);
+	printf("# predicted robot time: %.0f s (%.1f s travel, %.1f s settling) at %.0f mm/s, %.0f deg/s, %.2f s "
+	       "settling a pose (plan.angular_speed_deg_s, plan.settle_s); from the first pose", rt.total_s,
+	       rt.travel_s, rt.settle_s, mm.speed_mm_s, mm.angular_deg_s, mm.settle_s);
+	if (cfg.plane_change == LC_PLANE_CHANGE_OPERATOR && rt.plane_changes)
+		printf(", the operator's time at %d plane change(s) not counted", rt.plane_changes);
+	putchar('\n');
 	printf("# every pose is inside the safety envelope; nothing was moved\n");
 	lc_plan_free(&plan);
 	lc_config_free(&cfg);

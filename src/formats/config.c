@@ -522,7 +522,8 @@ int lc_config_check_drivers(lc_config *cfg, int *unchecked, lc_diag *diag)
 
 static const char *const plan_keys[] = { "groups", "directions", "steps", "step_mm",
 					 "speed_mm_s", "settle_timeout_s", "laser_off_frame",
-					 "capture_retries", "optimise", "pixel_sigma", NULL };
+					 "capture_retries", "optimise", "pixel_sigma", "angular_speed_deg_s",
+					 "settle_s", NULL };
 
 static int parse_plan(lc_yaml_doc *d, yaml_node_t *map, lc_plan_config *p, lc_diag *diag)
 {
@@ -532,6 +533,8 @@ static int parse_plan(lc_yaml_doc *d, yaml_node_t *map, lc_plan_config *p, lc_di
 	p->step_mm = 0;
 	p->speed_mm_s = 0; /* filled in from the safety limit if absent */
 	p->settle_timeout_s = 10;
+	p->angular_speed_deg_s = 90;
+	p->settle_s = 0.3;
 	p->laser_off_frame = 1;
 	p->capture_retries = 2;
 	p->optimise = 0;
@@ -570,6 +573,8 @@ static int parse_plan(lc_yaml_doc *d, yaml_node_t *map, lc_plan_config *p, lc_di
 			return cfail(d, to, diag, "key 'plan.settle_timeout_s': %g, must be > 0",
 				     p->settle_timeout_s);
 	}
+	LC_TRY(lc_config_opt_double(d, map, "plan", "angular_speed_deg_s", 1, 1000, &p->angular_speed_deg_s, diag));
+	LC_TRY(lc_config_opt_double(d, map, "plan", "settle_s", 0, 60, &p->settle_s, diag));
 	LC_TRY(lc_config_opt_bool(d, map, "plan", "laser_off_frame", &p->laser_off_frame, diag));
 	LC_TRY(lc_config_opt_int(d, map, "plan", "capture_retries", 0, 100, &p->capture_retries, diag));
 	LC_TRY(lc_config_opt_bool(d, map, "plan", "optimise", &p->optimise, diag));

@@ -111,6 +111,14 @@ for tr in tcp pty; do
 	check "$tr: same positioning errors as in-process (0.01 mm)" same_errors $tr-ok.log ref.log
 	pos_errs $tr-ok.log | sed "s/^/     $tr plane /"
 	check "$tr: 90 samples recorded" test "$(samples $tr-ok-ds)" -eq 90
+	# --plan's predicted travel (issue 21) against the emulator's own move
+	# durations from pose 1 on (at --time-scale 20: times 20)
+	pred=$("$LASERCALD" --plan -c $tr-ok.yaml | sed -n 's/^# predicted robot time: .* (\([0-9.]*\) s travel.*/\1/p')
+	emu_travel=$(awk '/move [0-9]+ started/ { if (n++) { d = $0; sub(/.*started \(/, "", d); sub(/ s\).*/, "", d); s += d } }
+		END { printf "%.2f", 20 * s }' $tr-ok.emu.log)
+	echo "     $tr: predicted travel ${pred:-?} s, the emulator's ${emu_travel} s"
+	check "$tr: --plan's predicted travel within 5 % of the emulator's" \
+		awk -v p="${pred:-0}" -v e="$emu_travel" 'BEGIN { exit !(e > 0 && p > 0.95 * e && p < 1.05 * e) }'
 	check "$tr: laser off at the end" test "$(last_laser $tr-ok.emu.log)" = 0
 
 	start_emu $tr $tr-drop --drop MOVL:40 --corrupt POSE:50 --garbage WAIT:60
