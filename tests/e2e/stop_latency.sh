@@ -233,8 +233,11 @@ one_case() {
 # Each request and each point at least once, both transports; a stop in the
 # settling after move 2 shows the first pose's sample kept (later moves are
 # too short, ~0.3 s, to aim 1 s into one). ~40 s on 2 idle cores.
-# CASES="tcp:capture:1:abort ..." runs those only.
-for c in ${CASES:-tcp:moving:1:TERM tcp:moving:1:abort tcp:settle:2:INT tcp:capture:1:abort pty:moving:1:INT}; do
+# CASES="tcp:capture:1:abort ..." runs those only; under the sanitizers
+# (LASERCAL_SAN_QUICK, make check-san) three cases and one sim case.
+all_cases="tcp:moving:1:TERM tcp:moving:1:abort tcp:settle:2:INT tcp:capture:1:abort pty:moving:1:INT"
+[ -n "${LASERCAL_SAN_QUICK:-}" ] && all_cases="tcp:moving:1:TERM tcp:capture:1:abort pty:moving:1:INT"
+for c in ${CASES:-$all_cases}; do
 	IFS=: read -r tr point m req <<<"$c"
 	n_case=$((n_case + 1))
 	for try in 1 2 3; do
@@ -278,7 +281,10 @@ sim_case() { # REQUEST POINT(moving|settle)
 		test -n "$ds" -a "$(grep -c '^  - plane:' "$ds/dataset.yaml")" -eq $kept -a "$(ls "$ds/frames" | wc -l)" -eq $kept
 	sed -n 's/.*\(stop requested: .*\)/     '"$name"': \1/p' "$name.log"
 }
-if [ -z "${CASES:-}" ] || [ -n "${SIM:-}" ]; then sim_case TERM moving; sim_case INT settle; fi
+if [ -z "${CASES:-}" ] || [ -n "${SIM:-}" ]; then
+	sim_case TERM moving
+	[ -n "${LASERCAL_SAN_QUICK:-}" ] || sim_case INT settle
+fi
 
 echo
 echo "request -> STOP at the emulator (its log; the request as the test sent it, so with a signal's"
