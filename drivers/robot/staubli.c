@@ -330,16 +330,20 @@ static int st_wait(void *state, double timeout_s, lc_diag *diag)
 	for (;;) {
 		if (atomic_load(&s->stops) != stops)
 			return lc_fail(diag, LC_EABORTED, "staubli %s: stopped while the arm was moving", s->where);
-		double slice = fmin(t_end - lc_monotonic_s(), WAIT_SLICE_S);
+		/* the last slice goes out at the deadline: a slice whose reply
+		 * came late (a retry answered from the controller's cache) does
+		 * not make an arm that has settled meanwhile time out */
+		double left = t_end - lc_monotonic_s();
+		double slice = fmax(fmin(left, WAIT_SLICE_S), 0.001);
 		char body[32] = "WAIT";
-		LC_TRY(lc_link_put_num(body, sizeof body, fmax(slice, 0.001), 3));
+		LC_TRY(lc_link_put_num(body, sizeof body, slice, 3));
 		lc_link_reply r;
-		LC_TRY(motion_request(s, body, fmax(slice, 0.001), REQ_PLAIN, &r, diag));
+		LC_TRY(motion_request(s, body, slice, REQ_PLAIN, &r, diag));
 		if (r.ok) {
 			atomic_store(&s->in_motion, 0);
 			return 0;
 		}
-		if (r.code != LC_LINK_TIMEOUT || lc_monotonic_s() >= t_end)
+		if (r.code != LC_LINK_TIMEOUT || left <= slice)
 			return er_fail(s, &r, "WAIT", diag);
 	}
 }
