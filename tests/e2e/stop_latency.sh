@@ -12,8 +12,9 @@
 #   - nothing recorded after the request: the samples of the poses before the
 #     stopped one are kept, with their frames, and no other frame is there.
 # A request that a loaded machine sent after the phase it aims at (seen on the
-# emulator's clock, through its clock line) is tried again; it is not a
-# failure. Printed, not asserted: request -> STOP at the emulator, and the
+# emulator's clock, through its clock line) is tried again, up to 3 times, then
+# that case is skipped and said so; it is not a failure (the test fails when
+# no case at all could be aimed). Printed, not asserted: request -> STOP at the emulator, and the
 # daemon's STOP round trip (its log), the numbers doc/reliability.md quotes.
 set -u
 BUILD=${BUILD:-build}
@@ -137,6 +138,7 @@ wait_point() {
 
 table=()
 n_case=0
+missed=0 aimed=0
 # one_case TRANSPORT POINT MOVE REQUEST(TERM|INT|abort) TRY: returns 2 when
 # the request came after the phase it aimed at (a loaded machine): try again
 one_case() {
@@ -181,9 +183,13 @@ one_case() {
 	if ! awk -v a="$treq" -v b="$bound_end" 'BEGIN { exit !(a < b) }'; then
 		echo "     $name: the request came after $phase (this machine is slow)"
 		[ "$try" -lt 3 ] && return 2
-		check "$name: the request came before $phase in 3 tries" false
+		# a machine this loaded cannot aim at the phase: not a failure of
+		# the daemon; the test fails only when no case could be aimed
+		echo "skip - $name: could not send the request before $phase in 3 tries"
+		missed=$((missed + 1))
 		return
 	fi
+	aimed=$((aimed + 1))
 	tstop=$(t_of 'STOP received' "$log")
 	check "$name: the emulator got STOP" test -n "$tstop"
 	[ -n "$tstop" ] || return
@@ -286,6 +292,8 @@ if [ -z "${CASES:-}" ] || [ -n "${SIM:-}" ]; then
 	[ -n "${LASERCAL_SAN_QUICK:-}" ] || sim_case INT settle
 fi
 
+[ -n "${CASES:-}" ] && [ "$CASES" = " " ] ||
+	check "at least one emulator case was aimed ($aimed aimed, $missed could not be on this machine)" test "$aimed" -gt 0
 echo
 echo "request -> STOP at the emulator (its log; the request as the test sent it, so with a signal's"
 echo "delivery or lasercalctl's start), and in the daemon: the wait for the request in flight, STOP's"
