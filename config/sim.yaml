@@ -44,6 +44,8 @@
 #   step_mm: auto                         > 0, or auto: as long as the view and envelope allow
 #   speed_mm_s: 50                        > 0, <= safety.max_speed_mm_s (default min(50, that))
 #   settle_timeout_s: 10                  > 0
+#   angular_speed_deg_s: 90               1..1000: orientation change, for --plan's predicted robot time
+#   settle_s: 0.3                         0..60: settling expected after a move, for the same
 #   laser_off_frame: true                 also capture a laser-off frame per pose (the detector
 #                                         sees the difference; the dataset keeps both)
 #   capture_retries: 2                    0..100: a frame without a stripe is retried, then skipped
@@ -108,6 +110,8 @@
 #                                         stripe is hidden, as if occluded (tests of the retry path)
 #   fail_after_frames: 0                  fault injection: after N frames every capture fails as
 #                                         a vanished device does (exit 3); 0 = never
+#   frame_time_s: 0.0                     a capture takes at least this long (s), as a real
+#                                         camera's exposure and readout do
 # Camera driver "files" options: replays recorded frames (PGM/PPM/PNG/JPEG) in name order.
 #   dir: PATH                             required
 #   loop: false                           start again after the last frame (else an error)

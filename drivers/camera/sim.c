@@ -30,6 +30,7 @@ typedef struct sim_camera_opts {
 	double hand_noise_mm, hand_noise_deg;
 	uint64_t seed;
 	uint64_t fail_after_frames; /* 0: never; else capture fails like a vanished device */
+	double frame_time_s;        /* a capture takes at least this long (exposure, readout) */
 	uint64_t no_stripe[MAX_NO_STRIPE];
 	size_t n_no_stripe;
 } sim_camera_opts;
@@ -41,12 +42,18 @@ typedef struct sim_camera {
 	lc_image img;
 	lc_polyline pl;
 	uint64_t frames;
+	/* the noise of a frame is drawn from (seed, pose, capture at that pose):
+	 * a run resumed, or one with an extra capture elsewhere, sees the same
+	 * frames at the same poses */
+	uint64_t noise_pose, at_pose;
+	int have_noise_pose;
 } sim_camera;
 
 static const char *const camera_keys[] = {
 	"cell",  "camera",	"laser_in_hand", "working_planes", "exposure",
 	"stripe_sigma", "background", "noise", "speckle", "blur", "bits",
-	"hand_noise_mm", "hand_noise_deg", "seed", "no_stripe_poses", "fail_after_frames", NULL,
+	"hand_noise_mm", "hand_noise_deg", "seed", "no_stripe_poses", "fail_after_frames",
+	"frame_time_s", NULL,
 };
 
 static int parse_opts(const lc_driver_env *env, sim_camera_opts *o, lc_diag *diag)
@@ -110,6 +117,7 @@ static int parse_opts(const lc_driver_env *env, sim_camera_opts *o, lc_diag *dia
 	o->has_hand_noise_deg = has_deg;
 	LC_TRY(lc_config_opt_u64(d, m, OPT_PATH, "seed", &o->seed, diag));
 	LC_TRY(lc_config_opt_u64(d, m, OPT_PATH, "fail_after_frames", &o->fail_after_frames, diag));
+	LC_TRY(lc_config_opt_double(d, m, OPT_PATH, "frame_time_s", 0, 10, &o->frame_time_s, diag));
 
 	yaml_node_t *ns = lc_yaml_map_get(d, m, "no_stripe_poses");
 	if (ns) {
@@ -183,6 +191,20 @@ static void sim_frame_size(void *state, int *width, int *height)
 	*height = c->o.truth.camera.height;
 }
 
+/* Which noise this frame gets: the pose's index and the capture's number at
+ * that pose (frames before the arm has been anywhere: their own stream). */
+static uint64_t noise_stream(sim_camera *c, const lc_sim_scene *sc)
+{
+	if (!sc->have_arm)
+		return UINT64_C(1) << 63 | c->frames;
+	if (!c->have_noise_pose || sc->pose != c->noise_pose) {
+		c->noise_pose = sc->pose;
+		c->at_pose = 0;
+		c->have_noise_pose = 1;
+	}
+	return sc->pose << 12 | (c->at_pose++ & 0xfff);
+}
+
 static int sim_capture(void *state, double not_before, lc_frame *frame, lc_diag *diag)
 {
 	sim_camera *c = state;
@@ -219,13 +241,14 @@ static int sim_capture(void *state, double not_before, lc_frame *frame, lc_diag 
 		.noise = c->o.noise,
 		.blur = c->o.blur,
 		.speckle = c->o.speckle,
-		.seed = lc_sim_seed_mix(c->o.seed, c->frames, 0x6672616du),
+		.seed = lc_sim_seed_mix(c->o.seed, noise_stream(c, &sc), 0x6672616du),
 	};
 	LC_TRY(lc_render_finish(&c->cv, &ro, &c->img, diag));
 	frame->image = c->img;
 	frame->image.owned = 0; /* the driver's buffer: the caller must not free it */
 	frame->timestamp = ts;
 	frame->sequence = c->frames++;
+	lc_sleep_until(ts + c->o.frame_time_s); /* a real camera's exposure and readout */
 	return 0;
 }
 

@@ -19,13 +19,15 @@
 #include "lasercal/result.h"
 #include "lasercal/resume.h"
 #include "lasercal/run.h"
+#include "lasercal/stop.h"
 
-static volatile sig_atomic_t stop_requested;
+/* SIGINT/SIGTERM: the run's stop watcher stops the robot at once. */
+static lc_stop stop_request;
 
 static void on_signal(int sig)
 {
 	(void)sig;
-	stop_requested = 1;
+	lc_stop_request(&stop_request);
 }
 
 typedef struct cli_ctx {
@@ -33,12 +35,6 @@ typedef struct cli_ctx {
 	int quiet;
 	size_t last_logged;
 } cli_ctx;
-
-static int cli_should_abort(void *ctx)
-{
-	(void)ctx;
-	return stop_requested;
-}
 
 static void cli_progress(void *ctx, const lc_run_progress *p)
 {
@@ -74,7 +70,7 @@ static int cli_confirm_plane(void *ctx, int plane, int n_planes)
 	fprintf(stderr, "\nPlane change: put the working plane in pose %d of %d, then press Enter "
 		"(or type 'abort'): ", plane + 1, n_planes);
 	fflush(stderr);
-	if (!fgets(line, sizeof line, stdin) || stop_requested || !strncmp(line, "abort", 5)) {
+	if (!fgets(line, sizeof line, stdin) || lc_stop_requested(&stop_request) || !strncmp(line, "abort", 5)) {
 		fprintf(stderr, "\n");
 		return -1;
 	}
@@ -188,19 +184,25 @@ int lc_cmd_calibrate(int argc, char **argv)
 		fflush(stdout);
 	}
 
+	lc_diag diag = { "" };
+	if (lc_stop_init(&stop_request, &diag) < 0) {
+		LC_LOG(LC_LOG_ERR, "%s", diag.msg);
+		lc_config_free(&cfg);
+		return LC_EXIT_FAILED;
+	}
+	/* no SA_RESTART: a signal also ends the plane-change prompt's read */
 	struct sigaction sa = { .sa_handler = on_signal };
 	sigemptyset(&sa.sa_mask);
 	sigaction(SIGINT, &sa, NULL);
 	sigaction(SIGTERM, &sa, NULL);
 
 	lc_run_hooks hooks = { .ctx = &ctx, .confirm_plane = cli_confirm_plane, .progress = cli_progress,
-			       .should_abort = cli_should_abort };
+			       .stop = &stop_request };
 	lc_run_outcome *out = calloc(1, sizeof *out);
 	if (!out) {
 		lc_config_free(&cfg);
 		return LC_EXIT_FAILED;
 	}
-	lc_diag diag = { "" };
 	int rc = lc_run_calibration(&cfg, &opt, &hooks, out, &diag);
 	if (ctx.tty && !ctx.quiet)
 		fputc('\n', stderr);
@@ -272,6 +274,16 @@ int lc_cmd_plan(int argc, char **argv)
 			       : "typical figures: the config states no robot accuracy, the solve will estimate it",
 	       cfg.plan.optimise ? "; shape optimised" : "");
 	lc_prediction_print(stdout, &pred);
+	lc_motion_model mm;
+	lc_robot_time rt;
+	lc_motion_model_of_config(&cfg, &plan, &mm);
+	lc_plan_robot_time(&plan, &mm, &rt);
+	printf("# predicted robot time: %.0f s (%.1f s travel, %.1f s settling) at %.0f mm/s, %.0f deg/s, %.2f s "
+	       "settling a pose (plan.angular_speed_deg_s, plan.settle_s); from the first pose", rt.total_s,
+	       rt.travel_s, rt.settle_s, mm.speed_mm_s, mm.angular_deg_s, mm.settle_s);
+	if (cfg.plane_change == LC_PLANE_CHANGE_OPERATOR && rt.plane_changes)
+		printf(", the operator's time at %d plane change(s) not counted", rt.plane_changes);
+	putchar('\n');
 	printf("# every pose is inside the safety envelope; nothing was moved\n");
 	lc_plan_free(&plan);
 	lc_config_free(&cfg);
