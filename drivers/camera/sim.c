@@ -42,11 +42,6 @@ typedef struct sim_camera {
 	lc_image img;
 	lc_polyline pl;
 	uint64_t frames;
-	/* the noise of a frame is drawn from (seed, pose, capture at that pose):
-	 * a run resumed, or one with an extra capture elsewhere, sees the same
-	 * frames at the same poses */
-	uint64_t noise_pose, at_pose;
-	int have_noise_pose;
 } sim_camera;
 
 static const char *const camera_keys[] = {
@@ -191,18 +186,16 @@ static void sim_frame_size(void *state, int *width, int *height)
 	*height = c->o.truth.camera.height;
 }
 
-/* Which noise this frame gets: the pose's index and the capture's number at
- * that pose (frames before the arm has been anywhere: their own stream). */
-static uint64_t noise_stream(sim_camera *c, const lc_sim_scene *sc)
+/* Which noise this frame gets: the pose's index and the laser's state (frames
+ * before the arm has been anywhere: their own stream). So a run resumed, a
+ * pre-flight frame or a feeder that renders each pose laser on and off, as
+ * often as it likes, sees the frames an uninterrupted in-process run sees at
+ * the same poses; a capture again at the same pose sees the same frame. */
+static uint64_t noise_stream(const sim_camera *c, const lc_sim_scene *sc)
 {
 	if (!sc->have_arm)
 		return UINT64_C(1) << 63 | c->frames;
-	if (!c->have_noise_pose || sc->pose != c->noise_pose) {
-		c->noise_pose = sc->pose;
-		c->at_pose = 0;
-		c->have_noise_pose = 1;
-	}
-	return sc->pose << 12 | (c->at_pose++ & 0xfff);
+	return sc->pose << 1 | (uint64_t)(sc->laser_on != 0);
 }
 
 static int sim_capture(void *state, double not_before, lc_frame *frame, lc_diag *diag)

@@ -297,7 +297,10 @@ Vector3d pencil_point(const std::vector<const Stripe *> &st, double *ss)
 	for (size_t i = 0; i < st.size(); i++)
 		L.row(Eigen::Index(i)) = st[i]->line.transpose();
 	Eigen::JacobiSVD<MatrixXd> svd(L, Eigen::ComputeFullV);
-	*ss = svd.singularValues()(2) * svd.singularValues()(2);
+	// fewer than three lines (a group cut short): they meet exactly, and
+	// the singular values stop short of the third
+	const auto &sv = svd.singularValues();
+	*ss = sv.size() > 2 ? sv(2) * sv(2) : 0.0;
 	return svd.matrixV().col(2);
 }
 

@@ -45,11 +45,16 @@ start_cam() { # arv-fake-gv-camera-0.8 options...
 kill_part() {
 	start_cam || return 1
 	camera_yaml kill.yaml "device: $ID" "size: [640, 480]" "timeout: 0.5"
-	sed -i -e 's/^  groups: 3$/  groups: 2/' -e 's/^  steps: 3$/  steps: 1/' -e 's/^  capture_retries: 2$/  capture_retries: 0/' kill.yaml
+	# the arm takes its time (moves at the plan's speed, 1 s settling), so the
+	# camera dies between the run's pre-flight frame and the first pose's
+	sed -i -e 's/^  groups: 3$/  groups: 2/' -e 's/^  steps: 3$/  steps: 1/' -e 's/^  capture_retries: 2$/  capture_retries: 0/' \
+		-e 's/^    motion_time: false /    motion_time: true /' -e 's/^    settle_s: 0.0/    settle_s: 1.0/' kill.yaml
+	grep -q '^    motion_time: true' kill.yaml || { echo "kill.yaml: the sim robot's motion_time not set"; return 1; }
 	"$LASERCALD" --calibrate -c kill.yaml -o kill.result.yaml --dataset kill-ds >kill.out 2>&1 </dev/null &
 	local run_pid=$! i rc
 	for ((i = 0; i < 200; i++)); do
-		grep -q 'no stripe after 1 captures; pose skipped' kill.out 2>/dev/null && break
+		# the dataset directory is made after the pre-flight checks, before the first move
+		compgen -G 'kill-ds/*/' >/dev/null && break
 		sleep 0.05
 	done
 	kill -KILL "$cam_pid"

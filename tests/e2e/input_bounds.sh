@@ -94,8 +94,16 @@ check "every sample without points: exit 4 (was 1)" \
 	capped allempty.log 4 "none of the 90 samples has a stripe" "$LASERCALD" --solve allempty -o allempty.yaml
 copy_ds oneempty
 sed -i '0,/^    points: /s/^    points: .*/    points: []/' oneempty/dataset.yaml
-check "one sample without points (its group loses the start pose): exit 4" \
-	capped oneempty.log 4 "the data cannot determine the calibration" "$LASERCALD" --solve oneempty -o oneempty.yaml
+# a missing start pose is no longer fatal (issue 15: any recorded pose is the
+# group's reference): the one empty sample is left out and the cell solved
+check "one sample without points (its group loses the start pose): solved without it, exit 0" \
+	capped oneempty.log 0 "result written to oneempty.yaml" "$LASERCALD" --solve oneempty -o oneempty.yaml
+# a run cut short inside a group (a disk-full run's 41 samples): the last
+# group has one stripe; the solver says what is missing, never crashes
+copy_ds cut41
+awk '/^samples:/ { s = 1 } s && /^  - / { n++ } n <= 41 { print }' DS/dataset.yaml >cut41/dataset.yaml
+check "41 samples, the last group cut to one stripe: exit 4 naming the poses to record" \
+	capped cut41.log 4 "record another hand orientation" "$LASERCALD" --solve cut41 -o cut41.yaml --no-report
 "$LASERCALD" --solve DS -o prev.yaml -q --no-report >prev.log 2>&1
 cp prev.yaml prev.copy
 # A result that cannot be written: files limited to 1 KiB (SIGXFSZ ignored: EFBIG)
