@@ -462,12 +462,17 @@ static void *must_open(const char *text)
 	return st;
 }
 
-#define assert_msg(diag, s)                                                       \
-	do {                                                                      \
-		if (!strstr((diag).msg, (s)))                                     \
-			print_error("message '%s' lacks '%s'\n", (diag).msg, (s)); \
-		assert_non_null(strstr((diag).msg, (s)));                        \
-	} while (0)
+/* A function, not a macro: GCC 12 at -O2 under -fsanitize sees a path on
+ * which a table's string is NULL and fails the build on the '%s'. */
+static void assert_msg_in(const char *msg, const char *want)
+{
+	const char *m = msg ? msg : "(null)", *w = want ? want : "(null)";
+	if (!want || !strstr(m, w))
+		print_error("message '%s' lacks '%s'\n", m, w);
+	assert_non_null(want);
+	assert_non_null(strstr(m, w));
+}
+#define assert_msg(diag, s) assert_msg_in((diag).msg, (s))
 
 static double mono_now(void)
 {
