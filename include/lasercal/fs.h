@@ -19,6 +19,12 @@ char *lc_path_join(const char *dir, const char *name);
  * DIR the component that failed; errno kept) or LC_ENOMEM. */
 int lc_mkdir_p(const char *path, mode_t mode, lc_diag *diag);
 
+/* mkdir ROOT/STAMP, or ROOT/STAMP-N when that is taken (ROOT made first):
+ * N one above the highest in use (names sort in creation order, a removed
+ * name is not reused). The path in DIR (LEN bytes). LC_EIO naming the
+ * directory. */
+int lc_mkdir_unique(const char *root, const char *stamp, char *dir, size_t len, lc_diag *diag);
+
 #ifdef __cplusplus
 }
 #endif

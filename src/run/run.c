@@ -167,23 +167,12 @@ static void run_close(run *r)
 	free(r->pred);
 }
 
-/* ROOT/<UTC time>, made unique with a suffix when two runs start in one second. */
+/* ROOT/<UTC time>, unique (lc_mkdir_unique). */
 static int make_dataset_dir(const char *root, char *dir, size_t len, lc_diag *diag)
 {
-	LC_TRY(lc_mkdir_p(root, 0755, diag));
 	char stamp[32];
 	lc_utc_stamp(stamp, sizeof stamp);
-	for (int k = 0; k < 100; k++) {
-		if (k == 0)
-			snprintf(dir, len, "%s/%s", root, stamp);
-		else
-			snprintf(dir, len, "%s/%s-%d", root, stamp, k);
-		if (mkdir(dir, 0755) == 0)
-			return 0;
-		if (errno != EEXIST)
-			return lc_fail(diag, LC_EIO, "%s: cannot create: %s", dir, strerror(errno));
-	}
-	return lc_fail(diag, LC_EIO, "%s: too many runs in one second", root);
+	return lc_mkdir_unique(root, stamp, dir, len, diag);
 }
 
 /* The driver owns frame memory until its next capture: keep a copy. */

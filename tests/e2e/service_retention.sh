@@ -71,10 +71,9 @@ check "what cannot go over the budget is said" grep -q 'retention: the datasets 
 # ---- a real calibration: current.yaml.prev and the .dataset link ----
 policy "keep_runs: 1" >one.yaml
 check "SIGHUP: keep_runs 1" reload one.yaml 2
-# Known (to fix): datasets started within one second are told apart by a
-# "-1" suffix, and retention's "newest" then depends on that ordering; the
-# next run starts in a later second so that this check tests the policy.
-sleep 1.1
+# No pause: when the runs above and this one start in one second, this one's
+# dataset is named above theirs even where retention freed a name (a CI run
+# once reused the freed "<stamp>" and kept the wrong one as newest).
 check "calibrate" bash -c "'$CTL_BIN' --socket '$SOCK' calibrate >/dev/null"
 for ((i = 0; i < 900; i++)); do state_is running || break; sleep 0.1; done
 ctl --json status >st.json

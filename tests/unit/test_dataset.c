@@ -18,6 +18,7 @@
 #include <unistd.h>
 
 #include "lasercal/dataset.h"
+#include "lasercal/fs.h"
 #include "lasercal/model.h"
 #include "lasercal/yaml_util.h"
 #include "test_util.h"
@@ -750,10 +751,51 @@ static void test_large_dataset_is_fast(void **state)
 	rm_tree(dir);
 }
 
+/* Dataset directories of runs started in one second: unique, named in the
+ * order they were made, a removed name not reused (retention and --resume
+ * take the last name as the newest run). */
+static void test_unique_run_dirs(void **state)
+{
+	(void)state;
+	char *root = make_tmpdir("unique"), dir[1024], want[1200];
+	char *sub = lc_path_join(root, "datasets"); /* made by the call */
+	lc_diag d;
+	static const char *const stamp = "20261217T105925Z";
+	static const char *const made[] = { "", "-1", "-2", "-3" };
+	for (int i = 0; i < 3; i++) {
+		assert_int_equal(lc_mkdir_unique(sub, stamp, dir, sizeof dir, &d), 0);
+		snprintf(want, sizeof want, "%s/%s%s", sub, stamp, made[i]);
+		assert_string_equal(dir, want);
+	}
+	/* the first two removed (retention): the next is -3, not the freed name */
+	snprintf(want, sizeof want, "%s/%s", sub, stamp);
+	assert_int_equal(rmdir(want), 0);
+	snprintf(want, sizeof want, "%s/%s-1", sub, stamp);
+	assert_int_equal(rmdir(want), 0);
+	assert_int_equal(lc_mkdir_unique(sub, stamp, dir, sizeof dir, &d), 0);
+	snprintf(want, sizeof want, "%s/%s%s", sub, stamp, made[3]);
+	assert_string_equal(dir, want);
+	/* other names (another second, a stray suffix) do not count */
+	snprintf(want, sizeof want, "%s/%s-x9", sub, stamp);
+	assert_int_equal(mkdir(want, 0755), 0);
+	assert_int_equal(lc_mkdir_unique(sub, "20261217T105926Z", dir, sizeof dir, &d), 0);
+	snprintf(want, sizeof want, "%s/20261217T105926Z", sub);
+	assert_string_equal(dir, want);
+	/* a root that cannot be made: the error names it */
+	char bad[1100];
+	snprintf(bad, sizeof bad, "%s/file", root);
+	write_text(bad, "");
+	snprintf(want, sizeof want, "%s/sub", bad);
+	assert_int_equal(lc_mkdir_unique(want, stamp, dir, sizeof dir, &d), LC_EIO);
+	assert_non_null(strstr(d.msg, bad));
+	free(sub);
+	rm_tree(root);
+}
+
 int main(void)
 {
 	enum { N_BAD = sizeof bad_cases / sizeof bad_cases[0] };
-	struct CMUnitTest tests[N_BAD + 8];
+	struct CMUnitTest tests[N_BAD + 9];
 	size_t n = 0;
 	for (size_t i = 0; i < N_BAD; i++)
 		tests[n++] = (struct CMUnitTest){ bad_cases[i].desc, test_bad_case, NULL, NULL,
@@ -766,5 +808,6 @@ int main(void)
 	tests[n++] = (struct CMUnitTest)cmocka_unit_test(test_number_syntax);
 	tests[n++] = (struct CMUnitTest)cmocka_unit_test(test_mutations);
 	tests[n++] = (struct CMUnitTest)cmocka_unit_test(test_large_dataset_is_fast);
+	tests[n++] = (struct CMUnitTest)cmocka_unit_test(test_unique_run_dirs);
 	return _cmocka_run_group_tests("dataset", tests, n, NULL, NULL);
 }
