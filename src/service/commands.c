@@ -116,7 +116,10 @@ static void cmd_result(svc *s, client *c)
 	sb_printf(&b, ",\"converged\":%s,\"rms_px\":", sol->converged ? "true" : "false");
 	sb_json_num(&b, sol->rms_px);
 	sb_printf(&b, ",\"samples\":%d,\"points\":%d", (int)sol->samples, (int)sol->points);
-	sb_printf(&b, ",\"camera\":{\"image_size\":[%d,%d],\"fu\":", cam->width, cam->height);
+	const char *model = lc_camera_model_name(cam->model);
+	sb_printf(&b, ",\"camera\":{\"model\":");
+	sb_json_str(&b, model ? model : "paper");
+	sb_printf(&b, ",\"image_size\":[%d,%d],\"fu\":", cam->width, cam->height);
 	sb_json_num(&b, cam->fu);
 	sb_printf(&b, ",\"fv\":");
 	sb_json_num(&b, cam->fv);
@@ -134,6 +137,8 @@ static void cmd_result(svc *s, client *c)
 	sb_json_num(&b, cam->p1);
 	sb_printf(&b, ",\"p2\":");
 	sb_json_num(&b, cam->p2);
+	sb_printf(&b, ",\"k3\":");
+	sb_json_num(&b, cam->k3);
 	double zyx[3];
 	lc_rot_to_zyx_deg(k->camera_in_base.R, zyx);
 	sb_printf(&b, "},\"camera_in_base\":{\"zyx_deg\":");

@@ -99,6 +99,7 @@ ds=$(sed -n 's/.*"last_run":{[^}]*"dataset":"\([^"]*\)".*/\1/p' st1.json)
 check "dataset of the run in datasets/ with 90 samples" test "$(samples "$ds")" -eq 90 -a "$(dirname "$ds")" = "$STATE/datasets"
 check "result: exit 0, readable" bash -c "'$CTL_BIN' --socket '$SOCK' result | grep -q '^fit: converged'"
 check "result --json: the path and rms_px" bash -c "'$CTL_BIN' --socket '$SOCK' --json result | grep -q '\"path\":\"$res\".*\"rms_px\":0\\.'"
+check "result --json: the lens model and all its terms (k3 too)" bash -c "'$CTL_BIN' --socket '$SOCK' --json result | grep -q '\"camera\":{\"model\":\"paper\",\"image_size\":\[[0-9]*,[0-9]*\],.*\"p2\":[-0-9.e]*,\"k3\":0},\"camera_in_base\"'"
 
 # ---- 3. a second instance is refused ----
 "$LASERCALD" -n --socket "$tmp/ctl2" --state-dir "$STATE" >second.log 2>&1 </dev/null &
