@@ -34,7 +34,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdarg>
 #include <cstdio>
 #include <map>
 #include <string>
@@ -42,6 +41,7 @@
 
 #include "lasercal/common.h"
 #include "lasercal/log.h"
+#include "solver/geometry.hpp"
 #include "solver/problem.hpp"
 
 namespace lc {
@@ -61,17 +61,6 @@ constexpr size_t kMinGroupPoses = 4;          // a reference and three independe
 constexpr double kMinCrossingSine = 0.02;    // stripes crossing at < ~1.1 deg are skipped
 constexpr double kParallelRatio = 25.0;      // union pencil residual vs. the groups' own
 constexpr double kMaxCrossingRadius = 50.0;  // crossings farther out (normalised) are skipped
-
-std::string strf(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
-std::string strf(const char *fmt, ...)
-{
-	char buf[512];
-	va_list ap;
-	va_start(ap, fmt);
-	vsnprintf(buf, sizeof buf, fmt, ap);
-	va_end(ap);
-	return buf;
-}
 
 // One stripe image.
 struct Stripe {
@@ -169,16 +158,7 @@ Matrix3d mean_rotation(const std::vector<Matrix3d> &Rs)
 	Matrix3d S = Matrix3d::Zero();
 	for (const auto &R : Rs)
 		S += R;
-	Eigen::JacobiSVD<Matrix3d> svd(S, Eigen::ComputeFullU | Eigen::ComputeFullV);
-	Matrix3d D = Matrix3d::Identity();
-	D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() > 0 ? 1 : -1;
-	return svd.matrixU() * D * svd.matrixV().transpose();
-}
-
-double rotation_angle_deg(const Matrix3d &A, const Matrix3d &B)
-{
-	double c = std::clamp(((A.transpose() * B).trace() - 1) / 2, -1.0, 1.0);
-	return std::acos(c) * 180 / M_PI;
+	return nearest_rotation(S);
 }
 
 // Each stripe's translation from the group's mean hand position (step 0);
@@ -556,26 +536,6 @@ int laser_normals(Data *D, Vector3d *nE, std::string *err)
 
 // ---------------------------------------------------------------- step 3 ---
 
-// A = K R with K upper triangular (positive diagonal) and R a rotation, by
-// Gram-Schmidt from the last row; A must have det > 0.
-void rq3(const Matrix3d &A, Matrix3d *K, Matrix3d *R)
-{
-	Vector3d r3 = A.row(2).transpose().normalized();
-	double k22 = A.row(2).norm();
-	double k12 = A.row(1).dot(r3.transpose());
-	Vector3d v2 = A.row(1).transpose() - k12 * r3;
-	double k11 = v2.norm();
-	Vector3d r2 = v2 / k11;
-	double k01 = A.row(0).dot(r2.transpose()), k02 = A.row(0).dot(r3.transpose());
-	Vector3d v1 = A.row(0).transpose() - k01 * r2 - k02 * r3;
-	double k00 = v1.norm();
-	*K << k00, k01, k02, 0, k11, k12, 0, 0, k22;
-	R->row(0) = (v1 / k00).transpose();
-	R->row(1) = r2.transpose();
-	R->row(2) = r3.transpose();
-	*K /= k22;
-}
-
 // Full variant: G = R_BC K^-1 from nB_m^T G v_m = 0, one row per (plane, group).
 int camera_full(const Data &D, Camera *cam, std::string *err)
 {
@@ -826,20 +786,6 @@ std::vector<Vector3d> plane_points(const Data &D, const Camera &cam, const Place
 }
 
 // a = (n . c) n of the least-squares plane through the points.
-Vector3d fit_plane(const std::vector<Vector3d> &pts)
-{
-	Vector3d c = Vector3d::Zero();
-	for (const auto &p : pts)
-		c += p;
-	c /= double(pts.size());
-	Matrix3d S = Matrix3d::Zero();
-	for (const auto &p : pts)
-		S += (p - c) * (p - c).transpose();
-	Eigen::SelfAdjointEigenSolver<Matrix3d> es(S);
-	Vector3d n = es.eigenvectors().col(0);
-	return n.dot(c) * n;
-}
-
 // Crossing points must be in front of the camera.
 bool in_front(const Data &D, const Camera &cam, const Placement &pl)
 {
@@ -857,27 +803,9 @@ void fill_cell(const Problem &pb, const ClosedFormOptions &opt, const Data &D, c
 	       const Vector3d &nE, const Placement &pl, lc_cell *out)
 {
 	*out = lc_cell{};
-	Matrix3d K = D.T.inverse() * cam.Kn;
-	K /= K(2, 2);
-	lc_camera &c = out->camera;
-	c.width = pb.width;
-	c.height = pb.height;
-	c.fu = K(0, 0);
-	c.fv = K(1, 1);
-	c.skew = K(0, 1) / K(0, 0);
-	c.u0 = K(0, 2);
-	c.v0 = K(1, 2);
-	// c1, c2 were about the image centre in pixels; the model's are about the
-	// principal point in normalised coordinates (approximately the same).
-	c.k1 = opt.c1 * c.fu * c.fu;
-	c.k2 = opt.c2 * std::pow(c.fu, 4);
-	Matrix3d RBC = cam.RCB.transpose();
-	for (int i = 0; i < 3; i++) {
-		for (int j = 0; j < 3; j++)
-			out->camera_in_base.R[3 * i + j] = RBC(i, j);
-		out->camera_in_base.t[i] = pl.tBC(i);
+	set_camera(D.T.inverse() * cam.Kn, pb.width, pb.height, opt.c1, opt.c2, cam.RCB, pl.tBC, out);
+	for (int i = 0; i < 3; i++)
 		out->laser_a[i] = pl.s * nE(i);
-	}
 	out->n_planes = D.n_planes;
 	for (int p = 0; p < D.n_planes; p++) {
 		// a plane the start did without stays 0 (no crossings on it)

@@ -27,13 +27,13 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdarg>
 #include <cstdio>
 #include <map>
 #include <string>
 #include <vector>
 
 #include "lasercal/common.h"
+#include "solver/geometry.hpp"
 #include "solver/point.hpp"
 
 namespace lc {
@@ -52,17 +52,6 @@ constexpr double kMinSpanCond = 1e-2;         // translations: sigma_min / sigma
 constexpr double kMinOrientationDeg = 2.0;    // two orientations "differ"
 constexpr double kRankTol = 1e-9;             // relative singular value of a null space's gap
 
-std::string strf(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
-std::string strf(const char *fmt, ...)
-{
-	char buf[512];
-	va_list ap;
-	va_start(ap, fmt);
-	vsnprintf(buf, sizeof buf, fmt, ap);
-	va_end(ap);
-	return buf;
-}
-
 struct PGroup {
 	int id = 0, plane = 0;
 	Matrix3d R;
@@ -79,20 +68,6 @@ struct PData {
 	Matrix3d T = Matrix3d::Identity();  // pixel -> normalised
 	int n_planes = 0;
 };
-
-double rotation_angle_deg(const Matrix3d &A, const Matrix3d &B)
-{
-	double c = std::clamp(((A.transpose() * B).trace() - 1) / 2, -1.0, 1.0);
-	return std::acos(c) * 180 / M_PI;
-}
-
-Matrix3d nearest_rotation(const Matrix3d &S)
-{
-	Eigen::JacobiSVD<Matrix3d> svd(S, Eigen::ComputeFullU | Eigen::ComputeFullV);
-	Matrix3d D = Matrix3d::Identity();
-	D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() > 0 ? 1 : -1;
-	return svd.matrixU() * D * svd.matrixV().transpose();
-}
 
 // Two unit vectors spanning the plane orthogonal to unit vector d.
 Eigen::Matrix<double, 3, 2> orthogonal_basis(const Vector3d &d)
@@ -288,25 +263,6 @@ struct PCamera {
 	Matrix3d RCB;  // base -> camera
 };
 
-// A = K R, K upper triangular with a positive diagonal and K(2,2) = 1, R a
-// rotation (det A > 0): a QR of the row-reversed transpose.
-void rq_decompose(const Matrix3d &A, Matrix3d *K, Matrix3d *R)
-{
-	Matrix3d P;
-	P << 0, 0, 1, 0, 1, 0, 1, 0, 0;
-	Eigen::HouseholderQR<Matrix3d> qr((P * A).transpose());
-	const Matrix3d Q = qr.householderQ();
-	const Matrix3d U = qr.matrixQR().triangularView<Eigen::Upper>();
-	Matrix3d k = P * U.transpose() * P, r = P * Q.transpose();
-	for (int i = 0; i < 3; i++)
-		if (k(i, i) < 0) {
-			k.col(i) *= -1;
-			r.row(i) *= -1;
-		}
-	*K = k / k(2, 2);
-	*R = r;
-}
-
 // Full variant: one null space for (G, mu_1..mu_g).
 int camera_full(const PData &D, PCamera *cam, std::string *err)
 {
@@ -343,7 +299,7 @@ int camera_full(const PData &D, PCamera *cam, std::string *err)
 	Ainv /= Ainv.row(2).norm();
 	if (Ainv.determinant() < 0)
 		Ainv = -Ainv;
-	rq_decompose(Ainv, &cam->Kn, &cam->RCB);
+	rq3(Ainv, &cam->Kn, &cam->RCB);
 	return 0;
 }
 
@@ -541,43 +497,14 @@ int place(const PData &D, const Vector3d &dE, PPlacement *pl, std::string *err)
 
 // ---------------------------------------------------------------- step 5 ---
 
-Vector3d fit_plane_a(const std::vector<Vector3d> &pts)
-{
-	Vector3d c = Vector3d::Zero();
-	for (const auto &p : pts)
-		c += p;
-	c /= double(pts.size());
-	Matrix3d S = Matrix3d::Zero();
-	for (const auto &p : pts)
-		S += (p - c) * (p - c).transpose();
-	Eigen::SelfAdjointEigenSolver<Matrix3d> es(S);
-	const Vector3d n = es.eigenvectors().col(0);
-	return n.dot(c) * n;
-}
-
 void fill_cell(const Problem &pb, const PointClosedFormOptions &opt, const PData &D, const PCamera &cam,
 	       const Vector3d &dE, const PPlacement &pl, lc_cell *out)
 {
 	*out = lc_cell{};
-	Matrix3d K = D.T.inverse() * cam.Kn;
-	K /= K(2, 2);
-	lc_camera &c = out->camera;
-	c.width = pb.width;
-	c.height = pb.height;
-	c.fu = K(0, 0);
-	c.fv = K(1, 1);
-	c.skew = K(0, 1) / K(0, 0);
-	c.u0 = K(0, 2);
-	c.v0 = K(1, 2);
-	c.k1 = opt.c1 * c.fu * c.fu;
-	c.k2 = opt.c2 * std::pow(c.fu, 4);
-	const Matrix3d RBC = cam.RCB.transpose();
-	const Matrix3d G = RBC * cam.Kn.inverse();
+	set_camera(D.T.inverse() * cam.Kn, pb.width, pb.height, opt.c1, opt.c2, cam.RCB, pl.tBC, out);
+	const Matrix3d G = cam.RCB.transpose() * cam.Kn.inverse();
 	out->laser = LC_LASER_POINT;
 	for (int i = 0; i < 3; i++) {
-		for (int j = 0; j < 3; j++)
-			out->camera_in_base.R[3 * i + j] = RBC(i, j);
-		out->camera_in_base.t[i] = pl.tBC(i);
 		out->laser_point[i] = pl.pE(i);
 		out->laser_dir[i] = dE(i);
 	}
@@ -594,7 +521,7 @@ void fill_cell(const Problem &pb, const PointClosedFormOptions &opt, const PData
 		}
 		if (pts.size() < 3)
 			continue;  // a plane without spots stays 0 (refusal is the caller's)
-		const Vector3d a = fit_plane_a(pts);
+		const Vector3d a = fit_plane(pts);
 		for (int i = 0; i < 3; i++)
 			out->plane_a[p][i] = a(i);
 	}

@@ -15,6 +15,7 @@
 #include "lasercal/log.h"
 #include "solver/point.hpp"
 #include "solver/point_residuals.hpp"
+#include "solver/refine_common.hpp"
 #include "solver/sample_cost.hpp"
 
 namespace lc {
@@ -237,15 +238,12 @@ bool covariance(ceres::Problem &problem, PointParams &P, const std::vector<char>
 			offs.push_back(20 + 4 * p), sizes.push_back(3);
 			offs.push_back(23 + 4 * p), sizes.push_back(1);
 		}
-	ceres::Covariance::Options co;
-	co.algorithm_type = sparse ? ceres::SPARSE_QR : ceres::DENSE_SVD;
-	co.num_threads = threads;
-	ceres::Covariance cov(co);
-	if (!cov.Compute(blocks, &problem))
-		return false;
 	const int dim = 20 + 4 * np;
+	Eigen::MatrixXd C;
+	if (!packed_covariance(problem, blocks, offs, sizes, dim, sparse, threads, &C))
+		return false;
+	C *= var_factor;
 	Eigen::VectorXd x(dim);
-	Eigen::MatrixXd C = Eigen::MatrixXd::Zero(dim, dim);
 	for (int i = 0; i < kIntrinsics; i++)
 		x[i] = P.k[i];
 	for (int i = 0; i < 3; i++)
@@ -254,49 +252,17 @@ bool covariance(ceres::Problem &problem, PointParams &P, const std::vector<char>
 	for (int p = 0; p < np; p++)
 		for (int i = 0; i < 4; i++)
 			x[20 + 4 * p + i] = P.planes[size_t(p)][size_t(i)];
-	for (size_t a = 0; a < blocks.size(); a++)
-		for (size_t b = a; b < blocks.size(); b++) {
-			Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> B(sizes[a], sizes[b]);
-			if (!cov.GetCovarianceBlock(blocks[a], blocks[b], B.data()))
-				return false;
-			C.block(offs[a], offs[b], sizes[a], sizes[b]) = B;
-			C.block(offs[b], offs[a], sizes[b], sizes[a]) = B.transpose();
-		}
-	C *= var_factor;
-	const Eigen::VectorXd y0 = contract_values(x, P, np);
-	Eigen::MatrixXd J(y0.size(), dim);
-	for (int j = 0; j < dim; j++) {
-		const double h = 1e-6 * std::max(1.0, std::fabs(x[j]));
-		Eigen::VectorXd xp = x, xm = x;
-		xp[j] += h, xm[j] -= h;
-		Eigen::VectorXd d = contract_values(xp, P, np) - contract_values(xm, P, np);
-		for (int i = 9; i < 12; i++)
-			d[i] = std::remainder(d[i], 360.0);
-		J.col(j) = d / (2 * h);
-	}
-	const Eigen::VectorXd var = (J * C * J.transpose()).diagonal();
-	auto sd = [&](int i) { return std::sqrt(std::max(0.0, var[i])); };
-	double *intr[kIntrinsics] = { &sig->fu, &sig->fv, &sig->skew, &sig->u0, &sig->v0,
-				      &sig->k1, &sig->k2, &sig->p1, &sig->p2 };
-	for (int i = 0; i < kIntrinsics; i++)
-		*intr[i] = sd(i);
+	auto contract = [&](const Eigen::VectorXd &v) { return contract_values(v, P, np); };
+	const Eigen::VectorXd sd = propagated_sd(contract, x, C);
+	set_camera_sigma(sd, sig);
 	for (int i = 0; i < 3; i++) {
-		sig->camera_zyx_deg[i] = sd(9 + i);
-		sig->camera_t[i] = sd(12 + i);
-		sig->laser_point[i] = sd(15 + i);
-		sig->laser_dir[i] = sd(18 + i);
+		sig->laser_point[i] = sd[15 + i];
+		sig->laser_dir[i] = sd[18 + i];
 	}
 	for (int p = 0; p < np; p++)
 		for (int i = 0; i < 3; i++)
-			sig->plane_a[p][i] = used[size_t(p)] ? sd(21 + 3 * p + i) : kNaN;
+			sig->plane_a[p][i] = used[size_t(p)] ? sd[21 + 3 * p + i] : kNaN;
 	return true;
-}
-
-void fill_nan(lc_cell_sigma *s)
-{
-	double *d = reinterpret_cast<double *>(s);
-	for (size_t i = 0; i < sizeof *s / sizeof(double); i++)
-		d[i] = kNaN;
 }
 
 }  // namespace
@@ -363,20 +329,8 @@ int point_refine(const Problem &pb, const lc_cell &start, const RefineOptions &o
 		ceres::LossFunction *loss = opt.robust ? new ceres::CauchyLoss(kCauchyScale) : nullptr;
 		problem.AddResidualBlock(new_spot_cost(&P.geo, &data[i], eiv), loss, blocks);
 	}
-	if (eiv) {
-		std::vector<int> fixed;
-		for (int i = 0; i < 3; i++) {
-			if (!(opt.hand_sigma_deg > 0))
-				fixed.push_back(i);
-			if (!(opt.hand_sigma_mm > 0))
-				fixed.push_back(3 + i);
-		}
-		for (auto &d : pose) {
-			problem.AddResidualBlock(new_pose_prior(opt.hand_sigma_mm, opt.hand_sigma_deg), nullptr, d.data());
-			if (!fixed.empty())
-				problem.SetManifold(d.data(), new ceres::SubsetManifold(kPoseBlock, fixed));
-		}
-	}
+	if (eiv)
+		add_pose_priors(&problem, &pose, opt.hand_sigma_mm, opt.hand_sigma_deg);
 	int n_used = 0;
 	for (char u : used)
 		n_used += u;
@@ -401,45 +355,20 @@ int point_refine(const Problem &pb, const lc_cell &start, const RefineOptions &o
 		return 0;
 	}
 
-	ceres::Solver::Options so;
-	so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-	so.linear_solver_type = ceres::DENSE_QR;
-	if (eiv) {
-		auto *ord = new ceres::ParameterBlockOrdering;
-		for (auto &d : pose)
-			ord->AddElementToGroup(d.data(), 0);
-		for (double *b : { P.k, P.w, P.t, P.dE, P.y })
-			ord->AddElementToGroup(b, 1);
-		for (size_t p = 0; p < P.planes.size(); p++)
-			if (used[p]) {
-				ord->AddElementToGroup(P.planes[p].data(), 1);
-				ord->AddElementToGroup(&P.planes[p][3], 1);
-			}
-		so.linear_solver_ordering.reset(ord);
-		so.linear_solver_type = ceres::DENSE_SCHUR;
-	}
-	so.max_num_iterations = opt.max_iterations;
-	so.initial_trust_region_radius = opt.initial_trust_region_radius;
-	so.function_tolerance = 1e-12;
-	so.parameter_tolerance = 1e-12;
-	so.gradient_tolerance = 1e-14;
-	so.num_threads = std::max(1, opt.threads);
-	so.minimizer_progress_to_stdout = opt.verbose;
-	so.logging_type = opt.verbose ? ceres::PER_MINIMIZER_ITERATION : ceres::SILENT;
+	std::vector<double *> cell_blocks = { P.k, P.w, P.t, P.dE, P.y };
+	for (size_t p = 0; p < P.planes.size(); p++)
+		if (used[p]) {
+			cell_blocks.push_back(P.planes[p].data());
+			cell_blocks.push_back(&P.planes[p][3]);
+		}
 	ceres::Solver::Summary sum;
-	ceres::Solve(so, &problem, &sum);
+	const bool ok = run_refinement(&problem, opt, ceres::DENSE_QR, &pose, cell_blocks, &sum);
 
 	P.to_cell(&out->cell);
 	out->cost = sum.final_cost;
 	out->rms_px = rms_px();
 	out->pose_corrections = pose;
 	out->iterations = sum.num_successful_steps + sum.num_unsuccessful_steps;
-	bool stalled = false;
-	if (sum.termination_type == ceres::NO_CONVERGENCE && !sum.iterations.empty()) {
-		const ceres::IterationSummary &last = sum.iterations.back();
-		stalled = last.step_is_successful && std::fabs(last.cost_change) <= 1e-9 * last.cost;
-	}
-	const bool ok = sum.termination_type == ceres::CONVERGENCE || stalled;
 	out->sane = sane(P, data);
 	out->converged = ok && out->sane;
 	if (!out->sane)

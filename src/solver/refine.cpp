@@ -17,6 +17,7 @@
 #include "lasercal/log.h"
 #include "solver/opencv_model.hpp"
 #include "solver/problem.hpp"
+#include "solver/refine_common.hpp"
 #include "solver/residuals.hpp"
 #include "solver/sample_cost.hpp"
 #include "solver/solve_internal.h"
@@ -216,21 +217,24 @@ bool covariance(ceres::Problem &problem, Params &P, const std::vector<char> &use
 			blocks.push_back(P.planes[p].data());
 			blocks.push_back(&P.planes[p][3]);
 		}
+	// Packed ambient layout: k 0-8, w 9-11, t 12-14, nE 15-17, s 18, then
+	// per plane n (3) d (1) from 19 (unused planes: zero covariance).
+	const int dim = 19 + 4 * np;
+	std::vector<int> offs = { 0, 9, 12, 15, 18 }, sizes = { 9, 3, 3, 3, 1 };
+	for (int p = 0; p < np; p++)
+		if (used[p]) {
+			offs.push_back(19 + 4 * p), sizes.push_back(3);
+			offs.push_back(22 + 4 * p), sizes.push_back(1);
+		}
 	// With pose corrections the problem has 6 more parameters per sample;
 	// the cell blocks' covariance is still the corresponding part of the
 	// inverse of the whole J^T J, i.e. the inverse of the Schur complement
 	// (the marginal over the corrections). Sparse QR keeps it fast.
-	ceres::Covariance::Options co;
-	co.algorithm_type = sparse ? ceres::SPARSE_QR : ceres::DENSE_SVD;
-	co.num_threads = threads;
-	ceres::Covariance cov(co);
-	if (!cov.Compute(blocks, &problem))
+	Eigen::MatrixXd C;
+	if (!packed_covariance(problem, blocks, offs, sizes, dim, sparse, threads, &C))
 		return false;
-	// Packed ambient layout: k 0-8, w 9-11, t 12-14, nE 15-17, s 18, then
-	// per plane n (3) d (1) from 19 (unused planes: zero covariance).
-	const int dim = 19 + 4 * np;
+	C *= var_factor;
 	Eigen::VectorXd x(dim);
-	Eigen::MatrixXd C = Eigen::MatrixXd::Zero(dim, dim);
 	for (int i = 0; i < kIntrinsics; i++)
 		x[i] = P.k[i];
 	for (int i = 0; i < 3; i++)
@@ -239,50 +243,17 @@ bool covariance(ceres::Problem &problem, Params &P, const std::vector<char> &use
 	for (int p = 0; p < np; p++)
 		for (int i = 0; i < 4; i++)
 			x[19 + 4 * p + i] = P.planes[p][i];
-	std::vector<int> offs = { 0, 9, 12, 15, 18 }, sizes = { 9, 3, 3, 3, 1 };
-	for (int p = 0; p < np; p++)
-		if (used[p]) {
-			offs.push_back(19 + 4 * p), sizes.push_back(3);
-			offs.push_back(22 + 4 * p), sizes.push_back(1);
-		}
-	for (size_t a = 0; a < blocks.size(); a++)
-		for (size_t b = a; b < blocks.size(); b++) {
-			Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> B(sizes[a], sizes[b]);
-			if (!cov.GetCovarianceBlock(blocks[a], blocks[b], B.data()))
-				return false;
-			C.block(offs[a], offs[b], sizes[a], sizes[b]) = B;
-			C.block(offs[b], offs[a], sizes[b], sizes[a]) = B.transpose();
-		}
-	C *= var_factor;
 
-	// central differences; angles wrap at +-180 deg
-	const Eigen::VectorXd y0 = contract_values(x, P.R0, np);
-	Eigen::MatrixXd J(y0.size(), dim);
-	for (int j = 0; j < dim; j++) {
-		const double h = 1e-6 * std::max(1.0, std::fabs(x[j]));
-		Eigen::VectorXd xp = x, xm = x;
-		xp[j] += h, xm[j] -= h;
-		Eigen::VectorXd d = contract_values(xp, P.R0, np) - contract_values(xm, P.R0, np);
-		for (int i = 9; i < 12; i++)
-			d[i] = std::remainder(d[i], 360.0);
-		J.col(j) = d / (2 * h);
-	}
-	const Eigen::VectorXd var = (J * C * J.transpose()).diagonal();
-	auto sd = [&](int i) { return std::sqrt(std::max(0.0, var[i])); };
-	double *intr[kIntrinsics] = { &sig->fu, &sig->fv, &sig->skew, &sig->u0, &sig->v0,
-				      &sig->k1, &sig->k2, &sig->p1, &sig->p2 };
-	for (int i = 0; i < kIntrinsics; i++)
-		*intr[i] = sd(i);
+	auto contract = [&](const Eigen::VectorXd &v) { return contract_values(v, P.R0, np); };
+	const Eigen::VectorXd sd = propagated_sd(contract, x, C);
+	set_camera_sigma(sd, sig);
 	if (P.model == LC_CAMERA_OPENCV)  // its skew slot is k3; skew is held at 0
 		sig->k3 = sig->skew, sig->skew = 0;
-	for (int i = 0; i < 3; i++) {
-		sig->camera_zyx_deg[i] = sd(9 + i);
-		sig->camera_t[i] = sd(12 + i);
-		sig->laser_a[i] = sd(15 + i);
-	}
+	for (int i = 0; i < 3; i++)
+		sig->laser_a[i] = sd[15 + i];
 	for (int p = 0; p < np; p++)
 		for (int i = 0; i < 3; i++)
-			sig->plane_a[p][i] = used[p] ? sd(18 + 3 * p + i) : kNaN;
+			sig->plane_a[p][i] = used[p] ? sd[18 + 3 * p + i] : kNaN;
 	// what it means where the user looks: the positioning error per plane
 	for (int p = 0; p < np && p < LC_MAX_PLANES; p++) {
 		(*positioning)[p] = kNaN;
@@ -303,32 +274,6 @@ bool covariance(ceres::Problem &problem, Params &P, const std::vector<char> &use
 		(*positioning)[p] = positioning_sigma(y, P.R0, width, height, Cp);
 	}
 	return true;
-}
-
-// The Gaussian prior of every pose correction; a part whose sigma is 0 is
-// held at zero (no correction).
-void add_pose_priors(ceres::Problem *pr, std::vector<std::array<double, 6>> *pose, double sigma_mm,
-		     double sigma_deg)
-{
-	std::vector<int> fixed;
-	for (int i = 0; i < 3; i++) {
-		if (!(sigma_deg > 0))
-			fixed.push_back(i);
-		if (!(sigma_mm > 0))
-			fixed.push_back(3 + i);
-	}
-	for (auto &d : *pose) {
-		pr->AddResidualBlock(new_pose_prior(sigma_mm, sigma_deg), nullptr, d.data());
-		if (!fixed.empty())
-			pr->SetManifold(d.data(), new ceres::SubsetManifold(kPoseBlock, fixed));
-	}
-}
-
-void fill_nan(lc_cell_sigma *s)
-{
-	double *d = reinterpret_cast<double *>(s);
-	for (size_t i = 0; i < sizeof *s / sizeof(double); i++)
-		d[i] = kNaN;
 }
 
 }  // namespace
@@ -437,30 +382,14 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 		return 0;
 	}
 
-	ceres::Solver::Options so;
-	so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-	so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-	if (eiv) {
-		// pose corrections eliminated first (Schur complement on the cell)
-		auto *ord = new ceres::ParameterBlockOrdering;
-		for (auto &d : pose)
-			ord->AddElementToGroup(d.data(), 0);
-		for (const auto &c : costs)
-			for (size_t j = 0; j + 1 < c.second.size(); j++)
-				ord->AddElementToGroup(c.second[j], 1);
-		so.linear_solver_ordering.reset(ord);
-		so.linear_solver_type = ceres::DENSE_SCHUR;
-	}
-	so.max_num_iterations = opt.max_iterations;
-	so.initial_trust_region_radius = opt.initial_trust_region_radius;
-	so.function_tolerance = 1e-12;
-	so.parameter_tolerance = 1e-12;
-	so.gradient_tolerance = 1e-14;
-	so.num_threads = std::max(1, opt.threads);
-	so.minimizer_progress_to_stdout = opt.verbose;
-	so.logging_type = opt.verbose ? ceres::PER_MINIMIZER_ITERATION : ceres::SILENT;
+	std::vector<double *> cell_blocks = { P.k, P.w, P.t, P.nE, &P.s };
+	for (size_t p = 0; p < P.planes.size(); p++)
+		if (used[p]) {
+			cell_blocks.push_back(P.planes[p].data());
+			cell_blocks.push_back(&P.planes[p][3]);
+		}
 	ceres::Solver::Summary sum;
-	ceres::Solve(so, &problem, &sum);
+	const bool ok = run_refinement(&problem, opt, ceres::DENSE_NORMAL_CHOLESKY, &pose, cell_blocks, &sum);
 	if (opt.verbose)
 		LC_LOG(LC_LOG_INFO, "refine: %s", sum.FullReport().c_str());
 
@@ -469,12 +398,6 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 	out->rms_px = rms_px(sum.final_cost);
 	out->pose_corrections = pose;
 	out->iterations = sum.num_successful_steps + sum.num_unsuccessful_steps;
-	bool stalled = false;  // out of iterations but no longer moving
-	if (sum.termination_type == ceres::NO_CONVERGENCE && !sum.iterations.empty()) {
-		const ceres::IterationSummary &last = sum.iterations.back();
-		stalled = last.step_is_successful && std::fabs(last.cost_change) <= 1e-9 * last.cost;
-	}
-	const bool ok = sum.termination_type == ceres::CONVERGENCE || stalled;
 	out->sane = sane(P, data);
 	out->converged = ok && out->sane;
 	if (!out->sane)

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "lasercal/log.h"
+#include "solver/geometry.hpp"
 #include "solver/problem.hpp"
 
 namespace lc {
@@ -368,18 +369,10 @@ bool complete_plane(const Problem &pb, lc_cell *cell, int plane)
 	}
 	if (stripes < 2 || X.size() < 3)
 		return false;
-	Vector3d c = Vector3d::Zero();
-	for (const Vector3d &x : X)
-		c += x;
-	c /= double(X.size());
-	Matrix3d S = Matrix3d::Zero();
-	for (const Vector3d &x : X)
-		S += (x - c) * (x - c).transpose();
-	Eigen::SelfAdjointEigenSolver<Matrix3d> es(S);
-	if (!(es.eigenvalues()(1) > 1e-9 * es.eigenvalues()(2)))
+	Vector3d eig;
+	const Vector3d a = fit_plane(X, &eig);
+	if (!(eig(1) > 1e-9 * eig(2)))
 		return false;  // the points lie on one line
-	const Vector3d n = es.eigenvectors().col(0);
-	const Vector3d a = n.dot(c) * n;
 	if (!(a.norm() > 1e-9))
 		return false;
 	for (int i = 0; i < 3; i++)
