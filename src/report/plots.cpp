@@ -72,155 +72,6 @@ cv::Mat load_frame(const lc_dataset *ds, const char *rel, int w, int h)
 	return out;
 }
 
-} // namespace
-
-extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, int plane, const char *rejected,
-				     lc_report_buf *out, char *frame, lc_diag *diag)
-{
-	out->data = nullptr;
-	out->len = 0;
-	frame[0] = 0;
-	try {
-		int w = cell->camera.width, h = cell->camera.height;
-		// The frame: the plane's sample with an image and the most centres
-		// (its stripe is the most visible); the next one if it cannot be read.
-		std::vector<size_t> cand;
-		size_t n_samples = 0, n_points = 0;
-		for (size_t i = 0; i < ds->n_samples; i++)
-			if (ds->samples[i].plane == plane) {
-				n_samples++;
-				n_points += ds->samples[i].n_points;
-				if (ds->samples[i].image)
-					cand.push_back(i);
-			}
-		std::stable_sort(cand.begin(), cand.end(), [ds](size_t a, size_t b) {
-			return ds->samples[a].n_points > ds->samples[b].n_points;
-		});
-		cv::Mat img;
-		size_t shown = (size_t)-1;
-		for (size_t i : cand) {
-			img = load_frame(ds, ds->samples[i].image, w, h);
-			if (!img.empty()) {
-				std::snprintf(frame, 1024, "%s", ds->samples[i].image);
-				shown = i;
-				break;
-			}
-		}
-		if (img.empty())
-			img = cv::Mat(h, w, CV_8UC3, cv::Scalar(96, 96, 96));
-
-		const cv::Scalar curve_col(255, 0, 255), centre_col(0, 255, 0), shown_col(0, 255, 255);
-		const cv::Scalar rejected_col(40, 40, 255);  // red (BGR)
-		size_t n_rejected = 0;
-		const int shift = 4; // sub-pixel drawing: 1/16 px
-		// Centres first, thinned to one mark every kMarkGap px along each stripe
-		// (detectors give one per pixel column: unthinned they bury the frame
-		// and the curves); the curves go on top.
-		const double kMarkGap = 9;
-		size_t drawn = 0, shown_pts = 0;
-		for (size_t i = 0; i < ds->n_samples; i++) {
-			const lc_sample *s = &ds->samples[i];
-			if (s->plane != plane)
-				continue;
-			const bool rej = rejected && rejected[i];
-			n_rejected += rej;
-			const cv::Scalar &col = rej ? rejected_col : i == shown ? shown_col : centre_col;
-			double lx = 0, ly = 0;
-			for (size_t k = 0; k < s->n_points; k++) {
-				double x = s->points[2 * k], y = s->points[2 * k + 1];
-				shown_pts++;
-				if (k > 0 && std::hypot(x - lx, y - ly) < kMarkGap)
-					continue;
-				lx = x;
-				ly = y;
-				drawn++;
-				cv::Point c((int)std::lround(x * (1 << shift)), (int)std::lround(y * (1 << shift)));
-				int r = 3 << shift;
-				if (rej) {  // a ring: left out of the fit
-					cv::circle(img, c, r, col, 1, cv::LINE_AA, shift);
-					continue;
-				}
-				cv::line(img, c - cv::Point(r, r), c + cv::Point(r, r), col, 1, cv::LINE_AA, shift);
-				cv::line(img, c - cv::Point(r, -r), c + cv::Point(r, -r), col, 1, cv::LINE_AA, shift);
-			}
-			if (rej && s->n_points > 0) {  // its sample number by its middle point
-				const size_t m = s->n_points / 2;
-				char b[32];
-				std::snprintf(b, sizeof b, "%zu", i);
-				label(img, b, cv::Point((int)s->points[2 * m] + 6, (int)s->points[2 * m + 1] - 6),
-				      std::max(0.45, w / 1600.0), rejected_col);
-			}
-		}
-		size_t missing = 0;
-		for (size_t i = 0; i < ds->n_samples; i++) {
-			const lc_sample *s = &ds->samples[i];
-			if (s->plane != plane || (rejected && rejected[i]))
-				continue;  // a rejected sample's stripe was not fitted
-			lc_polyline pl = {};
-			if (lc_report_sample_curve(cell, s, 2, &pl) == 0 && pl.n >= 2) {
-				std::vector<cv::Point> pts(pl.n);
-				for (size_t k = 0; k < pl.n; k++)
-					pts[k] = cv::Point((int)std::lround(pl.pts[2 * k] * (1 << shift)),
-							   (int)std::lround(pl.pts[2 * k + 1] * (1 << shift)));
-				cv::polylines(img, pts, false, curve_col, 1, cv::LINE_AA, shift);
-			} else {
-				missing++;
-			}
-			lc_polyline_free(&pl);
-		}
-
-		// Legend, scaled with the image so it stays legible on 1280x1024.
-		double sc = std::max(0.45, w / 1600.0);
-		int lh = (int)std::lround(26 * sc / 0.5);
-		cv::Point at(10, lh);
-		char b[1200];
-		std::snprintf(b, sizeof b, "plane %d: %zu samples, %zu detected centres", plane, n_samples, n_points);
-		label(img, b, at, sc, cv::Scalar(255, 255, 255));
-		at.y += lh;
-		if (drawn < shown_pts)
-			std::snprintf(b, sizeof b, "x detected centre (%zu of %zu marked, one per %.0f px)", drawn, shown_pts,
-				      kMarkGap);
-		else
-			std::snprintf(b, sizeof b, "x detected centre");
-		label(img, b, at, sc, centre_col);
-		at.y += lh;
-		label(img, "- fitted stripe (refined model)", at, sc, curve_col);
-		at.y += lh;
-		if (n_rejected) {
-			std::snprintf(b, sizeof b, "o %zu sample%s left out of the fit (numbered; see the result's fit.rejected)",
-				      n_rejected, n_rejected == 1 ? "" : "s");
-			label(img, b, at, sc, rejected_col);
-			at.y += lh;
-		}
-		if (frame[0]) {
-			label(img, "x centres of the frame shown", at, sc, shown_col);
-			at.y += lh;
-			std::snprintf(b, sizeof b, "frame: %s (sample %zu)", frame, shown);
-		} else {
-			std::snprintf(b, sizeof b, "frame: none captured (grey canvas)");
-		}
-		label(img, b, at, sc * 0.8, cv::Scalar(255, 255, 255));
-		if (missing) {
-			at.y += lh;
-			std::snprintf(b, sizeof b, "%zu samples whose fitted stripe misses the image", missing);
-			label(img, b, at, sc * 0.8, cv::Scalar(0, 160, 255));
-		}
-		char what[64];
-		std::snprintf(what, sizeof what, "the plane %d overlay", plane);
-		return to_buf(img, out, what, diag);
-	} catch (const std::exception &e) {
-		std::free(out->data);
-		out->data = nullptr;
-		return lc_fail(diag, LC_EINTERNAL, "report: plane %d overlay: %s", plane, e.what());
-	} catch (...) {
-		std::free(out->data);
-		out->data = nullptr;
-		return lc_fail(diag, LC_EINTERNAL, "report: plane %d overlay: unknown exception", plane);
-	}
-}
-
-namespace {
-
 // 1, 2 or 5 times a power of ten, about span / n.
 double nice_step(double span, int n)
 {
@@ -279,6 +130,315 @@ void axes(cv::Mat &img, const Panel &p, const std::string &xlab, const std::stri
 	// is hard to read.
 	label(img, ylab, cv::Point(p.r.x - 60, p.r.y - 12), sc * 1.1, kInk, false);
 }
+
+} // namespace
+
+extern "C" void lc_report_overlay_layout_of(int img_w, int img_h, lc_report_overlay_layout *l)
+{
+	// Margins: the frame keeps its pixels 1:1; ticks, the scale bar, the
+	// deviation panel and the legend all lie outside it.
+	const int ml = 80, mt = 40, mr = 170, gap = 70;
+	const int ph = std::max(160, std::min(300, img_h / 4));
+	const double sc = std::max(0.45, img_w / 1600.0);
+	const int lh = (int)std::lround(26 * sc / 0.5);
+	l->data[0] = ml;
+	l->data[1] = mt;
+	l->data[2] = img_w;
+	l->data[3] = img_h;
+	l->panel[0] = ml;
+	l->panel[1] = mt + img_h + gap;
+	l->panel[2] = img_w;
+	l->panel[3] = ph;
+	l->scale[0] = ml + img_w + 40;
+	l->scale[1] = mt + img_h / 8;
+	l->scale[2] = 26;
+	l->scale[3] = img_h * 3 / 4;
+	l->legend[0] = 10;
+	l->legend[1] = l->panel[1] + ph + 60;
+	l->legend[2] = ml + img_w + mr - 20;
+	l->legend[3] = LC_REPORT_LEGEND_LINES * lh + lh / 2;
+	l->width = ml + img_w + mr;
+	l->height = l->legend[1] + l->legend[3];
+	l->line_px = lh;
+	l->font_scale = sc;
+}
+
+extern "C" void lc_report_residual_colour(double t, unsigned char rgb[3])
+{
+	// blue -> cyan -> yellow -> orange: ordered in lightness and hue, and
+	// none of it the curves' magenta or the rejected marks' red.
+	static const double stops[4][3] = { { 30, 80, 255 }, { 0, 220, 230 }, { 240, 230, 0 }, { 255, 140, 0 } };
+	t = std::isfinite(t) ? std::max(0.0, std::min(1.0, t)) : 1.0;
+	double x = t * 3;
+	int k = std::min(2, (int)x);
+	double f = x - k;
+	for (int c = 0; c < 3; c++)
+		rgb[c] = (unsigned char)std::lround(stops[k][c] + (stops[k + 1][c] - stops[k][c]) * f);
+}
+
+namespace {
+
+cv::Scalar map_colour(double t)
+{
+	unsigned char c[3];
+	lc_report_residual_colour(t, c);
+	return cv::Scalar(c[2], c[1], c[0]);  // BGR
+}
+
+cv::Rect rect_of(const int r[4])
+{
+	return cv::Rect(r[0], r[1], r[2], r[3]);
+}
+
+} // namespace
+
+extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, int plane, const char *rejected,
+				     lc_report_buf *out, char *frame, lc_diag *diag)
+{
+	out->data = nullptr;
+	out->len = 0;
+	frame[0] = 0;
+	try {
+		int w = cell->camera.width, h = cell->camera.height;
+		lc_report_overlay_layout lay;
+		lc_report_overlay_layout_of(w, h, &lay);
+		const double sc = lay.font_scale;
+		// The frame: the plane's sample with an image and the most centres
+		// (its stripe is the most visible); the next one if it cannot be read.
+		std::vector<size_t> cand;
+		size_t n_samples = 0, n_points = 0;
+		for (size_t i = 0; i < ds->n_samples; i++)
+			if (ds->samples[i].plane == plane) {
+				n_samples++;
+				n_points += ds->samples[i].n_points;
+				if (ds->samples[i].image)
+					cand.push_back(i);
+			}
+		std::stable_sort(cand.begin(), cand.end(), [ds](size_t a, size_t b) {
+			return ds->samples[a].n_points > ds->samples[b].n_points;
+		});
+		cv::Mat shot;
+		size_t shown = (size_t)-1;
+		for (size_t i : cand) {
+			shot = load_frame(ds, ds->samples[i].image, w, h);
+			if (!shot.empty()) {
+				std::snprintf(frame, 1024, "%s", ds->samples[i].image);
+				shown = i;
+				break;
+			}
+		}
+		cv::Mat img(lay.height, lay.width, CV_8UC3, cv::Scalar(255, 255, 255));
+		cv::Mat data = img(rect_of(lay.data));  // drawing here is clipped to the frame
+		if (shot.empty())
+			data.setTo(cv::Scalar(96, 96, 96));
+		else
+			shot.copyTo(data);
+
+		// Residuals: each centre's signed distance to its sample's fitted
+		// stripe (for a rejected sample, the stripe the model predicts).
+		struct pt {
+			double x, y, d;
+			size_t sample;
+			bool rej;
+		};
+		std::vector<pt> pts;
+		std::vector<std::vector<cv::Point>> curves;
+		size_t n_rejected = 0, missing = 0;
+		double sum2 = 0, max_fit = 0;
+		size_t n_fit = 0;
+		double umin = 1e300, umax = -1e300, vmin = 1e300, vmax = -1e300;
+		const int shift = 4;  // sub-pixel drawing: 1/16 px
+		for (size_t i = 0; i < ds->n_samples; i++) {
+			const lc_sample *s = &ds->samples[i];
+			if (s->plane != plane)
+				continue;
+			const bool rej = rejected && rejected[i];
+			n_rejected += rej;
+			lc_polyline pl = {};
+			// The margin keeps the curve under centres detected at the border.
+			if (lc_report_sample_curve(cell, s, 50, &pl) < 0 || pl.n < 2) {
+				missing += s->n_points;
+				lc_polyline_free(&pl);
+				continue;
+			}
+			if (!rej) {
+				std::vector<cv::Point> c(pl.n);
+				for (size_t k = 0; k < pl.n; k++)
+					c[k] = cv::Point((int)std::lround(pl.pts[2 * k] * (1 << shift)),
+							 (int)std::lround(pl.pts[2 * k + 1] * (1 << shift)));
+				curves.push_back(std::move(c));
+			}
+			for (size_t k = 0; k < s->n_points; k++) {
+				double x = s->points[2 * k], y = s->points[2 * k + 1], sd = NAN;
+				lc_polyline_distance(&pl, x, y, &sd);
+				if (!std::isfinite(sd)) {
+					missing++;
+					continue;
+				}
+				pts.push_back({ x, y, sd, i, rej });
+				umin = std::min(umin, x), umax = std::max(umax, x);
+				vmin = std::min(vmin, y), vmax = std::max(vmax, y);
+				if (!rej) {
+					sum2 += sd * sd;
+					n_fit++;
+					max_fit = std::max(max_fit, std::fabs(sd));
+				}
+			}
+			lc_polyline_free(&pl);
+		}
+		const double rms = n_fit ? std::sqrt(sum2 / (double)n_fit) : NAN;
+		// Colour scale: 0 .. at least 1 px, so that a good fit stays in the
+		// cold colours and a stripe off by pixels stands out; clipped above.
+		double top = std::max(1.0, max_fit);
+		top = std::ceil(top / nice_step(top, 4) - 1e-9) * nice_step(top, 4);
+
+		// Fitted curves first, the centres over them; a mark every kMarkGap
+		// px along a stripe, coloured by the largest residual it stands for.
+		for (const auto &c : curves)
+			cv::polylines(data, c, false, cv::Scalar(255, 0, 255), 1, cv::LINE_AA, shift);
+		const double kMarkGap = 9;
+		const cv::Scalar rejected_col(40, 40, 255);  // red (BGR)
+		size_t drawn = 0;
+		for (size_t a = 0; a < pts.size();) {
+			size_t b = a + 1;
+			double worst = std::fabs(pts[a].d);
+			while (b < pts.size() && pts[b].sample == pts[a].sample &&
+			       std::hypot(pts[b].x - pts[a].x, pts[b].y - pts[a].y) < kMarkGap)
+				worst = std::max(worst, std::fabs(pts[b++].d));
+			cv::Point c((int)std::lround(pts[a].x * (1 << shift)), (int)std::lround(pts[a].y * (1 << shift)));
+			if (pts[a].rej) {  // a red cross: left out of the fit
+				int r = 4 << shift;
+				cv::line(data, c - cv::Point(r, r), c + cv::Point(r, r), rejected_col, 2, cv::LINE_AA, shift);
+				cv::line(data, c - cv::Point(r, -r), c + cv::Point(r, -r), rejected_col, 2, cv::LINE_AA, shift);
+			} else {
+				cv::circle(data, c, 3 << shift, map_colour(worst / top), cv::FILLED, cv::LINE_8, shift);
+			}
+			drawn++;
+			a = b;
+		}
+		// A rejected sample's number by its middle point.
+		for (size_t i = 0; i < ds->n_samples; i++) {
+			const lc_sample *s = &ds->samples[i];
+			if (s->plane != plane || !(rejected && rejected[i]) || !s->n_points)
+				continue;
+			const size_t m = s->n_points / 2;
+			char b[32];
+			std::snprintf(b, sizeof b, "%zu", i);
+			label(data, b, cv::Point((int)s->points[2 * m] + 8, (int)s->points[2 * m + 1] - 8), sc, rejected_col);
+		}
+
+		// Pixel axes of the frame.
+		Panel fr{ rect_of(lay.data), 0, (double)w, (double)h, 0 };  // y grows downwards
+		{
+			double xs = nice_step(w, 8), ys = nice_step(h, 6);
+			for (double x = 0; x <= w + 1e-9; x += xs) {
+				int px = lay.data[0] + (int)std::lround(x);
+				cv::line(img, cv::Point(px, lay.data[1] + h), cv::Point(px, lay.data[1] + h + 6), kInk, 1);
+				std::string t = tick_text(x, xs);
+				int base = 0;
+				cv::Size ts = cv::getTextSize(t, kFont, sc * 0.8, 1, &base);
+				label(img, t, cv::Point(px - ts.width / 2, lay.data[1] + h + 10 + ts.height), sc * 0.8, kInk, false);
+			}
+			for (double y = 0; y <= h + 1e-9; y += ys) {
+				int py = lay.data[1] + (int)std::lround(y);
+				cv::line(img, cv::Point(lay.data[0] - 6, py), cv::Point(lay.data[0], py), kInk, 1);
+				std::string t = tick_text(y, ys);
+				int base = 0;
+				cv::Size ts = cv::getTextSize(t, kFont, sc * 0.8, 1, &base);
+				label(img, t, cv::Point(lay.data[0] - ts.width - 10, py + ts.height / 2), sc * 0.8, kInk, false);
+			}
+			cv::rectangle(img, fr.r, kInk, 1);
+			label(img, "u (px)", cv::Point(lay.data[0] + w - 60, lay.data[1] + h + 44), sc * 0.9, kInk, false);
+			label(img, "v (px)", cv::Point(4, lay.data[1] - 8), sc * 0.9, kInk, false);
+		}
+		char b[1200];
+		std::snprintf(b, sizeof b, "plane %d: %zu samples, %zu centres; residual to the fitted stripe RMS %.3f px, "
+				      "max %.3f px", plane, n_samples, n_points, rms, max_fit);
+		label(img, b, cv::Point(lay.data[0] + 50, lay.data[1] - 12), sc, kInk, false);
+
+		// Colour scale bar (right margin), labelled in px.
+		{
+			cv::Rect r = rect_of(lay.scale);
+			for (int y = 0; y < r.height; y++)
+				cv::line(img, cv::Point(r.x, r.y + y), cv::Point(r.x + r.width - 1, r.y + y),
+					 map_colour(1.0 - (double)y / (r.height - 1)), 1);
+			cv::rectangle(img, r, kInk, 1);
+			double st = nice_step(top, 4);
+			for (double v = 0; v <= top + 1e-9; v += st) {
+				int py = r.y + r.height - 1 - (int)std::lround(v / top * (r.height - 1));
+				cv::line(img, cv::Point(r.x + r.width, py), cv::Point(r.x + r.width + 5, py), kInk, 1);
+				std::string t = tick_text(v, st) + (v + st > top + 1e-9 ? "+" : "");
+				label(img, t, cv::Point(r.x + r.width + 8, py + 5), sc * 0.8, kInk, false);
+			}
+			label(img, "|residual|", cv::Point(r.x - 20, r.y - 30), sc * 0.8, kInk, false);
+			label(img, "(px)", cv::Point(r.x - 4, r.y - 10), sc * 0.8, kInk, false);
+		}
+
+		// Deviation panel: signed residual vs the position along the stripes
+		// (u or v, whichever they run along), magnified.
+		const bool along_u = pts.empty() || umax - umin >= vmax - vmin;
+		double R = std::max({ top, 1.0 });
+		Panel dp{ rect_of(lay.panel), 0, along_u ? (double)w : (double)h, -R, R };
+		cv::rectangle(img, dp.r, cv::Scalar(245, 245, 245), cv::FILLED);
+		axes(img, dp, along_u ? "u (px) along the stripe" : "v (px) along the stripe", "", sc * 0.8);
+		cv::line(img, dp.px(dp.x0, 0), dp.px(dp.x1, 0), kInk, 1);
+		const double gain = dp.r.height / (2 * R);  // panel px per residual px
+		std::snprintf(b, sizeof b, "signed residual (px) vs position; deviations magnified x%.0f (the frame above: x1)",
+			      gain);
+		label(img, b, cv::Point(dp.r.x, dp.r.y - 14), sc * 0.9, kInk, false);
+		for (const pt &p : pts) {
+			cv::Point2d q = dp.px(along_u ? p.x : p.y, std::max(-R, std::min(R, p.d)));
+			cv::Point c((int)std::lround(q.x * 16), (int)std::lround(q.y * 16));
+			if (p.rej) {
+				cv::line(img, c - cv::Point(32, 32), c + cv::Point(32, 32), rejected_col, 1, cv::LINE_AA, 4);
+				cv::line(img, c - cv::Point(32, -32), c + cv::Point(32, -32), rejected_col, 1, cv::LINE_AA, 4);
+			} else {
+				cv::circle(img, c, 2 << 4, map_colour(std::fabs(p.d) / top), cv::FILLED, cv::LINE_8, 4);
+			}
+		}
+
+		// Legend, below everything drawn from data.
+		cv::Point at(lay.legend[0], lay.legend[1] + lay.line_px);
+		std::snprintf(b, sizeof b, "dots: detected centres coloured by |residual| to the fitted stripe (scale at the "
+				      "right; %zu marks for %zu centres, one per %.0f px, the largest residual it stands for)",
+			      drawn, pts.size(), kMarkGap);
+		label(img, b, at, sc * 0.8, kInk, false);
+		at.y += lay.line_px;
+		label(img, "magenta line: fitted stripe (refined model)", at, sc * 0.8, cv::Scalar(160, 0, 160), false);
+		at.y += lay.line_px;
+		if (n_rejected) {
+			std::snprintf(b, sizeof b, "red x: %zu sample%s left out of the fit (numbered; the result's "
+					      "fit.rejected), residual to its predicted stripe", n_rejected,
+				      n_rejected == 1 ? "" : "s");
+			label(img, b, at, sc * 0.8, rejected_col, false);
+			at.y += lay.line_px;
+		}
+		if (frame[0])
+			std::snprintf(b, sizeof b, "frame: %s (sample %zu)", frame, shown);
+		else
+			std::snprintf(b, sizeof b, "frame: none captured (grey canvas)");
+		label(img, b, at, sc * 0.8, kInk, false);
+		if (missing) {
+			at.y += lay.line_px;
+			std::snprintf(b, sizeof b, "%zu centres of samples whose fitted stripe misses the image (not shown)",
+				      missing);
+			label(img, b, at, sc * 0.8, cv::Scalar(0, 100, 200), false);
+		}
+		char what[64];
+		std::snprintf(what, sizeof what, "the plane %d overlay", plane);
+		return to_buf(img, out, what, diag);
+	} catch (const std::exception &e) {
+		std::free(out->data);
+		out->data = nullptr;
+		return lc_fail(diag, LC_EINTERNAL, "report: plane %d overlay: %s", plane, e.what());
+	} catch (...) {
+		std::free(out->data);
+		out->data = nullptr;
+		return lc_fail(diag, LC_EINTERNAL, "report: plane %d overlay: unknown exception", plane);
+	}
+}
+
+namespace {
 
 // Colours per plane, distinguishable and printable.
 cv::Scalar plane_colour(int p)

@@ -114,11 +114,30 @@ void lc_report_residuals_free(lc_report_residuals *r);
 
 /* ---- pictures (plots.cpp), PNG bytes ---- */
 
-/* Overlay of plane `plane`: frame of one of its samples (else grey), detected
- * centres and fitted curves of all its samples; the samples with rejected[i]
- * set (may be NULL; ds->n_samples entries: left out of the fit) marked in
- * red with their sample number. *frame gets the dataset path of the frame
- * used ("" for none; at least 1024 bytes). */
+/* Where the overlay's parts lie (rectangles x y w h, PNG pixels) for an
+ * img_w x img_h camera: data is the frame 1:1, panel the magnified
+ * residuals, scale the colour bar, legend the text; none overlaps another. */
+#define LC_REPORT_LEGEND_LINES 5
+typedef struct lc_report_overlay_layout {
+	int width, height;
+	int data[4], panel[4], scale[4], legend[4];
+	int line_px;
+	double font_scale;
+} lc_report_overlay_layout;
+void lc_report_overlay_layout_of(int img_w, int img_h, lc_report_overlay_layout *l);
+/* The residual colour scale at t in [0, 1] (0 no residual, 1 the scale's
+ * top or beyond), RGB; no value is red or magenta. */
+void lc_report_residual_colour(double t, unsigned char rgb[3]);
+/* Overlay of plane `plane`: frame of one of its samples (else grey) 1:1 with
+ * pixel axes, the fitted curves of its samples and their detected centres
+ * coloured by the residual to the fitted curve (lc_report_residual_colour of
+ * |d| / the scale bar's top: the larger of 1 px and the largest residual,
+ * rounded up); below, the residuals against the position along the stripes
+ * magnified; the scale bar right of the frame, the legend below the panel.
+ * The samples with rejected[i] set (may be NULL; ds->n_samples entries: left
+ * out of the fit) are red crosses with their sample number, residuals to
+ * their predicted curve. *frame gets the dataset path of the frame used (""
+ * for none; at least 1024 bytes). */
 int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, int plane, const char *rejected,
 			  lc_report_buf *out, char *frame, lc_diag *diag);
 /* Histogram of the signed residuals and residual vs sample index. */
