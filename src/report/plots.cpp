@@ -298,23 +298,37 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 			cv::polylines(data, c, false, cv::Scalar(255, 0, 255), 1, cv::LINE_AA, shift);
 		const double kMarkGap = 9;
 		const cv::Scalar rejected_col(40, 40, 255);  // red (BGR)
-		size_t drawn = 0;
+		// Marks in order of residual, the rejected last: where stripes
+		// cross, the worst stays on top.
+		struct mark {
+			cv::Point c;
+			double worst;
+			bool rej;
+		};
+		std::vector<mark> marks;
 		for (size_t a = 0; a < pts.size();) {
 			size_t b = a + 1;
 			double worst = std::fabs(pts[a].d);
 			while (b < pts.size() && pts[b].sample == pts[a].sample &&
 			       std::hypot(pts[b].x - pts[a].x, pts[b].y - pts[a].y) < kMarkGap)
 				worst = std::max(worst, std::fabs(pts[b++].d));
-			cv::Point c((int)std::lround(pts[a].x * (1 << shift)), (int)std::lround(pts[a].y * (1 << shift)));
-			if (pts[a].rej) {  // a red cross: left out of the fit
-				int r = 4 << shift;
-				cv::line(data, c - cv::Point(r, r), c + cv::Point(r, r), rejected_col, 2, cv::LINE_AA, shift);
-				cv::line(data, c - cv::Point(r, -r), c + cv::Point(r, -r), rejected_col, 2, cv::LINE_AA, shift);
-			} else {
-				cv::circle(data, c, 3 << shift, map_colour(worst / top), cv::FILLED, cv::LINE_8, shift);
-			}
-			drawn++;
+			marks.push_back({ cv::Point((int)std::lround(pts[a].x * (1 << shift)),
+						    (int)std::lround(pts[a].y * (1 << shift))),
+					  worst, pts[a].rej });
 			a = b;
+		}
+		std::stable_sort(marks.begin(), marks.end(), [](const mark &a, const mark &b) {
+			return a.rej != b.rej ? b.rej : a.worst < b.worst;
+		});
+		const size_t drawn = marks.size();
+		for (const mark &m : marks) {
+			if (m.rej) {  // a red cross: left out of the fit
+				int r = 4 << shift;
+				cv::line(data, m.c - cv::Point(r, r), m.c + cv::Point(r, r), rejected_col, 2, cv::LINE_AA, shift);
+				cv::line(data, m.c - cv::Point(r, -r), m.c + cv::Point(r, -r), rejected_col, 2, cv::LINE_AA, shift);
+			} else {
+				cv::circle(data, m.c, 3 << shift, map_colour(m.worst / top), cv::FILLED, cv::LINE_8, shift);
+			}
 		}
 		// A rejected sample's number by its middle point.
 		for (size_t i = 0; i < ds->n_samples; i++) {
@@ -328,12 +342,11 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 		}
 
 		// Pixel axes of the frame.
-		Panel fr{ rect_of(lay.data), 0, (double)w, (double)h, 0 };  // y grows downwards
 		{
 			double xs = nice_step(w, 8), ys = nice_step(h, 6);
 			for (double x = 0; x <= w + 1e-9; x += xs) {
 				int px = lay.data[0] + (int)std::lround(x);
-				cv::line(img, cv::Point(px, lay.data[1] + h), cv::Point(px, lay.data[1] + h + 6), kInk, 1);
+				cv::line(img, cv::Point(px, lay.data[1] + h + 1), cv::Point(px, lay.data[1] + h + 6), kInk, 1);
 				std::string t = tick_text(x, xs);
 				int base = 0;
 				cv::Size ts = cv::getTextSize(t, kFont, sc * 0.8, 1, &base);
@@ -341,19 +354,23 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 			}
 			for (double y = 0; y <= h + 1e-9; y += ys) {
 				int py = lay.data[1] + (int)std::lround(y);
-				cv::line(img, cv::Point(lay.data[0] - 6, py), cv::Point(lay.data[0], py), kInk, 1);
+				cv::line(img, cv::Point(lay.data[0] - 7, py), cv::Point(lay.data[0] - 2, py), kInk, 1);
 				std::string t = tick_text(y, ys);
 				int base = 0;
 				cv::Size ts = cv::getTextSize(t, kFont, sc * 0.8, 1, &base);
 				label(img, t, cv::Point(lay.data[0] - ts.width - 10, py + ts.height / 2), sc * 0.8, kInk, false);
 			}
-			cv::rectangle(img, fr.r, kInk, 1);
+			cv::rectangle(img, cv::Rect(lay.data[0] - 1, lay.data[1] - 1, w + 2, h + 2), kInk, 1);  // outside the frame
 			label(img, "u (px)", cv::Point(lay.data[0] + w - 60, lay.data[1] + h + 44), sc * 0.9, kInk, false);
 			label(img, "v (px)", cv::Point(4, lay.data[1] - 8), sc * 0.9, kInk, false);
 		}
 		char b[1200];
-		std::snprintf(b, sizeof b, "plane %d: %zu samples, %zu centres; residual to the fitted stripe RMS %.3f px, "
-				      "max %.3f px", plane, n_samples, n_points, rms, max_fit);
+		if (n_fit)
+			std::snprintf(b, sizeof b, "plane %d: %zu samples, %zu centres; residual to the fitted stripe RMS "
+					      "%.3f px, max %.3f px", plane, n_samples, n_points, rms, max_fit);
+		else
+			std::snprintf(b, sizeof b, "plane %d: %zu samples, %zu centres, none fitted", plane, n_samples,
+				      n_points);
 		label(img, b, cv::Point(lay.data[0] + 50, lay.data[1] - 12), sc, kInk, false);
 
 		// Colour scale bar (right margin), labelled in px.
@@ -386,7 +403,14 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 		std::snprintf(b, sizeof b, "signed residual (px) vs position; deviations magnified x%.0f (the frame above: x1)",
 			      gain);
 		label(img, b, cv::Point(dp.r.x, dp.r.y - 14), sc * 0.9, kInk, false);
-		for (const pt &p : pts) {
+		std::vector<const pt *> order;
+		for (const pt &p : pts)
+			order.push_back(&p);
+		std::stable_sort(order.begin(), order.end(), [](const pt *a, const pt *b) {
+			return a->rej != b->rej ? b->rej : std::fabs(a->d) < std::fabs(b->d);
+		});
+		for (const pt *pp : order) {
+			const pt &p = *pp;
 			cv::Point2d q = dp.px(along_u ? p.x : p.y, std::max(-R, std::min(R, p.d)));
 			cv::Point c((int)std::lround(q.x * 16), (int)std::lround(q.y * 16));
 			if (p.rej) {
@@ -399,16 +423,15 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 
 		// Legend, below everything drawn from data.
 		cv::Point at(lay.legend[0], lay.legend[1] + lay.line_px);
-		std::snprintf(b, sizeof b, "dots: detected centres coloured by |residual| to the fitted stripe (scale at the "
-				      "right; %zu marks for %zu centres, one per %.0f px, the largest residual it stands for)",
-			      drawn, pts.size(), kMarkGap);
+		std::snprintf(b, sizeof b, "dots: centres by |residual| to the fitted stripe (scale right; %zu for %zu, "
+				      "one per %.0f px, its worst)", drawn, pts.size(), kMarkGap);
 		label(img, b, at, sc * 0.8, kInk, false);
 		at.y += lay.line_px;
 		label(img, "magenta line: fitted stripe (refined model)", at, sc * 0.8, cv::Scalar(160, 0, 160), false);
 		at.y += lay.line_px;
 		if (n_rejected) {
-			std::snprintf(b, sizeof b, "red x: %zu sample%s left out of the fit (numbered; the result's "
-					      "fit.rejected), residual to its predicted stripe", n_rejected,
+			std::snprintf(b, sizeof b, "red x: %zu sample%s left out of the fit (numbered; fit.rejected); "
+					      "residual to the predicted stripe", n_rejected,
 				      n_rejected == 1 ? "" : "s");
 			label(img, b, at, sc * 0.8, rejected_col, false);
 			at.y += lay.line_px;

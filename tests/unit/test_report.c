@@ -146,6 +146,53 @@ static const unsigned char *pix(const rgb *im, int x, int y)
 	return im->px + 3 * ((size_t)y * im->w + x);
 }
 
+/* The overlay's frame (data area) pixel at (u, v) of the camera image. */
+static const unsigned char *frame_pix(const rgb *im, int u, int v)
+{
+	lc_report_overlay_layout l;
+	int cam_w, cam_h;
+	/* the layout is a function of the camera size: find the one that fits */
+	for (cam_w = 16; cam_w <= im->w; cam_w++) {
+		lc_report_overlay_layout_of(cam_w, 2, &l);
+		if (l.width == im->w)
+			break;
+	}
+	for (cam_h = 2; cam_h <= im->h; cam_h++) {
+		lc_report_overlay_layout_of(cam_w, cam_h, &l);
+		if (l.height == im->h)
+			break;
+	}
+	assert_int_equal(l.width, im->w);
+	assert_int_equal(l.height, im->h);
+	if (u < 0)
+		u += cam_w;
+	if (v < 0)
+		v += cam_h;
+	return pix(im, l.data[0] + u, l.data[1] + v);
+}
+
+/* t of the residual colour scale nearest to c (RGB), or -1 when c is not
+ * within a few levels of the scale (background, text, curves, red marks). */
+static double scale_t(const unsigned char *c)
+{
+	double best = 1e9, bt = -1;
+	for (int k = 0; k <= 200; k++) {
+		unsigned char m[3];
+		lc_report_residual_colour(k / 200.0, m);
+		double d = abs(c[0] - m[0]) + abs(c[1] - m[1]) + abs(c[2] - m[2]);
+		if (d < best) {
+			best = d;
+			bt = k / 200.0;
+		}
+	}
+	return best <= 12 ? bt : -1;
+}
+
+static int rects_overlap(const int a[4], const int b[4])
+{
+	return a[0] < b[0] + b[2] && b[0] < a[0] + a[2] && a[1] < b[1] + b[3] && b[1] < a[1] + a[3];
+}
+
 /* ------------------------------------------------------------ the cell */
 
 typedef struct fixture {
@@ -580,24 +627,30 @@ static void check_pngs(const fixture *f, const lc_report_files *files, int frame
 		snprintf(want, sizeof want, ".plane%d.png", p);
 		assert_non_null(strstr(files->overlay[p], want));
 		assert_int_equal(read_png(files->overlay[p], &im), 0);
-		assert_int_equal(im.w, f->truth.camera.width);
-		assert_int_equal(im.h, f->truth.camera.height);
+		/* The frame 1:1 inside margins for the axes, scale and legend. */
+		lc_report_overlay_layout lay;
+		lc_report_overlay_layout_of(f->truth.camera.width, f->truth.camera.height, &lay);
+		assert_int_equal(im.w, lay.width);
+		assert_int_equal(im.h, lay.height);
+		assert_int_equal(lay.data[2], f->truth.camera.width);
+		assert_int_equal(lay.data[3], f->truth.camera.height);
 		/* Background: the frame's (~40) where one was captured, grey 96 elsewhere. */
-		const unsigned char *bg = pix(&im, im.w - 2, im.h - 2);
+		const unsigned char *bg = frame_pix(&im, -2, -2);
 		if (p == framed_plane)
 			assert_true(abs(bg[0] - 40) < 12 && bg[0] == bg[1] && bg[1] == bg[2]);
 		else
 			assert_true(bg[0] == 96 && bg[1] == 96 && bg[2] == 96);
-		/* Curves in magenta, centres in green are drawn. */
-		size_t magenta = 0, green = 0;
-		for (int y = 0; y < im.h; y++)
-			for (int x = 0; x < im.w; x++) {
+		/* Curves in magenta, centres in the residual scale's colours are
+		 * drawn in the frame. */
+		size_t magenta = 0, scaled = 0;
+		for (int y = lay.data[1]; y < lay.data[1] + lay.data[3]; y++)
+			for (int x = lay.data[0]; x < lay.data[0] + lay.data[2]; x++) {
 				const unsigned char *c = pix(&im, x, y);
 				magenta += c[0] > 200 && c[1] < 60 && c[2] > 200;
-				green += c[0] < 60 && c[1] > 200 && c[2] < 60;
+				scaled += scale_t(c) >= 0;
 			}
-		if (magenta < 1000 || green < 1000)
-			fail_msg("plane %d overlay: %zu magenta, %zu green pixels", p, magenta, green);
+		if (magenta < 1000 || scaled < 1000)
+			fail_msg("plane %d overlay: %zu magenta, %zu residual-coloured pixels", p, magenta, scaled);
 		free(im.px);
 	}
 }
@@ -712,6 +765,148 @@ static void test_report_rejected_marked(void **state)
 	fixture_free(&f);
 }
 
+/* Pixels of the overlay in rectangle r whose colour is on the residual scale
+ * at t >= t_min. */
+static size_t scale_pixels(const rgb *im, const int r[4], double t_min)
+{
+	size_t n = 0;
+	for (int y = r[1]; y < r[1] + r[3]; y++)
+		for (int x = r[0]; x < r[0] + r[2]; x++)
+			n += scale_t(pix(im, x, y)) >= t_min;
+	return n;
+}
+
+static size_t red_in(const rgb *im, const int r[4])
+{
+	size_t n = 0;
+	for (int y = r[1]; y < r[1] + r[3]; y++)
+		for (int x = r[0]; x < r[0] + r[2]; x++) {
+			const unsigned char *c = pix(im, x, y);
+			n += c[0] > 200 && c[1] < 80 && c[2] < 80;
+		}
+	return n;
+}
+
+/* The median scale t under a sample's centres in the frame (those with a
+ * scale colour: the marks thin a stripe to one per 9 px), -1 for none. */
+static double sample_t(const rgb *im, const lc_sample *s)
+{
+	double *t = malloc((s->n_points + 1) * sizeof *t);
+	size_t n = 0;
+	for (size_t k = 0; k < s->n_points; k++) {
+		double v = scale_t(frame_pix(im, (int)lround(s->points[2 * k]), (int)lround(s->points[2 * k + 1])));
+		if (v >= 0)
+			t[n++] = v;
+	}
+	for (size_t i = 1; i < n; i++)  /* insertion sort: 60 values */
+		for (size_t j = i; j > 0 && t[j - 1] > t[j]; j--) {
+			double x = t[j];
+			t[j] = t[j - 1];
+			t[j - 1] = x;
+		}
+	double m = n ? t[n / 2] : -1;
+	free(t);
+	return m;
+}
+
+/* A bad stripe shows (issue 17 item 10): one sample's centres shifted 5 px
+ * get the scale's hot colour in the frame and in the magnified panel while
+ * a clean dataset has none; the scale bar runs cold to hot; the parts of the
+ * picture do not overlap; rejected, the sample becomes red crosses. */
+static void test_overlay_bad_stripe(void **state)
+{
+	(void)state;
+	fixture f;
+	fixture_make(&f, "paper-sim", 0.1, 0);
+	char res[1024];
+	out_path(&f, res, sizeof res);
+	lc_report_files files;
+	lc_diag d;
+	lc_report_overlay_layout lay;
+	lc_report_overlay_layout_of(f.truth.camera.width, f.truth.camera.height, &lay);
+	const int *parts[4] = { lay.data, lay.panel, lay.scale, lay.legend };
+	for (int a = 0; a < 4; a++) {
+		assert_true(parts[a][0] >= 0 && parts[a][1] >= 0 && parts[a][0] + parts[a][2] <= lay.width &&
+			    parts[a][1] + parts[a][3] <= lay.height);
+		for (int b = a + 1; b < 4; b++)
+			if (rects_overlap(parts[a], parts[b]))
+				fail_msg("overlay parts %d and %d overlap", a, b);
+	}
+	/* the bad sample and a good one of plane 0, both with centres in the image */
+	size_t bad = (size_t)-1, good = (size_t)-1;
+	for (size_t i = 0; i < f.ds.n_samples && good == (size_t)-1; i++) {
+		const lc_sample *s = &f.ds.samples[i];
+		const double *m = s->n_points >= 20 ? s->points + 2 * (s->n_points / 2) : NULL;
+		if (s->plane != 0 || !m || m[0] < 10 || m[1] < 10 || m[0] > f.truth.camera.width - 10 ||
+		    m[1] > f.truth.camera.height - 10)
+			continue;
+		if (bad == (size_t)-1)
+			bad = i;
+		else
+			good = i;
+	}
+	assert_true(bad != (size_t)-1 && good != (size_t)-1);
+	lc_sample *sb = &f.ds.samples[bad], *sg = &f.ds.samples[good];
+
+	assert_int_equal(lc_report_write(res, &f.sol, &f.ds, &files, &d), 0);
+	rgb im;
+	assert_int_equal(read_png(files.overlay[0], &im), 0);
+	size_t hot_clean = scale_pixels(&im, lay.data, 0.8), hot_panel_clean = scale_pixels(&im, lay.panel, 0.8);
+	double t_good = sample_t(&im, sg);
+	/* The bar: hot at the top, cold at the bottom. */
+	int bx = lay.scale[0] + lay.scale[2] / 2;
+	double t_top = scale_t(pix(&im, bx, lay.scale[1] + 2)), t_bot = scale_t(pix(&im, bx, lay.scale[1] + lay.scale[3] - 3));
+	/* The legend is text (dark ink) below the panel. */
+	size_t ink = 0;
+	for (int y = lay.legend[1]; y < lay.legend[1] + lay.legend[3]; y++)
+		for (int x = lay.legend[0]; x < lay.legend[0] + lay.legend[2]; x++) {
+			const unsigned char *c = pix(&im, x, y);
+			ink += c[0] < 100 && c[1] < 100 && c[2] < 100;
+		}
+	free(im.px);
+	printf("clean: %zu hot pixels in the frame, %zu in the panel; good sample t %.2f; bar t %.2f..%.2f; legend ink %zu\n",
+	       hot_clean, hot_panel_clean, t_good, t_bot, t_top, ink);
+	assert_true(hot_clean == 0 && hot_panel_clean == 0);
+	assert_true(t_good >= 0 && t_good < 0.5);
+	assert_true(t_top > 0.95 && t_bot >= 0 && t_bot < 0.05);
+	assert_true(ink > 500);
+
+	/* 5 px across the stripe (its chord's normal) */
+	double ex = sb->points[2 * (sb->n_points - 1)] - sb->points[0];
+	double ey = sb->points[2 * (sb->n_points - 1) + 1] - sb->points[1], el = hypot(ex, ey);
+	for (size_t k = 0; k < sb->n_points; k++) {
+		sb->points[2 * k] += 5 * -ey / el;
+		sb->points[2 * k + 1] += 5 * ex / el;
+	}
+	assert_int_equal(lc_report_write(res, &f.sol, &f.ds, &files, &d), 0);
+	assert_int_equal(read_png(files.overlay[0], &im), 0);
+	size_t hot = scale_pixels(&im, lay.data, 0.8), hot_panel = scale_pixels(&im, lay.panel, 0.8);
+	double t_bad = sample_t(&im, sb);
+	t_good = sample_t(&im, sg);
+	size_t red = red_in(&im, lay.data);
+	free(im.px);
+	printf("bad stripe: %zu hot pixels in the frame, %zu in the panel; bad sample t %.2f, good %.2f; red %zu\n", hot,
+	       hot_panel, t_bad, t_good, red);
+	assert_true(hot > 200 && hot_panel > 50);
+	assert_true(t_bad > 0.8);
+	assert_true(t_good >= 0 && t_good < 0.2);
+	assert_int_equal(red, 0);
+
+	/* Left out of the fit: red crosses in the frame and the panel, nothing hot. */
+	f.sol.rejected[0].sample = (int)bad;
+	snprintf(f.sol.rejected[0].reason, sizeof f.sol.rejected[0].reason, "test");
+	f.sol.n_rejected = 1;
+	assert_int_equal(lc_report_write(res, &f.sol, &f.ds, &files, &d), 0);
+	assert_int_equal(read_png(files.overlay[0], &im), 0);
+	size_t red_frame = red_in(&im, lay.data), red_panel = red_in(&im, lay.panel);
+	hot = scale_pixels(&im, lay.data, 0.8);
+	free(im.px);
+	printf("rejected: %zu red pixels in the frame, %zu in the panel, %zu hot\n", red_frame, red_panel, hot);
+	assert_true(red_frame > 200 && red_panel > 50);
+	assert_int_equal(hot, 0);
+	fixture_free(&f);
+}
+
 /* No samples at all, and a plane nobody imaged: grey overlays, an empty
  * residual plot, still every file. */
 static void test_report_empty_dataset(void **state)
@@ -733,7 +928,13 @@ static void test_report_empty_dataset(void **state)
 	assert_int_equal(files.n_overlays, f.truth.n_planes);
 	for (int p = 0; p < files.n_overlays; p++) {
 		assert_int_equal(read_png(files.overlay[p], &im), 0);
-		assert_true(pix(&im, im.w / 2, im.h - 2)[0] == 96);
+		/* Nothing but data is drawn in the frame: no legend, no ticks. */
+		lc_report_overlay_layout lay;
+		lc_report_overlay_layout_of(f.truth.camera.width, f.truth.camera.height, &lay);
+		for (int y = lay.data[1]; y < lay.data[1] + lay.data[3]; y++)
+			for (int x = lay.data[0]; x < lay.data[0] + lay.data[2]; x++)
+				if (pix(&im, x, y)[0] != 96 || pix(&im, x, y)[1] != 96)
+					fail_msg("plane %d: an empty frame has (%d, %d) drawn", p, x, y);
 		free(im.px);
 	}
 	/* Samples of plane 2 only: planes 0 and 1 still get their overlay. */
@@ -922,7 +1123,7 @@ static void test_errors(void **state)
 	assert_int_equal(lc_report_write(res, &f.sol, &f.ds, &files, &d), 0);
 	rgb im;
 	assert_int_equal(read_png(files.overlay[0], &im), 0);
-	assert_true(pix(&im, im.w - 2, im.h - 2)[0] == 96);
+	assert_true(frame_pix(&im, -2, -2)[0] == 96);
 	free(im.px);
 	free(before);
 	free(pose_before);
@@ -937,6 +1138,7 @@ int main(void)
 		cmocka_unit_test(test_report_paper_real),
 		cmocka_unit_test(test_report_undistorted_camera),
 		cmocka_unit_test(test_report_rejected_marked),
+		cmocka_unit_test(test_overlay_bad_stripe),
 		cmocka_unit_test(test_report_empty_dataset),
 		cmocka_unit_test(test_pose_cases),
 		cmocka_unit_test(test_errors),
