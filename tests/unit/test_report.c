@@ -175,10 +175,19 @@ static const unsigned char *frame_pix(const rgb *im, int u, int v)
  * within a few levels of the scale (background, text, curves, red marks). */
 static double scale_t(const unsigned char *c)
 {
+	static unsigned char map[201][3];
+	static int have_map;
+	if (!have_map) {
+		for (int k = 0; k <= 200; k++)
+			lc_report_residual_colour(k / 200.0, map[k]);
+		have_map = 1;
+	}
+	/* every colour of the scale has a channel <= 30: greys and white are not */
+	if (c[0] > 42 && c[1] > 42 && c[2] > 42)
+		return -1;
 	double best = 1e9, bt = -1;
 	for (int k = 0; k <= 200; k++) {
-		unsigned char m[3];
-		lc_report_residual_colour(k / 200.0, m);
+		const unsigned char *m = map[k];
 		double d = abs(c[0] - m[0]) + abs(c[1] - m[1]) + abs(c[2] - m[2]);
 		if (d < best) {
 			best = d;
