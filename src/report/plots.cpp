@@ -137,9 +137,9 @@ extern "C" void lc_report_overlay_layout_of(int img_w, int img_h, lc_report_over
 {
 	// Margins: the frame keeps its pixels 1:1; ticks, the scale bar, the
 	// deviation panel and the legend all lie outside it.
-	const int ml = 80, mt = 40, mr = 170, gap = 70;
+	const double sc = std::max(0.45, img_w / 1600.0), k = sc / 0.45;  // text and margins grow together
+	const int ml = (int)(80 * k), mt = (int)(50 * k), mr = (int)(170 * k), gap = (int)(80 * k);
 	const int ph = std::max(160, std::min(300, img_h / 4));
-	const double sc = std::max(0.45, img_w / 1600.0);
 	const int lh = (int)std::lround(26 * sc / 0.5);
 	l->data[0] = ml;
 	l->data[1] = mt;
@@ -149,12 +149,12 @@ extern "C" void lc_report_overlay_layout_of(int img_w, int img_h, lc_report_over
 	l->panel[1] = mt + img_h + gap;
 	l->panel[2] = img_w;
 	l->panel[3] = ph;
-	l->scale[0] = ml + img_w + 40;
+	l->scale[0] = ml + img_w + (int)(40 * k);
 	l->scale[1] = mt + img_h / 8;
-	l->scale[2] = 26;
+	l->scale[2] = (int)(26 * k);
 	l->scale[3] = img_h * 3 / 4;
 	l->legend[0] = 10;
-	l->legend[1] = l->panel[1] + ph + 60;
+	l->legend[1] = l->panel[1] + ph + (int)(60 * k);
 	l->legend[2] = ml + img_w + mr - 20;
 	l->legend[3] = LC_REPORT_LEGEND_LINES * lh + lh / 2;
 	l->width = ml + img_w + mr;
@@ -361,8 +361,10 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 				label(img, t, cv::Point(lay.data[0] - ts.width - 10, py + ts.height / 2), sc * 0.8, kInk, false);
 			}
 			cv::rectangle(img, cv::Rect(lay.data[0] - 1, lay.data[1] - 1, w + 2, h + 2), kInk, 1);  // outside the frame
-			label(img, "u (px)", cv::Point(lay.data[0] + w - 60, lay.data[1] + h + 44), sc * 0.9, kInk, false);
-			label(img, "v (px)", cv::Point(4, lay.data[1] - 8), sc * 0.9, kInk, false);
+			const double k = sc / 0.45;
+			label(img, "u (px)", cv::Point(lay.data[0] + w - (int)(60 * k), lay.data[1] + h + (int)(44 * k)),
+			      sc * 0.9, kInk, false);
+			label(img, "v (px)", cv::Point(4, lay.data[1] - (int)(14 * k)), sc * 0.9, kInk, false);
 		}
 		char b[1200];
 		if (n_fit)
@@ -371,7 +373,8 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 		else
 			std::snprintf(b, sizeof b, "plane %d: %zu samples, %zu centres, none fitted", plane, n_samples,
 				      n_points);
-		label(img, b, cv::Point(lay.data[0] + 50, lay.data[1] - 12), sc, kInk, false);
+		label(img, b, cv::Point(lay.data[0] + (int)(50 * sc / 0.45), lay.data[1] - (int)(26 * sc / 0.45)), sc, kInk,
+		      false);
 
 		// Colour scale bar (right margin), labelled in px.
 		{
@@ -387,8 +390,9 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 				std::string t = tick_text(v, st) + (v + st > top + 1e-9 ? "+" : "");
 				label(img, t, cv::Point(r.x + r.width + 8, py + 5), sc * 0.8, kInk, false);
 			}
-			label(img, "|residual|", cv::Point(r.x - 20, r.y - 30), sc * 0.8, kInk, false);
-			label(img, "(px)", cv::Point(r.x - 4, r.y - 10), sc * 0.8, kInk, false);
+			const int k10 = (int)(10 * sc / 0.45);
+			label(img, "|residual|", cv::Point(r.x - 2 * k10, r.y - 4 * k10), sc * 0.8, kInk, false);
+			label(img, "(px)", cv::Point(r.x, r.y - 3 * k10 / 2), sc * 0.8, kInk, false);
 		}
 
 		// Deviation panel: signed residual vs the position along the stripes
@@ -402,7 +406,7 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 		const double gain = dp.r.height / (2 * R);  // panel px per residual px
 		std::snprintf(b, sizeof b, "signed residual (px) vs position; deviations magnified x%.0f (the frame above: x1)",
 			      gain);
-		label(img, b, cv::Point(dp.r.x, dp.r.y - 14), sc * 0.9, kInk, false);
+		label(img, b, cv::Point(dp.r.x, dp.r.y - (int)(14 * sc / 0.45)), sc * 0.9, kInk, false);
 		std::vector<const pt *> order;
 		for (const pt &p : pts)
 			order.push_back(&p);
