@@ -265,16 +265,20 @@ static void print_status(const char *j)
 	printf("state: %s%s%s%s\n", state, show_phase ? " (" : "", show_phase ? phase : "", show_phase ? ")" : "");
 	double pose = jnum(j, "pose"), poses = jnum(j, "poses");
 	if (isfinite(pose) && isfinite(poses)) {
-		printf("progress: pose %.0f of %.0f, plane %.0f, elapsed %.1f s", pose, poses, jnum(j, "plane"),
-		       jnum(j, "elapsed_s"));
+		/* planes counted from 1 as on lasercald's own screen (JSON: the dataset's index) */
+		double plane = jnum(j, "plane"), planes = jnum(j, "planes");
+		printf("progress: pose %.0f of %.0f", pose, poses);
+		if (isfinite(plane) && plane >= 0)
+			printf(", plane %.0f of %.0f", plane + 1, planes);
+		printf(", elapsed %.1f s", jnum(j, "elapsed_s"));
 		double eta = jnum(j, "eta_s");
 		if (isfinite(eta))
 			printf(", ETA %.1f s", eta);
 		printf("\n");
 	}
 	if (!strcmp(state, "paused"))
-		printf("waiting: put the working plane in pose %.0f, then 'lasercalctl continue' (or 'abort')\n",
-		       jnum(j, "paused_plane"));
+		printf("waiting: put the working plane in pose %.0f of %.0f, then 'lasercalctl continue' (or 'abort')\n",
+		       jnum(j, "paused_plane") + 1, jnum(j, "planes"));
 	jstr(j, "last_result", last, sizeof last);
 	printf("current result: %s\n", last[0] ? last : "none");
 	jget(j, "last_run", run, sizeof run);
@@ -344,7 +348,7 @@ static void print_ok(const char *cmd, const char *j)
 		jstr(j, "dataset", buf, sizeof buf);
 		printf("run %s; %.0f samples, dataset kept in %s\n", outcome, jnum(j, "samples"), buf[0] ? buf : "(none)");
 	} else if (!strcmp(cmd, "continue")) {
-		printf("continuing with the working plane in pose %.0f\n", jnum(j, "plane"));
+		printf("continuing with the working plane in pose %.0f\n", jnum(j, "plane") + 1);
 	} else if (!strcmp(cmd, "result")) {
 		print_result(j);
 	} else if (!strcmp(cmd, "verify")) {

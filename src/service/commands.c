@@ -20,7 +20,8 @@ static void status_json(svc *s, sbuf *b)
 	sb_printf(b, ",\"phase\":");
 	sb_json_str(b, busy && s->have_prog ? s->phase : (busy ? "starting" : NULL));
 	if (busy && s->have_prog) {
-		sb_printf(b, ",\"pose\":%zu,\"poses\":%zu,\"plane\":%d", s->prog.pose, s->prog.poses, s->prog.plane);
+		sb_printf(b, ",\"pose\":%zu,\"poses\":%zu,\"plane\":%d,\"planes\":%d", s->prog.pose, s->prog.poses,
+			  s->prog.plane, s->prog.planes);
 		/* Reports come between steps, none during a move or a pause: the
 		 * clock runs from the run's start as of the last report. */
 		double since = lc_monotonic_s() - s->prog_t;
@@ -29,7 +30,8 @@ static void status_json(svc *s, sbuf *b)
 		sb_printf(b, ",\"eta_s\":");
 		sb_json_num(b, isfinite(s->prog.eta_s) ? fmax(0, s->prog.eta_s - since) : NAN);
 	} else {
-		sb_printf(b, ",\"pose\":null,\"poses\":null,\"plane\":null,\"elapsed_s\":null,\"eta_s\":null");
+		sb_printf(b, ",\"pose\":null,\"poses\":null,\"plane\":null,\"planes\":null,\"elapsed_s\":null,"
+			  "\"eta_s\":null");
 	}
 	if (s->state == ST_PAUSED)
 		sb_printf(b, ",\"paused_plane\":%d", s->paused_plane);
@@ -293,14 +295,14 @@ void svc_handle_line(svc *s, client *c, char *line, size_t len)
 		c->wait_run_end = 1; /* answered by svc_finish_run() */
 	} else if (!strcmp(cmd, "continue")) {
 		pthread_mutex_lock(&s->mu);
-		int paused = s->state == ST_PAUSED && !s->abort_req, plane = s->paused_plane;
+		int paused = s->state == ST_PAUSED && !s->abort_req, plane = s->paused_plane, planes = s->prog.planes;
 		if (paused) {
 			s->continue_req = 1;
 			pthread_cond_broadcast(&s->cv);
 		}
 		pthread_mutex_unlock(&s->mu);
 		if (paused) {
-			LC_LOG(LC_LOG_INFO, "continue: the working plane is in pose %d", plane);
+			LC_LOG(LC_LOG_INFO, "continue: the working plane is in pose %d of %d", plane + 1, planes);
 			svc_reply(c, "OK {\"plane\":%d}", plane);
 		} else {
 			svc_reply(c, "ER not paused");

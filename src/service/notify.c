@@ -62,13 +62,13 @@ void svc_notify_status(svc *s)
 	if (s->stopping && s->worker_active)
 		snprintf(st, sizeof st, "stopping: aborting the run");
 	else if (s->state == ST_PAUSED)
-		snprintf(st, sizeof st, "paused at the change to plane pose %d: waiting for 'lasercalctl continue'",
-			 s->paused_plane);
+		snprintf(st, sizeof st, "paused after pose %zu of %zu: put the working plane in pose %d of %d, then "
+			 "'lasercalctl continue'", s->prog.pose, s->prog.poses, s->paused_plane + 1, s->prog.planes);
 	else if (s->state == ST_RUNNING && s->have_prog && !strcmp(s->phase, "solving"))
 		snprintf(st, sizeof st, "calibrating: solving (%zu poses)", s->prog.poses);
 	else if (s->state == ST_RUNNING && s->have_prog)
-		snprintf(st, sizeof st, "%s: pose %zu of %zu, plane %d", s->run_verify ? "verifying" : "calibrating",
-			 s->prog.pose, s->prog.poses, s->prog.plane);
+		snprintf(st, sizeof st, "%s: pose %zu of %zu, plane %d of %d", s->run_verify ? "verifying" : "calibrating",
+			 s->prog.pose, s->prog.poses, s->prog.plane + 1, s->prog.planes);
 	else if (s->state == ST_RUNNING)
 		snprintf(st, sizeof st, "%s: starting", s->run_verify ? "verifying" : "calibrating");
 	else if (s->state == ST_ERROR)

@@ -34,7 +34,8 @@ static int hook_confirm_plane(void *ctx, int plane, int n_planes)
 	s->continue_req = 0;
 	pthread_mutex_unlock(&s->mu);
 	svc_wake(s);
-	LC_LOG(LC_LOG_INFO, "paused: put the working plane in pose %d (of %d), then 'lasercalctl continue'", plane,
+	/* counted from 1 like the run's own prompt; paused_plane (JSON) is the dataset's index */
+	LC_LOG(LC_LOG_INFO, "paused: put the working plane in pose %d of %d, then 'lasercalctl continue'", plane + 1,
 	       n_planes);
 	pthread_mutex_lock(&s->mu);
 	while (!s->abort_req && !s->continue_req)

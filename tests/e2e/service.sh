@@ -164,6 +164,12 @@ check "pauses at the first plane change" wait_state paused 300
 ctl --json status >st2.json
 check "paused status: pose 30 of 90, paused_plane 1" grep -q '"pose":30,"poses":90.*"paused_plane":1' st2.json
 check "readable status tells what to do" bash -c "'$CTL_BIN' --socket '$SOCK' status | grep -q 'lasercalctl continue'"
+# Planes counted from 1 as on lasercald's own screen; the poses done so far (issue 17 item 3).
+ctl status >st2.txt
+check "readable paused status: pose 30 of 90, plane 2 of 3" grep -q '^progress: pose 30 of 90, plane 2 of 3,' st2.txt
+check "readable paused status: put the plane in pose 2 of 3" grep -q "^waiting: put the working plane in pose 2 of 3, then 'lasercalctl continue'" st2.txt
+check "the log counts the plane as the status does" grep -q 'paused: put the working plane in pose 2 of 3' svc2.log
+check "no 'pose 0 of 90' or 'plane 0' while paused" bash -c "! grep -Eq 'pose 0 of|plane 0 ' st2.txt"
 check "calibrate while paused: exit 1" bash -c "'$CTL_BIN' --socket '$SOCK' calibrate 2>/dev/null; test \$? -eq 1"
 check "continue: exit 0" ctl continue
 # Paused again at the second change (pose 60).
@@ -225,6 +231,9 @@ if [ -n "$rx_pid" ]; then
 	check "notify: READY=1" grep -q '^READY=1' notify.txt
 	check "notify: STATUS with the progress" grep -q '^STATUS=calibrating: pose [0-9]* of 90' notify.txt
 	check "notify: STATUS when paused" grep -q '^STATUS=paused' notify.txt
+	check "notify: paused STATUS with the poses done and the plane from 1" \
+		grep -q "^STATUS=paused after pose 30 of 90: put the working plane in pose 2 of 3" notify.txt
+	check "notify: STATUS counts planes from 1" bash -c "! grep -q '^STATUS=calibrating: .*plane 0 ' notify.txt"
 	check "notify: WATCHDOG=1 (at half of WATCHDOG_USEC)" test "$(grep -c '^WATCHDOG=1' notify.txt)" -ge 3
 	check "notify: RELOADING=1 on SIGHUP" grep -q '^RELOADING=1' notify.txt
 	check "notify: STOPPING=1" grep -q '^STOPPING=1' notify.txt
