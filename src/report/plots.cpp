@@ -404,8 +404,13 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 		axes(img, dp, along_u ? "u (px) along the stripe" : "v (px) along the stripe", "", sc * 0.8);
 		cv::line(img, dp.px(dp.x0, 0), dp.px(dp.x1, 0), kInk, 1);
 		const double gain = dp.r.height / (2 * R);  // panel px per residual px
-		std::snprintf(b, sizeof b, "signed residual (px) vs position; deviations magnified x%.0f (the frame above: x1)",
-			      gain);
+		size_t clipped = 0;
+		for (const pt &p : pts)
+			clipped += std::fabs(p.d) > R;
+		int len = std::snprintf(b, sizeof b, "signed residual (px) vs position; deviations magnified x%.0f (the "
+						     "frame above: x1)", gain);
+		if (clipped && len > 0 && (size_t)len < sizeof b)
+			std::snprintf(b + len, sizeof b - (size_t)len, "; %zu beyond +-%.3g px on the edges", clipped, R);
 		label(img, b, cv::Point(dp.r.x, dp.r.y - (int)(14 * sc / 0.45)), sc * 0.9, kInk, false);
 		std::vector<const pt *> order;
 		for (const pt &p : pts)
