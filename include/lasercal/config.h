@@ -78,6 +78,9 @@ typedef struct lc_detect_config {
 	double search_band_px;  /* camera.search_band_px: half-width of the band around the stripe
 				 * the nominal cell predicts for each pose; 0 = the whole frame;
 				 * -1 = auto (the default): a quarter of the image diagonal */
+	int running_estimate;   /* camera.running_estimate (default 1): once the poses recorded
+				 * determine the cell, predict from its estimate in a narrower
+				 * band (src/run/estimate.h) */
 } lc_detect_config;
 /* The band's half-width for an image of w x h px (auto resolved). */
 double lc_config_search_band(const lc_detect_config *dc, int w, int h);

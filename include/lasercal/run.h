@@ -78,6 +78,12 @@ typedef struct lc_run_outcome {
 	double capture_s;         /* in the camera's capture calls (exposure, rendering) */
 	double solve_s;           /* solving from the recorded dataset */
 	double report_s;          /* writing the result and the report */
+	/* camera.running_estimate (src/run/estimate.h): poses recorded in the
+	 * band the running estimate set, poses skipped because their stripe was
+	 * only outside it, and the solves for it (attempts, time in all, longest) */
+	size_t poses_estimate_band, poses_estimate_rejected;
+	int estimate_solves;
+	double estimate_s, estimate_max_s;
 } lc_run_outcome;
 
 void lc_run_options_default(lc_run_options *opt);

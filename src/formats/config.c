@@ -434,7 +434,8 @@ static int parse_cell(lc_yaml_doc *d, yaml_node_t *map, lc_config *cfg, lc_diag 
 
 static const char *const driver_keys[] = { "driver", "options", NULL };
 /* the camera's section also says what the detector needs to know */
-static const char *const camera_section_keys[] = { "driver", "options", "laser_color", "search_band_px", NULL };
+static const char *const camera_section_keys[] = { "driver", "options", "laser_color", "search_band_px",
+							"running_estimate", NULL };
 
 static int parse_driver(lc_yaml_doc *d, yaml_node_t *map, const char *section,
 			lc_driver_config *dc, lc_diag *diag)
@@ -469,11 +470,14 @@ static int parse_driver(lc_yaml_doc *d, yaml_node_t *map, const char *section,
 	return 0;
 }
 
-/* camera.laser_color (white | red | green | blue) and camera.search_band_px. */
+/* camera.laser_color (white | red | green | blue), camera.search_band_px and
+ * camera.running_estimate. */
 static int parse_camera_detect(lc_yaml_doc *d, yaml_node_t *map, lc_detect_config *dc, lc_diag *diag)
 {
 	dc->laser_color = LC_LASER_WHITE;
 	dc->search_band_px = -1;
+	dc->running_estimate = 1;
+	LC_TRY(lc_config_opt_bool(d, map, "camera", "running_estimate", &dc->running_estimate, diag));
 	const char *c = NULL;
 	LC_TRY(lc_config_opt_string(d, map, "camera", "laser_color", &c, diag));
 	if (c) {

@@ -22,6 +22,7 @@
 #include "lasercal/result.h"
 #include "lasercal/resume.h"
 #include "lasercal/stripe.h"
+#include "run/estimate.h"
 #include "run/stop_watch.h"
 
 void lc_run_options_default(lc_run_options *opt)
@@ -46,8 +47,12 @@ typedef struct run {
 	unsigned char *done; /* --resume: poses already in the dataset */
 	double t0;
 	double band_px;      /* half-width of the band around the predicted stripe (camera.search_band_px) */
-	double *pred;        /* the nominal cell's stripe of the current pose, pred_n points */
+	double *pred;        /* the predicted stripe of the current pose, pred_n points */
 	size_t pred_n;
+	lc_run_estimate est; /* the cell as measured so far (camera.running_estimate) */
+	double used_band;    /* the band of the last detection, and whether the estimate set it */
+	int used_estimate;
+	int have_bg;         /* the last capture has its laser-off frame */
 	lc_stop_watch watch; /* stops the robot at once on a stop request */
 } run;
 
@@ -165,6 +170,7 @@ static void run_close(run *r)
 	lc_plan_free(&r->plan);
 	free(r->done);
 	free(r->pred);
+	lc_run_estimate_free(&r->est);
 }
 
 /* ROOT/<UTC time>, made unique with a suffix when two runs start in one second. */
@@ -190,6 +196,54 @@ static int make_dataset_dir(const char *root, char *dir, size_t len, lc_diag *di
 static int copy_frame(lc_image *dst, const lc_image *src, lc_diag *diag)
 {
 	return lc_image_copy(dst, src, diag);
+}
+
+/* Detect the stripe in img (bg: its laser-off frame, when r->have_bg) within
+ * the band around the stripe predicted for pose p as read back (actual):
+ * from the running estimate when `estimate` and it has earned its band,
+ * else from the nominal cell. */
+static int detect(run *r, const lc_sample *p, const lc_rigid *actual, const lc_image *img, const lc_image *bg,
+		  lc_stripe_result *res, int estimate, lc_diag *diag)
+{
+	lc_diag why = { "" };
+	int rc;
+	lc_stripe_opts opts;
+	lc_stripe_opts_default(&opts);
+	opts.background = r->have_bg ? bg : NULL;
+	opts.laser_color = r->cfg->detect.laser_color;
+	free(r->pred);
+	r->pred = NULL;
+	r->pred_n = 0;
+	r->used_band = r->band_px;
+	r->used_estimate = 0;
+	if (r->band_px > 0) {
+		const lc_cell *cell = &r->cfg->nominal;
+		const lc_cell *est = estimate && r->cfg->detect.running_estimate
+					     ? lc_run_estimate_for(&r->est, p->plane, r->band_px, &r->used_band)
+					     : NULL;
+		if (est) {
+			cell = est;
+			r->used_estimate = 1;
+		} else {
+			r->used_band = r->band_px;
+		}
+		if ((rc = lc_stripe_predict(cell, p->plane, actual, &r->pred, &r->pred_n, &why)) < 0)
+			return lc_fail(diag, rc, "detector: %s", why.msg);
+		if (r->pred_n < 2 && r->used_estimate) { /* the estimate misses the image: the nominal cell */
+			r->used_estimate = 0;
+			r->used_band = r->band_px;
+			if ((rc = lc_stripe_predict(&r->cfg->nominal, p->plane, actual, &r->pred, &r->pred_n, &why)) < 0)
+				return lc_fail(diag, rc, "detector: %s", why.msg);
+		}
+		if (r->pred_n >= 2) {
+			opts.predict = r->pred;
+			opts.predict_n = r->pred_n;
+			opts.predict_halfwidth = r->used_band;
+		}
+	}
+	if ((rc = lc_stripe_detect(r->det, img, &opts, res, &why)) < 0)
+		return lc_fail(diag, rc, "detector: %s", why.msg);
+	return 0;
 }
 
 /* Capture a frame taken after t_settled and detect the stripe in it: the
@@ -233,25 +287,8 @@ static int capture_and_detect(run *r, const lc_sample *p, const lc_rigid *actual
 			return rc;
 		have_bg = 1;
 	}
-	lc_stripe_opts opts;
-	lc_stripe_opts_default(&opts);
-	opts.background = have_bg ? bg : NULL;
-	opts.laser_color = r->cfg->detect.laser_color;
-	free(r->pred);
-	r->pred = NULL;
-	r->pred_n = 0;
-	if (r->band_px > 0) {
-		if ((rc = lc_stripe_predict(&r->cfg->nominal, p->plane, actual, &r->pred, &r->pred_n, &why)) < 0)
-			return lc_fail(diag, rc, "detector: %s", why.msg);
-		if (r->pred_n >= 2) {
-			opts.predict = r->pred;
-			opts.predict_n = r->pred_n;
-			opts.predict_halfwidth = r->band_px;
-		}
-	}
-	if ((rc = lc_stripe_detect(r->det, img, &opts, res, &why)) < 0)
-		return lc_fail(diag, rc, "detector: %s", why.msg);
-	return 0;
+	r->have_bg = have_bg;
+	return detect(r, p, actual, img, bg, res, 1, diag);
 }
 
 /* Remove the frames of a pose whose sample could not be appended: no sample
@@ -270,12 +307,13 @@ static void drop_frames(run *r, const char *rel, const char *rel_bg)
 	}
 }
 
-/* An ambiguous frame is kept next to the dataset for a look: its name. */
-static void keep_ambiguous_frame(run *r, size_t i, const lc_image *img, char *rel, size_t len)
+/* The frame of a skipped pose (ambiguous, rejected) is kept next to the
+ * dataset for a look: its name. */
+static void keep_frame(run *r, size_t i, const char *why, const lc_image *img, char *rel, size_t len)
 {
 	char path[1300];
 	lc_diag ignore;
-	snprintf(rel, len, "frames/%06zu_ambiguous%s", i, lc_image_pnm_suffix(img));
+	snprintf(rel, len, "frames/%06zu%s%s", i, why, lc_image_pnm_suffix(img));
 	snprintf(path, sizeof path, "%s/%s", r->out->dataset_dir, rel);
 	if (lc_image_write_pnm(path, img, &ignore) < 0)
 		snprintf(rel, len, "(not saved: %.60s)", ignore.msg);
@@ -322,6 +360,8 @@ static int record_sample(run *r, size_t i, const lc_sample *p, const lc_rigid *a
 	s.image = rel;
 	s.background = r->cfg->plan.laser_off_frame ? rel_bg : NULL;
 	rc = aborted(r) ? LC_EABORTED : lc_dataset_writer_append(r->writer, &s, diag);
+	if (rc == 0 && r->cfg->detect.running_estimate && lc_run_estimate_add(&r->est, &s) < 0)
+		rc = lc_fail(diag, LC_ENOMEM, "out of memory");
 	free(pts);
 	if (rc < 0)
 		drop_frames(r, rel, bg_name);
@@ -434,6 +474,8 @@ static int run_poses(run *r, lc_diag *diag)
 				break;
 			plane = p->plane;
 		}
+		if (r->cfg->detect.running_estimate)
+			lc_run_estimate_update(&r->est, p->plane);
 		report_progress(r, done, plane, "moving");
 		lc_rigid actual;
 		double t_settled = 0;
@@ -456,9 +498,29 @@ static int run_poses(run *r, lc_diag *diag)
 		}
 		if (rc < 0)
 			break;
+		if (r->used_estimate && (res.n < 2 || res.ambiguous)) {
+			double est_band = r->used_band;
+			/* nothing clear in the estimate's band: is there a stripe outside it? */
+			if ((rc = detect(r, p, &actual, &img, &bg, &res, 0, diag)) < 0)
+				break;
+			if (res.n >= 2 && !res.ambiguous) {
+				char rel[96];
+				keep_frame(r, i, "_rejected", &img, rel, sizeof rel);
+				LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): no stripe within "
+				       "%.0f px of where the running estimate of the cell puts it, but one in the "
+				       "nominal cell's band: pose skipped, frame %s/%s", i, p->plane, p->group,
+				       p->direction, p->step, est_band, r->out->dataset_dir, rel);
+				lc_run_estimate_rejected(&r->est);
+				r->out->poses_skipped++;
+				r->out->poses_estimate_rejected++;
+				done++;
+				report_progress(r, done, plane, "moving");
+				continue;
+			}
+		}
 		if (res.ambiguous) {
 			char rel[96];
-			keep_ambiguous_frame(r, i, &img, rel, sizeof rel);
+			keep_frame(r, i, "_ambiguous", &img, rel, sizeof rel);
 			LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): the stripe is still "
 			       "ambiguous after %d captures (%s); pose skipped, frame %s/%s", i, p->plane, p->group,
 			       p->direction, p->step, tries, res.why, r->out->dataset_dir, rel);
@@ -475,10 +537,16 @@ static int run_poses(run *r, lc_diag *diag)
 			       "captures; pose skipped", i, p->plane, p->group, p->direction, p->step, tries);
 			r->out->poses_skipped++;
 		} else {
-			if (res.off_band > res.n / 10)
+			if (res.off_band > res.n / 10 && r->used_estimate)
+				LC_LOG(LC_LOG_WARN, "pose %zu: the stripe leaves the band the running estimate of the "
+				       "cell predicts (%zu centres farther than %.0f px dropped), frame %s/frames/%06zu%s",
+				       i, res.off_band, r->used_band, r->out->dataset_dir, i, lc_image_pnm_suffix(&img));
+			else if (res.off_band > res.n / 10)
 				LC_LOG(LC_LOG_WARN, "pose %zu: the stripe leaves the band the nominal cell predicts "
 				       "(%zu centres farther than %.0f px dropped): the cell: section is off by more; "
 				       "widen camera.search_band_px", i, res.off_band, r->band_px);
+			if (r->used_estimate)
+				r->out->poses_estimate_band++;
 			if ((rc = record_sample(r, i, p, &actual, &img, &bg, &res, diag)) < 0)
 				break;
 			r->out->poses_recorded++;
@@ -486,6 +554,14 @@ static int run_poses(run *r, lc_diag *diag)
 		done++;
 		report_progress(r, done, plane, "moving");
 	}
+	r->out->estimate_solves = r->est.attempts;
+	r->out->estimate_s = r->est.solve_s;
+	r->out->estimate_max_s = r->est.solve_max_s;
+	if (r->est.attempts)
+		LC_LOG(LC_LOG_INFO, "running estimate: %d solves (%d used), %.2f s in all, %.3f s the longest; %zu "
+		       "poses recorded in its band, %zu skipped outside it", r->est.attempts, r->est.solves,
+		       r->est.solve_s, r->est.solve_max_s, r->out->poses_estimate_band,
+		       r->out->poses_estimate_rejected);
 	if (rc < 0 && aborted(r))
 		rc = stopped(r, i_at, diag);
 	lc_stripe_result_free(&res);
@@ -558,6 +634,9 @@ static int resume_open(run *r, const char *dir, lc_diag *diag)
 		if ((rc = lc_dataset_load(dir, &ds, diag)) < 0)
 			return rc;
 		rc = lc_resume_check(dir, &r->plan, &ds, r->done, &n_done, diag);
+		for (size_t i = 0; i < ds.n_samples && rc == 0 && r->cfg->detect.running_estimate; i++)
+			if (ds.samples[i].has_points && lc_run_estimate_add(&r->est, &ds.samples[i]) < 0)
+				rc = lc_fail(diag, LC_ENOMEM, "out of memory");
 		lc_dataset_free(&ds);
 	} else {
 		rc = lc_resume_check(dir, &r->plan, &(lc_dataset){ 0 }, r->done, &n_done, diag);
@@ -609,6 +688,7 @@ int lc_run_calibration(lc_config *cfg, const lc_run_options *opt_in, const lc_ru
 	if ((rc = lc_plan_check_safety(&cfg->safety, &r.plan, &here, diag)) < 0)
 		goto done;
 	r.band_px = lc_config_search_band(&cfg->detect, cfg->nominal.camera.width, cfg->nominal.camera.height);
+	lc_run_estimate_init(&r.est, cfg->nominal.camera.width, cfg->nominal.camera.height);
 	if (!(r.det = lc_stripe_detector_create())) {
 		rc = lc_fail(diag, LC_ENOMEM, "out of memory");
 		goto done;
