@@ -33,6 +33,11 @@ typedef struct sim_camera_opts {
 	double frame_time_s;        /* a capture takes at least this long (exposure, readout) */
 	uint64_t no_stripe[MAX_NO_STRIPE];
 	size_t n_no_stripe;
+	/* a specular reflection of the stripe (a distractor): a parallel copy
+	 * reflection_px to its left in the image, reflection_gain x as bright,
+	 * from pose reflection_from_pose of the plan on; 0 px = none */
+	double reflection_px, reflection_gain;
+	uint64_t reflection_from_pose;
 } sim_camera_opts;
 
 typedef struct sim_camera {
@@ -40,7 +45,7 @@ typedef struct sim_camera {
 	lc_sim_world *world;
 	lc_canvas cv;
 	lc_image img;
-	lc_polyline pl;
+	lc_polyline pl, refl;
 	uint64_t frames;
 } sim_camera;
 
@@ -48,7 +53,7 @@ static const char *const camera_keys[] = {
 	"cell",  "camera",	"laser_in_hand", "working_planes", "exposure",
 	"stripe_sigma", "background", "noise", "speckle", "blur", "bits",
 	"hand_noise_mm", "hand_noise_deg", "seed", "no_stripe_poses", "fail_after_frames",
-	"frame_time_s", NULL,
+	"frame_time_s", "reflection_px", "reflection_gain", "reflection_from_pose", NULL,
 };
 
 static int parse_opts(const lc_driver_env *env, sim_camera_opts *o, lc_diag *diag)
@@ -113,6 +118,10 @@ static int parse_opts(const lc_driver_env *env, sim_camera_opts *o, lc_diag *dia
 	LC_TRY(lc_config_opt_u64(d, m, OPT_PATH, "seed", &o->seed, diag));
 	LC_TRY(lc_config_opt_u64(d, m, OPT_PATH, "fail_after_frames", &o->fail_after_frames, diag));
 	LC_TRY(lc_config_opt_double(d, m, OPT_PATH, "frame_time_s", 0, 10, &o->frame_time_s, diag));
+	o->reflection_gain = 2.5;
+	LC_TRY(lc_config_opt_double(d, m, OPT_PATH, "reflection_px", -1e4, 1e4, &o->reflection_px, diag));
+	LC_TRY(lc_config_opt_double(d, m, OPT_PATH, "reflection_gain", 0, 10, &o->reflection_gain, diag));
+	LC_TRY(lc_config_opt_u64(d, m, OPT_PATH, "reflection_from_pose", &o->reflection_from_pose, diag));
 
 	yaml_node_t *ns = lc_yaml_map_get(d, m, "no_stripe_poses");
 	if (ns) {
@@ -148,6 +157,7 @@ static void sim_close(void *state)
 	lc_canvas_free(&c->cv);
 	lc_image_free(&c->img);
 	lc_polyline_free(&c->pl);
+	lc_polyline_free(&c->refl);
 	lc_sim_world_release(c->world);
 	free(c);
 }
@@ -198,6 +208,25 @@ static uint64_t noise_stream(const sim_camera *c, const lc_sim_scene *sc)
 	return sc->pose << 1 | (uint64_t)(sc->laser_on != 0);
 }
 
+/* The stripe's reflection: its polyline moved reflection_px along the
+ * left normal of its chord (x right, y down), a little wider. */
+static int add_reflection(sim_camera *c)
+{
+	const lc_polyline *pl = &c->pl;
+	if (pl->n < 2)
+		return 0;
+	double dx = pl->pts[2 * (pl->n - 1)] - pl->pts[0], dy = pl->pts[2 * (pl->n - 1) + 1] - pl->pts[1];
+	double len = hypot(dx, dy);
+	if (!(len > 0))
+		return 0;
+	double nx = dy / len * c->o.reflection_px, ny = -dx / len * c->o.reflection_px;
+	c->refl.n = 0;
+	for (size_t k = 0; k < pl->n; k++)
+		LC_TRY(lc_polyline_push(&c->refl, pl->pts[2 * k] + nx, pl->pts[2 * k + 1] + ny));
+	lc_canvas_stripe(&c->cv, &c->refl, 1.3 * c->o.stripe_sigma, c->o.reflection_gain * c->o.exposure);
+	return 0;
+}
+
 static int sim_capture(void *state, double not_before, lc_frame *frame, lc_diag *diag)
 {
 	sim_camera *c = state;
@@ -226,6 +255,9 @@ static int sim_capture(void *state, double not_before, lc_frame *frame, lc_diag 
 			return lc_fail(diag, rc, "sim camera: out of memory");
 		if (rc == 0)
 			lc_canvas_stripe(&c->cv, &c->pl, c->o.stripe_sigma, c->o.exposure);
+		if (rc == 0 && c->o.reflection_px != 0 && sc.pose >= c->o.reflection_from_pose &&
+		    (rc = add_reflection(c)) == LC_ENOMEM)
+			return lc_fail(diag, rc, "sim camera: out of memory");
 		else
 			LC_LOG(LC_LOG_DEBUG, "sim camera: pose %llu: the stripe is not in view",
 			       (unsigned long long)sc.pose);
