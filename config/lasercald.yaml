@@ -36,6 +36,7 @@ camera:
   driver: v4l2
   laser_color: white                  # red | green | blue with a colour camera (RGB24, Bayer): told from white light by colour
   search_band_px: auto                # look within this of the stripe the cell: section predicts (auto: a quarter of the diagonal)
+  running_estimate: true              # once the poses recorded determine the cell, look near the stripe its estimate predicts
   options:
     device: /dev/v4l/by-id/usb-The_Imaging_Source_Europe_GmbH_DMK_33UX174_12345678-video-index0
     size: [1280, 1024]                # the device must accept exactly this (S_FMT is checked)

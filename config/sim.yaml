@@ -34,6 +34,9 @@
 #   search_band_px: auto                  px, >= 0: the detector looks within this of the
 #                                         stripe the nominal cell predicts for each pose;
 #                                         auto = a quarter of the image diagonal, 0 = everywhere
+#   running_estimate: true                once the poses recorded determine the cell, predict
+#                                         the stripe from its estimate in a narrower band
+#                                         (earned per plane; nominal until then)
 # robot:                                  required
 #   driver: sim                           sim | staubli (protocol v1 over TCP or serial; see config/lasercald.yaml)
 #   options: {...}
@@ -112,6 +115,9 @@
 #                                         a vanished device does (exit 3); 0 = never
 #   frame_time_s: 0.0                     a capture takes at least this long (s), as a real
 #                                         camera's exposure and readout do
+#   reflection_px: 0                      a distractor: the stripe's specular reflection this far
+#   reflection_gain: 2.5                  to its left, gain x exposure bright, from pose
+#   reflection_from_pose: 0               reflection_from_pose of the plan on; 0 px = none
 # Camera driver "files" options: replays recorded frames (PGM/PPM/PNG/JPEG) in name order.
 #   dir: PATH                             required
 #   loop: false                           start again after the last frame (else an error)
