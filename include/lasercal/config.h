@@ -96,6 +96,9 @@ typedef struct lc_config {
 	char *path;                /* file name, or LC_CONFIG_BUILTIN_NAME */
 	lc_yaml_doc doc;           /* kept: driver option nodes point into it */
 	lc_cell nominal;           /* nominal cell geometry, for planning */
+	/* cell.working_planes[i].extent: where each plane's surface ends (unset:
+	 * unbounded); the predicted stripe is cut there */
+	lc_plane_extent plane_extent[LC_MAX_PLANES];
 	lc_plane_change plane_change;
 	lc_driver_config camera, robot;
 	lc_detect_config detect;       /* camera.laser_color, camera.search_band_px */

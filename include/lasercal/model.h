@@ -47,6 +47,14 @@ typedef struct lc_cell {
 	double laser_dir[3];             /* its unit emission direction, hand frame */
 } lc_cell;
 
+/* Where a working plane's surface ends (config cell.working_planes[i].extent):
+ * an axis-aligned box in the base frame, mm; set 0 = unbounded. A stripe
+ * beyond it is on something else (the table, the floor). */
+typedef struct lc_plane_extent {
+	int set;
+	double min[3], max[3];
+} lc_plane_extent;
+
 /* --- rotations --- */
 /* R = Rz(zyx[0]) Ry(zyx[1]) Rx(zyx[2]), degrees (the paper's theta, phi, varphi). */
 void lc_rot_from_zyx_deg(const double zyx[3], double R[9]);

@@ -150,6 +150,12 @@ int lc_stripe_detect_file(const char *path, const char *background_path, const l
  * image). For lc_stripe_opts.predict in a run (the nominal cell). */
 int lc_stripe_predict(const lc_cell *cell, int plane, const lc_rigid *hand, double **uv, size_t *n,
 		      lc_diag *diag);
+/* The same, cut where the line leaves the plane's extent (NULL or unset: no
+ * cut): the polyline ends there (about 8 px apart, up to 512 points), and a
+ * band built on it cuts the stripe at those ends. *n = 0 when the line
+ * misses the extent. */
+int lc_stripe_predict_within(const lc_cell *cell, int plane, const lc_rigid *hand, const lc_plane_extent *ext,
+			     double **uv, size_t *n, lc_diag *diag);
 
 /* Distance from (u, v) to the polyline uv[0..2n) and whether the nearest
  * point lies beyond its ends (the perpendicular foot falls outside the first

@@ -334,25 +334,52 @@ static int parse_camera(lc_yaml_doc *d, yaml_node_t *map, const char *path, lc_c
 }
 
 static const char *const plane_keys[] = { "a", NULL };
+static const char *const working_plane_keys[] = { "a", "extent", NULL };
+static const char *const extent_keys[] = { "min", "max", NULL };
 
-/* {a: [x, y, z]} with |a| > 0 (a = d n: the plane must not contain the origin). */
-static int parse_plane(lc_yaml_doc *d, yaml_node_t *map, const char *path, double a[3],
+/* extent: {min: [x, y, z], max: [x, y, z]}, min < max per axis. */
+static int parse_extent(lc_yaml_doc *d, yaml_node_t *map, const char *path, lc_plane_extent *ext, lc_diag *diag)
+{
+	if (map->type != YAML_MAPPING_NODE)
+		return cfail(d, map, diag, "key '%s': expected a mapping {min: [x, y, z], max: [x, y, z]}, got %s",
+			     path, lc_yaml_kind(map));
+	LC_TRY(lc_config_check_keys(d, map, path, extent_keys, diag));
+	LC_TRY(vec(d, map, path, "min", 1, ext->min, 3, NULL, diag));
+	LC_TRY(vec(d, map, path, "max", 1, ext->max, 3, NULL, diag));
+	for (int k = 0; k < 3; k++)
+		if (!(ext->min[k] < ext->max[k]))
+			return cfail(d, map, diag, "key '%s': min[%d] %g is not below max[%d] %g", path, k, ext->min[k],
+				     k, ext->max[k]);
+	ext->set = 1;
+	return 0;
+}
+
+/* {a: [x, y, z]} with |a| > 0 (a = d n: the plane must not contain the
+ * origin); with ext (a working plane of the nominal cell) also its optional
+ * extent. */
+static int parse_plane(lc_yaml_doc *d, yaml_node_t *map, const char *path, double a[3], lc_plane_extent *ext,
 		       lc_diag *diag)
 {
 	if (is_absent(map) || map->type != YAML_MAPPING_NODE)
 		return cfail(d, map, diag, "key '%s': expected a mapping {a: [x, y, z]}, got %s", path,
 			     lc_yaml_kind(map));
-	LC_TRY(lc_config_check_keys(d, map, path, plane_keys, diag));
+	LC_TRY(lc_config_check_keys(d, map, path, ext ? working_plane_keys : plane_keys, diag));
 	LC_TRY(vec(d, map, path, "a", 1, a, 3, NULL, diag));
 	if (!(sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) >= 1e-3))
 		return cfail(d, lc_yaml_map_get(d, map, "a"), diag,
 			     "key '%s.a': the vector is zero (a = d n needs a plane off the frame's origin)",
 			     path);
+	yaml_node_t *e = ext ? lc_yaml_map_get(d, map, "extent") : NULL;
+	if (e) {
+		char sub[PATH_MAX_KEY];
+		join_key(sub, sizeof sub, path, "extent");
+		LC_TRY(parse_extent(d, e, sub, ext, diag));
+	}
 	return 0;
 }
 
 static int parse_planes(lc_yaml_doc *d, yaml_node_t *seq, const char *path, lc_cell *cell,
-			lc_diag *diag)
+			lc_plane_extent *ext, lc_diag *diag)
 {
 	if (!seq || seq->type != YAML_SEQUENCE_NODE)
 		return cfail(d, seq, diag, "key '%s': expected a list of {a: [x, y, z]}, got %s", path,
@@ -364,7 +391,7 @@ static int parse_planes(lc_yaml_doc *d, yaml_node_t *seq, const char *path, lc_c
 	for (size_t i = 0; i < n; i++) {
 		char sub[PATH_MAX_KEY];
 		snprintf(sub, sizeof sub, "%s[%zu]", path, i);
-		LC_TRY(parse_plane(d, lc_yaml_seq_at(d, seq, i), sub, a[i], diag));
+		LC_TRY(parse_plane(d, lc_yaml_seq_at(d, seq, i), sub, a[i], ext ? &ext[i] : NULL, diag));
 	}
 	cell->n_planes = (int)n;
 	memcpy(cell->plane_a, a, n * sizeof a[0]);
@@ -372,7 +399,7 @@ static int parse_planes(lc_yaml_doc *d, yaml_node_t *seq, const char *path, lc_c
 }
 
 static int cell_parts(lc_yaml_doc *d, yaml_node_t *map, const char *path, lc_cell *cell,
-		      int required, lc_diag *diag)
+		      lc_plane_extent *ext, int required, lc_diag *diag)
 {
 	char sub[PATH_MAX_KEY];
 	yaml_node_t *n = lc_yaml_map_get(d, map, "camera");
@@ -387,14 +414,14 @@ static int cell_parts(lc_yaml_doc *d, yaml_node_t *map, const char *path, lc_cel
 	if (!n && required)
 		LC_TRY(require(d, map, path, "laser_in_hand", &n, diag));
 	if (n)
-		LC_TRY(parse_plane(d, n, sub, cell->laser_a, diag));
+		LC_TRY(parse_plane(d, n, sub, cell->laser_a, NULL, diag));
 
 	n = lc_yaml_map_get(d, map, "working_planes");
 	join_key(sub, sizeof sub, path, "working_planes");
 	if (!n && required)
 		LC_TRY(require(d, map, path, "working_planes", &n, diag));
 	if (n)
-		LC_TRY(parse_planes(d, n, sub, cell, diag));
+		LC_TRY(parse_planes(d, n, sub, cell, ext, diag));
 	return 0;
 }
 
@@ -403,7 +430,7 @@ int lc_config_cell_overrides(lc_yaml_doc *d, yaml_node_t *map, const char *path,
 {
 	if (is_absent(map))
 		return 0;
-	return cell_parts(d, map, path, cell, 0, diag);
+	return cell_parts(d, map, path, cell, NULL, 0, diag);
 }
 
 static const char *const cell_keys[] = { "camera", "laser_in_hand", "working_planes",
@@ -417,7 +444,8 @@ static int parse_cell(lc_yaml_doc *d, yaml_node_t *map, lc_config *cfg, lc_diag 
 	memset(&cfg->nominal, 0, sizeof cfg->nominal);
 	static const double I[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
 	memcpy(cfg->nominal.camera_in_base.R, I, sizeof I);
-	LC_TRY(cell_parts(d, map, "cell", &cfg->nominal, 1, diag));
+	memset(cfg->plane_extent, 0, sizeof cfg->plane_extent);
+	LC_TRY(cell_parts(d, map, "cell", &cfg->nominal, cfg->plane_extent, 1, diag));
 	const char *pc = "operator";
 	LC_TRY(lc_config_opt_string(d, map, "cell", "plane_change", &pc, diag));
 	if (!strcmp(pc, "operator"))

@@ -227,12 +227,17 @@ static int detect(run *r, const lc_sample *p, const lc_rigid *actual, const lc_i
 		} else {
 			r->used_band = r->band_px;
 		}
-		if ((rc = lc_stripe_predict(cell, p->plane, actual, &r->pred, &r->pred_n, &why)) < 0)
+		const lc_plane_extent *ext = p->plane >= 0 && p->plane < LC_MAX_PLANES ? &r->cfg->plane_extent[p->plane]
+										     : NULL;
+		if ((rc = lc_stripe_predict_within(cell, p->plane, actual, ext, &r->pred, &r->pred_n, &why)) < 0)
 			return lc_fail(diag, rc, "detector: %s", why.msg);
 		if (r->pred_n < 2 && r->used_estimate) { /* the estimate misses the image: the nominal cell */
 			r->used_estimate = 0;
 			r->used_band = r->band_px;
-			if ((rc = lc_stripe_predict(&r->cfg->nominal, p->plane, actual, &r->pred, &r->pred_n, &why)) < 0)
+			free(r->pred);
+			r->pred = NULL;
+			if ((rc = lc_stripe_predict_within(&r->cfg->nominal, p->plane, actual, ext, &r->pred,
+							   &r->pred_n, &why)) < 0)
 				return lc_fail(diag, rc, "detector: %s", why.msg);
 		}
 		if (r->pred_n >= 2) {
