@@ -22,6 +22,9 @@
 #   laser_in_hand: {a: [x, y, z]}         required, laser plane in the flange frame, a = d n
 #   working_planes:                       required, 1..16 plane poses in the base frame,
 #     - a: [x, y, z]                      in the order the run visits them
+#       extent: {min: [x, y, z],          optional, mm: a base-frame box bounding the plane's
+#                max: [x, y, z]}          surface; the predicted stripe is cut where it leaves
+#                                         it (the floor beyond is not the stripe); default no cut
 #   plane_change: operator                optional: operator (default; the run pauses and
 #                                         prompts at each plane change) | stations (the
 #                                         plane poses are fixed stations, no pause)
