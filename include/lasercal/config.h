@@ -78,6 +78,9 @@ typedef struct lc_detect_config {
 	double search_band_px;  /* camera.search_band_px: half-width of the band around the stripe
 				 * the nominal cell predicts for each pose; 0 = the whole frame;
 				 * -1 = auto (the default): a quarter of the image diagonal */
+	int running_estimate;   /* camera.running_estimate (default 1): once the poses recorded
+				 * determine the cell, predict from its estimate in a narrower
+				 * band (src/run/estimate.h) */
 } lc_detect_config;
 /* The band's half-width for an image of w x h px (auto resolved). */
 double lc_config_search_band(const lc_detect_config *dc, int w, int h);
@@ -93,6 +96,9 @@ typedef struct lc_config {
 	char *path;                /* file name, or LC_CONFIG_BUILTIN_NAME */
 	lc_yaml_doc doc;           /* kept: driver option nodes point into it */
 	lc_cell nominal;           /* nominal cell geometry, for planning */
+	/* cell.working_planes[i].extent: where each plane's surface ends (unset:
+	 * unbounded); the predicted stripe is cut there */
+	lc_plane_extent plane_extent[LC_MAX_PLANES];
 	lc_plane_change plane_change;
 	lc_driver_config camera, robot;
 	lc_detect_config detect;       /* camera.laser_color, camera.search_band_px */
