@@ -159,7 +159,8 @@ void line_chi2(std::vector<SampleCheck> *checks, const HandNoise &h);
 // form a pencil linear in the translation: l ~ A + (u . dt) B. Stripes that
 // the group's other stripes contradict (a robust fit over subsets) are
 // flagged, so that the closed form starts from consistent stripes. c1, c2:
-// the plumb-line correction. Returns the flags (1 = left out of the start).
+// the plumb-line correction. Returns the flags (1 = the stripe left out of
+// the start, 2 = its group agrees on no consensus: the group left out).
 std::vector<char> screen_stripes(const Problem &pb, double c1, double c2);
 
 // A working plane the start did without (plane_a = 0) fitted to the stripes

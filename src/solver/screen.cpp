@@ -175,7 +175,7 @@ std::vector<std::vector<size_t>> subsets(size_t n, size_t k)
 // residual under a model fitted to a subset (LMedS), then refitted to the
 // consensus.
 template <typename Fit, typename Resid>
-std::vector<char> lmeds(const std::vector<Line> &L, size_t k, Fit fit, Resid resid)
+std::vector<char> lmeds(const std::vector<Line> &L, size_t k, Fit fit, Resid resid, bool *no_consensus = nullptr)
 {
 	std::vector<char> flag(L.size(), 0);
 	const size_t n = L.size();
@@ -198,8 +198,13 @@ std::vector<char> lmeds(const std::vector<Line> &L, size_t k, Fit fit, Resid res
 	for (size_t i = 0; i < n; i++)
 		if (best_r[i] <= std::max(2.5 * sig, kFloorPx))
 			in.push_back(i);
-	if (in.size() < k)
+	if (in.size() < k) {
+		LC_LOG(LC_LOG_DEBUG, "screen: group of sample %zu: no consensus of %zu stripes (%zu within %.3g px)",
+		       L[0].sample, k, in.size(), std::max(2.5 * sig, kFloorPx));
+		if (no_consensus)
+			*no_consensus = true;
 		return flag;
+	}
 	const auto model = fit(in);
 	std::vector<double> r(n), rin;
 	for (size_t i = 0; i < n; i++)
@@ -320,15 +325,22 @@ std::vector<char> screen_stripes(const Problem &pb, double c1, double c2)
 		// group and reflections not turned; all 120 subsets of seven of a
 		// group of ten, not six: six nearly interpolate the 11 unknowns of the
 		// linear fit and extrapolate tens of pixels off on clean data)
+		// A group whose stripes agree on no consensus (no subset fits half
+		// of them: wrong stripes the pencil test cannot see, such as the
+		// stripe of another pose or a swapped hand pose) cannot be trusted
+		// by the start: all of it is flagged 2, left out of the closed forms
+		// when its plane has other groups.
 		if (in.size() >= 7) {
+			bool none = false;
 			const std::vector<char> off = lmeds(
 				in, in.size() >= 9 ? 7 : 6, [&](const std::vector<size_t> &use) { return pencil_fit(in, use, ts); },
 				[&](const Eigen::Matrix<double, 12, 1> &x, const Line &s) {
 					return end_distance(s, pencil_line(x, s.dt, ts), px);
-				});
+				},
+				&none);
 			for (size_t i = 0; i < in.size(); i++)
-				if (off[i])
-					flag[in[i].sample] = 1;
+				if (off[i] || none)
+					flag[in[i].sample] = none ? 2 : 1;
 		}
 	}
 	return flag;

@@ -20,6 +20,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <deque>
 #include <exception>
 #include <limits>
 #include <map>
@@ -58,6 +59,7 @@ struct Candidate {
 	lc_cell closed_form{};
 	lc::RefineResult quick;  // the brief refinement on a subsample
 	double score = 0;        // for ranking: robust when samples are tested
+	size_t order = 0;        // in the order tried: ties go to the earliest
 };
 
 // The plumb-line correction is radial distortion in pixel units about the
@@ -475,9 +477,10 @@ int solve(lc_solver *s, lc_solution *out)
 		for (size_t i = 0; i < n; i++)
 			if (flag[i] && start_use[i]) {
 				start_use[i] = 0;
-				nf++;
-				LC_LOG(LC_LOG_DEBUG, "solve: sample %zu (plane %d group %d) left out of the start: its group "
-				       "contradicts it", i, pb.samples[i].plane, pb.samples[i].group);
+				nf += flag[i] == 1;
+				LC_LOG(LC_LOG_DEBUG, "solve: sample %zu (plane %d group %d) left out of the start: %s", i,
+				       pb.samples[i].plane, pb.samples[i].group,
+				       flag[i] == 1 ? "its group contradicts it" : "its group agrees on no consensus");
 			}
 		if (nf)
 			LC_LOG(LC_LOG_INFO, "solve: %zu stripe%s left out of the start (their groups contradict them)", nf,
@@ -501,14 +504,8 @@ int solve(lc_solver *s, lc_solution *out)
 		return LC_ENOCONV;
 	};
 	LC_LOG(LC_LOG_DEBUG, "solve: screened, %.3f s", since(t0));
-	const lc::Problem start_pb = thinned(pb, start_use, kStartGroups, kStartPoints);
-	size_t n_start_use = 0;
-	for (char c : start_use)
-		n_start_use += c;
-	const bool start_is_subset = start_pb.samples.size() < n_start_use;
-
 	// (3) candidate starts, each refined briefly on a subsample
-	std::vector<Candidate> cands;
+	std::deque<Candidate> cands;  // stable addresses: ranked points into it
 	auto add = [&](const char *name, bool constrained, bool plumb) {
 		Candidate c;
 		c.name = name;
@@ -525,6 +522,7 @@ int solve(lc_solver *s, lc_solution *out)
 		if (have_plumb)
 			add("constrained+plumb", true, true);
 	}
+	const size_t n_kinds = cands.size();
 
 	std::vector<size_t> quick_map;
 	const lc::Problem quick_pb = subset(pb, structural, {}, kQuickPoints, &quick_map);
@@ -541,73 +539,108 @@ int solve(lc_solver *s, lc_solution *out)
 	std::vector<Candidate *> ranked;
 	Candidate *first_ok = nullptr;  // the first start whose closed form exists
 	std::vector<std::string> left_out;
-	for (Candidate &c : cands) {
-		std::string e;
-		c.cfo.left_out = &left_out;
-		int rc = lc::closed_form(start_pb, c.cfo, &c.closed_form, &e);
-		if (rc < 0 && start_is_subset)  // the groups left out may be the ones it needs
-			rc = lc::closed_form(thinned(pb, start_use, pb.samples.size(), kStartPoints), c.cfo, &c.closed_form,
-					     &e);
-		if (rc < 0 && n_start_use < pb.samples.size())  // or the stripes screened out
-			rc = lc::closed_form(thinned(pb, structural, pb.samples.size(), kStartPoints), c.cfo, &c.closed_form,
-					     &e);
-		for (int p = 0; rc == 0 && p < pb.n_planes; p++)
-			if (c.closed_form.plane_a[p][0] == 0 && c.closed_form.plane_a[p][1] == 0 &&
-			    c.closed_form.plane_a[p][2] == 0 && !lc::complete_plane(quick_pb, &c.closed_form, p)) {
-				e = "plane " + std::to_string(p) + ": fewer than two stripes the start can place";
-				rc = LC_EDEGENERATE;
+	// The starts from the stripes use (cands[first..]); a candidate that
+	// refines to a sane solution joins `ranked`.
+	auto run_starts = [&](const std::vector<char> &start_use, size_t first) {
+		const lc::Problem start_pb = thinned(pb, start_use, kStartGroups, kStartPoints);
+		size_t n_start_use = 0;
+		for (char c : start_use)
+			n_start_use += c;
+		const bool start_is_subset = start_pb.samples.size() < n_start_use;
+		for (size_t ci = first; ci < cands.size(); ci++) {
+			Candidate &c = cands[ci];
+			c.order = ci;
+			std::string e;
+			c.cfo.left_out = &left_out;
+			int rc = lc::closed_form(start_pb, c.cfo, &c.closed_form, &e);
+			if (rc < 0 && start_is_subset)  // the groups left out may be the ones it needs
+				rc = lc::closed_form(thinned(pb, start_use, pb.samples.size(), kStartPoints), c.cfo, &c.closed_form,
+						     &e);
+			if (rc < 0 && n_start_use < pb.samples.size())  // or the stripes screened out
+				rc = lc::closed_form(thinned(pb, structural, pb.samples.size(), kStartPoints), c.cfo, &c.closed_form,
+						     &e);
+			for (int p = 0; rc == 0 && p < pb.n_planes; p++)
+				if (c.closed_form.plane_a[p][0] == 0 && c.closed_form.plane_a[p][1] == 0 &&
+				    c.closed_form.plane_a[p][2] == 0 && !lc::complete_plane(quick_pb, &c.closed_form, p)) {
+					e = "plane " + std::to_string(p) + ": fewer than two stripes the start can place";
+					rc = LC_EDEGENERATE;
+				}
+			if (rc < 0) {
+				LC_LOG(LC_LOG_INFO, "solve: start %s: %s", c.name, e.c_str());
+				if (first_err.empty())
+					first_err = std::string(c.name) + " closed form: " + e;
+				continue;
 			}
-		if (rc < 0) {
-			LC_LOG(LC_LOG_INFO, "solve: start %s: %s", c.name, e.c_str());
-			if (first_err.empty())
-				first_err = std::string(c.name) + " closed form: " + e;
-			continue;
+			for (const std::string &w : left_out)
+				LC_LOG(LC_LOG_INFO, "solve: start %s without %s", c.name, w.c_str());
+			adopt_plumb_distortion(c.cfo, &c.closed_form);
+			LC_LOG(LC_LOG_DEBUG, "solve: start %s: closed form fu %.2f, %.3f s", c.name, c.closed_form.camera.fu,
+			       since(t0));
+			out->starts_tried++;
+			if (!first_ok)
+				first_ok = &c;
+			c.quick.cell = c.closed_form;
+			// Distortion held at the start's value first: a poor start with free
+			// distortion is where the refinement runs away.
+			quick.estimate_distortion = false;
+			if (lc::refine(quick_pb, c.closed_form, quick, &c.quick, &e) < 0) {
+				LC_LOG(LC_LOG_INFO, "solve: start %s: %s", c.name, e.c_str());
+				continue;
+			}
+			if (!opt.closed_form_only && opt.estimate_distortion) {
+				lc::RefineResult freed;
+				quick.estimate_distortion = true;
+				if (lc::refine(quick_pb, c.quick.sane ? c.quick.cell : c.closed_form, quick, &freed, &e) == 0 &&
+				    freed.sane && (!c.quick.sane || freed.cost < c.quick.cost))
+					c.quick = freed;
+			}
+			c.score = c.quick.cost;
+			if (reject && c.quick.sane) {
+				// robust rank: the mean squared residual of the better 80 % of
+				// the samples (the loss scales differ between the starts)
+				std::vector<lc::SampleCheck> chk;
+				std::vector<double> sp(quick_pb.samples.size(), out->pixel_sigma);
+				lc::check_samples(quick_pb, c.quick.cell, sp, 1, &chk);
+				std::vector<double> ms;
+				for (const lc::SampleCheck &k : chk)
+					ms.push_back(k.valid ? k.rms_px * k.rms_px : INFINITY);
+				std::sort(ms.begin(), ms.end());
+				double sum = 0;
+				const size_t m = std::max<size_t>(1, (ms.size() * 4) / 5);
+				for (size_t k = 0; k < m; k++)
+					sum += ms[k];
+				c.score = sum / (double)m;
+			}
+			LC_LOG(LC_LOG_DEBUG, "solve: start %s: quick cost %.6g, score %.6g (rms %.3g px, %d iterations)%s, %.3f s",
+			       c.name, c.quick.cost, c.score, c.quick.rms_px, c.quick.iterations, c.quick.sane ? "" : ", not sane",
+			       since(t0));
+			if (c.quick.sane && std::isfinite(c.score))
+				ranked.push_back(&c);
 		}
-		for (const std::string &w : left_out)
-			LC_LOG(LC_LOG_INFO, "solve: start %s without %s", c.name, w.c_str());
-		adopt_plumb_distortion(c.cfo, &c.closed_form);
-		LC_LOG(LC_LOG_DEBUG, "solve: start %s: closed form fu %.2f, %.3f s", c.name, c.closed_form.camera.fu,
-		       since(t0));
-		out->starts_tried++;
-		if (!first_ok)
-			first_ok = &c;
-		c.quick.cell = c.closed_form;
-		// Distortion held at the start's value first: a poor start with free
-		// distortion is where the refinement runs away.
-		quick.estimate_distortion = false;
-		if (lc::refine(quick_pb, c.closed_form, quick, &c.quick, &e) < 0) {
-			LC_LOG(LC_LOG_INFO, "solve: start %s: %s", c.name, e.c_str());
-			continue;
+	};
+	run_starts(start_use, 0);
+	// Consensus over groups: when no start is sane, a wrong stripe the
+	// screening could not see (the stripe of another pose, a swapped or
+	// duplicated hand pose) may have spoilt the closed forms. Each group in
+	// turn is left out of them (the refinement still uses it); the sane
+	// starts compete on the same robust score.
+	if (ranked.empty() && reject && !opt.closed_form_only) {
+		std::vector<int> groups;
+		for (size_t i = 0; i < n; i++)
+			if (start_use[i] && std::find(groups.begin(), groups.end(), pb.samples[i].group) == groups.end())
+				groups.push_back(pb.samples[i].group);
+		for (int g : groups) {
+			std::vector<char> su = start_use;
+			for (size_t i = 0; i < n; i++)
+				if (pb.samples[i].group == g)
+					su[i] = 0;
+			const size_t first = cands.size();
+			for (size_t k = 0; k < n_kinds; k++)
+				cands.push_back(cands[k]), cands.back().quick = {}, cands.back().score = 0;
+			const size_t before = ranked.size();
+			run_starts(su, first);
+			LC_LOG(LC_LOG_INFO, "solve: starts without group %d: %zu sane", g, ranked.size() - before);
 		}
-		if (!opt.closed_form_only && opt.estimate_distortion) {
-			lc::RefineResult freed;
-			quick.estimate_distortion = true;
-			if (lc::refine(quick_pb, c.quick.sane ? c.quick.cell : c.closed_form, quick, &freed, &e) == 0 &&
-			    freed.sane && (!c.quick.sane || freed.cost < c.quick.cost))
-				c.quick = freed;
-		}
-		c.score = c.quick.cost;
-		if (reject && c.quick.sane) {
-			// robust rank: the mean squared residual of the better 80 % of
-			// the samples (the loss scales differ between the starts)
-			std::vector<lc::SampleCheck> chk;
-			std::vector<double> sp(quick_pb.samples.size(), out->pixel_sigma);
-			lc::check_samples(quick_pb, c.quick.cell, sp, 1, &chk);
-			std::vector<double> ms;
-			for (const lc::SampleCheck &k : chk)
-				ms.push_back(k.valid ? k.rms_px * k.rms_px : INFINITY);
-			std::sort(ms.begin(), ms.end());
-			double sum = 0;
-			const size_t m = std::max<size_t>(1, (ms.size() * 4) / 5);
-			for (size_t k = 0; k < m; k++)
-				sum += ms[k];
-			c.score = sum / (double)m;
-		}
-		LC_LOG(LC_LOG_DEBUG, "solve: start %s: quick cost %.6g, score %.6g (rms %.3g px, %d iterations)%s, %.3f s",
-		       c.name, c.quick.cost, c.score, c.quick.rms_px, c.quick.iterations, c.quick.sane ? "" : ", not sane",
-		       since(t0));
-		if (c.quick.sane && std::isfinite(c.score))
-			ranked.push_back(&c);
 	}
 	if (out->starts_tried == 0) {
 		if (reject && (double)n_contradicted > opt.max_reject_fraction * (double)n)
@@ -620,7 +653,8 @@ int solve(lc_solver *s, lc_solution *out)
 	// Starts that reached the same minimum (or the noise-free floor) tie:
 	// prefer the simplest (earliest).
 	for (size_t i = 1; i < ranked.size(); i++)
-		if (ranked[i]->score <= ranked[0]->score * (1 + 1e-9) + 1e-12 && ranked[i] < ranked[0])
+		if (ranked[i]->score <= ranked[0]->score * (1 + 1e-9) + 1e-12 &&
+		    ranked[i]->order < ranked[0]->order)
 			std::swap(ranked[0], ranked[i]);
 
 	if (opt.closed_form_only) {  // no refinement: report the best start as is

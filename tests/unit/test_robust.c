@@ -143,17 +143,15 @@ static void test_wrong_stripes(void **state)
 		check_targets(&sp10, test_seed + 101 * (uint64_t)k, "10 % wrong");
 }
 
-/* A known failure, run with LC_KNOWN_FAILURES=1: 10 % wrong on the default
- * seed + 101 (since the merge of the planner's design.c), no start refines to
- * a sane solution (LC_ENOCONV, reported, not a silent bad result). */
-static void test_known_failure(void **state)
+/* 10 % wrong on the default seed + 101: an other-pose stripe in a group
+ * with two more wrong ones left its group without a consensus the screening
+ * could see; before the group was left out of the start for it, no start
+ * refined to a sane solution. */
+static void test_wrong_other_pose_group(void **state)
 {
 	(void)state;
-	const char *k = getenv("LC_KNOWN_FAILURES");
-	if (!k || *k != '1')
-		skip();
 	const lc_spoil_options sp10 = { 0.10, 0, 0, 0, kRealistic.image_px };
-	check_targets(&sp10, test_seed + 101, "10 % wrong (known failure)");
+	check_targets(&sp10, test_seed + 101, "10 % wrong (a group with no consensus)");
 }
 
 /* 10 % of the poses missing, three start poses among them. */
@@ -401,7 +399,7 @@ int main(void)
 	lc_log_level = LC_LOG_WARN;
 	const struct CMUnitTest tests[] = {
 		CASE("2 / 5 / 10 % wrong stripes: all rejected, positioning within 1.25x + 0.01 mm of clean", test_wrong_stripes, NULL),
-		CASE("known failure: 10 % wrong, seed + 101 (LC_KNOWN_FAILURES=1)", test_known_failure, NULL),
+		CASE("10 % wrong, a group with no consensus (seed + 101)", test_wrong_other_pose_group, NULL),
 		CASE("10 % missing poses incl. 3 start poses: converges within the target", test_missing_poses, NULL),
 		CASE("10 % wrong + 10 % missing: within the targets", test_wrong_and_missing, NULL),
 		CASE("40 % wrong: not converged, LC_ENOCONV, says what is wrong", test_hopeless, NULL),

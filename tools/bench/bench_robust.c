@@ -130,14 +130,14 @@ static void spoilt_study(const lc_cell *truth, const lc_synth_noise *noise, int 
 	       " poses, 60 points; default options.\n",
 	       trials, noise->image_px, noise->hand_mm, noise->hand_deg);
 	printf("pos ratio = mean positioning error / that of the same dataset unspoilt (target <= 1.25, or within 0.01 mm)\n");
-	printf("%-27s %9s %9s %9s %9s %12s %12s %8s\n", "scenario", "converged", "pos [mm]", "ratio", "ratio worst",
-	       "wrong found", "good lost", "missed");
+	printf("%-27s %9s %9s %9s %8s %9s %12s %12s %8s\n", "scenario", "converged", "pos [mm]", "ratio", "ratio sd",
+	       "ratio worst", "wrong found", "good lost", "missed");
 	const char *only = getenv("LC_SCENARIO");  /* e.g. "5": that row alone */
 	for (size_t k = 0; k < sizeof sc / sizeof sc[0]; k++) {
 		if (only && *only && (size_t)atoi(only) != k)
 			continue;
 		int conv = 0, targets_met = 0;
-		double rsum = 0, rworst = 0, psum = 0;
+		double rsum = 0, rsum2 = 0, rworst = 0, psum = 0;
 		size_t wrong = 0, found = 0, good = 0, lost = 0, missed_trials = 0;
 		for (int t = 0; t < trials; t++) {
 			const uint64_t seed = seed0 + 7919 * (uint64_t)t;
@@ -168,6 +168,7 @@ static void spoilt_study(const lc_cell *truth, const lc_synth_noise *noise, int 
 				const double e = pos_error(&s->refined, truth), r = e / e0;
 				psum += e;
 				rsum += r;
+				rsum2 += r * r;
 				if (r > rworst)
 					rworst = r;
 				if ((e <= 1.25 * e0 || e <= e0 + 0.01) && f == w && (double)l <= 0.02 * (double)g)
@@ -186,8 +187,10 @@ static void spoilt_study(const lc_cell *truth, const lc_synth_noise *noise, int 
 			release(&clean);
 			release(&bad);
 		}
-		printf("%-27s %6d/%-2d %9.4f %9.3f %9.3f %7zu/%-4zu %7zu/%-4zu %8zu", sc[k].name, conv, trials,
-		       conv ? psum / conv : NAN, conv ? rsum / conv : NAN, rworst, found, wrong, lost, good, missed_trials);
+		const double rmean = conv ? rsum / conv : NAN,
+			     rsd = conv > 1 ? sqrt(fmax(0, (rsum2 - conv * rmean * rmean) / (conv - 1))) : NAN;
+		printf("%-27s %6d/%-2d %9.4f %9.3f %8.3f %9.3f %7zu/%-4zu %7zu/%-4zu %8zu", sc[k].name, conv, trials,
+		       conv ? psum / conv : NAN, rmean, rsd, rworst, found, wrong, lost, good, missed_trials);
 		if (sc[k].hopeless)
 			printf("  (must not converge: %s)", conv == 0 ? "none did" : "FAILED");
 		else
