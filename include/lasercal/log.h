@@ -14,6 +14,11 @@ extern const char *lc_log_ident;
 
 void lc_log_write(int level, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 
+/* The calling thread's messages above `level` are dropped (-1: none are):
+ * a quiet phase of one thread (the run's running estimate) leaves the other
+ * threads' log (the service's) alone. Returns the previous cap. */
+int lc_log_thread_cap(int level);
+
 #define LC_LOG(level, ...)                                           \
 	do {                                                         \
 		if ((level) <= lc_log_level)                         \

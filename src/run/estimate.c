@@ -182,13 +182,11 @@ void lc_run_estimate_update(lc_run_estimate *e, int plane)
 	double t0 = lc_monotonic_s();
 	if (rc == 0) {
 		/* the solver's account of its starts is for the final solve; a
-		 * debug log shows this one's too (the level is process-wide: a
-		 * service's other run loses its info lines meanwhile) */
-		int level = lc_log_level;
-		if (level < LC_LOG_DEBUG && level > LC_LOG_WARN)
-			lc_log_level = LC_LOG_WARN;
+		 * debug log shows this one's too. This thread only: the
+		 * service's main thread keeps its info lines meanwhile. */
+		int cap = lc_log_thread_cap(lc_log_level < LC_LOG_DEBUG ? LC_LOG_WARN : -1);
 		rc = lc_solver_solve(s, sol);
-		lc_log_level = level;
+		lc_log_thread_cap(cap);
 	}
 	double dt = lc_monotonic_s() - t0;
 	e->attempts++;

@@ -15,10 +15,13 @@
 #include <stdint.h>
 #include <cmocka.h>
 
+#include <fcntl.h>
 #include <math.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "lasercal/config.h"
 #include "lasercal/dataset.h"
@@ -243,6 +246,72 @@ static void test_config_key(void **state)
 	lc_config_free(&cfg);
 }
 
+/* The estimate's quiet phase (lc_log_thread_cap) is its own thread's: a
+ * service's other thread keeps its info lines meanwhile. */
+struct cap_peer {
+	pthread_mutex_t mu;
+	pthread_cond_t cv;
+	int capped, logged;
+};
+
+static void *peer_logs(void *arg)
+{
+	struct cap_peer *p = arg;
+	pthread_mutex_lock(&p->mu);
+	while (!p->capped)
+		pthread_cond_wait(&p->cv, &p->mu);
+	pthread_mutex_unlock(&p->mu);
+	LC_LOG(LC_LOG_INFO, "peer: info while the other thread is quiet");
+	pthread_mutex_lock(&p->mu);
+	p->logged = 1;
+	pthread_cond_signal(&p->cv);
+	pthread_mutex_unlock(&p->mu);
+	return NULL;
+}
+
+static void test_log_cap_is_per_thread(void **state)
+{
+	(void)state;
+	char path[600];
+	snprintf(path, sizeof path, "%s/log.txt", tmpdir);
+	fflush(stderr);
+	int saved = dup(2), fd = open(path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+	assert_true(saved >= 0 && fd >= 0);
+	dup2(fd, 2);
+	close(fd);
+	int level = lc_log_level;
+	lc_log_level = LC_LOG_INFO;
+	struct cap_peer p = { PTHREAD_MUTEX_INITIALIZER, PTHREAD_COND_INITIALIZER, 0, 0 };
+	pthread_t th;
+	assert_int_equal(pthread_create(&th, NULL, peer_logs, &p), 0);
+	assert_int_equal(lc_log_thread_cap(LC_LOG_WARN), -1);
+	pthread_mutex_lock(&p.mu);
+	p.capped = 1;
+	pthread_cond_signal(&p.cv);
+	while (!p.logged)
+		pthread_cond_wait(&p.cv, &p.mu);
+	pthread_mutex_unlock(&p.mu);
+	LC_LOG(LC_LOG_INFO, "self: info while quiet");
+	LC_LOG(LC_LOG_WARN, "self: warning while quiet");
+	assert_int_equal(lc_log_thread_cap(-1), LC_LOG_WARN);
+	LC_LOG(LC_LOG_INFO, "self: info after");
+	pthread_join(th, NULL);
+	lc_log_level = level;
+	fflush(stderr);
+	dup2(saved, 2);
+	close(saved);
+	FILE *f = fopen(path, "r");
+	assert_non_null(f);
+	char text[2000];
+	size_t n = fread(text, 1, sizeof text - 1, f);
+	text[n] = 0;
+	fclose(f);
+	assert_non_null(strstr(text, "info: peer: info while the other thread is quiet"));
+	assert_null(strstr(text, "self: info while quiet"));
+	assert_non_null(strstr(text, "warning: self: warning while quiet"));
+	assert_non_null(strstr(text, "info: self: info after"));
+}
+
 int main(void)
 {
 	seed = seed_from_env(1);
@@ -251,6 +320,7 @@ int main(void)
 	lc_log_level = LC_LOG_ERR;
 	const struct CMUnitTest tests[] = {
 		CASE("camera.running_estimate", test_config_key, NULL),
+		CASE("log: the estimate's quiet phase is its own thread's", test_log_cap_is_per_thread, NULL),
 		CASE("run: the running estimate's band keeps the stripe's reflection out where the nominal band "
 		     "lets it in; the estimate earns its band and loses it",
 		     test_run_estimate_band, NULL),
