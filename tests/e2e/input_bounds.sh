@@ -30,6 +30,10 @@ check() { # description, condition...
 	if "$@"; then echo "ok   - $what"; else echo "FAIL - $what"; fails=$((fails + 1)); fi
 }
 CAP_KB=700000 # lasercald itself maps ~250 MB of libraries and thread stacks
+# ASan reserves terabytes of shadow address space, so under it (check-san) no
+# cap can apply: the cases still check exit codes and messages, `make test`
+# their memory.
+if ldd "$LASERCALD" 2>/dev/null | grep -q libasan; then CAP_KB=unlimited; fi
 # capped LOG WANT_EXIT WANT_TEXT cmd...: under the cap, exit WANT_EXIT and a message with WANT_TEXT
 capped() {
 	local log=$1 want=$2 text=$3; shift 3

@@ -57,16 +57,19 @@ check "the link of a removed dataset is gone" test ! -L "$STATE/results/${D}3Z.d
 check "... the results themselves stay" test -f "$STATE/results/${D}3Z.yaml"
 check "the link behind .prev stays" test -L "$STATE/results/${D}2Z.dataset"
 
-# ---- keep_mb: 0.5 (and keep_runs: 0, off) ----
-policy "keep_runs: 0, keep_mb: 0.5" >mb.yaml
-check "SIGHUP: keep_mb 0.5" reload mb.yaml 1
+# ---- keep_mb: 0.3 (and keep_runs: 0, off) ----
+# (below what is kept whatever the budget: the datasets behind current and
+# .prev and the newest of each kind, so the warning is due however little
+# the aborted run recorded)
+policy "keep_runs: 0, keep_mb: 0.3" >mb.yaml
+check "SIGHUP: keep_mb 0.3" reload mb.yaml 1
 check "another run aborted at once" aborted_run
 new2=$(ls "$STATE/datasets" | grep -v -e "^$D" -e "^$new1\$")
 check "datasets kept: behind current and .prev, the newest ($(names datasets))" \
 	test "$(names datasets)" = "${D}2Z ${D}4Z $new2"
 check "verify: the newest kept ($(names verify))" test "$(names verify)" = "${D}3Z"
 check "removals over the budget logged" grep -q "retention: removed $STATE/datasets/${D}6Z (0.2 MB): over the service.keep_mb budget" svc.log
-check "what cannot go over the budget is said" grep -q 'retention: the datasets kept take 0.[0-9] MB, over service.keep_mb 0.5' svc.log
+check "what cannot go over the budget is said" grep -Eq 'retention: the datasets kept take [0-9]+\.[0-9] MB, over service.keep_mb 0.3' svc.log
 
 # ---- a real calibration: current.yaml.prev and the .dataset link ----
 policy "keep_runs: 1" >one.yaml

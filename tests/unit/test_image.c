@@ -261,6 +261,7 @@ static void test_grey_guards(void **state)
 	assert_true(lc_image_same_format(&cp, &rgb));
 	assert_int_equal(memcmp(cp.data, rgb.data, 60), 0);
 	assert_false(lc_image_same_format(&cp, &g));
+	lc_image_free(&cp); /* an output: alloc does not free what it held (LSan) */
 	assert_int_equal(lc_image_alloc_channels(&cp, 5, 4, 2, 8, 0, &dg), LC_EINVAL);
 	lc_image_free(&rgb);
 	lc_image_free(&g);
