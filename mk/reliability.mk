@@ -35,18 +35,20 @@ endif
 .PHONY: check-san check-valgrind
 CHECK_TARGETS += check-san check-valgrind
 
-# Left out under the sanitizers: the long statistical runs (predicted sigma
-# against the spread over 40-150 solves, a whole 90-pose calibration over a
-# pty). The code they run is run under ASan/UBSan by the shorter tests
-# (test_solve_matrix, test_plan, e2e/plan_predict, e2e/solve_eiv,
-# e2e/staubli_pty, e2e/staubli_tcp); `make test` runs them in full. Tests that
-# honour LASERCAL_SAN_QUICK=1 take fewer frames or trials here.
-SAN_SKIP ?= test_fisher test_eiv test_refine e2e/staubli_calibrate
+# Left out under the sanitizers: the long runs (predicted sigma against the
+# spread over 40-150 solves, the solver's accuracy matrix, whole 90-pose
+# calibrations in process and over a pty; 2-3 min each instrumented). The
+# code they run is run under ASan/UBSan by the shorter tests (test_robust,
+# test_closed_form, test_plan, e2e/solve_eiv, e2e/solve_spoilt, e2e/faults,
+# e2e/service, e2e/verify, e2e/staubli_pty, e2e/staubli_tcp) and check-valgrind
+# runs a 42-pose calibration; `make test` runs them in full. Tests that honour
+# LASERCAL_SAN_QUICK=1 take fewer frames or trials here.
+SAN_SKIP ?= test_fisher test_eiv test_refine test_solve_matrix e2e/staubli_calibrate e2e/calibrate_sim
 
 check-san:
 	@start=$$(date +%s); \
 	LASERCAL_VM=skip LASERCAL_SAN_QUICK=1 LASERCAL_SKIP_TESTS="$(SAN_SKIP)" \
-	LASERCAL_SKIP_WHY="left out under the sanitizers: a long statistical run, see mk/reliability.mk" \
+	LASERCAL_SKIP_WHY="left out under the sanitizers: a long run, see mk/reliability.mk" \
 	$(MAKE) --no-print-directory BUILD=$(SAN_BUILD) SAN=address,undefined test; rc=$$?; \
 	echo "check-san: build and suite in $$(( $$(date +%s) - start )) s (BUILD=$(SAN_BUILD))"; exit $$rc
 

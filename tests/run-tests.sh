@@ -4,7 +4,7 @@
 # (hardware or tool missing). Logs go to $BUILD/test-logs/.
 # LASERCAL_SKIP_TESTS="name ..." leaves those tests out (they count as
 # skipped, with the reason in LASERCAL_SKIP_WHY): check-san uses it for the
-# long statistical runs whose code the rest of the suite already covers.
+# long runs whose code the rest of the suite already covers.
 set -u
 BUILD=${BUILD:-build}
 logs="$BUILD/test-logs"
