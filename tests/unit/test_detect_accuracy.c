@@ -14,7 +14,8 @@
  * (shared/notes/platform-facts.md). Requirements per cell: RMS <= 1.15 sigma_b,
  * |bias| < 0.01 px, no error beyond 2 px, >= 2 points per 3 px of stripe.
  * Seeds printed; LC_SEED=N replays a run. LASERCAL_SAN_QUICK=1 (check-san)
- * renders 1 pair per cell and 2 distractor frames per cell instead of 3.
+ * renders 1 pair per cell and 2 distractor frames per cell instead of 3, and
+ * widens the two bounds by sqrt(3) to 1.26 and 0.017 px to match.
  *
  * The distractor matrix (issue 16, tests/unit/detect_matrix.h): the
  * realistic scenes (edges, board margins, lamp lines, reflections, white
@@ -45,6 +46,10 @@
 enum { W = 320, H = 240 };
 /* frames per cell: fewer under the sanitizers (LASERCAL_SAN_QUICK=1, make check-san) */
 static int PAIRS = 3, FRAMES = 3;
+/* Bounds per cell on RMS/CRB and |bias|. One pair (the sanitizer pass)
+ * spreads both measurements sqrt(3) times as wide as three pairs, so its
+ * bounds widen alike: it looks for memory errors, the claims are make test's. */
+static double RATIO_MAX = 1.15, BIAS_MAX = 0.01;
 static const double angles[] = { 0, 15, 30, 45, 60, 75, 90, 105, 120, 135, 150, 165 };
 static const double widths[] = { 1.5, 2.5, 4, 6 };
 static const double snrs[] = { 10, 30, 100, 200 };
@@ -131,7 +136,7 @@ static void test_matrix(void **state)
 				uint64_t seed = base_seed + 1000 * (uint64_t)cells;
 				cell_stats st;
 				run_cell(det, &cv, &img, angles[a], widths[w], snrs[s], seed, &st);
-				int ok = st.ratio <= 1.15 && fabs(st.bias) < 0.01 && st.outliers == 0 &&
+				int ok = st.ratio <= RATIO_MAX && fabs(st.bias) < BIAS_MAX && st.outliers == 0 &&
 					 st.density >= 2.0 / 3.0;
 				printf("%7.1f %6.2f %5.0f %5ld %8.5f %8.5f %8.3f %+9.5f %5ld %7.3f%s\n",
 				       angles[a], widths[w], snrs[s], st.n, st.rms, st.crb, st.ratio, st.bias,
@@ -153,8 +158,8 @@ static void test_matrix(void **state)
 	lc_image_free(&img);
 	lc_canvas_free(&cv);
 	lc_stripe_detector_free(det);
-	assert_true(worst_ratio <= 1.15);
-	assert_true(worst_bias < 0.01);
+	assert_true(worst_ratio <= RATIO_MAX);
+	assert_true(worst_bias < BIAS_MAX);
 	assert_int_equal(outliers, 0);
 	assert_true(min_density >= 2.0 / 3.0);
 	assert_true(ambiguous * 100 <= frames); /* rare: at most 1 % of clean frames */
@@ -216,7 +221,7 @@ int main(void)
 	base_seed = seed_from_env(clock_seed());
 	const char *quick = getenv("LASERCAL_SAN_QUICK");
 	if (quick && !strcmp(quick, "1"))
-		PAIRS = 1, FRAMES = 2; /* 2: a green and a red laser per cell */
+		PAIRS = 1, FRAMES = 2, RATIO_MAX = 1.26, BIAS_MAX = 0.017; /* 2: a green and a red laser per cell */
 	printf("LC_SEED=%llu\n", (unsigned long long)base_seed);
 	const struct CMUnitTest tests[] = {
 		CASE("accuracy matrix: angles 0-165, sigma 1.5-6, A/N 10-200 within 1.15x CRB", test_matrix, NULL),
