@@ -16,10 +16,16 @@ CXX     ?= g++
 OPT     ?= -O2
 SAN     ?=
 SANFLAGS := $(if $(SAN),-fsanitize=$(SAN) -fno-omit-frame-pointer,)
+comma := ,
+# C++ leaves out UBSan's alignment and pointer-overflow checks: on the
+# inlined Eigen code they make up most of the instrumentation (closed_form.cpp
+# compiled in 228 s and 3.4 GB with them, 148 s without, 55 s plain); ASan and
+# the other UBSan checks stay, and C keeps all of them.
+SANFLAGS_CXX := $(SANFLAGS) $(if $(findstring undefined,$(SAN)),-fno-sanitize=alignment$(comma)pointer-overflow,)
 
 CPPFLAGS += -Iinclude -Isrc -D_GNU_SOURCE
 CFLAGS   += -std=c11 $(OPT) -g -Wall -Wextra -Werror -Wshadow -Wno-unused-parameter $(SANFLAGS) -MMD -MP
-CXXFLAGS += -std=c++17 $(OPT) -g -Wall -Wextra -Werror -Wno-unused-parameter $(SANFLAGS) -MMD -MP \
+CXXFLAGS += -std=c++17 $(OPT) -g -Wall -Wextra -Werror -Wno-unused-parameter $(SANFLAGS_CXX) -MMD -MP \
             -isystem /usr/include/eigen3 -isystem /usr/include/opencv4
 LDFLAGS  += $(SANFLAGS)
 LDLIBS   += -lceres -lglog -lgflags \
