@@ -52,6 +52,8 @@
 #   settle_timeout_s: 10                  > 0
 #   angular_speed_deg_s: 90               1..1000: orientation change, for --plan's predicted robot time
 #   settle_s: 0.3                         0..60: settling expected after a move, for the same
+#   order: travel                         travel: each plane's poses in the order of least robot time;
+#                                         design: as designed (plane, group, start, directions)
 #   laser_off_frame: true                 also capture a laser-off frame per pose (the detector
 #                                         sees the difference; the dataset keeps both)
 #   capture_retries: 2                    0..100: a frame without a stripe is retried, then skipped

@@ -120,6 +120,15 @@ void lc_motion_model_of_config(const lc_config *cfg, const lc_plan *plan, lc_mot
 double lc_rotation_angle_deg(const double Ra[9], const double Rb[9]);
 double lc_move_time_s(const lc_rigid *a, const lc_rigid *b, const lc_motion_model *m);
 void lc_plan_robot_time(const lc_plan *plan, const lc_motion_model *m, lc_robot_time *out);
+/* Reorder plan's poses to shorten its robot time (src/plan/order.c): planes
+ * whole and in their order, each plane's poses along the cheapest open path
+ * found in lc_move_time_s (nearest neighbour from every start, then 2-opt;
+ * planes of over 2000 poses keep their order). The same poses, so the same
+ * prediction and the same envelope checks; deterministic. LC_EINVAL for a
+ * motion model without speed, LC_ENOMEM. */
+int lc_plan_order_travel(lc_plan *plan, const lc_motion_model *m, lc_diag *diag);
+/* Back to the design order (plane, group, direction, step; lc_plan_design). */
+void lc_plan_order_design(lc_plan *plan);
 
 #ifdef __cplusplus
 }

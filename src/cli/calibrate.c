@@ -284,6 +284,18 @@ int lc_cmd_plan(int argc, char **argv)
 	if (cfg.plane_change == LC_PLANE_CHANGE_OPERATOR && rt.plane_changes)
 		printf(", the operator's time at %d plane change(s) not counted", rt.plane_changes);
 	putchar('\n');
+	if (cfg.plan.order_travel) {
+		lc_plan design = { 0 };
+		lc_robot_time rd;
+		if (lc_plan_copy(&plan, &design, NULL) == 0) {
+			lc_plan_order_design(&design);
+			lc_plan_robot_time(&design, &mm, &rd);
+			printf("# poses in the order of least travel (plan.order: travel): %.0f s against %.0f s in the "
+			       "design order, %.0f %% shorter\n",
+			       rt.total_s, rd.total_s, rd.total_s > 0 ? 100 * (1 - rt.total_s / rd.total_s) : 0.0);
+		}
+		lc_plan_free(&design);
+	}
 	printf("# every pose is inside the safety envelope; nothing was moved\n");
 	lc_plan_free(&plan);
 	lc_config_free(&cfg);

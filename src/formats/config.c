@@ -584,7 +584,7 @@ int lc_config_check_drivers(lc_config *cfg, int *unchecked, lc_diag *diag)
 static const char *const plan_keys[] = { "groups", "directions", "steps", "step_mm",
 					 "speed_mm_s", "settle_timeout_s", "laser_off_frame",
 					 "capture_retries", "optimise", "pixel_sigma", "angular_speed_deg_s",
-					 "settle_s", NULL };
+					 "settle_s", "order", NULL };
 
 static int parse_plan(lc_yaml_doc *d, yaml_node_t *map, lc_plan_config *p, lc_diag *diag)
 {
@@ -599,6 +599,7 @@ static int parse_plan(lc_yaml_doc *d, yaml_node_t *map, lc_plan_config *p, lc_di
 	p->laser_off_frame = 1;
 	p->capture_retries = 2;
 	p->optimise = 0;
+	p->order_travel = 1;
 	p->pixel_sigma = 0.1;
 	if (is_absent(map))
 		return 0;
@@ -639,6 +640,15 @@ static int parse_plan(lc_yaml_doc *d, yaml_node_t *map, lc_plan_config *p, lc_di
 	LC_TRY(lc_config_opt_bool(d, map, "plan", "laser_off_frame", &p->laser_off_frame, diag));
 	LC_TRY(lc_config_opt_int(d, map, "plan", "capture_retries", 0, 100, &p->capture_retries, diag));
 	LC_TRY(lc_config_opt_bool(d, map, "plan", "optimise", &p->optimise, diag));
+	const char *order = NULL;
+	LC_TRY(lc_config_opt_string(d, map, "plan", "order", &order, diag));
+	if (order) {
+		if (!strcmp(order, "travel") || !strcmp(order, "design"))
+			p->order_travel = !strcmp(order, "travel");
+		else
+			return cfail(d, lc_yaml_map_get(d, map, "order"), diag,
+				     "key 'plan.order': '%s' is not an order (travel or design)", order);
+	}
 	/* the point noise the predicted uncertainty assumes (lasercal/fisher.h) */
 	LC_TRY(lc_config_opt_double(d, map, "plan", "pixel_sigma", 1e-4, 100, &p->pixel_sigma, diag));
 	return 0;

@@ -265,6 +265,12 @@ int lc_plan_build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *
 				lc_plan_degenerate_hint(cfg, diag); /* the way out (src/plan/way_out.c) */
 		}
 	}
+	if (rc == 0 && cfg->plan.order_travel) {
+		lc_motion_model mm;
+		lc_motion_model_of_config(cfg, plan, &mm);
+		if ((rc = lc_plan_order_travel(plan, &mm, diag)) != 0)
+			lc_plan_free(plan);
+	}
 	/* A plan that cannot determine the cell (or whose stripes leave the
 	 * view at a fixed step_mm) is the configuration's plan refused before
 	 * anything moves: a configuration error. */

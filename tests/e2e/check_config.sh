@@ -57,6 +57,14 @@ staubli_cfg serial.yaml "transport: serial" "baud: 115200"
 check "transport serial without a device: refused (exit 2)" expect_exit 2 serial.log "$LASERCALD" --check-config -c serial.yaml
 check "... saying what to add" has "transport serial needs 'device'" serial.log
 
+# the pose order: design is accepted, anything else refused at its line
+sed 's/^plan:$/plan:\n  order: design/' "$SIM" >order-design.yaml
+check "plan.order: design: ok (exit 0)" expect_exit 0 order-design.log "$LASERCALD" --check-config -c order-design.yaml
+sed 's/^plan:$/plan:\n  order: fastest/' "$SIM" >order-bad.yaml
+check "plan.order: fastest: refused (exit 2)" expect_exit 2 order-bad.log "$LASERCALD" --check-config -c order-bad.yaml
+check "... naming order-bad.yaml:LINE and the orders there are" \
+	has "order-bad.yaml:$(line order-bad.yaml 'order: fastest'): key 'plan.order': 'fastest' is not an order (travel or design)" order-bad.log
+
 # 2. a plan that leaves the safety box (the planned poses reach z ~ 300 mm)
 sed 's/^    max: \[850.0, 450.0, 700.0\]/    max: [850.0, 450.0, 250.0]/' "$SIM" >box.yaml
 check "plan outside the safety box: refused (exit 2)" expect_exit 2 box.log "$LASERCALD" --check-config -c box.yaml

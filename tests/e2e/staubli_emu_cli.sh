@@ -68,7 +68,7 @@ awk -v port="$port" '
 	{ print }' "$ROOT/config/sim.yaml" >short.yaml
 check "an unreachable pose: --calibrate refused (exit 2)" \
 	expect_exit 2 short.log "$LASERCALD" --calibrate -c short.yaml -o r.yaml --dataset ds
-check "... naming the pose index" grep -Eq 'robot: move to pose 0 \(plane 0, group 0, direction -1, step 0\)' short.log
+check "... naming the pose index" grep -Eq 'robot: move to pose 0 \(plane 0, group [0-9]+, direction -?[0-9]+, step [0-9]+\)' short.log
 check "... the target" grep -Eq 'MOVL to -?[0-9.]+,-?[0-9.]+,-?[0-9.]+,-?[0-9.]+,-?[0-9.]+,-?[0-9.]+ refused: 23 UNREACHABLE' short.log
 check "... and what to change" has "set safety.reach to the arm's real reach" short.log
 

@@ -18,6 +18,7 @@
  * 0.9 s late), only when the world shows the state after it: a world that
  * renders slowly (QEMU TCG) then never shows lasercald a stale scene. */
 #include "lasercal/link.h"
+#include "lasercal/plan.h"
 
 #include <ctype.h>
 #include <errno.h>
@@ -149,15 +150,16 @@ static double time_scale = 1.0;   /* --time-scale: motion runs this many times f
 
 static double seg_duration(const double *from, const move *m)
 {
-	double d = 0, a = 0;
+	double d = 0;
 	for (int i = 0; i < 3; i++)
 		d += (m->to[i] - from[i]) * (m->to[i] - from[i]);
-	for (int i = 3; i < 6; i++) {
-		double da = fabs(remainder(m->to[i] - from[i], 360.0));
-		a = fmax(a, da);
-	}
-	/* orientation at 90 deg/s; a move is never instant */
-	return fmax(fmax(sqrt(d) / m->v, a / 90.0), 0.01) / time_scale;
+	/* the orientation turns about one axis at 90 deg/s (the rotation angle
+	 * between the two, as a controller's tool rotation speed limits it, not
+	 * the largest Euler angle change); a move is never instant */
+	lc_rigid a, b;
+	lc_staubli_to_rigid(from, &a);
+	lc_staubli_to_rigid(m->to, &b);
+	return fmax(fmax(sqrt(d) / m->v, lc_rotation_angle_deg(a.R, b.R) / 90.0), 0.01) / time_scale;
 }
 
 static void interp(const emu *e, double t, double out[6])
