@@ -41,6 +41,8 @@ typedef struct lc_plan_config {
 	int laser_off_frame;   /* also capture a laser-off frame per pose */
 	int capture_retries;   /* a frame without a stripe is retried this often, then skipped */
 	int optimise;          /* choose the motion shape that minimises the predicted error */
+	double target_mm;      /* > 0: the shortest plan up to groups x steps predicting this
+				* positioning error or better (lc_plan_choose_target); 0 off */
 	int order_travel;      /* plan.order: travel (1, default) visits each plane's poses in the
 				* order of least robot time, design (0) as designed */
 	/* The stripe-point noise (px) the predicted uncertainty (lasercal/fisher.h)

@@ -127,6 +127,28 @@ void lc_plan_robot_time(const lc_plan *plan, const lc_motion_model *m, lc_robot_
  * prediction and the same envelope checks; deterministic. LC_EINVAL for a
  * motion model without speed, LC_ENOMEM. */
 int lc_plan_order_travel(lc_plan *plan, const lc_motion_model *m, lc_diag *diag);
+/* Accuracy per minute (src/plan/tradeoff.c): the config's plan (the first
+ * row) and the same plan with fewer groups (down to 2, at most 3 fewer) or
+ * fewer steps (at most 5 fewer), each built as lc_plan_build builds it
+ * (optimised with plan.optimise, in the run's order), with the predicted
+ * positioning error of its worst plane and its robot time. Plans the bound
+ * cannot determine are left out. At most cap rows; the config's own plan
+ * failing to build is the error. */
+#define LC_PLAN_CHOICES_MAX 24
+typedef struct lc_plan_choice {
+	int groups, directions, steps;
+	size_t poses;
+	double positioning_mm; /* predicted RMS positioning error, worst plane */
+	double robot_s;        /* predicted robot time */
+} lc_plan_choice;
+int lc_plan_tradeoff(const lc_config *cfg, lc_plan_choice *rows, size_t cap, size_t *n, lc_diag *diag);
+/* The row of least robot time whose positioning error is at most target_mm,
+ * among known[0..n_known-1] (lc_plan_tradeoff's rows for cfg) or, known
+ * NULL, lc_plan_tradeoff's; LC_EINVAL naming the best reachable error and the
+ * keys to change if none. */
+int lc_plan_choose_target(const lc_config *cfg, double target_mm, const lc_plan_choice *known, size_t n_known,
+			  lc_plan_choice *chosen, lc_diag *diag);
+void lc_plan_tradeoff_print(FILE *out, const lc_plan_choice *rows, size_t n);
 /* Back to the design order (plane, group, direction, step; lc_plan_design). */
 void lc_plan_order_design(lc_plan *plan);
 

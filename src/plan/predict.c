@@ -254,6 +254,15 @@ int lc_plan_build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *
 	lc_noise_model nm;
 	lc_noise_model_from_config(cfg, &nm);
 	int rc;
+	if (cfg->plan.target_mm > 0) { /* the shortest plan that reaches it */
+		lc_plan_choice pick;
+		LC_TRY(lc_plan_choose_target(cfg, cfg->plan.target_mm, NULL, 0, &pick, diag));
+		lc_config c = *cfg;
+		c.plan.target_mm = 0;
+		c.plan.groups = pick.groups;
+		c.plan.steps = pick.steps;
+		return lc_plan_build_predicted(&c, plan, pred, diag);
+	}
 	if (cfg->plan.optimise) {
 		rc = lc_plan_optimise(cfg, &nm, NULL, plan, pred, NULL, diag);
 	} else if ((rc = lc_plan_build_default(cfg, plan, diag)) == 0) {

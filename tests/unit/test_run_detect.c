@@ -154,6 +154,9 @@ static void test_run_band_colour_ambiguity(void **state)
 	lc_config cfg;
 	lc_diag dg = { { 0 } };
 	assert_int_equal(lc_config_load_builtin(&cfg, &dg), 0);
+	/* the scenes below are laid out for the design order's first poses (a
+	 * start pose and the first direction's steps), not the run's shorter one */
+	cfg.plan.order_travel = 0;
 	lc_plan plan;
 	assert_int_equal(lc_plan_build(&cfg, &plan, &dg), 0);
 	assert_true(plan.n >= POSES);
