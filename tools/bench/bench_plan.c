@@ -6,7 +6,10 @@
  * errors-in-variables estimator when it uses them); with hand noise 0 the
  * paper's estimator is efficient. Environment: LC_SEED, LC_TRIALS (default
  * 40), LC_POINTS (stripe points per image, default 100), LC_PX (pixel noise,
- * default 0.3), LC_HAND ("MM,DEG", default 0,0). */
+ * default 0.3), LC_HAND ("MM,DEG", default 0,0). Also the robot time (issue
+ * 21): the default plan in the design order against the run's order, and the
+ * shortest optimised plan predicting the default's worst-plane error
+ * (plan.target_mm), measured over the same trials. */
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -104,6 +107,19 @@ static void report(const char *name, const lc_cell *truth, const lc_plan *plan, 
 	       *pred_rms / *meas_rms);
 }
 
+/* A plan's worst-plane predicted positioning error as --plan predicts it
+ * (the stripe density the detector delivers); NaN if it cannot. */
+static double worst_predicted(const lc_plan *plan, const lc_config *cfg, const lc_noise_model *nm)
+{
+	lc_prediction p;
+	if (lc_predict_plan(&cfg->nominal, plan, nm, 0, &p, NULL) < 0)
+		return NAN;
+	double w = 0;
+	for (int q = 0; q < p.n_planes; q++)
+		w = fmax(w, p.positioning_mm[q]);
+	return w;
+}
+
 int main(void)
 {
 	lc_log_level = LC_LOG_WARN;
@@ -180,7 +196,51 @@ int main(void)
 		printf(" (%.0f, %.0f)", rep.shape.dir_deg[j][0], rep.shape.dir_deg[j][1]);
 	printf(" deg\n");
 
-	measured md, mo;
+	/* Robot time (issue 21): the default plan in the design order and in the
+	 * run's order, and the shortest optimised plan that predicts the
+	 * default's worst-plane positioning error or better */
+	lc_motion_model mm;
+	lc_robot_time rt_design, rt_order, rt_short;
+	lc_motion_model_of_config(&cfg, &def, &mm);
+	lc_plan_robot_time(&def, &mm, &rt_design);
+	lc_plan ord = { 0 }, shortest = { 0 };
+	lc_prediction ps;
+	if (lc_plan_copy(&def, &ord, &diag) < 0 || lc_plan_order_travel(&ord, &mm, &diag) < 0) {
+		fprintf(stderr, "bench_plan: order: %s\n", diag.msg);
+		return 1;
+	}
+	lc_plan_robot_time(&ord, &mm, &rt_order);
+	lc_noise_model nm_plan; /* the noise --plan and plan.target_mm assume */
+	lc_noise_model_from_config(&cfg, &nm_plan);
+	const double worst_def = worst_predicted(&def, &cfg, &nm_plan);
+	lc_config ct = cfg;
+	ct.plan.optimise = 1;
+	ct.plan.target_mm = worst_def;
+	if (lc_plan_build_predicted(&ct, &shortest, &ps, &diag) < 0) {
+		fprintf(stderr, "bench_plan: plan.target_mm %.4f: %s\n", worst_def, diag.msg);
+		return 1;
+	}
+	lc_plan_robot_time(&shortest, &mm, &rt_short);
+	const double worst_short = worst_predicted(&shortest, &cfg, &nm_plan);
+	printf("robot time (%.0f mm/s, %.0f deg/s, %.2f s settling): default plan %zu poses %.1f s in the design "
+	       "order, %.1f s ordered (ratio %.3f); optimised plan.target_mm %.4f: %zu poses predicting %.4f mm in "
+	       "%.1f s (ratio %.3f to the default in the design order)\n",
+	       mm.speed_mm_s, mm.angular_deg_s, mm.settle_s, def.n, rt_design.total_s, rt_order.total_s,
+	       rt_order.total_s / rt_design.total_s, worst_def, shortest.n, worst_short, rt_short.total_s,
+	       rt_short.total_s / rt_design.total_s);
+
+	measured md, mo, ms;
+	if (measure(truth, &shortest, points, &nm, trials, seed + 200000, &ms) < 0)
+		return 1;
+	double psh_rms, msh_rms;
+	lc_prediction ps_bench; /* at the bench's noise, as the measurement */
+	if (lc_predict_plan(&cfg.nominal, &shortest, &nm, points, &ps_bench, &diag) < 0) {
+		fprintf(stderr, "bench_plan: target plan: %s\n", diag.msg);
+		return 1;
+	}
+	report("target", truth, &shortest, &ps_bench, &ms, &psh_rms, &msh_rms);
+	lc_plan_free(&ord);
+	lc_plan_free(&shortest);
 	if (measure(truth, &def, points, &nm, trials, seed, &md) < 0 ||
 	    measure(truth, &opt, points, &nm, trials, seed + 100000, &mo) < 0)
 		return 1;
@@ -191,5 +251,5 @@ int main(void)
 	lc_plan_free(&def);
 	lc_plan_free(&opt);
 	lc_config_free(&cfg);
-	return md.failed || mo.failed ? 1 : 0;
+	return md.failed || mo.failed || ms.failed ? 1 : 0;
 }
