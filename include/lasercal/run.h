@@ -80,10 +80,12 @@ typedef struct lc_run_outcome {
 	double report_s;          /* writing the result and the report */
 	/* camera.running_estimate (src/run/estimate.h): poses recorded in the
 	 * band the running estimate set, poses skipped because their stripe was
-	 * only outside it, and the solves for it (attempts, time in all, longest) */
+	 * only outside it, and the solves for it (attempts, time in all, longest;
+	 * they run while the arm moves, and estimate_wait_s is how long the run
+	 * waited for them) */
 	size_t poses_estimate_band, poses_estimate_rejected;
 	int estimate_solves;
-	double estimate_s, estimate_max_s;
+	double estimate_s, estimate_max_s, estimate_wait_s;
 } lc_run_outcome;
 
 void lc_run_options_default(lc_run_options *opt);

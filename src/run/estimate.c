@@ -2,6 +2,7 @@
 #include "run/estimate.h"
 
 #include <math.h>
+#include <signal.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -22,6 +23,77 @@ enum {
 #define MAX_FIT_RMS_PX 1.0  /* an estimate that fits its own stripes worse is not used */
 #define GOOD_PX 1.5         /* predictions this close need no new solve */
 
+/* One solve: the solver holds its own copies of the samples, so the thread
+ * touches nothing else. */
+struct lc_estimate_job {
+	lc_solver *s;
+	lc_solution *sol;
+	size_t n;     /* samples solved */
+	int quiet;    /* cap this thread's log at warnings (the final solve's account is the one to read) */
+	int rc;
+	double dt;
+};
+
+static void *solve_job(void *arg)
+{
+	struct lc_estimate_job *j = arg;
+	int cap = lc_log_thread_cap(j->quiet ? LC_LOG_WARN : -1);
+	double t0 = lc_monotonic_s();
+	j->rc = lc_solver_solve(j->s, j->sol);
+	j->dt = lc_monotonic_s() - t0;
+	lc_log_thread_cap(cap);
+	return NULL;
+}
+
+static int finite_cell(const lc_cell *c);
+
+/* Wait for the job (if it ran in a thread) and take its result. */
+static void adopt(lc_run_estimate *e)
+{
+	struct lc_estimate_job *j = e->job;
+	if (!j)
+		return;
+	if (e->threaded) {
+		double t0 = lc_monotonic_s();
+		pthread_join(e->thread, NULL);
+		double w = lc_monotonic_s() - t0;
+		e->wait_s += w;
+		if (w > e->wait_max_s)
+			e->wait_max_s = w;
+		e->threaded = 0;
+	}
+	e->job = NULL;
+	e->attempts++;
+	e->solve_s += j->dt;
+	if (j->dt > e->solve_max_s)
+		e->solve_max_s = j->dt;
+	const lc_solution *sol = j->sol;
+	int sane = (j->rc == 0 || j->rc == LC_ENOCONV) && sol->rms_px < MAX_FIT_RMS_PX && finite_cell(&sol->refined);
+	if (sane) {
+		e->have = 1;
+		e->cell = sol->refined;
+		e->solves++;
+		memset(e->plane_known, 0, sizeof e->plane_known);
+		for (size_t i = 0; i < j->n; i++) {
+			int p = e->samples[i].plane;
+			if (p >= 0 && p < LC_MAX_PLANES && p < e->cell.n_planes)
+				e->plane_known[p] = 1;
+		}
+		LC_LOG(LC_LOG_DEBUG, "running estimate from %zu poses in %.3f s: %.3f px RMS", j->n, j->dt, sol->rms_px);
+	} else {
+		LC_LOG(LC_LOG_DEBUG, "running estimate from %zu poses not used (%s, %.3f px RMS, %.3f s)", j->n,
+		       j->rc < 0 ? lc_solver_error(j->s) : "", sol->rms_px, j->dt);
+	}
+	lc_solver_free(j->s);
+	free(j->sol);
+	free(j);
+}
+
+void lc_run_estimate_wait(lc_run_estimate *e)
+{
+	adopt(e);
+}
+
 void lc_run_estimate_init(lc_run_estimate *e, int width, int height)
 {
 	memset(e, 0, sizeof *e);
@@ -32,6 +104,7 @@ void lc_run_estimate_init(lc_run_estimate *e, int width, int height)
 
 void lc_run_estimate_free(lc_run_estimate *e)
 {
+	adopt(e);
 	for (size_t i = 0; i < e->n; i++)
 		free(e->samples[i].points);
 	free(e->samples);
@@ -100,6 +173,7 @@ static void check(lc_run_estimate *e, const lc_sample *s)
 
 int lc_run_estimate_add(lc_run_estimate *e, const lc_sample *s)
 {
+	adopt(e);
 	if (s->n_points < 2)
 		return 0;
 	check(e, s);
@@ -152,6 +226,7 @@ static int can_start(const lc_run_estimate *e)
 
 void lc_run_estimate_update(lc_run_estimate *e, int plane)
 {
+	adopt(e); /* the one before, if nothing has needed it since */
 	int known = e->have && plane >= 0 && plane < LC_MAX_PLANES && e->plane_known[plane];
 	if (e->n - e->n_at_attempt < (size_t)(known ? EVERY_KNOWN : EVERY_NEW_PLANE))
 		return;
@@ -169,52 +244,45 @@ void lc_run_estimate_update(lc_run_estimate *e, int plane)
 	o.compute_covariance = 0;
 	o.reject_outliers = 0;
 	o.estimate_hand_sigma = 0;
-	lc_solver *s = lc_solver_create(&o);
-	lc_solution *sol = calloc(1, sizeof *sol);
-	if (!s || !sol) {
-		lc_solver_free(s);
-		free(sol);
+	struct lc_estimate_job *j = calloc(1, sizeof *j);
+	if (j) {
+		j->s = lc_solver_create(&o);
+		j->sol = calloc(1, sizeof *j->sol);
+	}
+	if (!j || !j->s || !j->sol) {
+		if (j) {
+			lc_solver_free(j->s);
+			free(j->sol);
+		}
+		free(j);
 		return; /* out of memory: the nominal prediction stays */
 	}
 	int rc = 0;
 	for (size_t i = 0; i < e->n && rc == 0; i++)
-		rc = lc_solver_add_sample(s, &e->samples[i]);
-	double t0 = lc_monotonic_s();
-	if (rc == 0) {
-		/* the solver's account of its starts is for the final solve; a
-		 * debug log shows this one's too. This thread only: the
-		 * service's main thread keeps its info lines meanwhile. */
-		int cap = lc_log_thread_cap(lc_log_level < LC_LOG_DEBUG ? LC_LOG_WARN : -1);
-		rc = lc_solver_solve(s, sol);
-		lc_log_thread_cap(cap);
+		rc = lc_solver_add_sample(j->s, &e->samples[i]);
+	j->n = e->n;
+	/* the solver's account of its starts is for the final solve; a debug
+	 * log shows this one's too. That thread only: the service's main thread
+	 * keeps its info lines meanwhile. */
+	j->quiet = lc_log_level < LC_LOG_DEBUG;
+	e->job = j;
+	if (rc != 0) {
+		j->rc = rc;
+		return; /* adopted (and refused) by the next call */
 	}
-	double dt = lc_monotonic_s() - t0;
-	e->attempts++;
-	e->solve_s += dt;
-	if (dt > e->solve_max_s)
-		e->solve_max_s = dt;
-	int sane = (rc == 0 || rc == LC_ENOCONV) && sol->rms_px < MAX_FIT_RMS_PX && finite_cell(&sol->refined);
-	if (sane) {
-		e->have = 1;
-		e->cell = sol->refined;
-		e->solves++;
-		memset(e->plane_known, 0, sizeof e->plane_known);
-		for (size_t i = 0; i < e->n; i++) {
-			int p = e->samples[i].plane;
-			if (p >= 0 && p < LC_MAX_PLANES && p < e->cell.n_planes)
-				e->plane_known[p] = 1;
-		}
-		LC_LOG(LC_LOG_DEBUG, "running estimate from %zu poses in %.3f s: %.3f px RMS", e->n, dt, sol->rms_px);
-	} else {
-		LC_LOG(LC_LOG_DEBUG, "running estimate from %zu poses not used (%s, %.3f px RMS, %.3f s)", e->n,
-		       rc < 0 ? lc_solver_error(s) : "", sol->rms_px, dt);
-	}
-	lc_solver_free(s);
-	free(sol);
+	/* the signals stay with the run's thread, as the stop watcher's do */
+	sigset_t all, old;
+	sigfillset(&all);
+	pthread_sigmask(SIG_BLOCK, &all, &old);
+	e->threaded = pthread_create(&e->thread, NULL, solve_job, j) == 0;
+	pthread_sigmask(SIG_SETMASK, &old, NULL);
+	if (!e->threaded)
+		solve_job(j); /* no thread to be had: in line, as before */
 }
 
-const lc_cell *lc_run_estimate_for(const lc_run_estimate *e, int plane, double nominal_band, double *band)
+const lc_cell *lc_run_estimate_for(lc_run_estimate *e, int plane, double nominal_band, double *band)
 {
+	adopt(e);
 	*band = nominal_band;
 	if (!e->have || plane < 0 || plane >= LC_MAX_PLANES || !e->plane_known[plane] || plane != e->check_plane ||
 	    e->n_checks < MIN_CHECKS)
@@ -230,6 +298,7 @@ const lc_cell *lc_run_estimate_for(const lc_run_estimate *e, int plane, double n
 
 void lc_run_estimate_rejected(lc_run_estimate *e)
 {
+	adopt(e);
 	if (++e->rejected_in_row >= 2) {
 		e->n_checks = 0;
 		e->rejected_in_row = 0;

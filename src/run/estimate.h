@@ -5,10 +5,17 @@
  * The band is earned: it is set from how far the estimate's predictions of
  * poses it had not seen were from the stripes then found, on the same
  * working plane; until a few such poses have been checked (and after the
- * estimate was distrusted) the nominal prediction and band are used. */
+ * estimate was distrusted) the nominal prediction and band are used.
+ *
+ * The solve runs in a thread of its own: lc_run_estimate_update starts it
+ * (the run calls it just before a move) and the next call that needs the
+ * estimate (for, add, rejected, wait, free) waits for it and adopts it. So
+ * the run uses the same estimate at the same pose as a solve in line would,
+ * and the solve overlaps the move, the settling and the capture. */
 #ifndef LASERCAL_RUN_ESTIMATE_H
 #define LASERCAL_RUN_ESTIMATE_H
 
+#include <pthread.h>
 #include <stddef.h>
 
 #include "lasercal/model.h"
@@ -31,6 +38,10 @@ typedef struct lc_run_estimate {
 	int solves;           /* successful solves, attempts, and their time */
 	int attempts;
 	double solve_s, solve_max_s;
+	double wait_s, wait_max_s; /* of that, the time callers waited for a solve */
+	struct lc_estimate_job *job; /* the solve in flight, NULL if none */
+	pthread_t thread;
+	int threaded;         /* job runs in thread (else it already ran in line) */
 } lc_run_estimate;
 
 void lc_run_estimate_init(lc_run_estimate *e, int width, int height);
@@ -44,7 +55,9 @@ int lc_run_estimate_add(lc_run_estimate *e, const lc_sample *s);
 void lc_run_estimate_update(lc_run_estimate *e, int plane);
 /* The cell to predict a pose on `plane` with and the band's half-width, at
  * most nominal_band: NULL when the nominal cell and band are to be used. */
-const lc_cell *lc_run_estimate_for(const lc_run_estimate *e, int plane, double nominal_band, double *band);
+const lc_cell *lc_run_estimate_for(lc_run_estimate *e, int plane, double nominal_band, double *band);
+/* Wait for the solve in flight, if any, and adopt it. */
+void lc_run_estimate_wait(lc_run_estimate *e);
 /* The stripe of a pose was found only outside the estimate's band: after two
  * such poses in a row the estimate's checks are forgotten (the nominal band
  * again until it has predicted well again). */

@@ -548,14 +548,16 @@ static int run_poses(run *r, lc_diag *diag)
 		done++;
 		report_progress(r, done, plane, "moving");
 	}
+	lc_run_estimate_wait(&r->est); /* a solve still in flight counts too */
 	r->out->estimate_solves = r->est.attempts;
 	r->out->estimate_s = r->est.solve_s;
 	r->out->estimate_max_s = r->est.solve_max_s;
+	r->out->estimate_wait_s = r->est.wait_s;
 	if (r->est.attempts)
-		LC_LOG(LC_LOG_INFO, "running estimate: %d solves (%d used), %.2f s in all, %.3f s the longest; %zu "
-		       "poses recorded in its band, %zu skipped outside it", r->est.attempts, r->est.solves,
-		       r->est.solve_s, r->est.solve_max_s, r->out->poses_estimate_band,
-		       r->out->poses_estimate_rejected);
+		LC_LOG(LC_LOG_INFO, "running estimate: %d solves (%d used), %.2f s in all, %.3f s the longest, "
+		       "while the arm moved (the run waited %.2f s for them); %zu poses recorded in its band, %zu "
+		       "skipped outside it", r->est.attempts, r->est.solves, r->est.solve_s, r->est.solve_max_s,
+		       r->est.wait_s, r->out->poses_estimate_band, r->out->poses_estimate_rejected);
 	if (rc < 0 && aborted(r))
 		rc = stopped(r, i_at, diag);
 	lc_stripe_result_free(&res);

@@ -176,6 +176,7 @@ static void test_run_estimate_band(void **state)
 	for (; i < 56 && !e.have; i++) {
 		assert_int_equal(lc_run_estimate_add(&e, &ds.samples[i]), 0);
 		lc_run_estimate_update(&e, ds.samples[i].plane);
+		lc_run_estimate_wait(&e); /* the solve runs in a thread: its result, to look at */
 	}
 	print_message("  estimate alone: the first from %zu poses\n", i);
 	assert_true(e.have);
@@ -188,6 +189,7 @@ static void test_run_estimate_band(void **state)
 		assert_int_equal(ds.samples[i].plane, 1);
 		assert_int_equal(lc_run_estimate_add(&e, &ds.samples[i]), 0);
 		lc_run_estimate_update(&e, ds.samples[i].plane);
+		lc_run_estimate_wait(&e); /* the solve runs in a thread: its result, to look at */
 	}
 	assert_non_null(lc_run_estimate_for(&e, 1, nominal, &band));
 	print_message("  estimate alone: band %.1f px on plane 1 after %zu poses\n", band, i);
@@ -196,6 +198,7 @@ static void test_run_estimate_band(void **state)
 	for (; i < 72; i++) {
 		assert_int_equal(lc_run_estimate_add(&e, &ds.samples[i]), 0);
 		lc_run_estimate_update(&e, ds.samples[i].plane);
+		lc_run_estimate_wait(&e); /* the solve runs in a thread: its result, to look at */
 	}
 	int plane = ds.samples[i - 1].plane;
 	assert_int_equal(plane, 2);
