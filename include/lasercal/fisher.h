@@ -60,6 +60,9 @@ typedef struct lc_prediction {
 	char weak[256];        /* the least determined parameter combination in
 				* words, e.g. "fu +0.71, camera t_z -0.70" */
 } lc_prediction;
+/* The predicted positioning error of the worst plane, mm (planes without a
+ * finite figure left out; src/plan/tradeoff.c). */
+double lc_prediction_worst_mm(const lc_prediction *p);
 
 /* Prediction for samples observed on cell `truth` (hand poses as commanded,
  * noise-free stripe points at the density the detector delivers). opt NULL =

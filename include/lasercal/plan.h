@@ -149,6 +149,8 @@ int lc_plan_tradeoff(const lc_config *cfg, lc_plan_choice *rows, size_t cap, siz
 int lc_plan_choose_target(const lc_config *cfg, double target_mm, const lc_plan_choice *known, size_t n_known,
 			  lc_plan_choice *chosen, lc_diag *diag);
 void lc_plan_tradeoff_print(FILE *out, const lc_plan_choice *rows, size_t n);
+/* cfg's plan keys set to build the chosen row (groups, steps; target off). */
+void lc_plan_choice_apply(const lc_plan_choice *c, lc_config *cfg);
 /* Back to the design order (plane, group, direction, step; lc_plan_design). */
 void lc_plan_order_design(lc_plan *plan);
 

@@ -265,11 +265,8 @@ int lc_cmd_plan(int argc, char **argv)
 	const double target = cfg.plan.target_mm;
 	if (cfg.plan.optimise || target > 0) { /* accuracy per minute, each plan built once */
 		if ((rc = lc_plan_tradeoff(&cfg, rows, LC_PLAN_CHOICES_MAX, &n_rows, &diag)) == 0 && target > 0 &&
-		    (rc = lc_plan_choose_target(&cfg, target, rows, n_rows, &pick, &diag)) == 0) {
-			cfg.plan.target_mm = 0;
-			cfg.plan.groups = pick.groups;
-			cfg.plan.steps = pick.steps;
-		}
+		    (rc = lc_plan_choose_target(&cfg, target, rows, n_rows, &pick, &diag)) == 0)
+			lc_plan_choice_apply(&pick, &cfg);
 		if (rc == LC_EDEGENERATE)
 			rc = LC_EINVAL;
 	}

@@ -258,9 +258,7 @@ int lc_plan_build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *
 		lc_plan_choice pick;
 		LC_TRY(lc_plan_choose_target(cfg, cfg->plan.target_mm, NULL, 0, &pick, diag));
 		lc_config c = *cfg;
-		c.plan.target_mm = 0;
-		c.plan.groups = pick.groups;
-		c.plan.steps = pick.steps;
+		lc_plan_choice_apply(&pick, &c);
 		return lc_plan_build_predicted(&c, plan, pred, diag);
 	}
 	if (cfg->plan.optimise) {

@@ -10,13 +10,20 @@
 #include "lasercal/fisher.h"
 #include "lasercal/plan.h"
 
-static double worst_positioning(const lc_prediction *p)
+double lc_prediction_worst_mm(const lc_prediction *p)
 {
 	double w = 0;
 	for (int i = 0; i < p->n_planes; i++)
 		if (isfinite(p->positioning_mm[i]))
 			w = fmax(w, p->positioning_mm[i]);
 	return w;
+}
+
+void lc_plan_choice_apply(const lc_plan_choice *c, lc_config *cfg)
+{
+	cfg->plan.target_mm = 0;
+	cfg->plan.groups = c->groups;
+	cfg->plan.steps = c->steps;
 }
 
 int lc_plan_tradeoff(const lc_config *cfg, lc_plan_choice *rows, size_t cap, size_t *n, lc_diag *diag)
@@ -54,7 +61,7 @@ int lc_plan_tradeoff(const lc_config *cfg, lc_plan_choice *rows, size_t cap, siz
 			lc_motion_model_of_config(&c, &plan, &mm);
 			lc_plan_robot_time(&plan, &mm, &rt);
 			r->poses = plan.n;
-			r->positioning_mm = worst_positioning(&pred);
+			r->positioning_mm = lc_prediction_worst_mm(&pred);
 			r->robot_s = rt.total_s;
 			lc_plan_free(&plan);
 			(*n)++;

@@ -45,7 +45,16 @@ static void *solve_job(void *arg)
 	return NULL;
 }
 
-static int finite_cell(const lc_cell *c);
+static int finite_cell(const lc_cell *c)
+{
+	const lc_camera *k = &c->camera;
+	double v[] = { k->fu, k->fv, k->u0, k->v0, k->k1, k->k2, k->p1, k->p2, c->laser_a[0], c->laser_a[1],
+		       c->laser_a[2] };
+	for (size_t i = 0; i < sizeof v / sizeof v[0]; i++)
+		if (!isfinite(v[i]))
+			return 0;
+	return k->fu > 0 && k->fv > 0;
+}
 
 /* Wait for the job (if it ran in a thread) and take its result. */
 static void adopt(lc_run_estimate *e)
@@ -192,17 +201,6 @@ int lc_run_estimate_add(lc_run_estimate *e, const lc_sample *s)
 	memcpy(c.points, s->points, 2 * s->n_points * sizeof *c.points);
 	e->samples[e->n++] = c;
 	return 0;
-}
-
-static int finite_cell(const lc_cell *c)
-{
-	const lc_camera *k = &c->camera;
-	double v[] = { k->fu, k->fv, k->u0, k->v0, k->k1, k->k2, k->p1, k->p2, c->laser_a[0], c->laser_a[1],
-		       c->laser_a[2] };
-	for (size_t i = 0; i < sizeof v / sizeof v[0]; i++)
-		if (!isfinite(v[i]))
-			return 0;
-	return k->fu > 0 && k->fv > 0;
 }
 
 /* The closed form needs crossing stripes (two hand orientations) on two

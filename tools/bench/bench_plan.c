@@ -112,12 +112,7 @@ static void report(const char *name, const lc_cell *truth, const lc_plan *plan, 
 static double worst_predicted(const lc_plan *plan, const lc_config *cfg, const lc_noise_model *nm)
 {
 	lc_prediction p;
-	if (lc_predict_plan(&cfg->nominal, plan, nm, 0, &p, NULL) < 0)
-		return NAN;
-	double w = 0;
-	for (int q = 0; q < p.n_planes; q++)
-		w = fmax(w, p.positioning_mm[q]);
-	return w;
+	return lc_predict_plan(&cfg->nominal, plan, nm, 0, &p, NULL) < 0 ? NAN : lc_prediction_worst_mm(&p);
 }
 
 int main(void)
