@@ -212,7 +212,16 @@ static void test_run_estimate_band(void **state)
 	lc_run_estimate_rejected(&e);
 	assert_null(lc_run_estimate_for(&e, plane, nominal, &band));
 	assert_true(band == nominal);
+	/* a solve still in flight when the run ends: free waits for it and
+	 * joins its thread (check-valgrind counts on every thread being joined) */
+	for (; i < ds.n_samples && !e.job; i++) {
+		assert_int_equal(lc_run_estimate_add(&e, &ds.samples[i]), 0);
+		lc_run_estimate_update(&e, ds.samples[i].plane);
+	}
+	assert_non_null(e.job);
 	lc_run_estimate_free(&e);
+	assert_null(e.job);
+	assert_false(e.threaded);
 	lc_dataset_free(&ds);
 	free(out);
 }
