@@ -29,16 +29,16 @@ CXXFLAGS += -std=c++17 $(OPT) -g -Wall -Wextra -Werror -Wno-unused-parameter $(S
             -isystem /usr/include/eigen3 -isystem /usr/include/opencv4
 LDFLAGS  += $(SANFLAGS)
 LDLIBS   += -lceres -lglog -lgflags \
-            -lopencv_calib3d -lopencv_imgcodecs -lopencv_imgproc -lopencv_core \
-            -lyaml -lserialport -lpng -lpthread -lm
+            -lopencv_calib3d -lopencv_imgproc -lopencv_core \
+            -lyaml -lserialport -lpng -ljpeg -lpthread -lm
 TEST_LDLIBS := -lcmocka
 
 # Debian 12 packages; `make deps` installs the missing ones (idempotent).
 # python3-camera-calibration-parsers (ROS's own camera_info parser) and
 # python3-yaml: tests/e2e/camera_model.sh loads the ROS file with them.
 DEPS_PKGS := build-essential pkg-config libceres-dev libeigen3-dev libgoogle-glog-dev libgflags-dev \
-             libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-calib3d-dev \
-             libserialport-dev libyaml-dev libcmocka-dev libpng-dev \
+             libopencv-core-dev libopencv-imgproc-dev libopencv-calib3d-dev \
+             libserialport-dev libyaml-dev libcmocka-dev libpng-dev libjpeg-dev \
              python3-camera-calibration-parsers python3-yaml
 
 MAIN_SRC  := src/main.c

@@ -1,6 +1,6 @@
 /* Images (8- or 16-bit samples; grey, or RGB interleaved) and their files:
  * binary PGM (P5) and PPM (P6), 8- and 16-bit; PNG (8- and 16-bit grey or
- * RGB, via libpng); JPEG (8-bit grey or colour, read only, via OpenCV).
+ * RGB, via libpng); JPEG (8-bit grey or colour, read only, via libjpeg).
  *
  * Pixel (x, y) of a grey image is data[y * stride + x]; of an RGB image
  * channel c (0 R, 1 G, 2 B) is data[y * stride + 3 x + c]. Its centre is at
@@ -101,16 +101,25 @@ int lc_image_write_pgm(const char *path, const lc_image *img, lc_diag *diag);
 int lc_image_write_pnm(const char *path, const lc_image *img, lc_diag *diag);
 /* Grey or RGB PNG, 8/16-bit. */
 int lc_image_write_png(const char *path, const lc_image *img, lc_diag *diag);
+/* The same into memory: *out malloc'ed (NULL on error); `name` is used in messages. */
+int lc_image_encode_png(const lc_image *img, const char *name, unsigned char **out, size_t *len, lc_diag *diag);
 /* The file suffix for a frame of this image as write_pnm writes it: ".pgm" / ".ppm". */
 const char *lc_image_pnm_suffix(const lc_image *img);
 
-/* JPEG through OpenCV (src/image/jpeg.cpp); no C++ exception crosses it.
+/* JPEG through libjpeg (src/image/jpeg.c).
  * Decode: grey or RGB as stored; LC_EDATA with diag naming `name`.
  * Encode (tests and benches): an 8-bit grey or RGB image, quality 1..100,
  * *out malloc'ed. */
 int lc_image_decode_jpeg(const void *buf, size_t len, const char *name, lc_image *img, lc_diag *diag);
 int lc_image_encode_jpeg(const lc_image *img, int quality, unsigned char **out, size_t *len,
 			 lc_diag *diag);
+/* Decode to 8-bit grey (whatever the coded colours) into a caller's buffer
+ * of exactly width x height, rows stride bytes apart (the v4l2 driver's
+ * frames; the caller checks the markers). 0, or LC_EDATA with the reason in
+ * why (another size, undecodable). Corrupt entropy-coded data that libjpeg
+ * decodes around (with a warning) is not an error. */
+int lc_image_decode_jpeg_grey_into(const void *buf, size_t len, unsigned char *out, size_t stride, int width,
+				   int height, char *why, size_t why_len);
 
 /* Colour filter arrays, named by the colours of the top-left 2x2 cell read
  * row by row (V4L2's SRGGB8 = RGGB, SBGGR8 = BGGR, ...). */

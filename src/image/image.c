@@ -1,5 +1,5 @@
 /* Images and their files: binary PGM (P5) / PPM (P6), grey or RGB PNG
- * (libpng); JPEG in jpeg.cpp, Bayer patterns in demosaic.c. */
+ * (libpng); JPEG in jpeg.c, Bayer patterns in demosaic.c. */
 #include "lasercal/image.h"
 #include "lasercal/infile.h"
 
@@ -439,6 +439,8 @@ int lc_image_write_pgm(const char *path, const lc_image *img, lc_diag *diag)
 struct png_dst {
 	const char *path;
 	lc_diag *diag;
+	unsigned char *buf; /* in memory (lc_image_encode_png): malloc'ed, grown */
+	size_t len, cap;
 };
 
 static void png_werr_fn(png_structp png, png_const_charp msg)
@@ -448,25 +450,45 @@ static void png_werr_fn(png_structp png, png_const_charp msg)
 	png_longjmp(png, 1);
 }
 
-int lc_image_write_png(const char *path, const lc_image *img, lc_diag *diag)
+static void png_mem_write_fn(png_structp png, png_bytep data, png_size_t n)
 {
-	FILE *volatile f = fopen(path, "wb");
-	if (!f)
-		return lc_fail(diag, LC_EIO, "%s: cannot create: %s", path, strerror(errno));
-	struct png_dst dst = { path, diag };
-	png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &dst, png_werr_fn, png_warn_fn);
+	struct png_dst *d = png_get_io_ptr(png);
+	if (n > d->cap - d->len) {
+		size_t cap = d->cap ? d->cap : 65536;
+		while (cap - d->len < n)
+			cap *= 2;
+		unsigned char *grown = realloc(d->buf, cap);
+		if (!grown)
+			png_error(png, "out of memory");
+		d->buf = grown;
+		d->cap = cap;
+	}
+	memcpy(d->buf + d->len, data, n);
+	d->len += n;
+}
+
+static void png_mem_flush_fn(png_structp png)
+{
+	(void)png;
+}
+
+/* The image through libpng, to the file f or (f NULL) to dst's buffer. */
+static int write_png(FILE *f, struct png_dst *dst, const lc_image *img)
+{
+	png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, dst, png_werr_fn, png_warn_fn);
 	png_infop info = png ? png_create_info_struct(png) : NULL;
 	if (!png || !info) {
 		png_destroy_write_struct(&png, &info);
-		fclose(f);
-		return lc_fail(diag, LC_ENOMEM, "%s: out of memory", path);
+		return lc_fail(dst->diag, LC_ENOMEM, "%s: out of memory", dst->path);
 	}
 	if (setjmp(png_jmpbuf(png))) {
 		png_destroy_write_struct(&png, &info);
-		fclose(f);
 		return LC_EIO;
 	}
-	png_init_io(png, f);
+	if (f)
+		png_init_io(png, f);
+	else
+		png_set_write_fn(png, dst, png_mem_write_fn, png_mem_flush_fn);
 	png_set_IHDR(png, info, (png_uint_32)img->width, (png_uint_32)img->height, img->bits,
 		     lc_image_nchannels(img) == 3 ? PNG_COLOR_TYPE_RGB : PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
 		     PNG_FILTER_TYPE_DEFAULT);
@@ -482,7 +504,31 @@ int lc_image_write_png(const char *path, const lc_image *img, lc_diag *diag)
 					   (size_t)y * img->stride * (size_t)(img->bits / 8));
 	png_write_end(png, NULL);
 	png_destroy_write_struct(&png, &info);
-	if (fclose(f) != 0)
-		return lc_fail(diag, LC_EIO, "%s: write error", path);
 	return 0;
+}
+
+int lc_image_write_png(const char *path, const lc_image *img, lc_diag *diag)
+{
+	FILE *f = fopen(path, "wb");
+	if (!f)
+		return lc_fail(diag, LC_EIO, "%s: cannot create: %s", path, strerror(errno));
+	struct png_dst dst = { .path = path, .diag = diag };
+	int rc = write_png(f, &dst, img);
+	if (fclose(f) != 0 && rc == 0)
+		return lc_fail(diag, LC_EIO, "%s: write error", path);
+	return rc;
+}
+
+int lc_image_encode_png(const lc_image *img, const char *name, unsigned char **out, size_t *len, lc_diag *diag)
+{
+	struct png_dst dst = { .path = name, .diag = diag };
+	int rc = write_png(NULL, &dst, img);
+	if (rc < 0) {
+		free(dst.buf);
+		dst.buf = NULL;
+		dst.len = 0;
+	}
+	*out = dst.buf;
+	*len = dst.len;
+	return rc;
 }

@@ -11,7 +11,6 @@
 #include <vector>
 
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "lasercal/image.h"
@@ -23,17 +22,17 @@ namespace {
 
 const int kFont = cv::FONT_HERSHEY_SIMPLEX;
 
+// The BGR picture as PNG (libpng, RGB order).
 int to_buf(const cv::Mat &img, lc_report_buf *out, const char *what, lc_diag *diag)
 {
-	std::vector<unsigned char> png;
-	if (!cv::imencode(".png", img, png))
-		return lc_fail(diag, LC_EINTERNAL, "report: PNG encoding of %s failed", what);
-	out->data = static_cast<unsigned char *>(std::malloc(png.size()));
-	if (!out->data)
-		return lc_fail(diag, LC_ENOMEM, "report: out of memory for %s", what);
-	std::memcpy(out->data, png.data(), png.size());
-	out->len = png.size();
-	return 0;
+	lc_image rgb;
+	int rc = lc_image_alloc_channels(&rgb, img.cols, img.rows, 3, 8, 0, diag);
+	if (rc < 0)
+		return rc;
+	cv::cvtColor(img, cv::Mat(img.rows, img.cols, CV_8UC3, rgb.data, rgb.stride), cv::COLOR_BGR2RGB);
+	rc = lc_image_encode_png(&rgb, what, &out->data, &out->len, diag);
+	lc_image_free(&rgb);
+	return rc;
 }
 
 // Text with a dark halo, readable on any frame.
