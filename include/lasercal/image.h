@@ -101,8 +101,10 @@ int lc_image_write_pgm(const char *path, const lc_image *img, lc_diag *diag);
 int lc_image_write_pnm(const char *path, const lc_image *img, lc_diag *diag);
 /* Grey or RGB PNG, 8/16-bit. */
 int lc_image_write_png(const char *path, const lc_image *img, lc_diag *diag);
-/* The same into memory: *out malloc'ed (NULL on error); `name` is used in messages. */
-int lc_image_encode_png(const lc_image *img, const char *name, unsigned char **out, size_t *len, lc_diag *diag);
+/* The same into memory: *out malloc'ed (NULL on error); `name` is used in
+ * messages; bgr: a colour image's samples are in B, G, R order (OpenCV's). */
+int lc_image_encode_png(const lc_image *img, int bgr, const char *name, unsigned char **out, size_t *len,
+			lc_diag *diag);
 /* The file suffix for a frame of this image as write_pnm writes it: ".pgm" / ".ppm". */
 const char *lc_image_pnm_suffix(const lc_image *img);
 

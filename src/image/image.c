@@ -472,8 +472,9 @@ static void png_mem_flush_fn(png_structp png)
 	(void)png;
 }
 
-/* The image through libpng, to the file f or (f NULL) to dst's buffer. */
-static int write_png(FILE *f, struct png_dst *dst, const lc_image *img)
+/* The image through libpng, to the file f or (f NULL) to dst's buffer;
+ * bgr: a colour image's samples are in B, G, R order. */
+static int write_png(FILE *f, struct png_dst *dst, const lc_image *img, int bgr)
 {
 	png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, dst, png_werr_fn, png_warn_fn);
 	png_infop info = png ? png_create_info_struct(png) : NULL;
@@ -494,6 +495,8 @@ static int write_png(FILE *f, struct png_dst *dst, const lc_image *img)
 		     PNG_FILTER_TYPE_DEFAULT);
 	png_set_compression_level(png, 1);
 	png_write_info(png, info);
+	if (bgr)
+		png_set_bgr(png);
 	if (img->bits == 16) {
 		const union { uint16_t u; uint8_t b[2]; } one = { .u = 1 };
 		if (one.b[0] == 1)
@@ -513,20 +516,25 @@ int lc_image_write_png(const char *path, const lc_image *img, lc_diag *diag)
 	if (!f)
 		return lc_fail(diag, LC_EIO, "%s: cannot create: %s", path, strerror(errno));
 	struct png_dst dst = { .path = path, .diag = diag };
-	int rc = write_png(f, &dst, img);
+	int rc = write_png(f, &dst, img, 0);
 	if (fclose(f) != 0 && rc == 0)
 		return lc_fail(diag, LC_EIO, "%s: write error", path);
 	return rc;
 }
 
-int lc_image_encode_png(const lc_image *img, const char *name, unsigned char **out, size_t *len, lc_diag *diag)
+int lc_image_encode_png(const lc_image *img, int bgr, const char *name, unsigned char **out, size_t *len,
+			lc_diag *diag)
 {
 	struct png_dst dst = { .path = name, .diag = diag };
-	int rc = write_png(NULL, &dst, img);
+	int rc = write_png(NULL, &dst, img, bgr);
 	if (rc < 0) {
 		free(dst.buf);
 		dst.buf = NULL;
 		dst.len = 0;
+	} else if (dst.len < dst.cap) { /* the doubling's slack back */
+		unsigned char *fit = realloc(dst.buf, dst.len ? dst.len : 1);
+		if (fit)
+			dst.buf = fit;
 	}
 	*out = dst.buf;
 	*len = dst.len;

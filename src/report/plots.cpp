@@ -22,17 +22,16 @@ namespace {
 
 const int kFont = cv::FONT_HERSHEY_SIMPLEX;
 
-// The BGR picture as PNG (libpng, RGB order).
+// The picture (8-bit BGR, continuous or not) as PNG, encoded in place.
 int to_buf(const cv::Mat &img, lc_report_buf *out, const char *what, lc_diag *diag)
 {
-	lc_image rgb;
-	int rc = lc_image_alloc_channels(&rgb, img.cols, img.rows, 3, 8, 0, diag);
+	if (img.type() != CV_8UC3)
+		return lc_fail(diag, LC_EINTERNAL, "report: %s is not 8-bit BGR", what);
+	lc_image view;
+	int rc = lc_image_wrap_channels(&view, img.data, img.cols, img.rows, 3, img.step[0], 8, 0, diag);
 	if (rc < 0)
 		return rc;
-	cv::cvtColor(img, cv::Mat(img.rows, img.cols, CV_8UC3, rgb.data, rgb.stride), cv::COLOR_BGR2RGB);
-	rc = lc_image_encode_png(&rgb, what, &out->data, &out->len, diag);
-	lc_image_free(&rgb);
-	return rc;
+	return lc_image_encode_png(&view, 1, what, &out->data, &out->len, diag);
 }
 
 // Text with a dark halo, readable on any frame.
@@ -232,6 +231,7 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 			data.setTo(cv::Scalar(96, 96, 96));
 		else
 			shot.copyTo(data);
+		shot.release();  // 4 MB at 1280x1024, not needed while drawing
 
 		// Residuals: each centre's signed distance to its sample's fitted
 		// stripe (for a rejected sample, the stripe the model predicts).
@@ -241,6 +241,7 @@ extern "C" int lc_report_overlay_png(const lc_cell *cell, const lc_dataset *ds, 
 			bool rej;
 		};
 		std::vector<pt> pts;
+		pts.reserve(n_points);  // one each at most: not twice that from doubling
 		std::vector<std::vector<cv::Point>> curves;
 		size_t n_rejected = 0, missing = 0;
 		double sum2 = 0, max_fit = 0;
