@@ -7,6 +7,7 @@
 #include "lasercal/cli.h"
 #include "lasercal/common.h"
 #include "lasercal/config.h"
+#include "lasercal/memory.h"
 
 static const char usage[] =
 	"usage: lasercald COMMAND [OPTION...]   (options before or after the command word)\n"
@@ -86,6 +87,7 @@ static const struct command *command_of(const char *arg)
  * other arguments follow in their order. */
 int main(int argc, char **argv)
 {
+	lc_memory_policy();
 	int at = 0, help = 0, version = 0;
 	for (int i = 1; i < argc; i++) {
 		if (!strcmp(argv[i], "--"))

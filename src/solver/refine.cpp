@@ -106,11 +106,12 @@ std::vector<SampleData> select_points(const Problem &pb, size_t max_per_sample)
 		d.point_sigma = s.point_sigma;
 		const size_t n = s.uv.size();
 		if (max_per_sample == 0 || n <= max_per_sample) {
-			d.uv = s.uv;
+			d.uv = PointSpan{ s.uv.data(), n };  // pb outlives the refinement
 		} else {
 			// evenly spread over the stripe, both ends included
 			for (size_t i = 0; i < max_per_sample; i++)
-				d.uv.push_back(s.uv[max_per_sample > 1 ? i * (n - 1) / (max_per_sample - 1) : n / 2]);
+				d.thinned.push_back(s.uv[max_per_sample > 1 ? i * (n - 1) / (max_per_sample - 1) : n / 2]);
+			d.uv = PointSpan{ d.thinned.data(), d.thinned.size() };  // a move keeps the buffer
 		}
 		if (!d.uv.empty())
 			out.push_back(std::move(d));

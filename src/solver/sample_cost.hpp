@@ -16,11 +16,31 @@
 
 namespace lc {
 
-// Hand pose of one sample, row-major, plus the points used from it.
+// Points of a sample held elsewhere (not copied: at 1,100 points a stripe
+// a 210-pose refinement would hold another 3.7 MB).
+struct PointSpan {
+	const Eigen::Vector2d *p = nullptr;
+	size_t n = 0;
+	size_t size() const { return n; }
+	bool empty() const { return n == 0; }
+	const Eigen::Vector2d &operator[](size_t i) const { return p[i]; }
+	const Eigen::Vector2d *begin() const { return p; }
+	const Eigen::Vector2d *end() const { return p + n; }
+};
+
+// Hand pose of one sample, row-major, plus the points used from it: the
+// Problem's own, or the thinned ones it keeps (so it is moved, not copied).
 struct SampleData {
+	SampleData() = default;
+	SampleData(SampleData &&) = default;
+	SampleData &operator=(SampleData &&) = default;
+	SampleData(const SampleData &) = delete;
+	SampleData &operator=(const SampleData &) = delete;
+
 	double R[9], t[3];
 	int plane;
-	std::vector<Eigen::Vector2d> uv;
+	PointSpan uv;
+	std::vector<Eigen::Vector2d> thinned;  // uv's storage when the points were thinned
 	// Point weighting: each point residual (px) is divided by sigma_px; with
 	// cauchy_c > 0 the weighted residual z goes through the Cauchy loss
 	// rho(z^2) = c^2 log(1 + z^2 / c^2). 1 and 0 = the paper's estimator.
