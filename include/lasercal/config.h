@@ -45,6 +45,10 @@ typedef struct lc_plan_config {
 				* positioning error or better (lc_plan_choose_target); 0 off */
 	int order_travel;      /* plan.order: travel (1, default) visits each plane's poses in the
 				* order of least robot time, design (0) as designed */
+	int pipeline;          /* plan.pipeline (1, default): the next move starts once a pose's
+				* frames are taken; its detection and writes run while the arm
+				* moves, and a pose found without a stripe is visited again
+				* before the plane changes. 0: each pose judged before the next move */
 	/* The stripe-point noise (px) the predicted uncertainty (lasercal/fisher.h)
 	 * assumes when solver.pixel_sigma is 0 (estimated from the data); the
 	 * robot's accuracy is solver.hand_sigma_mm/deg. */

@@ -86,6 +86,14 @@ typedef struct lc_run_outcome {
 	size_t poses_estimate_band, poses_estimate_rejected;
 	int estimate_solves;
 	double estimate_s, estimate_max_s, estimate_wait_s;
+	/* The daemon's time on the robot's critical path: from each pose's
+	 * settling to the next move's command, less the camera's capture time
+	 * (the arm waits for it whatever the daemon does). With plan.pipeline the
+	 * detection and the writes are off it. critical_max_s: the longest one
+	 * pose's. poses_revisited: poses found without a stripe after the arm had
+	 * left them, visited again before the plane changed. */
+	double critical_s, critical_max_s;
+	size_t critical_poses, poses_revisited;
 } lc_run_outcome;
 
 void lc_run_options_default(lc_run_options *opt);

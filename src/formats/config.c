@@ -584,7 +584,7 @@ int lc_config_check_drivers(lc_config *cfg, int *unchecked, lc_diag *diag)
 static const char *const plan_keys[] = { "groups", "directions", "steps", "step_mm",
 					 "speed_mm_s", "settle_timeout_s", "laser_off_frame",
 					 "capture_retries", "optimise", "pixel_sigma", "angular_speed_deg_s",
-					 "settle_s", "order", "target_mm", NULL };
+					 "settle_s", "order", "target_mm", "pipeline", NULL };
 
 static int parse_plan(lc_yaml_doc *d, yaml_node_t *map, lc_plan_config *p, lc_diag *diag)
 {
@@ -600,6 +600,7 @@ static int parse_plan(lc_yaml_doc *d, yaml_node_t *map, lc_plan_config *p, lc_di
 	p->capture_retries = 2;
 	p->optimise = 0;
 	p->order_travel = 1;
+	p->pipeline = 1;
 	p->target_mm = 0;
 	p->pixel_sigma = 0.1;
 	if (is_absent(map))
@@ -641,6 +642,7 @@ static int parse_plan(lc_yaml_doc *d, yaml_node_t *map, lc_plan_config *p, lc_di
 	LC_TRY(lc_config_opt_bool(d, map, "plan", "laser_off_frame", &p->laser_off_frame, diag));
 	LC_TRY(lc_config_opt_int(d, map, "plan", "capture_retries", 0, 100, &p->capture_retries, diag));
 	LC_TRY(lc_config_opt_bool(d, map, "plan", "optimise", &p->optimise, diag));
+	LC_TRY(lc_config_opt_bool(d, map, "plan", "pipeline", &p->pipeline, diag));
 	LC_TRY(lc_config_opt_double(d, map, "plan", "target_mm", 0, 100, &p->target_mm, diag));
 	const char *order = NULL;
 	LC_TRY(lc_config_opt_string(d, map, "plan", "order", &order, diag));

@@ -52,7 +52,8 @@ typedef struct run {
 	lc_run_estimate est; /* the cell as measured so far (camera.running_estimate) */
 	double used_band;    /* the band of the last detection, and whether the estimate set it */
 	int used_estimate;
-	int have_bg;         /* the last capture has its laser-off frame */
+	double t_move;       /* when the last move was commanded */
+	double idle_from;    /* since when the arm waits for the daemon (NAN: it does not) */
 	lc_stop_watch watch; /* stops the robot at once on a stop request */
 } run;
 
@@ -181,24 +182,38 @@ static int make_dataset_dir(const char *root, char *dir, size_t len, lc_diag *di
 	return lc_mkdir_unique(root, stamp, dir, len, diag);
 }
 
-/* The driver owns frame memory until its next capture: keep a copy. */
-static int copy_frame(lc_image *dst, const lc_image *src, lc_diag *diag)
+/* A pose whose frames are taken: the pose as read back, when it settled, the
+ * frames (bg when plan.laser_off_frame) and what the detector made of them. */
+typedef struct pose_shot {
+	size_t i;
+	lc_rigid actual;
+	double t_arrived;    /* when the arm settled there */
+	double t_settled;    /* the frames are exposed after this (a retry's start) */
+	double capture_s;    /* in the camera's capture calls at this visit */
+	lc_image img, bg;
+	int have_bg;
+	int tries;           /* captures at this visit after the first */
+	lc_stripe_result res;
+} pose_shot;
+
+static void pose_shot_free(pose_shot *s)
 {
-	return lc_image_copy(dst, src, diag);
+	lc_stripe_result_free(&s->res);
+	lc_image_free(&s->bg);
+	lc_image_free(&s->img);
 }
 
-/* Detect the stripe in img (bg: its laser-off frame, when r->have_bg) within
- * the band around the stripe predicted for pose p as read back (actual):
- * from the running estimate when `estimate` and it has earned its band,
- * else from the nominal cell. */
-static int detect(run *r, const lc_sample *p, const lc_rigid *actual, const lc_image *img, const lc_image *bg,
-		  lc_stripe_result *res, int estimate, lc_diag *diag)
+/* Detect the stripe in shot s within the band around the stripe predicted for
+ * its pose as read back: from the running estimate when `estimate` and it has
+ * earned its band, else from the nominal cell. */
+static int detect(run *r, pose_shot *s, int estimate, lc_diag *diag)
 {
+	const lc_sample *p = &r->plan.poses[s->i];
 	lc_diag why = { "" };
 	int rc;
 	lc_stripe_opts opts;
 	lc_stripe_opts_default(&opts);
-	opts.background = r->have_bg ? bg : NULL;
+	opts.background = s->have_bg ? &s->bg : NULL;
 	opts.laser_color = r->cfg->detect.laser_color;
 	free(r->pred);
 	r->pred = NULL;
@@ -218,14 +233,14 @@ static int detect(run *r, const lc_sample *p, const lc_rigid *actual, const lc_i
 		}
 		const lc_plane_extent *ext = p->plane >= 0 && p->plane < LC_MAX_PLANES ? &r->cfg->plane_extent[p->plane]
 										     : NULL;
-		if ((rc = lc_stripe_predict_within(cell, p->plane, actual, ext, &r->pred, &r->pred_n, &why)) < 0)
+		if ((rc = lc_stripe_predict_within(cell, p->plane, &s->actual, ext, &r->pred, &r->pred_n, &why)) < 0)
 			return lc_fail(diag, rc, "detector: %s", why.msg);
 		if (r->pred_n < 2 && r->used_estimate) { /* the estimate misses the image: the nominal cell */
 			r->used_estimate = 0;
 			r->used_band = r->band_px;
 			free(r->pred);
 			r->pred = NULL;
-			if ((rc = lc_stripe_predict_within(&r->cfg->nominal, p->plane, actual, ext, &r->pred,
+			if ((rc = lc_stripe_predict_within(&r->cfg->nominal, p->plane, &s->actual, ext, &r->pred,
 							   &r->pred_n, &why)) < 0)
 				return lc_fail(diag, rc, "detector: %s", why.msg);
 		}
@@ -235,16 +250,14 @@ static int detect(run *r, const lc_sample *p, const lc_rigid *actual, const lc_i
 			opts.predict_halfwidth = r->used_band;
 		}
 	}
-	if ((rc = lc_stripe_detect(r->det, img, &opts, res, &why)) < 0)
+	if ((rc = lc_stripe_detect(r->det, &s->img, &opts, &s->res, &why)) < 0)
 		return lc_fail(diag, rc, "detector: %s", why.msg);
 	return 0;
 }
 
-/* Capture a frame taken after t_settled and detect the stripe in it: the
- * laser's colour, and a band around the stripe the nominal cell predicts for
- * pose p as read back (actual). */
-static int capture_and_detect(run *r, const lc_sample *p, const lc_rigid *actual, double t_settled,
-			      lc_image *img, lc_image *bg, lc_stripe_result *res, lc_diag *diag)
+/* Capture the frames of shot s's pose, exposed after it settled: laser on,
+ * and with plan.laser_off_frame a laser-off frame after it. */
+static int capture(run *r, pose_shot *s, lc_diag *diag)
 {
 	lc_frame frame;
 	lc_diag why = { "" };
@@ -256,33 +269,61 @@ static int capture_and_detect(run *r, const lc_sample *p, const lc_rigid *actual
 	double t0 = lc_monotonic_s();
 	/* a frame exposed after the arm settled but before the laser came on has
 	 * no stripe: the exposure must start after both (found in the VM test) */
-	rc = r->cam_ops->capture(r->cam, t0 > t_settled ? t0 : t_settled, &frame, &why);
-	r->out->capture_s += lc_monotonic_s() - t0;
+	rc = r->cam_ops->capture(r->cam, t0 > s->t_settled ? t0 : s->t_settled, &frame, &why);
+	double dt = lc_monotonic_s() - t0;
+	r->out->capture_s += dt;
+	s->capture_s += dt;
 	if (rc < 0)
 		return lc_fail(diag, lc_driver_error(rc), "camera: %s", why.msg);
 	if (aborted(r))
 		return LC_EABORTED; /* a frame taken as the stop came is not recorded */
-	if (frame.timestamp < t_settled)
+	if (frame.timestamp < s->t_settled)
 		return lc_fail(diag, LC_ELINK, "camera: frame %llu was exposed %.3f s before the arm settled",
-			       (unsigned long long)frame.sequence, t_settled - frame.timestamp);
-	if ((rc = copy_frame(img, &frame.image, diag)) < 0)
+			       (unsigned long long)frame.sequence, s->t_settled - frame.timestamp);
+	/* the driver owns frame memory until its next capture: a copy */
+	if ((rc = lc_image_copy(&s->img, &frame.image, diag)) < 0)
 		return rc;
-
-	int have_bg = 0;
+	s->have_bg = 0;
 	if (r->cfg->plan.laser_off_frame) {
 		if ((rc = laser(r, 0, &why)) < 0)
 			return lc_fail(diag, lc_driver_error(rc), "robot: laser off: %s", why.msg);
 		t0 = lc_monotonic_s();
 		rc = r->cam_ops->capture(r->cam, t0, &frame, &why);
-		r->out->capture_s += lc_monotonic_s() - t0;
+		dt = lc_monotonic_s() - t0;
+		r->out->capture_s += dt;
+		s->capture_s += dt;
 		if (rc < 0)
 			return lc_fail(diag, lc_driver_error(rc), "camera: laser-off frame: %s", why.msg);
-		if ((rc = copy_frame(bg, &frame.image, diag)) < 0)
+		if ((rc = lc_image_copy(&s->bg, &frame.image, diag)) < 0)
 			return rc;
-		have_bg = 1;
+		s->have_bg = 1;
 	}
-	r->have_bg = have_bg;
-	return detect(r, p, actual, img, bg, res, 1, diag);
+	return 0;
+}
+
+static int seen(const lc_stripe_result *res)
+{
+	return res->n >= 2 && !res->ambiguous;
+}
+
+/* At the pose: capture and detect until a clear stripe is seen or
+ * plan.capture_retries more captures have shown none. */
+static int capture_until_seen(run *r, pose_shot *s, lc_diag *diag)
+{
+	int rc;
+	for (s->tries = 0;; s->tries++) {
+		if ((rc = capture(r, s, diag)) < 0 || (rc = detect(r, s, 1, diag)) < 0)
+			return rc;
+		if (seen(&s->res) || s->tries >= r->cfg->plan.capture_retries)
+			return 0;
+		if (s->res.ambiguous)
+			LC_LOG(LC_LOG_WARN, "pose %zu: ambiguous stripe (%s); capturing again (%d of %d)", s->i,
+			       s->res.why, s->tries + 1, r->cfg->plan.capture_retries);
+		else
+			LC_LOG(LC_LOG_WARN, "pose %zu: no stripe in the frame; capturing again (%d of %d)", s->i,
+			       s->tries + 1, r->cfg->plan.capture_retries);
+		s->t_settled = lc_monotonic_s();
+	}
 }
 
 /* Remove the frames of a pose whose sample could not be appended: no sample
@@ -369,6 +410,7 @@ static int plane_change(run *r, int plane, size_t done, lc_diag *diag)
 		return 0;
 	lc_diag ignore;
 	laser(r, 0, &ignore);
+	r->idle_from = NAN; /* the operator's time, not the daemon's */
 	report_progress(r, done, plane, "paused");
 	/* counted from 1 like the operator's prompt (the dataset's plane index is plane) */
 	LC_LOG(LC_LOG_INFO, "plane change: waiting for the operator to put the working plane in pose %d of %d",
@@ -380,8 +422,25 @@ static int plane_change(run *r, int plane, size_t done, lc_diag *diag)
 	return 0;
 }
 
-/* Pose i of the plan: move there, wait until settled, read the pose back. */
-static int move_and_settle(run *r, size_t i, lc_rigid *actual, double *t_settled, lc_diag *diag)
+/* The daemon's time on the critical path ends as the next move is commanded:
+ * from when the arm was free (settled and its frames taken). */
+static void move_commanded(run *r)
+{
+	double t = lc_monotonic_s();
+	if (isfinite(r->idle_from)) {
+		double d = t - r->idle_from;
+		if (d < 0)
+			d = 0;
+		r->out->critical_s += d;
+		if (d > r->out->critical_max_s)
+			r->out->critical_max_s = d;
+		r->out->critical_poses++;
+	}
+	r->idle_from = NAN;
+}
+
+/* Pose i of the plan: command the move there (the arm is on its way when this returns). */
+static int start_move(run *r, size_t i, lc_diag *diag)
 {
 	const lc_sample *p = &r->plan.poses[i];
 	lc_diag why = { "" };
@@ -389,22 +448,32 @@ static int move_and_settle(run *r, size_t i, lc_rigid *actual, double *t_settled
 	r->pos.plane = p->plane;
 	r->pos.settled = 0;
 	tell(r);
-	double t0 = lc_monotonic_s();
+	move_commanded(r);
+	r->t_move = lc_monotonic_s();
 	int rc = r->rob_ops->move(r->rob, &p->hand, r->plan.speed_mm_s, &why);
 	if (rc < 0)
 		return lc_fail(diag, lc_driver_error(rc),
 			       "robot: move to pose %zu (plane %d, group %d, direction %d, step %d): %s", i,
 			       p->plane, p->group, p->direction, p->step, why.msg);
-	rc = r->rob_ops->wait_settled(r->rob, r->cfg->plan.settle_timeout_s, &why);
+	return 0;
+}
+
+/* Wait until the arm has settled at the pose start_move commanded, and read
+ * the pose back. */
+static int settle(run *r, pose_shot *s, lc_diag *diag)
+{
+	lc_diag why = { "" };
+	int rc = r->rob_ops->wait_settled(r->rob, r->cfg->plan.settle_timeout_s, &why);
 	if (rc < 0)
 		return lc_fail(diag, lc_driver_error(rc), "robot: waiting to settle: %s", why.msg);
-	*t_settled = lc_monotonic_s();
-	r->out->motion_s += *t_settled - t0;
-	rc = r->rob_ops->read_pose(r->rob, actual, &why);
+	s->t_settled = s->t_arrived = lc_monotonic_s();
+	s->capture_s = 0;
+	r->out->motion_s += s->t_arrived - r->t_move;
+	rc = r->rob_ops->read_pose(r->rob, &s->actual, &why);
 	if (rc < 0)
 		return lc_fail(diag, lc_driver_error(rc), "robot: reading the pose back: %s", why.msg);
 	r->pos.settled = 1;
-	r->pos.flange = *actual;
+	r->pos.flange = s->actual;
 	tell(r);
 	return 0;
 }
@@ -445,12 +514,146 @@ static int preflight_space(run *r, const char *dir, int bits, lc_diag *diag)
 				  diag);
 }
 
+enum { JUDGED = 0, VISIT_AGAIN = 1 };
+
+/* What the detector finds in shot s decides: the sample recorded, or the pose
+ * skipped (its frame kept for a look). at_pose: the arm is still there and
+ * capture_until_seen has detected and retried already; else (plan.pipeline,
+ * the arm has left) the frames are detected here, and a pose without a clear
+ * stripe is to be visited again (VISIT_AGAIN). */
+static int judge(run *r, pose_shot *s, int at_pose, size_t *done, int plane, lc_diag *diag)
+{
+	const lc_sample *p = &r->plan.poses[s->i];
+	const lc_stripe_result *res = &s->res;
+	size_t i = s->i;
+	int rc;
+	if (!at_pose) {
+		s->tries = 0;
+		if ((rc = detect(r, s, 1, diag)) < 0)
+			return rc;
+	}
+	if (r->used_estimate && !seen(res)) {
+		double est_band = r->used_band;
+		/* nothing clear in the estimate's band: is there a stripe outside it? */
+		if ((rc = detect(r, s, 0, diag)) < 0)
+			return rc;
+		if (seen(res)) {
+			char rel[96];
+			keep_frame(r, i, "_rejected", &s->img, rel, sizeof rel);
+			LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): no stripe within "
+			       "%.0f px of where the running estimate of the cell puts it, but one in the "
+			       "nominal cell's band: pose skipped, frame %s/%s", i, p->plane, p->group,
+			       p->direction, p->step, est_band, r->out->dataset_dir, rel);
+			lc_run_estimate_rejected(&r->est);
+			r->out->poses_skipped++;
+			r->out->poses_estimate_rejected++;
+			goto judged;
+		}
+	}
+	if (!at_pose && !seen(res)) {
+		LC_LOG(LC_LOG_WARN, "pose %zu: %s in its frame, found after the arm had left: it is visited again "
+		       "before the plane changes", i, res->ambiguous ? "an ambiguous stripe" : "no stripe");
+		return VISIT_AGAIN;
+	}
+	if (res->ambiguous) {
+		char rel[96];
+		keep_frame(r, i, "_ambiguous", &s->img, rel, sizeof rel);
+		LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): the stripe is still "
+		       "ambiguous after %d captures (%s); pose skipped, frame %s/%s", i, p->plane, p->group,
+		       p->direction, p->step, s->tries + 1, res->why, r->out->dataset_dir, rel);
+		r->out->poses_skipped++;
+	} else if (res->n < 2 && r->out->poses_recorded == 0 && r->out->poses_skipped == 0) {
+		/* the first pose of the run shows whether the laser is seen at all */
+		return lc_fail(diag, LC_ELINK, "pose %zu (plane %d), the first of this run: no laser stripe in %d "
+			       "captures: check that the laser is powered and aimed at the working plane, "
+			       "the plane is in place and the camera's exposure shows the stripe; the run "
+			       "stopped after this one move", i, p->plane, s->tries + 1);
+	} else if (res->n < 2) {
+		LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): no stripe after %d "
+		       "captures; pose skipped", i, p->plane, p->group, p->direction, p->step, s->tries + 1);
+		r->out->poses_skipped++;
+	} else {
+		if (res->off_band > res->n / 10 && r->used_estimate)
+			LC_LOG(LC_LOG_WARN, "pose %zu: the stripe leaves the band the running estimate of the "
+			       "cell predicts (%zu centres farther than %.0f px dropped), frame %s/frames/%06zu%s",
+			       i, res->off_band, r->used_band, r->out->dataset_dir, i, lc_image_pnm_suffix(&s->img));
+		else if (res->off_band > res->n / 10)
+			LC_LOG(LC_LOG_WARN, "pose %zu: the stripe leaves the band the nominal cell predicts "
+			       "(%zu centres farther than %.0f px dropped): the cell: section is off by more; "
+			       "widen camera.search_band_px", i, res->off_band, r->band_px);
+		if ((rc = record_sample(r, i, p, &s->actual, &s->img, &s->bg, res, diag)) < 0)
+			return rc;
+		if (r->used_estimate)
+			r->out->poses_estimate_band++;
+		r->out->poses_recorded++;
+	}
+judged:
+	(*done)++;
+	report_progress(r, *done, plane, "moving");
+	return JUDGED;
+}
+
+/* Visit pose i and judge it there, as without plan.pipeline: move, settle,
+ * capture until a stripe is seen (or the retries are spent), record or skip. */
+static int visit_at_pose(run *r, size_t i, pose_shot *s, size_t *done, int plane, lc_diag *diag)
+{
+	int rc;
+	report_progress(r, *done, plane, "moving");
+	if ((rc = start_move(r, i, diag)) < 0)
+		return rc;
+	if (r->cfg->detect.running_estimate)
+		lc_run_estimate_update(&r->est, r->plan.poses[i].plane);
+	s->i = i;
+	if ((rc = settle(r, s, diag)) < 0)
+		return rc;
+	report_progress(r, *done, plane, "capturing");
+	if ((rc = capture_until_seen(r, s, diag)) < 0)
+		return rc;
+	r->idle_from = s->t_arrived + s->capture_s;
+	return judge(r, s, 1, done, plane, diag);
+}
+
+/* Before the plane changes (and at the end): the plane's last pose judged,
+ * and its poses found without a stripe after the arm had left them visited
+ * again while the plane is still in place. Every pose is inside the
+ * envelope's box, so is the straight move between any two of them. */
+static int finish_plane(run *r, pose_shot *s, int *waiting, size_t *again, size_t *n_again, size_t *done, int plane,
+			lc_diag *diag)
+{
+	int rc;
+	if (*waiting) {
+		*waiting = 0;
+		if ((rc = judge(r, s, 0, done, plane, diag)) < 0)
+			return rc;
+		if (rc == VISIT_AGAIN)
+			again[(*n_again)++] = s->i;
+	}
+	for (size_t k = 0; k < *n_again; k++) {
+		if (aborted(r))
+			return LC_EABORTED;
+		r->out->poses_revisited++;
+		if ((rc = visit_at_pose(r, again[k], s, done, plane, diag)) < 0)
+			return rc;
+	}
+	*n_again = 0;
+	return 0;
+}
+
+/* The poses in plan order. With plan.pipeline, once a pose's frames are
+ * taken the next move is commanded at once, and the pose is judged (detected,
+ * its frames and sample written and fsynced) while the arm moves; the first
+ * pose of a run is judged at the pose, since it shows whether the laser is
+ * seen at all. */
 static int run_poses(run *r, lc_diag *diag)
 {
-	lc_image img = { 0 }, bg = { 0 };
-	lc_stripe_result res = { 0 };
+	pose_shot shot = { 0 };
+	int waiting = 0; /* shot's pose is still to be judged */
+	size_t *again = malloc((r->plan.n ? r->plan.n : 1) * sizeof *again), n_again = 0;
+	if (!again)
+		return lc_fail(diag, LC_ENOMEM, "out of memory");
 	int plane = r->plan.n ? r->plan.poses[0].plane : 0, rc = 0;
 	size_t done = 0, i_at = 0;
+	r->idle_from = NAN;
 	for (size_t i = 0; i < r->plan.n && rc == 0; i++) {
 		const lc_sample *p = &r->plan.poses[i];
 		i_at = i;
@@ -464,90 +667,43 @@ static int run_poses(run *r, lc_diag *diag)
 			break;
 		}
 		if (p->plane != plane) {
-			if ((rc = plane_change(r, p->plane, done, diag)) != 0)
+			if ((rc = finish_plane(r, &shot, &waiting, again, &n_again, &done, plane, diag)) != 0 ||
+			    (rc = plane_change(r, p->plane, done, diag)) != 0)
 				break;
 			plane = p->plane;
 		}
-		if (r->cfg->detect.running_estimate)
-			lc_run_estimate_update(&r->est, p->plane);
+		if (!waiting && !(r->cfg->plan.pipeline && r->out->poses_recorded > 0)) {
+			if ((rc = visit_at_pose(r, i, &shot, &done, plane, diag)) < 0)
+				break;
+			continue;
+		}
+		/* pipelined: the move to pose i, then the pose before judged while the arm moves */
 		report_progress(r, done, plane, "moving");
-		lc_rigid actual;
-		double t_settled = 0;
-		if ((rc = move_and_settle(r, i, &actual, &t_settled, diag)) < 0)
-			break;
-		report_progress(r, done, plane, "capturing");
-		int tries = 0;
-		for (;;) {
-			if ((rc = capture_and_detect(r, p, &actual, t_settled, &img, &bg, &res, diag)) < 0)
-				break;
-			if ((res.n >= 2 && !res.ambiguous) || tries++ >= r->cfg->plan.capture_retries)
-				break;
-			if (res.ambiguous)
-				LC_LOG(LC_LOG_WARN, "pose %zu: ambiguous stripe (%s); capturing again (%d of %d)", i, res.why,
-				       tries, r->cfg->plan.capture_retries);
-			else
-				LC_LOG(LC_LOG_WARN, "pose %zu: no stripe in the frame; capturing again (%d of %d)", i, tries,
-				       r->cfg->plan.capture_retries);
-			t_settled = lc_monotonic_s();
+		rc = start_move(r, i, diag);
+		if (waiting) {
+			waiting = 0;
+			int judged = judge(r, &shot, 0, &done, plane, diag);
+			if (rc == 0 && judged < 0)
+				rc = judged;
+			if (rc == 0 && judged == VISIT_AGAIN)
+				again[n_again++] = shot.i;
 		}
 		if (rc < 0)
+			break; /* the pose before is recorded (if it can be) whatever stopped the move */
+		if (r->cfg->detect.running_estimate)
+			lc_run_estimate_update(&r->est, p->plane);
+		shot.i = i;
+		if ((rc = settle(r, &shot, diag)) < 0)
 			break;
-		if (r->used_estimate && (res.n < 2 || res.ambiguous)) {
-			double est_band = r->used_band;
-			/* nothing clear in the estimate's band: is there a stripe outside it? */
-			if ((rc = detect(r, p, &actual, &img, &bg, &res, 0, diag)) < 0)
-				break;
-			if (res.n >= 2 && !res.ambiguous) {
-				char rel[96];
-				keep_frame(r, i, "_rejected", &img, rel, sizeof rel);
-				LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): no stripe within "
-				       "%.0f px of where the running estimate of the cell puts it, but one in the "
-				       "nominal cell's band: pose skipped, frame %s/%s", i, p->plane, p->group,
-				       p->direction, p->step, est_band, r->out->dataset_dir, rel);
-				lc_run_estimate_rejected(&r->est);
-				r->out->poses_skipped++;
-				r->out->poses_estimate_rejected++;
-				done++;
-				report_progress(r, done, plane, "moving");
-				continue;
-			}
-		}
-		if (res.ambiguous) {
-			char rel[96];
-			keep_frame(r, i, "_ambiguous", &img, rel, sizeof rel);
-			LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): the stripe is still "
-			       "ambiguous after %d captures (%s); pose skipped, frame %s/%s", i, p->plane, p->group,
-			       p->direction, p->step, tries, res.why, r->out->dataset_dir, rel);
-			r->out->poses_skipped++;
-		} else if (res.n < 2 && r->out->poses_recorded == 0 && r->out->poses_skipped == 0) {
-			/* the first pose of the run shows whether the laser is seen at all */
-			rc = lc_fail(diag, LC_ELINK, "pose %zu (plane %d), the first of this run: no laser stripe in %d "
-				     "captures: check that the laser is powered and aimed at the working plane, "
-				     "the plane is in place and the camera's exposure shows the stripe; the run "
-				     "stopped after this one move", i, p->plane, tries);
+		report_progress(r, done, plane, "capturing");
+		if ((rc = capture(r, &shot, diag)) < 0)
 			break;
-		} else if (res.n < 2) {
-			LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): no stripe after %d "
-			       "captures; pose skipped", i, p->plane, p->group, p->direction, p->step, tries);
-			r->out->poses_skipped++;
-		} else {
-			if (res.off_band > res.n / 10 && r->used_estimate)
-				LC_LOG(LC_LOG_WARN, "pose %zu: the stripe leaves the band the running estimate of the "
-				       "cell predicts (%zu centres farther than %.0f px dropped), frame %s/frames/%06zu%s",
-				       i, res.off_band, r->used_band, r->out->dataset_dir, i, lc_image_pnm_suffix(&img));
-			else if (res.off_band > res.n / 10)
-				LC_LOG(LC_LOG_WARN, "pose %zu: the stripe leaves the band the nominal cell predicts "
-				       "(%zu centres farther than %.0f px dropped): the cell: section is off by more; "
-				       "widen camera.search_band_px", i, res.off_band, r->band_px);
-			if (r->used_estimate)
-				r->out->poses_estimate_band++;
-			if ((rc = record_sample(r, i, p, &actual, &img, &bg, &res, diag)) < 0)
-				break;
-			r->out->poses_recorded++;
-		}
-		done++;
-		report_progress(r, done, plane, "moving");
+		r->idle_from = shot.t_arrived + shot.capture_s;
+		waiting = 1;
 	}
+	if (rc == 0)
+		rc = finish_plane(r, &shot, &waiting, again, &n_again, &done, plane, diag);
+	free(again);
 	lc_run_estimate_wait(&r->est); /* a solve still in flight counts too */
 	r->out->estimate_solves = r->est.attempts;
 	r->out->estimate_s = r->est.solve_s;
@@ -560,9 +716,7 @@ static int run_poses(run *r, lc_diag *diag)
 		       r->est.wait_s, r->out->poses_estimate_band, r->out->poses_estimate_rejected);
 	if (rc < 0 && aborted(r))
 		rc = stopped(r, i_at, diag);
-	lc_stripe_result_free(&res);
-	lc_image_free(&bg);
-	lc_image_free(&img);
+	pose_shot_free(&shot);
 	return rc;
 }
 

@@ -112,7 +112,7 @@ static void write_frames(const lc_cell *cell, const lc_sample *p, double other, 
 
 /* Run the first POSES poses of the built-in plan with recorded frames;
  * stderr (the warnings) into log. */
-static int run_frames(const char *camera, const lc_plan *sub, lc_run_outcome *out, const char *root,
+static int run_frames(const char *camera, int pipeline, const lc_plan *sub, lc_run_outcome *out, const char *root,
 		      char *log, size_t loglen)
 {
 	char *text = config_text(camera);
@@ -121,6 +121,7 @@ static int run_frames(const char *camera, const lc_plan *sub, lc_run_outcome *ou
 	if (lc_config_load_buffer("test.yaml", text, strlen(text), &cfg, &dg) < 0)
 		fail_msg("config: %s", dg.msg);
 	free(text);
+	cfg.plan.pipeline = pipeline;
 	lc_run_options opt;
 	lc_run_options_default(&opt);
 	opt.dataset_root = root;
@@ -185,7 +186,7 @@ static void test_run_band_colour_ambiguity(void **state)
 	snprintf(cam, sizeof cam,
 		 "camera:\n  driver: files\n  laser_color: green\n  search_band_px: 60\n  options:\n    dir: %s\n", dir_a);
 	snprintf(root, sizeof root, "%s/run_a", tmpdir);
-	assert_int_equal(run_frames(cam, &sub, &out, root, log, sizeof log), 0);
+	assert_int_equal(run_frames(cam, 0, &sub, &out, root, log, sizeof log), 0);
 	print_message("  band 60 px: %zu recorded, %zu skipped; log:\n%s", out.poses_recorded, out.poses_skipped, log);
 	assert_int_equal(out.poses_recorded, POSES - 1);
 	assert_int_equal(out.poses_skipped, 1);
@@ -225,12 +226,72 @@ static void test_run_band_colour_ambiguity(void **state)
 	snprintf(cam, sizeof cam,
 		 "camera:\n  driver: files\n  laser_color: green\n  search_band_px: 0\n  options:\n    dir: %s\n", dir_b);
 	snprintf(root, sizeof root, "%s/run_b", tmpdir);
-	run_frames(cam, &sub, &out, root, log, sizeof log);
+	run_frames(cam, 0, &sub, &out, root, log, sizeof log);
 	print_message("  no band: %zu recorded, %zu skipped\n", out.poses_recorded, out.poses_skipped);
 	assert_int_equal(out.poses_recorded, 0);
 	assert_int_equal(out.poses_skipped, POSES);
 	assert_non_null(strstr(log, "still ambiguous after 3 captures"));
 	lc_polyline_free(&pl);
+	lc_plan_free(&plan);
+	lc_config_free(&cfg);
+}
+
+/* plan.pipeline: pose 1's frame, judged after the arm has left it, shows two
+ * stripes in the band; the pose is visited again before the plane changes
+ * (frames replayed in the order the pipelined run takes them: poses 0..5,
+ * then pose 1 again). Run C: clear at the second visit, recorded; run D:
+ * still ambiguous after the visit's captures, skipped as at the pose. */
+static void test_run_pipeline_visits_again(void **state)
+{
+	(void)state;
+	lc_config cfg;
+	lc_diag dg = { { 0 } };
+	assert_int_equal(lc_config_load_builtin(&cfg, &dg), 0);
+	cfg.plan.order_travel = 0;
+	lc_plan plan;
+	assert_int_equal(lc_plan_build(&cfg, &plan, &dg), 0);
+	lc_plan sub = plan;
+	sub.n = POSES;
+	static char log[1 << 16];
+	char dir[600], cam[1400], root[600], want[1400];
+	lc_run_outcome out;
+	for (int run = 0; run < 2; run++) {
+		snprintf(dir, sizeof dir, "%s/frames_%c", tmpdir, "cd"[run]);
+		mkdir(dir, 0755);
+		int seq = 0;
+		for (int i = 0; i < POSES; i++)
+			write_frames(&cfg.nominal, &plan.poses[i], i == 1 ? 25 : 130, &seq, dir);
+		for (int c = 0; c < (run ? 3 : 1); c++) /* the second visit */
+			write_frames(&cfg.nominal, &plan.poses[1], run ? 25 : 130, &seq, dir);
+		snprintf(cam, sizeof cam,
+			 "camera:\n  driver: files\n  laser_color: green\n  search_band_px: 60\n  options:\n    dir: %s\n",
+			 dir);
+		snprintf(root, sizeof root, "%s/run_%c", tmpdir, "cd"[run]);
+		assert_int_equal(run_frames(cam, 1, &sub, &out, root, log, sizeof log), 0);
+		print_message("  pipelined, %s at the second visit: %zu recorded, %zu skipped, %zu visited again\n",
+			      run ? "ambiguous" : "clear", out.poses_recorded, out.poses_skipped, out.poses_revisited);
+		assert_non_null(strstr(log, "pose 1: an ambiguous stripe in its frame, found after the arm had left: "
+					    "it is visited again"));
+		assert_int_equal(out.poses_revisited, 1);
+		assert_int_equal(out.poses_recorded, run ? POSES - 1 : POSES);
+		assert_int_equal(out.poses_skipped, run ? 1 : 0);
+		lc_dataset ds;
+		assert_int_equal(lc_dataset_load(out.dataset_dir, &ds, &dg), 0);
+		assert_int_equal(ds.n_samples, out.poses_recorded);
+		/* plan order, but pose 1 last when its second visit recorded it */
+		for (size_t s = 0; s < ds.n_samples; s++) {
+			size_t pose = s == 0 ? 0 : run ? s + 1 : s == ds.n_samples - 1 ? 1 : s + 1;
+			assert_int_equal(ds.samples[s].step, plan.poses[pose].step);
+			assert_int_equal(ds.samples[s].direction, plan.poses[pose].direction);
+			assert_true(ds.samples[s].n_points > 200);
+		}
+		lc_dataset_free(&ds);
+		if (run) {
+			assert_non_null(strstr(log, "still ambiguous after 3 captures"));
+			snprintf(want, sizeof want, "%s/frames/000001_ambiguous.ppm", out.dataset_dir);
+			assert_int_equal(access(want, R_OK), 0);
+		}
+	}
 	lc_plan_free(&plan);
 	lc_config_free(&cfg);
 }
@@ -291,6 +352,8 @@ int main(void)
 		CASE("camera.laser_color, camera.search_band_px", test_config_keys, NULL),
 		CASE("run: laser colour, laser-off frames, the predicted band, ambiguous poses skipped naming the frame",
 		     test_run_band_colour_ambiguity, NULL),
+		CASE("run: plan.pipeline visits a pose again when its stripe, judged after the arm left, is not clear",
+		     test_run_pipeline_visits_again, NULL),
 	};
 	int rc = cmocka_run_group_tests(tests, NULL, NULL);
 	rm_tree(strdup(tmpdir));
