@@ -74,7 +74,7 @@ typedef struct lc_run_outcome {
 	int have_report;
 	lc_report_files report;
 	double seconds;           /* the whole run */
-	double motion_s;          /* in the robot's move / settle calls */
+	double motion_s;          /* from each move's command until the arm settled */
 	double capture_s;         /* in the camera's capture calls (exposure, rendering) */
 	double solve_s;           /* solving from the recorded dataset */
 	double report_s;          /* writing the result and the report */
