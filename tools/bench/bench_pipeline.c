@@ -1,6 +1,6 @@
 /* Robot-time benchmark (issue 21): the built-in cell (config/sim.yaml, 90
  * poses, 100 mm/s) calibrated by lasercald with the arm behind staubli-emu in
- * real time (a TX60-like 0.3 s settle). Three runs: the poses in the design
+ * real time (a TX60-like 0.3 s settle). Runs: the poses in the design
  * order judged at each pose (the baseline, as before issue 21), in the order
  * of least travel judged at each pose, and in that order pipelined
  * (plan.pipeline: the next move starts once a pose's frames are taken). Per
@@ -8,7 +8,9 @@
  * time the arm waited for lasercald per pose (its critical path), from the
  * "robot:" line lasercald prints. Environment: BUILD (default build),
  * LC_BENCH_TIME_SCALE (the emulator's clock, default 1 = real time; CI-sized
- * runs use e.g. 20). Takes ~3.5 min in real time. */
+ * runs use e.g. 20). A fourth run: the shortest optimised plan predicting the
+ * default's positioning error (plan.optimise, plan.target_mm), pipelined.
+ * Takes ~4.5 min in real time. */
 #include <errno.h>
 #include <signal.h>
 #include <spawn.h>
@@ -40,7 +42,8 @@ static char *read_file(const char *path)
 
 /* config/sim.yaml with its robot: section behind the emulator at port, and
  * the plan's order and pipeline set. */
-static int write_config(const char *path, const char *sim, int port, const char *order, int pipeline)
+static int write_config(const char *path, const char *sim, int port, const char *order, int pipeline,
+			const char *extra)
 {
 	const char *robot = strstr(sim, "\nrobot:\n"), *plan = strstr(sim, "\nplan:\n");
 	if (!robot || !plan || plan < robot)
@@ -52,9 +55,9 @@ static int write_config(const char *path, const char *sim, int port, const char 
 	if (!f)
 		return -1;
 	fprintf(f, "%.*s\nrobot:\n  driver: staubli\n  options:\n    transport: tcp\n    host: 127.0.0.1\n"
-		   "    port: %d\n%.*s\nplan:\n  order: %s\n  pipeline: %s\n%s",
+		   "    port: %d\n%.*s\nplan:\n  order: %s\n  pipeline: %s\n%s%s",
 		(int)(robot - sim), sim, port, (int)(plan - robot_end), robot_end, order, pipeline ? "true" : "false",
-		plan + strlen("\nplan:\n"));
+		extra, plan + strlen("\nplan:\n"));
 	return fclose(f);
 }
 
@@ -100,20 +103,20 @@ static pid_t start_emu(const char *build, const char *scale, const char *log, in
 }
 
 static struct outcome run(const char *build, const char *dir, const char *sim, const char *scale, const char *order,
-			  int pipeline)
+			  int pipeline, const char *extra)
 {
 	struct outcome o = { 0 };
-	char cfg[600], log[600], emu_log[600], cmd[2400];
-	snprintf(cfg, sizeof cfg, "%s/%s-%d.yaml", dir, order, pipeline);
-	snprintf(log, sizeof log, "%s/%s-%d.log", dir, order, pipeline);
-	snprintf(emu_log, sizeof emu_log, "%s/%s-%d.emu.log", dir, order, pipeline);
+	char cfg[600], log[600], emu_log[600], cmd[4000];
+	snprintf(cfg, sizeof cfg, "%s/%s-%d-%d.yaml", dir, order, pipeline, *extra != 0);
+	snprintf(log, sizeof log, "%s/%s-%d-%d.log", dir, order, pipeline, *extra != 0);
+	snprintf(emu_log, sizeof emu_log, "%s/%s-%d-%d.emu.log", dir, order, pipeline, *extra != 0);
 	int port;
 	pid_t emu = start_emu(build, scale, emu_log, &port);
 	if (emu < 0)
 		return o;
-	if (write_config(cfg, sim, port, order, pipeline) == 0) {
-		snprintf(cmd, sizeof cmd, "'%s/lasercald' --calibrate -c '%s' -o '%s/%s-%d.result.yaml' --dataset '%s/ds' >'%s' 2>&1 </dev/null",
-			 build, cfg, dir, order, pipeline, dir, log);
+	if (write_config(cfg, sim, port, order, pipeline, extra) == 0) {
+		snprintf(cmd, sizeof cmd, "'%s/lasercald' --calibrate -c '%s' -o '%s.result.yaml' --dataset '%s/ds' >'%s' 2>&1 </dev/null",
+			 build, cfg, cfg, dir, log);
 		int rc = system(cmd);
 		const char *text = read_file(log);
 		const char *r = text ? strstr(text, "\nrun: ") : NULL, *ro = text ? strstr(text, "\nrobot: ") : NULL;
@@ -150,19 +153,41 @@ int main(void)
 	const char *dir = mkdtemp(tmpl);
 	if (!dir || !sim_copy)
 		return 1;
-	printf("bench_pipeline: config/sim.yaml (90 poses, 100 mm/s) against staubli-emu, time scale %s, settle 0.3 s\n",
-	       scale);
-	printf("%-8s %-9s %6s %8s %10s %10s %15s %12s %11s\n", "order", "judged", "poses", "run s", "robot s",
+	/* the default plan's predicted positioning error (worst plane), for the
+	 * shortest optimised plan predicting as well (plan.target_mm) */
+	char cmd[1400];
+	snprintf(cmd, sizeof cmd, "'%s/lasercald' --plan -c config/sim.yaml 2>&1", abs_build);
+	FILE *pp = popen(cmd, "r");
+	double worst = 0, mm;
+	char line[4096];
+	while (pp && fgets(line, sizeof line, pp)) {
+		const char *at = strstr(line, "positioning error (RMS over the image) ");
+		if (at && sscanf(at, "positioning error (RMS over the image) %lf mm", &mm) == 1 && mm > worst)
+			worst = mm;
+	}
+	if (pp)
+		pclose(pp);
+	if (!(worst > 0)) {
+		fprintf(stderr, "bench_pipeline: lasercald --plan -c config/sim.yaml predicted no positioning error\n");
+		return 1;
+	}
+	char target[200];
+	snprintf(target, sizeof target, "  optimise: true\n  target_mm: %.4f\n", worst);
+	printf("bench_pipeline: config/sim.yaml (90 poses, 100 mm/s) against staubli-emu, time scale %s, settle 0.3 s;\n"
+	       "the default plan predicts %.4f mm (worst plane), the last row's plan (optimise, target_mm) as well\n",
+	       scale, worst);
+	printf("%-15s %-9s %6s %8s %10s %10s %15s %12s %11s\n", "order", "judged", "poses", "run s", "robot s",
 	       "capture s", "arm waited/pose", "longest", "robot ratio");
 	static const struct {
 		const char *order;
-		int pipeline;
-	} runs[] = { { "design", 0 }, { "travel", 0 }, { "travel", 1 } };
+		int pipeline, target;
+	} runs[] = { { "design", 0, 0 }, { "travel", 0, 0 }, { "travel", 1, 0 }, { "travel", 1, 1 } };
 	double base = 0;
 	int failed = 0;
 	for (size_t k = 0; k < sizeof runs / sizeof runs[0]; k++) {
 		fflush(stdout);
-		struct outcome o = run(abs_build, dir, sim_copy, scale, runs[k].order, runs[k].pipeline);
+		struct outcome o = run(abs_build, dir, sim_copy, scale, runs[k].order, runs[k].pipeline,
+				       runs[k].target ? target : "");
 		if (!o.ok) {
 			failed = 1;
 			continue;
@@ -171,14 +196,14 @@ int main(void)
 		double robot = o.motion_s + o.capture_s + o.idle_ms * 1e-3 * o.poses;
 		if (k == 0)
 			base = robot;
-		printf("%-8s %-9s %6zu %8.1f %10.1f %10.2f %12.2f ms %9.2f ms %11.3f\n", runs[k].order,
+		printf("%-15s %-9s %6zu %8.1f %10.1f %10.2f %12.2f ms %9.2f ms %11.3f\n",
+		       runs[k].target ? "travel, target" : runs[k].order,
 		       runs[k].pipeline ? "pipelined" : "at pose", o.poses, o.run_s, robot, o.capture_s, o.idle_ms,
 		       o.idle_max_ms, base > 0 ? robot / base : 0);
 	}
 	printf("robot s = moving and settling + capturing + the time the arm waited for lasercald (its critical path:\n"
 	       "from settling to the next move's command, less the capture); ratio against the design order judged at\n"
 	       "each pose, measured in this run. Target (issue 21): arm waited <= 2 ms a pose pipelined.\n");
-	char cmd[600];
 	snprintf(cmd, sizeof cmd, "rm -rf '%s'", dir);
 	if (system(cmd) != 0)
 		fprintf(stderr, "bench_pipeline: could not remove %s\n", dir);
