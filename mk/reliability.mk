@@ -37,13 +37,15 @@ CHECK_TARGETS += check-san check-valgrind
 
 # Left out under the sanitizers: the long runs (predicted sigma against the
 # spread over 40-150 solves, the solver's accuracy matrix, whole 90-pose
-# calibrations in process and over a pty; 2-3 min each instrumented). The
-# code they run is run under ASan/UBSan by the shorter tests (test_robust,
-# test_closed_form, test_plan, e2e/solve_eiv, e2e/solve_spoilt, e2e/faults,
+# calibrations in process, over a pty, and pipelined against judged at each
+# pose (pipeline_dataset); 2-3 min each instrumented). The code they run is
+# run under ASan/UBSan by the shorter tests (test_robust, test_closed_form,
+# test_plan, test_run_detect (the pipelined run's revisits), e2e/solve_eiv, e2e/solve_spoilt, e2e/faults,
 # e2e/service, e2e/verify, e2e/staubli_pty, e2e/staubli_tcp) and check-valgrind
 # runs a 42-pose calibration; `make test` runs them in full. Tests that honour
 # LASERCAL_SAN_QUICK=1 take fewer frames or trials here.
-SAN_SKIP ?= test_fisher test_eiv test_refine test_solve_matrix e2e/staubli_calibrate e2e/calibrate_sim
+SAN_SKIP ?= test_fisher test_eiv test_refine test_solve_matrix e2e/staubli_calibrate e2e/calibrate_sim \
+	e2e/pipeline_dataset
 
 check-san:
 	@start=$$(date +%s); \
