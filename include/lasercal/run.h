@@ -91,9 +91,11 @@ typedef struct lc_run_outcome {
 	 * (the arm waits for it whatever the daemon does). With plan.pipeline the
 	 * detection and the writes are off it. critical_max_s: the longest one
 	 * pose's. poses_revisited: poses found without a stripe after the arm had
-	 * left them, visited again before the plane changed. */
+	 * left them, visited again before the plane changed. poses_pipelined:
+	 * poses judged while the arm moved to the next one; when that took longer
+	 * than the move's predicted time the rest is critical too. */
 	double critical_s, critical_max_s;
-	size_t critical_poses, poses_revisited;
+	size_t critical_poses, poses_revisited, poses_pipelined;
 } lc_run_outcome;
 
 void lc_run_options_default(lc_run_options *opt);

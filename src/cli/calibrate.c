@@ -101,12 +101,14 @@ static void print_outcome(const lc_run_outcome *o)
 	if (o->poses_resumed)
 		printf("resumed: %zu poses were recorded before the interruption, %zu recorded now\n",
 		       o->poses_resumed, o->poses_recorded);
-	if (o->critical_poses)
+	if (o->critical_poses) {
 		printf("robot: %.1f s moving and settling, %.1f s capturing; it waited for lasercald %.2f ms a pose "
-		       "(the longest %.2f ms)%s", o->motion_s, o->capture_s, 1e3 * o->critical_s / o->critical_poses,
-		       1e3 * o->critical_max_s, o->poses_revisited ? "" : "\n");
-	if (o->critical_poses && o->poses_revisited)
-		printf("; %zu poses visited again\n", o->poses_revisited);
+		       "(the longest %.2f ms); %zu poses judged while it moved", o->motion_s, o->capture_s,
+		       1e3 * o->critical_s / o->critical_poses, 1e3 * o->critical_max_s, o->poses_pipelined);
+		if (o->poses_revisited)
+			printf(", %zu visited again", o->poses_revisited);
+		printf("\n");
+	}
 	if (!o->solved)
 		return;
 	/* a driver that knows the true cell (the simulated one) gave it as the

@@ -54,6 +54,8 @@ typedef struct run {
 	int used_estimate;
 	double t_move;       /* when the last move was commanded */
 	double idle_from;    /* since when the arm waits for the daemon (NAN: it does not) */
+	double critical;     /* the last pose's time on the critical path so far */
+	lc_motion_model motion; /* the robot time model (lasercal/plan.h) */
 	lc_stop_watch watch; /* stops the robot at once on a stop request */
 } run;
 
@@ -306,13 +308,16 @@ static int seen(const lc_stripe_result *res)
 	return res->n >= 2 && !res->ambiguous;
 }
 
-/* At the pose: capture and detect until a clear stripe is seen or
- * plan.capture_retries more captures have shown none. */
-static int capture_until_seen(run *r, pose_shot *s, lc_diag *diag)
+/* At the pose: capture (taken: the first frames are in s already) and detect
+ * until a clear stripe is seen or plan.capture_retries more captures have
+ * shown none. */
+static int capture_until_seen(run *r, pose_shot *s, int taken, lc_diag *diag)
 {
 	int rc;
 	for (s->tries = 0;; s->tries++) {
-		if ((rc = capture(r, s, diag)) < 0 || (rc = detect(r, s, 1, diag)) < 0)
+		if ((!taken || s->tries > 0) && (rc = capture(r, s, diag)) < 0)
+			return rc;
+		if ((rc = detect(r, s, 1, diag)) < 0)
 			return rc;
 		if (seen(&s->res) || s->tries >= r->cfg->plan.capture_retries)
 			return 0;
@@ -348,6 +353,10 @@ static void keep_frame(run *r, size_t i, const char *why, const lc_image *img, c
 {
 	char path[1300];
 	lc_diag ignore;
+	if (aborted(r)) { /* no frame written after a stop request */
+		snprintf(rel, len, "(not saved: stopped on request)");
+		return;
+	}
 	snprintf(rel, len, "frames/%06zu%s%s", i, why, lc_image_pnm_suffix(img));
 	snprintf(path, sizeof path, "%s/%s", r->out->dataset_dir, rel);
 	if (lc_image_write_pnm(path, img, &ignore) < 0)
@@ -403,6 +412,31 @@ static int record_sample(run *r, size_t i, const lc_sample *p, const lc_rigid *a
 	return rc;
 }
 
+/* d more seconds of the last pose's on the critical path. */
+static void book_critical(run *r, double d)
+{
+	if (!(d > 0))
+		return;
+	r->out->critical_s += d;
+	r->critical += d;
+	if (r->critical > r->out->critical_max_s)
+		r->out->critical_max_s = r->critical;
+}
+
+/* The arm's wait for the daemon ends (the next move is commanded, or the
+ * operator takes over at a plane change): booked from when the arm was free
+ * (settled and its frames taken). */
+static void arm_waited(run *r)
+{
+	double t = lc_monotonic_s();
+	if (isfinite(r->idle_from)) {
+		r->out->critical_poses++;
+		r->critical = 0;
+		book_critical(r, t - r->idle_from);
+	}
+	r->idle_from = NAN;
+}
+
 /* done: the poses done so far (the progress shown while paused). */
 static int plane_change(run *r, int plane, size_t done, lc_diag *diag)
 {
@@ -410,7 +444,7 @@ static int plane_change(run *r, int plane, size_t done, lc_diag *diag)
 		return 0;
 	lc_diag ignore;
 	laser(r, 0, &ignore);
-	r->idle_from = NAN; /* the operator's time, not the daemon's */
+	arm_waited(r); /* from here on the operator's time, not the daemon's */
 	report_progress(r, done, plane, "paused");
 	/* counted from 1 like the operator's prompt (the dataset's plane index is plane) */
 	LC_LOG(LC_LOG_INFO, "plane change: waiting for the operator to put the working plane in pose %d of %d",
@@ -422,23 +456,6 @@ static int plane_change(run *r, int plane, size_t done, lc_diag *diag)
 	return 0;
 }
 
-/* The daemon's time on the critical path ends as the next move is commanded:
- * from when the arm was free (settled and its frames taken). */
-static void move_commanded(run *r)
-{
-	double t = lc_monotonic_s();
-	if (isfinite(r->idle_from)) {
-		double d = t - r->idle_from;
-		if (d < 0)
-			d = 0;
-		r->out->critical_s += d;
-		if (d > r->out->critical_max_s)
-			r->out->critical_max_s = d;
-		r->out->critical_poses++;
-	}
-	r->idle_from = NAN;
-}
-
 /* Pose i of the plan: command the move there (the arm is on its way when this returns). */
 static int start_move(run *r, size_t i, lc_diag *diag)
 {
@@ -448,7 +465,7 @@ static int start_move(run *r, size_t i, lc_diag *diag)
 	r->pos.plane = p->plane;
 	r->pos.settled = 0;
 	tell(r);
-	move_commanded(r);
+	arm_waited(r);
 	r->t_move = lc_monotonic_s();
 	int rc = r->rob_ops->move(r->rob, &p->hand, r->plan.speed_mm_s, &why);
 	if (rc < 0)
@@ -458,12 +475,24 @@ static int start_move(run *r, size_t i, lc_diag *diag)
 	return 0;
 }
 
+/* Judging the pose before (from, while the arm moved to `to`) that took
+ * longer than the move: the arm waited for the daemon. The moment the arm
+ * settled is not seen while the daemon judges, so the move's predicted time
+ * (plan.settle_s, the speeds; lasercal/plan.h) stands for it. */
+static void judged_while_moving(run *r, const lc_sample *from, const lc_sample *to)
+{
+	double due = r->t_move + lc_move_time_s(&from->hand, &to->hand, &r->motion) + r->motion.settle_s;
+	book_critical(r, lc_monotonic_s() - due);
+}
+
 /* Wait until the arm has settled at the pose start_move commanded, and read
  * the pose back. */
 static int settle(run *r, pose_shot *s, lc_diag *diag)
 {
 	lc_diag why = { "" };
-	int rc = r->rob_ops->wait_settled(r->rob, r->cfg->plan.settle_timeout_s, &why);
+	/* counted from the move's command, whatever the daemon did meanwhile */
+	double timeout = fmax(r->cfg->plan.settle_timeout_s - (lc_monotonic_s() - r->t_move), 0.05);
+	int rc = r->rob_ops->wait_settled(r->rob, timeout, &why);
 	if (rc < 0)
 		return lc_fail(diag, lc_driver_error(rc), "robot: waiting to settle: %s", why.msg);
 	s->t_settled = s->t_arrived = lc_monotonic_s();
@@ -527,10 +556,21 @@ static int judge(run *r, pose_shot *s, int at_pose, size_t *done, int plane, lc_
 	const lc_stripe_result *res = &s->res;
 	size_t i = s->i;
 	int rc;
+	if (aborted(r))
+		return LC_EABORTED; /* nothing judged, written or counted after a stop request */
 	if (!at_pose) {
 		s->tries = 0;
 		if ((rc = detect(r, s, 1, diag)) < 0)
 			return rc;
+		if (!seen(res)) {
+			/* at the pose it would have captured again: here, a second visit
+			 * does (before the nominal band is tried, as at the pose) */
+			LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): %s in its frame, "
+			       "found after the arm had left: it is visited again before the plane changes", i,
+			       p->plane, p->group, p->direction, p->step,
+			       res->ambiguous ? "an ambiguous stripe" : "no stripe");
+			return VISIT_AGAIN;
+		}
 	}
 	if (r->used_estimate && !seen(res)) {
 		double est_band = r->used_band;
@@ -549,11 +589,6 @@ static int judge(run *r, pose_shot *s, int at_pose, size_t *done, int plane, lc_
 			r->out->poses_estimate_rejected++;
 			goto judged;
 		}
-	}
-	if (!at_pose && !seen(res)) {
-		LC_LOG(LC_LOG_WARN, "pose %zu: %s in its frame, found after the arm had left: it is visited again "
-		       "before the plane changes", i, res->ambiguous ? "an ambiguous stripe" : "no stripe");
-		return VISIT_AGAIN;
 	}
 	if (res->ambiguous) {
 		char rel[96];
@@ -607,7 +642,7 @@ static int visit_at_pose(run *r, size_t i, pose_shot *s, size_t *done, int plane
 	if ((rc = settle(r, s, diag)) < 0)
 		return rc;
 	report_progress(r, *done, plane, "capturing");
-	if ((rc = capture_until_seen(r, s, diag)) < 0)
+	if ((rc = capture_until_seen(r, s, 0, diag)) < 0)
 		return rc;
 	r->idle_from = s->t_arrived + s->capture_s;
 	return judge(r, s, 1, done, plane, diag);
@@ -621,19 +656,17 @@ static int finish_plane(run *r, pose_shot *s, int *waiting, size_t *again, size_
 			lc_diag *diag)
 {
 	int rc;
-	if (*waiting) {
+	if (*waiting) { /* the arm is still at this pose: judged there, with the retries */
 		*waiting = 0;
-		if ((rc = judge(r, s, 0, done, plane, diag)) < 0)
+		if ((rc = capture_until_seen(r, s, 1, diag)) < 0 || (rc = judge(r, s, 1, done, plane, diag)) < 0)
 			return rc;
-		if (rc == VISIT_AGAIN)
-			again[(*n_again)++] = s->i;
 	}
 	for (size_t k = 0; k < *n_again; k++) {
 		if (aborted(r))
 			return LC_EABORTED;
-		r->out->poses_revisited++;
 		if ((rc = visit_at_pose(r, again[k], s, done, plane, diag)) < 0)
 			return rc;
+		r->out->poses_revisited++;
 	}
 	*n_again = 0;
 	return 0;
@@ -654,6 +687,7 @@ static int run_poses(run *r, lc_diag *diag)
 	int plane = r->plan.n ? r->plan.poses[0].plane : 0, rc = 0;
 	size_t done = 0, i_at = 0;
 	r->idle_from = NAN;
+	lc_motion_model_of_config(r->cfg, &r->plan, &r->motion);
 	for (size_t i = 0; i < r->plan.n && rc == 0; i++) {
 		const lc_sample *p = &r->plan.poses[i];
 		i_at = i;
@@ -682,14 +716,24 @@ static int run_poses(run *r, lc_diag *diag)
 		rc = start_move(r, i, diag);
 		if (waiting) {
 			waiting = 0;
+			/* the pose before is recorded (if it can be) whatever stopped the move */
 			int judged = judge(r, &shot, 0, &done, plane, diag);
-			if (rc == 0 && judged < 0)
-				rc = judged;
-			if (rc == 0 && judged == VISIT_AGAIN)
-				again[n_again++] = shot.i;
+			if (rc == 0) {
+				r->out->poses_pipelined++;
+				judged_while_moving(r, &r->plan.poses[shot.i], p);
+				if (judged == VISIT_AGAIN)
+					again[n_again++] = shot.i;
+				else if (judged < 0)
+					rc = judged;
+				if (judged < 0 && judged != LC_EABORTED) {
+					/* a disk error, say: the arm comes to rest before the run ends */
+					lc_diag ignore;
+					r->rob_ops->wait_settled(r->rob, r->cfg->plan.settle_timeout_s, &ignore);
+				}
+			}
 		}
 		if (rc < 0)
-			break; /* the pose before is recorded (if it can be) whatever stopped the move */
+			break;
 		if (r->cfg->detect.running_estimate)
 			lc_run_estimate_update(&r->est, p->plane);
 		shot.i = i;

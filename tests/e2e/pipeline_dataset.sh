@@ -41,7 +41,7 @@ start_emu() { # name
 	stop_emu
 	"$EMU" --tcp 127.0.0.1:0 --settle 0.02 --time-scale 20 --log "$1.emu.log" >"$1.emu.out" 2>&1 &
 	emu_pid=$!
-	for ((i = 0; i < 200; i++)); do grep -q '^listening ' "$1.emu.out" && break; sleep 0.05; done
+	for ((i = 0; i < 200; i++)); do grep -qs '^listening ' "$1.emu.out" && break; sleep 0.05; done
 	port=$(sed -n 's/^listening .*:\([0-9]*\)$/\1/p' "$1.emu.out")
 }
 calibrate() { # name [--resume DIR]
@@ -86,6 +86,11 @@ check "in process, pipelined: converges (exit 0)" test $? -eq 0
 check "... the same dataset.yaml byte for byte" cmp -s "$(dataset sim-seq)/dataset.yaml" "$(dataset sim-pipe)/dataset.yaml"
 check "... the same positioning errors" same_errors sim-seq.log sim-pipe.log
 check "... it says how long the arm waited for it" grep -Eq '^robot: .* it waited for lasercald [0-9.]+ ms a pose' sim-pipe.log
+# judged while the arm moved: all but the run's first pose and each plane's last (3 planes)
+judged_moving() { sed -n 's/^robot: .*; \([0-9]*\) poses judged while it moved.*/\1/p' "$1"; }
+check "... 86 of the 90 poses judged while the arm moved (not the first, nor a plane's last)" \
+	test "$(judged_moving sim-pipe.log)" = 86
+check "... none with plan.pipeline: false" test "$(judged_moving sim-seq.log)" = 0
 
 # behind the emulator
 for mode in seq pipe; do
@@ -98,6 +103,8 @@ done
 check "staubli-emu: the pipelined run's samples are the other's (poses, order, hand poses; centres within 0.05 px)" \
 	same_samples "$(dataset emu-seq)" "$(dataset emu-pipe)" 0.05
 check "... the same positioning errors" same_errors emu-seq.log emu-pipe.log
+check "... 86 poses judged while the arm moved, against none" \
+	test "$(judged_moving emu-pipe.log)/$(judged_moving emu-seq.log)" = 86/0
 grep '^robot: ' emu-seq.log emu-pipe.log | sed 's/^/     /'
 
 # SIGKILL mid-run, then --resume

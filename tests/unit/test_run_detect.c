@@ -237,10 +237,14 @@ static void test_run_band_colour_ambiguity(void **state)
 }
 
 /* plan.pipeline: pose 1's frame, judged after the arm has left it, shows two
- * stripes in the band; the pose is visited again before the plane changes
- * (frames replayed in the order the pipelined run takes them: poses 0..5,
- * then pose 1 again). Run C: clear at the second visit, recorded; run D:
- * still ambiguous after the visit's captures, skipped as at the pose. */
+ * stripes in the band; the pose is visited again before the plane changes.
+ * The plan: the first POSES poses of plane 0, then the first pose of plane 1;
+ * the frames are replayed in the order the pipelined run must take them:
+ * poses 0..5 of plane 0, pose 1 again, then plane 1's (a run that visited
+ * pose 1 again after the plane change, or judged pose 0 or plane 0's last
+ * pose elsewhere than at the pose, would take another pose's frames). Run C:
+ * clear at the second visit, recorded; run D: still ambiguous after the
+ * visit's captures, skipped as at the pose. */
 static void test_run_pipeline_visits_again(void **state)
 {
 	(void)state;
@@ -248,10 +252,16 @@ static void test_run_pipeline_visits_again(void **state)
 	lc_diag dg = { { 0 } };
 	assert_int_equal(lc_config_load_builtin(&cfg, &dg), 0);
 	cfg.plan.order_travel = 0;
-	lc_plan plan;
+	lc_plan plan, sub;
 	assert_int_equal(lc_plan_build(&cfg, &plan, &dg), 0);
-	lc_plan sub = plan;
-	sub.n = POSES;
+	size_t idx[POSES + 1], other = 0;
+	for (size_t k = 0; k < POSES; k++)
+		idx[k] = k;
+	while (other < plan.n && plan.poses[other].plane == 0)
+		other++;
+	assert_true(other < plan.n);
+	idx[POSES] = other;
+	assert_int_equal(lc_plan_copy_poses(&plan, idx, POSES + 1, &sub, &dg), 0);
 	static char log[1 << 16];
 	char dir[600], cam[1400], root[600], want[1400];
 	lc_run_outcome out;
@@ -263,6 +273,7 @@ static void test_run_pipeline_visits_again(void **state)
 			write_frames(&cfg.nominal, &plan.poses[i], i == 1 ? 25 : 130, &seq, dir);
 		for (int c = 0; c < (run ? 3 : 1); c++) /* the second visit */
 			write_frames(&cfg.nominal, &plan.poses[1], run ? 25 : 130, &seq, dir);
+		write_frames(&cfg.nominal, &plan.poses[other], 130, &seq, dir); /* plane 1 */
 		snprintf(cam, sizeof cam,
 			 "camera:\n  driver: files\n  laser_color: green\n  search_band_px: 60\n  options:\n    dir: %s\n",
 			 dir);
@@ -270,19 +281,29 @@ static void test_run_pipeline_visits_again(void **state)
 		assert_int_equal(run_frames(cam, 1, &sub, &out, root, log, sizeof log), 0);
 		print_message("  pipelined, %s at the second visit: %zu recorded, %zu skipped, %zu visited again\n",
 			      run ? "ambiguous" : "clear", out.poses_recorded, out.poses_skipped, out.poses_revisited);
-		assert_non_null(strstr(log, "pose 1: an ambiguous stripe in its frame, found after the arm had left: "
-					    "it is visited again"));
+		assert_non_null(strstr(log, "pose 1 (plane 0, group 0, direction 0, step 1): an ambiguous stripe in its "
+					    "frame, found after the arm had left: it is visited again"));
 		assert_int_equal(out.poses_revisited, 1);
-		assert_int_equal(out.poses_recorded, run ? POSES - 1 : POSES);
+		assert_int_equal(out.poses_recorded, run ? POSES : POSES + 1);
 		assert_int_equal(out.poses_skipped, run ? 1 : 0);
+		/* judged while the arm moved: poses 1 to 4 (pose 0 at the pose, the
+		 * first of the run; pose 5 at the pose, the last before the plane
+		 * change; plane 1's at the pose, the run's last) */
+		assert_int_equal(out.poses_pipelined, POSES - 2);
+		/* the arm's wait booked at each visit but the run's last (no move follows) */
+		assert_int_equal(out.critical_poses, POSES + 1);
 		lc_dataset ds;
 		assert_int_equal(lc_dataset_load(out.dataset_dir, &ds, &dg), 0);
 		assert_int_equal(ds.n_samples, out.poses_recorded);
-		/* plan order, but pose 1 last when its second visit recorded it */
+		/* plan order, pose 1 after plane 0's others when its second visit
+		 * recorded it, plane 1's last */
+		static const size_t order_c[] = { 0, 2, 3, 4, 5, 1, POSES }, order_d[] = { 0, 2, 3, 4, 5, POSES };
 		for (size_t s = 0; s < ds.n_samples; s++) {
-			size_t pose = s == 0 ? 0 : run ? s + 1 : s == ds.n_samples - 1 ? 1 : s + 1;
-			assert_int_equal(ds.samples[s].step, plan.poses[pose].step);
-			assert_int_equal(ds.samples[s].direction, plan.poses[pose].direction);
+			const lc_sample *want_pose = &sub.poses[run ? order_d[s] : order_c[s]];
+			assert_int_equal(ds.samples[s].plane, want_pose->plane);
+			assert_int_equal(ds.samples[s].group, want_pose->group);
+			assert_int_equal(ds.samples[s].step, want_pose->step);
+			assert_int_equal(ds.samples[s].direction, want_pose->direction);
 			assert_true(ds.samples[s].n_points > 200);
 		}
 		lc_dataset_free(&ds);
@@ -292,6 +313,7 @@ static void test_run_pipeline_visits_again(void **state)
 			assert_int_equal(access(want, R_OK), 0);
 		}
 	}
+	lc_plan_free(&sub);
 	lc_plan_free(&plan);
 	lc_config_free(&cfg);
 }
