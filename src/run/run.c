@@ -919,6 +919,14 @@ int lc_run_calibration(lc_config *cfg, const lc_run_options *opt_in, const lc_ru
 	laser(&r, 0, &ignore);
 	lc_dataset_writer_close(r.writer);
 	r.writer = NULL;
+	/* what only the recording needed, freed before the solve's peak
+	 * (doc/reliability.md, Memory): the estimate's copies of the samples,
+	 * the detector, the camera and its frame buffers */
+	lc_run_estimate_free(&r.est);
+	lc_stripe_detector_free(r.det);
+	r.det = NULL;
+	r.cam_ops->close(r.cam);
+	r.cam = NULL;
 	if (!opt.record_only)
 		rc = solve_and_write(&r, &opt, diag);
 done:

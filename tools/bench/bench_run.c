@@ -16,6 +16,7 @@
 
 #include "lasercal/config.h"
 #include "lasercal/log.h"
+#include "lasercal/memory.h"
 #include "lasercal/run.h"
 
 /* The paper-real cell (Table I shaped, 1280x1024, strong distortion); the
@@ -66,6 +67,7 @@ struct sample {
 
 static void child(int groups, int motion_time, const char *dir, int fd)
 {
+	lc_memory_policy(); /* as lasercald's main does */
 	char text[4096];
 	snprintf(text, sizeof text, config_fmt, motion_time ? "true" : "false", groups, dir, dir);
 	lc_config cfg;
