@@ -61,6 +61,22 @@ loads() { # dir
 		return 1
 	fi
 }
+# The dataset without its last sample (cut at that sample's first line) loads.
+loads_before_last() { # dir
+	local cut=$tmp/cut-ds
+	rm -rf "$cut" && cp -r "$1" "$cut"
+	head -c "$(grep -b '^  - plane:' "$1/dataset.yaml" | tail -n 1 | cut -d: -f1)" "$1/dataset.yaml" >"$cut/dataset.yaml"
+	loads "$cut"
+}
+# The dataset loads, or all of it but a last sample torn inside its write;
+# whole: its whole samples.
+loads_whole() { # dir
+	whole=$(samples "$1")
+	loads "$1" >/dev/null && return 0
+	whole=$((whole - 1))
+	echo "     the last sample is torn: $whole whole samples"
+	loads_before_last "$1"
+}
 # resume_ok NAME DIR [BEFORE]: finish the run; checks exit 0, that only the
 # 90 - BEFORE poses not recorded (default: the samples in DIR) were run, 90
 # unique poses, the same errors as the reference
@@ -114,9 +130,15 @@ for k in 12 47; do
 	n=$(samples "$ds")
 	check "SIGKILL after $k poses: killed (exit 137)" test $rc -eq 137
 	check "SIGKILL after $k poses: no result, no temporary" bash -c "! ls kill$k.result.yaml* 2>/dev/null | grep -q ."
-	check "SIGKILL after $k poses: dataset loads ($n samples)" loads "$ds"
-	row "SIGKILL after $k poses" $rc "dataset of $n samples loads; resumed"
-	resume_ok kill$k "$ds"
+	# A sample (~20 KB) is one write() of several pages: a kill inside it
+	# leaves that last sample torn, which --solve refuses and --resume cuts.
+	# Everything before it must be whole either way.
+	check "SIGKILL after $k poses: dataset loads ($n samples), or all but a last sample torn in its write" \
+		loads_whole "$ds"
+	row "SIGKILL after $k poses" $rc "dataset of $whole whole samples loads; resumed"
+	resume_ok kill$k "$ds" $whole
+	[ $whole -eq $n ] ||
+		check "kill$k: --resume said it cut the torn sample" grep -q 'last sample was torn by the crash' kill$k.resume.log
 done
 
 # -- --resume with a configuration that plans otherwise: refused before anything moves
