@@ -17,7 +17,8 @@
  * in its core as a real one does; a Bayer camera's grey mosaic samples one
  * channel per pixel. Scene helpers add the distractors of real cells:
  * straight edges and board margins, a rectangular board, reflections (a
- * weaker copy of a stripe). */
+ * weaker copy of a stripe). Spots (a point laser) are rendered alike:
+ * lc_canvas_spot. */
 #ifndef LASERCAL_RENDER_H
 #define LASERCAL_RENDER_H
 
@@ -73,6 +74,11 @@ void lc_canvas_clear(lc_canvas *cv);
 void lc_canvas_background(lc_canvas *cv, double level, double gx, double gy);
 /* Add a Gaussian stripe along pl (to the laser layer). */
 void lc_canvas_stripe(lc_canvas *cv, const lc_polyline *pl, double sigma, double amplitude);
+/* Add a laser spot (a point laser's) to the laser layer: the elliptical
+ * Gaussian amplitude * exp(-d^T S^-1 d / 2) at the pixel centres, d the offset
+ * from (x, y) (subpixel: its exact centre), S with sigmas sx along angle_deg
+ * and sy across (sx = sy: round); src/render/spot.c. */
+void lc_canvas_spot(lc_canvas *cv, double x, double y, double sx, double sy, double angle_deg, double amplitude);
 /* Add a round Gaussian blob (a specular highlight; to the ambient layer). */
 void lc_canvas_blob(lc_canvas *cv, double x, double y, double sigma, double amplitude);
 /* Set both layers to `level` inside a rectangle (an occluder). */

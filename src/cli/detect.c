@@ -1,7 +1,8 @@
 /* lasercald --detect IMAGE [--background IMAGE] [--laser-color C] [--saturation DN]
- * [--predict U1,V1,U2,V2[,HW] | --predict FILE [--band HW]] [--roi X,Y,W,H]: print the stripe
- * centres of one image, one line per centre "u v width strength" (pixels, DN), '#' comment lines;
- * a doubtful answer has a line "# ambiguous: ...". */
+ * [--predict U1,V1,U2,V2[,HW] | --predict FILE [--band HW]] [--roi X,Y,W,H] [--spot]: print the
+ * stripe centres of one image, one line per centre "u v width strength" (pixels, DN), '#' comment
+ * lines; a doubtful answer has a line "# ambiguous: ...". With --spot the one laser spot, in the
+ * same form (width: its Gaussian sigma). */
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>
@@ -13,6 +14,7 @@
 #include "lasercal/common.h"
 #include "lasercal/image.h"
 #include "lasercal/infile.h"
+#include "lasercal/spot.h"
 #include "lasercal/stripe.h"
 
 #define PREDICT_MAX_POINTS 100000
@@ -22,7 +24,7 @@
 static const char detect_usage[] =
 	"usage: lasercald --detect IMAGE [--background IMAGE] [--laser-color red|green|blue|white]\n"
 	"                 [--saturation DN] [--predict U1,V1,U2,V2[,HW] | --predict FILE [--band HW]]\n"
-	"                 [--roi X,Y,W,H]\n"
+	"                 [--roi X,Y,W,H] [--spot]\n"
 	"  IMAGE: binary PGM/PPM (8/16-bit), PNG (8/16-bit grey or RGB) or JPEG\n"
 	"  --background IMAGE: laser-off frame of the same view, subtracted before detection\n"
 	"  --laser-color C: the laser's colour in an RGB image (default white: the channels' sum);\n"
@@ -32,8 +34,11 @@ static const char detect_usage[] =
 	"     'u v' lines (a polyline); centres farther than HW px from it (default 25), or beyond\n"
 	"     its ends, are not the stripe\n"
 	"  --roi X,Y,W,H: look only inside this rectangle (pixels)\n"
+	"  --spot: a point laser's spot instead of a stripe (2-D Gaussian fit; not with --predict)\n"
 	"  prints one line per stripe centre: u v width strength; '# ambiguous: ...' when another\n"
-	"  candidate has comparable evidence (the centres are those of the one chosen, if any)\n";
+	"  candidate has comparable evidence (the centres are those of the one chosen, if any)\n"
+	"  --spot prints one line u v width strength for the spot: centre (px, pixel centres at\n"
+	"  integers), Gaussian sigma (px), peak amplitude above the background (DN)\n";
 
 static int usage_error(const char *fmt, const char *arg)
 {
@@ -169,11 +174,31 @@ void lc_cli_print_stripes(FILE *out, const lc_stripe_result *res)
 			res->pts[i].strength);
 }
 
+/* The spot as --detect --spot prints it ('#' lines, then "u v width strength"). */
+static void print_spot(FILE *out, const lc_spot_result *res)
+{
+	if (res->ambiguous)
+		fprintf(out, "# ambiguous: %s\n", res->why);
+	if (!res->found) {
+		if (res->why[0])
+			fprintf(out, "# no spot found: the brightest candidate is no spot: %s\n", res->why);
+		else
+			fprintf(out, "# no spot found\n");
+		return;
+	}
+	fprintf(out, "# 1 spot, noise %.2f DN, fitted on %d pixels (%d clipped left out), residual RMS %.2f DN\n",
+		res->noise, res->pixels, res->clipped, res->rms);
+	fprintf(out, "# ellipse sigma %.3f x %.3f px, major axis at %.1f deg; background %.1f DN; centre sd %.4f %.4f px\n",
+		res->sigma_major, res->sigma_minor, res->angle_deg, res->background, res->sigma_u, res->sigma_v);
+	fprintf(out, "# u v width strength\n");
+	fprintf(out, "%.4f %.4f %.3f %.1f\n", res->u, res->v, res->width, res->strength);
+}
+
 int lc_cmd_detect(int argc, char **argv)
 {
 	const char *path = NULL, *bgpath = NULL, *predict_arg = NULL;
 	double saturation = 0, band = 0, roi[4] = { 0, 0, 0, 0 };
-	int color = LC_LASER_WHITE, have_roi = 0;
+	int color = LC_LASER_WHITE, have_roi = 0, spot = 0;
 	for (int i = 1; i < argc; i++) {
 		const char *a = argv[i];
 		if (takes_value(a) && i + 1 >= argc)
@@ -202,6 +227,8 @@ int lc_cmd_detect(int argc, char **argv)
 			if (parse_list(argv[++i], roi, 4) != 4 || !(roi[2] > 0) || !(roi[3] > 0))
 				return usage_error("--roi needs X,Y,W,H (pixels, W and H > 0), not '%s'", argv[i]);
 			have_roi = 1;
+		} else if (!strcmp(argv[i], "--spot")) {
+			spot = 1;
 		} else if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
 			fputs(detect_usage, stdout);
 			return LC_EXIT_OK;
@@ -217,6 +244,9 @@ int lc_cmd_detect(int argc, char **argv)
 		fprintf(stderr, "lasercald --detect: no image given\n%s", detect_usage);
 		return LC_EXIT_USAGE;
 	}
+	if (spot && (predict_arg || band > 0))
+		return usage_error("%s is for a stripe; --spot looks at the whole frame (or --roi)",
+				   predict_arg ? "--predict" : "--band");
 	/* the prediction: U1,V1,U2,V2[,HW] or a file */
 	double line[5], *pred = NULL;
 	size_t npred = 0;
@@ -249,6 +279,7 @@ int lc_cmd_detect(int argc, char **argv)
 	int rc = lc_image_read(path, &img, &diag);
 	int exit_code = LC_EXIT_OK;
 	lc_stripe_result res = { 0 };
+	lc_spot_result sres;
 	if (rc) {
 		fprintf(stderr, "lasercald: %s\n", diag.msg);
 		exit_code = LC_EXIT_DATA;
@@ -283,7 +314,18 @@ int lc_cmd_detect(int argc, char **argv)
 		}
 		opts.background = &bg;
 	}
-	rc = lc_stripe_detect_once(&img, &opts, &res, &diag);
+	if (spot) {
+		lc_spot_opts so;
+		lc_spot_opts_default(&so);
+		so.background = opts.background;
+		so.saturation = saturation;
+		so.laser_color = color;
+		if (have_roi)
+			memcpy(so.roi, roi, sizeof roi);
+		rc = lc_spot_detect(&img, &so, &sres, &diag);
+	} else {
+		rc = lc_stripe_detect_once(&img, &opts, &res, &diag);
+	}
 	if (rc) {
 		fprintf(stderr, "lasercald: %s: %s\n", path, diag.msg);
 		exit_code = rc == LC_EINVAL ? LC_EXIT_USAGE : lc_exit_code(rc);
@@ -298,7 +340,10 @@ int lc_cmd_detect(int argc, char **argv)
 		printf("# grey image: --laser-color %s cannot be used, detected as grey\n", lc_laser_color_name(color));
 	if (npred)
 		printf("# searched within %.1f px of a %zu-point prediction\n", opts.predict_halfwidth, npred);
-	lc_cli_print_stripes(stdout, &res);
+	if (spot)
+		print_spot(stdout, &sres);
+	else
+		lc_cli_print_stripes(stdout, &res);
 	if (fflush(stdout) != 0 || ferror(stdout)) {
 		fprintf(stderr, "lasercald --detect: cannot write the output\n");
 		exit_code = LC_EXIT_FAILED;
