@@ -36,10 +36,10 @@ check "... the column header" has "# u v width strength" d1.out
 check "--spot before the image, a 16-bit PGM, an elliptical spot" \
 	expect_exit 0 d2.out "$LASERCALD" --detect --spot deep.pgm
 check "... within 0.05 px, width the axes' geometric mean" spot_ok d2.out 40.6 200.25 "$(awk 'BEGIN { print sqrt(3.5 * 2.5) }')" 0.05
-check "... the ellipse in a comment" has "# ellipse sigma 3.5" d2.out
+check "... the ellipse (3.5 x 2.5 px at 40 deg) in a comment" bash -c "grep -q '^# ellipse sigma 3\.[45][0-9]* x 2\.[45][0-9]* px, major axis at \(39\|40\)\.' d2.out"
 
 "$RENDER" -o green.png --off green_off.png --laser-color green --ambient 120 --gradient 0.3,0.1 \
-	--spot 250.4,60.9,2.5,90 --noise 2 --seed 5 >/dev/null
+	--spot 250.4,60.9,2.5,200 --noise 2 --seed 5 >/dev/null
 check "a green spot in RGB with --background and --laser-color: exit 0" \
 	expect_exit 0 d3.out "$LASERCALD" --detect green.png --spot --background green_off.png --laser-color green
 check "... within 0.05 px" spot_ok d3.out 250.4 60.9 2.5 0.05

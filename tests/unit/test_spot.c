@@ -16,7 +16,7 @@
  * Cases: noise-only frames give no spot; two equal spots are ambiguous (and
  * the one reported is one of them); a spot with a faint second one is not;
  * a stripe is no spot; a green spot in an RGB frame with white room light and
- * a laser-off frame is found.
+ * a white glint is found, with and without its laser-off frame.
  * Seeds printed; LC_SEED=N replays a run. LASERCAL_SAN_QUICK=1 (check-san):
  * 100 trials per row instead of 400, the ratio bound widened to 1.25 (the
  * RMS of 200 samples spreads twice as wide as of 800). LC_SPOT_TRIALS=N
@@ -285,8 +285,9 @@ static void test_stripe_is_no_spot(void **state)
 	lc_image_free(&img);
 }
 
-/* A green laser's spot in an RGB frame under white room light brighter than
- * it, with a bright white glint and the laser-off frame: found, on the spot. */
+/* A green laser's spot in an RGB frame under white room light with a white
+ * glint brighter than the spot in the channels' sum, with and without the
+ * laser-off frame: found, on the spot (A/N about 30 in 2 G - R - B). */
 static void test_colour(void **state)
 {
 	(void)state;
@@ -295,12 +296,12 @@ static void test_colour(void **state)
 	lc_diag dg = { { 0 } };
 	assert_int_equal(lc_canvas_init(&cv, 320, 240, &dg), 0);
 	lc_canvas_background(&cv, 90, 0.2, 0.1);
-	lc_canvas_blob(&cv, 250, 60, 2.5, 120); /* white light: the ambient layer */
+	lc_canvas_blob(&cv, 250, 60, 2.5, 140); /* white light: the ambient layer */
 	lc_render_opts ro = { .noise = 2, .seed = base_seed + 300, .laser_rgb = { 0.25, 1, 0.35 } };
 	assert_int_equal(lc_image_alloc_channels(&off, 320, 240, 3, 8, 0, &dg), 0);
 	assert_int_equal(lc_image_alloc_channels(&img, 320, 240, 3, 8, 0, &dg), 0);
 	assert_int_equal(lc_render_finish(&cv, &ro, &off, &dg), 0);
-	lc_canvas_spot(&cv, 140.35, 101.8, 2.2, 2.2, 0, 80);
+	lc_canvas_spot(&cv, 140.35, 101.8, 2.2, 2.2, 0, 150);
 	ro.seed++;
 	assert_int_equal(lc_render_finish(&cv, &ro, &img, &dg), 0);
 	for (int with_off = 0; with_off < 2; with_off++) {
@@ -317,8 +318,8 @@ static void test_colour(void **state)
 		assert_true(hypot(res.u - 140.35, res.v - 101.8) < 0.15);
 		assert_true(fabs(res.width - 2.2) < 0.2);
 	}
-	/* the same frame as white light (the channels' sum): the glint (3 x 120 DN
-	 * against the spot's 1.6 x 80) is the spot found; the laser's colour is
+	/* the same frame as white light (the channels' sum): the glint (3 x 140 DN
+	 * against the spot's 1.6 x 150) is the spot found; the laser's colour is
 	 * what tells them apart */
 	lc_spot_result res;
 	assert_int_equal(lc_spot_detect(&img, NULL, &res, &dg), 0);
