@@ -99,12 +99,13 @@
 #                                         newest one of each kind (the run just ended)
 #
 # Camera driver "sim" options (all optional): renders the TRUE scene.
-#   cell: paper-sim                       a named synthetic cell (paper-sim | paper-real) as the
+#   cell: paper-sim                       a named synthetic cell (paper-sim | paper-real, -point) as the
 #                                         truth; without it the truth is the nominal cell above
 #   camera: {...}, laser_in_hand: {a},    overrides of the true cell, same keys as cell: above
 #   working_planes: [...]                 (each key optional; working_planes replaces the list)
 #   exposure: 180                         stripe peak amplitude, DN
 #   stripe_sigma: 1.5                     stripe profile sigma, px (0.3..20)
+#   spot_sigma: 2.0                       a point laser's spot sigma, px (0.5..20; cell: paper-sim-point)
 #   background: 12                        ambient level, DN
 #   noise: 1.5                            additive Gaussian sensor noise sigma, DN
 #   speckle: 0.0                          multiplicative speckle contrast on the laser light

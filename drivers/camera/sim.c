@@ -6,6 +6,8 @@
  * renders the world's state: the hand where the arm really is (the pose
  * perturbed by the arm's positioning error, once per pose: a retried capture
  * at the same pose sees the same hand), the laser, the plane in place.
+ * A point laser's cell (cell: paper-sim-point) gets its spot instead of a
+ * stripe: a round Gaussian of spot_sigma px where the ray meets the plane.
  * Options: config/sim.yaml. */
 #include <math.h>
 #include <stdlib.h>
@@ -24,7 +26,7 @@
 
 typedef struct sim_camera_opts {
 	lc_cell truth;
-	double exposure, stripe_sigma, background, noise, speckle, blur;
+	double exposure, stripe_sigma, spot_sigma, background, noise, speckle, blur;
 	int bits;
 	int has_hand_noise_mm, has_hand_noise_deg; /* the arm's error: own keys, else the sim robot's */
 	double hand_noise_mm, hand_noise_deg;
@@ -51,7 +53,7 @@ typedef struct sim_camera {
 
 static const char *const camera_keys[] = {
 	"cell",  "camera",	"laser_in_hand", "working_planes", "exposure",
-	"stripe_sigma", "background", "noise", "speckle", "blur", "bits",
+	"stripe_sigma", "spot_sigma", "background", "noise", "speckle", "blur", "bits",
 	"hand_noise_mm", "hand_noise_deg", "seed", "no_stripe_poses", "fail_after_frames",
 	"frame_time_s", "reflection_px", "reflection_gain", "reflection_from_pose", NULL,
 };
@@ -61,6 +63,7 @@ static int parse_opts(const lc_driver_env *env, sim_camera_opts *o, lc_diag *dia
 	memset(o, 0, sizeof *o);
 	o->exposure = 180;
 	o->stripe_sigma = 1.5;
+	o->spot_sigma = 2.0;
 	o->background = 12;
 	o->noise = 1.5;
 	o->bits = 8;
@@ -91,6 +94,7 @@ static int parse_opts(const lc_driver_env *env, sim_camera_opts *o, lc_diag *dia
 
 	LC_TRY(lc_config_opt_double(d, m, OPT_PATH, "exposure", 0, 1e6, &o->exposure, diag));
 	LC_TRY(lc_config_opt_double(d, m, OPT_PATH, "stripe_sigma", 0.3, 20, &o->stripe_sigma, diag));
+	LC_TRY(lc_config_opt_double(d, m, OPT_PATH, "spot_sigma", 0.5, 20, &o->spot_sigma, diag));
 	LC_TRY(lc_config_opt_double(d, m, OPT_PATH, "background", 0, 1e6, &o->background, diag));
 	LC_TRY(lc_config_opt_double(d, m, OPT_PATH, "noise", 0, 1e5, &o->noise, diag));
 	LC_TRY(lc_config_opt_double(d, m, OPT_PATH, "speckle", 0, 1, &o->speckle, diag));
@@ -247,7 +251,16 @@ static int sim_capture(void *state, double not_before, lc_frame *frame, lc_diag 
 		if (sc.plane < 0 || sc.plane >= truth->n_planes)
 			return lc_fail(diag, LC_EINVAL, "sim camera: plane %d not in the true cell (%d planes)",
 				       sc.plane, truth->n_planes);
-		double p0[3], dir[3];
+		double p0[3], dir[3], uv[2];
+		if (truth->laser == LC_LASER_POINT) { /* the spot where the ray meets the plane */
+			if (lc_spot_image_point(truth, sc.plane, sc.true_hand.R, sc.true_hand.t, -8 * c->o.spot_sigma,
+						uv) == 0)
+				lc_canvas_spot(&c->cv, uv[0], uv[1], c->o.spot_sigma, c->o.spot_sigma, 0, c->o.exposure);
+			else
+				LC_LOG(LC_LOG_DEBUG, "sim camera: pose %llu: the spot is not in view",
+				       (unsigned long long)sc.pose);
+			goto render;
+		}
 		int rc = lc_stripe_line_base(truth, sc.plane, sc.true_hand.R, sc.true_hand.t, p0, dir);
 		if (rc == 0)
 			rc = lc_render_base_line(&c->pl, truth, p0, dir, 1.0, 8 * c->o.stripe_sigma);
@@ -262,6 +275,7 @@ static int sim_capture(void *state, double not_before, lc_frame *frame, lc_diag 
 			LC_LOG(LC_LOG_DEBUG, "sim camera: pose %llu: the stripe is not in view",
 			       (unsigned long long)sc.pose);
 	}
+render:;
 	lc_render_opts ro = {
 		.noise = c->o.noise,
 		.blur = c->o.blur,

@@ -2,7 +2,8 @@
  * takes the time a move takes when asked, refuses bad poses, is stopped from
  * another thread in the middle of a wait and refuses moves after it; the sim camera
  * renders the stripe where the model puts it (the detector agrees with the
- * projected true line to sub-pixel), nothing with the laser off, respects
+ * projected true line to sub-pixel) and a point laser's spot where the ray
+ * meets the plane (the spot detector agrees), nothing with the laser off, respects
  * not_before, applies the hand-pose error once per pose; the robot and the
  * camera of one run share one simulated cell (src/sim/world.c), two runs at
  * once have two; the files camera replays frames in name order. The scene is
@@ -30,6 +31,7 @@
 #include "lasercal/image.h"
 #include "lasercal/render.h"
 #include "lasercal/sim_world.h"
+#include "lasercal/spot.h"
 #include "lasercal/stripe.h"
 #include "lasercal/synth.h"
 #include "test_util.h"
@@ -384,6 +386,62 @@ static void test_camera_stripe_where_the_model_says(void **state)
 	lc_stripe_result_free(&res);
 
 	lc_stripe_detector_free(det);
+	lc_plan_free(&plan);
+	ops->close(cam);
+	lc_driver_hub_free(hub);
+}
+
+/* A point laser's cell: the sim camera renders the spot where the true ray
+ * meets the plane; the spot detector finds it there. */
+static void test_camera_spot_where_the_model_says(void **state)
+{
+	(void)state;
+	lc_driver_hub *hub = lc_driver_hub_new();
+	void *cam = open_camera_in(hub,
+				   "camera:\n  driver: sim\n  options:\n    cell: paper-sim-point\n"
+				   "    noise: 1.5\n    seed: 9\n    spot_sigma: 2.5\n",
+				   NULL);
+	assert_non_null(cam);
+	const lc_camera_ops *ops = lc_camera_driver("sim");
+	lc_cell truth = hub_truth(hub);
+	assert_int_equal(truth.laser, LC_LASER_POINT);
+	lc_plan plan = { 0 };
+	lc_diag diag = { { 0 } };
+	assert_int_equal(lc_plan_design(&truth, NULL, &plan, &diag), 0);
+	double worst = 0, sum2 = 0, sd2 = 0;
+	int n = 0;
+	for (size_t i = 0; i < plan.n; i += 5) {
+		const lc_sample *smp = &plan.poses[i];
+		tell_scene(hub, smp->plane, smp->hand.R, smp->hand.t, 1);
+		lc_sim_scene sc = world_scene(hub);
+		double uv[2];
+		assert_int_equal(lc_spot_image_point(&truth, smp->plane, sc.true_hand.R, sc.true_hand.t, 0, uv), 0);
+		lc_frame fr;
+		assert_int_equal(ops->capture(cam, 0, &fr, &diag), 0);
+		lc_spot_result res;
+		assert_int_equal(lc_spot_detect(&fr.image, NULL, &res, &diag), 0);
+		if (!res.found || res.ambiguous)
+			print_error("pose %zu: found %d ambiguous %d: %s\n", i, res.found, res.ambiguous, res.why);
+		assert_true(res.found && !res.ambiguous);
+		double e = hypot(res.u - uv[0], res.v - uv[1]);
+		worst = fmax(worst, e);
+		sum2 += e * e;
+		sd2 += res.sigma_u * res.sigma_u + res.sigma_v * res.sigma_v;
+		n++;
+		assert_true(fabs(res.width - 2.5) < 0.15);
+		assert_true(fabs(res.strength - 180) < 10); /* the default exposure */
+	}
+	print_message("sim camera spots vs the true ray: %d poses, RMS %.4f px (fit sd %.4f px), worst %.4f px\n", n,
+		      sqrt(sum2 / n), sqrt(sd2 / n), worst);
+	assert_true(n >= 10);
+	assert_true(worst < 0.1);
+	/* laser off: no spot */
+	tell_scene(hub, plan.poses[0].plane, plan.poses[0].hand.R, plan.poses[0].hand.t, 0);
+	lc_frame fr;
+	assert_int_equal(ops->capture(cam, 0, &fr, &diag), 0);
+	lc_spot_result res;
+	assert_int_equal(lc_spot_detect(&fr.image, NULL, &res, &diag), 0);
+	assert_false(res.found);
 	lc_plan_free(&plan);
 	ops->close(cam);
 	lc_driver_hub_free(hub);
@@ -786,6 +844,7 @@ int main(void)
 		cmocka_unit_test(test_robot_stop_from_another_thread),
 		cmocka_unit_test(test_robot_bad_options),
 		cmocka_unit_test(test_camera_stripe_where_the_model_says),
+		cmocka_unit_test(test_camera_spot_where_the_model_says),
 		cmocka_unit_test(test_camera_not_before),
 		cmocka_unit_test(test_two_cameras_independent),
 		cmocka_unit_test(test_camera_hand_noise),
