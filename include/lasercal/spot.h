@@ -57,7 +57,8 @@ typedef struct lc_spot_result {
 	double width;        /* Gaussian sigma, px: (sigma_major sigma_minor)^(1/2), the sigma of a round spot */
 	double strength;     /* peak amplitude above the fitted background, DN (of the laser
 			      * signal plane for a colour frame) */
-	double background;   /* the fitted background level, DN */
+	double background;   /* the fitted background level, DN (for a colour frame on the signal
+			      * plane's scale, which is offset to keep negative contrast) */
 	double sigma_major, sigma_minor, angle_deg; /* the ellipse: axes' sigmas (px), major axis
 						      * direction (deg, x right, y down) */
 	double sigma_u, sigma_v; /* the centre's standard deviations from the fit (px) */

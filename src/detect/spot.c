@@ -294,16 +294,38 @@ static double response(const plane *pl, int x, int y, int si, double *ring)
 	return d / (pl->noise * sqrt(1 / ni + 1 / nr));
 }
 
-/* The response map (best scale per pixel) inside the search rectangle. */
+/* The response map (best scale per pixel) inside the search rectangle.
+ * Where both boxes lie inside the frame their counts and the noise factor
+ * are those of the scale: read the integral image directly (most pixels);
+ * near the border through response(), which clips the boxes. */
 static void respond(plane *pl, const int rect[4])
 {
+	const size_t W1 = (size_t)pl->W + 1;
+	const double *I = pl->integ;
+	double ini[NSCALE], inr[NSCALE], inorm[NSCALE];
+	for (int si = 0; si < NSCALE; si++) {
+		double r = scales[si], ni = (2 * r + 1) * (2 * r + 1), no = (6 * r + 1) * (6 * r + 1);
+		ini[si] = 1 / ni;
+		inr[si] = 1 / (no - ni);
+		inorm[si] = 1 / (pl->noise * sqrt(1 / ni + 1 / (no - ni)));
+	}
 	for (int y = rect[1]; y <= rect[3]; y++)
 		for (int x = rect[0]; x <= rect[2]; x++) {
 			size_t k = (size_t)y * pl->W + x;
 			float best = -INFINITY;
 			int bs = 0;
 			for (int si = 0; si < NSCALE; si++) {
-				double ring, z = response(pl, x, y, si, &ring);
+				int r = scales[si], R = 3 * r;
+				double z, ring;
+				if (x - R >= 0 && y - R >= 0 && x + R < pl->W && y + R < pl->H) {
+#define BOX(x0, y0, x1, y1) (I[(size_t)((y1) + 1) * W1 + (x1) + 1] - I[(size_t)(y0) * W1 + (x1) + 1] - \
+			     I[(size_t)((y1) + 1) * W1 + (x0)] + I[(size_t)(y0) * W1 + (x0)])
+					double si_ = BOX(x - r, y - r, x + r, y + r), so = BOX(x - R, y - R, x + R, y + R);
+#undef BOX
+					z = (si_ * ini[si] - (so - si_) * inr[si]) * inorm[si];
+				} else {
+					z = response(pl, x, y, si, &ring);
+				}
 				if (z > best) {
 					best = (float)z;
 					bs = si;
