@@ -19,6 +19,7 @@
 #include "../fuzz/fuzz_link.c"
 #include "../fuzz/fuzz_result.c"
 #include "../fuzz/fuzz_service.c"
+#include "../fuzz/fuzz_spot.c"
 #include "../fuzz/fuzz_stripe.c"
 
 #include "test_util.h"
@@ -30,7 +31,7 @@ typedef struct target {
 } target;
 
 #define T(n) { #n, fuzz_##n, fuzz_err_##n }
-static const target targets[] = { T(config), T(dataset), T(image), T(link), T(result), T(service), T(stripe) };
+static const target targets[] = { T(config), T(dataset), T(image), T(link), T(result), T(service), T(spot), T(stripe) };
 
 static const char *source_dir(void)
 {
