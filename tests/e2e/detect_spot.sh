@@ -5,7 +5,7 @@
 # clips. Each prints one line "u v width strength" within a few hundredths of
 # a pixel of the truth (the width within 5 %); a frame without a spot says
 # "# no spot found" and two equal spots "# ambiguous:" (exit 0 both, as for
-# stripes); --predict with --spot is a usage error (exit 2), an unreadable
+# stripes), --roi around one of them finds that one; --predict with --spot is a usage error (exit 2), an unreadable
 # image a data error (exit 4). ~1 s.
 set -u
 source "$(dirname "$0")/cli_common.bash"
@@ -58,6 +58,9 @@ check "... '# no spot found', no result line" bash -c "grep -q '^# no spot found
 check "two equal spots: exit 0" expect_exit 0 d6.out "$LASERCALD" --detect two.png --spot
 check "... flagged '# ambiguous:', naming the other" has "# ambiguous: a second spot at (230.8, 170.4)" d6.out
 check "... the brighter one reported" spot_ok d6.out 80.3 60.2 2 0.1
+check "--roi around the other: exit 0" expect_exit 0 d7.out "$LASERCALD" --detect two.png --spot --roi 200,140,60,60
+check "... that one, not ambiguous" bash -c "! grep -q '^# ambiguous' d7.out"
+check "... within 0.05 px" spot_ok d7.out 230.8 170.4 2 0.05
 
 check "--spot with --predict: exit 2" expect_exit 2 u1.out "$LASERCALD" --detect grey.png --spot --predict 0,0,10,10
 check "... saying why" has "--predict is for a stripe" u1.out
