@@ -375,7 +375,7 @@ static int lm(double *par, const double *px, const double *py, const float *pv, 
 	double lambda = 1e-3, cost = cost_of(par, px, py, pv, n);
 	double JtJ[NP * NP], Jte[NP], g[NP];
 	int have = 0;
-	for (int it = 0; it < 200; it++) {
+	for (int it = 0; it < 60; it++) { /* converges in ~7; a cap for frames that are no spot */
 		if (!have) {
 			memset(JtJ, 0, sizeof JtJ);
 			memset(Jte, 0, sizeof Jte);
