@@ -152,6 +152,21 @@ int lc_noise_model_from_config(const lc_config *cfg, lc_noise_model *nm);
  * determine the cell, diag naming the combination. */
 int lc_plan_build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *pred, lc_diag *diag);
 
+/* The plan of a tradeoff row (lasercal/plan.h): its shape on cfg's nominal
+ * cell, checked against the envelope, predicted (refused when degenerate,
+ * as lc_plan_build_predicted) and in the run's order. */
+int lc_plan_build_choice(const lc_config *cfg, const lc_plan_choice *choice, lc_plan *plan, lc_prediction *pred,
+			 lc_diag *diag);
+/* The shape at the shortest step (down to 0.3 x its step) whose worst-plane
+ * prediction at the detector's density is still target_mm or better, every
+ * stripe in view (also at step / 0.8) and every pose inside the envelope:
+ * bisection on the step, the result always a step verified to meet the
+ * target. *shape is changed only on success; 1 when shortened, 0 when the
+ * shape does not predict the target or a shorter step does not, < 0 on error
+ * (LC_ENOMEM). pred (may be NULL) the prediction of the shape returned. */
+int lc_plan_shorten(const lc_config *cfg, const lc_noise_model *noise, double target_mm, lc_plan_shape *shape,
+		    lc_prediction *pred, lc_diag *diag);
+
 /* The mean squared distance (mm^2) between the points est and truth place at
  * the pixels of lc_positioning_error's grid on plane p: the measured
  * counterpart of lc_prediction.positioning_mm (squared). NaN if none. */

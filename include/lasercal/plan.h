@@ -128,18 +128,25 @@ void lc_plan_robot_time(const lc_plan *plan, const lc_motion_model *m, lc_robot_
  * motion model without speed, LC_ENOMEM. */
 int lc_plan_order_travel(lc_plan *plan, const lc_motion_model *m, lc_diag *diag);
 /* Accuracy per minute (src/plan/tradeoff.c): the config's plan (the first
- * row) and the same plan with fewer groups (down to 2, at most 3 fewer) or
- * fewer steps (at most 5 fewer), each built as lc_plan_build builds it
- * (optimised with plan.optimise, in the run's order), with the predicted
- * positioning error of its worst plane and its robot time. Plans the bound
- * cannot determine are left out. At most cap rows; the config's own plan
- * failing to build is the error. */
-#define LC_PLAN_CHOICES_MAX 24
+ * row) and the plans of no more poses with fewer groups (down to 2, at most
+ * 3 fewer), up to 2 more groups, or fewer steps (at most 5 fewer), each built
+ * as lc_plan_build builds it (optimised with plan.optimise, the step as long
+ * as view and envelope allow unless plan.step_mm is set), with the predicted
+ * positioning error of its worst plane and its robot time in the run's order.
+ * With plan.target_mm, a row that predicts better than the target has its
+ * translations shortened (the same shape at the shortest step that still
+ * predicts the target, lc_plan_shorten): shorter spans, less travel. Plans
+ * the bound cannot determine are left out. At most cap rows; the config's own
+ * plan failing to build is the error. */
+#define LC_PLAN_CHOICES_MAX 32
 typedef struct lc_plan_choice {
 	int groups, directions, steps;
 	size_t poses;
 	double positioning_mm; /* predicted RMS positioning error, worst plane */
 	double robot_s;        /* predicted robot time */
+	double best_mm;        /* the row's error before its steps were shortened */
+	int shortened;         /* 1: steps shortened to plan.target_mm */
+	lc_plan_shape shape;   /* what lc_plan_build_choice builds */
 } lc_plan_choice;
 int lc_plan_tradeoff(const lc_config *cfg, lc_plan_choice *rows, size_t cap, size_t *n, lc_diag *diag);
 /* The row of least robot time whose positioning error is at most target_mm,
@@ -149,8 +156,6 @@ int lc_plan_tradeoff(const lc_config *cfg, lc_plan_choice *rows, size_t cap, siz
 int lc_plan_choose_target(const lc_config *cfg, double target_mm, const lc_plan_choice *known, size_t n_known,
 			  lc_plan_choice *chosen, lc_diag *diag);
 void lc_plan_tradeoff_print(FILE *out, const lc_plan_choice *rows, size_t n);
-/* cfg's plan keys set to build the chosen row (groups, steps; target off). */
-void lc_plan_choice_apply(const lc_plan_choice *c, lc_config *cfg);
 /* Back to the design order (plane, group, direction, step; lc_plan_design). */
 void lc_plan_order_design(lc_plan *plan);
 

@@ -272,13 +272,14 @@ int lc_cmd_plan(int argc, char **argv)
 	size_t n_rows = 0;
 	const double target = cfg.plan.target_mm;
 	if (cfg.plan.optimise || target > 0) { /* accuracy per minute, each plan built once */
-		if ((rc = lc_plan_tradeoff(&cfg, rows, LC_PLAN_CHOICES_MAX, &n_rows, &diag)) == 0 && target > 0 &&
-		    (rc = lc_plan_choose_target(&cfg, target, rows, n_rows, &pick, &diag)) == 0)
-			lc_plan_choice_apply(&pick, &cfg);
+		if ((rc = lc_plan_tradeoff(&cfg, rows, LC_PLAN_CHOICES_MAX, &n_rows, &diag)) == 0 && target > 0)
+			rc = lc_plan_choose_target(&cfg, target, rows, n_rows, &pick, &diag);
 		if (rc == LC_EDEGENERATE)
 			rc = LC_EINVAL;
 	}
-	if (rc == 0)
+	if (rc == 0 && target > 0) /* the chosen row's own shape, as lc_plan_build builds it */
+		rc = lc_plan_build_choice(&cfg, &pick, &plan, &pred, &diag);
+	else if (rc == 0)
 		rc = lc_plan_build_predicted(&cfg, &plan, &pred, &diag);
 	if (rc < 0) {
 		LC_LOG(LC_LOG_ERR, "%s: plan refused: %s", cfg.path, diag.msg);
@@ -319,8 +320,8 @@ int lc_cmd_plan(int argc, char **argv)
 	if (n_rows)
 		lc_plan_tradeoff_print(stdout, rows, n_rows);
 	if (target > 0)
-		printf("# plan.target_mm %g: %d groups x %d steps, %zu poses, predicting %.4f mm in %.0f s\n", target,
-		       pick.groups, pick.steps, pick.poses, pick.positioning_mm, pick.robot_s);
+		printf("# plan.target_mm %g: %d groups x %d steps, %zu poses, step %.1f mm, predicting %.4f mm in %.0f s\n",
+		       target, pick.groups, pick.steps, pick.poses, pick.shape.step_mm, pick.positioning_mm, pick.robot_s);
 	printf("# every pose is inside the safety envelope; nothing was moved\n");
 	lc_plan_free(&plan);
 	lc_config_free(&cfg);

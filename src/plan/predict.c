@@ -257,9 +257,7 @@ int lc_plan_build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *
 	if (cfg->plan.target_mm > 0) { /* the shortest plan that reaches it */
 		lc_plan_choice pick;
 		LC_TRY(lc_plan_choose_target(cfg, cfg->plan.target_mm, NULL, 0, &pick, diag));
-		lc_config c = *cfg;
-		lc_plan_choice_apply(&pick, &c);
-		return lc_plan_build_predicted(&c, plan, pred, diag);
+		return lc_plan_build_choice(cfg, &pick, plan, pred, diag);
 	}
 	if (cfg->plan.optimise) {
 		rc = lc_plan_optimise(cfg, &nm, NULL, plan, pred, NULL, diag);

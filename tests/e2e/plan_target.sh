@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Issue 21 item 3, accuracy per minute: --plan with plan.target_mm prints the
-# plan and the same plan with fewer orientations or steps (predicted worst
-# positioning error, robot time) and builds the shortest that reaches the
-# target; --check-config builds the same plan; an unreachable target is a
-# configuration refused (exit 2) with the best reachable error and the way
-# out. ~3 s.
+# plan and the plans of no more poses with fewer or more orientations or
+# fewer steps (predicted worst positioning error, robot time, step), those
+# that beat the target with their steps shortened to it, and builds the
+# shortest that reaches the target; --check-config builds the same plan; an
+# unreachable target is a configuration refused (exit 2) with the best
+# reachable error and the way out. ~4 s.
 set -u
 source "$(dirname "$0")/cli_common.bash"
 LASERCALD=$BUILD/lasercald
@@ -21,11 +22,15 @@ check "--plan with plan.target_mm 0.06: exit 0" expect_exit 0 t.log "$LASERCALD"
 check "... prints the accuracy per minute table" has "# accuracy per minute:" t.log
 # rows: groups steps poses positioning_mm robot_s
 rows() { awk '/^#  +[0-9]+ x [0-9] x [0-9]+ / { print $2, $6, $7, $8, $9 }' "$1"; }
-check "... six rows: 3 and 2 groups by 3, 2 and 1 steps" test "$(rows t.log | wc -l)" -eq 6
+check "... nine rows: 3 and 2 groups by 3, 2 and 1 steps, 4 groups by 2 and 1, 5 by 1 (no more than 90 poses)" \
+	test "$(rows t.log | wc -l)" -eq 9
 full_pos=$(awk '/positioning error \(RMS over the image\)/ { v = $(NF - 1) + 0; if (v > w) w = v } END { print w }' full.log)
-check "... its first row is the full plan, with --plan's own worst-plane prediction" \
-	awk -v p="$full_pos" '/^#  +3 x 3 x 3 +90 / { ok = ($8 - p < 1e-4 && p - $8 < 1e-4) } END { exit !ok }' t.log
-chosen=$(sed -n 's/^# plan.target_mm 0.06: \([0-9]*\) groups x \([0-9]*\) steps, \([0-9]*\) poses, predicting \([0-9.]*\) mm in \([0-9]*\) s$/\1 \2 \3 \4 \5/p' t.log)
+check "... its first row is the full plan, shortened from --plan's own worst-plane prediction" \
+	awk -v p="$full_pos" '/^#  +3 x 3 x 3 +90 .*shortened to the target from/ {
+		v = $0; sub(/.*from /, "", v); v += 0; ok = (v - p < 1e-4 && p - v < 1e-4) } END { exit !ok }' t.log
+check "... every shortened row predicts 0.06 mm or better" \
+	awk '/shortened to the target/ { n++; if ($8 > 0.06) bad = 1 } END { exit bad || !n }' t.log
+chosen=$(sed -n 's/^# plan.target_mm 0.06: \([0-9]*\) groups x \([0-9]*\) steps, \([0-9]*\) poses, step [0-9.]* mm, predicting \([0-9.]*\) mm in \([0-9]*\) s$/\1 \2 \3 \4 \5/p' t.log)
 echo "     chosen: ${chosen:-none} (groups steps poses mm s)"
 read -r g k n mm s <<<"${chosen:-0 0 0 9 0}"
 check "... the chosen plan predicts 0.06 mm or better" awk -v m="$mm" 'BEGIN { exit !(m <= 0.06) }'
@@ -38,7 +43,7 @@ check "--check-config builds the same plan" expect_exit 0 cc.log "$LASERCALD" --
 check "... $n poses" has "plan: $n poses" cc.log
 check "plan.target_mm 0.001: refused (exit 2)" expect_exit 2 far.log "$LASERCALD" --plan -c far.yaml
 check "... naming the best reachable error and the way out" \
-	grep -Eq "plan.target_mm 0.001: no plan up to 3 groups x 3 steps reaches it \(the best predicts 0\.0[0-9]+ mm with 90 poses\); raise plan.groups or plan.steps" far.log
+	grep -Eq "plan.target_mm 0.001: no plan of up to 5 groups x 3 steps and no more poses reaches it \(the best predicts 0\.0[0-9]+ mm with [0-9]+ poses\); raise plan.groups or plan.steps" far.log
 check "--calibrate refuses it too (exit 2), before anything moves" \
 	expect_exit 2 far-cal.log "$LASERCALD" --calibrate -c far.yaml -o r.yaml --dataset ds
 finish
