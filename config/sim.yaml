@@ -54,8 +54,9 @@
 #   settle_s: 0.3                         0..60: settling expected after a move, for the same
 #   order: travel                         travel: each plane's poses in the order of least robot time;
 #                                         design: as designed (plane, group, start, directions)
-#   target_mm: 0                          > 0: the shortest plan up to groups x steps predicting this
-#                                         positioning error (worst plane) or better; 0 off
+#   target_mm: 0                          > 0: the plan of least robot time (up to 2 more groups, no
+#                                         more poses, steps shortened) predicting this positioning
+#                                         error (worst plane) or better; 0 off
 #   laser_off_frame: true                 also capture a laser-off frame per pose (the detector
 #                                         sees the difference; the dataset keeps both)
 #   capture_retries: 2                    0..100: a frame without a stripe is retried, then skipped
