@@ -158,14 +158,18 @@ int lc_plan_build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *
 int lc_plan_build_choice(const lc_config *cfg, const lc_plan_choice *choice, lc_plan *plan, lc_prediction *pred,
 			 lc_diag *diag);
 /* The shape at the shortest step (down to 0.3 x its step) whose worst-plane
- * prediction at the detector's density is still target_mm or better, every
+ * prediction at the detector's density is still target_mm or better (and,
+ * rms_max_mm > 0, its RMS over the planes rms_max_mm or better), every
  * stripe in view (also at step / 0.8) and every pose inside the envelope:
  * bisection on the step, the result always a step verified to meet the
  * target. *shape is changed only on success; 1 when shortened, 0 when the
  * shape does not predict the target or a shorter step does not, < 0 on error
  * (LC_ENOMEM). pred (may be NULL) the prediction of the shape returned. */
-int lc_plan_shorten(const lc_config *cfg, const lc_noise_model *noise, double target_mm, lc_plan_shape *shape,
-		    lc_prediction *pred, lc_diag *diag);
+int lc_plan_shorten(const lc_config *cfg, const lc_noise_model *noise, double target_mm, double rms_max_mm,
+		    lc_plan_shape *shape, lc_prediction *pred, lc_diag *diag);
+/* The RMS over the planes of the predicted positioning error (planes without
+ * a finite figure left out), mm; NaN if none. */
+double lc_prediction_rms_mm(const lc_prediction *p);
 
 /* The mean squared distance (mm^2) between the points est and truth place at
  * the pixels of lc_positioning_error's grid on plane p: the measured

@@ -133,9 +133,13 @@ int lc_plan_order_travel(lc_plan *plan, const lc_motion_model *m, lc_diag *diag)
  * as lc_plan_build builds it (optimised with plan.optimise, the step as long
  * as view and envelope allow unless plan.step_mm is set), with the predicted
  * positioning error of its worst plane and its robot time in the run's order.
- * With plan.target_mm, a row that predicts better than the target has its
- * translations shortened (the same shape at the shortest step that still
- * predicts the target, lc_plan_shorten): shorter spans, less travel. Plans
+ * With plan.target_mm, a row reaches the target when its worst plane
+ * predicts target_mm or better and its RMS over the planes no worse than the
+ * config's plan's profile scaled to the target (target_mm x the config
+ * plan's RMS / worst plane): at the config plan's own error, no worse than it
+ * on either measure. A row with slack on both has its translations shortened
+ * (the same shape at the shortest step that still reaches the target,
+ * lc_plan_shorten): shorter spans, less travel. Plans
  * the bound cannot determine are left out. At most cap rows; the config's own
  * plan failing to build is the error. */
 #define LC_PLAN_CHOICES_MAX 32
@@ -144,15 +148,17 @@ typedef struct lc_plan_choice {
 	size_t poses;
 	double positioning_mm; /* predicted RMS positioning error, worst plane */
 	double robot_s;        /* predicted robot time */
-	double best_mm;        /* the row's error before its steps were shortened */
+	double rms_mm;         /* predicted positioning error, RMS over the planes */
+	double best_mm;        /* the row's worst plane before its steps were shortened */
+	double best_rms_mm;    /* and its RMS over the planes */
 	int shortened;         /* 1: steps shortened to plan.target_mm */
 	lc_plan_shape shape;   /* what lc_plan_build_choice builds */
 } lc_plan_choice;
 int lc_plan_tradeoff(const lc_config *cfg, lc_plan_choice *rows, size_t cap, size_t *n, lc_diag *diag);
-/* The row of least robot time whose positioning error is at most target_mm,
- * among known[0..n_known-1] (lc_plan_tradeoff's rows for cfg) or, known
- * NULL, lc_plan_tradeoff's; LC_EINVAL naming the best reachable error and the
- * keys to change if none. */
+/* The row of least robot time that reaches target_mm (as above; the first
+ * row is the config's plan), among known[0..n_known-1] (lc_plan_tradeoff's
+ * rows for cfg) or, known NULL, lc_plan_tradeoff's; LC_EINVAL naming the
+ * best reachable error and the keys to change if none. */
 int lc_plan_choose_target(const lc_config *cfg, double target_mm, const lc_plan_choice *known, size_t n_known,
 			  lc_plan_choice *chosen, lc_diag *diag);
 void lc_plan_tradeoff_print(FILE *out, const lc_plan_choice *rows, size_t n);

@@ -50,9 +50,24 @@ int lc_plan_build_choice(const lc_config *cfg, const lc_plan_choice *choice, lc_
 	return rc == LC_EDEGENERATE ? LC_EINVAL : rc;
 }
 
+/* The RMS over the planes a row may predict at target_mm: the config's plan
+ * (the first row, before shortening) scaled to the target, so that at that
+ * plan's own error a row is no worse than it on average either. */
+static double rms_bound(const lc_plan_choice *first, double target)
+{
+	return first->best_mm > 0 && isfinite(first->best_rms_mm) ? target * first->best_rms_mm / first->best_mm : INFINITY;
+}
+
+static int reaches(const lc_plan_choice *r, const lc_plan_choice *first, double target)
+{
+	return r->positioning_mm <= target && r->rms_mm <= rms_bound(first, target) * (1 + 1e-12);
+}
+
 /* Row (g, d, k) of cfg as the run builds it: optimised or the default shape,
- * then, with a target it beats, shortened to it. > 0: not a choice. */
-static int build_row(const lc_config *c, const lc_noise_model *nm, double target, lc_plan_choice *r, lc_diag *diag)
+ * then, with a target it beats, shortened to it. first: the config's plan's
+ * row (r itself for the first). */
+static int build_row(const lc_config *c, const lc_noise_model *nm, double target, const lc_plan_choice *first,
+		     lc_plan_choice *r, lc_diag *diag)
 {
 	lc_plan plan = { 0 };
 	lc_prediction pred;
@@ -70,10 +85,11 @@ static int build_row(const lc_config *c, const lc_noise_model *nm, double target
 		return rc;
 	}
 	r->best_mm = r->positioning_mm = lc_prediction_worst_mm(&pred);
+	r->best_rms_mm = r->rms_mm = lc_prediction_rms_mm(&pred);
 	/* a fixed plan.step_mm without plan.optimise is the config's to keep */
 	if (target > 0 && r->best_mm < target && (c->plan.optimise || !(c->plan.step_mm > 0))) {
 		lc_plan_shape sh = r->shape;
-		rc = lc_plan_shorten(c, nm, target, &sh, &pred, diag);
+		rc = lc_plan_shorten(c, nm, target, rms_bound(first, target), &sh, &pred, diag);
 		if (rc < 0) {
 			lc_plan_free(&plan);
 			return rc;
@@ -82,6 +98,7 @@ static int build_row(const lc_config *c, const lc_noise_model *nm, double target
 			r->shape = sh;
 			r->shortened = 1;
 			r->positioning_mm = lc_prediction_worst_mm(&pred);
+			r->rms_mm = lc_prediction_rms_mm(&pred);
 			rc = lc_plan_from_shape(c, &sh, &plan, diag);
 			if (rc < 0) {
 				lc_plan_free(&plan);
@@ -135,7 +152,7 @@ int lc_plan_tradeoff(const lc_config *cfg, lc_plan_choice *rows, size_t cap, siz
 			r->directions = D;
 			r->steps = k;
 			lc_diag why = { "" };
-			int rc = build_row(&c, &nm, target, r, &why);
+			int rc = build_row(&c, &nm, target, *n ? &rows[0] : r, r, &why);
 			if (rc == LC_ENOMEM)
 				return lc_fail(diag, rc, "%s", why.msg);
 			if (rc < 0) {
@@ -162,7 +179,7 @@ int lc_plan_choose_target(const lc_config *cfg, double target_mm, const lc_plan_
 	}
 	const lc_plan_choice *best = NULL, *closest = NULL;
 	for (size_t i = 0; i < n; i++) {
-		if (rows[i].positioning_mm <= target_mm && (!best || rows[i].robot_s < best->robot_s))
+		if (reaches(&rows[i], &rows[0], target_mm) && (!best || rows[i].robot_s < best->robot_s))
 			best = &rows[i];
 		if (!closest || rows[i].best_mm < closest->best_mm)
 			closest = &rows[i];
@@ -170,10 +187,12 @@ int lc_plan_choose_target(const lc_config *cfg, double target_mm, const lc_plan_
 	if (!best)
 		return lc_fail(diag, LC_EINVAL,
 			       "plan.target_mm %g: no plan of up to %d groups x %d steps and no more poses reaches it "
-			       "(the best predicts %.4f mm with %zu poses); raise plan.groups or plan.steps, set "
+			       "(the best predicts %.4f mm with %zu poses, worst plane; reaching it is also an RMS over "
+			       "the planes of %.4f mm or better); raise plan.groups or plan.steps, set "
 			       "plan.optimise: true, or raise plan.target_mm",
 			       target_mm, cfg->plan.groups + TRADEOFF_MORE_GROUPS, cfg->plan.steps,
-			       closest ? closest->best_mm : NAN, closest ? closest->poses : 0);
+			       closest ? closest->best_mm : NAN, closest ? closest->poses : 0,
+			       n ? rms_bound(&rows[0], target_mm) : NAN);
 	*chosen = *best;
 	return 0;
 }
@@ -182,7 +201,8 @@ void lc_plan_tradeoff_print(FILE *out, const lc_plan_choice *rows, size_t n)
 {
 	fprintf(out, "# accuracy per minute: the plan and plans of no more poses with other numbers of orientations "
 		     "or steps\n");
-	fprintf(out, "#   groups x directions x steps  poses  positioning_mm (worst plane)  robot_s  step_mm\n");
+	fprintf(out, "#   groups x directions x steps  poses  positioning_mm (worst plane)  robot_s  step_mm  rms_mm (over "
+		     "the planes)\n");
 	for (size_t i = 0; i < n; i++) {
 		/* dominated: another is no slower and no less accurate */
 		int dominated = 0;
@@ -190,12 +210,13 @@ void lc_plan_tradeoff_print(FILE *out, const lc_plan_choice *rows, size_t n)
 			dominated = j != i && rows[j].robot_s <= rows[i].robot_s &&
 				    rows[j].positioning_mm <= rows[i].positioning_mm &&
 				    (rows[j].robot_s < rows[i].robot_s || rows[j].positioning_mm < rows[i].positioning_mm);
-		fprintf(out, "#   %6d x %d x %d %19zu  %14.4f %20.0f %8.1f", rows[i].groups, rows[i].directions,
-			rows[i].steps, rows[i].poses, rows[i].positioning_mm, rows[i].robot_s, rows[i].shape.step_mm);
+		fprintf(out, "#   %6d x %d x %d %19zu  %14.4f %20.0f %8.1f %8.4f", rows[i].groups, rows[i].directions,
+			rows[i].steps, rows[i].poses, rows[i].positioning_mm, rows[i].robot_s, rows[i].shape.step_mm,
+			rows[i].rms_mm);
 		if (rows[i].shortened)
 			fprintf(out, "  (steps shortened to the target from %.4f mm)", rows[i].best_mm);
 		fprintf(out, "%s\n", dominated ? "" : "  (best for its time)");
 	}
-	fprintf(out, "# plan.target_mm: MM runs the shortest of these that predicts MM or better, its steps as short as "
-		     "still predict MM\n");
+	fprintf(out, "# plan.target_mm: MM runs the shortest of these that predicts MM or better on its worst plane and, "
+		     "over the planes, no worse than the first row scaled to MM; its steps as short as still do\n");
 }

@@ -2,8 +2,9 @@
  * that predicts better than the target has its steps shortened to the
  * shortest that still predicts it (verified, every pose in the envelope,
  * less travel); a plan that does not predict it is left alone; the choice
- * among rows is the least robot time that reaches the target, and a target
- * none reaches is refused naming the best. */
+ * among rows is the least robot time that reaches the target (its worst
+ * plane, and over the planes no worse than the config's plan scaled to it),
+ * and a target none reaches is refused naming the best. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -43,7 +44,7 @@ static void test_shorten(void **state)
 	/* a target the plan beats by 15 %: shorter steps, the target met */
 	lc_plan_shape s1 = sh;
 	lc_prediction pr;
-	assert_int_equal(lc_plan_shorten(&cfg, &nm, 1.15 * w0, &s1, &pr, NULL), 1);
+	assert_int_equal(lc_plan_shorten(&cfg, &nm, 1.15 * w0, 0, &s1, &pr, NULL), 1);
 	assert_true(s1.step_mm < sh.step_mm && s1.step_mm >= 0.3 * sh.step_mm);
 	const double w1 = worst_of(&cfg, &s1, &nm, &shorter);
 	assert_true(w1 <= 1.15 * w0 && w1 > w0);
@@ -64,7 +65,7 @@ static void test_shorten(void **state)
 
 	/* a target the plan does not reach: not shortened, the shape unchanged */
 	lc_plan_shape s3 = sh;
-	assert_int_equal(lc_plan_shorten(&cfg, &nm, 0.95 * w0, &s3, NULL, NULL), 0);
+	assert_int_equal(lc_plan_shorten(&cfg, &nm, 0.95 * w0, 0, &s3, NULL, NULL), 0);
 	assert_memory_equal(&s3, &sh, sizeof sh);
 	lc_plan_free(&plan);
 	lc_plan_free(&shorter);
@@ -77,18 +78,27 @@ static void test_choose(void **state)
 	(void)state;
 	lc_config cfg;
 	assert_int_equal(lc_config_load_builtin(&cfg, NULL), 0);
-	lc_plan_choice rows[3];
+	lc_plan_choice rows[4];
 	memset(rows, 0, sizeof rows);
-	rows[0] = (lc_plan_choice){ .groups = 3, .steps = 3, .poses = 90, .positioning_mm = 0.040, .robot_s = 60, .best_mm = 0.030 };
-	rows[1] = (lc_plan_choice){ .groups = 4, .steps = 1, .poses = 48, .positioning_mm = 0.049, .robot_s = 44, .best_mm = 0.043 };
-	rows[2] = (lc_plan_choice){ .groups = 2, .steps = 1, .poses = 24, .positioning_mm = 0.120, .robot_s = 27, .best_mm = 0.120 };
+	/* the config's plan first: its RMS over the planes 0.9 of its worst plane */
+	rows[0] = (lc_plan_choice){ .groups = 3, .steps = 3, .poses = 90, .positioning_mm = 0.040, .rms_mm = 0.036,
+				    .robot_s = 60, .best_mm = 0.030, .best_rms_mm = 0.027 };
+	rows[1] = (lc_plan_choice){ .groups = 4, .steps = 1, .poses = 48, .positioning_mm = 0.049, .rms_mm = 0.044,
+				    .robot_s = 44, .best_mm = 0.043, .best_rms_mm = 0.038 };
+	rows[2] = (lc_plan_choice){ .groups = 2, .steps = 1, .poses = 24, .positioning_mm = 0.120, .rms_mm = 0.110,
+				    .robot_s = 27, .best_mm = 0.120, .best_rms_mm = 0.110 };
+	/* faster, its worst plane within 0.05 but its planes on average not */
+	rows[3] = (lc_plan_choice){ .groups = 5, .steps = 1, .poses = 60, .positioning_mm = 0.048, .rms_mm = 0.047,
+				    .robot_s = 40, .best_mm = 0.048, .best_rms_mm = 0.047 };
 	lc_plan_choice pick;
-	assert_int_equal(lc_plan_choose_target(&cfg, 0.05, rows, 3, &pick, NULL), 0);
+	assert_int_equal(lc_plan_choose_target(&cfg, 0.05, rows, 4, &pick, NULL), 0);
 	assert_int_equal(pick.groups, 4); /* the least time that reaches it, not the fewest poses */
-	assert_int_equal(lc_plan_choose_target(&cfg, 0.045, rows, 3, &pick, NULL), 0);
+	assert_int_equal(lc_plan_choose_target(&cfg, 0.045, rows, 4, &pick, NULL), 0);
 	assert_int_equal(pick.groups, 3);
+	assert_int_equal(lc_plan_choose_target(&cfg, 0.06, rows, 4, &pick, NULL), 0);
+	assert_int_equal(pick.groups, 5); /* at 0.06 its 0.047 is within 0.9 x 0.06 */
 	lc_diag d = { "" };
-	assert_int_equal(lc_plan_choose_target(&cfg, 0.01, rows, 3, &pick, &d), LC_EINVAL);
+	assert_int_equal(lc_plan_choose_target(&cfg, 0.01, rows, 4, &pick, &d), LC_EINVAL);
 	assert_non_null(strstr(d.msg, "the best predicts 0.0300 mm with 90 poses"));
 	lc_config_free(&cfg);
 }
