@@ -205,10 +205,16 @@ int main(void)
 		return 1;
 	}
 	lc_plan_robot_time(&ord, &mm, &rt_order);
-	lc_noise_model nm_plan; /* the noise --plan and plan.target_mm assume */
-	lc_noise_model_from_config(&cfg, &nm_plan);
-	const double worst_def = worst_predicted(&def, &cfg, &nm_plan);
+	/* the target plan chosen for the noise it is measured with: a config
+	 * stating no hand accuracy would have --plan assume a typical arm's
+	 * (lc_noise_model_from_config), so an exact hand is stated as a
+	 * negligible one */
 	lc_config ct = cfg;
+	ct.solver.hand_sigma_mm = nm.hand_sigma_mm > 0 ? nm.hand_sigma_mm : 1e-4;
+	ct.solver.hand_sigma_deg = nm.hand_sigma_deg > 0 ? nm.hand_sigma_deg : 1e-5;
+	lc_noise_model nm_plan; /* the noise plan.target_mm assumes */
+	lc_noise_model_from_config(&ct, &nm_plan);
+	const double worst_def = worst_predicted(&def, &ct, &nm_plan);
 	ct.plan.optimise = 1;
 	ct.plan.target_mm = worst_def;
 	if (lc_plan_build_predicted(&ct, &shortest, &ps, &diag) < 0) {
