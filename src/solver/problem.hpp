@@ -63,6 +63,10 @@ struct RefineOptions {
 	// Levenberg-Marquardt's first trust region: small for a rough start, large
 	// (nearly Gauss-Newton) when the start is already close.
 	double initial_trust_region_radius = 1e4;
+	// Stop when an iteration lowers the cost by less than this fraction of
+	// it. The test rounds need the fit only to well under its own noise, not
+	// to the last digit (solve.cpp).
+	double function_tolerance = 1e-12;
 	// Errors-in-variables refinement (refine.cpp, sample_cost.cpp): one
 	// correction of each sample's hand pose (3 rotations in the flange frame,
 	// 3 translations in the base) with a Gaussian prior of these sigmas, and

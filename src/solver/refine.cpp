@@ -410,6 +410,8 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 	// one has its noise model given (pixel sigma, hand sigmas).
 	const double dof = (double)m - tangent_dim;
 	const double var_factor = weighted ? 1 : dof > 0 ? 2 * sum.final_cost / dof : kNaN;
+	const auto tc0 = std::chrono::steady_clock::now();
+	LC_LOG(LC_LOG_DEBUG, "refine: %d iterations, %d jacobians, %.4f s solve (%.4f s linear, %.4f s jacobian, %.4f s residual)", out->iterations, sum.num_jacobian_evaluations, sum.total_time_in_seconds, sum.linear_solver_time_in_seconds, sum.jacobian_evaluation_time_in_seconds, sum.residual_evaluation_time_in_seconds);
 	if (opt.compute_covariance && out->converged &&
 	    !covariance(problem, P, used, var_factor, eiv, opt.threads, pb.width, pb.height, &out->sigma,
 			&out->positioning_mm)) {
@@ -417,6 +419,8 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 		out->positioning_mm.fill(kNaN);
 		LC_LOG(LC_LOG_WARN, "refine: covariance rank deficient; sigmas not available");
 	}
+	if (opt.compute_covariance)
+		LC_LOG(LC_LOG_DEBUG, "refine: covariance %.4f s", std::chrono::duration<double>(std::chrono::steady_clock::now() - tc0).count());
 	return 0;
 }
 

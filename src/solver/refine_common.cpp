@@ -51,7 +51,7 @@ bool run_refinement(ceres::Problem *pr, const RefineOptions &opt, ceres::LinearS
 	}
 	so.max_num_iterations = opt.max_iterations;
 	so.initial_trust_region_radius = opt.initial_trust_region_radius;
-	so.function_tolerance = 1e-12;
+	so.function_tolerance = opt.function_tolerance;
 	so.parameter_tolerance = 1e-12;
 	so.gradient_tolerance = 1e-14;
 	so.num_threads = std::max(1, opt.threads);

@@ -190,6 +190,16 @@ std::vector<char> lmeds(const std::vector<Line> &L, size_t k, Fit fit, Resid res
 		const double med = median_of(r);
 		if (med < best)
 			best = med, best_r = r;
+		// A model that puts every stripe within the floor makes all of them
+		// the consensus refitted and tested below, which is what the full
+		// search ends with on a clean group: stop (on clean data usually at
+		// the first subset; all 120 cost ~0.07 s on a 210-pose dataset). A
+		// group with a stripe off by more than the floor still gets the
+		// whole search.
+		if (*std::max_element(r.begin(), r.end()) <= kFloorPx) {
+			best = med, best_r = r;
+			break;
+		}
 	}
 	if (best_r.empty())
 		return flag;
