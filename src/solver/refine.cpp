@@ -411,7 +411,9 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 	const double dof = (double)m - tangent_dim;
 	const double var_factor = weighted ? 1 : dof > 0 ? 2 * sum.final_cost / dof : kNaN;
 	const auto tc0 = std::chrono::steady_clock::now();
-	LC_LOG(LC_LOG_DEBUG, "refine: %d iterations, %d jacobians, %.4f s solve (%.4f s linear, %.4f s jacobian, %.4f s residual)", out->iterations, sum.num_jacobian_evaluations, sum.total_time_in_seconds, sum.linear_solver_time_in_seconds, sum.jacobian_evaluation_time_in_seconds, sum.residual_evaluation_time_in_seconds);
+	LC_LOG(LC_LOG_DEBUG, "refine: %d iterations, %d Jacobians, %.4f s (%.4f s linear solver, %.4f s Jacobians)",
+	       out->iterations, sum.num_jacobian_evaluations, sum.total_time_in_seconds, sum.linear_solver_time_in_seconds,
+	       sum.jacobian_evaluation_time_in_seconds);
 	if (opt.compute_covariance && out->converged &&
 	    !covariance(problem, P, used, var_factor, eiv, opt.threads, pb.width, pb.height, &out->sigma,
 			&out->positioning_mm)) {
@@ -420,7 +422,8 @@ int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, Re
 		LC_LOG(LC_LOG_WARN, "refine: covariance rank deficient; sigmas not available");
 	}
 	if (opt.compute_covariance)
-		LC_LOG(LC_LOG_DEBUG, "refine: covariance %.4f s", std::chrono::duration<double>(std::chrono::steady_clock::now() - tc0).count());
+		LC_LOG(LC_LOG_DEBUG, "refine: covariance %.4f s",
+		       std::chrono::duration<double>(std::chrono::steady_clock::now() - tc0).count());
 	return 0;
 }
 
