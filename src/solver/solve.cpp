@@ -694,9 +694,9 @@ int solve(lc_solver *s, lc_solution *out)
 		ro.max_iterations = 50;
 		// each refit starts from the last, already close: nearly Gauss-Newton
 		// steps, and a stop once a step lowers the cost by under 1e-7 of it
-		// (a cost change of ~0.006 of the ~60,000 of a 210 x 40-point fit,
-		// a parameter change far below its sigma: the tests and the noise
-		// estimate cannot tell it from the converged fit)
+		// (under 0.0005 of the ~5,000 of a 210 x 40-point fit, in units of
+		// the noise: a parameter change far below its sigma, which the tests
+		// and the noise estimate cannot tell from the converged fit)
 		ro.initial_trust_region_radius = 1e8;
 		ro.function_tolerance = 1e-7;
 		ro.compute_covariance = false;
