@@ -818,11 +818,36 @@ static void fit_prepare(fine *f, int i, double pred, double radius, fitres *r)
 	if (kpk < 0)
 		return;
 	float peak = 0.25f * best;
+	int E0 = 12;
+	if (f->sat_fill && f->psat[kpk - f->base]) {
+		/* the peak is in a clipped run of a laser signal plane: a wide
+		 * stripe on a bright board clips over tens of px, more than the
+		 * search window holds, and a run with no unclipped sample beside
+		 * it still reads as the flag far above the profile. Load the whole
+		 * run (up to PROF_EXT either side), start from its middle, and take
+		 * the peak at the level where it clips. Off the grey path. */
+		int a = kpk, b = kpk;
+		for (int e = 12;; e += 12) {
+			load_range(f, i, kpk - e, kpk + e);
+			while (a - 1 >= f->L && f->psat[a - 1 - f->base])
+				a--;
+			while (b + 1 <= f->H && f->psat[b + 1 - f->base])
+				b++;
+			if ((a > f->L && b < f->H) || e >= PROF_EXT)
+				break;
+		}
+		kpk = (a + b) / 2;
+		if (kpk - 1 < f->L || kpk + 1 > f->H)
+			return;
+		peak = 0.25f * (p[kpk - 1] + 2 * p[kpk] + p[kpk + 1]);
+		E0 = (b - a) / 2 + 12;
+		E0 = E0 < PROF_EXT ? E0 : PROF_EXT;
+	}
 	/* baseline (minimum of the smoothed profile within +-E of the peak) and
 	 * half-maximum crossings; E grows when the profile turns out wider */
 	double yl = -1, yr = -1;
 	int L = 0, H = 0;
-	for (int E = 12, round = 0; round < 4; round++) {
+	for (int E = E0, round = 0; round < 4; round++) {
 		load_range(f, i, kpk - E, kpk + E);
 		L = f->L > kpk - E ? f->L : kpk - E;
 		H = f->H < kpk + E ? f->H : kpk + E;
