@@ -93,6 +93,8 @@ struct lc_stripe_detector {
 	float *saved;          /* candidate scores while a chain's are masked */
 	size_t savedcap;
 	lc_image sig;          /* the laser signal plane of a colour frame */
+	const lc_image *rgb, *rgb_bg; /* the colour frame (and its laser-off frame) of sig, while detecting */
+	int color;             /* its laser colour */
 	fitres *fits;
 	size_t fcap;
 	float *prof;
@@ -595,7 +597,54 @@ typedef struct fine {
 	float pnoise;          /* pixel noise sigma from the coarse stage's estimate */
 	int sat_fill;          /* clipped samples hold a flag above the profile (a laser signal
 				* plane): they read as the level of the profile where it clips */
+	const lc_image *rgb, *rgb_bg; /* the colour frame of a coloured laser's signal plane (else NULL) */
+	int lc, vertical;      /* the laser's channel; 1: scan lines are rows */
 } fine;
+
+/* Sum over the pixels at profile positions k0..k1 of scan line i of the
+ * colour frame (minus its laser-off frame): the laser's channel *L and the
+ * other two *O. */
+static void colour_sums(const fine *f, int i, int k0, int k1, double *L, double *O)
+{
+	*L = *O = 0;
+	for (int k = k0; k <= k1; k++) {
+		int x = f->vertical ? k : i, y = f->vertical ? i : k;
+		for (int c = 0; c < 3; c++) {
+			int v = lc_image_sample(f->rgb, x, y, c) - (f->rgb_bg ? lc_image_sample(f->rgb_bg, x, y, c) : 0);
+			if (c == f->lc)
+				*L += v;
+			else
+				*O += v;
+		}
+	}
+}
+
+/* A clipped run [pl, pr] of a coloured laser's signal plane, in a window
+ * [lo, hi]: is what rises towards it coloured like the laser? From the
+ * window's ends to the unclipped samples beside the run the laser's contrast
+ * 2 L - O1 - O2 rises; a laser lifts the other channels only by crosstalk
+ * (green 0.25 + 0.35: the contrast rises 2.3 x as much as O1 + O2, red 9 x),
+ * white light lifts all three alike (the contrast rises by the room light's
+ * tint only: 0.2-0.3 x as much as O1 + O2 in the distractor scenes). A
+ * saturated white edge, bar or board margin clips the laser's channel too
+ * and, its flag filled with the level at the clip, would look like a
+ * stripe's clipped top. 1 when laser-coloured (or nothing to tell). */
+static int clipped_run_is_laser(const fine *f, int i, int pl, int pr, int lo, int hi)
+{
+	if (!f->rgb)
+		return 1;
+	int n = 3;
+	if (pl - n < lo || pr + n > hi || lo < 0 || hi > f->NK - 1)
+		return 1;
+	double Lf[2], Of[2], Lb[2], Ob[2];
+	colour_sums(f, i, pl - n, pl - 1, &Lf[0], &Of[0]);
+	colour_sums(f, i, pr + 1, pr + n, &Lf[1], &Of[1]);
+	colour_sums(f, i, lo, lo + n - 1, &Lb[0], &Ob[0]);
+	colour_sums(f, i, hi - n + 1, hi, &Lb[1], &Ob[1]);
+	double dL = Lf[0] + Lf[1] - Lb[0] - Lb[1], dO = Of[0] + Of[1] - Ob[0] - Ob[1];
+	double dS = 2 * dL - dO;
+	return dS >= 0.7 * dO;
+}
 
 static void load_raw(fine *f, int i, int lo, int hi)
 {
@@ -993,6 +1042,8 @@ static void fit_solve(fine *f, int i, double g, fitres *r)
 		while (pr + 1 <= H && f->psat[pr + 1 - f->base])
 			pr++;
 		double xs = 0.5 * (pr - pl + 1);
+		if (!clipped_run_is_laser(f, i, pl, pr, L, H))
+			return; /* white light over the clip, not the laser's clipped top */
 		if (r->hw > xs) {
 			s0 = sqrt(fmax((r->hw * r->hw - xs * xs) / (2 * M_LN2), 0.25));
 			double bb = 0.5 * (p[L] + p[H]);
@@ -1435,6 +1486,12 @@ static int refine_chain(lc_stripe_detector *d, const lc_image *img, const lc_ima
 		return lc_fail(diag, LC_EINVAL, "detect: background stride differs from the image");
 	f.sat = (float)(saturation > 0 ? saturation : img->maxval);
 	f.sat_fill = img == &d->sig;
+	if (f.sat_fill && d->color != LC_LASER_WHITE) {
+		f.rgb = d->rgb;
+		f.rgb_bg = d->rgb_bg;
+		f.lc = d->color - 1;
+	}
+	f.vertical = m;
 	f.pnoise = (float)pnoise;
 	double radius = 6 + 2 * BLK * ch->resid;
 	size_t plen = (size_t)fmax(2 * (radius + PROF_EXT) + 16, 20 * SMAX + 64);
@@ -1721,7 +1778,12 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 		return detect_grey(d, img, bg, o.saturation, &o, res, diag);
 	double flag;
 	LC_TRY(lc_detect_signal_plane(img, bg, o.laser_color, o.saturation, &d->sig, &flag, diag));
-	return detect_grey(d, &d->sig, NULL, flag, &o, res, diag);
+	d->rgb = img;
+	d->rgb_bg = bg;
+	d->color = o.laser_color;
+	int rc = detect_grey(d, &d->sig, NULL, flag, &o, res, diag);
+	d->rgb = d->rgb_bg = NULL;
+	return rc;
 }
 
 int lc_stripe_detect_once(const lc_image *img, const lc_stripe_opts *opts, lc_stripe_result *res,
