@@ -621,29 +621,31 @@ static void colour_sums(const fine *f, int i, int k0, int k1, double *L, double 
 
 /* A clipped run [pl, pr] of a coloured laser's signal plane, in a window
  * [lo, hi]: is what rises towards it coloured like the laser? From the
- * window's ends to the unclipped samples beside the run the laser's contrast
- * 2 L - O1 - O2 rises; a laser lifts the other channels only by crosstalk
- * (green 0.25 + 0.35: the contrast rises 2.3 x as much as O1 + O2, red 9 x),
+ * window's ends to the unclipped flank beside the run (samples 2-4 out:
+ * a JPEG's half-resolution chroma whitens the one next to the clip) the
+ * laser's contrast 2 L - O1 - O2 rises; a laser lifts the other channels
+ * only by crosstalk (green 0.25 + 0.35: the contrast rises 2.3 x as much as
+ * O1 + O2, red 9 x; measured >= 1.2, in JPEG >= 0.37, 5th percentile 0.54),
  * white light lifts all three alike (the contrast rises by the room light's
- * tint only: 0.2-0.3 x as much as O1 + O2 in the distractor scenes). A
- * saturated white edge, bar or board margin clips the laser's channel too
- * and, its flag filled with the level at the clip, would look like a
- * stripe's clipped top. 1 when laser-coloured (or nothing to tell). */
+ * tint only: 0.2-0.3 x as much as O1 + O2, measured <= 0.29). A saturated
+ * white edge, bar or board margin clips the laser's channel too and, its
+ * flag filled with the level at the clip, would look like a stripe's
+ * clipped top. 1 when laser-coloured (or nothing to tell). */
 static int clipped_run_is_laser(const fine *f, int i, int pl, int pr, int lo, int hi)
 {
 	if (!f->rgb)
 		return 1;
 	int n = 3;
-	if (pl - n < lo || pr + n > hi || lo < 0 || hi > f->NK - 1)
+	if (pl - n - 1 < lo || pr + n + 1 > hi || lo < 0 || hi > f->NK - 1)
 		return 1;
 	double Lf[2], Of[2], Lb[2], Ob[2];
-	colour_sums(f, i, pl - n, pl - 1, &Lf[0], &Of[0]);
-	colour_sums(f, i, pr + 1, pr + n, &Lf[1], &Of[1]);
+	colour_sums(f, i, pl - n - 1, pl - 2, &Lf[0], &Of[0]);
+	colour_sums(f, i, pr + 2, pr + n + 1, &Lf[1], &Of[1]);
 	colour_sums(f, i, lo, lo + n - 1, &Lb[0], &Ob[0]);
 	colour_sums(f, i, hi - n + 1, hi, &Lb[1], &Ob[1]);
 	double dL = Lf[0] + Lf[1] - Lb[0] - Lb[1], dO = Of[0] + Of[1] - Ob[0] - Ob[1];
 	double dS = 2 * dL - dO;
-	return dS >= 0.7 * dO;
+	return dS >= 0.45 * dO;
 }
 
 static void load_raw(fine *f, int i, int lo, int hi)

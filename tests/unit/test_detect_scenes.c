@@ -151,7 +151,10 @@ static void test_colour_against_white_light(void **state)
 		print_message("  %s laser, white lamp 2x: n %ld far %ld coverage %.2f rms %.4f ambiguous %d\n",
 			      lc_laser_color_name(colour), e.n, e.far, e.coverage, e.rms, res.ambiguous);
 		assert_int_equal(e.far, 0);
-		assert_true(e.coverage > 0.8);
+		/* 0.80-0.81 for red: where it crosses the lamp the red channel clips
+		 * under white light, and a clipped run that white light lifts is
+		 * not taken for the laser's (4 columns) */
+		assert_true(e.coverage > 0.78);
 		assert_false(res.ambiguous);
 		/* white (the channels' sum): the lamp is the stronger ridge; said so */
 		opts.laser_color = LC_LASER_WHITE;
