@@ -27,7 +27,9 @@
  * 2. Fine, only in a band around that curve: per image column (stripe
  *    closer to horizontal) or row, the peak near the prediction, initial
  *    centre and width from the half-maximum crossings (from the plateau for a
- *    clipped top), the background slope on the flanks (median-smoothed along
+ *    clipped top: the whole clipped run is loaded first, and in a coloured
+ *    laser's signal plane a run is the laser's only when what rises towards
+ *    it is laser-coloured, not white light over the clip), the background slope on the flanks (median-smoothed along
  *    the stripe and removed), then a Gaussian least-squares fit
  *    (Levenberg-Marquardt; background, amplitude, centre, width; clipped
  *    samples >= saturation left out). This is the maximum-likelihood centre
