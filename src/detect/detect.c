@@ -93,6 +93,8 @@ struct lc_stripe_detector {
 	float *saved;          /* candidate scores while a chain's are masked */
 	size_t savedcap;
 	lc_image sig;          /* the laser signal plane of a colour frame */
+	const lc_image *rgb, *rgb_bg; /* the colour frame (and its laser-off frame) of sig, while detecting */
+	int color;             /* its laser colour */
 	fitres *fits;
 	size_t fcap;
 	float *prof;
@@ -595,7 +597,56 @@ typedef struct fine {
 	float pnoise;          /* pixel noise sigma from the coarse stage's estimate */
 	int sat_fill;          /* clipped samples hold a flag above the profile (a laser signal
 				* plane): they read as the level of the profile where it clips */
+	const lc_image *rgb, *rgb_bg; /* the colour frame of a coloured laser's signal plane (else NULL) */
+	int lc, vertical;      /* the laser's channel; 1: scan lines are rows */
 } fine;
+
+/* Sum over the pixels at profile positions k0..k1 of scan line i of the
+ * colour frame (minus its laser-off frame): the laser's channel *L and the
+ * other two *O. */
+static void colour_sums(const fine *f, int i, int k0, int k1, double *L, double *O)
+{
+	*L = *O = 0;
+	for (int k = k0; k <= k1; k++) {
+		int x = f->vertical ? k : i, y = f->vertical ? i : k;
+		for (int c = 0; c < 3; c++) {
+			int v = lc_image_sample(f->rgb, x, y, c) - (f->rgb_bg ? lc_image_sample(f->rgb_bg, x, y, c) : 0);
+			if (c == f->lc)
+				*L += v;
+			else
+				*O += v;
+		}
+	}
+}
+
+/* A clipped run [pl, pr] of a coloured laser's signal plane, in a window
+ * [lo, hi]: is what rises towards it coloured like the laser? From the
+ * window's ends to the unclipped flank beside the run (samples 2-4 out:
+ * a JPEG's half-resolution chroma whitens the one next to the clip) the
+ * laser's contrast 2 L - O1 - O2 rises; a laser lifts the other channels
+ * only by crosstalk (green 0.25 + 0.35: the contrast rises 2.3 x as much as
+ * O1 + O2, red 9 x; measured >= 1.2, in JPEG >= 0.37, 5th percentile 0.54),
+ * white light lifts all three alike (the contrast rises by the room light's
+ * tint only: 0.2-0.3 x as much as O1 + O2, measured <= 0.29). A saturated
+ * white edge, bar or board margin clips the laser's channel too and, its
+ * flag filled with the level at the clip, would look like a stripe's
+ * clipped top. 1 when laser-coloured (or nothing to tell). */
+static int clipped_run_is_laser(const fine *f, int i, int pl, int pr, int lo, int hi)
+{
+	if (!f->rgb)
+		return 1;
+	int n = 3;
+	if (pl - n - 1 < lo || pr + n + 1 > hi || lo < 0 || hi > f->NK - 1)
+		return 1;
+	double Lf[2], Of[2], Lb[2], Ob[2];
+	colour_sums(f, i, pl - n - 1, pl - 2, &Lf[0], &Of[0]);
+	colour_sums(f, i, pr + 2, pr + n + 1, &Lf[1], &Of[1]);
+	colour_sums(f, i, lo, lo + n - 1, &Lb[0], &Ob[0]);
+	colour_sums(f, i, hi - n + 1, hi, &Lb[1], &Ob[1]);
+	double dL = Lf[0] + Lf[1] - Lb[0] - Lb[1], dO = Of[0] + Of[1] - Ob[0] - Ob[1];
+	double dS = 2 * dL - dO;
+	return dS >= 0.45 * dO;
+}
 
 static void load_raw(fine *f, int i, int lo, int hi)
 {
@@ -818,11 +869,36 @@ static void fit_prepare(fine *f, int i, double pred, double radius, fitres *r)
 	if (kpk < 0)
 		return;
 	float peak = 0.25f * best;
+	int E0 = 12;
+	if (f->sat_fill && f->psat[kpk - f->base]) {
+		/* the peak is in a clipped run of a laser signal plane: a wide
+		 * stripe on a bright board clips over tens of px, more than the
+		 * search window holds, and a run with no unclipped sample beside
+		 * it still reads as the flag far above the profile. Load the whole
+		 * run (up to PROF_EXT either side), start from its middle, and take
+		 * the peak at the level where it clips. Off the grey path. */
+		int a = kpk, b = kpk;
+		for (int e = 12;; e += 12) {
+			load_range(f, i, kpk - e, kpk + e);
+			while (a - 1 >= f->L && f->psat[a - 1 - f->base])
+				a--;
+			while (b + 1 <= f->H && f->psat[b + 1 - f->base])
+				b++;
+			if ((a > f->L && b < f->H) || e >= PROF_EXT)
+				break;
+		}
+		kpk = (a + b) / 2;
+		if (kpk - 1 < f->L || kpk + 1 > f->H)
+			return;
+		peak = 0.25f * (p[kpk - 1] + 2 * p[kpk] + p[kpk + 1]);
+		E0 = (b - a) / 2 + 12;
+		E0 = E0 < PROF_EXT ? E0 : PROF_EXT;
+	}
 	/* baseline (minimum of the smoothed profile within +-E of the peak) and
 	 * half-maximum crossings; E grows when the profile turns out wider */
 	double yl = -1, yr = -1;
 	int L = 0, H = 0;
-	for (int E = 12, round = 0; round < 4; round++) {
+	for (int E = E0, round = 0; round < 4; round++) {
 		load_range(f, i, kpk - E, kpk + E);
 		L = f->L > kpk - E ? f->L : kpk - E;
 		H = f->H < kpk + E ? f->H : kpk + E;
@@ -968,6 +1044,8 @@ static void fit_solve(fine *f, int i, double g, fitres *r)
 		while (pr + 1 <= H && f->psat[pr + 1 - f->base])
 			pr++;
 		double xs = 0.5 * (pr - pl + 1);
+		if (!clipped_run_is_laser(f, i, pl, pr, L, H))
+			return; /* white light over the clip, not the laser's clipped top */
 		if (r->hw > xs) {
 			s0 = sqrt(fmax((r->hw * r->hw - xs * xs) / (2 * M_LN2), 0.25));
 			double bb = 0.5 * (p[L] + p[H]);
@@ -1410,6 +1488,12 @@ static int refine_chain(lc_stripe_detector *d, const lc_image *img, const lc_ima
 		return lc_fail(diag, LC_EINVAL, "detect: background stride differs from the image");
 	f.sat = (float)(saturation > 0 ? saturation : img->maxval);
 	f.sat_fill = img == &d->sig;
+	if (f.sat_fill && d->color != LC_LASER_WHITE) {
+		f.rgb = d->rgb;
+		f.rgb_bg = d->rgb_bg;
+		f.lc = d->color - 1;
+	}
+	f.vertical = m;
 	f.pnoise = (float)pnoise;
 	double radius = 6 + 2 * BLK * ch->resid;
 	size_t plen = (size_t)fmax(2 * (radius + PROF_EXT) + 16, 20 * SMAX + 64);
@@ -1696,7 +1780,12 @@ int lc_stripe_detect(lc_stripe_detector *d, const lc_image *img, const lc_stripe
 		return detect_grey(d, img, bg, o.saturation, &o, res, diag);
 	double flag;
 	LC_TRY(lc_detect_signal_plane(img, bg, o.laser_color, o.saturation, &d->sig, &flag, diag));
-	return detect_grey(d, &d->sig, NULL, flag, &o, res, diag);
+	d->rgb = img;
+	d->rgb_bg = bg;
+	d->color = o.laser_color;
+	int rc = detect_grey(d, &d->sig, NULL, flag, &o, res, diag);
+	d->rgb = d->rgb_bg = NULL;
+	return rc;
 }
 
 int lc_stripe_detect_once(const lc_image *img, const lc_stripe_opts *opts, lc_stripe_result *res,
