@@ -25,6 +25,13 @@ struct PointClosedFormOptions {
 	// Constrained variant: principal point at the image centre, zero skew,
 	// fu = fv; (R_BC, f) from a small nonlinear fit.
 	bool constrained = false;
+	// Constrained with the focal length held at this value (pixels), for the
+	// start's focal sweep; 0 = fitted.
+	double focal_px = 0;
+	// Each orientation's spot map from the pooled rank-2 fit (a homography of
+	// the translation across the beam, the beam shared by every orientation)
+	// instead of its own DLT.
+	bool pooled = true;
 	// Radial correction of the spots before the closed form, pixel units
 	// about the image centre (as ClosedFormOptions::c1, c2).
 	double c1 = 0, c2 = 0;
@@ -49,8 +56,10 @@ int point_estimate_distortion(const Problem &pb, double *c1, double *c2, std::st
 // with the errors-in-variables hand-pose blocks and the weighting of
 // RefineOptions (max_points_per_sample is not used). out->rms_px is the RMS
 // spot residual per image axis.
+// hold_centre: skew, u0 and v0 held at the start's values (the first stage
+// of the start's refinement, as the constrained closed form's).
 int point_refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, RefineResult *out,
-		 std::string *err);
+		 std::string *err, bool hold_centre = false);
 
 // lc_solver_solve for a point laser (src/solver/point_solve.cpp).
 int point_solve(lc_solver *s, lc_solution *out);

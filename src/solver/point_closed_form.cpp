@@ -7,10 +7,15 @@
 //  1. per group, x ~ M [dt; 1] by DLT (6 or more poses whose translations
 //     span space); the null vector of M's 3 x 3 block is the beam D_m;
 //  2. the laser direction in the hand frame, d_E ~ R_m^T D_m, averaged;
+//     then pooled (step 2b): with D_m = R_m d_E, each group's spots are a
+//     homography of the translation across the beam (8 numbers a group, not
+//     11), d_E the one that fits all groups best, and M_m rebuilt from its
+//     homography with rank 2 (the DLT alone overfits 10 noisy spots);
 //  3. G = R_BC K^-1 and one scale per group from b^T (G M - mu I) = 0 for the
 //     two b orthogonal to D_m = R_m d_E (6 rows per group, 4 independent):
 //     a null space, then K and R_BC by RQ; or, constrained, K = [f 0 cx; 0 f
-//     cy; 0 0 1] and a nonlinear fit of (R_BC, f) with the scales eliminated;
+//     cy; 0 0 1] and a nonlinear fit of (R_BC, f) with the scales eliminated
+//     (or of R_BC alone with f given: the start's focal sweep);
 //  4. with G known, G M = mu [P | X0 - t_BC]: mu = trace(G M_3x3) / 2 (P has
 //     eigenvalues 1, 1, 0) and c = X0 - t_BC per group; X0 is the spot of the
 //     pose (R_m, mean t), X0 = R_m p_E + t + lambda D_m: linear least squares
@@ -61,6 +66,8 @@ struct PGroup {
 	std::vector<Vector2d> x;           // spot, normalised pixels
 	Mat34 M;                           // x ~ M [dt; 1], |M_3x3|_F = 1
 	Vector3d D;                        // beam direction in the base (unit), R d_E after step 2
+	Vector3d D_affine;                 // the beam from the group's affine fit
+	bool dlt_rank2 = true;             // the DLT's 3 x 3 block has rank 2 (its null vector is a beam)
 };
 
 struct PData {
@@ -186,7 +193,7 @@ int build_groups(const Problem &pb, const PointClosedFormOptions &opt, PData *D,
 
 // ---------------------------------------------------------------- step 1 ---
 
-int group_dlt(PGroup *g, std::string *err)
+int group_dlt(PGroup *g, bool pooled, std::string *err)
 {
 	const size_t K = g->x.size();
 	// per-group normalisation of the spots and of the translations
@@ -230,22 +237,40 @@ int group_dlt(PGroup *g, std::string *err)
 	M /= M.leftCols<3>().norm();
 	g->M = M;
 	Eigen::JacobiSVD<Matrix3d> s3(M.leftCols<3>(), Eigen::ComputeFullV);
-	if (!(s3.singularValues()(1) > 1e-6 * s3.singularValues()(0))) {
+	g->D = s3.matrixV().col(2);
+	g->dlt_rank2 = s3.singularValues()(1) > 1e-6 * s3.singularValues()(0);
+	if (!g->dlt_rank2 && !pooled) {
 		*err = strf("plane %d group %d: the spots move along one line only (the beam grazes the plane?)",
 			    g->plane, g->id);
 		return LC_EDEGENERATE;
 	}
-	g->D = s3.matrixV().col(2);
+	// The affine fit x = A dt + b: its 2 x 3 block's null vector is the beam
+	// too (a noisy DLT's projective row can collapse its 3 x 3 block; the
+	// affine fit cannot, and starts the pooled fit in its place).
+	MatrixXd L(Eigen::Index(K), 4);
+	MatrixXd X(Eigen::Index(K), 2);
+	for (size_t i = 0; i < K; i++) {
+		L.row(Eigen::Index(i)) << g->dt[i].transpose(), 1;
+		X.row(Eigen::Index(i)) = g->x[i].transpose();
+	}
+	const MatrixXd A = L.colPivHouseholderQr().solve(X);  // 4 x 2
+	const Vector3d a0 = A.col(0).head<3>(), a1 = A.col(1).head<3>(), n = a0.cross(a1);
+	if (!(n.norm() > 1e-6 * a0.norm() * a1.norm())) {
+		*err = strf("plane %d group %d: the spots move along one line only (the beam grazes the plane?)",
+			    g->plane, g->id);
+		return LC_EDEGENERATE;
+	}
+	g->D_affine = n.normalized();
 	return 0;
 }
 
 // ---------------------------------------------------------------- step 2 ---
 
-Vector3d laser_direction(PData *D)
+Vector3d laser_direction(PData *D, bool affine)
 {
 	Vector3d sum = Vector3d::Zero();
 	for (const auto &g : D->groups) {
-		Vector3d d = g.R.transpose() * g.D;
+		Vector3d d = g.R.transpose() * (affine ? g.D_affine : g.D);
 		if (sum.squaredNorm() > 0 && d.dot(sum) < 0)
 			d = -d;
 		sum += d;
@@ -254,6 +279,142 @@ Vector3d laser_direction(PData *D)
 	for (auto &g : D->groups)
 		g.D = g.R * dE;
 	return dE;
+}
+
+// --------------------------------------------------------------- step 2b ---
+// The pooled fit: with the beam D_m = R_m d_E known, P dt only depends on
+// y = B_m^T dt (B_m orthogonal to D_m), so each group's spots are a
+// homography of y, x ~ H_m [y; 1] (8 numbers, not the DLT's 11), and
+// M_m = [H_m(:, 0:2) B_m^T | H_m(:, 2)] has rank 2 by construction. d_E (2
+// numbers, shared by every group) is the one that makes the groups'
+// homographies fit their spots best (transfer error in normalised pixels).
+
+// Normalised DLT of x ~ H [y; 1]; appends the transfer residuals. False when
+// the group's points do not determine H.
+bool group_homography(const PGroup &g, const Eigen::Matrix<double, 3, 2> &B, Matrix3d *H, std::vector<double> *res)
+{
+	const size_t K = g.x.size();
+	std::vector<Vector2d> y(K);
+	Vector2d cy = Vector2d::Zero(), cx = Vector2d::Zero();
+	for (size_t i = 0; i < K; i++) {
+		y[i] = B.transpose() * g.dt[i];
+		cy += y[i];
+		cx += g.x[i];
+	}
+	cy /= double(K), cx /= double(K);
+	double dy = 0, dx = 0;
+	for (size_t i = 0; i < K; i++)
+		dy += (y[i] - cy).norm(), dx += (g.x[i] - cx).norm();
+	const double sy = std::sqrt(2.0) / std::max(dy / double(K), 1e-300);
+	const double sx = std::sqrt(2.0) / std::max(dx / double(K), 1e-300);
+	MatrixXd Q = MatrixXd::Zero(Eigen::Index(2 * K), 9);
+	for (size_t i = 0; i < K; i++) {
+		const Vector3d w = (sy * (y[i] - cy)).homogeneous();
+		const Vector2d x = sx * (g.x[i] - cx);
+		const Eigen::Index r = Eigen::Index(2 * i);
+		Q.block(r, 0, 1, 3) = w.transpose();
+		Q.block(r, 6, 1, 3) = -x.x() * w.transpose();
+		Q.block(r + 1, 3, 1, 3) = w.transpose();
+		Q.block(r + 1, 6, 1, 3) = -x.y() * w.transpose();
+	}
+	Eigen::JacobiSVD<MatrixXd> svd(Q, Eigen::ComputeFullV);
+	if (!(svd.singularValues()(7) > kRankTol * svd.singularValues()(0)))
+		return false;
+	const VectorXd h = svd.matrixV().col(8);
+	Matrix3d Hn;
+	Hn << h(0), h(1), h(2), h(3), h(4), h(5), h(6), h(7), h(8);
+	Matrix3d Tx, Ty;
+	Tx << 1 / sx, 0, cx.x(), 0, 1 / sx, cx.y(), 0, 0, 1;
+	Ty << sy, 0, -sy * cy.x(), 0, sy, -sy * cy.y(), 0, 0, 1;
+	*H = Tx * Hn * Ty;
+	if (res)
+		for (size_t i = 0; i < K; i++) {
+			const Vector3d p = *H * y[i].homogeneous();
+			const Vector2d e = p.head<2>() / p(2) - g.x[i];
+			res->push_back(e.x());
+			res->push_back(e.y());
+		}
+	return true;
+}
+
+// Residuals of every group for the laser direction d_E; empty when a group
+// is not determined.
+std::vector<double> pooled_residuals(const PData &D, const Vector3d &dE)
+{
+	std::vector<double> r;
+	for (const auto &g : D.groups) {
+		Matrix3d H;
+		if (!group_homography(g, orthogonal_basis(g.R * dE), &H, &r))
+			return {};
+	}
+	return r;
+}
+
+// Levenberg-Marquardt over d_E (2 tangent numbers, numerical Jacobian) from
+// the averaged DLT estimate; then each group's rank-2 M and beam from it.
+// The fit alone (D untouched): the direction and its cost (infinite when a
+// group is not determined).
+double pooled_direction(const PData *D, Vector3d *dE_io)
+{
+	Vector3d dE = *dE_io;
+	std::vector<double> r = pooled_residuals(*D, dE);
+	if (r.empty())
+		return HUGE_VAL;
+	auto ss = [](const std::vector<double> &v) {
+		double s = 0;
+		for (double e : v)
+			s += e * e;
+		return s;
+	};
+	double cost = ss(r), lm = 1e-3;
+	for (int it = 0; it < 50 && cost > 1e-30; it++) {
+		const Eigen::Matrix<double, 3, 2> U = orthogonal_basis(dE);
+		const Eigen::Map<const VectorXd> rv(r.data(), Eigen::Index(r.size()));
+		MatrixXd J(rv.size(), 2);
+		bool ok = true;
+		for (int k = 0; k < 2 && ok; k++) {
+			const double h = 1e-7;
+			const std::vector<double> rk = pooled_residuals(*D, (dE + h * U.col(k)).normalized());
+			ok = rk.size() == r.size();
+			if (ok)
+				J.col(k) = (Eigen::Map<const VectorXd>(rk.data(), rv.size()) - rv) / h;
+		}
+		if (!ok)
+			break;
+		const Eigen::Matrix2d Hm = J.transpose() * J;
+		Eigen::Matrix2d Hd = Hm;
+		Hd.diagonal() += lm * (Hm.diagonal().array() + 1e-18).matrix();
+		const Vector2d step = Hd.ldlt().solve(-J.transpose() * rv);
+		const Vector3d dt = (dE + U * step).normalized();
+		const std::vector<double> rt = pooled_residuals(*D, dt);
+		if (rt.size() == r.size() && ss(rt) < cost) {
+			const bool small = cost - ss(rt) < 1e-14 * cost;
+			dE = dt, r = rt, cost = ss(rt);
+			lm = std::max(lm / 3, 1e-12);
+			if (small || step.norm() < 1e-14)
+				break;
+		} else if ((lm *= 4) > 1e12) {
+			break;
+		}
+	}
+	*dE_io = dE;
+	return cost;
+}
+
+// Each group's rank-2 M and beam for d_E.
+void pooled_maps(PData *D, const Vector3d &dE)
+{
+	for (auto &g : D->groups) {
+		g.D = g.R * dE;
+		const Eigen::Matrix<double, 3, 2> B = orthogonal_basis(g.D);
+		Matrix3d H;
+		if (!group_homography(g, B, &H, nullptr))
+			continue;  // keeps its DLT
+		Mat34 M;
+		M.leftCols<3>() = H.leftCols<2>() * B.transpose();
+		M.col(3) = H.col(2);
+		g.M = M / M.leftCols<3>().norm();
+	}
 }
 
 // ---------------------------------------------------------------- step 3 ---
@@ -336,7 +497,7 @@ struct ConstrainedPointFit {
 	}
 
 	// Levenberg-Marquardt from (R, logf) with a numerical Jacobian; returns the cost.
-	double run(Matrix3d *R, double *logf) const
+	double run(Matrix3d *R, double *logf, bool fix_f = false) const
 	{
 		VectorXd r = residuals(*R, *logf);
 		double cost = r.squaredNorm(), mu = 1e-3;
@@ -356,7 +517,11 @@ struct ConstrainedPointFit {
 			const Eigen::Vector4d b = -J.transpose() * r;
 			Eigen::Matrix4d Hd = H;
 			Hd.diagonal() += mu * (H.diagonal().array() + 1e-12).matrix();
-			const Eigen::Vector4d d = Hd.ldlt().solve(b);
+			Eigen::Vector4d d = Hd.ldlt().solve(b);
+			if (fix_f) {
+				d.head<3>() = Hd.topLeftCorner<3, 3>().ldlt().solve(b.head<3>());
+				d(3) = 0;
+			}
 			const Matrix3d Rt = rotate(*R, d.head<3>());
 			const double lft = std::clamp(*logf + d(3), std::log(1e-3), std::log(1e3));
 			const VectorXd rt = residuals(Rt, lft);
@@ -398,7 +563,8 @@ std::vector<Matrix3d> cube_starts()
 	return out;
 }
 
-int camera_constrained(const Problem &pb, const PData &D, std::vector<PCamera> *cams, std::string *err)
+int camera_constrained(const Problem &pb, const PointClosedFormOptions &opt, const PData &D,
+		       std::vector<PCamera> *cams, std::string *err)
 {
 	if (pb.width <= 0 || pb.height <= 0) {
 		*err = "the constrained closed form needs the image size";
@@ -417,10 +583,13 @@ int camera_constrained(const Problem &pb, const PData &D, std::vector<PCamera> *
 		double logf;
 	};
 	std::vector<Minimum> minima;
+	const bool fix_f = opt.focal_px > 0;
+	const std::vector<double> f_starts = fix_f ? std::vector<double>{ opt.focal_px * D.T(0, 0) }
+						   : std::vector<double>{ 0.7, 1.5, 3.0, 6.0 };
 	for (const Matrix3d &R0 : cube_starts())
-		for (double f0 : { 0.7, 1.5, 3.0, 6.0 }) {
+		for (double f0 : f_starts) {
 			Minimum m{ 0, R0, std::log(f0) };
-			m.cost = fit.run(&m.R, &m.logf);
+			m.cost = fit.run(&m.R, &m.logf, fix_f);
 			bool known = false;
 			for (auto &o : minima)
 				if (rotation_angle_deg(o.R, m.R) < 0.5 && std::abs(o.logf - m.logf) < 0.01) {
@@ -540,7 +709,7 @@ int point_grid_residual(const Problem &pb, double c1, double c2, double *ss_px, 
 	*redundancy = 0;
 	const double s = D.T(0, 0);
 	for (auto &g : D.groups) {
-		LC_TRY(group_dlt(&g, err));
+		LC_TRY(group_dlt(&g, false, err));
 		for (size_t i = 0; i < g.x.size(); i++) {
 			const Vector3d h = g.M * g.dt[i].homogeneous();
 			*ss_px += ((h.head<2>() / h(2) - g.x[i]) / s).squaredNorm();
@@ -570,13 +739,30 @@ int point_closed_form(const Problem &pb, const PointClosedFormOptions &opt, lc_c
 		}
 	PData D;
 	LC_TRY(build_groups(pb, opt, &D, err));
-	for (auto &g : D.groups)
-		LC_TRY(group_dlt(&g, err));
-	Vector3d dE = laser_direction(&D);
+	bool dlt_rank2 = true;
+	for (auto &g : D.groups) {
+		LC_TRY(group_dlt(&g, opt.pooled, err));
+		dlt_rank2 = dlt_rank2 && g.dlt_rank2;
+	}
+	Vector3d dE;
+	if (opt.pooled) {
+		// from the DLTs' beams and from the affine fits' beams; the better fit kept
+		Vector3d d_aff = laser_direction(&D, true);
+		const double c_aff = pooled_direction(&D, &d_aff);
+		dE = d_aff;
+		if (dlt_rank2) {
+			Vector3d d_dlt = laser_direction(&D, false);
+			if (pooled_direction(&D, &d_dlt) < c_aff)
+				dE = d_dlt;
+		}
+		pooled_maps(&D, dE);
+	} else {
+		dE = laser_direction(&D, false);
+	}
 	std::vector<PCamera> cams(1);
-	if (opt.constrained) {
+	if (opt.constrained || opt.focal_px > 0) {
 		cams.clear();
-		LC_TRY(camera_constrained(pb, D, &cams, err));
+		LC_TRY(camera_constrained(pb, opt, D, &cams, err));
 	} else {
 		LC_TRY(camera_full(D, &cams[0], err));
 	}

@@ -268,7 +268,7 @@ bool covariance(ceres::Problem &problem, PointParams &P, const std::vector<char>
 }  // namespace
 
 int point_refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, RefineResult *out,
-		 std::string *err)
+		 std::string *err, bool hold_centre)
 {
 	*out = RefineResult{};
 	out->cell = start;
@@ -310,8 +310,13 @@ int point_refine(const Problem &pb, const lc_cell &start, const RefineOptions &o
 
 	ceres::Problem problem;
 	problem.AddParameterBlock(P.k, kIntrinsics);
+	std::vector<int> held;
+	if (hold_centre)
+		held = { kSkew, kU0, kV0 };
 	if (!opt.estimate_distortion)
-		problem.SetManifold(P.k, new ceres::SubsetManifold(kIntrinsics, { kK1, kK2, kP1, kP2 }));
+		held.insert(held.end(), { kK1, kK2, kP1, kP2 });
+	if (!held.empty())
+		problem.SetManifold(P.k, new ceres::SubsetManifold(kIntrinsics, held));
 	problem.AddParameterBlock(P.w, 3);
 	problem.AddParameterBlock(P.t, 3);
 	problem.AddParameterBlock(P.dE, 3, new ceres::SphereManifold<3>());
@@ -334,7 +339,7 @@ int point_refine(const Problem &pb, const lc_cell &start, const RefineOptions &o
 	int n_used = 0;
 	for (char u : used)
 		n_used += u;
-	const int tangent_dim = (opt.estimate_distortion ? 9 : 5) + 3 + 3 + 2 + 2 + 3 * n_used;
+	const int tangent_dim = kIntrinsics - int(held.size()) + 3 + 3 + 2 + 2 + 3 * n_used;
 	out->points = data.size();
 	auto rms_px = [&]() {
 		double ss = 0;

@@ -15,6 +15,15 @@
 namespace lc {
 namespace {
 
+// Refined candidates kept to the full refinement (the best by cost of those
+// that converge wins).
+constexpr size_t kFullStarts = 3;
+// The start's refinement: a noisy spot closed form can be far off (tens of
+// % in f at the paper's noise) and Levenberg-Marquardt then needs a few
+// hundred steps to reach the minimum; the final refinement (max_iterations,
+// default 100) then starts near it.
+constexpr int kQuickIterations = 300;
+
 struct PointCandidate {
 	const char *name;
 	PointClosedFormOptions cfo;
@@ -122,7 +131,7 @@ int point_solve(lc_solver *s, lc_solution *out)
 			add("constrained+grid", true, true);
 	}
 	RefineOptions quick;
-	quick.max_iterations = opt.closed_form_only ? 0 : 30;
+	quick.max_iterations = opt.closed_form_only ? 0 : kQuickIterations;
 	quick.compute_covariance = false;
 	quick.threads = opt.threads;
 	quick.robust = opt.robust_loss != 0;
@@ -146,10 +155,16 @@ int point_solve(lc_solver *s, lc_solution *out)
 			first_ok = &c;
 		c.quick.cell = c.closed_form;
 		quick.estimate_distortion = false;  // distortion held first: a poor start runs away with it free
-		if (point_refine(pb, c.closed_form, quick, &c.quick, &e) < 0) {
+		// staged: skew and principal point held first (a poor start trades them
+		// against the camera pose), then freed
+		RefineResult held;
+		if (point_refine(pb, c.closed_form, quick, &held, &e, true) < 0) {
 			LC_LOG(LC_LOG_INFO, "solve: start %s: %s", c.name, e.c_str());
 			continue;
 		}
+		if (opt.closed_form_only || point_refine(pb, held.sane ? held.cell : c.closed_form, quick, &c.quick, &e) < 0 ||
+		    !c.quick.sane || (held.sane && held.cost < c.quick.cost))
+			c.quick = held;
 		if (!opt.closed_form_only && opt.estimate_distortion) {
 			RefineResult freed;
 			quick.estimate_distortion = true;
@@ -182,7 +197,8 @@ int point_solve(lc_solver *s, lc_solution *out)
 		return LC_ENOCONV;
 	}
 
-	// (3) the best start to convergence; the runner-up if it fails
+	// (3) the kFullStarts best starts to convergence, the converged one of
+	// least cost kept (two starts can refine to different minima)
 	RefineOptions full;
 	full.max_iterations = opt.max_iterations > 0 ? opt.max_iterations : 100;
 	full.estimate_distortion = opt.estimate_distortion;
@@ -197,7 +213,7 @@ int point_solve(lc_solver *s, lc_solution *out)
 	full.use_point_sigma = out->pixel_sigma_estimated == 2;
 	bool have = false;
 	RefineResult best;
-	for (size_t i = 0; i < ranked.size() && i < 2; i++) {
+	for (size_t i = 0; i < ranked.size() && i < kFullStarts; i++) {
 		RefineResult r;
 		std::string e;
 		if (point_refine(pb, ranked[i]->quick.cell, full, &r, &e) < 0) {
@@ -211,8 +227,6 @@ int point_solve(lc_solver *s, lc_solution *out)
 			fill(pb, *ranked[i], r, out);
 			have = true;
 		}
-		if (r.converged)
-			break;
 	}
 	if (!have)
 		return LC_EINTERNAL;
