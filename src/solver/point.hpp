@@ -25,9 +25,6 @@ struct PointClosedFormOptions {
 	// Constrained variant: principal point at the image centre, zero skew,
 	// fu = fv; (R_BC, f) from a small nonlinear fit.
 	bool constrained = false;
-	// Constrained with the focal length held at this value (pixels), for the
-	// start's focal sweep; 0 = fitted.
-	double focal_px = 0;
 	// Each orientation's spot map from the pooled rank-2 fit (a homography of
 	// the translation across the beam, the beam shared by every orientation)
 	// instead of its own DLT.

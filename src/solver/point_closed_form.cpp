@@ -14,8 +14,7 @@
 //  3. G = R_BC K^-1 and one scale per group from b^T (G M - mu I) = 0 for the
 //     two b orthogonal to D_m = R_m d_E (6 rows per group, 4 independent):
 //     a null space, then K and R_BC by RQ; or, constrained, K = [f 0 cx; 0 f
-//     cy; 0 0 1] and a nonlinear fit of (R_BC, f) with the scales eliminated
-//     (or of R_BC alone with f given: the start's focal sweep);
+//     cy; 0 0 1] and a nonlinear fit of (R_BC, f) with the scales eliminated;
 //  4. with G known, G M = mu [P | X0 - t_BC]: mu = trace(G M_3x3) / 2 (P has
 //     eigenvalues 1, 1, 0) and c = X0 - t_BC per group; X0 is the spot of the
 //     pose (R_m, mean t), X0 = R_m p_E + t + lambda D_m: linear least squares
@@ -497,7 +496,7 @@ struct ConstrainedPointFit {
 	}
 
 	// Levenberg-Marquardt from (R, logf) with a numerical Jacobian; returns the cost.
-	double run(Matrix3d *R, double *logf, bool fix_f = false) const
+	double run(Matrix3d *R, double *logf) const
 	{
 		VectorXd r = residuals(*R, *logf);
 		double cost = r.squaredNorm(), mu = 1e-3;
@@ -517,11 +516,7 @@ struct ConstrainedPointFit {
 			const Eigen::Vector4d b = -J.transpose() * r;
 			Eigen::Matrix4d Hd = H;
 			Hd.diagonal() += mu * (H.diagonal().array() + 1e-12).matrix();
-			Eigen::Vector4d d = Hd.ldlt().solve(b);
-			if (fix_f) {
-				d.head<3>() = Hd.topLeftCorner<3, 3>().ldlt().solve(b.head<3>());
-				d(3) = 0;
-			}
+			const Eigen::Vector4d d = Hd.ldlt().solve(b);
 			const Matrix3d Rt = rotate(*R, d.head<3>());
 			const double lft = std::clamp(*logf + d(3), std::log(1e-3), std::log(1e3));
 			const VectorXd rt = residuals(Rt, lft);
@@ -563,8 +558,7 @@ std::vector<Matrix3d> cube_starts()
 	return out;
 }
 
-int camera_constrained(const Problem &pb, const PointClosedFormOptions &opt, const PData &D,
-		       std::vector<PCamera> *cams, std::string *err)
+int camera_constrained(const Problem &pb, const PData &D, std::vector<PCamera> *cams, std::string *err)
 {
 	if (pb.width <= 0 || pb.height <= 0) {
 		*err = "the constrained closed form needs the image size";
@@ -583,13 +577,10 @@ int camera_constrained(const Problem &pb, const PointClosedFormOptions &opt, con
 		double logf;
 	};
 	std::vector<Minimum> minima;
-	const bool fix_f = opt.focal_px > 0;
-	const std::vector<double> f_starts = fix_f ? std::vector<double>{ opt.focal_px * D.T(0, 0) }
-						   : std::vector<double>{ 0.7, 1.5, 3.0, 6.0 };
 	for (const Matrix3d &R0 : cube_starts())
-		for (double f0 : f_starts) {
+		for (double f0 : { 0.7, 1.5, 3.0, 6.0 }) {
 			Minimum m{ 0, R0, std::log(f0) };
-			m.cost = fit.run(&m.R, &m.logf, fix_f);
+			m.cost = fit.run(&m.R, &m.logf);
 			bool known = false;
 			for (auto &o : minima)
 				if (rotation_angle_deg(o.R, m.R) < 0.5 && std::abs(o.logf - m.logf) < 0.01) {
@@ -709,7 +700,7 @@ int point_grid_residual(const Problem &pb, double c1, double c2, double *ss_px, 
 	*redundancy = 0;
 	const double s = D.T(0, 0);
 	for (auto &g : D.groups) {
-		LC_TRY(group_dlt(&g, false, err));
+		LC_TRY(group_dlt(&g, true, err));
 		for (size_t i = 0; i < g.x.size(); i++) {
 			const Vector3d h = g.M * g.dt[i].homogeneous();
 			*ss_px += ((h.head<2>() / h(2) - g.x[i]) / s).squaredNorm();
@@ -760,9 +751,9 @@ int point_closed_form(const Problem &pb, const PointClosedFormOptions &opt, lc_c
 		dE = laser_direction(&D, false);
 	}
 	std::vector<PCamera> cams(1);
-	if (opt.constrained || opt.focal_px > 0) {
+	if (opt.constrained) {
 		cams.clear();
-		LC_TRY(camera_constrained(pb, opt, D, &cams, err));
+		LC_TRY(camera_constrained(pb, D, &cams, err));
 	} else {
 		LC_TRY(camera_full(D, &cams[0], err));
 	}

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "lasercal/log.h"
+#include "solver/geometry.hpp"
 #include "solver/point.hpp"
 
 namespace lc {
@@ -23,6 +24,11 @@ constexpr size_t kFullStarts = 3;
 // hundred steps to reach the minimum; the final refinement (max_iterations,
 // default 100) then starts near it.
 constexpr int kQuickIterations = 300;
+// The local-minimum test of (3): refined spot RMS against the orientations'
+// DLT fits (measured at the paper's noise: 1.2 - 1.4 x at the true minimum,
+// 15 x at a wrong one).
+constexpr double kMaxFitRatio = 3.0;
+constexpr double kFitFloorPx = 0.01;
 
 struct PointCandidate {
 	const char *name;
@@ -211,6 +217,18 @@ int point_solve(lc_solver *s, lc_solution *out)
 	full.pixel_sigma = out->pixel_sigma;
 	full.robust = opt.robust_loss != 0;
 	full.use_point_sigma = out->pixel_sigma_estimated == 2;
+	// A refinement that converged to a local minimum fits the spots far worse
+	// than each orientation's own spot map does (the DLTs: 11 numbers an
+	// orientation, where the cell has about 24 in all): beyond kMaxFitRatio
+	// times their RMS (per degree of freedom) it is not a solution.
+	double local_rms = HUGE_VAL;
+	{
+		double ss = 0;
+		size_t red = 0;
+		std::string e;
+		if (point_grid_residual(pb, 0, 0, &ss, &red, &e) == 0 && red > 0)
+			local_rms = std::sqrt(ss / double(red) / 2);
+	}
 	bool have = false;
 	RefineResult best;
 	for (size_t i = 0; i < ranked.size() && i < kFullStarts; i++) {
@@ -220,6 +238,14 @@ int point_solve(lc_solver *s, lc_solution *out)
 			s->err = e;
 			continue;
 		}
+		const double bound = kMaxFitRatio * local_rms + kFitFloorPx;
+		if (r.converged && r.rms_px > bound) {
+			r.converged = false;
+			e = strf("a local minimum: spot RMS %.3g px, more than %.3g px (%.0f x the orientations' own spot maps')",
+				 r.rms_px, bound, kMaxFitRatio);
+		}
+		LC_LOG(LC_LOG_DEBUG, "solve: point start %s refined: cost %.6g, rms %.3g px (local fits %.3g px)%s",
+		       ranked[i]->name, r.cost, r.rms_px, local_rms, r.converged ? "" : ", not converged");
 		if (!r.converged)
 			s->err = std::string("start ") + ranked[i]->name + ": " + e;
 		if (!have || (r.converged && !best.converged) || (r.converged == best.converged && r.cost < best.cost)) {

@@ -9,7 +9,7 @@
  * sigmas (camera position and laser point; about 1 when the sigmas are
  * honest). Environment: LC_SEED (base seed), LC_TRIALS (default 20),
  * LC_STEPS (translation steps per direction, default 3: 10 poses per
- * orientation). */
+ * orientation), LC_STEP_MM (their length, default 20). */
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -64,6 +64,7 @@ int main(void)
 	const uint64_t base = env_u64("LC_SEED", 20261217);
 	const int trials = (int)env_u64("LC_TRIALS", 20);
 	const int steps = (int)env_u64("LC_STEPS", 3);
+	const double step_mm = getenv("LC_STEP_MM") ? atof(getenv("LC_STEP_MM")) : 20;
 	const double levels[] = { 0.1, 0.25, 0.5, 1.0 };
 	if (trials < 1 || steps < 2) {
 		fprintf(stderr, "bench_point: LC_TRIALS >= 1 and LC_STEPS >= 2\n");
@@ -75,8 +76,8 @@ int main(void)
 	double *secs = calloc((size_t)trials, sizeof(double));
 	if (!cf_fu || !cf_t || !st_fu || !st_t || !rf_fu || !rf_t || !secs)
 		return 1;
-	printf("bench_point: paper-sim-point, no distortion, %d steps per direction, %d trials per level, seed %llu\n",
-	       steps, trials, (unsigned long long)base);
+	printf("bench_point: paper-sim-point, no distortion, %d steps of %g mm per direction, %d trials per level, seed %llu\n",
+	       steps, step_mm, trials, (unsigned long long)base);
 	printf("| noise px / mm / deg | converged | closed form fu, t | kept start fu, t | refined fu, t | err/sigma RMS | solve s |\n");
 	printf("|---|---|---|---|---|---|---|\n");
 	for (size_t l = 0; l < sizeof levels / sizeof levels[0]; l++) {
@@ -93,6 +94,7 @@ int main(void)
 			lc_plan_shape po;
 			lc_plan_shape_default(&po);
 			po.steps = steps;
+			po.step_mm = step_mm;
 			if (lc_synth_plan(&truth, &po, &set, &diag) < 0 ||
 			    lc_synth_observe(&truth, &set, LC_SYNTH_POINTS_PER_STRIPE, &noise, base + (uint64_t)trial,
 					     &diag) < 0) {
