@@ -237,8 +237,8 @@ static void test_refine_trials(void **state)
 	(void)state;
 	uint64_t base = seed_from_env(20261217);
 	enum { TRIALS = 12 };
-	/* a fifth of the paper's full noise: at full noise the spot closed form
-	 * is too far off for the refinement to converge (doc/solver.md) */
+	/* a fifth of the paper's full noise (half and full noise: below and
+	 * tools/bench/bench_point, doc/solver.md) */
 	const lc_synth_noise noise = { 0.1, 0.1, 0.005 };
 	double cf_t = 0, rf_t = 0, rf_fu = 0, cf_fu = 0, rf_p = 0, z2 = 0;
 	int nz = 0, ok = 0, failed = 0;
@@ -288,8 +288,8 @@ static void test_refine_trials(void **state)
 	cf_t *= scale, rf_t *= scale, cf_fu *= scale, rf_fu *= scale, rf_p *= scale;
 	double zrms = sqrt(z2 / nz);
 	printf("%d of %d trials converged\n", ok, TRIALS);
-	/* measured: about 1 trial in 10 finds no sane start at this noise (doc/solver.md) */
-	assert_true(failed <= 2);
+	/* measured: 20 of 20 converge at this noise (bench_point, doc/solver.md) */
+	assert_true(failed <= 1);
 	printf("%d trials at 0.1 px / 0.1 mm / 0.005 deg: camera position error %.3g mm closed form, %.3g mm "
 	       "refined; fu %.3g %% -> %.3g %%; laser point %.3g mm; normalised error RMS %.2f\n",
 	       TRIALS, cf_t, rf_t, 100 * cf_fu, 100 * rf_fu, rf_p, zrms);
@@ -298,6 +298,48 @@ static void test_refine_trials(void **state)
 	assert_true(rf_t < 5.0);
 	assert_true(rf_fu < 0.01);
 	assert_true(zrms > 0.5 && zrms < 2.0);
+}
+
+/* Half the paper's noise (0.5 px / 0.5 mm / 0.025 deg), where the start
+ * before the pooled spot-map fit converged in 1 trial of 20: the robust start
+ * brings nearly every trial to the minimum (bench_point: 20 of 20), and the
+ * refinement beats the closed form it started from. */
+static void test_refine_half_noise(void **state)
+{
+	(void)state;
+	uint64_t base = seed_from_env(20261217) + 1000;
+	enum { TRIALS = 5 };
+	const lc_synth_noise noise = { 0.5, 0.5, 0.025 };
+	int ok = 0, better = 0;
+	double worst_fu = 0;
+	for (int trial = 0; trial < TRIALS; trial++) {
+		spots d;
+		spots_make(&noise, base + (uint64_t)trial, -1, &d);
+		lc_solver_options opt;
+		lc_solver_options_default(&opt);
+		opt.estimate_distortion = 0;
+		opt.compute_covariance = 0;
+		lc_solver *s = solver_for(&d, &opt);
+		lc_solution sol;
+		memset(&sol, 0, sizeof sol);
+		if (lc_solver_solve(s, &sol) == 0 && sol.converged) {
+			ok++;
+			double fu = fabs(sol.refined.camera.fu / d.truth.camera.fu - 1);
+			worst_fu = fmax(worst_fu, fu);
+			better += dist3(sol.refined.camera_in_base.t, d.truth.camera_in_base.t) <
+				  dist3(sol.closed_form.camera_in_base.t, d.truth.camera_in_base.t);
+		} else {
+			printf("trial %d (seed %llu): %s\n", trial, (unsigned long long)(base + (uint64_t)trial),
+			       lc_solver_error(s));
+		}
+		lc_solver_free(s);
+		lc_synth_free(&d.set);
+	}
+	printf("half noise: %d of %d converged, worst refined fu error %.3g %%, refined camera position better "
+	       "than the closed form's in %d\n", ok, TRIALS, 100 * worst_fu, better);
+	assert_true(ok >= TRIALS - 1);
+	assert_int_equal(better, ok);
+	assert_true(worst_fu < 0.03); /* median 0.53 %, sigma about 0.6 % (bench_point) */
 }
 
 /* ------------------------------------------------------------ result --- */
@@ -352,6 +394,7 @@ int main(void)
 		cmocka_unit_test(test_closed_form_refuses_one_plane),
 		cmocka_unit_test(test_add_sample_refuses_stripe),
 		cmocka_unit_test(test_refine_trials),
+		cmocka_unit_test(test_refine_half_noise),
 		cmocka_unit_test(test_result_round_trip),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
