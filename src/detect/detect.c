@@ -1427,15 +1427,17 @@ static int detect_grey(lc_stripe_detector *d, const lc_image *img, const lc_imag
 	o = 1 - m;
 	chain *ch = &d->ch[m];
 	/* the strongest rival: the other chain of this orientation, the other
-	 * orientation's chains unless they are this stripe seen across */
+	 * orientation's chains unless they are this stripe seen across. A rival
+	 * stripe seen in both orientations counts with its stronger view: a
+	 * steep stripe scanned by columns is only a fragment (its rows give the
+	 * whole), and the fragment's score alone hid a laser crossing a lamp line. */
 	const chain *rival = NULL;
 	int rival_m = m;
 	if (rok[m])
 		rival = &d->rv[m];
 	const chain *oc[2] = { ok[o] ? &d->ch[o] : NULL, rok[o] ? &d->rv[o] : NULL };
 	for (int q = 0; q < 2; q++)
-		if (oc[q] && !same_stripe(oc[q], o, ch, m) && (!rival || oc[q]->score > rival->score) &&
-		    !(rival && same_stripe(oc[q], o, rival, rival_m))) {
+		if (oc[q] && !same_stripe(oc[q], o, ch, m) && (!rival || oc[q]->score > rival->score)) {
 			rival = oc[q];
 			rival_m = o;
 		}

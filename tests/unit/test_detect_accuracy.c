@@ -216,6 +216,26 @@ static void test_distractor_matrix(void **state)
 	assert_true(worst_jpeg < 0.5); /* JPEG's blocks and half-resolution chroma cost accuracy */
 }
 
+/* A wide red stripe, faint in grey, crossing a brighter lamp line (seed 99's
+ * fourth wide-stripe frame of bench_detect_matrix): scanned by columns the
+ * steep stripe is only a fragment, and its whole, seen by rows, must count
+ * as the rival; the lamp line once won this frame silently. */
+static void test_crossing_lamp_line(void **state)
+{
+	(void)state;
+	dm_ctx c;
+	assert_int_equal(dm_init(&c, 1280, 720), 0);
+	c.sigma_scale = 3;
+	const int k = LC_SCENE_LINE, m = DM_GREY, t = 3;
+	dm_cell cell = { 0 };
+	assert_int_equal(dm_frame(&c, k, m, 99ull * 1000003 + (uint64_t)(k * 7919 + m * 104729 + t), t, &cell), 0);
+	dm_free(&c);
+	printf("# wrong %ld, silent %ld, ambiguous %ld\n", cell.wrong, cell.silent_wrong, cell.ambiguous);
+	assert_int_equal(cell.frames, 1);
+	assert_int_equal(cell.silent_wrong, 0);
+	assert_true(cell.found == 1 || cell.ambiguous == 1);
+}
+
 int main(void)
 {
 	base_seed = seed_from_env(clock_seed());
@@ -226,6 +246,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		CASE("accuracy matrix: angles 0-165, sigma 1.5-6, A/N 10-200 within 1.15x CRB", test_matrix, NULL),
 		CASE("distractor matrix: realistic scenes x grey/colour/Bayer, laser-off frame, band", test_distractor_matrix, NULL),
+		CASE("a faint steep stripe crossing a brighter lamp line in grey: ambiguous, not silently wrong", test_crossing_lamp_line, NULL),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
