@@ -48,29 +48,9 @@ static int fail_usage(const char *fmt, const char *arg)
 	return LC_EXIT_USAGE;
 }
 
-/* "a,b,..." -> up to max finite numbers; the count, or -1. */
-static int parse_list(const char *s, double *out, int max)
-{
-	int n = 0;
-	for (const char *p = s; *p;) {
-		char *end;
-		errno = 0;
-		double v = strtod(p, &end);
-		if (n == max || end == p || errno || !isfinite(v))
-			return -1;
-		out[n++] = v;
-		p = end;
-		if (*p == ',')
-			p++;
-		else if (*p)
-			return -1;
-	}
-	return n;
-}
-
 static int parse_num(const char *s, double *v)
 {
-	return parse_list(s, v, 1) == 1 ? 0 : -1;
+	return lc_parse_number_list(s, v, 1) == 1 ? 0 : -1;
 }
 
 static int write_image(const char *path, const lc_image *img, lc_diag *diag)
@@ -101,7 +81,7 @@ int main(int argc, char **argv)
 		} else if (!strcmp(a, "--off")) {
 			off = v;
 		} else if (!strcmp(a, "--spot")) {
-			int k = parse_list(v, x, 6);
+			int k = lc_parse_number_list(v, x, 6);
 			if (nspot == MAX_SPOTS)
 				return fail_usage("more than 8 spots (%s)", v);
 			if ((k != 4 && k != 6) || !(x[2] > 0) || (k == 6 && !(x[4] > 0)))
@@ -120,7 +100,7 @@ int main(int argc, char **argv)
 			if (parse_num(v, &ambient) < 0)
 				return fail_usage("--ambient needs a number, not '%s'", v);
 		} else if (!strcmp(a, "--gradient")) {
-			if (parse_list(v, grad, 2) != 2)
+			if (lc_parse_number_list(v, grad, 2) != 2)
 				return fail_usage("--gradient needs GX,GY, not '%s'", v);
 		} else if (!strcmp(a, "--noise")) {
 			if (parse_num(v, &noise) < 0 || noise < 0)

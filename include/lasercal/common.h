@@ -37,6 +37,10 @@ enum lc_exit {
 };
 
 const char *lc_strerror(int err);
+
+/* "a,b,c..." -> up to max finite numbers into out; their count, or -1 when
+ * s holds anything else or more than max (the command lines' lists). */
+int lc_parse_number_list(const char *s, double *out, int max);
 /* Map an error code to the contract's exit code. */
 int lc_exit_code(int err);
 

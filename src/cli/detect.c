@@ -48,29 +48,6 @@ static int usage_error(const char *fmt, const char *arg)
 	return LC_EXIT_USAGE;
 }
 
-/* "a,b,c..." -> up to max finite numbers; the count, or -1. */
-static int parse_list(const char *s, double *out, int max)
-{
-	int n = 0;
-	const char *p = s;
-	while (*p) {
-		if (n == max)
-			return -1;
-		char *end = NULL;
-		errno = 0;
-		double v = strtod(p, &end);
-		if (end == p || errno || !isfinite(v))
-			return -1;
-		out[n++] = v;
-		p = end;
-		if (*p == ',')
-			p++;
-		else if (*p)
-			return -1;
-	}
-	return n;
-}
-
 /* A file of "u v" lines ('#' comments, blank lines) into *uv (malloc'ed); read
  * through lc_infile_read: a regular file of at most PREDICT_MAX_BYTES. */
 static int read_polyline(const char *path, double **uv, size_t *n, char *msg, size_t msglen)
@@ -224,7 +201,7 @@ int lc_cmd_detect(int argc, char **argv)
 				return usage_error("--band needs a half-width in pixels > 0, not '%s'", argv[i + 1]);
 			i++;
 		} else if (!strcmp(argv[i], "--roi")) {
-			if (parse_list(argv[++i], roi, 4) != 4 || !(roi[2] > 0) || !(roi[3] > 0))
+			if (lc_parse_number_list(argv[++i], roi, 4) != 4 || !(roi[2] > 0) || !(roi[3] > 0))
 				return usage_error("--roi needs X,Y,W,H (pixels, W and H > 0), not '%s'", argv[i]);
 			have_roi = 1;
 		} else if (!strcmp(argv[i], "--spot")) {
@@ -251,7 +228,7 @@ int lc_cmd_detect(int argc, char **argv)
 	double line[5], *pred = NULL;
 	size_t npred = 0;
 	if (predict_arg) {
-		int k = parse_list(predict_arg, line, 5);
+		int k = lc_parse_number_list(predict_arg, line, 5);
 		if (k == 4 || k == 5) {
 			if (k == 5 && !(line[4] > 0))
 				return usage_error("--predict: the half-width must be > 0 in '%s'", predict_arg);

@@ -405,8 +405,7 @@ static void find_candidates(const coarse *c, int mode, int NX, int NY, float *R,
 	}
 }
 
-/* Solve the n x n (n <= 5) symmetric system A x = b by Cholesky; -1 if not PD. */
-static int chol_solve(double *A, double *b, int n)
+int lc_detect_chol_solve(double *A, double *b, int n)
 {
 	for (int j = 0; j < n; j++) {
 		double s = A[j * n + j];
@@ -487,7 +486,7 @@ static int chain_fit(chain *ch)
 		}
 		for (int r = 0; r < m; r++)
 			A[r * m + r] += 1e-9;
-		if (chol_solve(A, b, m) < 0)
+		if (lc_detect_chol_solve(A, b, m) < 0)
 			return -1;
 		ch->deg = deg;
 		for (int r = 0; r < 4; r++)
@@ -733,7 +732,7 @@ static void gauss_fit(const fine *f, int lo, int hi, double b, double A, double 
 				M[q * 5] *= 1 + lambda;
 				v[q] = Jte[q];
 			}
-			if (chol_solve(M, v, 4) < 0) {
+			if (lc_detect_chol_solve(M, v, 4) < 0) {
 				lambda *= 10;
 				if (lambda > 1e8)
 					break;

@@ -24,4 +24,9 @@ void lc_detect_band_mask(const double *uv, size_t n, double reach, double oversh
  * segment nearest to (u, v). */
 void lc_detect_band_tangent(const double *uv, size_t n, double u, double v, double *tx, double *ty);
 
+/* Solve the small n x n symmetric system A x = b in place by Cholesky (A is
+ * overwritten by its factor, b by x); -1 if A is not positive definite. The
+ * normal equations of the stripe and spot fits. */
+int lc_detect_chol_solve(double *A, double *b, int n);
+
 #endif

@@ -106,39 +106,6 @@ static int ellipse(double p, double q, double r, double *smaj, double *smin, dou
 	return 1;
 }
 
-/* Cholesky solve of the n x n SPD system M x = b in place (x in b); -1 if not SPD. */
-static int chol_solve(double *M, double *b, int n)
-{
-	for (int j = 0; j < n; j++) {
-		double s = M[j * n + j];
-		for (int k = 0; k < j; k++)
-			s -= M[j * n + k] * M[j * n + k];
-		if (!(s > 0))
-			return -1;
-		double d = sqrt(s);
-		M[j * n + j] = d;
-		for (int i = j + 1; i < n; i++) {
-			double t = M[i * n + j];
-			for (int k = 0; k < j; k++)
-				t -= M[i * n + k] * M[j * n + k];
-			M[i * n + j] = t / d;
-		}
-	}
-	for (int i = 0; i < n; i++) {
-		double t = b[i];
-		for (int k = 0; k < i; k++)
-			t -= M[i * n + k] * b[k];
-		b[i] = t / M[i * n + i];
-	}
-	for (int i = n - 1; i >= 0; i--) {
-		double t = b[i];
-		for (int k = i + 1; k < n; k++)
-			t -= M[k * n + i] * b[k];
-		b[i] = t / M[i * n + i];
-	}
-	return 0;
-}
-
 /* ---------- the signal plane ---------- */
 
 /* The k-th smallest of d[0..n) (Hoare's selection; d is reordered). */
@@ -397,7 +364,7 @@ static int lm(double *par, const double *px, const double *py, const float *pv, 
 		memcpy(d, Jte, sizeof d);
 		for (int a = 0; a < NP; a++)
 			M[a * NP + a] = M[a * NP + a] * (1 + lambda) + 1e-12;
-		if (chol_solve(M, d, NP) < 0) {
+		if (lc_detect_chol_solve(M, d, NP) < 0) {
 			lambda *= 10;
 			if (lambda > 1e12)
 				break;
@@ -507,7 +474,7 @@ static int fit_spot(const plane *pl, double u0, double v0, double s0, double b0,
 			double M[NP * NP], e[NP] = { 0 };
 			memcpy(M, JtJ, sizeof M);
 			e[c] = 1;
-			if (chol_solve(M, e, NP) < 0)
+			if (lc_detect_chol_solve(M, e, NP) < 0)
 				inv_ok = 0;
 			for (int a = 0; a < NP; a++)
 				f->cov[a * NP + c] = s2 * e[a];

@@ -1,7 +1,10 @@
 #include "lasercal/common.h"
 
+#include <errno.h>
+#include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <time.h>
 
 const char *lc_strerror(int err)
@@ -55,4 +58,23 @@ void lc_utc_stamp(char *buf, size_t len)
 	struct tm tm;
 	gmtime_r(&t, &tm);
 	strftime(buf, len, "%Y%m%dT%H%M%SZ", &tm);
+}
+
+int lc_parse_number_list(const char *s, double *out, int max)
+{
+	int n = 0;
+	for (const char *p = s; *p;) {
+		char *end = NULL;
+		errno = 0;
+		double v = strtod(p, &end);
+		if (n == max || end == p || errno || !isfinite(v))
+			return -1;
+		out[n++] = v;
+		p = end;
+		if (*p == ',')
+			p++;
+		else if (*p)
+			return -1;
+	}
+	return n;
 }
