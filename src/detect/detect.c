@@ -234,8 +234,7 @@ static void block_sums16(const lc_image *img, int sign, int32_t *D, int NX, int 
 	}
 }
 
-/* k-th smallest of a[0..n) (destroys the order). */
-static float select_k(float *a, int n, int k)
+float lc_detect_select_k(float *a, int n, int k)
 {
 	int lo = 0, hi = n - 1;
 	while (lo < hi) {
@@ -1097,7 +1096,7 @@ static void local_medians(const float *val, int n, int nb, int cs, float *cm, fl
 		for (int j = ctr - nb; j <= ctr + nb && cnt < 64; j++)
 			if (j >= 0 && j < n && !isnan(val[j]))
 				buf[cnt++] = val[j];
-		cm[c] = cnt >= 4 ? select_k(buf, cnt, cnt / 2) : NAN;
+		cm[c] = cnt >= 4 ? lc_detect_select_k(buf, cnt, cnt / 2) : NAN;
 	}
 	for (int i = 0; i < n; i++) {
 		double fc = (double)(i - cs / 2) / cs;
@@ -1355,7 +1354,7 @@ static int detect_grey(lc_stripe_detector *d, const lc_image *img, const lc_imag
 		const int32_t *Dp = d->D + (size_t)Y * NX + X;
 		d->tmp[nsamp++] = fabsf((float)(2 * Dp[0] - Dp[-RSTEP * NX] - Dp[RSTEP * NX]));
 	}
-	float rnoise = nsamp ? 1.4826f * select_k(d->tmp, (int)nsamp, (int)nsamp / 2) : 0;
+	float rnoise = nsamp ? 1.4826f * lc_detect_select_k(d->tmp, (int)nsamp, (int)nsamp / 2) : 0;
 	float rfloor = 4 * 2.449f * 0.5f; /* 0.5 DN of pixel noise */
 	if (rnoise < rfloor)
 		rnoise = rfloor;
@@ -1552,7 +1551,7 @@ static int refine_chain(lc_stripe_detector *d, const lc_image *img, const lc_ima
 	}
 	if (nrms == 0)
 		return 0;
-	double noise = select_k(d->tmp, nrms, nrms / 2);
+	double noise = lc_detect_select_k(d->tmp, nrms, nrms / 2);
 	if (noise < 0.3)
 		noise = 0.3;
 	res->noise = noise;
@@ -1683,13 +1682,13 @@ static int refine_chain(lc_stripe_detector *d, const lc_image *img, const lc_ima
 		for (int j = j0; j <= j1; j++)
 			if (d->fits[j - ia].ok)
 				va[cnt++] = (float)d->fits[j - ia].A;
-		float medA = select_k(va, cnt, cnt / 2);
-		float p90 = select_k(va, cnt, (int)(0.9 * (cnt - 1)));
+		float medA = lc_detect_select_k(va, cnt, cnt / 2);
+		float p90 = lc_detect_select_k(va, cnt, (int)(0.9 * (cnt - 1)));
 		cnt = 0;
 		for (int j = j0; j <= j1; j++)
 			if (d->fits[j - ia].ok)
 				vb[cnt++] = (float)d->fits[j - ia].s;
-		double smed = select_k(vb, cnt, cnt / 2); /* profile sigma along the scan lines */
+		double smed = lc_detect_select_k(vb, cnt, cnt / 2); /* profile sigma along the scan lines */
 		/* a stripe that ends has a cap: a few faint fits (within ~2.5 sigma) */
 		int maxtrim = (int)ceil(2.5 * smed);
 		for (int end = 0; end < 2; end++)

@@ -29,4 +29,8 @@ void lc_detect_band_tangent(const double *uv, size_t n, double u, double v, doub
  * normal equations of the stripe and spot fits. */
 int lc_detect_chol_solve(double *A, double *b, int n);
 
+/* The k-th smallest of a[0..n) (Hoare's selection; a is reordered): the
+ * detectors' medians and percentiles. */
+float lc_detect_select_k(float *a, int n, int k);
+
 #endif

@@ -108,38 +108,6 @@ static int ellipse(double p, double q, double r, double *smaj, double *smin, dou
 
 /* ---------- the signal plane ---------- */
 
-/* The k-th smallest of d[0..n) (Hoare's selection; d is reordered). */
-static float select_kth(float *d, size_t n, size_t k)
-{
-	size_t lo = 0, hi = n - 1;
-	while (lo < hi) {
-		float pivot = d[lo + (hi - lo) / 2];
-		size_t i = lo, j = hi;
-		while (i <= j) {
-			while (d[i] < pivot)
-				i++;
-			while (d[j] > pivot)
-				j--;
-			if (i <= j) {
-				float t = d[i];
-				d[i] = d[j];
-				d[j] = t;
-				i++;
-				if (j == 0)
-					break;
-				j--;
-			}
-		}
-		if (k <= j)
-			hi = j;
-		else if (k >= i)
-			lo = i;
-		else
-			break;
-	}
-	return d[k];
-}
-
 /* The pixel noise: the median absolute difference of horizontal neighbours
  * (both unclipped) / (0.6745 sqrt 2), on up to ~200000 pairs. */
 static int estimate_noise(plane *pl)
@@ -155,7 +123,7 @@ static int estimate_noise(plane *pl)
 	}
 	double med = 0;
 	if (m)
-		med = select_kth(d, m, m / 2);
+		med = lc_detect_select_k(d, (int)m, (int)(m / 2));
 	free(d);
 	pl->noise = fmax(med / (0.6745 * M_SQRT2), NOISE_FLOOR);
 	return 0;
