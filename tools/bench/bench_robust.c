@@ -11,7 +11,7 @@
  *  3. solve time with all of it against the plain solve of the same clean
  *     data (no tests, no noise estimate: the solve before issue 15).
  * Environment: LC_SEED, LC_TRIALS (spoilt datasets per scenario, default
- * 20), LC_SIGMA_TRIALS (datasets per noise level, default 12), LC_CELL
+ * 20), LC_SIGMA_TRIALS (datasets per noise level, default 48), LC_CELL
  * (paper-sim). */
 #include <math.h>
 #include <stdint.h>
@@ -254,6 +254,14 @@ static void sigma_study(const lc_cell *truth, int trials, uint64_t seed0)
 			lc_synth_noise nz = { img[a], hand[b][0], hand[b][1] };
 			double z2[N_G] = { 0 }, emm = 0, edeg = 0;
 			int cnt[N_G] = { 0 }, fails = 0, ok = 0;
+			/* the laser plane's errors against its sigmas, per component
+			 * (LC_LASER_DIAG): the mean error, the RMS error, the RMS sigma */
+			double le[3] = { 0 }, le2[3] = { 0 }, ls2[3] = { 0 }, lc[3] = { 0 };
+			/* per group the mean over datasets of each dataset's mean z^2, and
+			 * of its square: the statistic's standard error from its own
+			 * spread (a group whose components are strongly correlated, like
+			 * laser a, gives nearly one number per dataset, not three) */
+			double m1[N_G] = { 0 }, m2[N_G] = { 0 };
 			for (int t = 0; t < trials; t++) {
 				data d;
 				if (make(truth, 3, 60, &nz, NULL, seed0 + 104729 * (uint64_t)t + 31 * a + b, &d) < 0)
@@ -275,7 +283,20 @@ static void sigma_study(const lc_cell *truth, int trials, uint64_t seed0)
 					printf("\n");
 				}
 				if (rc == 0 && s->converged) {
-					add_z(s, truth, z2, cnt);
+					double zz[N_G] = { 0 };
+					int cc[N_G] = { 0 };
+					add_z(s, truth, zz, cc);
+					for (int g = 0; g < N_G; g++) {
+						z2[g] += zz[g], cnt[g] += cc[g];
+						if (cc[g])
+							m1[g] += zz[g] / cc[g], m2[g] += pow(zz[g] / cc[g], 2);
+					}
+					double e[3];
+					for (int i = 0; i < 3; i++) {
+						e[i] = s->refined.laser_a[i] - truth->laser_a[i];
+						le[i] += e[i], le2[i] += e[i] * e[i], ls2[i] += s->sigma.laser_a[i] * s->sigma.laser_a[i];
+					}
+					lc[0] += e[0] * e[1], lc[1] += e[0] * e[2], lc[2] += e[1] * e[2];
 					emm += s->hand_sigma_est_mm, edeg += s->hand_sigma_est_deg;
 					ok++;
 				} else {
@@ -287,13 +308,23 @@ static void sigma_study(const lc_cell *truth, int trials, uint64_t seed0)
 			printf("%6.2f %7.3f %7.3f |", nz.image_px, nz.hand_mm, nz.hand_deg);
 			for (int g = 0; g < N_G; g++) {
 				const double r = cnt[g] ? sqrt(z2[g] / cnt[g]) : NAN;
-				printf(" %11.3f", r);
+				/* delta method: se(sqrt(m)) = se(m) / (2 sqrt(m)) */
+				const double m = ok ? m1[g] / ok : NAN,
+					     se = ok > 1 ? sqrt(fmax(0, (m2[g] / ok - m * m) / (ok - 1))) / (2 * sqrt(m)) : NAN;
+				printf(" %5.2f(%4.2f)", r, se);
 				if (r < worst_lo)
 					worst_lo = r;
 				if (r > worst_hi)
 					worst_hi = r;
 			}
 			printf(" | %8.3g %8.3g %d\n", ok ? emm / ok : NAN, ok ? edeg / ok : NAN, fails);
+			if (getenv("LC_LASER_DIAG") && ok) {
+				for (int i = 0; i < 3; i++)
+					printf("    laser a[%d] = %.5g: mean error %.3g, RMS error %.3g, RMS sigma %.3g\n", i,
+					       truth->laser_a[i], le[i] / ok, sqrt(le2[i] / ok), sqrt(ls2[i] / ok));
+				printf("    laser a error correlation (uncentred): 01 %.3f, 02 %.3f, 12 %.3f\n",
+				       lc[0] / sqrt(le2[0] * le2[1]), lc[1] / sqrt(le2[0] * le2[2]), lc[2] / sqrt(le2[1] * le2[2]));
+			}
 			fflush(stdout);
 		}
 	printf("range over all levels and groups: %.3f .. %.3f\n", worst_lo, worst_hi);
@@ -337,7 +368,7 @@ int main(void)
 {
 	lc_log_level = getenv("LC_DEBUG") ? LC_LOG_DEBUG : LC_LOG_ERR;
 	const uint64_t seed = env_u64("LC_SEED", 20261213);
-	const int trials = (int)env_u64("LC_TRIALS", 20), strials = (int)env_u64("LC_SIGMA_TRIALS", 12);
+	const int trials = (int)env_u64("LC_TRIALS", 20), strials = (int)env_u64("LC_SIGMA_TRIALS", 48);
 	const char *cell = getenv("LC_CELL") && *getenv("LC_CELL") ? getenv("LC_CELL") : "paper-sim";
 	lc_cell truth;
 	if (lc_synth_cell(cell, &truth) < 0) {
