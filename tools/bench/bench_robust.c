@@ -12,7 +12,9 @@
  *     data (no tests, no noise estimate: the solve before issue 15).
  * Environment: LC_SEED, LC_TRIALS (spoilt datasets per scenario, default
  * 20), LC_SIGMA_TRIALS (datasets per noise level, default 48), LC_CELL
- * (paper-sim). */
+ * (paper-sim); LC_LEVEL=ab (one noise level), LC_TRUE_NOISE (the EIV told the
+ * truth), LC_LASER_DIAG=1 (the laser plane's errors against its sigmas), =2
+ * (also along its principal error directions). */
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -234,6 +236,106 @@ static void add_z(const lc_solution *s, const lc_cell *tr, double z2[N_G], int c
 	}
 }
 
+/* Eigenvectors of a symmetric 3 x 3 matrix (cyclic Jacobi), as the rows of
+ * V, largest eigenvalue first, det V = +1. */
+static void sym3_eigenvectors(const double M_in[9], double V[9], double ev[3])
+{
+	double A[9], U[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
+	memcpy(A, M_in, sizeof A);
+	for (int sweep = 0; sweep < 50; sweep++) {
+		const double off = A[1] * A[1] + A[2] * A[2] + A[5] * A[5];
+		if (off < 1e-30 * (A[0] * A[0] + A[4] * A[4] + A[8] * A[8]) + 1e-300)
+			break;
+		static const int pq[3][2] = { { 0, 1 }, { 0, 2 }, { 1, 2 } };
+		for (int k = 0; k < 3; k++) {
+			const int p = pq[k][0], q = pq[k][1];
+			if (A[3 * p + q] == 0)
+				continue;
+			const double th = 0.5 * atan2(2 * A[3 * p + q], A[3 * q + q] - A[3 * p + p]);
+			const double c = cos(th), sn = sin(th);
+			/* A := J^T A J, U := U J with J the rotation in the (p, q) plane */
+			for (int i = 0; i < 3; i++) {
+				const double aip = A[3 * i + p], aiq = A[3 * i + q];
+				A[3 * i + p] = c * aip - sn * aiq, A[3 * i + q] = sn * aip + c * aiq;
+			}
+			for (int j = 0; j < 3; j++) {
+				const double apj = A[3 * p + j], aqj = A[3 * q + j];
+				A[3 * p + j] = c * apj - sn * aqj, A[3 * q + j] = sn * apj + c * aqj;
+			}
+			for (int i = 0; i < 3; i++) {
+				const double uip = U[3 * i + p], uiq = U[3 * i + q];
+				U[3 * i + p] = c * uip - sn * uiq, U[3 * i + q] = sn * uip + c * uiq;
+			}
+		}
+	}
+	int ord[3] = { 0, 1, 2 };
+	for (int i = 0; i < 3; i++)
+		for (int j = i + 1; j < 3; j++)
+			if (A[4 * ord[j]] > A[4 * ord[i]]) {
+				const int tmp = ord[i];
+				ord[i] = ord[j], ord[j] = tmp;
+			}
+	for (int r = 0; r < 3; r++) {
+		ev[r] = A[4 * ord[r]];
+		for (int i = 0; i < 3; i++)
+			V[3 * r + i] = U[3 * i + ord[r]];
+	}
+	const double det = V[0] * (V[4] * V[8] - V[5] * V[7]) - V[1] * (V[3] * V[8] - V[5] * V[6]) +
+			   V[2] * (V[3] * V[7] - V[4] * V[6]);
+	if (det < 0)
+		for (int i = 0; i < 3; i++)
+			V[6 + i] = -V[6 + i];
+}
+
+/* The laser plane's sigma along each principal direction of its error (the
+ * rows of Q, from the Monte-Carlo second moments M of the cell's datasets):
+ * the same datasets with the flange frame turned by Q (hand R -> R Q^T, so
+ * the reported a is Q a; the hand noise, isotropic per axis, keeps its
+ * distribution), RMS of error / sigma per component. Per-component sigmas in
+ * the dataset's own frame test the dominant direction only: the errors there
+ * correlate 0.8-0.99. */
+static void laser_principal_check(const lc_cell *truth, const lc_synth_noise *nz, int trials, uint64_t seed,
+				  const double M[9])
+{
+	double Q[9], ev[3];
+	sym3_eigenvectors(M, Q, ev);
+	lc_cell tq = *truth;
+	lc_mat3_apply(Q, truth->laser_a, tq.laser_a);
+	double z2[3] = { 0 }, e2[3] = { 0 }, s2[3] = { 0 };
+	int ok = 0;
+	for (int t = 0; t < trials; t++) {
+		data d;
+		if (make(truth, 3, 60, nz, NULL, seed + 104729 * (uint64_t)t, &d) < 0)
+			return;
+		for (size_t i = 0; i < d.set.n; i++) {
+			const double Qt[9] = { Q[0], Q[3], Q[6], Q[1], Q[4], Q[7], Q[2], Q[5], Q[8] };
+			double R[9];
+			lc_mat3_mul(d.set.samples[i].hand.R, Qt, R);
+			memcpy(d.set.samples[i].hand.R, R, sizeof R);
+		}
+		lc_solver_options o;
+		lc_solver_options_default(&o);
+		if (getenv("LC_TRUE_NOISE"))
+			o.hand_sigma_mm = nz->hand_mm, o.hand_sigma_deg = nz->hand_deg;
+		int rc;
+		lc_solution *s = solve(&tq, &d, &o, &rc);
+		if (rc == 0 && s->converged) {
+			for (int k = 0; k < 3; k++) {
+				const double e = s->refined.laser_a[k] - tq.laser_a[k];
+				z2[k] += pow(e / s->sigma.laser_a[k], 2), e2[k] += e * e, s2[k] += pow(s->sigma.laser_a[k], 2);
+			}
+			ok++;
+		}
+		free(s);
+		release(&d);
+	}
+	for (int k = 0; k < 3; k++)
+		printf("    laser a along its principal error direction %d (%.3f %.3f %.3f; MC sd %.3g): RMS error %.3g, "
+		       "RMS sigma %.3g, RMS error/sigma %.3f over %d\n",
+		       k + 1, Q[3 * k], Q[3 * k + 1], Q[3 * k + 2], sqrt(fmax(0, ev[k])), ok ? sqrt(e2[k] / ok) : NAN,
+		       ok ? sqrt(s2[k] / ok) : NAN, ok ? sqrt(z2[k] / ok) : NAN, ok);
+}
+
 static void sigma_study(const lc_cell *truth, int trials, uint64_t seed0)
 {
 	static const double img[] = { 0.05, 0.3, 1.0 };
@@ -256,7 +358,7 @@ static void sigma_study(const lc_cell *truth, int trials, uint64_t seed0)
 			int cnt[N_G] = { 0 }, fails = 0, ok = 0;
 			/* the laser plane's errors against its sigmas, per component
 			 * (LC_LASER_DIAG): the mean error, the RMS error, the RMS sigma */
-			double le[3] = { 0 }, le2[3] = { 0 }, ls2[3] = { 0 }, lc[3] = { 0 };
+			double le[3] = { 0 }, le2[3] = { 0 }, ls2[3] = { 0 }, lc[3] = { 0 }, px = 0;
 			/* per group the mean over datasets of each dataset's mean z^2, and
 			 * of its square: the statistic's standard error from its own
 			 * spread (a group whose components are strongly correlated, like
@@ -297,6 +399,7 @@ static void sigma_study(const lc_cell *truth, int trials, uint64_t seed0)
 						le[i] += e[i], le2[i] += e[i] * e[i], ls2[i] += s->sigma.laser_a[i] * s->sigma.laser_a[i];
 					}
 					lc[0] += e[0] * e[1], lc[1] += e[0] * e[2], lc[2] += e[1] * e[2];
+					px += s->pixel_sigma;
 					emm += s->hand_sigma_est_mm, edeg += s->hand_sigma_est_deg;
 					ok++;
 				} else {
@@ -322,8 +425,14 @@ static void sigma_study(const lc_cell *truth, int trials, uint64_t seed0)
 				for (int i = 0; i < 3; i++)
 					printf("    laser a[%d] = %.5g: mean error %.3g, RMS error %.3g, RMS sigma %.3g\n", i,
 					       truth->laser_a[i], le[i] / ok, sqrt(le2[i] / ok), sqrt(ls2[i] / ok));
+				printf("    point noise estimated %.4g px (mean; true %.4g)\n", px / ok, nz.image_px);
 				printf("    laser a error correlation (uncentred): 01 %.3f, 02 %.3f, 12 %.3f\n",
 				       lc[0] / sqrt(le2[0] * le2[1]), lc[1] / sqrt(le2[0] * le2[2]), lc[2] / sqrt(le2[1] * le2[2]));
+				if (atoi(getenv("LC_LASER_DIAG")) >= 2) {
+					const double M[9] = { le2[0] / ok, lc[0] / ok, lc[1] / ok, lc[0] / ok, le2[1] / ok,
+							      lc[2] / ok, lc[1] / ok, lc[2] / ok, le2[2] / ok };
+					laser_principal_check(truth, &nz, trials, seed0 + 31 * a + b, M);
+				}
 			}
 			fflush(stdout);
 		}
