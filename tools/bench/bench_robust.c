@@ -13,7 +13,7 @@
  * Environment: LC_SEED, LC_TRIALS (spoilt datasets per scenario, default
  * 20), LC_SIGMA_TRIALS (datasets per noise level, default 48), LC_CELL
  * (paper-sim); LC_LEVEL=ab (one noise level), LC_TRUE_NOISE (the EIV told the
- * truth), LC_LASER_DIAG=1 (the laser plane's errors against its sigmas), =2
+ * truth), LC_NOISE=px,mm,deg (one level of your own), LC_LASER_DIAG=1 (the laser plane's errors against its sigmas), =2
  * (also along its principal error directions). */
 #include <math.h>
 #include <stdint.h>
@@ -354,6 +354,15 @@ static void sigma_study(const lc_cell *truth, int trials, uint64_t seed0)
 			if (lv && strlen(lv) == 2 && ((size_t)(lv[0] - '0') != a || (size_t)(lv[1] - '0') != b))
 				continue;
 			lc_synth_noise nz = { img[a], hand[b][0], hand[b][1] };
+			const char *nv = getenv("LC_NOISE");  /* "px,mm,deg": that level instead of the grid */
+			if (nv && *nv) {
+				if (a || b)
+					continue;
+				if (sscanf(nv, "%lf,%lf,%lf", &nz.image_px, &nz.hand_mm, &nz.hand_deg) != 3) {
+					fprintf(stderr, "bench_robust: LC_NOISE '%s': want px,mm,deg\n", nv);
+					return;
+				}
+			}
 			double z2[N_G] = { 0 }, emm = 0, edeg = 0;
 			int cnt[N_G] = { 0 }, fails = 0, ok = 0;
 			/* the laser plane's errors against its sigmas, per component
