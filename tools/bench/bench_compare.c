@@ -45,6 +45,13 @@ static uint64_t env_u64(const char *name, uint64_t def)
 	return v && *v ? strtoull(v, NULL, 0) : def;
 }
 
+/* The variable's value, or def when unset or empty. */
+static const char *env_str(const char *name, const char *def)
+{
+	const char *v = getenv(name);
+	return v && *v ? v : def;
+}
+
 static double norm3(const double a[3])
 {
 	return sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
@@ -602,8 +609,8 @@ int main(void)
 	lc_log_level = LC_LOG_ERR;
 	const uint64_t seed = env_u64("LC_SEED", 20261218);
 	const int trials = (int)env_u64("LC_TRIALS", 100);
-	const double t2_level = getenv("LC_T2_LEVEL") && *getenv("LC_T2_LEVEL") ? atof(getenv("LC_T2_LEVEL")) : 1.0;
-	const char *part = getenv("LC_PART") && *getenv("LC_PART") ? getenv("LC_PART") : "all";
+	const double t2_level = atof(env_str("LC_T2_LEVEL", "1"));
+	const char *part = env_str("LC_PART", "all");
 	if (trials < 1) {
 		fprintf(stderr, "bench_compare: LC_TRIALS must be >= 1\n");
 		return 2;
