@@ -13,7 +13,9 @@
  * is counted, its reason tallied, and the means are over the others.
  *
  * Environment: LC_TRIALS (trials per row, default 100 as in the paper),
- * LC_SEED (base seed), LC_PART (fig5, fig6, table2 or all). */
+ * LC_SEED (base seed), LC_PART (fig5, fig6, table2 or all), LC_T2_LEVEL
+ * (Table II's noise level, default 1), LC_ESTIMATOR (paper, default, or eiv:
+ * see use_eiv). */
 #include <math.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -176,8 +178,14 @@ static double row_median(row_stats *r, int refined, int k)
 
 /* ------------------------------------------------------------ trials --- */
 
+/* LC_ESTIMATOR=eiv: the errors-in-variables estimator for both lasers
+ * instead, told the true noise (to see how much of the gap between the
+ * lasers is the paper estimator's under hand-pose noise). */
+static int use_eiv;
+
 /* The comparison's estimator (see the top of the file). */
-static void compare_options(const lc_cell *truth, int distortion, int covariance, lc_solver_options *o)
+static void compare_options(const lc_cell *truth, int distortion, int covariance, const lc_synth_noise *noise,
+			    lc_solver_options *o)
 {
 	lc_solver_options_default(o);
 	o->image_width = truth->camera.width;
@@ -187,6 +195,11 @@ static void compare_options(const lc_cell *truth, int distortion, int covariance
 	o->estimate_hand_sigma = 0;
 	o->reject_outliers = 0;
 	o->compute_covariance = covariance;
+	if (use_eiv && noise->hand_mm > 0) {
+		o->hand_sigma_mm = noise->hand_mm;
+		o->hand_sigma_deg = noise->hand_deg;
+		o->pixel_sigma = noise->image_px;
+	}
 }
 
 /* The samples of `shape` on `truth` observed with `noise` in a new solver;
@@ -219,7 +232,7 @@ static void run_trial(const lc_cell *truth, const lc_plan_shape *shape, const lc
 		      row_stats *r, size_t *n_samples)
 {
 	lc_solver_options opt;
-	compare_options(truth, 0, 0, &opt);
+	compare_options(truth, 0, 0, noise, &opt);
 	lc_diag diag = { "" };
 	const double t0 = now_s();
 	lc_solver *s = make_solver(truth, shape, noise, seed, &opt, n_samples, &diag);
@@ -526,7 +539,7 @@ static int table2(uint64_t seed0, double level, const char *base)
 			return -1;
 		for (;;) {
 			lc_solver_options opt;
-			compare_options(&r->truth, 1, 1, &opt);
+			compare_options(&r->truth, 1, 1, &noise, &opt);
 			lc_diag diag = { "" };
 			memset(r->sol, 0, sizeof *r->sol);
 			lc_solver *s = make_solver(&r->truth, &shape, &noise, seed, &opt, &r->samples, &diag);
@@ -611,14 +624,16 @@ int main(void)
 	const int trials = (int)env_u64("LC_TRIALS", 100);
 	const double t2_level = atof(env_str("LC_T2_LEVEL", "1"));
 	const char *part = env_str("LC_PART", "all");
+	use_eiv = strcmp(env_str("LC_ESTIMATOR", "paper"), "eiv") == 0;
 	if (trials < 1) {
 		fprintf(stderr, "bench_compare: LC_TRIALS must be >= 1\n");
 		return 2;
 	}
 	const int all = strcmp(part, "all") == 0;
 	printf("bench_compare: line versus point laser (paper Section IV), seed %llu (LC_SEED), %d trials per row "
-	       "(LC_TRIALS), part %s (LC_PART: fig5, fig6, table2, all), Table II noise level %g (LC_T2_LEVEL); the paper's estimator for both lasers\n",
-	       (unsigned long long)seed, trials, part, t2_level);
+	       "(LC_TRIALS), part %s (LC_PART: fig5, fig6, table2, all), Table II noise level %g (LC_T2_LEVEL); estimator for both lasers: %s (LC_ESTIMATOR: paper, eiv)\n",
+	       (unsigned long long)seed, trials, part, t2_level,
+	       use_eiv ? "errors-in-variables, told the true noise" : "the paper's (eq. 26)");
 	const double t0 = now_s();
 	int rc = 0;
 	if (rc == 0 && (all || strcmp(part, "fig5") == 0))
