@@ -90,6 +90,12 @@ static int parse_opts(const lc_driver_env *env, sim_camera_opts *o, lc_diag *dia
 		return lc_fail(diag, LC_EINVAL,
 			       "sim camera: no key '" OPT_PATH ".cell' and no nominal cell to take as the truth");
 	}
+	/* the run detects what the nominal cell's laser draws: a stripe or a spot */
+	if (cell && env->nominal && o->truth.laser != env->nominal->laser)
+		return lc_fail(diag, LC_EINVAL, "%s:%d: key '" OPT_PATH ".cell': '%.40s' has a %s laser, but cell.laser is %s",
+			       d->file, lc_yaml_line(lc_yaml_map_get(d, m, "cell")), cell,
+			       o->truth.laser == LC_LASER_POINT ? "point" : "line",
+			       env->nominal->laser == LC_LASER_POINT ? "point" : "line");
 	LC_TRY(lc_config_cell_overrides(d, m, OPT_PATH, &o->truth, diag));
 
 	LC_TRY(lc_config_opt_double(d, m, OPT_PATH, "exposure", 0, 1e6, &o->exposure, diag));

@@ -149,7 +149,8 @@ int lc_noise_model_from_config(const lc_config *cfg, lc_noise_model *nm);
 /* lc_plan_build with the plan's prediction (at the detector's density, with
  * cfg's noise model): the default shape, or the optimised one with
  * cfg->plan.optimise. LC_EDEGENERATE (nothing built) when the plan cannot
- * determine the cell, diag naming the combination. */
+ * determine the cell, diag naming the combination. A point laser's plan
+ * (cell.laser: point) has no prediction: *pred is zeroed (n_params 0). */
 int lc_plan_build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *pred, lc_diag *diag);
 
 /* The plan of a tradeoff row (lasercal/plan.h): its shape on cfg's nominal

@@ -262,6 +262,12 @@ int lc_cmd_plan(int argc, char **argv)
 	lc_config cfg;
 	if (load_config(cfg_path, &cfg) < 0)
 		return LC_EXIT_USAGE;
+	if (optimise && cfg.nominal.laser == LC_LASER_POINT) {
+		LC_LOG(LC_LOG_ERR, "%s: --optimise: not with a point laser (cell.laser: point): the predicted "
+		       "uncertainty it needs is the line laser's", cfg.path);
+		lc_config_free(&cfg);
+		return LC_EXIT_USAGE;
+	}
 	if (optimise)
 		cfg.plan.optimise = 1;
 	lc_plan plan;
@@ -294,7 +300,11 @@ int lc_cmd_plan(int argc, char **argv)
 	       hand_configured ? "the config's solver.hand_sigma_mm/deg"
 			       : "typical figures: the config states no robot accuracy, the solve will estimate it",
 	       cfg.plan.optimise ? "; shape optimised" : "");
-	lc_prediction_print(stdout, &pred);
+	if (pred.n_params)
+		lc_prediction_print(stdout, &pred);
+	else /* a point laser's plan (lc_plan_build_predicted) */
+		printf("# predicted uncertainty: none for a point laser (the Cramer-Rao model is the line laser's); "
+		       "every spot is predicted in view\n");
 	lc_motion_model mm;
 	lc_robot_time rt;
 	lc_motion_model_of_config(&cfg, &plan, &mm);

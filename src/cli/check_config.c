@@ -112,12 +112,13 @@ int lc_cmd_check_config(int argc, char **argv)
 		lc_config_free(&cfg);
 		return LC_EXIT_USAGE;
 	}
-	printf("camera: %s%s, robot: %s%s; %d plane%s (%s)\n", cfg.camera.name,
+	printf("camera: %s%s, robot: %s%s; %d plane%s (%s)%s\n", cfg.camera.name,
 	       unchecked & 1 ? " (options not checked: driver cannot check without opening)" : "",
 	       cfg.robot.name,
 	       unchecked & 2 ? " (options not checked: driver cannot check without opening)" : "",
 	       cfg.nominal.n_planes, cfg.nominal.n_planes == 1 ? "" : "s",
-	       cfg.plane_change == LC_PLANE_CHANGE_STATIONS ? "stations" : "changed by the operator");
+	       cfg.plane_change == LC_PLANE_CHANGE_STATIONS ? "stations" : "changed by the operator",
+	       cfg.nominal.laser == LC_LASER_POINT ? "; a point laser" : "");
 	fflush(stdout);
 	/* The plan as --calibrate builds it, and its poses against the envelope
 	 * (lc_plan_build checks them too; this is the check --calibrate repeats

@@ -378,6 +378,33 @@ static int parse_plane(lc_yaml_doc *d, yaml_node_t *map, const char *path, doubl
 	return 0;
 }
 
+static const char *const laser_ray_keys[] = { "point", "direction", NULL };
+
+/* A point laser's ray {point: [x, y, z], direction: [x, y, z]} in the hand
+ * frame (mm): the direction made unit, the point moved along the ray to its
+ * foot nearest the flange origin (the form lc_cell and the result keep). */
+static int parse_laser_ray(lc_yaml_doc *d, yaml_node_t *map, const char *path, lc_cell *cell, lc_diag *diag)
+{
+	if (is_absent(map) || map->type != YAML_MAPPING_NODE)
+		return cfail(d, map, diag,
+			     "key '%s': expected a mapping {point: [x, y, z], direction: [x, y, z]} (a point laser's ray), got %s",
+			     path, lc_yaml_kind(map));
+	if (lc_yaml_map_get(d, map, "a"))
+		return cfail(d, lc_yaml_map_get(d, map, "a"), diag,
+			     "key '%s.a': a point laser (laser: point) is a ray {point: [x, y, z], direction: [x, y, z]}, "
+			     "not a plane", path);
+	LC_TRY(lc_config_check_keys(d, map, path, laser_ray_keys, diag));
+	double p[3], dir[3];
+	LC_TRY(vec(d, map, path, "point", 1, p, 3, NULL, diag));
+	LC_TRY(vec(d, map, path, "direction", 1, dir, 3, NULL, diag));
+	if (lc_point_ray_normalize(p, dir) < 0)
+		return cfail(d, lc_yaml_map_get(d, map, "direction"), diag,
+			     "key '%s.direction': the vector is zero (the beam's direction in the hand frame)", path);
+	memcpy(cell->laser_point, p, sizeof p);
+	memcpy(cell->laser_dir, dir, sizeof dir);
+	return 0;
+}
+
 static int parse_planes(lc_yaml_doc *d, yaml_node_t *seq, const char *path, lc_cell *cell,
 			lc_plane_extent *ext, lc_diag *diag)
 {
@@ -413,7 +440,13 @@ static int cell_parts(lc_yaml_doc *d, yaml_node_t *map, const char *path, lc_cel
 	join_key(sub, sizeof sub, path, "laser_in_hand");
 	if (!n && required)
 		LC_TRY(require(d, map, path, "laser_in_hand", &n, diag));
-	if (n)
+	if (n && cell->laser == LC_LASER_POINT)
+		LC_TRY(parse_laser_ray(d, n, sub, cell, diag));
+	else if (n && n->type == YAML_MAPPING_NODE &&
+		 (lc_yaml_map_get(d, n, "point") || lc_yaml_map_get(d, n, "direction")))
+		return cfail(d, n, diag, "key '%s': a ray {point, direction} is a point laser's: a line laser is "
+			     "a plane {a: [x, y, z]} (cell.laser: point for a single-point laser)", sub);
+	else if (n)
 		LC_TRY(parse_plane(d, n, sub, cell->laser_a, NULL, diag));
 
 	n = lc_yaml_map_get(d, map, "working_planes");
@@ -433,7 +466,7 @@ int lc_config_cell_overrides(lc_yaml_doc *d, yaml_node_t *map, const char *path,
 	return cell_parts(d, map, path, cell, NULL, 0, diag);
 }
 
-static const char *const cell_keys[] = { "camera", "laser_in_hand", "working_planes",
+static const char *const cell_keys[] = { "camera", "laser", "laser_in_hand", "working_planes",
 					 "plane_change", NULL };
 
 static int parse_cell(lc_yaml_doc *d, yaml_node_t *map, lc_config *cfg, lc_diag *diag)
@@ -445,6 +478,13 @@ static int parse_cell(lc_yaml_doc *d, yaml_node_t *map, lc_config *cfg, lc_diag 
 	static const double I[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
 	memcpy(cfg->nominal.camera_in_base.R, I, sizeof I);
 	memset(cfg->plane_extent, 0, sizeof cfg->plane_extent);
+	const char *laser = "line"; /* the paper's line laser, or a single-point laser's ray */
+	LC_TRY(lc_config_opt_string(d, map, "cell", "laser", &laser, diag));
+	if (!strcmp(laser, "point"))
+		cfg->nominal.laser = LC_LASER_POINT;
+	else if (strcmp(laser, "line"))
+		return cfail(d, lc_yaml_map_get(d, map, "laser"), diag,
+			     "key 'cell.laser': '%.40s', expected line or point", laser);
 	LC_TRY(cell_parts(d, map, "cell", &cfg->nominal, cfg->plane_extent, 1, diag));
 	const char *pc = "operator";
 	LC_TRY(lc_config_opt_string(d, map, "cell", "plane_change", &pc, diag));
@@ -848,6 +888,11 @@ static int parse_root(lc_config *cfg, lc_diag *diag)
 			     "key 'plan.speed_mm_s': %g mm/s exceeds safety.max_speed_mm_s (%g)",
 			     p->speed_mm_s, cfg->safety.max_speed_mm_s);
 	}
+	/* the plan's Cramer-Rao model (lasercal/fisher.h) is the line laser's */
+	if (cfg->nominal.laser == LC_LASER_POINT && (p->optimise || p->target_mm > 0))
+		return cfail(d, lc_yaml_map_get(d, plan, p->optimise ? "optimise" : "target_mm"), diag,
+			     "key 'plan.%s': not with a point laser (cell.laser: point): the predicted "
+			     "uncertainty it needs is the line laser's", p->optimise ? "optimise" : "target_mm");
 	long poses = (long)cfg->nominal.n_planes * p->groups * (1 + (long)p->directions * p->steps);
 	if (poses > 100000)
 		return cfail(d, plan, diag, "key 'plan': %ld poses (planes x groups x (1 + directions x steps)), over 100000",

@@ -99,6 +99,28 @@ static int check_in_view(const lc_cell *cell, const lc_sample *x, int m, double 
  *   step shifts the stripe by +0.71, -0.71 and -0.48 step_mm across itself,
  *   so the stripes spread on both sides of the centre.
  */
+/* A point laser's cell without a laser plane (a configuration's gives only
+ * the ray): the design turns the hand about the plane through the ray that
+ * faces the ray's foot p (normal p / |p|, offset |p|), or with the ray
+ * through the flange origin a plane through it. -1 for a zero direction. */
+static int ray_plane(const lc_cell *cell, double n[3], double *d)
+{
+	double dir[3] = { cell->laser_dir[0], cell->laser_dir[1], cell->laser_dir[2] };
+	if (lc_vec3_normalize(dir) < 0)
+		return -1;
+	memcpy(n, cell->laser_point, 3 * sizeof *n);
+	double k = lc_vec3_dot(n, dir);
+	for (int i = 0; i < 3; i++)
+		n[i] -= k * dir[i];
+	*d = lc_vec3_norm(n);
+	if (lc_vec3_normalize(n) == 0)
+		return 0;
+	double x[3] = { fabs(dir[0]) < 0.9 ? 1 : 0, fabs(dir[0]) < 0.9 ? 0 : 1, 0 };
+	lc_vec3_cross(dir, x, n);
+	*d = 0;
+	return lc_vec3_normalize(n);
+}
+
 int lc_plan_design(const lc_cell *cell, const lc_plan_shape *shape_in, lc_plan *plan, lc_diag *diag)
 {
 	lc_plan_shape opt;
@@ -109,7 +131,10 @@ int lc_plan_design(const lc_cell *cell, const lc_plan_shape *shape_in, lc_plan *
 	LC_TRY(check_shape(cell, &opt, diag));
 
 	double nE[3], sE;
-	if (lc_plane_from_a(cell->laser_a, nE, &sE) < 0)
+	if (cell->laser == LC_LASER_POINT && lc_plane_from_a(cell->laser_a, nE, &sE) < 0 &&
+	    ray_plane(cell, nE, &sE) < 0)
+		return lc_fail(diag, LC_EINVAL, "laser ray direction is zero");
+	else if (cell->laser != LC_LASER_POINT && lc_plane_from_a(cell->laser_a, nE, &sE) < 0)
 		return lc_fail(diag, LC_EINVAL, "laser plane vector a is zero");
 	/* The module's emission direction in the hand frame: the hand x axis
 	 * projected into the laser plane (y when x is nearly normal to it). */

@@ -261,7 +261,11 @@ int lc_plan_build_predicted(const lc_config *cfg, lc_plan *plan, lc_prediction *
 	}
 	if (cfg->plan.optimise) {
 		rc = lc_plan_optimise(cfg, &nm, NULL, plan, pred, NULL, diag);
-	} else if ((rc = lc_plan_build_default(cfg, plan, diag)) == 0) {
+	} else if ((rc = lc_plan_build_default(cfg, plan, diag)) == 0 && cfg->nominal.laser == LC_LASER_POINT) {
+		/* no Cramer-Rao model of the spot (lasercal/fisher.h is the stripe's):
+		 * the plan is checked for view and envelope only */
+		memset(pred, 0, sizeof *pred);
+	} else if (rc == 0) {
 		lc_diag why = { "" };
 		if ((rc = lc_predict_plan(&cfg->nominal, plan, &nm, 0, pred, &why)) < 0) {
 			lc_plan_free(plan);

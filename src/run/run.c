@@ -21,6 +21,7 @@
 #include "lasercal/preflight.h"
 #include "lasercal/result.h"
 #include "lasercal/resume.h"
+#include "lasercal/spot.h"
 #include "lasercal/stripe.h"
 #include "run/estimate.h"
 #include "run/stop_watch.h"
@@ -32,6 +33,9 @@ void lc_run_options_default(lc_run_options *opt)
 }
 
 /* Everything a run holds, torn down in reverse by run_close. */
+struct run;
+static int point_laser(const struct run *r);
+
 typedef struct run {
 	lc_config *cfg;
 	const lc_run_hooks *hooks;
@@ -195,7 +199,8 @@ typedef struct pose_shot {
 	lc_image img, bg;
 	int have_bg;
 	int tries;           /* captures at this visit after the first */
-	lc_stripe_result res;
+	lc_stripe_result res; /* a line laser's stripe */
+	lc_spot_result spot;  /* a point laser's spot (cell.laser: point) */
 } pose_shot;
 
 static void pose_shot_free(pose_shot *s)
@@ -205,11 +210,78 @@ static void pose_shot_free(pose_shot *s)
 	lc_image_free(&s->img);
 }
 
+static int point_laser(const run *r)
+{
+	return r->cfg->nominal.laser == LC_LASER_POINT;
+}
+
+/* The running estimate predicts stripes with the line solver: a point
+ * laser's run predicts from the nominal cell throughout. */
+static int use_estimate(const run *r)
+{
+	return r->cfg->detect.running_estimate && !point_laser(r);
+}
+
+/* What the laser draws, in messages. */
+static const char *mark(const run *r)
+{
+	return point_laser(r) ? "spot" : "stripe";
+}
+
+/* Centres found in shot s (a spot is one), whether the answer is doubtful and why. */
+static size_t found(const run *r, const pose_shot *s)
+{
+	return point_laser(r) ? (size_t)(s->spot.found != 0) : s->res.n;
+}
+
+static int doubtful(const run *r, const pose_shot *s)
+{
+	return point_laser(r) ? s->spot.ambiguous : s->res.ambiguous;
+}
+
+static const char *doubt(const run *r, const pose_shot *s)
+{
+	return point_laser(r) ? s->spot.why : s->res.why;
+}
+
+/* A clear stripe (two centres at least) or a clear spot. */
+static int seen(const run *r, const pose_shot *s)
+{
+	return found(r, s) >= (point_laser(r) ? 1u : 2u) && !doubtful(r, s);
+}
+
+/* The spot in shot s, looked for within camera.search_band_px of where the
+ * nominal cell puts it for the pose read back (the whole frame with band 0). */
+static int detect_spot(run *r, pose_shot *s, lc_diag *diag)
+{
+	const lc_sample *p = &r->plan.poses[s->i];
+	lc_spot_opts opts;
+	lc_spot_opts_default(&opts);
+	opts.background = s->have_bg ? &s->bg : NULL;
+	opts.laser_color = r->cfg->detect.laser_color;
+	r->used_band = r->band_px;
+	r->used_estimate = 0;
+	double uv[2];
+	if (r->band_px > 0 &&
+	    lc_spot_image_point(&r->cfg->nominal, p->plane, s->actual.R, s->actual.t, -r->band_px, uv) == 0) {
+		opts.roi[0] = uv[0] - r->band_px;
+		opts.roi[1] = uv[1] - r->band_px;
+		opts.roi[2] = opts.roi[3] = 2 * r->band_px + 1;
+	}
+	lc_diag why = { "" };
+	int rc = lc_spot_detect(&s->img, &opts, &s->spot, &why);
+	if (rc < 0)
+		return lc_fail(diag, rc, "spot detector: %s", why.msg);
+	return 0;
+}
+
 /* Detect the stripe in shot s within the band around the stripe predicted for
  * its pose as read back: from the running estimate when `estimate` and it has
  * earned its band, else from the nominal cell. */
 static int detect(run *r, pose_shot *s, int estimate, lc_diag *diag)
 {
+	if (point_laser(r))
+		return detect_spot(r, s, diag);
 	const lc_sample *p = &r->plan.poses[s->i];
 	lc_diag why = { "" };
 	int rc;
@@ -224,7 +296,7 @@ static int detect(run *r, pose_shot *s, int estimate, lc_diag *diag)
 	r->used_estimate = 0;
 	if (r->band_px > 0) {
 		const lc_cell *cell = &r->cfg->nominal;
-		const lc_cell *est = estimate && r->cfg->detect.running_estimate
+		const lc_cell *est = estimate && use_estimate(r)
 					     ? lc_run_estimate_for(&r->est, p->plane, r->band_px, &r->used_band)
 					     : NULL;
 		if (est) {
@@ -303,11 +375,6 @@ static int capture(run *r, pose_shot *s, lc_diag *diag)
 	return 0;
 }
 
-static int seen(const lc_stripe_result *res)
-{
-	return res->n >= 2 && !res->ambiguous;
-}
-
 /* At the pose: capture (taken: the first frames are in s already) and detect
  * until a clear stripe is seen or plan.capture_retries more captures have
  * shown none. */
@@ -319,13 +386,13 @@ static int capture_until_seen(run *r, pose_shot *s, int taken, lc_diag *diag)
 			return rc;
 		if ((rc = detect(r, s, 1, diag)) < 0)
 			return rc;
-		if (seen(&s->res) || s->tries >= r->cfg->plan.capture_retries)
+		if (seen(r, s) || s->tries >= r->cfg->plan.capture_retries)
 			return 0;
-		if (s->res.ambiguous)
-			LC_LOG(LC_LOG_WARN, "pose %zu: ambiguous stripe (%s); capturing again (%d of %d)", s->i,
-			       s->res.why, s->tries + 1, r->cfg->plan.capture_retries);
+		if (doubtful(r, s))
+			LC_LOG(LC_LOG_WARN, "pose %zu: ambiguous %s (%s); capturing again (%d of %d)", s->i, mark(r),
+			       doubt(r, s), s->tries + 1, r->cfg->plan.capture_retries);
 		else
-			LC_LOG(LC_LOG_WARN, "pose %zu: no stripe in the frame; capturing again (%d of %d)", s->i,
+			LC_LOG(LC_LOG_WARN, "pose %zu: no %s in the frame; capturing again (%d of %d)", s->i, mark(r),
 			       s->tries + 1, r->cfg->plan.capture_retries);
 		s->t_settled = lc_monotonic_s();
 	}
@@ -364,9 +431,11 @@ static void keep_frame(run *r, size_t i, const char *why, const lc_image *img, c
 }
 
 /* Record pose i: frames to DIR/frames, the sample appended (fsync) at once. */
-static int record_sample(run *r, size_t i, const lc_sample *p, const lc_rigid *actual,
-			 const lc_image *img, const lc_image *bg, const lc_stripe_result *res, lc_diag *diag)
+static int record_sample(run *r, size_t i, const lc_sample *p, const pose_shot *shot, lc_diag *diag)
 {
+	const lc_rigid *actual = &shot->actual;
+	const lc_image *img = &shot->img, *bg = &shot->bg;
+	const size_t n = found(r, shot);
 	char rel[64], rel_bg[64], path[1300];
 	if (aborted(r))
 		return LC_EABORTED; /* no frame written after a stop request either */
@@ -385,26 +454,34 @@ static int record_sample(run *r, size_t i, const lc_sample *p, const lc_rigid *a
 		}
 	}
 	const char *bg_name = r->cfg->plan.laser_off_frame ? rel_bg : NULL;
-	double *pts = malloc(2 * res->n * sizeof *pts);
+	double *pts = malloc(2 * n * sizeof *pts);
 	if (!pts) {
 		drop_frames(r, rel, bg_name);
 		return lc_fail(diag, LC_ENOMEM, "out of memory");
 	}
-	for (size_t k = 0; k < res->n; k++) {
-		pts[2 * k] = res->pts[k].u;
-		pts[2 * k + 1] = res->pts[k].v;
+	double sigma;
+	if (point_laser(r)) { /* the spot's centre and its noise from the fit */
+		pts[0] = shot->spot.u;
+		pts[1] = shot->spot.v;
+		sigma = sqrt(0.5 * (shot->spot.sigma_u * shot->spot.sigma_u + shot->spot.sigma_v * shot->spot.sigma_v));
+	} else {
+		for (size_t k = 0; k < n; k++) {
+			pts[2 * k] = shot->res.pts[k].u;
+			pts[2 * k + 1] = shot->res.pts[k].v;
+		}
+		sigma = lc_stripe_point_sigma(&shot->res);
 	}
 	/* the planned sample, as the robot really placed it, with what the camera saw */
 	lc_sample s = *p;
 	s.hand = *actual;
 	s.points = pts;
-	s.n_points = res->n;
+	s.n_points = n;
 	s.has_points = 1;
-	s.point_sigma = lc_stripe_point_sigma(res);
+	s.point_sigma = isfinite(sigma) && sigma > 0 ? sigma : 0;
 	s.image = rel;
 	s.background = r->cfg->plan.laser_off_frame ? rel_bg : NULL;
 	rc = aborted(r) ? LC_EABORTED : lc_dataset_writer_append(r->writer, &s, diag);
-	if (rc == 0 && r->cfg->detect.running_estimate && lc_run_estimate_add(&r->est, &s) < 0)
+	if (rc == 0 && use_estimate(r) && lc_run_estimate_add(&r->est, &s) < 0)
 		rc = lc_fail(diag, LC_ENOMEM, "out of memory");
 	free(pts);
 	if (rc < 0)
@@ -562,22 +639,22 @@ static int judge(run *r, pose_shot *s, int at_pose, size_t *done, int plane, lc_
 		s->tries = 0;
 		if ((rc = detect(r, s, 1, diag)) < 0)
 			return rc;
-		if (!seen(res)) {
+		if (!seen(r, s)) {
 			/* at the pose it would have captured again: here, a second visit
 			 * does (before the nominal band is tried, as at the pose) */
-			LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): %s in its frame, "
+			LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): %s %s in its frame, "
 			       "found after the arm had left: it is visited again before the plane changes", i,
-			       p->plane, p->group, p->direction, p->step,
-			       res->ambiguous ? "an ambiguous stripe" : "no stripe");
+			       p->plane, p->group, p->direction, p->step, doubtful(r, s) ? "an ambiguous" : "no",
+			       mark(r));
 			return VISIT_AGAIN;
 		}
 	}
-	if (r->used_estimate && !seen(res)) {
+	if (r->used_estimate && !seen(r, s)) {
 		double est_band = r->used_band;
 		/* nothing clear in the estimate's band: is there a stripe outside it? */
 		if ((rc = detect(r, s, 0, diag)) < 0)
 			return rc;
-		if (seen(res)) {
+		if (seen(r, s)) {
 			char rel[96];
 			keep_frame(r, i, "_rejected", &s->img, rel, sizeof rel);
 			LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): no stripe within "
@@ -590,22 +667,22 @@ static int judge(run *r, pose_shot *s, int at_pose, size_t *done, int plane, lc_
 			goto judged;
 		}
 	}
-	if (res->ambiguous) {
+	if (doubtful(r, s)) {
 		char rel[96];
 		keep_frame(r, i, "_ambiguous", &s->img, rel, sizeof rel);
-		LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): the stripe is still "
+		LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): the %s is still "
 		       "ambiguous after %d captures (%s); pose skipped, frame %s/%s", i, p->plane, p->group,
-		       p->direction, p->step, s->tries + 1, res->why, r->out->dataset_dir, rel);
+		       p->direction, p->step, mark(r), s->tries + 1, doubt(r, s), r->out->dataset_dir, rel);
 		r->out->poses_skipped++;
-	} else if (res->n < 2 && r->out->poses_recorded == 0 && r->out->poses_skipped == 0) {
+	} else if (!seen(r, s) && r->out->poses_recorded == 0 && r->out->poses_skipped == 0) {
 		/* the first pose of the run shows whether the laser is seen at all */
-		return lc_fail(diag, LC_ELINK, "pose %zu (plane %d), the first of this run: no laser stripe in %d "
+		return lc_fail(diag, LC_ELINK, "pose %zu (plane %d), the first of this run: no laser %s in %d "
 			       "captures: check that the laser is powered and aimed at the working plane, "
-			       "the plane is in place and the camera's exposure shows the stripe; the run "
-			       "stopped after this one move", i, p->plane, s->tries + 1);
-	} else if (res->n < 2) {
-		LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): no stripe after %d "
-		       "captures; pose skipped", i, p->plane, p->group, p->direction, p->step, s->tries + 1);
+			       "the plane is in place and the camera's exposure shows the %s; the run "
+			       "stopped after this one move", i, p->plane, mark(r), s->tries + 1, mark(r));
+	} else if (!seen(r, s)) {
+		LC_LOG(LC_LOG_WARN, "pose %zu (plane %d, group %d, direction %d, step %d): no %s after %d "
+		       "captures; pose skipped", i, p->plane, p->group, p->direction, p->step, mark(r), s->tries + 1);
 		r->out->poses_skipped++;
 	} else {
 		if (res->off_band > res->n / 10 && r->used_estimate)
@@ -616,7 +693,7 @@ static int judge(run *r, pose_shot *s, int at_pose, size_t *done, int plane, lc_
 			LC_LOG(LC_LOG_WARN, "pose %zu: the stripe leaves the band the nominal cell predicts "
 			       "(%zu centres farther than %.0f px dropped): the cell: section is off by more; "
 			       "widen camera.search_band_px", i, res->off_band, r->band_px);
-		if ((rc = record_sample(r, i, p, &s->actual, &s->img, &s->bg, res, diag)) < 0)
+		if ((rc = record_sample(r, i, p, s, diag)) < 0)
 			return rc;
 		if (r->used_estimate)
 			r->out->poses_estimate_band++;
@@ -636,7 +713,7 @@ static int visit_at_pose(run *r, size_t i, pose_shot *s, size_t *done, int plane
 	report_progress(r, *done, plane, "moving");
 	if ((rc = start_move(r, i, diag)) < 0)
 		return rc;
-	if (r->cfg->detect.running_estimate)
+	if (use_estimate(r))
 		lc_run_estimate_update(&r->est, r->plan.poses[i].plane);
 	s->i = i;
 	if ((rc = settle(r, s, diag)) < 0)
@@ -734,7 +811,7 @@ static int run_poses(run *r, lc_diag *diag)
 		}
 		if (rc < 0)
 			break;
-		if (r->cfg->detect.running_estimate)
+		if (use_estimate(r))
 			lc_run_estimate_update(&r->est, p->plane);
 		shot.i = i;
 		if ((rc = settle(r, &shot, diag)) < 0)
@@ -828,7 +905,7 @@ static int resume_open(run *r, const char *dir, lc_diag *diag)
 		if ((rc = lc_dataset_load(dir, &ds, diag)) < 0)
 			return rc;
 		rc = lc_resume_check(dir, &r->plan, &ds, r->done, &n_done, diag);
-		for (size_t i = 0; i < ds.n_samples && rc == 0 && r->cfg->detect.running_estimate; i++)
+		for (size_t i = 0; i < ds.n_samples && rc == 0 && use_estimate(r); i++)
 			if (ds.samples[i].has_points && lc_run_estimate_add(&r->est, &ds.samples[i]) < 0)
 				rc = lc_fail(diag, LC_ENOMEM, "out of memory");
 		lc_dataset_free(&ds);
@@ -900,8 +977,8 @@ int lc_run_calibration(lc_config *cfg, const lc_run_options *opt_in, const lc_ru
 		if ((rc = make_dataset_dir(opt.dataset_root ? opt.dataset_root : cfg->dataset_dir, out->dataset_dir,
 					   sizeof out->dataset_dir, diag)) < 0)
 			goto done;
-		if ((rc = lc_dataset_writer_open(out->dataset_dir, cfg->nominal.camera.width,
-						 cfg->nominal.camera.height, &r.writer, diag)) < 0 ||
+		if ((rc = lc_dataset_writer_open_laser(out->dataset_dir, cfg->nominal.camera.width,
+						       cfg->nominal.camera.height, cfg->nominal.laser, &r.writer, diag)) < 0 ||
 		    (rc = lc_run_manifest_write_kind(out->dataset_dir, cfg, &r.plan,
 						     opt.record_only ? LC_RUN_KIND_VERIFY : LC_RUN_KIND_CALIBRATE, diag)) < 0)
 			goto done;

@@ -9,6 +9,7 @@
 #include "lasercal/image.h"
 #include "lasercal/log.h"
 #include "lasercal/positioning.h"
+#include "lasercal/spot.h"
 #include "lasercal/stripe.h"
 
 double lc_stripe_point_sigma(const lc_stripe_result *res)
@@ -35,7 +36,40 @@ static int check_frame_size(const lc_dataset *ds, const lc_image *img, const cha
 		       img->width, img->height, ds->image_width, ds->image_height);
 }
 
-/* Detect the stripe of sample i from its image (and laser-off frame). */
+/* A point laser's sample: its spot from the frame (spot: [] when none or a
+ * doubtful one), the centre's noise from the fit as point_sigma. */
+static int detect_spot(lc_dataset *ds, size_t i, const lc_image *img, const lc_image *bg, lc_diag *diag)
+{
+	lc_sample *s = &ds->samples[i];
+	lc_spot_opts opts;
+	lc_spot_opts_default(&opts);
+	opts.background = bg;
+	lc_spot_result res;
+	lc_diag why = { "" };
+	if (lc_spot_detect(img, &opts, &res, &why) < 0)
+		return lc_fail(diag, LC_EDATA, "%s/dataset.yaml: sample %zu: %s", ds->dir, i, why.msg);
+	double *pt = res.found && !res.ambiguous ? malloc(2 * sizeof *pt) : NULL;
+	if (res.found && !res.ambiguous && !pt)
+		return lc_fail(diag, LC_ENOMEM, "out of memory");
+	free(s->points);
+	s->points = pt;
+	s->n_points = pt ? 1 : 0;
+	s->has_points = 1;
+	s->point_sigma = 0;
+	if (pt) {
+		pt[0] = res.u;
+		pt[1] = res.v;
+		double sg = sqrt(0.5 * (res.sigma_u * res.sigma_u + res.sigma_v * res.sigma_v));
+		s->point_sigma = isfinite(sg) && sg > 0 ? sg : 0;
+	} else {
+		LC_LOG(LC_LOG_WARN, "%s/dataset.yaml: sample %zu: %s in %s; sample skipped", ds->dir, i,
+		       res.ambiguous ? "an ambiguous spot" : "no spot found", s->image);
+	}
+	return 0;
+}
+
+/* Detect the stripe (det) or, with det NULL, a point laser's spot of sample
+ * i from its image (and laser-off frame). */
 static int detect_sample(lc_dataset *ds, size_t i, lc_stripe_detector *det, lc_diag *diag)
 {
 	lc_sample *s = &ds->samples[i];
@@ -54,6 +88,12 @@ static int detect_sample(lc_dataset *ds, size_t i, lc_stripe_detector *det, lc_d
 		rc = lc_image_read(path, &bg, &why);
 		if (rc == 0)
 			rc = check_frame_size(ds, &bg, path, &why);
+	}
+	if (rc == 0 && !det) {
+		rc = detect_spot(ds, i, &img, s->background ? &bg : NULL, diag);
+		lc_image_free(&bg);
+		lc_image_free(&img);
+		return rc;
 	}
 	if (rc == 0) {
 		lc_stripe_opts opts;
@@ -119,17 +159,13 @@ static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, size_t *
 	int rc = 0;
 	for (size_t i = 0; i < ds->n_samples && rc == 0; i++) {
 		lc_sample *s = &ds->samples[i];
-		if (ds->laser_kind == LC_LASER_POINT && s->image && (redetect || !s->has_points)) {
-			rc = lc_fail(diag, LC_EDATA, "%s/dataset.yaml: sample %zu: finding a spot in an image is not "
-				     "supported yet: record each sample's 'spot: [u, v]'", ds->dir, i);
-			break;
-		}
 		if (s->image && (redetect || !s->has_points)) {
-			if (!det && !(det = lc_stripe_detector_create())) {
+			const int point = ds->laser_kind == LC_LASER_POINT; /* a spot: no stripe detector */
+			if (!point && !det && !(det = lc_stripe_detector_create())) {
 				rc = lc_fail(diag, LC_ENOMEM, "out of memory");
 				break;
 			}
-			if ((rc = detect_sample(ds, i, det, diag)) < 0)
+			if ((rc = detect_sample(ds, i, point ? NULL : det, diag)) < 0)
 				break;
 		}
 		if (!s->has_points) {

@@ -203,6 +203,10 @@ int lc_verify_run(lc_config *cfg, const char *result_path, const char *dataset_r
 	memset(out, 0, sizeof *out);
 	out->limits = cfg->verify;
 	snprintf(out->result_path, sizeof out->result_path, "%s", result_path ? result_path : cfg->result_path);
+	/* the check compares stripes with the calibration's (lc_verify_stats_compute) */
+	if (cfg->nominal.laser == LC_LASER_POINT)
+		return lc_fail(diag, LC_EINVAL, "%s: verify: not with a point laser (cell.laser: point) yet: its check "
+			       "compares stripes", cfg->path);
 
 	lc_solution *cal = calloc(1, sizeof *cal);
 	if (!cal)
