@@ -3,7 +3,8 @@
 # end: lasercal-synth writes one from the paper's point-laser cell, lasercald
 # --solve calibrates it (exit 0) into a result with laser: point and the ray,
 # the camera position within 4 sigma + 0.5 mm of the truth; a point dataset
-# whose samples have only images is refused (spot detection not there yet).
+# whose samples have only images has its spots detected in them (end to end
+# in point_calibrate.sh), and an empty image is refused naming the file.
 set -u
 BUILD=${BUILD:-build}
 LASERCALD=$BUILD/lasercald
@@ -46,12 +47,13 @@ check "result gives the ray" has_ray "$tmp/r.yaml"
 check "summary names the laser point" grep -q 'laser point x' "$tmp/solve.log"
 check "camera position near the truth" near_truth "$tmp/solve.log" "$tmp/pt/truth.yaml"
 
-# images only, no spot: refused with the reason
+# images only, no spot: the spot is looked for in the image, and an empty
+# one is a data error naming the sample and the file
 mkdir -p "$tmp/img"
 : >"$tmp/img/a.png"
 sed -e 's/^    spot: \[.*\]$/    image: a.png/' "$tmp/pt/dataset.yaml" >"$tmp/img/dataset.yaml"
-check "point dataset with images only: exit 4" expect_exit 4 "$tmp/img.log" "$LASERCALD" --solve "$tmp/img" -o "$tmp/i.yaml"
-check "  naming the missing spot" grep -q "finding a spot in an image is not supported" "$tmp/img.log"
+check "point dataset with an empty image: exit 4" expect_exit 4 "$tmp/img.log" "$LASERCALD" --solve "$tmp/img" -o "$tmp/i.yaml"
+check "  naming the sample and the file" grep -q "sample 0: .*img/a.png: empty file" "$tmp/img.log"
 
 [ "$fails" -eq 0 ] && echo "point_solve: all passed" || echo "point_solve: $fails failed"
 exit $((fails != 0))
