@@ -508,6 +508,58 @@ static void test_example_real_cell(void **state)
 	free(text);
 }
 
+/* config/sim-point.yaml: the point laser's ray parsed (direction unit, the
+ * point moved to the ray's foot), the sim camera's true cell a point laser
+ * too, and the plan designed from the nominal ray with every spot in view. */
+static void test_point_cell(void **state)
+{
+	(void)state;
+	char path[1024];
+	snprintf(path, sizeof path, "%s/config/sim-point.yaml", srcdir());
+	lc_config cfg;
+	lc_diag diag = { { 0 } };
+	int rc = lc_config_load(path, &cfg, &diag);
+	if (rc)
+		print_error("%s\n", diag.msg);
+	assert_int_equal(rc, 0);
+	assert_int_equal(cfg.nominal.laser, LC_LASER_POINT);
+	const double *p = cfg.nominal.laser_point, *d = cfg.nominal.laser_dir;
+	assert_true(fabs(lc_vec3_norm(d) - 1) < 1e-12);
+	assert_true(fabs(lc_vec3_dot(p, d)) < 1e-9);                 /* the foot */
+	double raw[3] = { 0.97, 0.0, -0.22 }, k = lc_vec3_norm(raw); /* the file's direction */
+	for (int i = 0; i < 3; i++)
+		assert_true(fabs(d[i] - raw[i] / k) < 1e-12);
+	int unchecked = 0;
+	rc = lc_config_check_drivers(&cfg, &unchecked, &diag);
+	if (rc)
+		print_error("%s\n", diag.msg);
+	assert_int_equal(rc, 0);
+
+	lc_driver_env env;
+	lc_config_driver_env(&cfg, &cfg.camera, &env);
+	env.hub = lc_driver_hub_new();
+	void *cam;
+	const lc_camera_ops *ops = lc_camera_driver("sim");
+	assert_int_equal(ops->open(&env, &cam, &diag), 0);
+	assert_int_equal(lc_driver_hub_reference(env.hub)->laser, LC_LASER_POINT);
+	ops->close(cam);
+	lc_driver_hub_free(env.hub);
+
+	lc_plan plan = { 0 };
+	rc = lc_plan_build_default(&cfg, &plan, &diag);
+	if (rc)
+		print_error("%s\n", diag.msg);
+	assert_int_equal(rc, 0);
+	assert_int_equal(plan.n, 90);
+	for (size_t i = 0; i < plan.n; i++) {
+		double uv[2];
+		const lc_sample *x = &plan.poses[i];
+		assert_int_equal(lc_spot_image_point(&cfg.nominal, x->plane, x->hand.R, x->hand.t, 0, uv), 0);
+	}
+	lc_plan_free(&plan);
+	lc_config_free(&cfg);
+}
+
 static void test_file_errors_and_cli(void **state)
 {
 	(void)state;
@@ -573,6 +625,7 @@ int main(void)
 		cmocka_unit_test(test_builtin),
 		cmocka_unit_test(test_builtin_envelope),
 		cmocka_unit_test(test_example_real_cell),
+		cmocka_unit_test(test_point_cell),
 		cmocka_unit_test(test_file_errors_and_cli),
 		cmocka_unit_test(test_registry),
 	};
