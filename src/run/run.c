@@ -33,9 +33,6 @@ void lc_run_options_default(lc_run_options *opt)
 }
 
 /* Everything a run holds, torn down in reverse by run_close. */
-struct run;
-static int point_laser(const struct run *r);
-
 typedef struct run {
 	lc_config *cfg;
 	const lc_run_hooks *hooks;

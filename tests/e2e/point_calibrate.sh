@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # lasercald --calibrate with a single-point laser (issue 20) on the simulated
 # point cell (config/sim-point.yaml, a shorter plan: 3 planes x 2 groups x 2
-# steps, 42 poses): exit 0, a result with laser: point and the ray, the camera
+# steps, 42 poses, one of them without its spot: skipped): exit 0, a result with laser: point and the ray, the camera
 # position within 4 sigma + 0.5 mm of the truth; the dataset has laser: point,
 # a spot, an image and a laser-off frame per sample; --solve replays it to the
 # same numbers, from the recorded spots and from the frames alone (spots
@@ -15,9 +15,11 @@ tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 cd "$tmp" || exit 1
 
-sed -e 's/^  groups: 3$/  groups: 2/' -e 's/^  steps: 3$/  steps: 2/' "$ROOT/config/sim-point.yaml" >pt.yaml
-grep -q '^  groups: 2$' pt.yaml && grep -q '^  steps: 2$' pt.yaml ||
-	{ echo "FAIL - config/sim-point.yaml's plan changed: groups: 3 / steps: 3 not found"; exit 1; }
+# pose 5's spot hidden (as if occluded): retried, then skipped
+sed -e 's/^  groups: 3$/  groups: 2/' -e 's/^  steps: 3$/  steps: 2/' \
+	-e 's/^    cell: paper-sim-point$/&\n    no_stripe_poses: [5]/' "$ROOT/config/sim-point.yaml" >pt.yaml
+grep -q '^  groups: 2$' pt.yaml && grep -q '^  steps: 2$' pt.yaml && grep -q '^    no_stripe_poses: \[5\]$' pt.yaml ||
+	{ echo "FAIL - config/sim-point.yaml changed: groups: 3 / steps: 3 / cell: paper-sim-point not found"; exit 1; }
 
 # |error| < 4 sigma + 0.5 mm for each of the summary's camera t rows
 # ("camera tx [mm] closed refined sigma true error")
@@ -37,16 +39,18 @@ has_ray() { grep -A2 '^laser_in_hand:' "$1" | grep -q '^  direction: \['; }
 
 check "point --calibrate converges (exit 0)" expect_exit 0 run.log "$LASERCALD" --calibrate -c pt.yaml -o r.yaml \
 	--dataset ds --no-report
-check "  42 of 42 poses recorded" has "run: 42 of 42 poses recorded, 0 skipped" run.log
+check "  41 of 42 poses recorded, the hidden one skipped" has "run: 41 of 42 poses recorded, 1 skipped" run.log
+check "  visited again after the arm left it" grep -q '^lasercald: warning: pose 5 (.*): no spot in its frame, found after the arm had left' run.log
+check "  then skipped after its retries" grep -q '^lasercald: warning: pose 5 (.*): no spot after 3 captures; pose skipped$' run.log
 check "  result says laser: point" grep -q '^laser: point$' r.yaml
 check "  result gives the ray" has_ray r.yaml
 check "  camera position near the truth" near_truth run.log
 grep '^camera position error' run.log | sed 's/^/     /'
 ds=$(ls -d ds/*/ | head -n 1)
 check "  dataset says laser: point" grep -q '^laser: point$' "$ds/dataset.yaml"
-check "  a spot per sample" test "$(grep -c '^    spot: \[[-0-9.e]*, [-0-9.e]*\]$' "$ds/dataset.yaml")" -eq 42
-check "  an image and a laser-off frame per sample" test "$(grep -c '^    image: ' "$ds/dataset.yaml")" -eq 42 -a \
-	"$(grep -c '^    background: ' "$ds/dataset.yaml")" -eq 42
+check "  a spot per sample" test "$(grep -c '^    spot: \[[-0-9.e]*, [-0-9.e]*\]$' "$ds/dataset.yaml")" -eq 41
+check "  an image and a laser-off frame per sample" test "$(grep -c '^    image: ' "$ds/dataset.yaml")" -eq 41 -a \
+	"$(grep -c '^    background: ' "$ds/dataset.yaml")" -eq 41
 check "  the frames are there" test -s "$ds/frames/000041.pgm" -a -s "$ds/frames/000041_off.pgm"
 
 # --solve with the run's estimator (config solver: hand_sigma 0.02 mm, 0.005 deg)
@@ -57,7 +61,7 @@ mkdir -p nospot && ln -s "$(cd "$ds" && pwd)/frames" nospot/frames
 grep -v '^    spot:\|^    point_sigma:' "$ds/dataset.yaml" >nospot/dataset.yaml
 check "frames without spots: detected, converges" expect_exit 0 nospot.log "$LASERCALD" --solve nospot -o nospot.yaml \
 	--hand-sigma 0.02,0.005 --no-report
-check "  all 42 samples used" has '42 samples, 42 points' nospot.log
+check "  all 41 samples used" has '41 samples, 41 points' nospot.log
 check "  the run's camera position" same_t r.yaml nospot.yaml
 
 # the config's point keys
