@@ -80,25 +80,6 @@ static int check_in_view(const lc_cell *cell, const lc_sample *x, int m, double 
 	return 0;
 }
 
-/*
- * The paper's motion shape (Section III-A, Fig. 3), laid out so that every
- * stripe is useful:
- * - aim at P, where the camera's optical axis meets plane p, so the start
- *   stripe runs through the middle of the view;
- * - group m's laser plane normal is e_m cos(tilt) + s n sin(tilt), with e_m in
- *   the working plane at angle (m + 1/2) 180/M from the camera's x axis
- *   (projected) and s n the working-plane normal towards the camera: the
- *   groups' stripes cross at 180/M deg, and the tilt makes a move along the
- *   normal shift the stripe too;
- * - the hand's x axis (where the laser module points, projected into the laser
- *   plane) points down at the working plane; the flange sits PLAN_HEIGHT_MM
- *   out from P on the camera side, shifted along the laser normal so that the
- *   laser plane passes through P;
- * - directions (u_m + e_m)/sqrt2, (u_m - e_m)/sqrt2, (s n - e_m)/sqrt2 (u_m
- *   the stripe direction): independent, none parallel to the laser plane; a
- *   step shifts the stripe by +0.71, -0.71 and -0.48 step_mm across itself,
- *   so the stripes spread on both sides of the centre.
- */
 /* A point laser's cell without a laser plane (a configuration's gives only
  * the ray): the design turns the hand about the plane through the ray that
  * faces the ray's foot p (normal p / |p|, offset |p|), or with the ray
@@ -121,6 +102,25 @@ static int ray_plane(const lc_cell *cell, double n[3], double *d)
 	return lc_vec3_normalize(n);
 }
 
+/*
+ * The paper's motion shape (Section III-A, Fig. 3), laid out so that every
+ * stripe is useful:
+ * - aim at P, where the camera's optical axis meets plane p, so the start
+ *   stripe runs through the middle of the view;
+ * - group m's laser plane normal is e_m cos(tilt) + s n sin(tilt), with e_m in
+ *   the working plane at angle (m + 1/2) 180/M from the camera's x axis
+ *   (projected) and s n the working-plane normal towards the camera: the
+ *   groups' stripes cross at 180/M deg, and the tilt makes a move along the
+ *   normal shift the stripe too;
+ * - the hand's x axis (where the laser module points, projected into the laser
+ *   plane) points down at the working plane; the flange sits PLAN_HEIGHT_MM
+ *   out from P on the camera side, shifted along the laser normal so that the
+ *   laser plane passes through P;
+ * - directions (u_m + e_m)/sqrt2, (u_m - e_m)/sqrt2, (s n - e_m)/sqrt2 (u_m
+ *   the stripe direction): independent, none parallel to the laser plane; a
+ *   step shifts the stripe by +0.71, -0.71 and -0.48 step_mm across itself,
+ *   so the stripes spread on both sides of the centre.
+ */
 int lc_plan_design(const lc_cell *cell, const lc_plan_shape *shape_in, lc_plan *plan, lc_diag *diag)
 {
 	lc_plan_shape opt;

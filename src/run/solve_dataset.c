@@ -186,8 +186,8 @@ static int add_samples(lc_solver *solver, lc_dataset *ds, int redetect, size_t *
 			map[added++] = i;
 	}
 	if (rc == 0 && empty)
-		LC_LOG(LC_LOG_INFO, "%s/dataset.yaml: %zu of %zu samples without stripe points, not used", ds->dir, empty,
-		       ds->n_samples);
+		LC_LOG(LC_LOG_INFO, "%s/dataset.yaml: %zu of %zu samples without %s, not used", ds->dir, empty,
+		       ds->n_samples, ds->laser_kind == LC_LASER_POINT ? "a spot" : "stripe points");
 	lc_stripe_detector_free(det);
 	return rc;
 }
@@ -219,9 +219,10 @@ int lc_solve_dataset(lc_dataset *ds, const lc_solver_options *opt_in, int redete
 	int rc = add_samples(solver, ds, redetect, map, diag);
 	if (rc == 0 && !count_stripes(ds))
 		rc = lc_fail(diag, LC_EDATA,
-			     "%s/dataset.yaml: none of the %zu samples has a stripe (no points, and none found in "
-			     "the images; a 'background' equal to its 'image' cancels the stripe)",
-			     ds->dir, ds->n_samples);
+			     "%s/dataset.yaml: none of the %zu samples has a %s (no %s, and none found in "
+			     "the images; a 'background' equal to its 'image' cancels it)",
+			     ds->dir, ds->n_samples, ds->laser_kind == LC_LASER_POINT ? "spot" : "stripe",
+			     ds->laser_kind == LC_LASER_POINT ? "spot" : "points");
 	if (rc == 0) {
 		rc = lc_solver_solve(solver, sol);
 		/* the samples left out by their index in dataset.yaml, with the image */

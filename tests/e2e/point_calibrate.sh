@@ -63,6 +63,11 @@ check "frames without spots: detected, converges" expect_exit 0 nospot.log "$LAS
 	--hand-sigma 0.02,0.005 --no-report
 check "  all 41 samples used" has '41 samples, 41 points' nospot.log
 check "  the run's camera position" same_t r.yaml nospot.yaml
+mkdir -p cancel && ln -s "$(cd "$ds" && pwd)/frames" cancel/frames
+sed 's/^    background: "\(frames\/[0-9]*\)_off\.pgm"$/    background: "\1.pgm"/' nospot/dataset.yaml >cancel/dataset.yaml
+check "a laser-off frame equal to its image: no spot, exit 4" expect_exit 4 cancel.log "$LASERCALD" --solve cancel \
+	-o cancel.yaml --no-report
+check "  saying so" has "none of the 41 samples has a spot" cancel.log
 
 # the config's point keys
 check "--check-config: ok" expect_exit 0 cc.log "$LASERCALD" --check-config -c pt.yaml
