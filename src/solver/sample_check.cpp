@@ -89,6 +89,69 @@ double median(std::vector<double> v)
 	return v[h];
 }
 
+// The points' residuals about the line moved by beta: e_k = r_k + G_k beta.
+// Trimming: points beyond `cut` left out and beta refitted, three passes,
+// from beta0 (least squares over all points first when ls_first). false
+// when too few points are left to fit a line change.
+bool trim_points(const Eigen::VectorXd &r, const Eigen::MatrixXd &G, double cut, const Eigen::Vector2d &beta0,
+		 bool ls_first, std::vector<char> *out, Eigen::Vector2d *beta, Eigen::Matrix2d *H)
+{
+	const size_t m = (size_t)r.size();
+	std::vector<char> &o = *out;
+	*beta = beta0;
+	if (!ls_first)
+		for (size_t k = 0; k < m; k++)
+			o[k] = std::fabs(r[k] + G.row((Eigen::Index)k).dot(*beta)) > cut;
+	for (int pass = 0; pass < 3; pass++) {
+		H->setZero();
+		Eigen::Vector2d b = Eigen::Vector2d::Zero();
+		for (size_t k = 0; k < m; k++)
+			if (!o[k]) {
+				*H += G.row((Eigen::Index)k).transpose() * G.row((Eigen::Index)k);
+				b += G.row((Eigen::Index)k).transpose() * r[k];
+			}
+		if (!(H->determinant() > 1e-300))
+			return false;
+		*beta = -H->ldlt().solve(b);
+		bool changed = false;
+		for (size_t k = 0; k < m; k++) {
+			const bool x = std::fabs(r[k] + G.row((Eigen::Index)k).dot(*beta)) > cut;
+			changed |= x != (bool)o[k];
+			o[k] = x;
+		}
+		if (!changed)
+			break;
+	}
+	return true;
+}
+
+// A line change the majority of the points agree with: least median of
+// squares over pairs of points a third of the stripe apart (a line change
+// has two numbers; pairs far apart fix its turn well).
+Eigen::Vector2d median_line(const Eigen::VectorXd &r, const Eigen::MatrixXd &G)
+{
+	const size_t m = (size_t)r.size();
+	Eigen::Vector2d best = Eigen::Vector2d::Zero();
+	double best_med = INFINITY;
+	std::vector<double> e(m);
+	const size_t gap = std::max<size_t>(1, m / 3);
+	for (size_t a = 0; a + gap < m; a += std::max<size_t>(1, m / 40)) {
+		const size_t c = a + gap;
+		Eigen::Matrix2d A;
+		A.row(0) = G.row((Eigen::Index)a);
+		A.row(1) = G.row((Eigen::Index)c);
+		if (!(std::fabs(A.determinant()) > 1e-12 * A.squaredNorm()))
+			continue;
+		const Eigen::Vector2d bt = -A.inverse() * Eigen::Vector2d(r[(Eigen::Index)a], r[(Eigen::Index)c]);
+		for (size_t k = 0; k < m; k++)
+			e[k] = std::fabs(r[(Eigen::Index)k] + G.row((Eigen::Index)k).dot(bt));
+		const double med = median(e);
+		if (med < best_med)
+			best_med = med, best = bt;
+	}
+	return best;
+}
+
 }  // namespace
 
 int check_samples(const Problem &pb, const lc_cell &cell, const std::vector<double> &sigma_px, double shape_scale,
@@ -138,26 +201,31 @@ int check_samples(const Problem &pb, const lc_cell &cell, const std::vector<doub
 		// are left out and beta refitted (three passes)
 		const double cut = kTrimSigmas * sc.sigma_px * std::max(1.0, shape_scale);
 		Eigen::Matrix2d H = Eigen::Matrix2d::Zero();
-		Eigen::Vector2d b = Eigen::Vector2d::Zero();
-		for (int pass = 0; pass < 3; pass++) {
-			H.setZero();
-			b.setZero();
-			for (size_t k = 0; k < m; k++)
-				if (!sc.out[k]) {
-					H += G.row(k).transpose() * G.row(k);
-					b += G.row(k).transpose() * r[k];
+		trim_points(r, G, cut, Eigen::Vector2d::Zero(), true, &sc.out, &sc.beta, &H);
+		const size_t n_out = (size_t)std::count(sc.out.begin(), sc.out.end(), 1);
+		if (n_out > 0) {
+			// The least-squares start is pulled by the outliers themselves:
+			// a few points tens of pixels off can move the line so far that
+			// the good points land beyond the cut and the sample looks wrong
+			// (whole stripes lost for 5 % of their points), or keep some
+			// outliers and trim good points instead. Again from the line the
+			// median of the points agrees with; the trimming of the lower
+			// truncated cost sum min(e^2, cut^2) wins (MSAC's).
+			auto msac = [&](const Eigen::Vector2d &bt) {
+				double sum = 0;
+				for (size_t k = 0; k < m; k++) {
+					const double e = r[(Eigen::Index)k] + G.row((Eigen::Index)k).dot(bt);
+					sum += std::min(e * e, cut * cut);
 				}
-			if (!(H.determinant() > 1e-300))
-				break;
-			sc.beta = -H.ldlt().solve(b);
-			bool changed = false;
-			for (size_t k = 0; k < m; k++) {
-				const bool o = std::fabs(r[k] + G.row(k).dot(sc.beta)) > cut;
-				changed |= o != (bool)sc.out[k];
-				sc.out[k] = o;
-			}
-			if (!changed)
-				break;
+				return sum;
+			};
+			std::vector<char> out2(m, 0);
+			Eigen::Vector2d beta2;
+			Eigen::Matrix2d H2;
+			const bool ok1 = H.determinant() > 1e-300;
+			if (trim_points(r, G, cut, median_line(r, G), false, &out2, &beta2, &H2) &&
+			    (!ok1 || msac(beta2) < msac(sc.beta)))
+				sc.out.swap(out2), sc.beta = beta2, H = H2;
 		}
 		sc.trimmed = (size_t)std::count(sc.out.begin(), sc.out.end(), 1);
 		sc.points = m - sc.trimmed;
@@ -185,18 +253,12 @@ int check_samples(const Problem &pb, const lc_cell &cell, const std::vector<doub
 	return invalid;
 }
 
-void line_chi2(std::vector<SampleCheck> *checks, const HandNoise &h)
+namespace {
+
+// line_chi2 with k, the mm^2 per deg^2 of the same mean line effect, given.
+void line_chi2_scaled(std::vector<SampleCheck> *checks, const HandNoise &h, double k)
 {
-	// The split between the two components is what the data determine
-	// least (a rotation of the hand mostly shifts a stripe as a translation
-	// does): the test takes the most lenient of the estimate and the same
-	// line variance all in one component or all in the other.
-	double tm = 0, td = 0;
-	for (const SampleCheck &sc : *checks)
-		if (sc.valid)
-			tm += sc.Tmm.trace(), td += sc.Tdeg.trace();
 	const double a = h.mm * h.mm, b = h.deg * h.deg;
-	const double k = tm > 0 && td > 0 ? td / tm : 0;  // mm^2 per deg^2 of the same mean effect
 	for (SampleCheck &sc : *checks) {
 		if (!sc.valid)
 			continue;
@@ -209,6 +271,21 @@ void line_chi2(std::vector<SampleCheck> *checks, const HandNoise &h)
 		if (k > 0 && a + b > 0)
 			sc.line_q_test = std::min({ sc.line_q, q(a + b * k, 0), q(0, b + a / k) });
 	}
+}
+
+}  // namespace
+
+void line_chi2(std::vector<SampleCheck> *checks, const HandNoise &h)
+{
+	// The split between the two components is what the data determine
+	// least (a rotation of the hand mostly shifts a stripe as a translation
+	// does): the test takes the most lenient of the estimate and the same
+	// line variance all in one component or all in the other.
+	double tm = 0, td = 0;
+	for (const SampleCheck &sc : *checks)
+		if (sc.valid)
+			tm += sc.Tmm.trace(), td += sc.Tdeg.trace();
+	line_chi2_scaled(checks, h, tm > 0 && td > 0 ? td / tm : 0);
 }
 
 namespace {
@@ -380,6 +457,35 @@ bool estimate_hand_noise(std::vector<SampleCheck> *checks, const std::vector<cha
 		if (next == in || next.size() < 3)
 			break;
 		in.swap(next);
+	}
+	// Deletion test: a wrong sample the estimate keeps inflates the noise it
+	// is tested against (a stripe of another pose 1 px off its own, seed
+	// 20264952: the deg component 0.0115 against 0 without it, its chi^2 12
+	// under the cut of 23, over 100 without). The worst kept sample is tested
+	// against the estimate from the others, as an externally studentised
+	// residual, which has the same distribution on good data; removed while
+	// it fails.
+	for (int it = 0; it < 16 && in.size() > 4; it++) {
+		size_t worst = in[0];
+		for (size_t i : in)
+			if (c[i].line_q_test > c[worst].line_q_test)
+				worst = i;
+		std::vector<size_t> wo;
+		for (size_t i : in)
+			if (i != worst)
+				wo.push_back(i);
+		const double Nwo = 2.0 * (double)wo.size();
+		Eigen::Vector2d th = theta;
+		if (Nwo <= n_params + 2 || !reml_multi(c, wo, Nwo / (Nwo - n_params), td / tm, &th))
+			break;
+		SampleCheck one = c[worst];
+		std::vector<SampleCheck> v(1, one);
+		line_chi2_scaled(&v, HandNoise{ std::sqrt(th[0]), std::sqrt(th[1]) }, td / tm);
+		if (v[0].line_q_test <= cut)
+			break;
+		in.swap(wo);
+		theta = th;
+		line_chi2(checks, HandNoise{ std::sqrt(theta[0]), std::sqrt(theta[1]) });
 	}
 	out->mm = std::sqrt(theta[0]);
 	out->deg = std::sqrt(theta[1]);

@@ -313,6 +313,10 @@ struct SolveState {
 			if (!why[i].empty() && !inconsistent[i])
 				continue;  // left out for its structure
 			const Verdict v = judge(c[j], tests);
+			if (full_points && c[j].valid)
+				LC_LOG(LC_LOG_DEBUG, "solve: test sample %zu: line chi2 %.3g (cut %.3g), shape %.3g x, %zu trimmed%s%s",
+				       i, c[j].line_q_test, tests.line_cut, c[j].shape_ratio, c[j].trimmed,
+				       v.why.empty() ? "" : ": ", v.why.c_str());
 			if (v.why != why[i] && (v.why.empty() != why[i].empty()))
 				changed = true;
 			why[i] = v.why;
@@ -689,6 +693,7 @@ int solve(lc_solver *s, lc_solution *out)
 	// and the hand noise estimated, against a fit with that noise, until
 	// neither changes
 	lc_cell cell = ranked[0]->quick.cell;
+	bool any_trimmed = false;  // the tests of the subsample trimmed points
 	if (reject || estimate) {
 		lc::RefineOptions ro;
 		ro.max_iterations = 50;
@@ -706,6 +711,7 @@ int solve(lc_solver *s, lc_solution *out)
 		ro.pixel_sigma = out->pixel_sigma;
 		ro.use_point_sigma = out->pixel_sigma_estimated == 2;
 		lc::HandNoise fitted{};  // the noise of the fit `cell` comes from (the quick fit: none)
+		size_t fitted_trim = 0;  // the points trimmed from the fit `cell` comes from
 		for (int round = 0; round < kMaxRounds; round++) {
 			std::vector<size_t> map;
 			const lc::Problem sub = subset(pb, structural, {}, kQuickPoints, &map);
@@ -722,10 +728,31 @@ int solve(lc_solver *s, lc_solution *out)
 				left += !st.why[i].empty();
 			LC_LOG(LC_LOG_DEBUG, "solve: round %d: %zu samples left out, hand noise %.3g mm %.3g deg, %.3f s", round,
 			       left, st.est.mm, st.est.deg, since(t0));
-			if (!changed && !noise_moved)
+			size_t n_trim = 0;
+			if (reject)
+				for (size_t j = 0; j < st.checks.size() && j < map.size(); j++)
+					n_trim += st.why[map[j]].empty() ? st.checks[j].trimmed : 0;
+			if (!changed && !noise_moved && n_trim == fitted_trim)
 				break;  // the fit already is that of these samples with this noise
-			std::vector<size_t> umap;
-			const lc::Problem use = subset(pb, st.used(), {}, kQuickPoints, &umap);
+			// the samples used, without the points their test trimmed: a few
+			// gross outliers in a good stripe would pull the fit, and the hand
+			// noise estimated from it (0.42 deg for 0.005 with 9 such stripes)
+			lc::Problem use;
+			use.width = sub.width, use.height = sub.height, use.n_planes = sub.n_planes;
+			for (size_t j = 0; j < sub.samples.size(); j++) {
+				if (!st.why[map[j]].empty())
+					continue;
+				lc::Sample c = sub.samples[j];
+				if (reject && j < st.checks.size() && st.checks[j].out.size() == c.uv.size() && st.checks[j].trimmed) {
+					std::vector<Eigen::Vector2d> keep;
+					for (size_t k = 0; k < c.uv.size(); k++)
+						if (!st.checks[j].out[k])
+							keep.push_back(c.uv[k]);
+					c.uv.swap(keep);
+					any_trimmed = true;
+				}
+				use.samples.push_back(std::move(c));
+			}
 			ro.hand_sigma_mm = h.mm, ro.hand_sigma_deg = h.deg;
 			lc::RefineResult r;
 			std::string e;
@@ -733,7 +760,15 @@ int solve(lc_solver *s, lc_solution *out)
 				break;
 			cell = r.cell;
 			fitted = h;
+			fitted_trim = n_trim;
 		}
+	}
+	// the final fit without the trimmed points from its first round: their
+	// trimming on all points, against the last fit
+	if (reject && any_trimmed) {
+		std::vector<size_t> tmap;
+		const lc::Problem tpb = subset(pb, structural, {}, 0, &tmap);
+		st.test(tpb, tmap, cell, true);
 	}
 
 	// (5) final: all points, the hand-noise model, the covariance; the tests
