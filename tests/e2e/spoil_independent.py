@@ -5,7 +5,7 @@ project's generator; this is a second, independent one, for issue 15).
 
     spoil_independent.py CLEAN_DIR OUT_DIR --seed N [--wrong F] [--missing F]
         [--missing-starts K] [--drop-direction] [--kinds k1,k2,...]
-        [--outliers F]
+        [--outliers F] [--oracle DIR]
 
 Reads CLEAN_DIR/dataset.yaml (lasercal dataset v1, doc/formats.md), writes
 OUT_DIR/dataset.yaml and OUT_DIR/spoil.txt, one line per change, indexes in
@@ -14,7 +14,10 @@ the NEW dataset.yaml's order:
     noisy I               sample I is right but has a few gross outlier points
                           (it may be kept: the outliers trimmed)
     missing P G D S       the pose (plane, group, direction, step) was deleted
-Copies truth.yaml when there is one. Python's own random generator
+Copies truth.yaml when there is one. --oracle DIR also writes DIR/dataset.yaml
+(and truth.yaml): the spoilt dataset without its wrong samples, what a
+perfect rejection would leave (its positioning error is what the data left
+can do). Python's own random generator
 (Mersenne Twister), seeded by --seed: the same seed, the same dataset.
 
 Kinds of wrong sample (--kinds, default all, in turn):
@@ -170,6 +173,7 @@ def main():
     ap.add_argument("--outliers", type=float, default=0.0,
                     help="fraction of the poses given a few (5-12 %%) gross outlier points, still right")
     ap.add_argument("--kinds", default=",".join(KINDS))
+    ap.add_argument("--oracle", help="also write the spoilt dataset without its wrong samples here")
     ap.add_argument("--noise", type=float, default=0.3, help="px, of the points of a line or arc elsewhere")
     a = ap.parse_args()
     kinds = [k for k in a.kinds.split(",") if k]
@@ -299,6 +303,11 @@ def main():
     truth = os.path.join(a.clean, "truth.yaml")
     if os.path.exists(truth):
         shutil.copy(truth, os.path.join(a.out, "truth.yaml"))
+    if a.oracle:
+        os.makedirs(a.oracle, exist_ok=True)
+        write_dataset(os.path.join(a.oracle, "dataset.yaml"), data, [S[i] for i in keep if i not in wrong])
+        if os.path.exists(truth):
+            shutil.copy(truth, os.path.join(a.oracle, "truth.yaml"))
     return 0
 
 
