@@ -464,28 +464,38 @@ bool estimate_hand_noise(std::vector<SampleCheck> *checks, const std::vector<cha
 	// under the cut of 23, over 100 without). The worst kept sample is tested
 	// against the estimate from the others, as an externally studentised
 	// residual, which has the same distribution on good data; removed while
-	// it fails.
+	// it fails (the five worst tried in turn).
 	for (int it = 0; it < 16 && in.size() > 4; it++) {
-		size_t worst = in[0];
-		for (size_t i : in)
-			if (c[i].line_q_test > c[worst].line_q_test)
-				worst = i;
-		std::vector<size_t> wo;
-		for (size_t i : in)
-			if (i != worst)
-				wo.push_back(i);
-		const double Nwo = 2.0 * (double)wo.size();
-		Eigen::Vector2d th = theta;
-		if (Nwo <= n_params + 2 || !reml_multi(c, wo, Nwo / (Nwo - n_params), td / tm, &th))
+		// the few worst (one good sample may be worse than the wrong one
+		// hiding behind the noise the rest inflate)
+		std::vector<size_t> worst(in);
+		std::sort(worst.begin(), worst.end(),
+			  [&](size_t x, size_t y) { return c[x].line_q_test > c[y].line_q_test; });
+		worst.resize(std::min<size_t>(worst.size(), 5));
+		bool removed = false;
+		for (size_t w : worst) {
+			if (!(c[w].line_q_test > 0.25 * cut))
+				break;
+			std::vector<size_t> wo;
+			for (size_t i : in)
+				if (i != w)
+					wo.push_back(i);
+			const double Nwo = 2.0 * (double)wo.size();
+			Eigen::Vector2d th = theta;
+			if (Nwo <= n_params + 2 || !reml_multi(c, wo, Nwo / (Nwo - n_params), td / tm, &th))
+				break;
+			std::vector<SampleCheck> v(1, c[w]);
+			line_chi2_scaled(&v, HandNoise{ std::sqrt(th[0]), std::sqrt(th[1]) }, td / tm);
+			if (v[0].line_q_test <= cut)
+				continue;
+			in.swap(wo);
+			theta = th;
+			line_chi2(checks, HandNoise{ std::sqrt(theta[0]), std::sqrt(theta[1]) });
+			removed = true;
 			break;
-		SampleCheck one = c[worst];
-		std::vector<SampleCheck> v(1, one);
-		line_chi2_scaled(&v, HandNoise{ std::sqrt(th[0]), std::sqrt(th[1]) }, td / tm);
-		if (v[0].line_q_test <= cut)
+		}
+		if (!removed)
 			break;
-		in.swap(wo);
-		theta = th;
-		line_chi2(checks, HandNoise{ std::sqrt(theta[0]), std::sqrt(theta[1]) });
 	}
 	out->mm = std::sqrt(theta[0]);
 	out->deg = std::sqrt(theta[1]);

@@ -95,8 +95,8 @@ awk '
 { k = $1 " | " $2 " | " $4; if (!(k in seen)) { seen[k] = 1; order[++no] = k }
   runs[k]++; ok[k] += ($6 == 0); split($12, w, "/"); wf[k] += w[1]; wn[k] += w[2];
   split($14, g, "/"); gl[k] += g[1]; gn[k] += g[2]; met[k] += $16;
-  if ($10 != "nan") { rs[k] += $10; rn[k]++; if ($10 > rw[k]) rw[k] = $10 }
-  if (NF >= 18 && $18 != "none") kk[k] = kk[k] $18 }
+  if ($10 != "nan" && $4 != "hope") { rs[k] += $10; rn[k]++; if ($10 > rw[k]) rw[k] = $10 }
+  if (NF >= 18 && $18 != "none" && $4 != "hope") kk[k] = kk[k] "seed " $3 ": " $18 " " }
 END { for (i = 1; i <= no; i++) { k = order[i];
   printf "| %s | %d/%d | %d/%d | %d/%d | %s / %s | %d/%d | %s |\n", k, ok[k], runs[k], wf[k], wn[k], gl[k], gn[k],
     rn[k] ? sprintf("%.3f", rs[k] / rn[k]) : "-", rn[k] ? sprintf("%.3f", rw[k]) : "-", met[k], runs[k], kk[k] == "" ? "-" : kk[k] } }' "$runs"
