@@ -54,9 +54,12 @@ int point_estimate_distortion(const Problem &pb, double *c1, double *c2, std::st
 // RefineOptions (max_points_per_sample is not used). out->rms_px is the RMS
 // spot residual per image axis.
 // hold_centre: skew, u0 and v0 held at the start's values (the first stage
-// of the start's refinement, as the constrained closed form's).
+// of the start's refinement, as the constrained closed form's); planes_only:
+// only the working planes refined, the camera and the ray held (the wider
+// starts' first stage, src/solver/point_solve.cpp). A result whose beam points
+// away from most of its spots is turned round (the spots do not tell its sign).
 int point_refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, RefineResult *out,
-		 std::string *err, bool hold_centre = false);
+		 std::string *err, bool hold_centre = false, bool planes_only = false);
 
 // lc_solver_solve for a point laser (src/solver/point_solve.cpp).
 int point_solve(lc_solver *s, lc_solution *out);

@@ -268,7 +268,7 @@ bool covariance(ceres::Problem &problem, PointParams &P, const std::vector<char>
 }  // namespace
 
 int point_refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, RefineResult *out,
-		 std::string *err, bool hold_centre)
+		 std::string *err, bool hold_centre, bool planes_only)
 {
 	*out = RefineResult{};
 	out->cell = start;
@@ -326,6 +326,9 @@ int point_refine(const Problem &pb, const lc_cell &start, const RefineOptions &o
 			problem.AddParameterBlock(P.planes[p].data(), 3, new ceres::SphereManifold<3>());
 			problem.AddParameterBlock(&P.planes[p][3], 1);
 		}
+	if (planes_only)
+		for (double *b : { P.k, P.w, P.t, P.dE, P.y })
+			problem.SetParameterBlockConstant(b);
 	for (size_t i = 0; i < data.size(); i++) {
 		std::array<double, 4> &pl = P.planes[size_t(data[i].plane)];
 		std::vector<double *> blocks = { P.k, P.w, P.t, P.dE, P.y, pl.data(), &pl[3] };
@@ -369,6 +372,21 @@ int point_refine(const Problem &pb, const lc_cell &start, const RefineOptions &o
 	ceres::Solver::Summary sum;
 	const bool ok = run_refinement(&problem, opt, ceres::DENSE_QR, &pose, cell_blocks, &sum);
 
+	// The spots do not tell the beam's sign (X = p + lambda D is the same
+	// point for -D, -lambda): a start whose beam points away from its spots
+	// refines to the right minimum with every lambda < 0. Turned round here,
+	// not refused as behind the laser.
+	{
+		size_t behind = 0;
+		for (const SpotData &d : data) {
+			double r[2], depth, ahead;
+			spot_eval(P, d, nullptr, r, &depth, &ahead);
+			behind += ahead < 0;
+		}
+		if (2 * behind > data.size())
+			for (double &v : P.dE)
+				v = -v;
+	}
 	P.to_cell(&out->cell);
 	out->cost = sum.final_cost;
 	out->rms_px = rms_px();

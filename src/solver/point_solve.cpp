@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <utility>
+#include <Eigen/Geometry>
 #include <limits>
 #include <string>
 #include <vector>
@@ -29,9 +31,14 @@ constexpr int kQuickIterations = 300;
 // 15 x at a wrong one).
 constexpr double kMaxFitRatio = 3.0;
 constexpr double kFitFloorPx = 0.01;
+// The wider starts of (4): focal-length / camera-distance scales, about the
+// kWideBases best starts.
+const std::vector<double> kWideScales = { 0.6, 0.8, 1.25, 1.6 };
+constexpr size_t kWideBases = 2;
+
 
 struct PointCandidate {
-	const char *name;
+	std::string name;
 	PointClosedFormOptions cfo;
 	lc_cell closed_form{};
 	RefineResult quick;
@@ -57,7 +64,7 @@ void fill(const Problem &pb, const PointCandidate &c, const RefineResult &r, lc_
 	out->points = r.points;
 	out->iterations = r.iterations;
 	out->cost = r.cost;
-	std::snprintf(out->start, sizeof out->start, "%s", c.name);
+	std::snprintf(out->start, sizeof out->start, "%s", c.name.c_str());
 }
 
 // The spot noise of the weighted estimators: given, or the detector's.
@@ -79,6 +86,112 @@ bool spot_sigma(const lc_solver_options &opt, const Problem &pb, lc_solution *ou
 	out->pixel_sigma = det[det.size() / 2];
 	out->pixel_sigma_estimated = 2;
 	return true;
+}
+
+// The start's short refinement of one cell (the stages of (2)): skew and
+// principal point held first (a poor start trades them against the camera
+// pose), then freed; distortion held (a poor start runs away with it free),
+// then freed when estimated. planes_first: the working planes alone first
+// (the camera and the ray held), for the wider starts of (4), whose planes
+// are moved or mirrored. False when no stage could run.
+bool quick_refine(const Problem &pb, const lc_cell &start, RefineOptions quick, bool estimate_distortion,
+		  bool planes_first, RefineResult *out, std::string *err)
+{
+	quick.estimate_distortion = false;
+	lc_cell from = start;
+	if (planes_first) {
+		RefineResult planes;
+		if (point_refine(pb, start, quick, &planes, err, true, true) == 0 && planes.sane)
+			from = planes.cell;
+	}
+	RefineResult held;
+	if (point_refine(pb, from, quick, &held, err, true) < 0)
+		return false;
+	if (point_refine(pb, held.sane ? held.cell : from, quick, out, err) < 0 || !out->sane ||
+	    (held.sane && held.cost < out->cost))
+		*out = held;
+	if (estimate_distortion) {
+		RefineResult freed;
+		quick.estimate_distortion = true;
+		if (point_refine(pb, out->sane ? out->cell : from, quick, &freed, err) == 0 && freed.sane &&
+		    (!out->sane || freed.cost < out->cost))
+			*out = freed;
+	}
+	return true;
+}
+
+// The wider starts of (4) about a start cell c whose refinement found no
+// sane minimum: f scaled by s with the camera moved along its line to the
+// spots' centroid X (its distance scaled by s: the centroid's image kept,
+// the scene's image scale nearly so; the spots fix the image of the scene
+// well and its depth poorly), and every set of working planes mirrored
+// (below).
+std::vector<std::pair<std::string, lc_cell>> wider_starts(const Problem &pb, const lc_cell &c,
+							 const std::vector<double> &scales)
+{
+	std::vector<std::pair<std::string, lc_cell>> out;
+	Eigen::Vector3d X = Eigen::Vector3d::Zero();
+	int n = 0;
+	for (const Sample &sm : pb.samples) {
+		double R[9], t[3], x[3];
+		for (int i = 0; i < 3; i++) {
+			t[i] = sm.t[i];
+			for (int j = 0; j < 3; j++)
+				R[3 * i + j] = sm.R(i, j);
+		}
+		if (lc_spot_base(&c, sm.plane, R, t, x) == 0)
+			X += Eigen::Vector3d(x[0], x[1], x[2]), n++;
+	}
+	if (n == 0)
+		return out;
+	X /= n;
+	const Eigen::Vector3d t0(c.camera_in_base.t[0], c.camera_in_base.t[1], c.camera_in_base.t[2]);
+	for (double sc : scales) {
+		lc_cell p = c;
+		p.camera.fu *= sc, p.camera.fv *= sc;
+		const Eigen::Vector3d t = X + sc * (t0 - X);
+		for (int i = 0; i < 3; i++)
+			p.camera_in_base.t[i] = t(i);
+		out.emplace_back(strf("f x %.2g", sc), p);
+	}
+	// The planes' tilt ambiguity: spots on a plane seen nearly in weak
+	// perspective fit the plane and its mirror image about the line of sight
+	// almost as well (n' = 2 (n . v) v - n through the plane's spot centroid);
+	// a noisy start takes the wrong one for one or more planes and refines to
+	// a local minimum (measured: spot RMS about 30 px at the paper's noise).
+	const int np = std::min(pb.n_planes, c.n_planes);
+	std::vector<Eigen::Vector3d> Xp(size_t(std::max(np, 0)), Eigen::Vector3d::Zero());
+	std::vector<int> cnt(Xp.size(), 0);
+	for (const Sample &sm : pb.samples) {
+		double R[9], t[3], x[3];
+		for (int i = 0; i < 3; i++) {
+			t[i] = sm.t[i];
+			for (int j = 0; j < 3; j++)
+				R[3 * i + j] = sm.R(i, j);
+		}
+		if (sm.plane < np && lc_spot_base(&c, sm.plane, R, t, x) == 0)
+			Xp[size_t(sm.plane)] += Eigen::Vector3d(x[0], x[1], x[2]), cnt[size_t(sm.plane)]++;
+	}
+	for (int mask = 1; np <= 8 && mask < (1 << np); mask++) {
+		lc_cell p = c;
+		bool ok = true;
+		for (int k = 0; k < np && ok; k++) {
+			if (!(mask >> k & 1))
+				continue;
+			double n[3], d;
+			ok = cnt[size_t(k)] > 0 && lc_plane_from_a(c.plane_a[k], n, &d) == 0;
+			if (!ok)
+				break;
+			const Eigen::Vector3d X = Xp[size_t(k)] / cnt[size_t(k)], v = (X - t0).normalized();
+			const Eigen::Vector3d nv(n[0], n[1], n[2]), n2 = (2 * nv.dot(v) * v - nv).normalized();
+			const double d2 = n2.dot(X);
+			for (int i = 0; i < 3; i++)
+				p.plane_a[k][i] = d2 * n2(i);
+		}
+		if (ok)
+			out.emplace_back(strf("planes %#x mirrored", mask), p);
+	}
+	return out;
 }
 
 }  // namespace
@@ -143,6 +256,7 @@ int point_solve(lc_solver *s, lc_solution *out)
 	quick.robust = opt.robust_loss != 0;
 	quick.pixel_sigma = out->pixel_sigma;
 	quick.use_point_sigma = out->pixel_sigma_estimated == 2;
+	const bool free_distortion = !opt.closed_form_only && opt.estimate_distortion;
 
 	std::string first_err;
 	std::vector<PointCandidate *> ranked;
@@ -150,7 +264,7 @@ int point_solve(lc_solver *s, lc_solution *out)
 	for (PointCandidate &c : cands) {
 		std::string e;
 		if (point_closed_form(pb, c.cfo, &c.closed_form, &e) < 0) {
-			LC_LOG(LC_LOG_INFO, "solve: start %s: %s", c.name, e.c_str());
+			LC_LOG(LC_LOG_INFO, "solve: start %s: %s", c.name.c_str(), e.c_str());
 			if (first_err.empty())
 				first_err = e;
 			continue;
@@ -160,26 +274,16 @@ int point_solve(lc_solver *s, lc_solution *out)
 		if (!first_ok)
 			first_ok = &c;
 		c.quick.cell = c.closed_form;
-		quick.estimate_distortion = false;  // distortion held first: a poor start runs away with it free
-		// staged: skew and principal point held first (a poor start trades them
-		// against the camera pose), then freed
-		RefineResult held;
-		if (point_refine(pb, c.closed_form, quick, &held, &e, true) < 0) {
-			LC_LOG(LC_LOG_INFO, "solve: start %s: %s", c.name, e.c_str());
+		if (opt.closed_form_only) {
+			RefineOptions zero = quick;
+			if (point_refine(pb, c.closed_form, zero, &c.quick, &e, true) < 0)
+				continue;
+		} else if (!quick_refine(pb, c.closed_form, quick, free_distortion, false, &c.quick, &e)) {
+			LC_LOG(LC_LOG_INFO, "solve: start %s: %s", c.name.c_str(), e.c_str());
 			continue;
 		}
-		if (opt.closed_form_only || point_refine(pb, held.sane ? held.cell : c.closed_form, quick, &c.quick, &e) < 0 ||
-		    !c.quick.sane || (held.sane && held.cost < c.quick.cost))
-			c.quick = held;
-		if (!opt.closed_form_only && opt.estimate_distortion) {
-			RefineResult freed;
-			quick.estimate_distortion = true;
-			if (point_refine(pb, c.quick.sane ? c.quick.cell : c.closed_form, quick, &freed, &e) == 0 &&
-			    freed.sane && (!c.quick.sane || freed.cost < c.quick.cost))
-				c.quick = freed;
-		}
-		LC_LOG(LC_LOG_DEBUG, "solve: point start %s: quick cost %.6g (rms %.3g px)%s", c.name, c.quick.cost,
-		       c.quick.rms_px, c.quick.sane ? "" : ", not sane");
+		LC_LOG(LC_LOG_DEBUG, "solve: point start %s: quick cost %.6g (rms %.3g px)%s", c.name.c_str(),
+		       c.quick.cost, c.quick.rms_px, c.quick.sane ? "" : ", not sane");
 		if (c.quick.sane)
 			ranked.push_back(&c);
 	}
@@ -187,8 +291,8 @@ int point_solve(lc_solver *s, lc_solution *out)
 		s->err = first_err.empty() ? "no start could be computed" : first_err;
 		return LC_EDEGENERATE;
 	}
-	std::stable_sort(ranked.begin(), ranked.end(),
-			 [](const PointCandidate *a, const PointCandidate *b) { return a->quick.cost < b->quick.cost; });
+	auto by_cost = [](const PointCandidate *a, const PointCandidate *b) { return a->quick.cost < b->quick.cost; };
+	std::stable_sort(ranked.begin(), ranked.end(), by_cost);
 	if (opt.closed_form_only) {
 		PointCandidate *c = ranked.empty() ? first_ok : ranked[0];
 		RefineResult r = c->quick;
@@ -196,11 +300,6 @@ int point_solve(lc_solver *s, lc_solution *out)
 		r.converged = false;
 		fill(pb, *c, r, out);
 		return 0;
-	}
-	if (ranked.empty()) {
-		s->err = "no start refined to a sane solution";
-		fill(pb, *first_ok, first_ok->quick, out);
-		return LC_ENOCONV;
 	}
 
 	// (3) the kFullStarts best starts to convergence, the converged one of
@@ -229,33 +328,77 @@ int point_solve(lc_solver *s, lc_solution *out)
 		if (point_grid_residual(pb, 0, 0, &ss, &red, &e) == 0 && red > 0)
 			local_rms = std::sqrt(ss / double(red) / 2);
 	}
+	const double bound = kMaxFitRatio * local_rms + kFitFloorPx;
 	bool have = false;
 	RefineResult best;
-	for (size_t i = 0; i < ranked.size() && i < kFullStarts; i++) {
-		RefineResult r;
-		std::string e;
-		if (point_refine(pb, ranked[i]->quick.cell, full, &r, &e) < 0) {
-			s->err = e;
-			continue;
+	auto refine_best = [&](const std::vector<PointCandidate *> &list) {
+		for (size_t i = 0; i < list.size() && i < kFullStarts; i++) {
+			RefineResult r;
+			std::string e;
+			if (point_refine(pb, list[i]->quick.cell, full, &r, &e) < 0) {
+				s->err = e;
+				continue;
+			}
+			if (r.converged && r.rms_px > bound) {
+				r.converged = false;
+				e = strf("a local minimum: spot RMS %.3g px, more than %.3g px (%.0f x the orientations' own spot maps')",
+					 r.rms_px, bound, kMaxFitRatio);
+			}
+			LC_LOG(LC_LOG_DEBUG, "solve: point start %s refined: cost %.6g, rms %.3g px (local fits %.3g px)%s",
+			       list[i]->name.c_str(), r.cost, r.rms_px, local_rms, r.converged ? "" : ", not converged");
+			if (!r.converged && !best.converged)
+				s->err = "start " + list[i]->name + ": " + e;
+			if (!have || (r.converged && !best.converged) || (r.converged == best.converged && r.cost < best.cost)) {
+				best = r;
+				fill(pb, *list[i], r, out);
+				have = true;
+			}
 		}
-		const double bound = kMaxFitRatio * local_rms + kFitFloorPx;
-		if (r.converged && r.rms_px > bound) {
-			r.converged = false;
-			e = strf("a local minimum: spot RMS %.3g px, more than %.3g px (%.0f x the orientations' own spot maps')",
-				 r.rms_px, bound, kMaxFitRatio);
+	};
+	refine_best(ranked);
+
+	// (4) no start converged to a sane minimum: the wider starts about the
+	// best of them (or about each closed form when none refined sanely),
+	// each refined briefly, the best kFullStarts to convergence. Only here,
+	// so a solve that converged from (3) costs nothing more.
+	std::vector<PointCandidate> wide;
+	if (!best.converged) {
+		std::vector<const PointCandidate *> bases;
+		if (!ranked.empty())
+			bases.assign(ranked.begin(), ranked.begin() + long(std::min(ranked.size(), kWideBases)));
+		else
+			for (const PointCandidate &c : cands)
+				if (c.closed_form.laser == LC_LASER_POINT && c.closed_form.camera.fu > 0)
+					bases.push_back(&c);
+		for (const PointCandidate *b : bases) {
+			const lc_cell &base = b->quick.sane ? b->quick.cell : b->closed_form;
+			for (auto &st : wider_starts(pb, base, kWideScales)) {
+				PointCandidate c;
+				c.name = b->name + ", " + st.first;
+				c.cfo = b->cfo;
+				c.closed_form = st.second;
+				wide.push_back(c);
+			}
 		}
-		LC_LOG(LC_LOG_DEBUG, "solve: point start %s refined: cost %.6g, rms %.3g px (local fits %.3g px)%s",
-		       ranked[i]->name, r.cost, r.rms_px, local_rms, r.converged ? "" : ", not converged");
-		if (!r.converged)
-			s->err = std::string("start ") + ranked[i]->name + ": " + e;
-		if (!have || (r.converged && !best.converged) || (r.converged == best.converged && r.cost < best.cost)) {
-			best = r;
-			fill(pb, *ranked[i], r, out);
-			have = true;
+		std::vector<PointCandidate *> wranked;
+		for (PointCandidate &c : wide) {
+			std::string e;
+			if (!quick_refine(pb, c.closed_form, quick, free_distortion, true, &c.quick, &e))
+				continue;
+			out->starts_tried++;
+			LC_LOG(LC_LOG_DEBUG, "solve: point start %s: quick cost %.6g (rms %.3g px)%s", c.name.c_str(),
+			       c.quick.cost, c.quick.rms_px, c.quick.sane ? "" : ", not sane");
+			if (c.quick.sane)
+				wranked.push_back(&c);
 		}
+		std::stable_sort(wranked.begin(), wranked.end(), by_cost);
+		refine_best(wranked);
 	}
-	if (!have)
-		return LC_EINTERNAL;
+	if (!have) {
+		s->err = "no start refined to a sane solution";
+		fill(pb, *first_ok, first_ok->quick, out);
+		return LC_ENOCONV;
+	}
 	if (!best.converged)
 		return LC_ENOCONV;
 	s->err.clear();

@@ -9,7 +9,11 @@
  * sigmas (camera position and laser point; about 1 when the sigmas are
  * honest). Environment: LC_SEED (base seed), LC_TRIALS (default 20),
  * LC_STEPS (translation steps per direction, default 3: 10 poses per
- * orientation), LC_STEP_MM (their length, default 20). */
+ * orientation), LC_STEP_MM (their length, default 20), LC_LEVEL (one noise
+ * level only, e.g. 1), LC_VERBOSE (each trial's outcome and the closed
+ * forms' errors), LC_DEBUG (the solver's debug log). "wrong": trials
+ * returned as converged with fu off by over 10 % or the camera by over
+ * 50 mm (about 10 sigma at full noise). */
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -60,7 +64,7 @@ static double now_s(void)
 
 int main(void)
 {
-	lc_log_level = LC_LOG_ERR;
+	lc_log_level = getenv("LC_DEBUG") ? LC_LOG_DEBUG : LC_LOG_ERR;
 	const uint64_t base = env_u64("LC_SEED", 20261217);
 	const int trials = (int)env_u64("LC_TRIALS", 20);
 	const int steps = (int)env_u64("LC_STEPS", 3);
@@ -78,11 +82,14 @@ int main(void)
 		return 1;
 	printf("bench_point: paper-sim-point, no distortion, %d steps of %g mm per direction, %d trials per level, seed %llu\n",
 	       steps, step_mm, trials, (unsigned long long)base);
-	printf("| noise px / mm / deg | converged | closed form fu, t | kept start fu, t | refined fu, t | err/sigma RMS | solve s |\n");
+	printf("| noise px / mm / deg | converged (wrong) | closed form fu, t | kept start fu, t | refined fu, t | err/sigma RMS | solve s |\n");
 	printf("|---|---|---|---|---|---|---|\n");
+	const double only_level = getenv("LC_LEVEL") ? atof(getenv("LC_LEVEL")) : 0;
 	for (size_t l = 0; l < sizeof levels / sizeof levels[0]; l++) {
+		if (only_level > 0 && fabs(levels[l] - only_level) > 1e-9)
+			continue;
 		const lc_synth_noise noise = { levels[l], levels[l], 0.05 * levels[l] };
-		int ok = 0, ncf = 0, nz = 0;
+		int ok = 0, ncf = 0, nz = 0, wrong = 0;
 		double z2 = 0;
 		for (int trial = 0; trial < trials; trial++) {
 			lc_cell truth;
@@ -129,7 +136,9 @@ int main(void)
 				st_fu[ok] = 100 * fabs(sol.closed_form.camera.fu / truth.camera.fu - 1);
 				st_t[ok] = dist3(sol.closed_form.camera_in_base.t, truth.camera_in_base.t);
 				rf_fu[ok] = 100 * fabs(sol.refined.camera.fu / truth.camera.fu - 1);
-				rf_t[ok++] = dist3(sol.refined.camera_in_base.t, truth.camera_in_base.t);
+				rf_t[ok] = dist3(sol.refined.camera_in_base.t, truth.camera_in_base.t);
+				wrong += rf_fu[ok] > 10 || rf_t[ok] > 50;
+				ok++;
 				for (int i = 0; i < 3; i++) {
 					const double sc = sol.sigma.camera_t[i], sp = sol.sigma.laser_point[i];
 					if (sc > 0 && isfinite(sc)) {
@@ -142,11 +151,34 @@ int main(void)
 					}
 				}
 			}
+			if (getenv("LC_VERBOSE"))
+				printf("  trial %d seed %llu: rc %d %s; start %s, tried %d, fu err %.3g %%, t err %.3g mm, %.3f s\n",
+				       trial, (unsigned long long)(base + (uint64_t)trial), rc,
+				       rc == 0 ? "" : lc_solver_error(s), sol.start, sol.starts_tried,
+				       100 * (sol.refined.camera.fu / truth.camera.fu - 1),
+				       dist3(sol.refined.camera_in_base.t, truth.camera_in_base.t), secs[trial]);
+			if (getenv("LC_VERBOSE")) {
+				lc_cell ccf = cf;
+				lc_solver_closed_form(s, 1, &ccf);
+				const lc_cell *c[3] = { &cf, &ccf, &sol.refined };
+				for (int k = 0; k < 3; k++) {
+					double dot = 0, rdot = 0;
+					for (int i = 0; i < 3; i++)
+						dot += c[k]->laser_dir[i] * truth.laser_dir[i];
+					for (int i = 0; i < 9; i++)
+						rdot += c[k]->camera_in_base.R[i] * truth.camera_in_base.R[i];
+					printf("    %s: fu %.3g %% u0 %.1f v0 %.1f, R %.2f deg, t %.3g mm, dir %.2f deg, point %.3g mm\n",
+					       k == 2 ? "refined" : k ? "cons cf" : "full cf", 100 * (c[k]->camera.fu / truth.camera.fu - 1), c[k]->camera.u0,
+					       c[k]->camera.v0, acos(fmin(1, (rdot - 1) / 2)) * 180 / M_PI,
+					       dist3(c[k]->camera_in_base.t, truth.camera_in_base.t), acos(fmin(1, dot)) * 180 / M_PI,
+					       dist3(c[k]->laser_point, truth.laser_point));
+				}
+			}
 			lc_solver_free(s);
 			lc_synth_free(&set);
 		}
-		printf("| %.2g / %.2g / %.3g | %d / %d | %.3g %%, %.3g mm | %.3g %%, %.3g mm | %.3g %%, %.3g mm | %.2f | %.3f |\n",
-		       noise.image_px, noise.hand_mm, noise.hand_deg, ok, trials, median(cf_fu, ncf), median(cf_t, ncf),
+		printf("| %.2g / %.2g / %.3g | %d / %d (%d) | %.3g %%, %.3g mm | %.3g %%, %.3g mm | %.3g %%, %.3g mm | %.2f | %.3f |\n",
+		       noise.image_px, noise.hand_mm, noise.hand_deg, ok, trials, wrong, median(cf_fu, ncf), median(cf_t, ncf),
 		       median(st_fu, ok), median(st_t, ok), median(rf_fu, ok), median(rf_t, ok),
 		       nz ? sqrt(z2 / nz) : NAN, median(secs, trials));
 		fflush(stdout);
