@@ -24,6 +24,9 @@
 
 /* -------------------------------------------------------------- data --- */
 
+/* A full-noise dataset the closed forms' starts alone do not solve. */
+#define FULL_NOISE_SEED 796
+
 typedef struct spots {
 	lc_cell truth;
 	lc_synth_set set;
@@ -342,6 +345,38 @@ static void test_refine_half_noise(void **state)
 	assert_true(worst_fu < 0.03); /* median 0.53 %, sigma about 0.6 % (bench_point) */
 }
 
+/* The paper's full noise (1 px / 1 mm / 0.05 deg): a dataset whose closed
+ * forms both refine to a local minimum (a working plane's tilt mirrored about
+ * the line of sight, spot RMS about 30 px; before the wider start it was
+ * refused) converges near the truth from the wider start
+ * (src/solver/point_solve.cpp step 4). Seed fixed: the case is the point. */
+static void test_full_noise_wider_start(void **state)
+{
+	(void)state;
+	const lc_synth_noise noise = { 1, 1, 0.05 };
+	spots d;
+	spots_make(&noise, FULL_NOISE_SEED, -1, &d);
+	lc_solver_options opt;
+	lc_solver_options_default(&opt);
+	opt.estimate_distortion = 0;
+	opt.compute_covariance = 0;
+	lc_solver *s = solver_for(&d, &opt);
+	lc_solution sol;
+	memset(&sol, 0, sizeof sol);
+	const int rc = lc_solver_solve(s, &sol);
+	const double fu = fabs(sol.refined.camera.fu / d.truth.camera.fu - 1);
+	const double t = dist3(sol.refined.camera_in_base.t, d.truth.camera_in_base.t);
+	printf("full noise, seed %d: rc %d (%s), start %s of %d, fu error %.3g %%, camera position error %.3g mm\n",
+	       FULL_NOISE_SEED, rc, rc ? lc_solver_error(s) : "", sol.start, sol.starts_tried, 100 * fu, t);
+	assert_int_equal(rc, 0);
+	assert_true(sol.converged);
+	assert_true(sol.starts_tried > 2); /* the closed forms' own starts did not do */
+	assert_true(fu < 0.05);            /* median 1.1 % at this noise (bench_point) */
+	assert_true(t < 25.0);             /* median 6 mm */
+	lc_solver_free(s);
+	lc_synth_free(&d.set);
+}
+
 /* ------------------------------------------------------------ result --- */
 
 /* A point result is written with laser: point and the ray, and reads back
@@ -395,6 +430,7 @@ int main(void)
 		cmocka_unit_test(test_add_sample_refuses_stripe),
 		cmocka_unit_test(test_refine_trials),
 		cmocka_unit_test(test_refine_half_noise),
+		cmocka_unit_test(test_full_noise_wider_start),
 		cmocka_unit_test(test_result_round_trip),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
