@@ -11,7 +11,8 @@
  * LC_STEPS (translation steps per direction, default 3: 10 poses per
  * orientation), LC_STEP_MM (their length, default 20), LC_LEVEL (one noise
  * level only, e.g. 1), LC_VERBOSE (each trial's outcome and the closed
- * forms' errors), LC_DEBUG (the solver's debug log). "wrong": trials
+ * forms' errors), LC_DEBUG (the solver's debug log), LC_EIV=1 (the
+ * errors-in-variables estimator with the true hand and pixel sigmas). "wrong": trials
  * returned as converged with fu off by over 10 % or the camera by over
  * 50 mm (about 10 sigma at full noise). */
 #include <math.h>
@@ -114,6 +115,11 @@ int main(void)
 			opt.image_height = truth.camera.height;
 			opt.laser = LC_LASER_POINT;
 			opt.estimate_distortion = 0; /* the paper's simulation */
+			if (getenv("LC_EIV") && atoi(getenv("LC_EIV"))) {
+				opt.hand_sigma_mm = noise.hand_mm;
+				opt.hand_sigma_deg = noise.hand_deg;
+				opt.pixel_sigma = noise.image_px;
+			}
 			lc_solver *s = lc_solver_create(&opt);
 			if (!s)
 				return 1;
