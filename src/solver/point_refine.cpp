@@ -226,7 +226,8 @@ Eigen::VectorXd contract_values(const Eigen::VectorXd &x, const PointParams &P0,
 }
 
 bool covariance(ceres::Problem &problem, PointParams &P, const std::vector<char> &used, double var_factor,
-		bool sparse, int threads, lc_cell_sigma *sig)
+		bool sparse, int threads, int width, int height, lc_cell_sigma *sig,
+		std::array<double, LC_MAX_PLANES> *positioning)
 {
 	std::vector<const double *> blocks = { P.k, P.w, P.t, P.dE, P.y };
 	std::vector<int> offs = { 0, 9, 12, 15, 18 }, sizes = { 9, 3, 3, 3, 2 };
@@ -262,6 +263,27 @@ bool covariance(ceres::Problem &problem, PointParams &P, const std::vector<char>
 	for (int p = 0; p < np; p++)
 		for (int i = 0; i < 3; i++)
 			sig->plane_a[p][i] = used[size_t(p)] ? sd[21 + 3 * p + i] : kNaN;
+	// the positioning error per plane: a pixel back-projected onto the plane
+	// does not involve the ray, so the line mode's 19-parameter form applies
+	// to the camera blocks (k, w, t) and the plane's n, d
+	for (int p = 0; p < np && p < LC_MAX_PLANES; p++) {
+		(*positioning)[size_t(p)] = kNaN;
+		if (!used[size_t(p)] || width <= 0 || height <= 0)
+			continue;
+		Eigen::Matrix<double, 19, 1> y;
+		Eigen::Matrix<double, 19, 19> Cp;
+		int map[19];
+		for (int i = 0; i < 15; i++)
+			map[i] = i;
+		for (int i = 0; i < 4; i++)
+			map[15 + i] = 20 + 4 * p + i;
+		for (int a = 0; a < 19; a++) {
+			y[a] = x[map[a]];
+			for (int b = 0; b < 19; b++)
+				Cp(a, b) = C(map[a], map[b]);
+		}
+		(*positioning)[size_t(p)] = positioning_sigma(y, P.geo.R0, width, height, Cp);
+	}
 	return true;
 }
 
@@ -273,6 +295,7 @@ int point_refine(const Problem &pb, const lc_cell &start, const RefineOptions &o
 	*out = RefineResult{};
 	out->cell = start;
 	fill_nan(&out->sigma);
+	out->positioning_mm.fill(kNaN);
 	PointParams P;
 	if (!P.from_cell(start, pb.n_planes, err))
 		return LC_EINVAL;
@@ -401,8 +424,10 @@ int point_refine(const Problem &pb, const lc_cell &start, const RefineOptions &o
 	const double dof = 2.0 * double(data.size()) - tangent_dim;
 	const double var_factor = weighted ? 1 : dof > 0 ? 2 * sum.final_cost / dof : kNaN;
 	if (opt.compute_covariance && out->converged &&
-	    !covariance(problem, P, used, var_factor, eiv, opt.threads, &out->sigma)) {
+	    !covariance(problem, P, used, var_factor, eiv, opt.threads, pb.width, pb.height, &out->sigma,
+			&out->positioning_mm)) {
 		fill_nan(&out->sigma);
+		out->positioning_mm.fill(kNaN);
 		LC_LOG(LC_LOG_WARN, "refine: covariance rank deficient; sigmas not available");
 	}
 	return 0;

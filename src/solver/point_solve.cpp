@@ -58,6 +58,8 @@ void fill(const Problem &pb, const PointCandidate &c, const RefineResult &r, lc_
 	out->closed_form = c.closed_form;
 	out->refined = r.cell;
 	out->sigma = r.sigma;
+	for (int p = 0; p < LC_MAX_PLANES; p++)
+		out->sigma.positioning_mm[p] = r.positioning_mm[size_t(p)];
 	out->converged = r.converged;
 	out->rms_px = r.rms_px;
 	out->samples = pb.samples.size();

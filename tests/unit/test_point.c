@@ -15,6 +15,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "lasercal/fisher.h"
 #include "lasercal/model.h"
 #include "lasercal/result.h"
 #include "lasercal/solver.h"
@@ -243,7 +244,7 @@ static void test_refine_trials(void **state)
 	/* a fifth of the paper's full noise (half and full noise: below and
 	 * tools/bench/bench_point, doc/solver.md) */
 	const lc_synth_noise noise = { 0.1, 0.1, 0.005 };
-	double cf_t = 0, rf_t = 0, rf_fu = 0, cf_fu = 0, rf_p = 0, z2 = 0;
+	double cf_t = 0, rf_t = 0, rf_fu = 0, cf_fu = 0, rf_p = 0, z2 = 0, pos_ms = 0, pos_var = 0;
 	int nz = 0, ok = 0, failed = 0;
 	for (int trial = 0; trial < TRIALS; trial++) {
 		spots d;
@@ -283,10 +284,21 @@ static void test_refine_trials(void **state)
 				nz++;
 			}
 		}
+		/* the predicted positioning error per plane (result sigma.positioning_mm)
+		 * against the back-projection error through the truth */
+		for (int p = 0; p < d.truth.n_planes; p++) {
+			const double sp = sol.sigma.positioning_mm[p];
+			assert_true(sp > 0 && isfinite(sp));
+			pos_var += sp * sp;
+			pos_ms += lc_positioning_ms(&sol.refined, &d.truth, p);
+		}
 		lc_solver_free(s);
 		lc_synth_free(&d.set);
 	}
 	assert_true(ok > 0);
+	const double pos_ratio = sqrt(pos_ms / pos_var);
+	printf("positioning error RMS / predicted sigma over the planes: %.2f\n", pos_ratio);
+	assert_true(pos_ratio > 0.5 && pos_ratio < 2.0);
 	const double scale = (double)TRIALS / ok; /* means over the converged trials */
 	cf_t *= scale, rf_t *= scale, cf_fu *= scale, rf_fu *= scale, rf_p *= scale;
 	double zrms = sqrt(z2 / nz);
