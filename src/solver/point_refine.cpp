@@ -263,27 +263,8 @@ bool covariance(ceres::Problem &problem, PointParams &P, const std::vector<char>
 	for (int p = 0; p < np; p++)
 		for (int i = 0; i < 3; i++)
 			sig->plane_a[p][i] = used[size_t(p)] ? sd[21 + 3 * p + i] : kNaN;
-	// the positioning error per plane: a pixel back-projected onto the plane
-	// does not involve the ray, so the line mode's 19-parameter form applies
-	// to the camera blocks (k, w, t) and the plane's n, d
-	for (int p = 0; p < np && p < LC_MAX_PLANES; p++) {
-		(*positioning)[size_t(p)] = kNaN;
-		if (!used[size_t(p)] || width <= 0 || height <= 0)
-			continue;
-		Eigen::Matrix<double, 19, 1> y;
-		Eigen::Matrix<double, 19, 19> Cp;
-		int map[19];
-		for (int i = 0; i < 15; i++)
-			map[i] = i;
-		for (int i = 0; i < 4; i++)
-			map[15 + i] = 20 + 4 * p + i;
-		for (int a = 0; a < 19; a++) {
-			y[a] = x[map[a]];
-			for (int b = 0; b < 19; b++)
-				Cp(a, b) = C(map[a], map[b]);
-		}
-		(*positioning)[size_t(p)] = positioning_sigma(y, P.geo.R0, width, height, Cp);
-	}
+	// a pixel back-projected onto a plane does not involve the ray
+	positioning_sigmas(x, C, 20, used, P.geo.R0, width, height, positioning);
 	return true;
 }
 

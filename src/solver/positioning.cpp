@@ -1,5 +1,5 @@
 // The predicted positioning error of a refined cell (problem.hpp,
-// positioning_sigma): what its covariance means for the user, the 1-sigma
+// positioning_sigmas): what its covariance means for the user, the 1-sigma
 // error of the point a pixel is back-projected to on a working plane, RMS
 // over the 21 x 21 grid of lc_positioning_error.
 #include <Eigen/Geometry>
@@ -35,8 +35,6 @@ bool backproject(const Eigen::Matrix<double, 19, 1> &y, const double R0[9], doub
 	return true;
 }
 
-}  // namespace
-
 double positioning_sigma(const Eigen::Matrix<double, 19, 1> &y, const double R0[9], int width, int height,
 			 const Eigen::Matrix<double, 19, 19> &C)
 {
@@ -66,6 +64,34 @@ double positioning_sigma(const Eigen::Matrix<double, 19, 1> &y, const double R0[
 			cnt++;
 		}
 	return cnt ? std::sqrt(sum / cnt) : NAN;
+}
+
+}  // namespace
+
+void positioning_sigmas(const Eigen::VectorXd &x, const Eigen::MatrixXd &C, int planes_at,
+			const std::vector<char> &used, const double R0[9], int width, int height,
+			std::array<double, LC_MAX_PLANES> *out)
+{
+	out->fill(NAN);
+	const int np = int(used.size());
+	for (int p = 0; p < np && p < LC_MAX_PLANES; p++) {
+		if (!used[size_t(p)] || width <= 0 || height <= 0)
+			continue;
+		// y = (k, w, t, n_p, d_p): the camera blocks and this plane's
+		Eigen::Matrix<double, 19, 1> y;
+		Eigen::Matrix<double, 19, 19> Cp;
+		int map[19];
+		for (int i = 0; i < 15; i++)
+			map[i] = i;
+		for (int i = 0; i < 4; i++)
+			map[15 + i] = planes_at + 4 * p + i;
+		for (int a = 0; a < 19; a++) {
+			y[a] = x[map[a]];
+			for (int b = 0; b < 19; b++)
+				Cp(a, b) = C(map[a], map[b]);
+		}
+		(*out)[size_t(p)] = positioning_sigma(y, R0, width, height, Cp);
+	}
 }
 
 }  // namespace lc

@@ -107,13 +107,16 @@ struct RefineResult {
 int refine(const Problem &pb, const lc_cell &start, const RefineOptions &opt, RefineResult *out,
 	   std::string *err);
 
-// The 1-sigma positioning error on a working plane (RMS over the image grid
-// of lc_positioning_error) of the refinement's parameters y = (fu..p2, camera
-// rotation increment w, camera t, plane unit normal n, plane offset d) with
-// covariance C (ambient coordinates), camera rotation R0 exp([w]x)
-// (src/solver/positioning.cpp). NaN when no grid pixel meets the plane.
-double positioning_sigma(const Eigen::Matrix<double, 19, 1> &y, const double R0[9], int width, int height,
-			 const Eigen::Matrix<double, 19, 19> &C);
+// The 1-sigma positioning error on each working plane (RMS over the image
+// grid of lc_positioning_error) from a refinement's packed parameters x and
+// their covariance C (ambient coordinates): x holds fu..p2 (0-8), the camera
+// rotation increment w (9-11, rotation R0 exp([w]x)) and t (12-14), and plane
+// p's unit normal n and offset d at planes_at + 4 p; the laser's parameters
+// between do not enter (src/solver/positioning.cpp). NaN for a plane not
+// used, without an image size, or when no grid pixel meets it.
+void positioning_sigmas(const Eigen::VectorXd &x, const Eigen::MatrixXd &C, int planes_at,
+			const std::vector<char> &used, const double R0[9], int width, int height,
+			std::array<double, LC_MAX_PLANES> *out);
 
 // ---- Consistency of each sample with the noise model (src/solver/sample_check.cpp) ----
 //

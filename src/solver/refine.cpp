@@ -256,24 +256,7 @@ bool covariance(ceres::Problem &problem, Params &P, const std::vector<char> &use
 		for (int i = 0; i < 3; i++)
 			sig->plane_a[p][i] = used[p] ? sd[18 + 3 * p + i] : kNaN;
 	// what it means where the user looks: the positioning error per plane
-	for (int p = 0; p < np && p < LC_MAX_PLANES; p++) {
-		(*positioning)[p] = kNaN;
-		if (!used[p] || width <= 0 || height <= 0)
-			continue;
-		Eigen::Matrix<double, 19, 1> y;
-		Eigen::Matrix<double, 19, 19> Cp;
-		int map[19];
-		for (int i = 0; i < 15; i++)
-			map[i] = i;
-		for (int i = 0; i < 4; i++)
-			map[15 + i] = 19 + 4 * p + i;
-		for (int a = 0; a < 19; a++) {
-			y[a] = x[map[a]];
-			for (int b = 0; b < 19; b++)
-				Cp(a, b) = C(map[a], map[b]);
-		}
-		(*positioning)[p] = positioning_sigma(y, P.R0, width, height, Cp);
-	}
+	positioning_sigmas(x, C, 19, used, P.R0, width, height, positioning);
 	return true;
 }
 
