@@ -132,8 +132,12 @@ std::vector<std::pair<std::string, lc_cell>> wider_starts(const Problem &pb, con
 							 const std::vector<double> &scales)
 {
 	std::vector<std::pair<std::string, lc_cell>> out;
+	// the spots' centroid X, and each plane's (for the mirrored planes below)
+	const int np = std::min(pb.n_planes, c.n_planes);
 	Eigen::Vector3d X = Eigen::Vector3d::Zero();
 	int n = 0;
+	std::vector<Eigen::Vector3d> Xp(size_t(std::max(np, 0)), Eigen::Vector3d::Zero());
+	std::vector<int> cnt(Xp.size(), 0);
 	for (const Sample &sm : pb.samples) {
 		double R[9], t[3], x[3];
 		for (int i = 0; i < 3; i++) {
@@ -141,8 +145,11 @@ std::vector<std::pair<std::string, lc_cell>> wider_starts(const Problem &pb, con
 			for (int j = 0; j < 3; j++)
 				R[3 * i + j] = sm.R(i, j);
 		}
-		if (lc_spot_base(&c, sm.plane, R, t, x) == 0)
-			X += Eigen::Vector3d(x[0], x[1], x[2]), n++;
+		if (lc_spot_base(&c, sm.plane, R, t, x) != 0)
+			continue;
+		X += Eigen::Vector3d(x[0], x[1], x[2]), n++;
+		if (sm.plane < np)
+			Xp[size_t(sm.plane)] += Eigen::Vector3d(x[0], x[1], x[2]), cnt[size_t(sm.plane)]++;
 	}
 	if (n == 0)
 		return out;
@@ -161,19 +168,6 @@ std::vector<std::pair<std::string, lc_cell>> wider_starts(const Problem &pb, con
 	// almost as well (n' = 2 (n . v) v - n through the plane's spot centroid);
 	// a noisy start takes the wrong one for one or more planes and refines to
 	// a local minimum (measured: spot RMS about 30 px at the paper's noise).
-	const int np = std::min(pb.n_planes, c.n_planes);
-	std::vector<Eigen::Vector3d> Xp(size_t(std::max(np, 0)), Eigen::Vector3d::Zero());
-	std::vector<int> cnt(Xp.size(), 0);
-	for (const Sample &sm : pb.samples) {
-		double R[9], t[3], x[3];
-		for (int i = 0; i < 3; i++) {
-			t[i] = sm.t[i];
-			for (int j = 0; j < 3; j++)
-				R[3 * i + j] = sm.R(i, j);
-		}
-		if (sm.plane < np && lc_spot_base(&c, sm.plane, R, t, x) == 0)
-			Xp[size_t(sm.plane)] += Eigen::Vector3d(x[0], x[1], x[2]), cnt[size_t(sm.plane)]++;
-	}
 	for (int mask = 1; np <= 8 && mask < (1 << np); mask++) {
 		lc_cell p = c;
 		bool ok = true;
