@@ -25,6 +25,7 @@
 #include <time.h>
 
 #include "lasercal/calibrate.h"
+#include "bench_median.h"
 #include "lasercal/log.h"
 #include "lasercal/plan.h"
 #include "lasercal/solver.h"
@@ -57,21 +58,6 @@ static const char *env_str(const char *name, const char *def)
 static double norm3(const double a[3])
 {
 	return sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
-}
-
-static int cmp_double(const void *a, const void *b)
-{
-	double x = *(const double *)a, y = *(const double *)b;
-	return (x > y) - (x < y);
-}
-
-/* Median of v[0..n-1] (sorted in place); NaN when n = 0. */
-static double median(double *v, int n)
-{
-	if (n == 0)
-		return NAN;
-	qsort(v, (size_t)n, sizeof *v, cmp_double);
-	return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
 /* ------------------------------------------------------------ errors --- */

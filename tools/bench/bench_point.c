@@ -22,6 +22,7 @@
 #include <string.h>
 #include <time.h>
 
+#include "bench_median.h"
 #include "lasercal/log.h"
 #include "lasercal/plan.h"
 #include "lasercal/solver.h"
@@ -39,21 +40,6 @@ static double dist3(const double a[3], const double b[3])
 	for (int i = 0; i < 3; i++)
 		s += (a[i] - b[i]) * (a[i] - b[i]);
 	return sqrt(s);
-}
-
-static int cmp_double(const void *a, const void *b)
-{
-	double x = *(const double *)a, y = *(const double *)b;
-	return (x > y) - (x < y);
-}
-
-/* Median of the first n of v (sorted in place); NaN when n = 0. */
-static double median(double *v, int n)
-{
-	if (n == 0)
-		return NAN;
-	qsort(v, (size_t)n, sizeof *v, cmp_double);
-	return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
 static double now_s(void)
