@@ -51,7 +51,14 @@ const double kMaxTrimmed = 0.2;    // a sample with more of its points off its c
 const double kShapeFactor = 4.0;   // shape chi^2 per dof allowed above the typical sample's
 const double kMaxShapeRatio = 2.25;  // typical shape chi^2 per dof: the camera model fits
 const double kMaxHandMm = 5, kMaxHandDeg = 0.5;  // a robot worse than this: the data are wrong
-const double kAlpha = 1e-3;        // family-wise false rejection rate on clean data
+const double kAlpha = 1e-3;        // family-wise false rejection rate of the shape test on clean data
+// ... and of the line test: looser, because its statistic takes the most
+// lenient split of the hand noise, so that good samples' tail is lighter
+// than chi^2_2's (none of 12704 good samples of the independent spoiler's
+// datasets above 13.8, where chi^2_2 puts 13), and because a stripe reflected
+// 3-4 px at 1 px / 0.1 mm noise passed at chi^2 15-16 under 1e-3's cut of 23
+// (14.8 at 5 % for 81 samples). A good sample lost costs 1/n of the data.
+const double kLineAlpha = 0.05;
 
 struct Candidate {
 	const char *name;
@@ -299,7 +306,7 @@ struct SolveState {
 			lc::check_samples(sub, cell, sp, std::sqrt(typical), &c);
 		tests.shape_scale = typical;
 		tests.n = map.size();
-		tests.line_cut = -2 * std::log(kAlpha / (double)std::max<size_t>(1, map.size()));
+		tests.line_cut = -2 * std::log(kLineAlpha / (double)std::max<size_t>(1, map.size()));
 		std::vector<char> use(c.size());
 		for (size_t j = 0; j < c.size(); j++)
 			use[j] = why[map[j]].empty() || inconsistent[map[j]];
@@ -314,8 +321,8 @@ struct SolveState {
 				continue;  // left out for its structure
 			const Verdict v = judge(c[j], tests);
 			if (full_points && c[j].valid)
-				LC_LOG(LC_LOG_DEBUG, "solve: test sample %zu: line chi2 %.3g (cut %.3g), shape %.3g x, %zu trimmed%s%s",
-				       i, c[j].line_q_test, tests.line_cut, c[j].shape_ratio, c[j].trimmed,
+				LC_LOG(LC_LOG_DEBUG, "solve: test sample %zu: line chi2 %.3g (cut %.3g; %.3g at the estimated split), shape %.3g x, %zu trimmed%s%s",
+				       i, c[j].line_q_test, tests.line_cut, c[j].line_q, c[j].shape_ratio, c[j].trimmed,
 				       v.why.empty() ? "" : ": ", v.why.c_str());
 			if (v.why != why[i] && (v.why.empty() != why[i].empty()))
 				changed = true;

@@ -33,12 +33,12 @@ seeds=${LC_SEEDS:-"3 7"}
 echo "seeds $seeds (LC_SEEDS)"
 
 posmean() { awk '/^  plane [0-9]+: mean/ { s += $4; n++ } END { if (n) printf "%.5f", s / n; else print "nan" }' "$1"; }
-rejected() { sed -n '/^  rejected:/,/^  [a-z_]*:/p' "$1" 2>/dev/null | sed -n 's/.*{sample: \([0-9]*\),.*/\1/p' | sort -n; }
+rejected() { sed -n '/^  rejected:/,/^  [a-z_]*:/p' "$1" 2>/dev/null | sed -n 's/.*{sample: \([0-9]*\),.*/\1/p' | LC_ALL=C sort; }
 # targets DIR LOG RESULT CLEAN_POS: the issue's targets for a spoilt dataset
 targets() {
 	local d=$1 log=$2 res=$3 p0=$4
 	local w r p n nw found lost
-	w=$(awk '$1 == "wrong" { print $2 }' "$d/spoil.txt" | sort -n)
+	w=$(awk '$1 == "wrong" { print $2 }' "$d/spoil.txt" | LC_ALL=C sort)
 	r=$(rejected "$res")
 	p=$(posmean "$log")
 	n=$(grep -c '^  - plane:' "$d/dataset.yaml")
@@ -82,7 +82,7 @@ check "... the result file left alone, no converged result" bash -c "grep -qx pr
 "$SYNTH" --cell paper-sim --out known --seed 20264952 --noise 0.3,0.02,0.005 --points 40 --wrong 0.1 --missing 0.1 \
 	--missing-starts 3 >synth.log 2>&1 || { echo "FAIL - lasercal-synth"; cat synth.log; exit 1; }
 check "lasercal-synth seed 20264952: exit 0" expect_exit 0 known.log "$LASERCALD" --solve known -o known.yaml --no-report
-wanted=$(sed -n '/^wrong:/,/^[^ ]/p' known/synth.yaml | sed -n 's/.*sample: \([0-9]*\).*/\1/p' | sort -n | tr '\n' ' ')
+wanted=$(sed -n '/^wrong:/,/^[^ ]/p' known/synth.yaml | sed -n 's/.*sample: \([0-9]*\).*/\1/p' | LC_ALL=C sort | tr '\n' ' ')
 got=$(rejected known.yaml | tr '\n' ' ')
 echo "     wrong: $wanted; rejected: $got"
 check "... fit.rejected is exactly the wrong samples (the other-pose stripe 70 too)" test "$got" = "$wanted"

@@ -346,7 +346,7 @@ static void sigma_study(const lc_cell *truth, int trials, uint64_t seed0)
 	printf("%6s %7s %7s |", "px", "mm", "deg");
 	for (int g = 0; g < N_G; g++)
 		printf(" %11s", g_names[g]);
-	printf(" | %8s %8s %s\n", "est mm", "est deg", "failed");
+	printf(" | %8s %8s %s %s\n", "est mm", "est deg", "failed", "good rejected");
 	double worst_lo = INFINITY, worst_hi = 0;
 	const char *lv = getenv("LC_LEVEL");  /* "ab": that noise level alone */
 	for (size_t a = 0; a < sizeof img / sizeof img[0]; a++)
@@ -365,6 +365,7 @@ static void sigma_study(const lc_cell *truth, int trials, uint64_t seed0)
 			}
 			double z2[N_G] = { 0 }, emm = 0, edeg = 0;
 			int cnt[N_G] = { 0 }, fails = 0, ok = 0;
+			size_t lost = 0, samples = 0;  /* clean data: every rejection is a good sample lost */
 			/* the laser plane's errors against its sigmas, per component
 			 * (LC_LASER_DIAG): the mean error, the RMS error, the RMS sigma */
 			double le[3] = { 0 }, le2[3] = { 0 }, ls2[3] = { 0 }, lc[3] = { 0 }, px = 0;
@@ -383,6 +384,7 @@ static void sigma_study(const lc_cell *truth, int trials, uint64_t seed0)
 				if (getenv("LC_TRUE_NOISE"))  /* the EIV told the truth, for comparison */
 					o.hand_sigma_mm = nz.hand_mm, o.hand_sigma_deg = nz.hand_deg;
 				lc_solution *s = solve(truth, &d, &o, &rc);
+				lost += s->n_rejected, samples += d.set.n;
 				if (getenv("LC_VERBOSE")) {
 					double zz[N_G] = { 0 };
 					int cc[N_G] = { 0 };
@@ -429,7 +431,7 @@ static void sigma_study(const lc_cell *truth, int trials, uint64_t seed0)
 				if (r > worst_hi)
 					worst_hi = r;
 			}
-			printf(" | %8.3g %8.3g %d\n", ok ? emm / ok : NAN, ok ? edeg / ok : NAN, fails);
+			printf(" | %8.3g %8.3g %d %zu/%zu\n", ok ? emm / ok : NAN, ok ? edeg / ok : NAN, fails, lost, samples);
 			if (getenv("LC_LASER_DIAG") && ok) {
 				for (int i = 0; i < 3; i++)
 					printf("    laser a[%d] = %.5g: mean error %.3g, RMS error %.3g, RMS sigma %.3g\n", i,

@@ -3,7 +3,8 @@
 # (tests/e2e/spoil_independent.py edits a clean lasercal-synth dataset.yaml):
 # the default `lasercald --solve DIR` on many seeds, per scenario: exit codes,
 # wrong samples rejected, good ones lost, positioning error (--truth) against
-# the clean dataset's, and the issue's targets met.
+# the clean dataset's and against the oracle's (the spoilt dataset without
+# its wrong samples: what a perfect rejection leaves), and the issue's targets met.
 #   tools/bench/robust_independent.sh [SEEDS] [CELLS] [NOISES]
 #   SEEDS default "1 2 3 4 5", CELLS "paper-sim paper-real",
 #   NOISES "0.3,0.02,0.005 1,0.1,0.01"; BUILD=build; LC_SCEN to pick scenarios;
@@ -40,7 +41,7 @@ posmean() { # log -> mean over planes of the mean positioning error
 	awk '/^  plane [0-9]+: mean/ { s += $4; n++ } END { if (n) printf "%.5f", s / n; else print "nan" }' "$1"
 }
 rejected() { # result -> sorted rejected indexes
-	sed -n '/^  rejected:/,/^  [a-z_]*:/p' "$1" 2>/dev/null | sed -n 's/.*{sample: \([0-9]*\),.*/\1/p' | sort -n
+	sed -n '/^  rejected:/,/^  [a-z_]*:/p' "$1" 2>/dev/null | sed -n 's/.*{sample: \([0-9]*\),.*/\1/p' | LC_ALL=C sort
 }
 
 for cell in $cells; do
@@ -55,17 +56,25 @@ for cell in $cells; do
 			p0=$(posmean "$d/clean.log")
 			nrej0=$(rejected "$d/clean.yaml" | wc -l)
 			n0=$(grep -c '^  - plane:' "$d/clean/dataset.yaml")
-			echo "$cell $noise $seed clean rc $rc0 pos $p0 ratio 1 wrong 0/0 good $nrej0/$n0 met $([ $rc0 -eq 0 ] && [ "$nrej0" -le $((n0 / 50)) ] && echo 1 || echo 0)" >>"$runs"
+			echo "$cell $noise $seed clean rc $rc0 pos $p0 ratio 1 wrong 0/0 good $nrej0/$n0 met $([ $rc0 -eq 0 ] && [ "$nrej0" -le $((n0 / 50)) ] && echo 1 || echo 0) kept none oracle nan" >>"$runs"
 			for sc in $scen; do
 				s="$d/$sc"
 				rm -rf "$s"
 				# shellcheck disable=SC2046
-				python3 "$SPOIL" "$d/clean" "$s" --seed "$seed" --noise "$px" $(args_of "$sc") >/dev/null || { echo "spoil failed: $s"; continue; }
+				rm -rf "$s.oracle"
+				python3 "$SPOIL" "$d/clean" "$s" --seed "$seed" --noise "$px" $(args_of "$sc") --oracle "$s.oracle" >/dev/null || { echo "spoil failed: $s"; continue; }
 				"$LASERCALD" --solve "$s" -o "$s.yaml" --no-report --truth "$s/truth.yaml" >"$s.log" 2>&1
 				rc=$?
 				p=$(posmean "$s.log")
+				# the oracle: the same spoilt dataset without its wrong samples
+				# (what a perfect rejection leaves), solved the same way
+				po=nan
+				if [ "$sc" != hope ]; then
+					"$LASERCALD" --solve "$s.oracle" -o "$s.oracle.yaml" --no-report --truth "$s.oracle/truth.yaml" >"$s.oracle.log" 2>&1
+					po=$(posmean "$s.oracle.log")
+				fi
 				n=$(grep -c '^  - plane:' "$s/dataset.yaml")
-				w=$(awk '$1 == "wrong" { print $2 }' "$s/spoil.txt" | sort -n)
+				w=$(awk '$1 == "wrong" { print $2 }' "$s/spoil.txt" | LC_ALL=C sort)
 				r=$(rejected "$s.yaml")
 				[ -e "$s.yaml" ] || r=$(rejected "$s.unconverged.yaml")
 				nw=$(echo "$w" | grep -c .)
@@ -76,28 +85,31 @@ for cell in $cells; do
 				for i in ${kept//,/ }; do keptk="$keptk$(awk -v i="$i" '$1 == "wrong" && $2 == i { print $3 }' "$s/spoil.txt"),"; done
 				good=$((n - nw))
 				ratio=$(awk -v a="$p" -v b="$p0" 'BEGIN { if (a == "nan" || b == "nan" || b == 0) print "nan"; else printf "%.3f", a / b }')
+				oratio=$(awk -v a="$p" -v b="$po" 'BEGIN { if (a == "nan" || b == "nan" || b == 0) print "nan"; else printf "%.3f", a / b }')
 				if [ "$sc" = hope ]; then
 					met=$([ $rc -eq 1 ] && ! grep -q '^  converged: true' "$s.yaml" 2>/dev/null && echo 1 || echo 0)
 				else
 					met=$(awk -v rc="$rc" -v p="$p" -v p0="$p0" -v f="$found" -v nw="$nw" -v l="$lost" -v g="$good" \
 						'BEGIN { print (rc == 0 && p != "nan" && p <= 1.25 * p0 + 0.01 && f == nw && l <= 0.02 * g) ? 1 : 0 }')
 				fi
-				echo "$cell $noise $seed $sc rc $rc pos $p ratio $ratio wrong $found/$nw good $lost/$good met $met kept ${keptk:-none}" >>"$runs"
+				echo "$cell $noise $seed $sc rc $rc pos $p ratio $ratio wrong $found/$nw good $lost/$good met $met kept ${keptk:-none} oracle $oratio" >>"$runs"
 			done
 		done
 	done
 done
 
 # the table: per cell, noise, scenario
-echo "| cell | noise px,mm,deg | scenario | exit 0 | wrong rejected | good rejected | pos. ratio mean / worst | targets met | wrong kept (kind) |"
-echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+echo "| cell | noise px,mm,deg | scenario | exit 0 | wrong rejected | good rejected | pos. ratio mean / worst | targets met | wrong kept (kind) | vs oracle mean / worst |"
+echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
 awk '
 { k = $1 " | " $2 " | " $4; if (!(k in seen)) { seen[k] = 1; order[++no] = k }
   runs[k]++; ok[k] += ($6 == 0); split($12, w, "/"); wf[k] += w[1]; wn[k] += w[2];
   split($14, g, "/"); gl[k] += g[1]; gn[k] += g[2]; met[k] += $16;
   if ($10 != "nan" && $4 != "hope") { rs[k] += $10; rn[k]++; if ($10 > rw[k]) rw[k] = $10 }
-  if (NF >= 18 && $18 != "none" && $4 != "hope") kk[k] = kk[k] "seed " $3 ": " $18 " " }
+  if (NF >= 18 && $18 != "none" && $4 != "hope") kk[k] = kk[k] "seed " $3 ": " $18 " "
+  if (NF >= 20 && $20 != "nan" && $4 != "hope") { os[k] += $20; on[k]++; if ($20 > ow[k]) ow[k] = $20 } }
 END { for (i = 1; i <= no; i++) { k = order[i];
-  printf "| %s | %d/%d | %d/%d | %d/%d | %s / %s | %d/%d | %s |\n", k, ok[k], runs[k], wf[k], wn[k], gl[k], gn[k],
-    rn[k] ? sprintf("%.3f", rs[k] / rn[k]) : "-", rn[k] ? sprintf("%.3f", rw[k]) : "-", met[k], runs[k], kk[k] == "" ? "-" : kk[k] } }' "$runs"
+  printf "| %s | %d/%d | %d/%d | %d/%d | %s / %s | %d/%d | %s | %s / %s |\n", k, ok[k], runs[k], wf[k], wn[k], gl[k], gn[k],
+    rn[k] ? sprintf("%.3f", rs[k] / rn[k]) : "-", rn[k] ? sprintf("%.3f", rw[k]) : "-", met[k], runs[k], kk[k] == "" ? "-" : kk[k],
+    on[k] ? sprintf("%.3f", os[k] / on[k]) : "-", on[k] ? sprintf("%.3f", ow[k]) : "-" } }' "$runs"
 echo "(runs: $runs)"
