@@ -5,7 +5,8 @@
 # with most points off, copies of other poses' stripes, a neighbour's hand
 # pose, a few gross outlier points in right stripes, deleted poses with start
 # poses and a whole direction of a group). With the default
-# `lasercald --solve DIR`, per seed (LC_SEEDS, default "3 7", printed):
+# `lasercald --solve DIR`, per seed (LC_SEEDS, default "3 7", "3" with
+# LASERCAL_SAN_QUICK; printed):
 #  - 10 % wrong + 10 % missing + one direction gone: exit 0, every wrong
 #    sample in fit.rejected, at most 2 % of the good ones, positioning error
 #    within 1.25 x + 0.01 mm that of the same dataset without its wrong
@@ -17,7 +18,8 @@
 #    outliers trimmed);
 # and once: 40 % wrong ends with exit 1 and no converged result; the project's
 # own generator's seed 20264952 (10 % wrong + 10 % missing, 40 points), whose
-# other-pose stripe 1 px off its own was kept before the deletion test.
+# other-pose stripe 1 px off its own was kept before the deletion test; a
+# 3.3 px reflection at 1 px noise, kept before the line test went to 5 %.
 # The many-seed table is tools/bench/robust_independent.sh. ~15 s.
 set -u
 source "$(dirname "$0")/cli_common.bash"
@@ -29,7 +31,11 @@ python3 -c 'import yaml' 2>/dev/null || { echo "skip: python3 with yaml (python3
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 cd "$tmp" || exit 1
-seeds=${LC_SEEDS:-"3 7"}
+# one seed under the sanitizers (LASERCAL_SAN_QUICK, make check-san): the
+# code is the same, and seed 8 below is a third
+default_seeds="3 7"
+[ -n "${LASERCAL_SAN_QUICK:-}" ] && default_seeds="3"
+seeds=${LC_SEEDS:-$default_seeds}
 echo "seeds $seeds (LC_SEEDS)"
 
 posmean() { awk '/^  plane [0-9]+: mean/ { s += $4; n++ } END { if (n) printf "%.5f", s / n; else print "nan" }' "$1"; }
@@ -86,4 +92,18 @@ wanted=$(sed -n '/^wrong:/,/^[^ ]/p' known/synth.yaml | sed -n 's/.*sample: \([0
 got=$(rejected known.yaml | tr '\n' ' ')
 echo "     wrong: $wanted; rejected: $got"
 check "... fit.rejected is exactly the wrong samples (the other-pose stripe 70 too)" test "$got" = "$wanted"
+
+# A reflection 3.3 px off its stripe at 1 px / 0.1 mm / 0.01 deg noise (the
+# spoiler's seed 8, sample 24): line chi^2 15.3, kept under the 0.1 % cut of
+# 22.6 before the line test went to 5 % (14.8 for these 81 samples).
+"$SYNTH" --cell paper-sim --out noisy1px --seed 8 --noise 1,0.1,0.01 >synth.log 2>&1 ||
+	{ echo "FAIL - lasercal-synth"; cat synth.log; exit 1; }
+python3 "$SPOIL" noisy1px shift1px --seed 8 --noise 1 --wrong 0.1 --missing 0.1 --missing-starts 3 \
+	--oracle shift1px.oracle >/dev/null || { echo "FAIL - spoil_independent.py"; exit 1; }
+check "1 px seed 8, without its wrong samples: exit 0" expect_exit 0 shift1px.oracle.log "$LASERCALD" \
+	--solve shift1px.oracle -o shift1px.oracle.yaml --no-report --truth shift1px.oracle/truth.yaml
+check "1 px seed 8, 10 % wrong + 10 % missing: exit 0" expect_exit 0 shift1px.log "$LASERCALD" \
+	--solve shift1px -o shift1px.yaml --no-report --truth shift1px/truth.yaml
+check "... every wrong sample rejected (the 3.3 px reflection too), the same targets against the oracle" \
+	targets shift1px shift1px.log shift1px.yaml "$(posmean shift1px.oracle.log)"
 finish
