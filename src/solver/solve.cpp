@@ -24,6 +24,7 @@
 #include <exception>
 #include <limits>
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -387,7 +388,9 @@ std::string undetermined(const lc::Problem &pb, const lc_cell &cell, const lc_so
 	return "";
 }
 
-int solve(lc_solver *s, lc_solution *out)
+// The whole solve; the samples marked in start_without (none, or as many as
+// pb) stay out of the starts and of the brief fits that rank them.
+int solve_from(lc_solver *s, const std::vector<char> &start_without, lc_solution *out)
 {
 	const lc_solver_options &opt = s->opt;
 	const lc::Problem &pb = s->pb;
@@ -484,11 +487,12 @@ int solve(lc_solver *s, lc_solution *out)
 	size_t n_contradicted = 0;
 	if (reject) {
 		const std::vector<char> flag = lc::screen_stripes(pb, have_plumb ? c1 : 0, have_plumb ? c2 : 0);
-		size_t nf = 0;
+		size_t nf = 0, n_flagged = 0;
 		for (size_t i = 0; i < n; i++)
 			if (flag[i] && start_use[i]) {
 				start_use[i] = 0;
 				nf += flag[i] == 1;
+				n_flagged++;
 				LC_LOG(LC_LOG_DEBUG, "solve: sample %zu (plane %d group %d) left out of the start: %s", i,
 				       pb.samples[i].plane, pb.samples[i].group,
 				       flag[i] == 1 ? "its group contradicts it" : "its group agrees on no consensus");
@@ -496,7 +500,11 @@ int solve(lc_solver *s, lc_solution *out)
 		if (nf)
 			LC_LOG(LC_LOG_INFO, "solve: %zu stripe%s left out of the start (their groups contradict them)", nf,
 			       nf == 1 ? "" : "s");
-		n_contradicted = nf;
+		// with the stripes of groups that agree on no consensus: 40 % wrong
+		// in a 42-pose plan flagged 7 + 7 of 42, and counting only the 7 made
+		// the failure "the data cannot determine the calibration" (exit 4)
+		// rather than what it is, inconsistent stripes
+		n_contradicted = n_flagged;
 	}
 	// what a failure says when so many stripes contradict their groups
 	auto failed = [&](const std::string &why) {
@@ -514,6 +522,10 @@ int solve(lc_solver *s, lc_solution *out)
 		s->err = w;
 		return LC_ENOCONV;
 	};
+	std::vector<char> rank_use = structural;
+	for (size_t i = 0; i < start_without.size() && i < n; i++)
+		if (start_without[i])
+			start_use[i] = rank_use[i] = 0;
 	LC_LOG(LC_LOG_DEBUG, "solve: screened, %.3f s", since(t0));
 	// (3) candidate starts, each refined briefly on a subsample
 	std::deque<Candidate> cands;  // stable addresses: ranked points into it
@@ -536,7 +548,7 @@ int solve(lc_solver *s, lc_solution *out)
 	const size_t n_kinds = cands.size();
 
 	std::vector<size_t> quick_map;
-	const lc::Problem quick_pb = subset(pb, structural, {}, kQuickPoints, &quick_map);
+	const lc::Problem quick_pb = subset(pb, rank_use, {}, kQuickPoints, &quick_map);
 	lc::RefineOptions quick;
 	quick.max_iterations = opt.closed_form_only ? 0 : 30;
 	quick.compute_covariance = false;
@@ -552,7 +564,7 @@ int solve(lc_solver *s, lc_solution *out)
 	std::vector<std::string> left_out;
 	// The starts from the stripes use (cands[first..]); a candidate that
 	// refines to a sane solution joins `ranked`.
-	auto run_starts = [&](const std::vector<char> &start_use, size_t first) {
+	auto run_starts = [&](const std::vector<char> &start_use, size_t first, const lc::Problem &rank_pb) {
 		const lc::Problem start_pb = thinned(pb, start_use, kStartGroups, kStartPoints);
 		size_t n_start_use = 0;
 		for (char c : start_use)
@@ -572,7 +584,7 @@ int solve(lc_solver *s, lc_solution *out)
 						     &e);
 			for (int p = 0; rc == 0 && p < pb.n_planes; p++)
 				if (c.closed_form.plane_a[p][0] == 0 && c.closed_form.plane_a[p][1] == 0 &&
-				    c.closed_form.plane_a[p][2] == 0 && !lc::complete_plane(quick_pb, &c.closed_form, p)) {
+				    c.closed_form.plane_a[p][2] == 0 && !lc::complete_plane(rank_pb, &c.closed_form, p)) {
 					e = "plane " + std::to_string(p) + ": fewer than two stripes the start can place";
 					rc = LC_EDEGENERATE;
 				}
@@ -594,14 +606,14 @@ int solve(lc_solver *s, lc_solution *out)
 			// Distortion held at the start's value first: a poor start with free
 			// distortion is where the refinement runs away.
 			quick.estimate_distortion = false;
-			if (lc::refine(quick_pb, c.closed_form, quick, &c.quick, &e) < 0) {
+			if (lc::refine(rank_pb, c.closed_form, quick, &c.quick, &e) < 0) {
 				LC_LOG(LC_LOG_INFO, "solve: start %s: %s", c.name, e.c_str());
 				continue;
 			}
 			if (!opt.closed_form_only && opt.estimate_distortion) {
 				lc::RefineResult freed;
 				quick.estimate_distortion = true;
-				if (lc::refine(quick_pb, c.quick.sane ? c.quick.cell : c.closed_form, quick, &freed, &e) == 0 &&
+				if (lc::refine(rank_pb, c.quick.sane ? c.quick.cell : c.closed_form, quick, &freed, &e) == 0 &&
 				    freed.sane && (!c.quick.sane || freed.cost < c.quick.cost))
 					c.quick = freed;
 			}
@@ -610,6 +622,7 @@ int solve(lc_solver *s, lc_solution *out)
 				// robust rank: the mean squared residual of the better 80 % of
 				// the samples (the loss scales differ between the starts)
 				std::vector<lc::SampleCheck> chk;
+				// on every sample, whichever the start was refined on
 				std::vector<double> sp(quick_pb.samples.size(), out->pixel_sigma);
 				lc::check_samples(quick_pb, c.quick.cell, sp, 1, &chk);
 				std::vector<double> ms;
@@ -629,7 +642,7 @@ int solve(lc_solver *s, lc_solution *out)
 				ranked.push_back(&c);
 		}
 	};
-	run_starts(start_use, 0);
+	run_starts(start_use, 0, quick_pb);
 	// Consensus over groups: when no start is sane, a wrong stripe the
 	// screening could not see (the stripe of another pose, a swapped or
 	// duplicated hand pose) may have spoilt the closed forms. Each group in
@@ -649,9 +662,29 @@ int solve(lc_solver *s, lc_solution *out)
 			for (size_t k = 0; k < n_kinds; k++)
 				cands.push_back(cands[k]), cands.back().quick = {}, cands.back().score = 0;
 			const size_t before = ranked.size();
-			run_starts(su, first);
+			run_starts(su, first, quick_pb);
 			LC_LOG(LC_LOG_INFO, "solve: starts without group %d: %zu sane", g, ranked.size() - before);
 		}
+	}
+	// The brief refinements that rank the starts use every sample (a
+	// Cauchy loss bounds each one's pull). Where the contradicted stripes
+	// crowd one plane, they can still carry it away: a plane held by two
+	// groups, four of whose 14 stripes were wrong (42 poses, 10 % wrong, all
+	// in one group), moved onto the camera and left every start not sane.
+	// Then once more with the refinements, too, without them; the starts are
+	// still ranked on every sample, and the stripes left out are tested
+	// against the fit as before. (Without a whole group as well was tried:
+	// a wrong start that ignores a group of 7 of 42 samples then ranks first
+	// on the best 80 %, and converged 20-30 mm off.)
+	if (ranked.empty() && reject && !opt.closed_form_only && n_contradicted > 0) {
+		std::vector<size_t> m;
+		const lc::Problem agreed_pb = subset(pb, start_use, {}, kQuickPoints, &m);
+		const size_t first = cands.size();
+		for (size_t k = 0; k < n_kinds; k++)
+			cands.push_back(cands[k]), cands.back().quick = {}, cands.back().score = 0;
+		run_starts(start_use, first, agreed_pb);
+		LC_LOG(LC_LOG_INFO, "solve: starts refined without the %zu contradicted stripes: %zu sane", n_contradicted,
+		       ranked.size());
 	}
 	if (out->starts_tried == 0) {
 		if (reject && (double)n_contradicted > opt.max_reject_fraction * (double)n)
@@ -958,6 +991,55 @@ int solve(lc_solver *s, lc_solution *out)
 		       opt.hand_sigma_deg);
 	s->err.clear();
 	return 0;
+}
+
+double mean_positioning_sigma(const lc_solution &r, int planes)
+{
+	double sum = 0;
+	for (int p = 0; p < planes && p < LC_MAX_PLANES; p++)
+		sum += r.sigma.positioning_mm[p];
+	return planes > 0 ? sum / planes : NAN;
+}
+
+// A start spoilt by wrong samples can lead the refinement, with the large
+// hand noise it then estimates, into a wrong minimum the tests accept
+// (42 poses, 4 wrong, all four rejected: converged 48 mm off the truth with
+// the hand noise at 0.96 mm 0.11 deg, truth 0.02 mm 0.005 deg, and a
+// predicted positioning sigma of 15 mm). So when a converged solve left
+// samples out, it runs again with them out of the starts (its tests still see
+// every sample), and the second result wins when it keeps as many samples
+// and its predicted positioning sigma is under 0.9 of the first's: the data
+// then need less noise to be explained. On the same minimum the first stays.
+int solve(lc_solver *s, lc_solution *out)
+{
+	const size_t n = s->pb.samples.size();
+	int rc = solve_from(s, std::vector<char>(), out);
+	const double sig1 = mean_positioning_sigma(*out, s->pb.n_planes);
+	if (rc != 0 || !out->converged || out->n_rejected == 0 || out->n_rejected > LC_MAX_REJECTED ||
+	    !s->opt.reject_outliers || !std::isfinite(sig1))
+		return rc;
+	std::vector<char> without(n, 0);
+	for (size_t k = 0; k < out->n_rejected; k++)
+		if (out->rejected[k].sample >= 0 && (size_t)out->rejected[k].sample < n)
+			without[(size_t)out->rejected[k].sample] = 1;
+	std::unique_ptr<lc_solution> again(new lc_solution());
+	std::memset(again.get(), 0, sizeof *again);
+	double *sig = reinterpret_cast<double *>(&again->sigma);
+	for (size_t i = 0; i < sizeof again->sigma / sizeof(double); i++)
+		sig[i] = std::numeric_limits<double>::quiet_NaN();
+	const std::string err1 = s->err;
+	const int rc2 = solve_from(s, without, again.get());
+	const double sig2 = mean_positioning_sigma(*again, s->pb.n_planes);
+	LC_LOG(LC_LOG_INFO, "solve: again with the %zu samples left out kept out of the starts: %s, %zu left out, "
+	       "positioning sigma %.3g mm (first %.3g mm)", out->n_rejected, rc2 == 0 ? "converged" : "failed",
+	       again->n_rejected, sig2, sig1);
+	if (rc2 == 0 && again->converged && again->n_rejected <= out->n_rejected && sig2 < 0.9 * sig1) {
+		again->starts_tried += out->starts_tried;
+		*out = *again;
+		return 0;
+	}
+	s->err = err1;
+	return rc;
 }
 
 }  // namespace

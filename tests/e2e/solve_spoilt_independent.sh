@@ -19,7 +19,8 @@
 # and once: 40 % wrong ends with exit 1 and no converged result; the project's
 # own generator's seed 20264952 (10 % wrong + 10 % missing, 40 points), whose
 # other-pose stripe 1 px off its own was kept before the deletion test; a
-# 3.3 px reflection at 1 px noise, kept before the line test went to 5 %.
+# 3.3 px reflection at 1 px noise, kept before the line test went to 5 %; a
+# 42-pose plan whose spoilt start led to a wrong minimum.
 # The many-seed table is tools/bench/robust_independent.sh. ~15 s.
 set -u
 source "$(dirname "$0")/cli_common.bash"
@@ -106,4 +107,32 @@ check "1 px seed 8, 10 % wrong + 10 % missing: exit 0" expect_exit 0 shift1px.lo
 	--solve shift1px -o shift1px.yaml --no-report --truth shift1px/truth.yaml
 check "... every wrong sample rejected (the 3.3 px reflection too), the same targets against the oracle" \
 	targets shift1px shift1px.log shift1px.yaml "$(posmean shift1px.oracle.log)"
+
+# A thin plan (42 poses: 2 hand orientations a plane, 2 steps) with 4 wrong
+# stripes (paper-real, spoiler seed 6): the start they spoilt led to a wrong
+# minimum that the tests accepted, converged 48 mm off with the hand noise
+# estimated at 0.96 mm (truth 0.02), until a solve that left samples out runs
+# again with them out of the starts. Not under the sanitizers (the code path
+# is every spoilt solve's).
+if [ -z "${LASERCAL_SAN_QUICK:-}" ]; then
+	"$SYNTH" --cell paper-real --out thin --seed 6 --noise 0.3,0.02,0.005 --groups 2 --steps 2 >synth.log 2>&1 ||
+		{ echo "FAIL - lasercal-synth"; cat synth.log; exit 1; }
+	python3 "$SPOIL" thin thinw --seed 6 --noise 0.3 --wrong 0.1 --oracle thinw.oracle >/dev/null ||
+		{ echo "FAIL - spoil_independent.py"; exit 1; }
+	check "42 poses, 4 wrong, without its wrong samples: exit 0" expect_exit 0 thinw.oracle.log "$LASERCALD" \
+		--solve thinw.oracle -o thinw.oracle.yaml --no-report --truth thinw.oracle/truth.yaml
+	check "42 poses, 4 wrong: exit 0" expect_exit 0 thinw.log "$LASERCALD" --solve thinw -o thinw.yaml --no-report \
+		--truth thinw/truth.yaml
+	check "... every wrong sample rejected, positioning within 1.25 x + 0.01 mm of the oracle's (not 48 mm off)" \
+		targets thinw thinw.log thinw.yaml "$(posmean thinw.oracle.log)"
+	# 40 % wrong in a 42-pose plan at 1 px (seed 2): no start at all, and the
+	# failure is the stripes' (exit 1), not "cannot determine" (exit 4)
+	"$SYNTH" --cell paper-real --out thin1px --seed 2 --noise 1,0.1,0.01 --groups 2 --steps 2 >synth.log 2>&1 ||
+		{ echo "FAIL - lasercal-synth"; cat synth.log; exit 1; }
+	python3 "$SPOIL" thin1px thinh --seed 2 --noise 1 --wrong 0.4 >/dev/null || { echo "FAIL - spoil_independent.py"; exit 1; }
+	check "42 poses, 40 % wrong: exit 1, the stripes named" expect_exit 1 thinh.log "$LASERCALD" --solve thinh \
+		-o thinh.yaml --no-report
+	check "... says the stripes contradict their groups, no converged result" \
+		bash -c "grep -q 'stripes contradict the other stripes of their group' thinh.log && ! cat ./thinh*.yaml 2>/dev/null | grep -q 'converged: true'"
+fi
 finish

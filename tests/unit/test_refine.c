@@ -436,7 +436,10 @@ static void test_solve_end_to_end(void **state)
 	       tr.camera.fu, sol.sigma.fu, erf.t * vlen(tr.camera_in_base.t, 3), erf.rot);
 	assert_int_equal(rc, 0);
 	assert_true(sol.converged);
-	assert_true(sol.samples == d.n);
+	/* clean data: every sample kept, but for the line test's false alarms
+	 * (at most 5 % of clean datasets lose one good sample by design; the
+	 * issue's bound is 2 % of the good samples) */
+	assert_true(sol.samples <= d.n && d.n - sol.samples <= d.n / 50);
 	if (sc->start)
 		assert_true(strncmp(sol.start, sc->start, strlen(sc->start)) == 0);
 	if (sc->exact) {

@@ -8,7 +8,8 @@
 #   tools/bench/robust_independent.sh [SEEDS] [CELLS] [NOISES]
 #   SEEDS default "1 2 3 4 5", CELLS "paper-sim paper-real",
 #   NOISES "0.3,0.02,0.005 1,0.1,0.01"; BUILD=build; LC_SCEN to pick scenarios;
-#   LC_KEEP=DIR keeps the datasets there.
+#   LC_KEEP=DIR keeps the datasets there; LC_SYNTH_ARGS: more lasercal-synth
+#   options for the clean datasets (e.g. "--points 20 --groups 2").
 # One line per run in $out/runs.txt, the table on stdout.
 set -u
 BUILD=${BUILD:-build}
@@ -50,7 +51,7 @@ for cell in $cells; do
 		for seed in $seeds; do
 			d="$out/$cell-$noise-$seed"
 			mkdir -p "$d"
-			"$SYNTH" --cell "$cell" --out "$d/clean" --seed "$seed" --noise "$noise" --force >/dev/null 2>&1 || { echo "synth failed: $d"; continue; }
+			"$SYNTH" --cell "$cell" --out "$d/clean" --seed "$seed" --noise "$noise" --force ${LC_SYNTH_ARGS:-} >/dev/null 2>&1 || { echo "synth failed: $d"; continue; }
 			"$LASERCALD" --solve "$d/clean" -o "$d/clean.yaml" --no-report --truth "$d/clean/truth.yaml" >"$d/clean.log" 2>&1
 			rc0=$?
 			p0=$(posmean "$d/clean.log")
