@@ -546,6 +546,13 @@ int solve_from(lc_solver *s, const std::vector<char> &start_without, lc_solution
 			add("constrained+plumb", true, true);
 	}
 	const size_t n_kinds = cands.size();
+	// a fresh copy of each kind of start, for another round; returns the first
+	auto more_starts = [&]() {
+		const size_t first = cands.size();
+		for (size_t k = 0; k < n_kinds; k++)
+			cands.push_back(cands[k]), cands.back().quick = {}, cands.back().score = 0;
+		return first;
+	};
 
 	std::vector<size_t> quick_map;
 	const lc::Problem quick_pb = subset(pb, rank_use, {}, kQuickPoints, &quick_map);
@@ -658,11 +665,8 @@ int solve_from(lc_solver *s, const std::vector<char> &start_without, lc_solution
 			for (size_t i = 0; i < n; i++)
 				if (pb.samples[i].group == g)
 					su[i] = 0;
-			const size_t first = cands.size();
-			for (size_t k = 0; k < n_kinds; k++)
-				cands.push_back(cands[k]), cands.back().quick = {}, cands.back().score = 0;
 			const size_t before = ranked.size();
-			run_starts(su, first, quick_pb);
+			run_starts(su, more_starts(), quick_pb);
 			LC_LOG(LC_LOG_INFO, "solve: starts without group %d: %zu sane", g, ranked.size() - before);
 		}
 	}
@@ -679,10 +683,7 @@ int solve_from(lc_solver *s, const std::vector<char> &start_without, lc_solution
 	if (ranked.empty() && reject && !opt.closed_form_only && n_contradicted > 0) {
 		std::vector<size_t> m;
 		const lc::Problem agreed_pb = subset(pb, start_use, {}, kQuickPoints, &m);
-		const size_t first = cands.size();
-		for (size_t k = 0; k < n_kinds; k++)
-			cands.push_back(cands[k]), cands.back().quick = {}, cands.back().score = 0;
-		run_starts(start_use, first, agreed_pb);
+		run_starts(start_use, more_starts(), agreed_pb);
 		LC_LOG(LC_LOG_INFO, "solve: starts refined without the %zu contradicted stripes: %zu sane", n_contradicted,
 		       ranked.size());
 	}
@@ -993,6 +994,15 @@ int solve_from(lc_solver *s, const std::vector<char> &start_without, lc_solution
 	return 0;
 }
 
+// Zeros, and every sigma NaN (not estimated).
+void clear_solution(lc_solution *out)
+{
+	std::memset(out, 0, sizeof *out);
+	double *sig = reinterpret_cast<double *>(&out->sigma);
+	for (size_t i = 0; i < sizeof out->sigma / sizeof(double); i++)
+		sig[i] = std::numeric_limits<double>::quiet_NaN();
+}
+
 double mean_positioning_sigma(const lc_solution &r, int planes)
 {
 	double sum = 0;
@@ -1023,10 +1033,7 @@ int solve(lc_solver *s, lc_solution *out)
 		if (out->rejected[k].sample >= 0 && (size_t)out->rejected[k].sample < n)
 			without[(size_t)out->rejected[k].sample] = 1;
 	std::unique_ptr<lc_solution> again(new lc_solution());
-	std::memset(again.get(), 0, sizeof *again);
-	double *sig = reinterpret_cast<double *>(&again->sigma);
-	for (size_t i = 0; i < sizeof again->sigma / sizeof(double); i++)
-		sig[i] = std::numeric_limits<double>::quiet_NaN();
+	clear_solution(again.get());
 	const std::string err1 = s->err;
 	const int rc2 = solve_from(s, without, again.get());
 	const double sig2 = mean_positioning_sigma(*again, s->pb.n_planes);
@@ -1049,10 +1056,7 @@ extern "C" int lc_solver_solve(lc_solver *s, lc_solution *out)
 	if (!s || !out)
 		return LC_EINVAL;
 	auto t0 = std::chrono::steady_clock::now();
-	std::memset(out, 0, sizeof *out);
-	double *sig = reinterpret_cast<double *>(&out->sigma);
-	for (size_t i = 0; i < sizeof out->sigma / sizeof(double); i++)
-		sig[i] = std::numeric_limits<double>::quiet_NaN();
+	clear_solution(out);
 	int rc;
 	try {
 		rc = s->opt.laser == LC_LASER_POINT ? lc::point_solve(s, out) : solve(s, out);
